@@ -1,0 +1,20 @@
+add_library(rangeflow_engine STATIC
+    atomic_file.cpp
+    chunk.cpp
+    edge_buffer.cpp
+    errors.cpp
+    graph.cpp
+    graph_yaml.cpp
+    memory_budget.cpp
+    metrics.cpp
+    params.cpp
+    registry.cpp
+    scheduler.cpp
+    spill.cpp
+)
+add_library(rangeflow::engine ALIAS rangeflow_engine)
+target_include_directories(rangeflow_engine PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(rangeflow_engine PUBLIC cxx_std_20)
+target_link_libraries(rangeflow_engine
+    PUBLIC TBB::tbb Threads::Threads
+    PRIVATE yaml-cpp zstd::libzstd_shared nlohmann_json::nlohmann_json rangeflow_warnings)

@@ -1,0 +1,47 @@
+/// @file
+/// @brief Files that appear under their final name only when complete: written under a temporary
+/// name in the same directory, fsync'd, renamed, and the directory fsync'd.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+namespace rf {
+
+/// Writes a file atomically. Not thread-safe (one writer per file).
+/// Usage: AtomicFile f(path); f.write(...) / f.writeAt(...); f.commit();
+/// If commit() is never reached (exception, crash), the final path is untouched and the
+/// destructor removes the temporary (a crash leaves only a `.rf-tmp` file, never a partial final).
+class AtomicFile {
+public:
+    /// Creates `<dir>/.<name>.rf-tmp.<pid>`. @throw RuntimeError naming the path on failure.
+    explicit AtomicFile(std::filesystem::path finalPath);
+    ~AtomicFile();
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+
+    /// Appends at the current end. @throw RuntimeError naming the path (e.g. disk full).
+    void write(const void* data, std::size_t size);
+    /// Writes at an absolute offset (the file grows as needed). @throw RuntimeError.
+    void writeAt(std::uint64_t offset, const void* data, std::size_t size);
+    /// Sets the size (sparse until written). @throw RuntimeError.
+    void resize(std::uint64_t size);
+    /// fsync, rename over the final path, fsync the directory. @throw RuntimeError.
+    void commit();
+
+    const std::filesystem::path& finalPath() const { return mFinal; }
+    const std::filesystem::path& tempPath() const { return mTemp; }
+
+private:
+    std::filesystem::path mFinal, mTemp;
+    int mFd = -1;
+    std::uint64_t mEnd = 0;
+    bool mCommitted = false;
+};
+
+/// Writes a whole small file atomically (metrics.json, manifest.json). @throw RuntimeError.
+void writeFileAtomically(const std::filesystem::path& path, const std::string& contents);
+
+} // namespace rf

@@ -1,0 +1,170 @@
+/// @file
+/// @brief The whole contract between the engine and an operator. Operators never see threads,
+/// queues, budgets or files they did not ask for; the engine never sees what a chunk means.
+///
+/// Life of a (node, stream) pair, driven by the engine:
+///   open(info) once → process(chunk) for every chunk of the stream, in sequence order for Serial
+///   operators, in any order and concurrently for Parallel ones → close() once, after the last
+///   process() returned. One Operator instance exists per (node, stream), so per-stream state
+///   needs no locking in Serial operators. Sources produce streams instead of consuming them.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/params.h"
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace rf {
+
+/// How the engine may call process(). Parallel: a pure function of (chunk, params), any order,
+/// concurrently on one instance (so process() must not mutate members). Serial: one call at a time,
+/// in sequence order (for operators that hold state or write files).
+enum class Concurrency { Parallel, Serial };
+
+/// A named, typed port. Checked when the graph loads: an edge joins an output and an input of the
+/// same kind.
+struct PortSpec {
+    std::string_view name;
+    ChunkKind kind;
+};
+
+/// Everything `rangeflow ops`, `plan` and the graph loader need to know about an operator.
+struct OperatorSpec {
+    std::string_view op;       ///< YAML name, == file stem: "subsample"
+    std::string_view summary;  ///< one line, shown by `rangeflow ops`
+    std::vector<PortSpec> inputs, outputs;  ///< a source has no inputs, a sink no outputs
+    std::vector<ParamSpec> params;
+    Concurrency concurrency = Concurrency::Parallel;
+};
+
+/// What a stream is: its engine-assigned id, a human name (scan name), and a domain header the
+/// engine carries without reading (e.g. the scan's size and scanner pose).
+struct StreamInfo {
+    std::uint32_t id = 0;
+    std::string name;
+    PayloadPtr header;                 ///< may be null; operators downcast to their header type
+    std::uint64_t expectedChunks = 0;  ///< for progress and ETA; 0 = unknown
+    std::uint64_t expectedPoints = 0;  ///< for progress and ETA; 0 = unknown
+};
+
+/// Where an operator sends its results. Output chunks belong to the stream being processed; the
+/// engine numbers them. May block briefly (it spills when memory is short) but never fails for
+/// lack of memory.
+class Emitter {
+public:
+    virtual ~Emitter() = default;
+    /// Sends one payload downstream (to every consumer of this node).
+    virtual void emit(PayloadPtr payload) = 0;
+    /// Adds n to a named per-node counter shown in metrics (e.g. "nan_pixels").
+    virtual void count(std::string_view counter, std::uint64_t n) = 0;
+};
+
+/// A FIFO of payloads for state an operator holds between calls (a barrier holds a whole scan).
+/// Its bytes are accounted against the memory budget and spill to disk in order when memory is
+/// short, so holding more than the budget is fine. Not thread-safe: use from Serial operators.
+class HoldBuffer {
+public:
+    virtual ~HoldBuffer() = default;
+    virtual void push(PayloadPtr payload) = 0;
+    /// The oldest payload (read back from disk if it was spilled), or null when empty.
+    /// @throw RuntimeError if a spilled block fails its checksum.
+    virtual PayloadPtr pop() = 0;
+    virtual std::size_t size() const = 0;
+};
+
+/// Engine services available to an operator while it opens a stream.
+class Context {
+public:
+    virtual ~Context() = default;
+    virtual const std::string& nodeId() const = 0;
+    /// Preferred rows per tile for row-band sources; engine picks from the budget when the graph
+    /// or CLI does not set one.
+    virtual int tileRows() const = 0;
+    /// Bytes a tile should be near when tileRows() leaves it to the source (e.g. 4 MiB).
+    virtual std::size_t tileBytesTarget() const = 0;
+    /// The run's work directory (spill files, journal, temporaries).
+    virtual const std::filesystem::path& workDir() const = 0;
+    /// A new accounted, spillable FIFO owned by the caller.
+    virtual std::unique_ptr<HoldBuffer> makeHoldBuffer() = 0;
+};
+
+/// A transform or sink node (it has inputs).
+class Operator {
+public:
+    virtual ~Operator() = default;
+
+    /// Once per stream, before any chunk: check params against what upstream sends, say what we
+    /// send. @throw ParamError naming the parameter and the valid range.
+    virtual StreamInfo open(const StreamInfo& in, Context& ctx) {
+        (void)ctx;
+        return in;
+    }
+
+    /// Rows of context needed above and below each row-band chunk; the engine supplies them by
+    /// asking the payload's RowBand interface. 0 = none.
+    virtual int haloRows() const { return 0; }
+
+    /// Most bytes held between calls (in hold buffers), for `plan`; the budget enforces it anyway.
+    virtual std::size_t heldBytesBound(const StreamInfo& in) const {
+        (void)in;
+        return 0;
+    }
+
+    /// Bytes one process() call may allocate for what it emits plus its temporaries. The engine
+    /// reserves this before calling, so keep it an upper bound. Default: the input's size.
+    virtual std::size_t workingBytes(const Chunk& in) const { return in.bytes(); }
+
+    /// One chunk in, zero or more out.
+    virtual void process(const Chunk& in, Emitter& out) = 0;
+
+    /// The stream has ended: emit what is still held, finish files.
+    virtual void close(Emitter& out) { (void)out; }
+};
+
+/// Makes the chunks of one stream, one call at a time, in order.
+class StreamProducer {
+public:
+    virtual ~StreamProducer() = default;
+    /// Emits the next chunk (or a few). @return false once the stream is complete (after which
+    /// it is not called again).
+    virtual bool produce(Emitter& out) = 0;
+};
+
+/// A node without inputs. Discovers its streams before any work (so bad inputs fail early), then
+/// produces each stream; different streams may be produced concurrently.
+class Source {
+public:
+    virtual ~Source() = default;
+    /// Opens and checks every input; ids are assigned by the engine (leave 0).
+    /// @throw InputError for a malformed or missing input.
+    virtual std::vector<StreamInfo> discover(Context& ctx) = 0;
+    /// Most bytes one produce() call emits, so the engine can reserve it first.
+    virtual std::size_t chunkBytesBound(const StreamInfo& stream, Context& ctx) const = 0;
+    virtual std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) = 0;
+};
+
+/// Implemented by payloads that are a band of consecutive rows of a larger 2-D grid (image tiles),
+/// so the engine can hand an operator that asks for haloRows() a band with context rows.
+class RowBand {
+public:
+    virtual ~RowBand() = default;
+    /// Global index of the band's first own (non-halo) row.
+    virtual std::int64_t firstRow() const = 0;
+    /// Own rows in this band (halo rows not counted).
+    virtual int rowCount() const = 0;
+    /// Rows in the whole grid (so the engine knows where the border is).
+    virtual std::int64_t gridRows() const = 0;
+    /// A copy of this band with `halo` rows above and below taken from its neighbours, clipped at
+    /// the grid's border. `above` are the bands just before this one in order (nearest last),
+    /// `below` the ones just after (nearest first); together they hold at least `halo` rows where
+    /// the grid has them.
+    virtual PayloadPtr withHalo(const std::vector<const Payload*>& above,
+                                const std::vector<const Payload*>& below, int halo) const = 0;
+};
+
+} // namespace rf

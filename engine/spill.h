@@ -1,0 +1,86 @@
+/// @file
+/// @brief Spill files: zstd-compressed, checksummed blocks of serialized payloads, appended to
+/// segment files in a directory and read back by reference. A block that fails its checksum is
+/// reported, never trusted.
+///
+/// Block layout (all integers little-endian):
+///   offset 0   u32 magic "RFSB"      offset 4   u32 format version (1)
+///   offset 8   u32 kind length K     offset 12  K bytes kind name
+///   then       u32 stream, u64 seq, u64 raw size, u64 compressed size C
+///   then       C bytes zstd frame (with zstd's own content checksum)
+///   then       u32 CRC-32C of every preceding byte of the block
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace rf {
+
+/// Where a block lives. Small and copyable; valid while its SpillFile lives.
+struct SpillBlockRef {
+    std::uint32_t segment = 0;
+    std::uint64_t offset = 0;      ///< of the block's first byte in its segment file
+    std::uint64_t blockBytes = 0;  ///< whole block on disk
+    std::uint64_t rawBytes = 0;    ///< the payload's serialized size
+};
+
+/// A block read back: what was appended.
+struct SpillBlock {
+    std::string kind;
+    std::uint32_t stream = 0;
+    std::uint64_t seq = 0;
+    std::vector<std::byte> raw;
+};
+
+/// One spill area (e.g. one edge's queue). Thread-safe: append, read and release may be called
+/// from several threads.
+class SpillFile {
+public:
+    /// Segment files are `dir/stem.NNNNNN.spill`; a new segment starts once the current one holds
+    /// `segmentBytes`. `dir` is created if missing. Nothing is written until the first append.
+    SpillFile(std::filesystem::path dir, std::string stem,
+              std::uint64_t segmentBytes = 256ull << 20, int zstdLevel = 1);
+    /// Deletes every segment file it created.
+    ~SpillFile();
+    SpillFile(const SpillFile&) = delete;
+    SpillFile& operator=(const SpillFile&) = delete;
+
+    /// Compresses and writes one block. @throw RuntimeError naming the file and the bytes it
+    /// needed when the write fails (e.g. disk full); nothing partial is left referenced.
+    SpillBlockRef append(std::string_view kind, std::uint32_t stream, std::uint64_t seq,
+                         const std::vector<std::byte>& raw);
+
+    /// Reads and verifies one block. @throw RuntimeError "FILE: offset N: ..." on a checksum
+    /// mismatch, a bad header, a short read or a zstd error.
+    SpillBlock read(const SpillBlockRef& ref) const;
+
+    /// The block will not be read again; a segment whose blocks are all released (and that is not
+    /// being appended to) is deleted, so disk use follows what is still queued.
+    void release(const SpillBlockRef& ref);
+
+    std::uint64_t bytesWritten() const;     ///< on-disk bytes appended so far (cumulative)
+    std::uint64_t rawBytesWritten() const;  ///< serialized bytes appended so far (cumulative)
+    std::uint64_t bytesRead() const;        ///< on-disk bytes read back so far (cumulative)
+    std::uint64_t bytesOnDisk() const;      ///< current size of live segments
+    std::filesystem::path segmentPath(std::uint32_t segment) const;
+
+private:
+    struct Segment;
+    std::filesystem::path mDir;
+    std::string mStem;
+    std::uint64_t mSegmentBytes;
+    int mZstdLevel;
+    mutable std::mutex mMutex;
+    std::vector<std::unique_ptr<Segment>> mSegments;  ///< index = segment number
+    std::uint64_t mBytesWritten = 0, mRawBytesWritten = 0;
+    mutable std::uint64_t mBytesRead = 0;
+};
+
+/// CRC-32C (Castagnoli) of a byte range, continuing from `crc` (0 to start).
+std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc = 0);
+
+} // namespace rf

@@ -1,0 +1,18 @@
+add_library(rangeflow_operators STATIC
+    all_operators.cpp
+    barrier.cpp
+    read_pfm.cpp
+    subsample.cpp
+    transform.cpp
+    write_pfm.cpp
+    common/pfm_format.cpp
+    common/range_image.cpp
+    common/scan_sidecar.cpp
+    synth/scanner.cpp
+    synth/scene.cpp
+)
+add_library(rangeflow::operators ALIAS rangeflow_operators)
+target_compile_features(rangeflow_operators PUBLIC cxx_std_20)
+target_link_libraries(rangeflow_operators
+    PUBLIC rangeflow::engine Eigen3::Eigen
+    PRIVATE nlohmann_json::nlohmann_json rangeflow_warnings)

@@ -1,0 +1,96 @@
+/// @file
+/// @brief Range-image domain types: a scan's metadata and a tile (row band) of its pixels.
+///
+/// Conventions (every operator relies on them):
+/// - A range image is width × height pixels; pixel (i, j) has column i in [0, width) and row j in
+///   [0, height); row 0 is the TOP row of the image (PFM stores rows bottom to top; the PFM reader
+///   and writer flip, nobody else does).
+/// - A pixel is three float32 x, y, z in metres; (0, 0, 0) means "no return". NaN and ±inf never
+///   enter a tile: the reader turns them into no-return pixels and counts them.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/operator.h"
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace rf {
+
+inline constexpr ChunkKind kScanInfoKind = "scan_info";
+inline constexpr ChunkKind kImageTileKind = "image_tile";
+
+/// Row-major 4×4 matrix, acting on column vectors (p' = M p), as in MeshAlign .aln files.
+using Matrix4 = std::array<double, 16>;
+inline constexpr Matrix4 kIdentity4 = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+
+/// Per-scan metadata, carried as the stream header and by every tile.
+struct ScanInfo final : Payload {
+    std::string name;                       ///< scan name (file stem), used to match .aln entries
+    std::int64_t width = 0, height = 0;     ///< pixels
+    std::array<double, 3> scanner{0, 0, 0}; ///< scanner position in the current frame (m)
+    Matrix4 transform = kIdentity4;         ///< applied so far: current = transform · original
+
+    ChunkKind kind() const override { return kScanInfoKind; }
+    std::size_t bytes() const override { return sizeof(ScanInfo) + name.size(); }
+    void serialize(std::vector<std::byte>& out) const override;
+    static std::shared_ptr<const ScanInfo> decode(std::span<const std::byte> bytes);
+};
+
+/// A band of consecutive image rows, optionally with halo rows above and below (context for
+/// neighbourhood operators; not part of this tile's output).
+class ImageTile final : public Payload, public RowBand {
+public:
+    /// @param firstRow global row of the first own row; @param rows own rows;
+    /// @param haloAbove/haloBelow extra rows stored before/after them.
+    /// xyz holds 3 * width * (haloAbove + rows + haloBelow) floats, row-major, top row first.
+    ImageTile(std::shared_ptr<const ScanInfo> scan, std::int64_t firstRow, int rows, int haloAbove,
+              int haloBelow, std::vector<float> xyz);
+
+    const ScanInfo& scan() const { return *mScan; }
+    const std::shared_ptr<const ScanInfo>& scanPtr() const { return mScan; }
+    std::int64_t width() const { return mScan->width; }
+    int haloAbove() const { return mHaloAbove; }
+    int haloBelow() const { return mHaloBelow; }
+    /// All stored rows, halos included.
+    int storedRows() const { return mHaloAbove + mRows + mHaloBelow; }
+    /// Pointer to stored row r (0 = first stored row, i.e. the first halo row if any).
+    const float* storedRow(int r) const { return mXyz.data() + 3 * static_cast<std::size_t>(width()) * r; }
+    /// Pointer to own row r (0 = firstRow()).
+    const float* row(int r) const { return storedRow(mHaloAbove + r); }
+    const std::vector<float>& xyz() const { return mXyz; }
+
+    // RowBand
+    std::int64_t firstRow() const override { return mFirstRow; }
+    int rowCount() const override { return mRows; }
+    std::int64_t gridRows() const override { return mScan->height; }
+    PayloadPtr withHalo(const std::vector<const Payload*>& above,
+                        const std::vector<const Payload*>& below, int halo) const override;
+
+    // Payload
+    ChunkKind kind() const override { return kImageTileKind; }
+    std::size_t bytes() const override { return sizeof(ImageTile) + mXyz.size() * sizeof(float); }
+    /// Pixels in own rows (returns or not): the unit of throughput figures.
+    std::uint64_t points() const override {
+        return static_cast<std::uint64_t>(mRows) * static_cast<std::uint64_t>(width());
+    }
+    void serialize(std::vector<std::byte>& out) const override;
+    static PayloadPtr decode(std::span<const std::byte> bytes);
+
+private:
+    std::shared_ptr<const ScanInfo> mScan;
+    std::int64_t mFirstRow;
+    int mRows, mHaloAbove, mHaloBelow;
+    std::vector<float> mXyz;
+};
+
+/// True when a pixel is a return (not 0,0,0).
+inline bool isReturn(const float* p) { return p[0] != 0.0f || p[1] != 0.0f || p[2] != 0.0f; }
+
+/// The scan header a stream carries. @throw RuntimeError if the stream has no ScanInfo header.
+const ScanInfo& scanInfoOf(const StreamInfo& stream);
+
+} // namespace rf

@@ -1,0 +1,56 @@
+add_library(rangeflow_test_support STATIC
+    support/collect_sink.cpp
+    support/fake_source.cpp
+    support/temp_dir.cpp
+)
+target_link_libraries(rangeflow_test_support PUBLIC rangeflow::engine Catch2::Catch2)
+target_include_directories(rangeflow_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+
+add_executable(rangeflow_engine_tests
+    engine/atomic_file_test.cpp
+    engine/chunk_test.cpp
+    engine/edge_buffer_test.cpp
+    engine/graph_yaml_test.cpp
+    engine/memory_budget_test.cpp
+    engine/params_test.cpp
+    engine/scheduler_test.cpp
+    engine/spill_test.cpp
+)
+target_link_libraries(rangeflow_engine_tests PRIVATE rangeflow::engine rangeflow_test_support
+    Catch2::Catch2WithMain zstd::libzstd_shared)
+target_compile_definitions(rangeflow_engine_tests PRIVATE
+    RANGEFLOW_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}")
+catch_discover_tests(rangeflow_engine_tests TEST_PREFIX "engine.")
+
+add_executable(rangeflow_operators_tests
+    operators/barrier_test.cpp
+    operators/pfm_format_test.cpp
+    operators/range_image_test.cpp
+    operators/read_pfm_test.cpp
+    operators/scene_test.cpp
+    operators/subsample_test.cpp
+    operators/transform_test.cpp
+    operators/write_pfm_test.cpp
+)
+target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
+    rangeflow_test_support Catch2::Catch2WithMain)
+catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")
+
+add_executable(rangeflow_cli_tests
+    cli/cli_test.cpp
+    cli/graphs_test.cpp
+)
+target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
+    Catch2::Catch2WithMain)
+target_compile_definitions(rangeflow_cli_tests PRIVATE
+    RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli.")
+
+add_test(NAME cli.has_help COMMAND rangeflow --help)
+set_tests_properties(cli.has_help PROPERTIES PASS_REGULAR_EXPRESSION "Usage: rangeflow")
+add_test(NAME cli.version_matches COMMAND rangeflow --version)
+set_tests_properties(cli.version_matches PROPERTIES
+    PASS_REGULAR_EXPRESSION "rangeflow ${PROJECT_VERSION}")
+add_test(NAME architecture.layering
+    COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/architecture_check.cmake)
