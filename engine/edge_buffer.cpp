@@ -1,1 +1,96 @@
-// placeholder
+/// @file
+/// @brief Spillable FIFOs.
+#include "engine/edge_buffer.h"
+
+#include "engine/errors.h"
+
+namespace rf {
+
+EdgeBuffer::EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters)
+    : mDir(std::move(spillDir)), mStem(std::move(stem)), mCounters(counters) {}
+
+SpillFile& EdgeBuffer::spillFile() {
+    std::call_once(mSpillOnce, [this] { mSpill = std::make_unique<SpillFile>(mDir, mStem); });
+    return *mSpill;
+}
+
+QueuedChunk EdgeBuffer::popFront() {
+    QueuedChunk entry = std::move(mEntries.front());
+    mEntries.pop_front();
+    return entry;
+}
+
+QueuedChunk* EdgeBuffer::find(std::uint64_t seq) {
+    // Pending spills are near the back: they were just pushed.
+    for (auto it = mEntries.rbegin(); it != mEntries.rend(); ++it)
+        if (it->seq == seq) return &*it;
+    return nullptr;
+}
+
+std::uint64_t EdgeBuffer::inMemoryBytes() const {
+    std::uint64_t total = 0;
+    for (const auto& e : mEntries)
+        if (e.isInMemory()) total += e.bytes;
+    return total;
+}
+
+std::uint64_t EdgeBuffer::spillNewest() {
+    for (auto it = mEntries.rbegin(); it != mEntries.rend(); ++it) {
+        if (!it->isInMemory()) continue;
+        it->block = writeBlock(*it->payload, it->stream, it->seq);
+        it->payload.reset();
+        std::uint64_t freed = it->memory.bytes();
+        it->memory.reset();
+        return freed ? freed : 1;
+    }
+    return 0;
+}
+
+SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t stream,
+                                     std::uint64_t seq) {
+    std::vector<std::byte> raw;
+    raw.reserve(payload.bytes() + 256);
+    payload.serialize(raw);
+    SpillBlockRef ref = spillFile().append(payload.kind(), stream, seq, raw);
+    mCounters.spilledBytes += ref.blockBytes;
+    mCounters.spilledRawBytes += ref.rawBytes;
+    mCounters.spilledChunks += 1;
+    return ref;
+}
+
+PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs) {
+    SpillFile& file = spillFile();
+    SpillBlock block = file.read(ref);
+    mCounters.readBackBytes += ref.blockBytes;
+    file.release(ref);
+    return codecs.decode(block.kind, block.raw);
+}
+
+SpillingHoldBuffer::SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag,
+                                       const PayloadCodecs& codecs, std::filesystem::path spillDir,
+                                       std::string stem, SpillCounters& counters)
+    : mBudget(budget), mTag(tag), mCodecs(codecs),
+      mBuffer(std::move(spillDir), std::move(stem), counters) {}
+
+void SpillingHoldBuffer::push(PayloadPtr payload) {
+    QueuedChunk entry;
+    entry.seq = mNextSeq++;
+    entry.bytes = payload->bytes();
+    entry.memory = Reservation::tryMake(mBudget, entry.bytes, ReservePriority::Buffer, mTag);
+    if (entry.memory.isValid()) {
+        entry.payload = std::move(payload);
+    } else {
+        // Oldest entries are popped first, so the newest is the one to keep on disk.
+        entry.block = mBuffer.writeBlock(*payload, 0, entry.seq);
+    }
+    mBuffer.push(std::move(entry));
+}
+
+PayloadPtr SpillingHoldBuffer::pop() {
+    if (mBuffer.isEmpty()) return nullptr;
+    QueuedChunk entry = mBuffer.popFront();
+    if (entry.isInMemory()) return std::move(entry.payload);
+    return mBuffer.readBlock(*entry.block, mCodecs);
+}
+
+} // namespace rf

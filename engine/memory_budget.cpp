@@ -1,1 +1,103 @@
-// placeholder
+/// @file
+/// @brief Lock-free accounting: a CAS loop on the total keeps it under the limit under contention.
+#include "engine/memory_budget.h"
+
+#include <algorithm>
+#include <cassert>
+
+namespace rf {
+
+MemoryBudget::MemoryBudget(std::uint64_t limitBytes, std::size_t tags)
+    : mLimit(limitBytes), mTags(new TagCounters[std::max<std::size_t>(tags, 1)]),
+      mTagCount(std::max<std::size_t>(tags, 1)) {}
+
+std::uint64_t MemoryBudget::ceiling(ReservePriority priority) const {
+    switch (priority) {
+    case ReservePriority::Source: return static_cast<std::uint64_t>(double(mLimit) * kSourceFraction);
+    case ReservePriority::Buffer: return static_cast<std::uint64_t>(double(mLimit) * kBufferFraction);
+    case ReservePriority::Work: return mLimit;
+    }
+    return mLimit;
+}
+
+static void raisePeak(std::atomic<std::uint64_t>& peak, std::uint64_t value) {
+    std::uint64_t old = peak.load(std::memory_order_relaxed);
+    while (value > old && !peak.compare_exchange_weak(old, value, std::memory_order_relaxed)) {
+    }
+}
+
+bool MemoryBudget::tryReserve(std::uint64_t bytes, ReservePriority priority, std::size_t tag) {
+    const std::uint64_t cap = ceiling(priority);
+    std::uint64_t old = mUsed.load(std::memory_order_relaxed);
+    do {
+        if (old + bytes > cap) return false;
+    } while (!mUsed.compare_exchange_weak(old, old + bytes, std::memory_order_relaxed));
+    raisePeak(mPeak, old + bytes);
+    auto& t = mTags[tag % mTagCount];
+    raisePeak(t.peak, t.used.fetch_add(bytes, std::memory_order_relaxed) + bytes);
+    return true;
+}
+
+void MemoryBudget::release(std::uint64_t bytes, std::size_t tag) {
+    assert(mUsed.load() >= bytes);
+    mUsed.fetch_sub(bytes, std::memory_order_relaxed);
+    mTags[tag % mTagCount].used.fetch_sub(bytes, std::memory_order_relaxed);
+}
+
+void MemoryBudget::retag(std::uint64_t bytes, std::size_t from, std::size_t to) {
+    if (from % mTagCount == to % mTagCount) return;
+    mTags[from % mTagCount].used.fetch_sub(bytes, std::memory_order_relaxed);
+    auto& t = mTags[to % mTagCount];
+    raisePeak(t.peak, t.used.fetch_add(bytes, std::memory_order_relaxed) + bytes);
+}
+
+std::uint64_t MemoryBudget::peakOf(std::size_t tag) const {
+    return mTags[tag % mTagCount].peak.load(std::memory_order_relaxed);
+}
+std::uint64_t MemoryBudget::usedBy(std::size_t tag) const {
+    return mTags[tag % mTagCount].used.load(std::memory_order_relaxed);
+}
+
+Reservation Reservation::tryMake(MemoryBudget& budget, std::uint64_t bytes,
+                                 ReservePriority priority, std::size_t tag) {
+    if (!budget.tryReserve(bytes, priority, tag)) return {};
+    return Reservation(budget, bytes, tag);
+}
+
+Reservation& Reservation::operator=(Reservation&& other) noexcept {
+    if (this != &other) {
+        reset();
+        mBudget = other.mBudget;
+        mBytes = other.mBytes;
+        mTag = other.mTag;
+        other.mBudget = nullptr;
+        other.mBytes = 0;
+    }
+    return *this;
+}
+
+void Reservation::shrinkTo(std::uint64_t keep) {
+    if (!mBudget || keep >= mBytes) return;
+    mBudget->release(mBytes - keep, mTag);
+    mBytes = keep;
+}
+
+Reservation Reservation::split(std::uint64_t bytes) {
+    if (!mBudget) return {};
+    bytes = std::min(bytes, mBytes);
+    mBytes -= bytes;
+    return Reservation(*mBudget, bytes, mTag);
+}
+
+void Reservation::retag(std::size_t tag) {
+    if (mBudget && mBytes) mBudget->retag(mBytes, mTag, tag);
+    mTag = tag;
+}
+
+void Reservation::reset() {
+    if (mBudget && mBytes) mBudget->release(mBytes, mTag);
+    mBudget = nullptr;
+    mBytes = 0;
+}
+
+} // namespace rf

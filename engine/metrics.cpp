@@ -1,1 +1,111 @@
-// placeholder
+/// @file
+/// @brief Metrics formatting.
+#include "engine/metrics.h"
+
+#include "engine/params.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdio>
+#include <sys/resource.h>
+
+namespace rf {
+
+void NodeMetrics::addCounter(std::string_view name, std::uint64_t n) {
+    std::lock_guard lock(mCounterMutex);
+    mCounters[std::string(name)] += n;
+}
+
+std::map<std::string, std::uint64_t> NodeMetrics::counters() const {
+    std::lock_guard lock(mCounterMutex);
+    return mCounters;
+}
+
+std::uint64_t currentPeakRssBytes() {
+    rusage usage{};
+    getrusage(RUSAGE_SELF, &usage);
+    return static_cast<std::uint64_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
+}
+
+static double seconds(std::uint64_t nanos) { return static_cast<double>(nanos) * 1e-9; }
+static double perSecond(double amount, double secs) { return secs > 0 ? amount / secs : 0.0; }
+
+std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes) {
+    nlohmann::ordered_json root;
+    root["run"] = {
+        {"wall_seconds", run.wallSeconds},
+        {"peak_rss_bytes", run.peakRssBytes},
+        {"peak_accounted_bytes", run.peakAccountedBytes},
+        {"budget_bytes", run.budgetBytes},
+        {"memory_bytes", run.memoryBytes},
+        {"threads", run.threads},
+        {"streams", run.streams},
+    };
+    auto list = nlohmann::ordered_json::array();
+    for (const NodeMetrics* n : nodes) {
+        double busy = seconds(n->busyNanos);
+        nlohmann::ordered_json j = {
+            {"id", n->id},
+            {"op", n->op},
+            {"chunks_in", n->chunksIn.load()},
+            {"chunks_out", n->chunksOut.load()},
+            {"points_in", n->pointsIn.load()},
+            {"points_out", n->pointsOut.load()},
+            {"bytes_in", n->bytesIn.load()},
+            {"bytes_out", n->bytesOut.load()},
+            {"busy_seconds", busy},
+            {"wait_seconds", seconds(n->waitNanos)},
+            {"mpoints_per_second",
+             perSecond(double(std::max(n->pointsIn.load(), n->pointsOut.load())), busy) / 1e6},
+            {"mbytes_per_second",
+             perSecond(double(std::max(n->bytesIn.load(), n->bytesOut.load())), busy) / 1e6},
+            {"spilled_bytes", n->spill.spilledBytes.load()},
+            {"spilled_raw_bytes", n->spill.spilledRawBytes.load()},
+            {"spilled_chunks", n->spill.spilledChunks.load()},
+            {"read_back_bytes", n->spill.readBackBytes.load()},
+            {"peak_accounted_bytes", n->peakAccountedBytes},
+            {"streams_done", n->streamsDone.load()},
+        };
+        nlohmann::ordered_json counters = nlohmann::ordered_json::object();
+        for (const auto& [k, v] : n->counters()) counters[k] = v;
+        j["counters"] = counters;
+        list.push_back(j);
+    }
+    root["nodes"] = list;
+    return root.dump(2) + "\n";
+}
+
+std::string metricsTable(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes) {
+    std::string out;
+    char line[512];
+    std::snprintf(line, sizeof line, "%-14s %-12s %8s %8s %10s %9s %9s %8s %8s %10s %10s %10s\n",
+                  "node", "op", "chunks", "out", "Mpoints", "busy s", "wait s", "Mpt/s",
+                  "MB/s", "spilled", "read back", "peak mem");
+    out += line;
+    for (const NodeMetrics* n : nodes) {
+        double busy = seconds(n->busyNanos);
+        double points = double(std::max(n->pointsIn.load(), n->pointsOut.load()));
+        double bytes = double(std::max(n->bytesIn.load(), n->bytesOut.load()));
+        std::snprintf(line, sizeof line,
+                      "%-14.14s %-12.12s %8llu %8llu %10.2f %9.2f %9.2f %8.1f %8.1f %10s %10s %10s\n",
+                      n->id.c_str(), n->op.c_str(),
+                      static_cast<unsigned long long>(n->chunksIn.load()),
+                      static_cast<unsigned long long>(n->chunksOut.load()), points / 1e6, busy,
+                      seconds(n->waitNanos), perSecond(points, busy) / 1e6,
+                      perSecond(bytes, busy) / 1e6,
+                      formatBytes(n->spill.spilledBytes).c_str(),
+                      formatBytes(n->spill.readBackBytes).c_str(),
+                      formatBytes(n->peakAccountedBytes).c_str());
+        out += line;
+    }
+    std::snprintf(line, sizeof line,
+                  "run: %.2f s wall, %d threads, %u streams, peak RSS %s, peak accounted %s of %s "
+                  "budget (--memory %s)\n",
+                  run.wallSeconds, run.threads, run.streams, formatBytes(run.peakRssBytes).c_str(),
+                  formatBytes(run.peakAccountedBytes).c_str(), formatBytes(run.budgetBytes).c_str(),
+                  formatBytes(run.memoryBytes).c_str());
+    out += line;
+    return out;
+}
+
+} // namespace rf

@@ -1,1 +1,789 @@
-// placeholder
+/// @file
+/// @brief The scheduler: one lock guards the bookkeeping (queues, stream states, reorder
+/// buffers); operators, compression and disk I/O run outside it, as TBB tasks.
+#include "engine/scheduler.h"
+
+#include "engine/atomic_file.h"
+#include "engine/edge_buffer.h"
+#include "engine/errors.h"
+#include "engine/memory_budget.h"
+
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/task_arena.h>
+#include <oneapi/tbb/task_group.h>
+
+#include <malloc.h>
+
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <map>
+#include <mutex>
+#include <ostream>
+#include <thread>
+
+namespace rf {
+
+std::uint64_t accountedBudgetFor(std::uint64_t memoryBytes) { return memoryBytes - memoryBytes / 8; }
+
+void configureAllocatorForStreaming() {
+    // glibc raises its mmap threshold after the first large free, after which tile-sized blocks
+    // come from the heap and stay resident once freed; a fixed threshold keeps RSS near what is
+    // accounted. Few arenas keep per-thread heaps from multiplying the slack.
+    mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+    mallopt(M_ARENA_MAX, 4);
+}
+
+std::vector<const NodeMetrics*> RunReport::view() const {
+    std::vector<const NodeMetrics*> out;
+    for (const auto& n : nodes) out.push_back(n.get());
+    return out;
+}
+
+const NodeMetrics* RunReport::find(std::string_view id) const {
+    for (const auto& n : nodes)
+        if (n->id == id) return n.get();
+    return nullptr;
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct PendingSpill {
+    std::size_t node;
+    std::uint32_t stream;
+    std::uint64_t seq;
+    PayloadPtr payload;
+};
+
+struct ReleasedOutputs {
+    std::vector<PayloadPtr> payloads;
+    Reservation memory;
+};
+
+struct StreamState {
+    bool isActive = false;       ///< this node sees the stream
+    StreamInfo inInfo;           ///< what upstream sends (set before its first chunk arrives)
+    bool hasInInfo = false;
+    StreamInfo outInfo;          ///< what this node sends (set by open / discover)
+    bool isOpened = false;
+    std::unique_ptr<Operator> op;
+    std::unique_ptr<StreamProducer> producer;
+    std::uint64_t chunkBound = 0;  ///< sources: bytes one produce() may emit
+    bool isExhausted = false;      ///< sources
+    bool isUpstreamClosed = false;
+    bool isCloseDispatched = false;
+    bool isClosed = false;
+    bool isLoading = false;        ///< a read-back of the queue head is running
+    int inflight = 0;
+    std::unique_ptr<EdgeBuffer> queue;
+    std::uint64_t nextReleaseSeq = 0;
+    std::map<std::uint64_t, ReleasedOutputs> reorder;
+    std::uint64_t nextOutSeq = 0;
+};
+
+struct NodeRuntime {
+    const NodeSpec* spec = nullptr;
+    const OperatorEntry* entry = nullptr;
+    std::size_t index = 0;
+    bool isSource = false;
+    Concurrency concurrency = Concurrency::Serial;
+    int upstream = -1;
+    std::vector<std::size_t> consumers;
+    std::unique_ptr<Source> source;
+    std::vector<StreamState> streams;
+    std::unique_ptr<NodeMetrics> metrics;
+    std::unique_ptr<Context> context;
+    int depth = 0;  ///< distance from a source, for serving the deepest nodes first
+};
+
+enum class JobKind { Produce, Load, Process, Close };
+
+struct Job {
+    JobKind kind;
+    std::size_t node;
+    std::uint32_t stream;
+    QueuedChunk entry;   ///< Process: the input
+    Reservation memory;  ///< Produce/Process: room for what it emits; Load: room for the chunk
+};
+
+std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" + spec.op + ")"; }
+
+} // namespace
+
+class Scheduler::Impl {
+public:
+    Impl(const GraphSpec& graph, const Registry& registry, RunOptions options);
+    RunReport run();
+
+    // Called by emitters and contexts.
+    void emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool);
+    std::unique_ptr<HoldBuffer> makeHoldBuffer(std::size_t node);
+    const RunOptions& options() const { return mOptions; }
+    double now() const { return std::chrono::duration<double>(Clock::now() - mStart).count(); }
+
+private:
+    void setUp();
+    void discoverSources();
+    void dispatchLocked();
+    bool tryDispatchOneLocked();
+    bool trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
+    bool tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
+    bool reliefSpillLocked();
+    void spawn(Job job);
+    void execute(Job& job);
+    void runProduce(Job& job);
+    void runLoad(Job& job);
+    void runProcess(Job& job, std::vector<PendingSpill>& pending);
+    void runClose(Job& job);
+    void ensureOpened(NodeRuntime& n, StreamState& st);
+    std::vector<PendingSpill> deliverLocked(std::size_t node, std::uint32_t stream,
+                                            PayloadPtr payload, Reservation& pool);
+    void writePendingSpills(std::vector<PendingSpill>& pending);
+    void closeStreamLocked(std::size_t node, std::uint32_t stream);
+    void failLocked(std::size_t node, const std::string& message);
+    void failLocked(const std::string& message);
+    std::string deadlockMessageLocked() const;
+    void progressLoop();
+    std::string progressText() const;
+    RunReport makeReport(double wallSeconds);
+
+    const GraphSpec& mGraph;
+    const Registry& mRegistry;
+    RunOptions mOptions;
+    int mThreads = 1;
+    std::filesystem::path mSpillDir;
+    std::unique_ptr<MemoryBudget> mBudget;
+    std::vector<NodeRuntime> mNodes;
+    std::vector<std::size_t> mServeOrder;  ///< deepest nodes first
+    std::uint32_t mStreamCount = 0;
+
+    mutable std::mutex mMutex;
+    std::condition_variable mProgressWake;
+    int mInflight = 0;
+    std::size_t mOpenPairs = 0;  ///< (node, stream) pairs not yet closed
+    bool mIsAborting = false;
+    bool mIsDone = false;
+    std::string mError;
+    Clock::time_point mStart;
+    tbb::task_arena mArena;
+    tbb::task_group mGroup;
+};
+
+namespace {
+
+class NodeContext final : public Context {
+public:
+    NodeContext(Scheduler::Impl& impl, std::size_t node, const std::string& id)
+        : mImpl(impl), mNode(node), mId(id) {}
+    const std::string& nodeId() const override { return mId; }
+    int tileRows() const override { return mImpl.options().tileRows; }
+    std::size_t tileBytesTarget() const override { return mImpl.options().tileBytes; }
+    const std::filesystem::path& workDir() const override { return mImpl.options().workDir; }
+    std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return mImpl.makeHoldBuffer(mNode); }
+
+private:
+    Scheduler::Impl& mImpl;
+    std::size_t mNode;
+    std::string mId;
+};
+
+/// Sends each payload downstream as soon as it is emitted (serial operators, sources, close()).
+class DirectEmitter final : public Emitter {
+public:
+    DirectEmitter(Scheduler::Impl& impl, std::size_t node, std::uint32_t stream, Reservation& pool,
+                  NodeMetrics& metrics)
+        : mImpl(impl), mNode(node), mStream(stream), mPool(pool), mMetrics(metrics) {}
+    void emit(PayloadPtr payload) override {
+        mImpl.emitDirect(mNode, mStream, std::move(payload), mPool);
+    }
+    void count(std::string_view counter, std::uint64_t n) override {
+        mMetrics.addCounter(counter, n);
+    }
+
+private:
+    Scheduler::Impl& mImpl;
+    std::size_t mNode;
+    std::uint32_t mStream;
+    Reservation& mPool;
+    NodeMetrics& mMetrics;
+};
+
+/// Keeps a parallel operator's outputs until the chunks before its input have been released.
+class CollectingEmitter final : public Emitter {
+public:
+    explicit CollectingEmitter(NodeMetrics& metrics) : mMetrics(metrics) {}
+    void emit(PayloadPtr payload) override { mPayloads.push_back(std::move(payload)); }
+    void count(std::string_view counter, std::uint64_t n) override {
+        mMetrics.addCounter(counter, n);
+    }
+    std::vector<PayloadPtr> take() { return std::move(mPayloads); }
+
+private:
+    NodeMetrics& mMetrics;
+    std::vector<PayloadPtr> mPayloads;
+};
+
+class BusyTimer {
+public:
+    explicit BusyTimer(NodeMetrics& m) : mMetrics(m), mStart(Clock::now()) {}
+    ~BusyTimer() {
+        mMetrics.busyNanos += static_cast<std::uint64_t>(
+            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - mStart).count());
+    }
+
+private:
+    NodeMetrics& mMetrics;
+    Clock::time_point mStart;
+};
+
+} // namespace
+
+Scheduler::Impl::Impl(const GraphSpec& graph, const Registry& registry, RunOptions options)
+    : mGraph(graph), mRegistry(registry), mOptions(std::move(options)) {
+    mThreads = mOptions.threads > 0 ? mOptions.threads : tbb::info::default_concurrency();
+    mArena.initialize(mThreads);
+}
+
+void Scheduler::Impl::setUp() {
+    const auto order = mGraph.topologicalOrder();
+    mNodes.resize(mGraph.nodes.size());
+    std::map<std::string, std::size_t> indexOf;
+    for (std::size_t i = 0; i < mGraph.nodes.size(); ++i) indexOf[mGraph.nodes[i].id] = i;
+    for (std::size_t i = 0; i < mGraph.nodes.size(); ++i) {
+        NodeRuntime& n = mNodes[i];
+        n.spec = &mGraph.nodes[i];
+        n.entry = mRegistry.find(n.spec->op);
+        if (!n.entry) throw RuntimeError(nodeLabel(*n.spec) + ": unknown op");
+        n.index = i;
+        n.isSource = static_cast<bool>(n.entry->makeSource);
+        n.concurrency = n.entry->spec.concurrency;
+        if (n.spec->inputs.size() > 1)
+            throw RuntimeError(nodeLabel(*n.spec) + ": nodes with several inputs are not supported "
+                               "by this version of the scheduler");
+        if (!n.spec->inputs.empty()) n.upstream = static_cast<int>(indexOf.at(n.spec->inputs[0]));
+        n.metrics = std::make_unique<NodeMetrics>();
+        n.metrics->id = n.spec->id;
+        n.metrics->op = n.spec->op;
+        n.context = std::make_unique<NodeContext>(*this, i, n.spec->id);
+    }
+    for (std::size_t i : order) {
+        NodeRuntime& n = mNodes[i];
+        if (n.upstream >= 0) {
+            mNodes[static_cast<std::size_t>(n.upstream)].consumers.push_back(i);
+            n.depth = mNodes[static_cast<std::size_t>(n.upstream)].depth + 1;
+        }
+    }
+    mServeOrder = order;
+    std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
+                     [&](std::size_t a, std::size_t b) { return mNodes[a].depth > mNodes[b].depth; });
+    mBudget = std::make_unique<MemoryBudget>(accountedBudgetFor(mOptions.memoryBytes), mNodes.size());
+}
+
+void Scheduler::Impl::discoverSources() {
+    std::vector<std::vector<StreamInfo>> found(mNodes.size());
+    for (std::size_t i : mGraph.topologicalOrder()) {
+        NodeRuntime& n = mNodes[i];
+        if (!n.isSource) continue;
+        try {
+            n.source = n.entry->makeSource(n.spec->params);
+            found[i] = n.source->discover(*n.context);
+        } catch (const std::exception& e) {
+            throw RuntimeError(nodeLabel(*n.spec) + ": " + e.what());
+        }
+        for (auto& info : found[i]) info.id = mStreamCount++;
+    }
+    for (auto& n : mNodes) n.streams.resize(mStreamCount);
+    for (std::size_t i : mGraph.topologicalOrder()) {
+        NodeRuntime& n = mNodes[i];
+        for (std::uint32_t s = 0; s < mStreamCount; ++s) {
+            StreamState& st = n.streams[s];
+            if (n.isSource) continue;
+            st.isActive = mNodes[static_cast<std::size_t>(n.upstream)].streams[s].isActive;
+            if (st.isActive)
+                st.queue = std::make_unique<EdgeBuffer>(
+                    mSpillDir, "queue-" + n.spec->id + "-" + std::to_string(s), n.metrics->spill);
+        }
+        for (auto& info : found[i]) {
+            StreamState& st = n.streams[info.id];
+            st.isActive = true;
+            st.isOpened = true;
+            try {
+                st.chunkBound = n.source->chunkBytesBound(info, *n.context);
+            } catch (const std::exception& e) {
+                throw RuntimeError(nodeLabel(*n.spec) + ": " + e.what());
+            }
+            n.metrics->expectedChunks += info.expectedChunks;
+            st.outInfo = std::move(info);
+        }
+        for (auto& st : n.streams)
+            if (st.isActive) ++mOpenPairs;
+    }
+}
+
+RunReport Scheduler::Impl::run() {
+    mStart = Clock::now();
+    std::filesystem::create_directories(mOptions.workDir);
+    mSpillDir = mOptions.workDir / "spill";
+    std::filesystem::remove_all(mSpillDir);
+    setUp();
+    discoverSources();
+
+    std::thread progress;
+    if (mOptions.progress) progress = std::thread([this] { progressLoop(); });
+
+    mArena.execute([this] {
+        {
+            std::lock_guard lock(mMutex);
+            if (mOpenPairs == 0) mIsDone = true;
+            dispatchLocked();
+        }
+        mGroup.wait();
+    });
+    {
+        std::lock_guard lock(mMutex);
+        mIsDone = true;
+    }
+    mProgressWake.notify_all();
+    if (progress.joinable()) progress.join();
+
+    const double wall = now();
+    RunReport report = makeReport(wall);
+    try {
+        writeFileAtomically(mOptions.workDir / "metrics.json",
+                            metricsJson(report.summary, report.view()));
+    } catch (const std::exception&) {
+        if (mError.empty()) throw;
+    }
+    // Every node instance and queue is gone before the spill directory goes.
+    for (auto& n : mNodes) n.streams.clear();
+    std::error_code ec;
+    std::filesystem::remove_all(mSpillDir, ec);
+    if (!mError.empty()) throw RuntimeError(mError);
+    if (mOpenPairs != 0) throw RuntimeError("internal error: run ended with unfinished streams");
+    return report;
+}
+
+RunReport Scheduler::Impl::makeReport(double wallSeconds) {
+    RunReport report;
+    report.summary.wallSeconds = wallSeconds;
+    report.summary.peakRssBytes = currentPeakRssBytes();
+    report.summary.peakAccountedBytes = mBudget->peak();
+    report.summary.budgetBytes = mBudget->limit();
+    report.summary.memoryBytes = mOptions.memoryBytes;
+    report.summary.threads = mThreads;
+    report.summary.streams = mStreamCount;
+    for (auto& n : mNodes) {
+        n.metrics->peakAccountedBytes = mBudget->peakOf(n.index);
+        report.nodes.push_back(std::move(n.metrics));
+        n.metrics = std::make_unique<NodeMetrics>();
+    }
+    return report;
+}
+
+void Scheduler::Impl::failLocked(std::size_t node, const std::string& message) {
+    failLocked(nodeLabel(*mNodes[node].spec) + ": " + message);
+}
+
+void Scheduler::Impl::failLocked(const std::string& message) {
+    if (mError.empty()) mError = message;
+    mIsAborting = true;
+}
+
+void Scheduler::Impl::dispatchLocked() {
+    if (mIsAborting || mIsDone) return;
+    try {
+        while (mInflight < mThreads && tryDispatchOneLocked()) {
+        }
+        while (mInflight == 0 && !mIsAborting && mOpenPairs > 0) {
+            if (tryDispatchOneLocked()) {
+                while (mInflight < mThreads && tryDispatchOneLocked()) {
+                }
+                break;
+            }
+            if (!reliefSpillLocked()) {
+                failLocked(deadlockMessageLocked());
+                break;
+            }
+        }
+    } catch (const std::exception& e) {
+        failLocked(e.what());
+    }
+}
+
+bool Scheduler::Impl::tryDispatchOneLocked() {
+    for (std::size_t i : mServeOrder) {
+        NodeRuntime& n = mNodes[i];
+        for (std::uint32_t s = 0; s < mStreamCount; ++s) {
+            if (!n.streams[s].isActive || n.streams[s].isClosed) continue;
+            if (n.isSource ? trySourceJobLocked(n, s) : tryNodeJobLocked(n, s)) return true;
+        }
+    }
+    return false;
+}
+
+bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
+    StreamState& st = n.streams[s];
+    if (st.isExhausted || st.inflight > 0) return false;
+    if (!st.producer) {
+        // Only as many scans are open at once as there are threads: more would only add
+        // buffers and open files, not speed.
+        int producing = 0;
+        for (const auto& other : n.streams)
+            if (other.producer && !other.isExhausted) ++producing;
+        if (producing >= mThreads) return false;
+    }
+    Reservation memory =
+        Reservation::tryMake(*mBudget, st.chunkBound, ReservePriority::Source, n.index);
+    if (!memory.isValid()) return false;
+    spawn(Job{JobKind::Produce, n.index, s, {}, std::move(memory)});
+    return true;
+}
+
+bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
+    StreamState& st = n.streams[s];
+    if (!st.queue->isEmpty()) {
+        QueuedChunk& head = st.queue->front();
+        if (!head.isReady()) return false;
+        if (head.isSpilled()) {
+            if (st.isLoading) return false;
+            Reservation memory =
+                Reservation::tryMake(*mBudget, head.bytes, ReservePriority::Work, n.index);
+            if (!memory.isValid()) return false;
+            st.isLoading = true;
+            spawn(Job{JobKind::Load, n.index, s, {}, std::move(memory)});
+            return true;
+        }
+        const bool mayRun = n.concurrency == Concurrency::Serial ? st.inflight == 0
+                                                                 : (st.isOpened || st.inflight == 0);
+        if (!mayRun) return false;
+        if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
+        Chunk probe{head.stream, head.seq, head.payload};
+        Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe),
+                                                  ReservePriority::Work, n.index);
+        if (!memory.isValid()) return false;
+        QueuedChunk entry = st.queue->popFront();
+        n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
+        spawn(Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory)});
+        return true;
+    }
+    if (st.isUpstreamClosed && st.inflight == 0 && st.reorder.empty() && !st.isCloseDispatched) {
+        if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
+        st.isCloseDispatched = true;
+        spawn(Job{JobKind::Close, n.index, s, {}, {}});
+        return true;
+    }
+    return false;
+}
+
+bool Scheduler::Impl::reliefSpillLocked() {
+    // The fullest queue gives up its newest chunk: it is the one needed last.
+    EdgeBuffer* victim = nullptr;
+    std::uint64_t most = 0;
+    for (auto& n : mNodes)
+        for (auto& st : n.streams)
+            if (st.queue) {
+                std::uint64_t bytes = st.queue->inMemoryBytes();
+                if (bytes > most) {
+                    most = bytes;
+                    victim = st.queue.get();
+                }
+            }
+    return victim && victim->spillNewest() > 0;
+}
+
+std::string Scheduler::Impl::deadlockMessageLocked() const {
+    for (std::size_t i : mServeOrder) {
+        const NodeRuntime& n = mNodes[i];
+        for (const auto& st : n.streams) {
+            if (!st.isActive || st.isClosed) continue;
+            if (n.isSource && !st.isExhausted)
+                return nodeLabel(*n.spec) + ": memory budget too small: one chunk needs " +
+                       formatBytes(st.chunkBound) + " but sources may only fill " +
+                       formatBytes(mBudget->ceiling(ReservePriority::Source)) + " of the " +
+                       formatBytes(mBudget->limit()) +
+                       " accounted budget; raise --memory or lower tile_rows / tile_bytes";
+            if (!n.isSource && st.queue && !st.queue->isEmpty()) {
+                const QueuedChunk& head = st.queue->front();
+                return nodeLabel(*n.spec) + ": memory budget too small: a " +
+                       formatBytes(head.bytes) + " chunk and its working memory do not fit in the " +
+                       formatBytes(mBudget->limit()) + " accounted budget (" +
+                       formatBytes(mBudget->used()) +
+                       " in use); raise --memory or lower tile_rows / tile_bytes";
+            }
+        }
+    }
+    return "internal error: no job can run but the graph has not finished";
+}
+
+void Scheduler::Impl::spawn(Job job) {
+    ++mInflight;
+    ++mNodes[job.node].streams[job.stream].inflight;
+    auto shared = std::make_shared<Job>(std::move(job));
+    mGroup.run([this, shared] { execute(*shared); });
+}
+
+void Scheduler::Impl::execute(Job& job) {
+    NodeRuntime& n = mNodes[job.node];
+    std::vector<PendingSpill> pending;
+    try {
+        switch (job.kind) {
+        case JobKind::Produce: runProduce(job); break;
+        case JobKind::Load: runLoad(job); break;
+        case JobKind::Process: runProcess(job, pending); break;
+        case JobKind::Close: runClose(job); break;
+        }
+        writePendingSpills(pending);
+    } catch (const std::exception& e) {
+        std::lock_guard lock(mMutex);
+        failLocked(job.node, e.what());
+    }
+    job.memory.reset();
+    job.entry = QueuedChunk{};
+    std::lock_guard lock(mMutex);
+    --mInflight;
+    --n.streams[job.stream].inflight;
+    dispatchLocked();
+}
+
+void Scheduler::Impl::ensureOpened(NodeRuntime& n, StreamState& st) {
+    if (st.isOpened) return;
+    st.outInfo = st.op->open(st.inInfo, *n.context);
+    st.outInfo.id = st.inInfo.id;
+    std::lock_guard lock(mMutex);
+    st.isOpened = true;
+}
+
+void Scheduler::Impl::runProduce(Job& job) {
+    NodeRuntime& n = mNodes[job.node];
+    StreamState& st = n.streams[job.stream];
+    bool more = false;
+    {
+        BusyTimer timer(*n.metrics);
+        if (!st.producer) st.producer = n.source->openStream(st.outInfo, *n.context);
+        DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
+        more = st.producer->produce(emitter);
+        if (!more) st.producer.reset();
+    }
+    std::lock_guard lock(mMutex);
+    if (!more) {
+        st.isExhausted = true;
+        closeStreamLocked(job.node, job.stream);
+    }
+}
+
+void Scheduler::Impl::runLoad(Job& job) {
+    NodeRuntime& n = mNodes[job.node];
+    StreamState& st = n.streams[job.stream];
+    SpillBlockRef ref;
+    {
+        std::lock_guard lock(mMutex);
+        ref = *st.queue->front().block;
+    }
+    PayloadPtr payload = st.queue->readBlock(ref, mRegistry.codecs());
+    std::lock_guard lock(mMutex);
+    QueuedChunk& head = st.queue->front();
+    head.payload = std::move(payload);
+    head.block.reset();
+    head.memory = std::move(job.memory);
+    st.isLoading = false;
+}
+
+void Scheduler::Impl::runProcess(Job& job, std::vector<PendingSpill>& pending) {
+    NodeRuntime& n = mNodes[job.node];
+    StreamState& st = n.streams[job.stream];
+    Chunk chunk{job.stream, job.entry.seq, std::move(job.entry.payload)};
+    n.metrics->chunksIn += 1;
+    n.metrics->pointsIn += job.entry.points;
+    n.metrics->bytesIn += job.entry.bytes;
+    if (n.concurrency == Concurrency::Serial) {
+        BusyTimer timer(*n.metrics);
+        ensureOpened(n, st);
+        DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
+        st.op->process(chunk, emitter);
+        return;
+    }
+    CollectingEmitter emitter(*n.metrics);
+    {
+        BusyTimer timer(*n.metrics);
+        ensureOpened(n, st);
+        st.op->process(chunk, emitter);
+    }
+    chunk.payload.reset();
+    job.entry.memory.reset();
+    std::lock_guard lock(mMutex);
+    st.reorder.emplace(job.entry.seq, ReleasedOutputs{emitter.take(), std::move(job.memory)});
+    while (!st.reorder.empty() && st.reorder.begin()->first == st.nextReleaseSeq) {
+        ReleasedOutputs out = std::move(st.reorder.begin()->second);
+        st.reorder.erase(st.reorder.begin());
+        for (auto& payload : out.payloads) {
+            auto spills = deliverLocked(job.node, job.stream, std::move(payload), out.memory);
+            pending.insert(pending.end(), spills.begin(), spills.end());
+        }
+        ++st.nextReleaseSeq;
+    }
+}
+
+void Scheduler::Impl::runClose(Job& job) {
+    NodeRuntime& n = mNodes[job.node];
+    StreamState& st = n.streams[job.stream];
+    {
+        BusyTimer timer(*n.metrics);
+        ensureOpened(n, st);
+        DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
+        st.op->close(emitter);
+        st.op.reset();
+    }
+    std::lock_guard lock(mMutex);
+    closeStreamLocked(job.node, job.stream);
+}
+
+void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) {
+    NodeRuntime& n = mNodes[node];
+    StreamState& st = n.streams[stream];
+    st.isClosed = true;
+    n.metrics->streamsDone += 1;
+    for (std::size_t c : n.consumers) {
+        StreamState& cs = mNodes[c].streams[stream];
+        if (!cs.hasInInfo) {
+            cs.inInfo = st.outInfo;
+            cs.hasInInfo = true;
+        }
+        cs.isUpstreamClosed = true;
+    }
+    if (--mOpenPairs == 0) {
+        mIsDone = true;
+        mProgressWake.notify_all();
+    }
+}
+
+std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::uint32_t stream,
+                                                         PayloadPtr payload, Reservation& pool) {
+    NodeRuntime& n = mNodes[node];
+    StreamState& st = n.streams[stream];
+    const std::uint64_t seq = st.nextOutSeq++;
+    const std::uint64_t bytes = payload->bytes();
+    const std::uint64_t points = payload->points();
+    n.metrics->chunksOut += 1;
+    n.metrics->pointsOut += points;
+    n.metrics->bytesOut += bytes;
+    std::vector<PendingSpill> pending;
+    for (std::size_t c : n.consumers) {
+        StreamState& cs = mNodes[c].streams[stream];
+        if (!cs.hasInInfo) {
+            cs.inInfo = st.outInfo;
+            cs.hasInInfo = true;
+        }
+        QueuedChunk entry;
+        entry.stream = stream;
+        entry.seq = seq;
+        entry.bytes = bytes;
+        entry.points = points;
+        entry.enqueuedAt = now();
+        entry.memory = pool.bytes() >= bytes
+                           ? pool.split(bytes)
+                           : Reservation::tryMake(*mBudget, bytes, ReservePriority::Buffer, c);
+        if (entry.memory.isValid()) {
+            entry.memory.retag(c);
+            entry.payload = payload;
+        } else {
+            pending.push_back(PendingSpill{c, stream, seq, payload});
+        }
+        cs.queue->push(std::move(entry));
+    }
+    return pending;
+}
+
+void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
+    for (auto& p : pending) {
+        EdgeBuffer& queue = *mNodes[p.node].streams[p.stream].queue;
+        SpillBlockRef ref = queue.writeBlock(*p.payload, p.stream, p.seq);
+        p.payload.reset();
+        std::lock_guard lock(mMutex);
+        if (QueuedChunk* entry = queue.find(p.seq)) entry->block = ref;
+    }
+    pending.clear();
+}
+
+void Scheduler::Impl::emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload,
+                                 Reservation& pool) {
+    std::vector<PendingSpill> pending;
+    {
+        std::lock_guard lock(mMutex);
+        pending = deliverLocked(node, stream, std::move(payload), pool);
+    }
+    writePendingSpills(pending);
+    std::lock_guard lock(mMutex);
+    dispatchLocked();
+}
+
+std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {
+    static std::atomic<std::uint64_t> counter{0};
+    NodeRuntime& n = mNodes[node];
+    return std::make_unique<SpillingHoldBuffer>(
+        *mBudget, node, mRegistry.codecs(), mSpillDir,
+        "hold-" + n.spec->id + "-" + std::to_string(counter++), n.metrics->spill);
+}
+
+std::string Scheduler::Impl::progressText() const {
+    std::string text;
+    char line[256];
+    const double t = now();
+    double fraction = -1;
+    std::uint64_t expected = 0, produced = 0;
+    for (const auto& n : mNodes)
+        if (n.isSource && n.metrics->expectedChunks > 0) {
+            expected += n.metrics->expectedChunks;
+            produced += n.metrics->chunksOut;
+        }
+    if (expected > 0) fraction = std::min(1.0, double(produced) / double(expected));
+    std::string eta = "?";
+    if (fraction > 0.01) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.0f s", t / fraction - t);
+        eta = buf;
+    }
+    std::snprintf(line, sizeof line, "rangeflow: %.1f s  memory %s / %s  read %s  ETA %s\x1b[K\n", t,
+                  formatBytes(mBudget->used()).c_str(), formatBytes(mBudget->limit()).c_str(),
+                  fraction >= 0 ? (std::to_string(int(fraction * 100)) + "%").c_str() : "?",
+                  eta.c_str());
+    text += line;
+    for (const auto& n : mNodes) {
+        const auto& m = *n.metrics;
+        double points = double(std::max(m.pointsIn.load(), m.pointsOut.load()));
+        std::snprintf(line, sizeof line,
+                      "  %-14.14s %-12.12s %7llu in %7llu out %9.1f Mpts %7.1f Mpt/s spilled %s\x1b[K\n",
+                      n.spec->id.c_str(), n.spec->op.c_str(),
+                      static_cast<unsigned long long>(m.chunksIn.load()),
+                      static_cast<unsigned long long>(m.chunksOut.load()), points / 1e6,
+                      t > 0 ? points / t / 1e6 : 0.0, formatBytes(m.spill.spilledBytes).c_str());
+        text += line;
+    }
+    return text;
+}
+
+void Scheduler::Impl::progressLoop() {
+    std::ostream& out = *mOptions.progress;
+    std::size_t lines = 0;
+    std::unique_lock lock(mMutex);
+    while (true) {
+        bool finished = mIsDone || (mIsAborting && mInflight == 0);
+        std::string text = progressText();
+        lock.unlock();
+        if (lines > 0) out << "\x1b[" << lines << "A";
+        out << text << std::flush;
+        lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
+        lock.lock();
+        if (finished) break;
+        mProgressWake.wait_for(lock, std::chrono::milliseconds(500));
+    }
+}
+
+Scheduler::Scheduler(const GraphSpec& graph, const Registry& registry, RunOptions options)
+    : mImpl(std::make_unique<Impl>(graph, registry, std::move(options))) {}
+Scheduler::~Scheduler() = default;
+RunReport Scheduler::run() { return mImpl->run(); }
+
+} // namespace rf

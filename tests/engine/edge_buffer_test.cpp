@@ -1,1 +1,82 @@
-// placeholder
+/// @file
+/// @brief Spillable FIFOs: order is kept whether entries stay in memory or go to disk.
+#include "engine/edge_buffer.h"
+#include "engine/errors.h"
+#include "tests/support/fake_source.h"
+#include "tests/support/temp_dir.h"
+
+#include <catch2/catch.hpp>
+
+using namespace rf;
+using namespace rf::test;
+
+namespace {
+PayloadCodecs testCodecs() {
+    PayloadCodecs c;
+    c.add(kTestBlockKind, [](auto bytes) { return TestBlock::decode(bytes); });
+    return c;
+}
+PayloadPtr block(std::uint64_t index, std::size_t size) {
+    auto b = std::make_shared<TestBlock>();
+    b->index = index;
+    b->data.resize(size);
+    for (std::size_t k = 0; k < size; ++k) b->data[k] = patternByte(0, index, k);
+    return b;
+}
+} // namespace
+
+TEST_CASE("a hold buffer returns payloads in push order, spilling what the budget cannot hold",
+          "[engine][spill]") {
+    TempDir dir("rfedge");
+    const PayloadCodecs codecs = testCodecs();
+    const std::uint64_t limit = GENERATE(std::uint64_t{1} << 30, std::uint64_t{5000});
+    MemoryBudget budget(limit, 1);
+    SpillCounters counters;
+    {
+        SpillingHoldBuffer hold(budget, 0, codecs, dir.path(), "hold", counters);
+        for (std::uint64_t i = 0; i < 50; ++i) hold.push(block(i, 1000 + i));
+        CHECK(hold.size() == 50);
+        CHECK(budget.used() <= budget.ceiling(ReservePriority::Buffer));
+        for (std::uint64_t i = 0; i < 50; ++i) {
+            PayloadPtr p = hold.pop();
+            REQUIRE(p);
+            const auto& b = static_cast<const TestBlock&>(*p);
+            CHECK(b.index == i);
+            CHECK(b.data == static_cast<const TestBlock&>(*block(i, 1000 + i)).data);
+        }
+        CHECK(hold.pop() == nullptr);
+        CHECK(budget.used() == 0);
+    }
+    if (limit < 10000) {
+        CHECK(counters.spilledChunks > 0);
+        CHECK(counters.readBackBytes == counters.spilledBytes);
+    } else {
+        CHECK(counters.spilledChunks == 0);
+    }
+    CHECK(std::filesystem::is_empty(dir.path()));
+}
+
+TEST_CASE("relief spilling takes the newest in-memory entry and frees its reservation",
+          "[engine][spill]") {
+    TempDir dir("rfedge");
+    const PayloadCodecs codecs = testCodecs();
+    MemoryBudget budget(1 << 20, 1);
+    SpillCounters counters;
+    EdgeBuffer queue(dir.path(), "q", counters);
+    for (std::uint64_t i = 0; i < 3; ++i) {
+        QueuedChunk e;
+        e.seq = i;
+        e.payload = block(i, 500);
+        e.bytes = e.payload->bytes();
+        e.memory = Reservation::tryMake(budget, e.bytes, ReservePriority::Buffer, 0);
+        queue.push(std::move(e));
+    }
+    const std::uint64_t before = budget.used();
+    CHECK(queue.spillNewest() == block(2, 500)->bytes());
+    CHECK(budget.used() < before);
+    CHECK(queue.find(2)->isSpilled());
+    CHECK(queue.find(1)->isInMemory());
+    QueuedChunk last = std::move(*queue.find(2));
+    PayloadPtr back = queue.readBlock(*last.block, codecs);
+    CHECK(static_cast<const TestBlock&>(*back).index == 2);
+}

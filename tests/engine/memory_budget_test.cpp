@@ -1,1 +1,73 @@
-// placeholder
+/// @file
+/// @brief MemoryBudget and Reservation: limits per priority, RAII release, per-tag peaks.
+#include "engine/memory_budget.h"
+
+#include <catch2/catch.hpp>
+
+#include <thread>
+#include <vector>
+
+using namespace rf;
+
+TEST_CASE("reservations beyond a priority's share are refused and reserve nothing", "[engine][budget]") {
+    MemoryBudget budget(1000, 2);
+    CHECK(budget.ceiling(ReservePriority::Source) == 500);
+    CHECK(budget.ceiling(ReservePriority::Buffer) == 800);
+    CHECK(budget.ceiling(ReservePriority::Work) == 1000);
+    CHECK(budget.tryReserve(500, ReservePriority::Source, 0));
+    CHECK_FALSE(budget.tryReserve(1, ReservePriority::Source, 0));
+    CHECK(budget.tryReserve(300, ReservePriority::Buffer, 1));
+    CHECK_FALSE(budget.tryReserve(1, ReservePriority::Buffer, 1));
+    CHECK(budget.tryReserve(200, ReservePriority::Work, 1));
+    CHECK_FALSE(budget.tryReserve(1, ReservePriority::Work, 1));
+    CHECK(budget.used() == 1000);
+    budget.release(1000, 0);
+}
+
+TEST_CASE("a reservation gives its bytes back when it goes out of scope, split or shrunk", "[engine][budget]") {
+    MemoryBudget budget(100, 1);
+    {
+        Reservation r = Reservation::tryMake(budget, 60, ReservePriority::Work, 0);
+        REQUIRE(r.isValid());
+        Reservation part = r.split(20);
+        CHECK(r.bytes() == 40);
+        CHECK(part.bytes() == 20);
+        CHECK(budget.used() == 60);
+        r.shrinkTo(10);
+        CHECK(budget.used() == 30);
+        Reservation moved = std::move(part);
+        CHECK(budget.used() == 30);
+    }
+    CHECK(budget.used() == 0);
+    CHECK(budget.peak() == 60);
+    CHECK_FALSE(Reservation::tryMake(budget, 101, ReservePriority::Work, 0).isValid());
+    CHECK(budget.used() == 0);
+}
+
+TEST_CASE("per-tag use and peaks follow retagging", "[engine][budget]") {
+    MemoryBudget budget(100, 3);
+    Reservation r = Reservation::tryMake(budget, 30, ReservePriority::Work, 0);
+    r.retag(2);
+    CHECK(budget.usedBy(0) == 0);
+    CHECK(budget.usedBy(2) == 30);
+    CHECK(budget.peakOf(0) == 30);
+    CHECK(budget.peakOf(2) == 30);
+    r.reset();
+    CHECK(budget.usedBy(2) == 0);
+}
+
+TEST_CASE("concurrent reservations never push the total over the limit", "[engine][budget]") {
+    MemoryBudget budget(10'000, 2);
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t)
+        threads.emplace_back([&budget, t] {
+            for (int i = 0; i < 20'000; ++i) {
+                std::uint64_t bytes = static_cast<std::uint64_t>(1 + (i * 7 + t) % 900);
+                if (budget.tryReserve(bytes, ReservePriority::Work, static_cast<std::size_t>(t % 2)))
+                    budget.release(bytes, static_cast<std::size_t>(t % 2));
+            }
+        });
+    for (auto& t : threads) t.join();
+    CHECK(budget.used() == 0);
+    CHECK(budget.peak() <= 10'000);
+}

@@ -1,0 +1,104 @@
+/// @file
+/// @brief Spillable FIFOs: EdgeBuffer, the queue of chunks waiting for one (node, stream); and
+/// SpillingHoldBuffer, the engine's HoldBuffer for operator state. Both keep each entry either in
+/// memory (with its reservation) or on disk (a spill block), and hand entries out in order.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/memory_budget.h"
+#include "engine/operator.h"
+#include "engine/spill.h"
+
+#include <atomic>
+#include <deque>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+
+namespace rf {
+
+/// Counters a buffer adds its spill traffic to (owned by the node's metrics).
+struct SpillCounters {
+    std::atomic<std::uint64_t> spilledBytes{0};     ///< on-disk bytes written
+    std::atomic<std::uint64_t> spilledRawBytes{0};  ///< serialized bytes written
+    std::atomic<std::uint64_t> spilledChunks{0};
+    std::atomic<std::uint64_t> readBackBytes{0};    ///< on-disk bytes read back
+};
+
+/// One queued chunk. Exactly one of: in memory (payload set, memory valid), spilled (block set),
+/// or being spilled (neither yet: a writer outside the scheduler lock will complete it).
+struct QueuedChunk {
+    std::uint32_t stream = 0;
+    std::uint64_t seq = 0;
+    std::uint64_t bytes = 0;   ///< payload bytes (known even while on disk)
+    std::uint64_t points = 0;
+    double enqueuedAt = 0;     ///< seconds on the run clock, for wait-time metrics
+    PayloadPtr payload;
+    Reservation memory;
+    std::optional<SpillBlockRef> block;
+
+    bool isInMemory() const { return payload != nullptr; }
+    bool isSpilled() const { return block.has_value(); }
+    bool isReady() const { return isInMemory() || isSpilled(); }
+};
+
+/// The FIFO itself. Not thread-safe: the scheduler guards it with its lock. The spill file is
+/// created lazily, so queues that never spill never touch the disk.
+class EdgeBuffer {
+public:
+    EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters);
+
+    void push(QueuedChunk entry) { mEntries.push_back(std::move(entry)); }
+    bool isEmpty() const { return mEntries.empty(); }
+    std::size_t size() const { return mEntries.size(); }
+    QueuedChunk& front() { return mEntries.front(); }
+    QueuedChunk popFront();
+
+    /// The entry with this seq (for completing a spill that was written outside the lock).
+    QueuedChunk* find(std::uint64_t seq);
+
+    /// Bytes of entries held in memory.
+    std::uint64_t inMemoryBytes() const;
+
+    /// Spills the newest in-memory entry right away (relief when memory is short).
+    /// @return bytes released, 0 if nothing could be spilled.
+    std::uint64_t spillNewest();
+
+    /// Writes a payload as a spill block of this buffer (thread-safe; call outside the lock).
+    SpillBlockRef writeBlock(const Payload& payload, std::uint32_t stream, std::uint64_t seq);
+    /// Reads an entry's block back (thread-safe). @throw RuntimeError on a bad block.
+    PayloadPtr readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs);
+
+private:
+    SpillFile& spillFile();
+    std::filesystem::path mDir;
+    std::string mStem;
+    SpillCounters& mCounters;
+    std::once_flag mSpillOnce;
+    std::unique_ptr<SpillFile> mSpill;
+    std::deque<QueuedChunk> mEntries;
+};
+
+/// The HoldBuffer operators get from Context::makeHoldBuffer(). A push keeps the payload in
+/// memory when the budget's buffer share allows and writes it to disk otherwise, so holding more
+/// than the budget works (slowly) instead of failing.
+class SpillingHoldBuffer final : public HoldBuffer {
+public:
+    SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag, const PayloadCodecs& codecs,
+                       std::filesystem::path spillDir, std::string stem, SpillCounters& counters);
+
+    void push(PayloadPtr payload) override;
+    PayloadPtr pop() override;
+    std::size_t size() const override { return mBuffer.size(); }
+
+private:
+    MemoryBudget& mBudget;
+    std::size_t mTag;
+    const PayloadCodecs& mCodecs;
+    EdgeBuffer mBuffer;
+    std::uint64_t mNextSeq = 0;
+};
+
+} // namespace rf

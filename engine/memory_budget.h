@@ -1,0 +1,89 @@
+/// @file
+/// @brief The memory budget: every byte that grows with the data is reserved here first, so the
+/// accounted total can never exceed the limit. Reservations are tagged with the node that holds
+/// them, for per-node peaks in the metrics.
+#pragma once
+
+#include <atomic>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace rf {
+
+/// How far a reservation may fill the budget. Buffered data (queues, held state) stops at a
+/// fraction so that a job's working memory always finds room, and sources stop earlier still, so
+/// the graph drains instead of filling up: that is the backpressure.
+enum class ReservePriority {
+    Source,  ///< new data entering the graph: up to kSourceFraction of the limit
+    Buffer,  ///< data waiting in a queue or held by an operator: up to kBufferFraction
+    Work,    ///< a job's input and output while it runs: up to the whole limit
+};
+
+class MemoryBudget {
+public:
+    static constexpr double kSourceFraction = 0.5;
+    static constexpr double kBufferFraction = 0.8;
+
+    /// @param limitBytes accounted bytes allowed; @param tags number of per-node tags.
+    MemoryBudget(std::uint64_t limitBytes, std::size_t tags);
+
+    /// Reserves `bytes` for `tag` if the total stays within the priority's share.
+    /// @return false (and reserves nothing) otherwise. Thread-safe, lock-free.
+    bool tryReserve(std::uint64_t bytes, ReservePriority priority, std::size_t tag);
+    void release(std::uint64_t bytes, std::size_t tag);
+    /// Moves bytes already reserved from one tag to another (the total does not change).
+    void retag(std::uint64_t bytes, std::size_t from, std::size_t to);
+
+    std::uint64_t limit() const { return mLimit; }
+    std::uint64_t used() const { return mUsed.load(std::memory_order_relaxed); }
+    std::uint64_t peak() const { return mPeak.load(std::memory_order_relaxed); }
+    std::uint64_t peakOf(std::size_t tag) const;
+    std::uint64_t usedBy(std::size_t tag) const;
+    /// Bytes a priority may fill up to.
+    std::uint64_t ceiling(ReservePriority priority) const;
+
+private:
+    struct TagCounters {
+        std::atomic<std::uint64_t> used{0}, peak{0};
+    };
+    std::uint64_t mLimit;
+    std::atomic<std::uint64_t> mUsed{0}, mPeak{0};
+    std::unique_ptr<TagCounters[]> mTags;
+    std::size_t mTagCount;
+};
+
+/// RAII ownership of reserved bytes. Move-only; releases on destruction.
+class Reservation {
+public:
+    Reservation() = default;
+    /// Adopts bytes already reserved in `budget` under `tag`.
+    Reservation(MemoryBudget& budget, std::uint64_t bytes, std::size_t tag)
+        : mBudget(&budget), mBytes(bytes), mTag(tag) {}
+    /// Tries to reserve; an empty (invalid) reservation when it does not fit.
+    static Reservation tryMake(MemoryBudget& budget, std::uint64_t bytes, ReservePriority priority,
+                               std::size_t tag);
+    ~Reservation() { reset(); }
+    Reservation(Reservation&& other) noexcept { *this = std::move(other); }
+    Reservation& operator=(Reservation&& other) noexcept;
+    Reservation(const Reservation&) = delete;
+    Reservation& operator=(const Reservation&) = delete;
+
+    bool isValid() const { return mBudget != nullptr; }
+    std::uint64_t bytes() const { return mBytes; }
+    /// Gives back all but `keep` bytes (keep <= bytes()).
+    void shrinkTo(std::uint64_t keep);
+    /// Splits off `bytes` (<= bytes()) into a new reservation with the same tag.
+    Reservation split(std::uint64_t bytes);
+    void reset();
+    /// Attributes these bytes to another tag from now on (e.g. a chunk handed to its consumer).
+    void retag(std::size_t tag);
+
+private:
+    MemoryBudget* mBudget = nullptr;
+    std::uint64_t mBytes = 0;
+    std::size_t mTag = 0;
+};
+
+} // namespace rf

@@ -1,0 +1,59 @@
+/// @file
+/// @brief Per-node and per-run measurements: collected while a graph runs, written to
+/// `metrics.json` in the work directory and printed as a table at the end of a run.
+#pragma once
+
+#include "engine/edge_buffer.h"
+
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <mutex>
+#include <string>
+#include <vector>
+
+namespace rf {
+
+/// Live counters of one node; updated from worker threads.
+struct NodeMetrics {
+    std::string id, op;
+    std::atomic<std::uint64_t> chunksIn{0}, chunksOut{0};
+    std::atomic<std::uint64_t> pointsIn{0}, pointsOut{0};
+    std::atomic<std::uint64_t> bytesIn{0}, bytesOut{0};
+    std::atomic<std::uint64_t> busyNanos{0};   ///< time inside open/process/close/produce
+    std::atomic<std::uint64_t> waitNanos{0};   ///< time input chunks spent queued
+    std::atomic<std::uint64_t> streamsDone{0};
+    SpillCounters spill;                       ///< its input queues and hold buffers
+    std::uint64_t expectedChunks = 0;          ///< sources: for progress and ETA (0 = unknown)
+    std::uint64_t peakAccountedBytes = 0;      ///< filled in from the budget at the end
+
+    void addCounter(std::string_view name, std::uint64_t n);
+    std::map<std::string, std::uint64_t> counters() const;
+
+private:
+    mutable std::mutex mCounterMutex;
+    std::map<std::string, std::uint64_t> mCounters;
+};
+
+/// Whole-run figures.
+struct RunSummary {
+    double wallSeconds = 0;
+    std::uint64_t peakRssBytes = 0;
+    std::uint64_t peakAccountedBytes = 0;
+    std::uint64_t budgetBytes = 0;      ///< accounted limit
+    std::uint64_t memoryBytes = 0;      ///< what the user asked for (--memory)
+    int threads = 0;
+    std::uint32_t streams = 0;
+};
+
+/// Peak resident set of this process so far (bytes), from getrusage.
+std::uint64_t currentPeakRssBytes();
+
+/// metrics.json text: { "run": {...}, "nodes": [ {...}, ... ] } in graph order, deterministic
+/// key order. Figures (seconds, rates) vary between runs; counts do not.
+std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes);
+
+/// The end-of-run table: one row per node, then the run line.
+std::string metricsTable(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes);
+
+} // namespace rf

@@ -1,0 +1,73 @@
+/// @file
+/// @brief Runs a validated GraphSpec: chunks flow from sources through operators to sinks as
+/// tasks on oneTBB, every growing buffer reserved in a MemoryBudget and spilled to disk when the
+/// budget is short, and every edge kept in sequence order so outputs are deterministic.
+///
+/// Scheduling policy, in one place:
+/// - A job is one produce() of a source stream, one process() of one chunk, one close(), or the
+///   read-back of a spilled chunk. At most `threads` jobs run at once.
+/// - Nodes nearest the sinks are served first, so data drains before more is read.
+/// - Parallel operators take several chunks of a stream at once; their outputs are released in
+///   input order (a reorder buffer), then numbered. Serial operators get one chunk at a time.
+/// - Memory: a source only produces while the budget is under half full; queued and held chunks
+///   may fill 80%; a job's input and working bytes may use the rest. A chunk that finds no room
+///   goes to disk instead. When nothing can run, queued chunks are spilled until something can;
+///   if nothing is left to spill, the run fails with what it needed (the budget is too small).
+#pragma once
+
+#include "engine/graph.h"
+#include "engine/metrics.h"
+#include "engine/registry.h"
+
+#include <cstdint>
+#include <filesystem>
+#include <iosfwd>
+#include <memory>
+#include <vector>
+
+namespace rf {
+
+struct RunOptions {
+    std::uint64_t memoryBytes = 1ull << 30;  ///< whole process budget (--memory)
+    int threads = 0;                         ///< 0 = all cores this process may use
+    std::filesystem::path workDir = "rangeflow-work";
+    int tileRows = 0;                        ///< 0 = from tileBytes
+    std::uint64_t tileBytes = 4ull << 20;
+    std::ostream* progress = nullptr;        ///< live progress display (a TTY), or null
+};
+
+/// Bytes of --memory the engine accounts for chunks: 7/8 of it. The rest covers what is not
+/// data (code, thread stacks, compression contexts, allocator slack), so that a process given
+/// --memory M stays under a hard cap of M.
+std::uint64_t accountedBudgetFor(std::uint64_t memoryBytes);
+
+/// Makes large buffers come from (and go back to) the OS directly, so freed tiles do not linger
+/// in the heap as resident memory. Call once per process before running.
+void configureAllocatorForStreaming();
+
+struct RunReport {
+    RunSummary summary;
+    std::vector<std::unique_ptr<NodeMetrics>> nodes;  ///< graph order
+    std::vector<const NodeMetrics*> view() const;
+    const NodeMetrics* find(std::string_view id) const;
+};
+
+class Scheduler {
+public:
+    /// @param graph must have passed validateGraph.
+    Scheduler(const GraphSpec& graph, const Registry& registry, RunOptions options);
+    ~Scheduler();
+    Scheduler(const Scheduler&) = delete;
+    Scheduler& operator=(const Scheduler&) = delete;
+
+    /// Runs to completion; writes `metrics.json` in the work directory.
+    /// @throw RuntimeError "node 'id' (op): ..." (also wrapping input errors) on the first
+    /// failure, after in-flight jobs have finished; nothing further is started.
+    RunReport run();
+
+private:
+    class Impl;
+    std::unique_ptr<Impl> mImpl;
+};
+
+} // namespace rf

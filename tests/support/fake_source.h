@@ -1,0 +1,98 @@
+/// @file
+/// @brief Engine-level test kit: a payload that is just bytes, a source that makes streams of
+/// them with a known pattern, and small operators (parallel, serial, holding, expanding,
+/// failing) that exercise every scheduler path without any range-scan code.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/operator.h"
+#include "engine/registry.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace rf::test {
+
+inline constexpr ChunkKind kTestBlockKind = "test_block";
+
+/// A block of bytes tagged with where it came from.
+struct TestBlock final : Payload {
+    std::uint32_t stream = 0;
+    std::uint64_t index = 0;  ///< position in its stream as the source made it
+    std::vector<std::uint8_t> data;
+
+    ChunkKind kind() const override { return kTestBlockKind; }
+    std::size_t bytes() const override { return sizeof(TestBlock) + data.size(); }
+    std::uint64_t points() const override { return data.size(); }
+    void serialize(std::vector<std::byte>& out) const override;
+    static PayloadPtr decode(std::span<const std::byte> bytes);
+};
+
+/// Byte k of block `index` of stream `stream`: a pattern that differs per block and position.
+std::uint8_t patternByte(std::uint32_t stream, std::uint64_t index, std::size_t k);
+
+/// `fake_source`: params streams (Int), chunks (Int), chunk_bytes (Int). Stream s has `chunks`
+/// blocks of `chunk_bytes` bytes (block i of stream s is shorter by (i % 3) bytes, so sizes vary).
+class FakeSource final : public Source {
+public:
+    static OperatorSpec spec();
+    explicit FakeSource(const Params& params);
+    std::vector<StreamInfo> discover(Context& ctx) override;
+    std::size_t chunkBytesBound(const StreamInfo& stream, Context& ctx) const override;
+    std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) override;
+
+private:
+    std::int64_t mStreams, mChunks, mChunkBytes;
+};
+
+/// `test_add` (Parallel): adds `amount` to every byte.
+class TestAdd final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestAdd(const Params& params);
+    void process(const Chunk& in, Emitter& out) override;
+
+private:
+    int mAmount;
+};
+
+/// `test_expand` (Parallel): block i becomes i % 3 blocks (0, 1 or 2), each a copy with its
+/// copy number added to every byte: exercises reordering of a variable number of outputs.
+class TestExpand final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestExpand(const Params& params);
+    std::size_t workingBytes(const Chunk& in) const override { return 2 * in.bytes(); }
+    void process(const Chunk& in, Emitter& out) override;
+};
+
+/// `test_hold` (Serial): holds every block in a HoldBuffer and emits them at close, reversed
+/// byte order within each block (so the output proves it went through the buffer).
+class TestHold final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestHold(const Params& params);
+    StreamInfo open(const StreamInfo& in, Context& ctx) override;
+    std::size_t workingBytes(const Chunk&) const override { return 0; }
+    void process(const Chunk& in, Emitter& out) override;
+    void close(Emitter& out) override;
+
+private:
+    std::unique_ptr<HoldBuffer> mHeld;
+};
+
+/// `test_fail` (Parallel): throws std::runtime_error("boom at block N") on block `at`.
+class TestFail final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestFail(const Params& params);
+    void process(const Chunk& in, Emitter& out) override;
+
+private:
+    std::int64_t mAt;
+};
+
+/// Registers the codec, fake_source, the test operators and collect_sink.
+void registerTestOperators(Registry& registry);
+
+} // namespace rf::test
