@@ -36,7 +36,7 @@ std::uint64_t EdgeBuffer::inMemoryBytes() const {
 
 std::uint64_t EdgeBuffer::spillNewest() {
     for (auto it = mEntries.rbegin(); it != mEntries.rend(); ++it) {
-        if (!it->isInMemory()) continue;
+        if (!it->isInMemory() || it->pins > 0) continue;
         it->block = writeBlock(*it->payload, it->stream, it->seq);
         it->payload.reset();
         std::uint64_t freed = it->memory.bytes();
@@ -68,11 +68,32 @@ PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& 
 
 SpillingHoldBuffer::SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag,
                                        const PayloadCodecs& codecs, std::filesystem::path spillDir,
-                                       std::string stem, SpillCounters& counters)
+                                       std::string stem, SpillCounters& counters,
+                                       std::function<void(SpillingHoldBuffer*)> onDestroy)
     : mBudget(budget), mTag(tag), mCodecs(codecs),
-      mBuffer(std::move(spillDir), std::move(stem), counters) {}
+      mBuffer(std::move(spillDir), std::move(stem), counters), mOnDestroy(std::move(onDestroy)) {}
+
+SpillingHoldBuffer::~SpillingHoldBuffer() {
+    if (mOnDestroy) mOnDestroy(this);
+}
+
+std::size_t SpillingHoldBuffer::size() const {
+    std::lock_guard lock(mMutex);
+    return mBuffer.size();
+}
+
+std::uint64_t SpillingHoldBuffer::inMemoryBytes() const {
+    std::lock_guard lock(mMutex);
+    return mBuffer.inMemoryBytes();
+}
+
+std::uint64_t SpillingHoldBuffer::spillNewest() {
+    std::lock_guard lock(mMutex);
+    return mBuffer.spillNewest();
+}
 
 void SpillingHoldBuffer::push(PayloadPtr payload) {
+    std::lock_guard lock(mMutex);
     QueuedChunk entry;
     entry.seq = mNextSeq++;
     entry.bytes = payload->bytes();
@@ -87,6 +108,7 @@ void SpillingHoldBuffer::push(PayloadPtr payload) {
 }
 
 PayloadPtr SpillingHoldBuffer::pop() {
+    std::lock_guard lock(mMutex);
     if (mBuffer.isEmpty()) return nullptr;
     QueuedChunk entry = mBuffer.popFront();
     if (entry.isInMemory()) return std::move(entry.payload);

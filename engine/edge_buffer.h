@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 
@@ -35,6 +36,10 @@ struct QueuedChunk {
     std::uint64_t bytes = 0;   ///< payload bytes (known even while on disk)
     std::uint64_t points = 0;
     double enqueuedAt = 0;     ///< seconds on the run clock, for wait-time metrics
+    /// Row-band geometry (RowBand payloads only; rows == 0 otherwise), known even on disk.
+    std::int64_t firstRow = 0, gridRows = 0;
+    int rows = 0;
+    int pins = 0;              ///< running jobs that read this entry as halo context
     PayloadPtr payload;
     Reservation memory;
     std::optional<SpillBlockRef> block;
@@ -54,6 +59,7 @@ public:
     bool isEmpty() const { return mEntries.empty(); }
     std::size_t size() const { return mEntries.size(); }
     QueuedChunk& front() { return mEntries.front(); }
+    QueuedChunk& at(std::size_t i) { return mEntries[i]; }
     QueuedChunk popFront();
 
     /// The entry with this seq (for completing a spill that was written outside the lock).
@@ -62,7 +68,7 @@ public:
     /// Bytes of entries held in memory.
     std::uint64_t inMemoryBytes() const;
 
-    /// Spills the newest in-memory entry right away (relief when memory is short).
+    /// Spills the newest in-memory, unpinned entry right away (relief when memory is short).
     /// @return bytes released, 0 if nothing could be spilled.
     std::uint64_t spillNewest();
 
@@ -83,22 +89,32 @@ private:
 
 /// The HoldBuffer operators get from Context::makeHoldBuffer(). A push keeps the payload in
 /// memory when the budget's buffer share allows and writes it to disk otherwise, so holding more
-/// than the budget works (slowly) instead of failing.
+/// than the budget works (slowly) instead of failing. The engine may also spill held payloads
+/// while the operator works (relief), so every method takes the buffer's own lock.
 class SpillingHoldBuffer final : public HoldBuffer {
 public:
+    /// `onDestroy` runs first thing in the destructor (the engine forgets the buffer there).
     SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag, const PayloadCodecs& codecs,
-                       std::filesystem::path spillDir, std::string stem, SpillCounters& counters);
+                       std::filesystem::path spillDir, std::string stem, SpillCounters& counters,
+                       std::function<void(SpillingHoldBuffer*)> onDestroy = {});
+    ~SpillingHoldBuffer() override;
 
     void push(PayloadPtr payload) override;
     PayloadPtr pop() override;
-    std::size_t size() const override { return mBuffer.size(); }
+    std::size_t size() const override;
+
+    std::uint64_t inMemoryBytes() const;
+    /// Relief: spills the newest held payload that is in memory. @return bytes released.
+    std::uint64_t spillNewest();
 
 private:
     MemoryBudget& mBudget;
     std::size_t mTag;
     const PayloadCodecs& mCodecs;
+    mutable std::mutex mMutex;
     EdgeBuffer mBuffer;
     std::uint64_t mNextSeq = 0;
+    std::function<void(SpillingHoldBuffer*)> mOnDestroy;
 };
 
 } // namespace rf

@@ -18,6 +18,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
+#include <deque>
 #include <map>
 #include <mutex>
 #include <ostream>
@@ -76,7 +77,10 @@ struct StreamState {
     bool isUpstreamClosed = false;
     bool isCloseDispatched = false;
     bool isClosed = false;
-    bool isLoading = false;        ///< a read-back of the queue head is running
+    bool isLoading = false;        ///< a read-back of a queued chunk is running
+    int haloRows = -1;             ///< the operator's haloRows(), once it exists
+    /// Row bands already dispatched, kept as the context above the next ones (halo operators).
+    std::deque<QueuedChunk> above;
     int inflight = 0;
     std::unique_ptr<EdgeBuffer> queue;
     std::uint64_t nextReleaseSeq = 0;
@@ -105,8 +109,10 @@ struct Job {
     JobKind kind;
     std::size_t node;
     std::uint32_t stream;
-    QueuedChunk entry;   ///< Process: the input
+    QueuedChunk entry;   ///< Process: the input; Load: only its seq
     Reservation memory;  ///< Produce/Process: room for what it emits; Load: room for the chunk
+    std::vector<PayloadPtr> above, below;  ///< Process with halo: neighbouring row bands
+    std::vector<std::uint64_t> pinned;     ///< seqs of queued entries read as `below`
 };
 
 std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" + spec.op + ")"; }
@@ -131,6 +137,7 @@ private:
     bool tryDispatchOneLocked();
     bool trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
     bool tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
+    bool tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
     bool reliefSpillLocked();
     void spawn(Job job);
     void execute(Job& job);
@@ -159,6 +166,7 @@ private:
     std::vector<NodeRuntime> mNodes;
     std::vector<std::size_t> mServeOrder;  ///< deepest nodes first
     std::uint32_t mStreamCount = 0;
+    std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
 
     mutable std::mutex mMutex;
     std::condition_variable mProgressWake;
@@ -438,7 +446,7 @@ bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
     Reservation memory =
         Reservation::tryMake(*mBudget, st.chunkBound, ReservePriority::Source, n.index);
     if (!memory.isValid()) return false;
-    spawn(Job{JobKind::Produce, n.index, s, {}, std::move(memory)});
+    spawn(Job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}});
     return true;
 }
 
@@ -447,40 +455,93 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
     if (!st.queue->isEmpty()) {
         QueuedChunk& head = st.queue->front();
         if (!head.isReady()) return false;
-        if (head.isSpilled()) {
-            if (st.isLoading) return false;
-            Reservation memory =
-                Reservation::tryMake(*mBudget, head.bytes, ReservePriority::Work, n.index);
-            if (!memory.isValid()) return false;
-            st.isLoading = true;
-            spawn(Job{JobKind::Load, n.index, s, {}, std::move(memory)});
-            return true;
-        }
+        if (head.isSpilled()) return tryLoadLocked(n, s, head);
         const bool mayRun = n.concurrency == Concurrency::Serial ? st.inflight == 0
                                                                  : (st.isOpened || st.inflight == 0);
         if (!mayRun) return false;
-        if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
+        if (!st.op) {
+            st.op = n.entry->makeOperator(n.spec->params);
+            st.haloRows = st.op->haloRows();
+        }
+        Job job{JobKind::Process, n.index, s, {}, {}, {}, {}, {}};
+        std::uint64_t haloBytes = 0;
+        if (st.haloRows > 0) {
+            if (head.rows == 0)
+                throw RuntimeError(nodeLabel(*n.spec) + ": needs " + std::to_string(st.haloRows) +
+                                   " halo rows but its input chunks are not row bands");
+            // Below: enough following bands to cover the halo, or the grid's last row, or the
+            // end of the stream.
+            int rowsBelow = 0;
+            bool hasEnough = head.firstRow + head.rows >= head.gridRows;
+            for (std::size_t i = 1; i < st.queue->size() && !hasEnough; ++i) {
+                QueuedChunk& next = st.queue->at(i);
+                if (!next.isReady()) return false;
+                if (next.isSpilled()) return tryLoadLocked(n, s, next);
+                job.below.push_back(next.payload);
+                job.pinned.push_back(next.seq);
+                haloBytes += next.bytes;
+                rowsBelow += next.rows;
+                hasEnough = rowsBelow >= st.haloRows || next.firstRow + next.rows >= next.gridRows;
+            }
+            if (!hasEnough && !st.isUpstreamClosed) return false;
+            for (const auto& a : st.above) {
+                job.above.push_back(a.payload);
+                haloBytes += a.bytes;
+            }
+        }
         Chunk probe{head.stream, head.seq, head.payload};
-        Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe),
+        Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe) + haloBytes,
                                                   ReservePriority::Work, n.index);
         if (!memory.isValid()) return false;
+        job.memory = std::move(memory);
         QueuedChunk entry = st.queue->popFront();
         n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
-        spawn(Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory)});
+        for (std::uint64_t seq : job.pinned) st.queue->find(seq)->pins += 1;
+        if (st.haloRows > 0) {
+            // The band stays, accounted, as context for the bands after it.
+            QueuedChunk kept;
+            kept.payload = entry.payload;
+            kept.bytes = entry.bytes;
+            kept.rows = entry.rows;
+            kept.memory = std::move(entry.memory);
+            st.above.push_back(std::move(kept));
+            int rowsKept = 0;
+            for (const auto& a : st.above) rowsKept += a.rows;
+            while (st.above.size() > 1 && rowsKept - st.above.front().rows >= st.haloRows) {
+                rowsKept -= st.above.front().rows;
+                st.above.pop_front();
+            }
+        }
+        job.entry = std::move(entry);
+        spawn(std::move(job));
         return true;
     }
     if (st.isUpstreamClosed && st.inflight == 0 && st.reorder.empty() && !st.isCloseDispatched) {
         if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
+        st.above.clear();
         st.isCloseDispatched = true;
-        spawn(Job{JobKind::Close, n.index, s, {}, {}});
+        spawn(Job{JobKind::Close, n.index, s, {}, {}, {}, {}, {}});
         return true;
     }
     return false;
 }
 
+bool Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
+    StreamState& st = n.streams[s];
+    if (st.isLoading) return false;
+    Reservation memory = Reservation::tryMake(*mBudget, entry.bytes, ReservePriority::Work, n.index);
+    if (!memory.isValid()) return false;
+    st.isLoading = true;
+    QueuedChunk which;
+    which.seq = entry.seq;
+    spawn(Job{JobKind::Load, n.index, s, std::move(which), std::move(memory), {}, {}, {}});
+    return true;
+}
+
 bool Scheduler::Impl::reliefSpillLocked() {
-    // The fullest queue gives up its newest chunk: it is the one needed last.
-    EdgeBuffer* victim = nullptr;
+    // The fullest buffer gives up its newest chunk: it is the one needed last.
+    EdgeBuffer* queue = nullptr;
+    SpillingHoldBuffer* hold = nullptr;
     std::uint64_t most = 0;
     for (auto& n : mNodes)
         for (auto& st : n.streams)
@@ -488,10 +549,19 @@ bool Scheduler::Impl::reliefSpillLocked() {
                 std::uint64_t bytes = st.queue->inMemoryBytes();
                 if (bytes > most) {
                     most = bytes;
-                    victim = st.queue.get();
+                    queue = st.queue.get();
                 }
             }
-    return victim && victim->spillNewest() > 0;
+    for (SpillingHoldBuffer* h : mHolds) {
+        std::uint64_t bytes = h->inMemoryBytes();
+        if (bytes > most) {
+            most = bytes;
+            hold = h;
+            queue = nullptr;
+        }
+    }
+    if (hold) return hold->spillNewest() > 0;
+    return queue && queue->spillNewest() > 0;
 }
 
 std::string Scheduler::Impl::deadlockMessageLocked() const {
@@ -542,7 +612,11 @@ void Scheduler::Impl::execute(Job& job) {
     }
     job.memory.reset();
     job.entry = QueuedChunk{};
+    job.above.clear();
+    job.below.clear();
     std::lock_guard lock(mMutex);
+    for (std::uint64_t seq : job.pinned)
+        if (QueuedChunk* e = n.streams[job.stream].queue->find(seq)) e->pins -= 1;
     --mInflight;
     --n.streams[job.stream].inflight;
     dispatchLocked();
@@ -580,14 +654,22 @@ void Scheduler::Impl::runLoad(Job& job) {
     SpillBlockRef ref;
     {
         std::lock_guard lock(mMutex);
-        ref = *st.queue->front().block;
+        ref = *st.queue->find(job.entry.seq)->block;
     }
-    PayloadPtr payload = st.queue->readBlock(ref, mRegistry.codecs());
+    PayloadPtr payload;
+    try {
+        payload = st.queue->readBlock(ref, mRegistry.codecs());
+    } catch (...) {
+        std::lock_guard lock(mMutex);
+        st.isLoading = false;
+        throw;
+    }
     std::lock_guard lock(mMutex);
-    QueuedChunk& head = st.queue->front();
-    head.payload = std::move(payload);
-    head.block.reset();
-    head.memory = std::move(job.memory);
+    QueuedChunk& entry = *st.queue->find(job.entry.seq);
+    entry.payload = std::move(payload);
+    entry.block.reset();
+    entry.memory = std::move(job.memory);
+    entry.memory.retag(job.node);
     st.isLoading = false;
 }
 
@@ -595,6 +677,14 @@ void Scheduler::Impl::runProcess(Job& job, std::vector<PendingSpill>& pending) {
     NodeRuntime& n = mNodes[job.node];
     StreamState& st = n.streams[job.stream];
     Chunk chunk{job.stream, job.entry.seq, std::move(job.entry.payload)};
+    if (st.haloRows > 0) {
+        std::vector<const Payload*> above, below;
+        for (const auto& p : job.above) above.push_back(p.get());
+        for (const auto& p : job.below) below.push_back(p.get());
+        chunk.payload = dynamic_cast<const RowBand&>(*chunk.payload).withHalo(above, below, st.haloRows);
+        job.above.clear();
+        job.below.clear();
+    }
     n.metrics->chunksIn += 1;
     n.metrics->pointsIn += job.entry.points;
     n.metrics->bytesIn += job.entry.bytes;
@@ -682,6 +772,11 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
         entry.bytes = bytes;
         entry.points = points;
         entry.enqueuedAt = now();
+        if (const auto* band = dynamic_cast<const RowBand*>(payload.get())) {
+            entry.firstRow = band->firstRow();
+            entry.rows = band->rowCount();
+            entry.gridRows = band->gridRows();
+        }
         entry.memory = pool.bytes() >= bytes
                            ? pool.split(bytes)
                            : Reservation::tryMake(*mBudget, bytes, ReservePriority::Buffer, c);
@@ -722,9 +817,16 @@ void Scheduler::Impl::emitDirect(std::size_t node, std::uint32_t stream, Payload
 std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {
     static std::atomic<std::uint64_t> counter{0};
     NodeRuntime& n = mNodes[node];
-    return std::make_unique<SpillingHoldBuffer>(
+    auto hold = std::make_unique<SpillingHoldBuffer>(
         *mBudget, node, mRegistry.codecs(), mSpillDir,
-        "hold-" + n.spec->id + "-" + std::to_string(counter++), n.metrics->spill);
+        "hold-" + n.spec->id + "-" + std::to_string(counter++), n.metrics->spill,
+        [this](SpillingHoldBuffer* gone) {
+            std::lock_guard lock(mMutex);
+            std::erase(mHolds, gone);
+        });
+    std::lock_guard lock(mMutex);
+    mHolds.push_back(hold.get());
+    return hold;
 }
 
 std::string Scheduler::Impl::progressText() const {

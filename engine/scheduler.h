@@ -65,8 +65,9 @@ public:
     /// failure, after in-flight jobs have finished; nothing further is started.
     RunReport run();
 
+    class Impl;  ///< the implementation; public so that its helpers in scheduler.cpp can name it
+
 private:
-    class Impl;
     std::unique_ptr<Impl> mImpl;
 };
 

@@ -208,3 +208,29 @@ TEST_CASE("metrics count chunks, points and bytes per node", "[engine][metrics]"
     CHECK(expand->pointsIn == 100 * 9 - 9);  // sizes 100, 99, 98 repeating
     CHECK(out.report.find("sink")->chunksIn == 9);
 }
+
+TEST_CASE("halo rows come from the neighbouring bands: streaming equals the in-core window sum "
+          "for band rows {1,3,7} x halo {1,2,5} x threads {1,2}",
+          "[engine][halo]") {
+    const int bandRows = GENERATE(1, 3, 7);
+    const int halo = GENERATE(1, 2, 5);
+    const int threads = GENERATE(1, 2);
+    const std::uint64_t memory = GENERATE(std::uint64_t{1} << 30, std::uint64_t{8} << 10);
+    const std::string key = uniqueKey();
+    auto out = runGraph({node("src", "fake_bands", {},
+                              {{"streams", std::int64_t{2}}, {"rows", std::int64_t{23}},
+                               {"width", std::int64_t{5}}, {"band_rows", std::int64_t{bandRows}}}),
+                         node("sum", "test_window_sum", {"src"}, {{"halo", std::int64_t{halo}}}),
+                         node("sink", "collect_bands", {"sum"}, {{"key", key}})},
+                        key, threads, memory);
+    for (std::uint32_t s = 0; s < 2; ++s) {
+        std::vector<std::uint8_t> streamed;
+        for (const auto& bytes : out.collected.byStream[s]) {
+            auto band = TestBand::decode(bytes);
+            const auto& b = static_cast<const TestBand&>(*band);
+            streamed.insert(streamed.end(), b.data.begin(), b.data.end());
+        }
+        CHECK(streamed == windowSumReference(s, 23, 5, halo));
+    }
+    CHECK(out.report.summary.peakAccountedBytes <= out.report.summary.budgetBytes);
+}

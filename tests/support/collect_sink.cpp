@@ -25,6 +25,13 @@ OperatorSpec CollectSink::spec() {
             Concurrency::Serial};
 }
 
+OperatorSpec CollectBandSink::spec() {
+    OperatorSpec s = CollectSink::spec();
+    s.op = "collect_bands";
+    s.inputs = {{"in", "test_band"}};
+    return s;
+}
+
 CollectSink::CollectSink(const Params& params) : mKey(params.getString("key")) {}
 
 StreamInfo CollectSink::open(const StreamInfo& in, Context&) {

@@ -37,4 +37,18 @@ private:
     std::uint32_t mStream = 0;
 };
 
+/// `collect_bands`: the same sink for test_band chunks.
+class CollectBandSink final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit CollectBandSink(const Params& params) : mSink(params) {}
+    StreamInfo open(const StreamInfo& in, Context& ctx) override { return mSink.open(in, ctx); }
+    std::size_t workingBytes(const Chunk&) const override { return 0; }
+    void process(const Chunk& in, Emitter& out) override { mSink.process(in, out); }
+    void close(Emitter& out) override { mSink.close(out); }
+
+private:
+    CollectSink mSink;
+};
+
 } // namespace rf::test

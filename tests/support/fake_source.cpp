@@ -161,14 +161,183 @@ void TestFail::process(const Chunk& in, Emitter& out) {
     out.emit(in.payload);
 }
 
+void TestBand::serialize(std::vector<std::byte>& out) const {
+    ByteWriter w(out);
+    w.u64(static_cast<std::uint64_t>(first));
+    w.u64(static_cast<std::uint64_t>(grid));
+    w.u32(static_cast<std::uint32_t>(rows));
+    w.u32(static_cast<std::uint32_t>(haloAbove));
+    w.u32(static_cast<std::uint32_t>(haloBelow));
+    w.u32(static_cast<std::uint32_t>(width));
+    w.u64(data.size());
+    w.raw(data.data(), data.size());
+}
+
+PayloadPtr TestBand::decode(std::span<const std::byte> bytes) {
+    ByteReader r(bytes);
+    auto b = std::make_shared<TestBand>();
+    b->first = static_cast<std::int64_t>(r.u64());
+    b->grid = static_cast<std::int64_t>(r.u64());
+    b->rows = static_cast<int>(r.u32());
+    b->haloAbove = static_cast<int>(r.u32());
+    b->haloBelow = static_cast<int>(r.u32());
+    b->width = static_cast<int>(r.u32());
+    b->data.resize(r.u64());
+    r.raw(b->data.data(), b->data.size());
+    return b;
+}
+
+PayloadPtr TestBand::withHalo(const std::vector<const Payload*>& above,
+                              const std::vector<const Payload*>& below, int halo) const {
+    // Gather own rows of the neighbours, nearest last above and nearest first below.
+    std::vector<std::vector<std::uint8_t>> up, down;
+    for (auto it = above.rbegin(); it != above.rend() && int(up.size()) < halo; ++it) {
+        const auto& b = static_cast<const TestBand&>(**it);
+        for (int r = b.rows - 1; r >= 0 && int(up.size()) < halo; --r) {
+            auto start = b.data.begin() + (b.haloAbove + r) * b.width;
+            up.emplace_back(start, start + b.width);
+        }
+    }
+    for (auto* p : below) {
+        const auto& b = static_cast<const TestBand&>(*p);
+        for (int r = 0; r < b.rows && int(down.size()) < halo; ++r) {
+            auto start = b.data.begin() + (b.haloAbove + r) * b.width;
+            down.emplace_back(start, start + b.width);
+        }
+    }
+    auto out = std::make_shared<TestBand>();
+    out->first = first;
+    out->grid = grid;
+    out->rows = rows;
+    out->width = width;
+    out->haloAbove = static_cast<int>(up.size());
+    out->haloBelow = static_cast<int>(down.size());
+    for (auto it = up.rbegin(); it != up.rend(); ++it) out->data.insert(out->data.end(), it->begin(), it->end());
+    auto own = data.begin() + haloAbove * width;
+    out->data.insert(out->data.end(), own, own + rows * width);
+    for (auto& d : down) out->data.insert(out->data.end(), d.begin(), d.end());
+    return out;
+}
+
+std::uint8_t bandByte(std::uint32_t stream, std::int64_t row, int column) {
+    return static_cast<std::uint8_t>((row * 37 + column * 11 + stream * 101 + (row * column) % 7) & 0xff);
+}
+
+OperatorSpec FakeBands::spec() {
+    return {"fake_bands",
+            "test source of row bands",
+            {},
+            {{"bands", kTestBandKind}},
+            {{"streams", ParamType::Int, ParamValue{std::int64_t{1}}, "", "streams", 1, 100, {}},
+             {"rows", ParamType::Int, ParamValue{std::int64_t{20}}, "", "grid rows", 0, 1e6, {}},
+             {"width", ParamType::Int, ParamValue{std::int64_t{8}}, "", "grid width", 1, 1e6, {}},
+             {"band_rows", ParamType::Int, ParamValue{std::int64_t{3}}, "", "rows per band", 1, 1e6, {}}},
+            Concurrency::Serial};
+}
+
+FakeBands::FakeBands(const Params& p)
+    : mStreams(p.getInt("streams")), mRows(p.getInt("rows")), mWidth(p.getInt("width")),
+      mBandRows(p.getInt("band_rows")) {}
+
+std::vector<StreamInfo> FakeBands::discover(Context&) {
+    std::vector<StreamInfo> out;
+    for (std::int64_t s = 0; s < mStreams; ++s) {
+        StreamInfo info;
+        info.name = "bands" + std::to_string(s);
+        out.push_back(info);
+    }
+    return out;
+}
+
+std::size_t FakeBands::chunkBytesBound(const StreamInfo&, Context&) const {
+    return sizeof(TestBand) + static_cast<std::size_t>(mBandRows * mWidth);
+}
+
+namespace {
+class BandProducer final : public StreamProducer {
+public:
+    BandProducer(std::uint32_t stream, std::int64_t rows, std::int64_t width, std::int64_t bandRows)
+        : mStream(stream), mRows(rows), mWidth(width), mBandRows(bandRows) {}
+    bool produce(Emitter& out) override {
+        if (mNext >= mRows) return false;
+        auto b = std::make_shared<TestBand>();
+        b->first = mNext;
+        b->grid = mRows;
+        b->rows = static_cast<int>(std::min(mBandRows, mRows - mNext));
+        b->width = static_cast<int>(mWidth);
+        for (int r = 0; r < b->rows; ++r)
+            for (int c = 0; c < b->width; ++c) b->data.push_back(bandByte(mStream, mNext + r, c));
+        mNext += b->rows;
+        out.emit(std::move(b));
+        return mNext < mRows;
+    }
+
+private:
+    std::uint32_t mStream;
+    std::int64_t mRows, mWidth, mBandRows, mNext = 0;
+};
+} // namespace
+
+std::unique_ptr<StreamProducer> FakeBands::openStream(const StreamInfo& stream, Context&) {
+    return std::make_unique<BandProducer>(stream.id, mRows, mWidth, mBandRows);
+}
+
+OperatorSpec TestWindowSum::spec() {
+    return {"test_window_sum",
+            "per column, sum of rows r-halo..r+halo",
+            {{"in", kTestBandKind}},
+            {{"out", kTestBandKind}},
+            {{"halo", ParamType::Int, ParamValue{std::int64_t{1}}, "", "rows", 0, 100, {}}},
+            Concurrency::Parallel};
+}
+
+TestWindowSum::TestWindowSum(const Params& p) : mHalo(static_cast<int>(p.getInt("halo"))) {}
+
+void TestWindowSum::process(const Chunk& in, Emitter& out) {
+    const auto& b = in.as<TestBand>();
+    auto o = std::make_shared<TestBand>();
+    o->first = b.first;
+    o->grid = b.grid;
+    o->rows = b.rows;
+    o->width = b.width;
+    const int stored = b.haloAbove + b.rows + b.haloBelow;
+    for (int r = 0; r < b.rows; ++r)
+        for (int c = 0; c < b.width; ++c) {
+            unsigned sum = 0;
+            for (int k = -mHalo; k <= mHalo; ++k) {
+                int sr = b.haloAbove + r + k;
+                if (sr >= 0 && sr < stored) sum += b.data[static_cast<std::size_t>(sr * b.width + c)];
+            }
+            o->data.push_back(static_cast<std::uint8_t>(sum & 0xff));
+        }
+    out.emit(std::move(o));
+}
+
+std::vector<std::uint8_t> windowSumReference(std::uint32_t stream, std::int64_t rows, int width,
+                                             int halo) {
+    std::vector<std::uint8_t> out;
+    for (std::int64_t r = 0; r < rows; ++r)
+        for (int c = 0; c < width; ++c) {
+            unsigned sum = 0;
+            for (std::int64_t k = std::max<std::int64_t>(0, r - halo); k <= std::min(rows - 1, r + halo); ++k)
+                sum += bandByte(stream, k, c);
+            out.push_back(static_cast<std::uint8_t>(sum & 0xff));
+        }
+    return out;
+}
+
 void registerTestOperators(Registry& registry) {
     registry.codecs().add(kTestBlockKind, [](auto bytes) { return TestBlock::decode(bytes); });
+    registry.codecs().add(kTestBandKind, [](auto bytes) { return TestBand::decode(bytes); });
+    registry.add<FakeBands>();
+    registry.add<TestWindowSum>();
     registry.add<FakeSource>();
     registry.add<TestAdd>();
     registry.add<TestExpand>();
     registry.add<TestHold>();
     registry.add<TestFail>();
     registry.add<CollectSink>();
+    registry.add<CollectBandSink>();
 }
 
 } // namespace rf::test

@@ -28,6 +28,60 @@ struct TestBlock final : Payload {
     static PayloadPtr decode(std::span<const std::byte> bytes);
 };
 
+inline constexpr ChunkKind kTestBandKind = "test_band";
+
+/// A band of rows of a `gridRows` × `width` grid of bytes, optionally with halo rows.
+struct TestBand final : Payload, RowBand {
+    std::int64_t first = 0, grid = 0;
+    int rows = 0, haloAbove = 0, haloBelow = 0, width = 0;
+    std::vector<std::uint8_t> data;  ///< (haloAbove + rows + haloBelow) * width
+
+    ChunkKind kind() const override { return kTestBandKind; }
+    std::size_t bytes() const override { return sizeof(TestBand) + data.size(); }
+    std::uint64_t points() const override { return static_cast<std::uint64_t>(rows) * width; }
+    void serialize(std::vector<std::byte>& out) const override;
+    static PayloadPtr decode(std::span<const std::byte> bytes);
+    std::int64_t firstRow() const override { return first; }
+    int rowCount() const override { return rows; }
+    std::int64_t gridRows() const override { return grid; }
+    PayloadPtr withHalo(const std::vector<const Payload*>& above,
+                        const std::vector<const Payload*>& below, int halo) const override;
+};
+
+/// Value of grid cell (row, column) of stream s in `fake_bands`.
+std::uint8_t bandByte(std::uint32_t stream, std::int64_t row, int column);
+
+/// `fake_bands`: params streams, rows (grid rows), width, band_rows. Emits TestBand chunks.
+class FakeBands final : public Source {
+public:
+    static OperatorSpec spec();
+    explicit FakeBands(const Params& params);
+    std::vector<StreamInfo> discover(Context& ctx) override;
+    std::size_t chunkBytesBound(const StreamInfo& stream, Context& ctx) const override;
+    std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) override;
+
+private:
+    std::int64_t mStreams, mRows, mWidth, mBandRows;
+};
+
+/// `test_window_sum` (Parallel, haloRows = `halo`): own row r becomes, per column, the sum mod
+/// 256 of rows r-halo..r+halo that exist in the grid. Its output equals windowSumReference only if
+/// the engine supplied exactly the right halo rows.
+class TestWindowSum final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestWindowSum(const Params& params);
+    int haloRows() const override { return mHalo; }
+    void process(const Chunk& in, Emitter& out) override;
+
+private:
+    int mHalo;
+};
+
+/// The in-core reference of test_window_sum over a whole grid of fake_bands: row-major bytes.
+std::vector<std::uint8_t> windowSumReference(std::uint32_t stream, std::int64_t rows, int width,
+                                             int halo);
+
 /// Byte k of block `index` of stream `stream`: a pattern that differs per block and position.
 std::uint8_t patternByte(std::uint32_t stream, std::uint64_t index, std::size_t k);
 
