@@ -1,11 +1,16 @@
 add_library(rangeflow_operators STATIC
+    adjust_frame.cpp
     all_operators.cpp
     barrier.cpp
+    filter.cpp
     read_pfm.cpp
+    read_ptx.cpp
     subsample.cpp
     transform.cpp
     write_pfm.cpp
+    common/aln_format.cpp
     common/pfm_format.cpp
+    common/ptx_format.cpp
     common/range_image.cpp
     common/scan_sidecar.cpp
     synth/scanner.cpp

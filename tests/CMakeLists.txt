@@ -23,10 +23,15 @@ target_compile_definitions(rangeflow_engine_tests PRIVATE
 catch_discover_tests(rangeflow_engine_tests TEST_PREFIX "engine.")
 
 add_executable(rangeflow_operators_tests
+    operators/adjust_frame_test.cpp
+    operators/all_operators_test.cpp
+    operators/aln_format_test.cpp
     operators/barrier_test.cpp
+    operators/filter_test.cpp
     operators/pfm_format_test.cpp
     operators/range_image_test.cpp
     operators/read_pfm_test.cpp
+    operators/read_ptx_test.cpp
     operators/scene_test.cpp
     operators/subsample_test.cpp
     operators/transform_test.cpp
