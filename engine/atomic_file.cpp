@@ -1,1 +1,123 @@
-// placeholder
+/// @file
+/// @brief AtomicFile: temporary + fsync + rename + directory fsync.
+#include "engine/atomic_file.h"
+
+#include "engine/errors.h"
+#include "engine/params.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <stdexcept>
+#include <system_error>
+
+#include <fcntl.h>
+#include <unistd.h>
+
+namespace rf {
+
+namespace {
+
+std::filesystem::path directoryOf(const std::filesystem::path& path) {
+    return path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
+}
+
+} // namespace
+
+AtomicFile::AtomicFile(std::filesystem::path finalPath) : mFinal(std::move(finalPath)) {
+    if (!mFinal.has_filename())
+        throw RuntimeError(mFinal.string() + ": cannot write a file here: the path names no file");
+    // Same directory as the final file, so the rename never crosses file systems.
+    mTemp = mFinal.parent_path() /
+            ("." + mFinal.filename().string() + ".rf-tmp." + std::to_string(::getpid()));
+    const std::filesystem::path dir = directoryOf(mFinal);
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec)
+        throw RuntimeError(mFinal.string() + ": cannot create its directory " + dir.string() +
+                           ": " + ec.message());
+    mFd = ::open(mTemp.c_str(), O_CREAT | O_TRUNC | O_WRONLY | O_CLOEXEC, 0644);
+    if (mFd < 0)
+        throw RuntimeError(mFinal.string() + ": cannot create the temporary file " +
+                           mTemp.string() + ": " + std::strerror(errno));
+}
+
+AtomicFile::~AtomicFile() {
+    if (mFd >= 0) ::close(mFd);
+    if (!mCommitted) ::unlink(mTemp.c_str());
+}
+
+void AtomicFile::fail(const std::string& what, int err, std::size_t missingBytes) {
+    // A temporary that missed a write must never be published, whatever the caller does next.
+    mFailed = true;
+    std::string message = mFinal.string() + ": " + what + ": " + std::strerror(err);
+    if (err == ENOSPC || err == EDQUOT) {
+        if (missingBytes > 0)
+            message += ": needed " + std::to_string(missingBytes) + " more bytes (" +
+                       formatBytes(missingBytes) + ")";
+        message += " (free disk space or write the output to a larger disk)";
+    }
+    throw RuntimeError(message);
+}
+
+void AtomicFile::write(const void* data, std::size_t size) { writeAt(mEnd, data, size); }
+
+void AtomicFile::writeAt(std::uint64_t offset, const void* data, std::size_t size) {
+    if (mFd < 0) throw std::logic_error(mFinal.string() + ": write after commit");
+    const auto* bytes = static_cast<const unsigned char*>(data);
+    std::size_t done = 0;
+    while (done < size) {
+        const ssize_t n =
+            ::pwrite(mFd, bytes + done, size - done, static_cast<off_t>(offset + done));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0)
+            fail("cannot write " + formatBytes(size) + " at offset " + std::to_string(offset),
+                 n < 0 ? errno : ENOSPC, size - done);
+        done += static_cast<std::size_t>(n);
+    }
+    mEnd = std::max(mEnd, offset + size);
+}
+
+void AtomicFile::resize(std::uint64_t size) {
+    if (mFd < 0) throw std::logic_error(mFinal.string() + ": resize after commit");
+    if (::ftruncate(mFd, static_cast<off_t>(size)) != 0)
+        fail("cannot resize to " + std::to_string(size) + " bytes", errno,
+             size > mEnd ? static_cast<std::size_t>(size - mEnd) : 0);
+    mEnd = size;
+}
+
+void AtomicFile::commit() {
+    if (mCommitted) throw std::logic_error(mFinal.string() + ": committed twice");
+    if (mFailed)
+        throw std::logic_error(mFinal.string() + ": commit after a failed write; the temporary " +
+                               mTemp.string() + " is incomplete and is not published");
+    if (::fsync(mFd) != 0) fail("cannot flush " + formatBytes(mEnd) + " to disk (fsync)", errno, 0);
+    const int fd = mFd;
+    mFd = -1;
+    if (::close(fd) != 0) fail("cannot close the temporary file " + mTemp.string(), errno, 0);
+    if (::rename(mTemp.c_str(), mFinal.c_str()) != 0)
+        fail("cannot rename the temporary file " + mTemp.string() + " over it", errno, 0);
+    mCommitted = true;
+
+    // Without this the rename itself may not survive a crash.
+    const std::filesystem::path dir = directoryOf(mFinal);
+    const int dirFd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dirFd < 0)
+        throw RuntimeError(mFinal.string() + ": renamed, but cannot open its directory " +
+                           dir.string() + " to fsync it: " + std::strerror(errno));
+    // EINVAL: the file system does not support fsync on directories, so there is nothing to do.
+    const bool isSynced = ::fsync(dirFd) == 0 || errno == EINVAL;
+    const int syncErr = errno;
+    ::close(dirFd);
+    if (!isSynced)
+        throw RuntimeError(mFinal.string() + ": renamed, but cannot fsync its directory " +
+                           dir.string() + ": " + std::strerror(syncErr));
+}
+
+void writeFileAtomically(const std::filesystem::path& path, const std::string& contents) {
+    AtomicFile file(path);
+    file.write(contents.data(), contents.size());
+    file.commit();
+}
+
+} // namespace rf

@@ -16,29 +16,38 @@ namespace rf {
 /// destructor removes the temporary (a crash leaves only a `.rf-tmp` file, never a partial final).
 class AtomicFile {
 public:
-    /// Creates `<dir>/.<name>.rf-tmp.<pid>`. @throw RuntimeError naming the path on failure.
+    /// Creates `<dir>/.<name>.rf-tmp.<pid>` (mode 0644), creating `<dir>` if missing.
+    /// @throw RuntimeError naming the path on failure.
     explicit AtomicFile(std::filesystem::path finalPath);
     ~AtomicFile();
     AtomicFile(const AtomicFile&) = delete;
     AtomicFile& operator=(const AtomicFile&) = delete;
 
-    /// Appends at the current end. @throw RuntimeError naming the path (e.g. disk full).
+    /// Appends at the current end: the furthest byte written so far, or the size last set by
+    /// resize() if that came later. @throw RuntimeError naming the path, the bytes and the offset
+    /// (on a full disk, how many more bytes were needed).
     void write(const void* data, std::size_t size);
-    /// Writes at an absolute offset (the file grows as needed). @throw RuntimeError.
+    /// Writes at an absolute offset (the file grows as needed). @throw RuntimeError as write().
     void writeAt(std::uint64_t offset, const void* data, std::size_t size);
     /// Sets the size (sparse until written). @throw RuntimeError.
     void resize(std::uint64_t size);
-    /// fsync, rename over the final path, fsync the directory. @throw RuntimeError.
+    /// fsync, rename over the final path, fsync the directory. @throw RuntimeError if any step
+    /// fails (the final path then keeps its old contents unless the rename already happened).
+    /// @throw std::logic_error if called twice or after a write, writeAt or resize has failed
+    /// (the temporary may be incomplete, so it is never published).
     void commit();
 
     const std::filesystem::path& finalPath() const { return mFinal; }
     const std::filesystem::path& tempPath() const { return mTemp; }
 
 private:
+    [[noreturn]] void fail(const std::string& what, int err, std::size_t missingBytes);
+
     std::filesystem::path mFinal, mTemp;
     int mFd = -1;
     std::uint64_t mEnd = 0;
     bool mCommitted = false;
+    bool mFailed = false;
 };
 
 /// Writes a whole small file atomically (metrics.json, manifest.json). @throw RuntimeError.

@@ -11,6 +11,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace rf {
@@ -29,10 +30,12 @@ struct NodeSpec {
     std::string op;
     std::vector<std::string> inputs;  ///< ids of upstream nodes, one per input port, in port order
     Params params;                    ///< validated: every declared param present, typed
-    Location where;                   ///< of the node's `id:` (for runtime messages)
-    Location opWhere;                 ///< of `op:`
-    std::vector<Location> inputWhere; ///< of each entry in `inputs:`
-    std::map<std::string, Location> paramWhere;  ///< of each given parameter's value
+    Location where;                   ///< of the node's id value (for runtime messages)
+    Location opWhere;                 ///< of the `op:` value
+    std::vector<Location> inputWhere; ///< of each entry in `inputs:` (may be empty in code-built
+                                      ///< graphs; messages then fall back to `where`)
+    std::map<std::string, Location> paramWhere;  ///< of each given parameter's value (defaults
+                                                 ///< have none; messages fall back to `where`)
 };
 
 struct GraphSpec {
@@ -40,14 +43,34 @@ struct GraphSpec {
     RunSettings settings;
     std::vector<NodeSpec> nodes;  ///< in file order
 
+    /// The first node with this id, or null.
     const NodeSpec* findNode(std::string_view id) const;
-    /// Node indices in an order where every node comes after its inputs (ties: file order).
+    /// Node indices in an order where every node comes after its inputs; among nodes that are
+    /// ready at the same time, the one earlier in the file comes first, so the order is stable.
+    /// Meant for validated graphs: inputs naming no node are ignored, and nodes on a cycle (or
+    /// downstream of one) are left out, so the result is shorter than `nodes` exactly when the
+    /// graph has a cycle.
     std::vector<std::size_t> topologicalOrder() const;
 };
 
-/// Checks everything that needs no data: ops exist, inputs exist and their count matches the op's
-/// input ports, port kinds match, no cycles, ids unique, parameters valid (factories are invoked
-/// once to let operators reject out-of-range values). @throw GraphError at the offending place.
+/// Checks everything that needs no data, in this order: ids well-formed and unique, ops exist,
+/// parameters exactly the declared ones with their declared types, numbers within [min, max] and
+/// strings among `choices`; then every input names a node, input counts equal the op's input
+/// ports (sources take none), port kinds match; then no cycles; finally each node's factory is
+/// invoked once so the operator can reject values (its ParamError is reported at the parameter).
+/// A graph without sinks is valid. @throw GraphError at the offending place (file:line:col when
+/// the graph came from YAML), the message starting with "node 'id': " where a node is at fault.
 void validateGraph(const GraphSpec& graph, const Registry& registry);
+
+/// True for ids of the form [A-Za-z_][A-Za-z0-9_-]*.
+bool isValidNodeId(std::string_view id);
+
+/// Message tail for a name that is not among `known`: "(did you mean 'step'? known: step, k)".
+/// The suggestion is the nearest name within edit distance 2, and shorter than `given` so that
+/// one-letter names do not match everything (ties: earliest in `known`); it is left out when there
+/// is none; `label` names the list ("known", "valid keys", ...), and an empty
+/// `known` gives "(<label>: none)".
+std::string suggestName(std::string_view given, const std::vector<std::string>& known,
+                        std::string_view label = "known");
 
 } // namespace rf

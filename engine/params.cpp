@@ -3,9 +3,10 @@
 #include "engine/params.h"
 
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <sstream>
+#include <cstdlib>
 #include <stdexcept>
 
 namespace rf {
@@ -91,12 +92,11 @@ std::optional<std::uint64_t> parseByteSize(std::string_view text) {
     std::size_t start = i;
     while (i < text.size() && (std::isdigit(static_cast<unsigned char>(text[i])) || text[i] == '.')) ++i;
     if (i == start) return std::nullopt;
+    // from_chars, unlike stod, must consume every digit and dot ("1.2.3" is not 1.2) and does not
+    // depend on the C locale's decimal separator.
     double number = 0;
-    try {
-        number = std::stod(std::string(text.substr(start, i - start)));
-    } catch (...) {
-        return std::nullopt;
-    }
+    auto [end, ec] = std::from_chars(text.data() + start, text.data() + i, number);
+    if (ec != std::errc() || end != text.data() + i) return std::nullopt;
     while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
     std::string unit;
     for (; i < text.size(); ++i) {
@@ -119,15 +119,24 @@ std::optional<std::uint64_t> parseByteSize(std::string_view text) {
 
 std::string formatBytes(std::uint64_t bytes) {
     const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB"};
+    char buf[32];
+    if (bytes < 1024) {
+        std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(bytes));
+        return buf;
+    }
     double v = static_cast<double>(bytes);
     int u = 0;
     while (v >= 1024.0 && u < 4) {
         v /= 1024.0;
         ++u;
     }
-    char buf[32];
-    if (u == 0) std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(bytes));
-    else std::snprintf(buf, sizeof buf, "%.1f %s", v, units[u]);
+    // Three significant digits; a value that would round up to "1024" reads better one unit up.
+    if (v >= 1023.5 && u < 4) {
+        v /= 1024.0;
+        ++u;
+    }
+    int decimals = v < 9.995 ? 2 : v < 99.95 ? 1 : 0;
+    std::snprintf(buf, sizeof buf, "%.*f %s", decimals, v, units[u]);
     return buf;
 }
 

@@ -5,7 +5,7 @@
 ///
 /// Block layout (all integers little-endian):
 ///   offset 0   u32 magic "RFSB"      offset 4   u32 format version (1)
-///   offset 8   u32 kind length K     offset 12  K bytes kind name
+///   offset 8   u32 kind length K     offset 12  K bytes kind name (K <= 64)
 ///   then       u32 stream, u64 seq, u64 raw size, u64 compressed size C
 ///   then       C bytes zstd frame (with zstd's own content checksum)
 ///   then       u32 CRC-32C of every preceding byte of the block
@@ -14,18 +14,23 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace rf {
 
-/// Where a block lives. Small and copyable; valid while its SpillFile lives.
+/// Longest kind name a block can carry, in bytes.
+inline constexpr std::size_t kSpillMaxKindBytes = 64;
+
+/// Where a block lives. Small and copyable; valid while its SpillFile lives and until released.
 struct SpillBlockRef {
     std::uint32_t segment = 0;
-    std::uint64_t offset = 0;      ///< of the block's first byte in its segment file
-    std::uint64_t blockBytes = 0;  ///< whole block on disk
-    std::uint64_t rawBytes = 0;    ///< the payload's serialized size
+    std::uint64_t offset = 0;     ///< of the block's first byte in its segment file
+    std::uint64_t blockBytes = 0; ///< whole block on disk
+    std::uint64_t rawBytes = 0;   ///< the payload's serialized size
 };
 
 /// A block read back: what was appended.
@@ -37,50 +42,63 @@ struct SpillBlock {
 };
 
 /// One spill area (e.g. one edge's queue). Thread-safe: append, read and release may be called
-/// from several threads.
+/// from several threads at once (compression and decompression run outside the lock; writes are
+/// serialized). A ref must not be read or released after it has been released.
 class SpillFile {
 public:
     /// Segment files are `dir/stem.NNNNNN.spill`; a new segment starts once the current one holds
-    /// `segmentBytes`. `dir` is created if missing. Nothing is written until the first append.
+    /// `segmentBytes` (so a segment exceeds it by at most one block). `dir` is created if missing
+    /// when the first segment is. Nothing is written until the first append.
+    /// @param zstdLevel ZSTD_minCLevel()..ZSTD_maxCLevel() (1 = fast).
+    /// @throw std::invalid_argument if zstdLevel is out of range.
     SpillFile(std::filesystem::path dir, std::string stem,
               std::uint64_t segmentBytes = 256ull << 20, int zstdLevel = 1);
-    /// Deletes every segment file it created.
+    /// Deletes every segment file it created that still exists.
     ~SpillFile();
     SpillFile(const SpillFile&) = delete;
     SpillFile& operator=(const SpillFile&) = delete;
 
-    /// Compresses and writes one block. @throw RuntimeError naming the file and the bytes it
-    /// needed when the write fails (e.g. disk full); nothing partial is left referenced.
+    /// Compresses and writes one block at the end of the current segment. @throw RuntimeError
+    /// naming the file, the bytes and the offset when the write fails (e.g. disk full); the segment
+    /// is truncated back, so nothing partial is left on disk or referenced.
+    /// @throw std::invalid_argument if `kind` is longer than kSpillMaxKindBytes.
     SpillBlockRef append(std::string_view kind, std::uint32_t stream, std::uint64_t seq,
                          const std::vector<std::byte>& raw);
 
     /// Reads and verifies one block. @throw RuntimeError "FILE: offset N: ..." on a checksum
-    /// mismatch, a bad header, a short read or a zstd error.
+    /// mismatch, a bad header, a short read or a zstd error (FILE is the segment path, N the
+    /// absolute offset of the bad field). @throw std::logic_error for a ref this file never made
+    /// or one already released.
     SpillBlock read(const SpillBlockRef& ref) const;
 
     /// The block will not be read again; a segment whose blocks are all released (and that is not
-    /// being appended to) is deleted, so disk use follows what is still queued.
+    /// being appended to) is deleted, and the append segment is emptied, so disk use follows what
+    /// is still queued. @throw std::logic_error if the ref was already released.
     void release(const SpillBlockRef& ref);
 
-    std::uint64_t bytesWritten() const;     ///< on-disk bytes appended so far (cumulative)
-    std::uint64_t rawBytesWritten() const;  ///< serialized bytes appended so far (cumulative)
-    std::uint64_t bytesRead() const;        ///< on-disk bytes read back so far (cumulative)
-    std::uint64_t bytesOnDisk() const;      ///< current size of live segments
+    std::uint64_t bytesWritten() const;    ///< on-disk bytes appended so far (cumulative)
+    std::uint64_t rawBytesWritten() const; ///< serialized bytes appended so far (cumulative)
+    std::uint64_t bytesRead() const;       ///< on-disk bytes read back so far (cumulative)
+    std::uint64_t bytesOnDisk() const;     ///< current size of live segments
     std::filesystem::path segmentPath(std::uint32_t segment) const;
 
 private:
     struct Segment;
+    Segment& appendSegment(); ///< the segment to append to, started if needed (mMutex held)
+    void deleteSegment(Segment& segment); ///< (mMutex held)
+
     std::filesystem::path mDir;
     std::string mStem;
     std::uint64_t mSegmentBytes;
     int mZstdLevel;
     mutable std::mutex mMutex;
-    std::vector<std::unique_ptr<Segment>> mSegments;  ///< index = segment number
+    std::vector<std::unique_ptr<Segment>> mSegments; ///< index = segment number
     std::uint64_t mBytesWritten = 0, mRawBytesWritten = 0;
     mutable std::uint64_t mBytesRead = 0;
 };
 
-/// CRC-32C (Castagnoli) of a byte range, continuing from `crc` (0 to start).
+/// CRC-32C (Castagnoli) of a byte range, continuing from `crc` (0 to start), so
+/// crc32c(b, nb, crc32c(a, na)) is the CRC of a followed by b.
 std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc = 0);
 
 } // namespace rf

@@ -1,1 +1,26 @@
-// placeholder
+/// @file
+/// @brief THE registration list. Adding an operator = one file pair + one line here.
+#include "operators/all_operators.h"
+
+#include "operators/barrier.h"
+#include "operators/common/range_image.h"
+#include "operators/read_pfm.h"
+#include "operators/subsample.h"
+#include "operators/transform.h"
+#include "operators/write_pfm.h"
+
+namespace rf {
+
+void registerAllOperators(Registry& registry) {
+    using Bytes = std::span<const std::byte>;
+    registry.codecs().add(kScanInfoKind, [](Bytes bytes) { return ScanInfo::decode(bytes); });
+    registry.codecs().add(kImageTileKind, [](Bytes bytes) { return ImageTile::decode(bytes); });
+
+    registry.add<ReadPfm>();
+    registry.add<WritePfm>();
+    registry.add<Subsample>();
+    registry.add<Transform>();
+    registry.add<Barrier>();
+}
+
+} // namespace rf

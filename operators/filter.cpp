@@ -1,1 +1,320 @@
-// placeholder
+/// @file
+/// @brief `filter` (seed §3.2, equation 3.1; §4.1): thresholded 3×3 Gaussian, repeated, by row band.
+#include "operators/filter.h"
+
+#include "engine/errors.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace rf {
+
+namespace {
+
+constexpr double kMinThresholdMeters = 1e-6;
+constexpr int kMaxPasses = 50;
+constexpr double kCentreWeight = 4.0;
+
+struct Neighbour {
+    std::ptrdiff_t offset;  ///< in pixels of the padded image
+    double weight;
+};
+using Neighbourhood = std::array<Neighbour, 8>;
+
+Neighbourhood neighbourhoodOf(std::size_t paddedWidth) {
+    const auto w = static_cast<std::ptrdiff_t>(paddedWidth);
+    return {{{-w - 1, 1.0}, {-w, 2.0}, {-w + 1, 1.0}, {-1, 2.0}, {1, 2.0}, {w - 1, 1.0}, {w, 2.0},
+             {w + 1, 1.0}}};
+}
+
+void checkSettings(const FilterSettings& s) {
+    if (!(s.thresholdMeters > 0.0) || !std::isfinite(s.thresholdMeters))
+        throw std::invalid_argument("filter: threshold must be a finite number > 0");
+    if (s.passes < 1 || s.passes > kMaxPasses)
+        throw std::invalid_argument("filter: passes must be 1.." + std::to_string(kMaxPasses));
+    if (s.fillMinNeighbours < 1 || s.fillMinNeighbours > 8)
+        throw std::invalid_argument("filter: fill_min_neighbours must be 1..8");
+}
+
+// The image with one pixel of zeros all around, so a border pixel needs no special case: its
+// outside neighbours are no-return pixels. Two copies, read and written alternately by passes;
+// the return masks spare each neighbour three comparisons.
+class PassBuffers {
+public:
+    PassBuffers(const float* xyz, std::size_t width, int rows)
+        : mWidth(width), mPaddedWidth(width + 2) {
+        const std::size_t pixels = mPaddedWidth * (static_cast<std::size_t>(rows) + 2);
+        for (int b = 0; b < 2; ++b) {
+            mValues[b].assign(3 * pixels, 0.0f);
+            mReturns[b].assign(pixels, 0);
+        }
+        for (int r = 0; r < rows; ++r) {
+            const float* src = xyz + 3 * mWidth * static_cast<std::size_t>(r);
+            const std::size_t first = firstPixelOf(r);
+            std::copy(src, src + 3 * mWidth, mValues[0].begin() + 3 * first);
+            for (std::size_t i = 0; i < mWidth; ++i)
+                mReturns[0][first + i] = isReturn(src + 3 * i) ? 1 : 0;
+        }
+    }
+
+    /// Filters rows [firstRow, endRow) of the current copy into the other, which becomes current.
+    void runPass(int firstRow, int endRow, const FilterSettings& s) {
+        const Neighbourhood hood = neighbourhoodOf(mPaddedWidth);
+        for (int r = firstRow; r < endRow; ++r)
+            filterRow(firstPixelOf(r), hood, s);
+        mCurrent ^= 1;
+    }
+
+    void copyRows(int firstRow, int count, float* dst) const {
+        for (int r = firstRow; r < firstRow + count; ++r, dst += 3 * mWidth) {
+            auto src = mValues[mCurrent].begin() + 3 * static_cast<std::ptrdiff_t>(firstPixelOf(r));
+            std::copy(src, src + 3 * static_cast<std::ptrdiff_t>(mWidth), dst);
+        }
+    }
+
+private:
+    std::size_t firstPixelOf(int row) const {
+        return (static_cast<std::size_t>(row) + 1) * mPaddedWidth + 1;
+    }
+
+    void filterRow(std::size_t first, const Neighbourhood& hood, const FilterSettings& s) {
+        const float* in = mValues[mCurrent].data();
+        const std::uint8_t* inReturns = mReturns[mCurrent].data();
+        float* out = mValues[mCurrent ^ 1].data();
+        std::uint8_t* outReturns = mReturns[mCurrent ^ 1].data();
+        const double t = s.thresholdMeters;
+        for (std::size_t p = first; p < first + mWidth; ++p) {
+            const float* c = in + 3 * p;
+            double sx = 0, sy = 0, sz = 0, sw = 0;
+            if (inReturns[p]) {
+                const double cx = c[0], cy = c[1], cz = c[2];
+                sx = kCentreWeight * cx;
+                sy = kCentreWeight * cy;
+                sz = kCentreWeight * cz;
+                sw = kCentreWeight;
+                // Branch-free: a weight of 0 adds nothing, and every pixel does the same work.
+                for (const Neighbour& n : hood) {
+                    const auto q = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(p) + n.offset);
+                    const float* v = in + 3 * q;
+                    const double nx = v[0], ny = v[1], nz = v[2];
+                    const bool counts = (inReturns[q] != 0) & (std::abs(nx - cx) <= t) &
+                                        (std::abs(ny - cy) <= t) & (std::abs(nz - cz) <= t);
+                    const double w = counts ? n.weight : 0.0;
+                    sx += w * nx;
+                    sy += w * ny;
+                    sz += w * nz;
+                    sw += w;
+                }
+            } else if (!s.fillHoles || !fillHole(in, inReturns, p, hood, s, sx, sy, sz, sw)) {
+                out[3 * p] = out[3 * p + 1] = out[3 * p + 2] = 0.0f;
+                outReturns[p] = 0;
+                continue;
+            }
+            float* o = out + 3 * p;
+            o[0] = static_cast<float>(sx / sw);
+            o[1] = static_cast<float>(sy / sw);
+            o[2] = static_cast<float>(sz / sw);
+            outReturns[p] = isReturn(o) ? 1 : 0;
+        }
+    }
+
+    // A hole is filled only where its return neighbours agree, so it never bridges a depth edge.
+    static bool fillHole(const float* in, const std::uint8_t* inReturns, std::size_t p,
+                         const Neighbourhood& hood, const FilterSettings& s, double& sx, double& sy,
+                         double& sz, double& sw) {
+        int returns = 0;
+        for (const Neighbour& n : hood) {
+            const auto q = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(p) + n.offset);
+            if (!inReturns[q]) continue;
+            const float* v = in + 3 * q;
+            sx += n.weight * v[0];
+            sy += n.weight * v[1];
+            sz += n.weight * v[2];
+            sw += n.weight;
+            ++returns;
+        }
+        if (returns < s.fillMinNeighbours) return false;
+        const double mx = sx / sw, my = sy / sw, mz = sz / sw;
+        const double t = s.thresholdMeters;
+        for (const Neighbour& n : hood) {
+            const auto q = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(p) + n.offset);
+            if (!inReturns[q]) continue;
+            const float* v = in + 3 * q;
+            if (std::abs(v[0] - mx) > t || std::abs(v[1] - my) > t || std::abs(v[2] - mz) > t)
+                return false;
+        }
+        return true;
+    }
+
+    std::size_t mWidth, mPaddedWidth;
+    std::array<std::vector<float>, 2> mValues;
+    std::array<std::vector<std::uint8_t>, 2> mReturns;
+    int mCurrent = 0;
+};
+
+// Pass k (1-based) only computes the rows within passes − k of the own rows: those are all the
+// later passes read, so the own rows come out as if every pass had covered every stored row.
+std::vector<float> filterRows(const float* xyz, std::size_t width, int storedRows, int ownFirst,
+                              int ownCount, const FilterSettings& s) {
+    checkSettings(s);
+    PassBuffers buffers(xyz, width, storedRows);
+    for (int k = 1; k <= s.passes; ++k) {
+        const int reach = s.passes - k;
+        buffers.runPass(std::max(0, ownFirst - reach),
+                        std::min(storedRows, ownFirst + ownCount + reach), s);
+    }
+    std::vector<float> out(3 * width * static_cast<std::size_t>(ownCount));
+    buffers.copyRows(ownFirst, ownCount, out.data());
+    return out;
+}
+
+std::int64_t intParam(const Params& params, const char* name, std::int64_t min, std::int64_t max) {
+    const std::int64_t value = params.getInt(name);
+    if (value < min || value > max)
+        throw ParamError(name, "value " + std::to_string(value) + " must be " +
+                                   std::to_string(min) + ".." + std::to_string(max));
+    return value;
+}
+
+} // namespace
+
+OperatorSpec Filter::spec() {
+    ParamSpec threshold;
+    threshold.name = "threshold";
+    threshold.type = ParamType::Double;
+    threshold.defaultValue = 0.05;
+    threshold.unit = "m";
+    threshold.doc = "a neighbour differing from the centre by more than this in x, y or z gets "
+                    "weight 0; 0.05 clears the seed's 0.5-3 cm noise between two pixels of one "
+                    "surface (3 cm x sqrt 2) yet keeps steps of 10 cm and more";
+    threshold.min = kMinThresholdMeters;
+    threshold.max = std::nullopt;
+    threshold.choices = {};
+
+    ParamSpec passes;
+    passes.name = "passes";
+    passes.type = ParamType::Int;
+    passes.defaultValue = std::int64_t{5};
+    passes.unit = "";
+    passes.doc = "times the 3x3 kernel is applied, each pass to the previous result (seed §3.2: 5)";
+    passes.min = 1;
+    passes.max = kMaxPasses;
+    passes.choices = {};
+
+    ParamSpec fillHoles;
+    fillHoles.name = "fill_holes";
+    fillHoles.type = ParamType::Bool;
+    fillHoles.defaultValue = true;
+    fillHoles.unit = "";
+    fillHoles.doc = "fill a no-return pixel with the weighted mean of its return neighbours when "
+                    "they agree within threshold (the seed's small holes filled)";
+    fillHoles.min = std::nullopt;
+    fillHoles.max = std::nullopt;
+    fillHoles.choices = {};
+
+    ParamSpec fillMin;
+    fillMin.name = "fill_min_neighbours";
+    fillMin.type = ParamType::Int;
+    fillMin.defaultValue = std::int64_t{3};
+    fillMin.unit = "";
+    fillMin.doc = "return pixels among its 8 neighbours that a hole needs to be filled";
+    fillMin.min = 1;
+    fillMin.max = 8;
+    fillMin.choices = {};
+
+    return OperatorSpec{
+        .op = "filter",
+        .summary = "edge-preserving 3x3 Gaussian blur, repeated (seed §3.2)",
+        .inputs = {{"in", kImageTileKind}},
+        .outputs = {{"out", kImageTileKind}},
+        .params = {threshold, passes, fillHoles, fillMin},
+        .concurrency = Concurrency::Parallel,
+    };
+}
+
+Filter::Filter(const Params& params) {
+    const double threshold = params.getDouble("threshold");
+    if (!(threshold >= kMinThresholdMeters) || !std::isfinite(threshold))
+        throw ParamError("threshold", "value " + formatParamValue(threshold) +
+                                          " must be a finite number of metres, at least " +
+                                          formatParamValue(kMinThresholdMeters));
+    mSettings.thresholdMeters = threshold;
+    mSettings.passes = static_cast<int>(intParam(params, "passes", 1, kMaxPasses));
+    mSettings.fillHoles = params.getBool("fill_holes");
+    mSettings.fillMinNeighbours = static_cast<int>(intParam(params, "fill_min_neighbours", 1, 8));
+}
+
+StreamInfo Filter::open(const StreamInfo& in, Context& ctx) {
+    (void)ctx;
+    (void)scanInfoOf(in);
+    return in;
+}
+
+std::size_t Filter::workingBytes(const Chunk& in) const {
+    const auto& tile = in.as<ImageTile>();
+    const std::int64_t halo = mSettings.passes;
+    const std::int64_t end = tile.firstRow() + tile.rowCount();
+    const std::int64_t storedWithHalo = std::min(halo, tile.firstRow()) + tile.rowCount() +
+                                        std::min(halo, tile.gridRows() - end);
+    const std::int64_t stored = std::max<std::int64_t>(tile.storedRows(), storedWithHalo);
+    // The output mirrors ImageTile::bytes() of the halo-free tile filterTile() builds.
+    return sizeof(ImageTile) +
+           3 * sizeof(float) * static_cast<std::size_t>(tile.width()) *
+               static_cast<std::size_t>(tile.rowCount()) +
+           filterScratchBytes(tile.width(), stored);
+}
+
+void Filter::process(const Chunk& in, Emitter& out) {
+    const auto& tile = in.as<ImageTile>();
+    const std::int64_t end = tile.firstRow() + tile.rowCount();
+    const std::int64_t needAbove = std::min<std::int64_t>(mSettings.passes, tile.firstRow());
+    const std::int64_t needBelow = std::min<std::int64_t>(mSettings.passes, tile.gridRows() - end);
+    if (tile.haloAbove() < needAbove || tile.haloBelow() < needBelow)
+        throw std::logic_error("filter: tile of rows [" + std::to_string(tile.firstRow()) + ", " +
+                               std::to_string(end) + ") has " + std::to_string(tile.haloAbove()) +
+                               " halo rows above and " + std::to_string(tile.haloBelow()) +
+                               " below, needs " + std::to_string(needAbove) + " and " +
+                               std::to_string(needBelow));
+
+    auto result = filterTile(tile, mSettings);
+    const std::size_t pixels = static_cast<std::size_t>(tile.points());
+    const float* before = tile.row(0);
+    const float* after = result->row(0);
+    std::uint64_t filled = 0;
+    for (std::size_t k = 0; k < 3 * pixels; k += 3)
+        filled += !isReturn(before + k) && isReturn(after + k) ? 1 : 0;
+    out.count("holes_filled", filled);
+    out.emit(std::move(result));
+}
+
+std::vector<float> filterImage(const std::vector<float>& xyz, int width, int rows,
+                               const FilterSettings& settings) {
+    if (width < 0 || rows < 0)
+        throw std::invalid_argument("filterImage: width and rows must be >= 0");
+    if (xyz.size() != 3 * static_cast<std::size_t>(width) * static_cast<std::size_t>(rows))
+        throw std::invalid_argument("filterImage: xyz holds " + std::to_string(xyz.size()) +
+                                    " floats, 3 * width * rows = " +
+                                    std::to_string(3 * static_cast<std::size_t>(width) *
+                                                   static_cast<std::size_t>(rows)));
+    return filterRows(xyz.data(), static_cast<std::size_t>(width), rows, 0, rows, settings);
+}
+
+std::shared_ptr<const ImageTile> filterTile(const ImageTile& withHalo,
+                                            const FilterSettings& settings) {
+    std::vector<float> own =
+        filterRows(withHalo.xyz().data(), static_cast<std::size_t>(withHalo.width()),
+                   withHalo.storedRows(), withHalo.haloAbove(), withHalo.rowCount(), settings);
+    return std::make_shared<const ImageTile>(withHalo.scanPtr(), withHalo.firstRow(),
+                                             withHalo.rowCount(), 0, 0, std::move(own));
+}
+
+std::size_t filterScratchBytes(std::int64_t width, std::int64_t storedRows) {
+    const std::size_t paddedPixels =
+        (static_cast<std::size_t>(width) + 2) * (static_cast<std::size_t>(storedRows) + 2);
+    return 2 * paddedPixels * (3 * sizeof(float) + sizeof(std::uint8_t));
+}
+
+} // namespace rf

@@ -1,1 +1,139 @@
-// placeholder
+/// @file
+/// @brief read_ptx: stream discovery (one full index pass per file) and the band producer.
+#include "operators/read_ptx.h"
+
+#include "engine/errors.h"
+#include "operators/read_pfm.h"
+
+#include <algorithm>
+
+namespace rf {
+
+namespace {
+
+constexpr std::size_t kPixelBytes = 3 * sizeof(float);
+
+class PtxTileProducer final : public StreamProducer {
+public:
+    PtxTileProducer(const PtxFileIndex& file, std::shared_ptr<const PtxScanIndex> scanIndex,
+                    std::shared_ptr<const ScanInfo> scan, bool applyTransform, int tileRows)
+        : mReader(file, std::move(scanIndex), applyTransform), mScan(std::move(scan)),
+          mTileRows(tileRows) {}
+
+    bool produce(Emitter& out) override {
+        const std::int64_t firstRow = mReader.nextRow();
+        if (firstRow >= mScan->height) return false;
+        const int rows = static_cast<int>(std::min<std::int64_t>(mTileRows, mScan->height - firstRow));
+        const std::size_t pixels = static_cast<std::size_t>(mScan->width) * static_cast<std::size_t>(rows);
+        std::vector<float> xyz(3 * pixels);
+        const std::uint64_t nonFinite = mReader.readRows(firstRow, rows, xyz.data());
+        std::uint64_t noReturn = 0;
+        for (std::size_t i = 0; i < pixels; ++i) noReturn += isReturn(&xyz[3 * i]) ? 0 : 1;
+        out.count("nonfinite_pixels", nonFinite);
+        out.count("no_return_pixels", noReturn);
+        out.emit(std::make_shared<ImageTile>(mScan, firstRow, rows, 0, 0, std::move(xyz)));
+        return mReader.nextRow() < mScan->height;
+    }
+
+private:
+    PtxBandReader mReader;
+    std::shared_ptr<const ScanInfo> mScan;
+    int mTileRows;
+};
+
+} // namespace
+
+OperatorSpec ReadPtx::spec() {
+    ParamSpec path;
+    path.name = "path";
+    path.type = ParamType::StringList;
+    path.doc = "PTX files or glob patterns (\"scans/*.ptx\"), one stream per scan; a pattern's "
+               "matches are read in sorted order";
+    ParamSpec applyTransform;
+    applyTransform.name = "apply_transform";
+    applyTransform.type = ParamType::Bool;
+    applyTransform.defaultValue = true;
+    applyTransform.doc = "map points to the registered frame with each scan's header matrix; "
+                         "false keeps the scanner frame and carries the matrix in the scan header";
+    return OperatorSpec{
+        .op = "read_ptx",
+        .summary = "read Leica PTX scans (ASCII, column-major) as row-band tiles, top row "
+                   "first; 0 0 0 points stay no return, so the grid is kept",
+        .inputs = {},
+        .outputs = {{"tiles", kImageTileKind}},
+        .params = {path, applyTransform},
+        .concurrency = Concurrency::Parallel,
+    };
+}
+
+ReadPtx::ReadPtx(const Params& params)
+    : mPatterns(params.getStringList("path")), mApplyTransform(params.getBool("apply_transform")) {
+    if (mPatterns.empty())
+        throw ParamError("path", "needs at least one file or glob pattern, e.g. \"scans/*.ptx\"");
+}
+
+ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTransform) {
+    ScanInfo info;
+    info.name = std::move(name);
+    info.width = scan.columns;
+    info.height = scan.rows;
+    if (applyTransform) {
+        info.scanner = scan.scannerPosition;
+        info.transform = kIdentity4;
+    } else {
+        info.scanner = {0, 0, 0};
+        info.transform = ptxToColumnVectorMatrix(scan.fileMatrix);
+    }
+    return info;
+}
+
+std::vector<StreamInfo> ReadPtx::discover(Context& ctx) {
+    std::vector<StreamInfo> streams;
+    mSourceOfStream.clear();
+    for (const std::filesystem::path& path : expandPathPatterns(mPatterns)) {
+        const auto file = std::make_shared<const PtxFileIndex>(indexPtxFile(path));
+        const bool isMultiScan = file->scans.size() > 1;
+        for (const auto& scanIndex : file->scans) {
+            std::string name = path.stem().string();
+            if (isMultiScan) name += "_" + std::to_string(scanIndex->scanInFile);
+            const auto [it, isNew] = mSourceOfStream.emplace(name, ScanSource{file, scanIndex});
+            if (!isNew)
+                throw ParamError("path", "'" + it->second.file->path.string() + "' and '" +
+                                             path.string() + "' both give a scan named '" + name +
+                                             "'; stream names (file stem, plus _k for the k-th "
+                                             "of several scans in a file) must be unique");
+            const int rows = pfmTileRows(scanIndex->columns, scanIndex->rows, ctx.tileRows(),
+                                         ctx.tileBytesTarget());
+            StreamInfo stream;
+            stream.name = name;
+            stream.expectedChunks = static_cast<std::uint64_t>((scanIndex->rows + rows - 1) / rows);
+            stream.expectedPoints = static_cast<std::uint64_t>(scanIndex->columns) *
+                                    static_cast<std::uint64_t>(scanIndex->rows);
+            stream.header = std::make_shared<const ScanInfo>(
+                ptxScanInfo(*scanIndex, std::move(name), mApplyTransform));
+            streams.push_back(std::move(stream));
+        }
+    }
+    return streams;
+}
+
+std::size_t ReadPtx::chunkBytesBound(const StreamInfo& stream, Context& ctx) const {
+    const ScanInfo& scan = scanInfoOf(stream);
+    const int rows = pfmTileRows(scan.width, scan.height, ctx.tileRows(), ctx.tileBytesTarget());
+    return sizeof(ImageTile) +
+           static_cast<std::size_t>(scan.width) * static_cast<std::size_t>(rows) * kPixelBytes;
+}
+
+std::unique_ptr<StreamProducer> ReadPtx::openStream(const StreamInfo& stream, Context& ctx) {
+    const auto it = mSourceOfStream.find(stream.name);
+    if (it == mSourceOfStream.end())
+        throw std::logic_error("read_ptx: openStream for stream '" + stream.name +
+                               "', which discover() did not return");
+    const ScanInfo& scan = scanInfoOf(stream);
+    const int rows = pfmTileRows(scan.width, scan.height, ctx.tileRows(), ctx.tileBytesTarget());
+    return std::make_unique<PtxTileProducer>(*it->second.file, it->second.scan,
+                                             std::static_pointer_cast<const ScanInfo>(stream.header),
+                                             mApplyTransform, rows);
+}
+
+} // namespace rf

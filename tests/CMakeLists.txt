@@ -37,6 +37,8 @@ add_executable(rangeflow_operators_tests
     operators/transform_test.cpp
     operators/write_pfm_test.cpp
 )
+target_compile_definitions(rangeflow_operators_tests PRIVATE
+    RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
     rangeflow_test_support Catch2::Catch2WithMain)
 catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")

@@ -1,1 +1,114 @@
-// placeholder
+/// @file
+/// @brief The command line at the user's level: commands called in-process, exit codes and the
+/// words a user reads.
+#include "engine/cli/cli.h"
+#include "tests/support/temp_dir.h"
+
+#include <catch2/catch.hpp>
+
+#include <sstream>
+
+using namespace rf;
+using rf::test::TempDir;
+
+namespace {
+
+struct Result {
+    int code;
+    std::string out, err;
+};
+
+Result runRangeflow(std::vector<std::string> args) {
+    std::ostringstream out, err;
+    int code = rf::cli::runCli(args, out, err);
+    return {code, out.str(), err.str()};
+}
+
+std::string graphPath(const std::string& name) {
+    return std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/" + name;
+}
+
+} // namespace
+
+TEST_CASE("every command has --help and it names the command", "[cli]") {
+    for (std::string command : {"run", "validate", "plan", "ops", "synth"}) {
+        INFO(command);
+        Result r = runRangeflow({command, "--help"});
+        CHECK(r.code == 0);
+        CHECK_THAT(r.out, Catch::Contains("Usage: rangeflow " + command));
+    }
+    CHECK_THAT(runRangeflow({"--help"}).out, Catch::Contains("Commands:"));
+}
+
+TEST_CASE("bad usage exits 2 and says what is valid", "[cli]") {
+    Result unknown = runRangeflow({"frobnicate"});
+    CHECK(unknown.code == 2);
+    CHECK_THAT(unknown.err, Catch::Contains("unknown command 'frobnicate'"));
+    Result noGraph = runRangeflow({"run"});
+    CHECK(noGraph.code == 2);
+    CHECK_THAT(noGraph.err, Catch::Contains("needs a GRAPH"));
+    Result badMemory = runRangeflow({"run", graphPath("resample.yaml"), "--memory", "lots"});
+    CHECK(badMemory.code == 2);
+    CHECK_THAT(badMemory.err, Catch::Contains("--memory must be a size"));
+    Result badThreads = runRangeflow({"run", graphPath("resample.yaml"), "--threads", "0"});
+    CHECK(badThreads.code == 2);
+    CHECK_THAT(badThreads.err, Catch::Contains("--threads must be an integer"));
+    Result badFlag = runRangeflow({"validate", graphPath("resample.yaml"), "--florb"});
+    CHECK(badFlag.code == 2);
+    CHECK_THAT(badFlag.err, Catch::Contains("unknown option '--florb'"));
+}
+
+TEST_CASE("a graph with an undefined variable is rejected with its line and column", "[cli]") {
+    Result r = runRangeflow({"validate", graphPath("resample.yaml"), "--var", "in=x.pfm"});
+    CHECK(r.code == 2);
+    CHECK_THAT(r.err, Catch::Contains("resample.yaml:") && Catch::Contains("out"));
+}
+
+TEST_CASE("validate accepts the shipped graphs", "[cli]") {
+    for (std::string g : {"resample.yaml", "barrier.yaml"}) {
+        INFO(g);
+        Result r = runRangeflow({"validate", graphPath(g), "--var", "in=a.pfm", "--var", "out=b.pfm"});
+        CHECK(r.code == 0);
+        CHECK_THAT(r.out, Catch::Contains("ok"));
+    }
+}
+
+TEST_CASE("ops lists every operator with its parameters and defaults", "[cli]") {
+    Result r = runRangeflow({"ops"});
+    CHECK(r.code == 0);
+    for (std::string op : {"read_pfm", "write_pfm", "subsample", "transform", "barrier"})
+        CHECK_THAT(r.out, Catch::Contains(op + " — "));
+    CHECK_THAT(r.out, Catch::Contains("step (integer) = 2"));
+    Result one = runRangeflow({"ops", "subsample"});
+    CHECK(one.code == 0);
+    CHECK_THAT(one.out, Catch::StartsWith("subsample — "));
+    CHECK(runRangeflow({"ops", "nope"}).code == 2);
+}
+
+TEST_CASE("a missing input file fails the run with exit 1 and names the file", "[cli]") {
+    TempDir dir("rfcli");
+    Result r = runRangeflow({"run", graphPath("resample.yaml"), "--var", "in=" + (dir / "absent.pfm").string(),
+                    "--var", "out=" + (dir / "out.pfm").string(), "--work", (dir / "w").string()});
+    CHECK(r.code != 0);
+    CHECK_THAT(r.err, Catch::Contains("absent.pfm"));
+    CHECK_FALSE(std::filesystem::exists(dir / "out.pfm"));
+}
+
+TEST_CASE("synth, plan and run work end to end on a small scan", "[cli]") {
+    TempDir dir("rfcli");
+    const std::string scan = (dir / "scan.pfm").string();
+    Result s = runRangeflow({"synth", "--width", "120", "--height", "40", "--out", scan});
+    REQUIRE(s.code == 0);
+    CHECK(std::filesystem::exists(scan + ".json"));
+    Result p = runRangeflow({"plan", graphPath("barrier.yaml"), "--var", "in=" + scan, "--var",
+                    "out=" + (dir / "copy.pfm").string()});
+    CHECK(p.code == 0);
+    CHECK_THAT(p.out, Catch::Contains("hold: barrier") && Catch::Contains("holds up to"));
+    CHECK_FALSE(std::filesystem::exists(dir / "copy.pfm"));
+    Result r = runRangeflow({"run", graphPath("barrier.yaml"), "--var", "in=" + scan, "--var",
+                    "out=" + (dir / "copy.pfm").string(), "--work", (dir / "w").string()});
+    CHECK(r.code == 0);
+    CHECK_THAT(r.out, Catch::Contains("peak RSS"));
+    CHECK(std::filesystem::exists(dir / "w" / "metrics.json"));
+    CHECK(test::readFileBytes(dir / "copy.pfm") == test::readFileBytes(scan));
+}

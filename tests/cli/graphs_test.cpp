@@ -1,1 +1,107 @@
-// placeholder
+/// @file
+/// @brief The shipped graphs on synthetic scans: exact outputs against an in-core reference and
+/// byte-identical results across threads and memory budgets.
+#include "engine/cli/cli.h"
+#include "operators/common/pfm_format.h"
+#include "tests/support/temp_dir.h"
+
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <sstream>
+
+using namespace rf;
+using rf::test::readFileBytes;
+using rf::test::TempDir;
+
+namespace {
+
+int runRangeflow(std::vector<std::string> args) {
+    std::ostringstream out, err;
+    int code = rf::cli::runCli(args, out, err);
+    if (code != 0) FAIL_CHECK(err.str());
+    return code;
+}
+
+std::string graphPath(const std::string& name) {
+    return std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/" + name;
+}
+
+nlohmann::json metricsOf(const std::filesystem::path& work) {
+    return nlohmann::json::parse(readFileBytes(work / "metrics.json"));
+}
+
+nlohmann::json nodeMetrics(const nlohmann::json& m, const std::string& id) {
+    for (const auto& n : m["nodes"])
+        if (n["id"] == id) return n;
+    return {};
+}
+
+/// Whole image in memory, top row first.
+std::vector<float> readWhole(const std::string& path, std::int64_t& width, std::int64_t& height) {
+    PfmReader reader(path);
+    width = reader.header().width;
+    height = reader.header().height;
+    std::vector<float> xyz(static_cast<std::size_t>(3 * width * height));
+    reader.readRows(0, static_cast<int>(height), xyz.data());
+    return xyz;
+}
+
+} // namespace
+
+TEST_CASE("resample: identical bytes across threads {1,2} x tile rows {1,7,64} and equal to the "
+          "in-core subsample",
+          "[cli][graphs]") {
+    TempDir dir("rfgraphs");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "301", "--height", "77", "--out", scan, "--seed", "7"}) == 0);
+
+    std::int64_t w = 0, h = 0;
+    const std::vector<float> whole = readWhole(scan, w, h);
+    std::vector<float> expected;
+    for (std::int64_t j = 0; j < h; j += 2)
+        for (std::int64_t i = 0; i < w; i += 2)
+            for (int c = 0; c < 3; ++c) expected.push_back(whole[static_cast<std::size_t>(3 * (j * w + i) + c)]);
+
+    std::string first;
+    for (std::string threads : {"1", "2"})
+        for (std::string tileRows : {"1", "7", "64"}) {
+            INFO("threads " << threads << " tile rows " << tileRows);
+            const std::string out = (dir / ("half_" + threads + "_" + tileRows + ".pfm")).string();
+            REQUIRE(runRangeflow({"run", graphPath("resample.yaml"), "--var", "in=" + scan, "--var",
+                         "out=" + out, "--threads", threads, "--tile-rows", tileRows, "--work",
+                         (dir / "w").string(), "-q"}) == 0);
+            std::int64_t hw = 0, hh = 0;
+            CHECK(readWhole(out, hw, hh) == expected);
+            CHECK(hw == 151);
+            CHECK(hh == 39);
+            const std::string bytes = readFileBytes(out);
+            if (first.empty()) first = bytes;
+            CHECK(bytes == first);
+            CHECK(readFileBytes(out + ".json") == readFileBytes((dir / "half_1_1.pfm.json")));
+        }
+}
+
+TEST_CASE("barrier: same bytes with 1GiB and with a budget that forces spilling", "[cli][graphs]") {
+    TempDir dir("rfgraphs");
+    const std::string scan = (dir / "scan.pfm").string();
+    // 400 x 300 x 12 bytes = 1.4 MiB, far above the 1 MiB budget below.
+    REQUIRE(runRangeflow({"synth", "--width", "400", "--height", "300", "--out", scan}) == 0);
+    const std::string roomy = (dir / "roomy.pfm").string();
+    const std::string tight = (dir / "tight.pfm").string();
+    REQUIRE(runRangeflow({"run", graphPath("barrier.yaml"), "--var", "in=" + scan, "--var", "out=" + roomy,
+                 "--memory", "1GiB", "--threads", "2", "--work", (dir / "w1").string(), "-q"}) == 0);
+    REQUIRE(runRangeflow({"run", graphPath("barrier.yaml"), "--var", "in=" + scan, "--var", "out=" + tight,
+                 "--memory", "1MiB", "--tile-rows", "4", "--threads", "2", "--work",
+                 (dir / "w2").string(), "-q"}) == 0);
+    CHECK(readFileBytes(roomy) == readFileBytes(scan));
+    CHECK(readFileBytes(tight) == readFileBytes(roomy));
+    const auto roomyHold = nodeMetrics(metricsOf(dir / "w1"), "hold");
+    const auto tightHold = nodeMetrics(metricsOf(dir / "w2"), "hold");
+    CHECK(roomyHold["spilled_bytes"].get<std::uint64_t>() == 0);
+    CHECK(tightHold["spilled_bytes"].get<std::uint64_t>() > 0);
+    CHECK(tightHold["read_back_bytes"].get<std::uint64_t>() > 0);
+    const auto run = metricsOf(dir / "w2")["run"];
+    CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <= run["budget_bytes"].get<std::uint64_t>());
+}

@@ -1,1 +1,189 @@
-// placeholder
+/// @file
+/// @brief AtomicFile: nothing under the final name until commit, abandoned writes leave no trace,
+/// positioned writes, replacement, disk full.
+#include "engine/atomic_file.h"
+
+#include "engine/errors.h"
+#include "engine/params.h"
+#include "tests/support/temp_dir.h"
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <random>
+
+#include <sys/mount.h>
+#include <unistd.h>
+
+namespace {
+
+using rf::AtomicFile;
+namespace fs = std::filesystem;
+
+std::vector<std::string> fileNames(const fs::path& dir) {
+    std::vector<std::string> names;
+    for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+void write(AtomicFile& file, const std::string& text) { file.write(text.data(), text.size()); }
+
+/// Mounts a tmpfs for the scope of a test; unmounts on every path out.
+class TmpfsMount {
+public:
+    TmpfsMount(const fs::path& dir, const std::string& size) : mDir(dir) {
+        mIsMounted = ::mount("tmpfs", dir.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
+        if (!mIsMounted) mError = std::strerror(errno);
+    }
+    ~TmpfsMount() {
+        if (mIsMounted && ::umount(mDir.c_str()) != 0) ::umount2(mDir.c_str(), MNT_DETACH);
+    }
+    TmpfsMount(const TmpfsMount&) = delete;
+    TmpfsMount& operator=(const TmpfsMount&) = delete;
+    bool isMounted() const { return mIsMounted; }
+    const std::string& error() const { return mError; }
+
+private:
+    fs::path mDir;
+    bool mIsMounted = false;
+    std::string mError;
+};
+
+} // namespace
+
+TEST_CASE("atomic file is absent under its final name until commit, then holds exactly what was "
+          "written",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path path = dir / "out.bin";
+    AtomicFile file(path);
+    CHECK(file.finalPath() == path);
+    CHECK(file.tempPath() == dir / (".out.bin.rf-tmp." + std::to_string(::getpid())));
+    CHECK(fs::exists(file.tempPath()));
+    write(file, "hello ");
+    write(file, "world");
+    CHECK_FALSE(fs::exists(path));
+    file.commit();
+    CHECK(rf::test::readFileBytes(path) == "hello world");
+    CHECK(fileNames(dir.path()) == std::vector<std::string>{"out.bin"});
+    CHECK_THROWS_AS(file.commit(), std::logic_error);
+    CHECK_THROWS_AS(write(file, "more"), std::logic_error);
+}
+
+TEST_CASE("atomic file abandoned by an exception leaves the existing final file untouched and no "
+          "temporary",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path path = dir / "scan.pfm";
+    rf::test::writeFileBytes(path, "old bytes");
+    try {
+        AtomicFile file(path);
+        write(file, std::string(10000, 'n'));
+        throw std::runtime_error("operator failed mid-write");
+    } catch (const std::runtime_error& e) {
+        CHECK(std::string(e.what()) == "operator failed mid-write");
+    }
+    CHECK(rf::test::readFileBytes(path) == "old bytes");
+    CHECK(fileNames(dir.path()) == std::vector<std::string>{"scan.pfm"});
+}
+
+TEST_CASE("atomic file writeAt fills a resized file at absolute offsets and write appends after "
+          "the end",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path path = dir / "rows.bin";
+    AtomicFile file(path);
+    file.resize(100);
+    file.writeAt(50, "abc", 3);
+    file.writeAt(0, "Z", 1);
+    write(file, "xyz");        // after the resized end, not after the last writeAt
+    file.writeAt(110, "!", 1); // beyond the end: the gap reads as zeros
+    write(file, "?");
+    file.commit();
+
+    std::string expected(112, '\0');
+    expected[0] = 'Z';
+    expected.replace(50, 3, "abc");
+    expected.replace(100, 3, "xyz");
+    expected[110] = '!';
+    expected[111] = '?';
+    CHECK(rf::test::readFileBytes(path) == expected);
+}
+
+TEST_CASE("atomic file resize can shrink, and write then continues from the new size",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path path = dir / "f";
+    AtomicFile file(path);
+    write(file, "0123456789");
+    file.resize(4);
+    write(file, "ab");
+    file.commit();
+    CHECK(rf::test::readFileBytes(path) == "0123ab");
+}
+
+TEST_CASE("atomic file commit replaces an existing file and creates missing parent directories",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path nested = dir / "a" / "b" / "metrics.json";
+    rf::writeFileAtomically(nested, "{}\n");
+    CHECK(rf::test::readFileBytes(nested) == "{}\n");
+
+    const fs::path path = dir / "out.txt";
+    rf::test::writeFileBytes(path, std::string(5000, 'o'));
+    rf::writeFileAtomically(path, "new");
+    CHECK(rf::test::readFileBytes(path) == "new");
+    rf::writeFileAtomically(path, "");
+    CHECK(rf::test::readFileBytes(path).empty());
+    CHECK(fileNames(dir.path()) == std::vector<std::string>{"a", "out.txt"});
+}
+
+TEST_CASE("atomic file under a path whose parent is a regular file fails naming the path",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    rf::test::writeFileBytes(dir / "plain", "x");
+    const fs::path path = dir / "plain" / "out.bin";
+    CHECK_THROWS_WITH(AtomicFile(path), Catch::StartsWith(path.string() + ": cannot create"));
+    CHECK(fileNames(dir.path()) == std::vector<std::string>{"plain"});
+}
+
+TEST_CASE("atomic file on a full disk reports the path and the missing bytes, publishes nothing "
+          "and leaves no temporary (when tmpfs can be mounted)",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    TmpfsMount mount(dir.path(), "1m");
+    if (!mount.isMounted()) {
+        WARN("not run: cannot mount a tmpfs on " << dir.path() << ": " << mount.error());
+        return;
+    }
+    const fs::path path = dir / "big.pfm";
+    rf::test::writeFileBytes(path, "old final");
+    {
+        std::string contents(2 << 20, '\0');
+        std::mt19937 rng(1);
+        for (auto& c : contents) c = static_cast<char>(rng() & 0xFF);
+        AtomicFile file(path);
+        try {
+            write(file, contents);
+            FAIL("writing 2 MiB to a 1 MiB tmpfs did not throw");
+        } catch (const rf::RuntimeError& e) {
+            const std::string message = e.what();
+            INFO(message);
+            CHECK(message.rfind(path.string() + ": cannot write " + rf::formatBytes(2 << 20) +
+                                    " at offset 0: ",
+                                0) == 0);
+            CHECK_THAT(message, Catch::Contains("No space left on device: needed "));
+            CHECK_THAT(message, Catch::Contains(" more bytes"));
+            CHECK_THAT(message, Catch::Contains("free disk space"));
+        }
+        CHECK_THROWS_AS(file.commit(), std::logic_error);
+        CHECK(rf::test::readFileBytes(path) == "old final");
+    }
+    CHECK(rf::test::readFileBytes(path) == "old final");
+    CHECK(fileNames(dir.path()) == std::vector<std::string>{"big.pfm"});
+    rf::writeFileAtomically(path, "fits now");
+    CHECK(rf::test::readFileBytes(path) == "fits now");
+}
