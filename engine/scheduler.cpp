@@ -29,10 +29,12 @@ namespace rf {
 std::uint64_t accountedBudgetFor(std::uint64_t memoryBytes) { return memoryBytes - memoryBytes / 8; }
 
 void configureAllocatorForStreaming() {
-    // glibc raises its mmap threshold after the first large free, after which tile-sized blocks
-    // come from the heap and stay resident once freed; a fixed threshold keeps RSS near what is
-    // accounted. Few arenas keep per-thread heaps from multiplying the slack.
-    mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+    // Tiles are a few MiB, allocated and freed at a high rate. Served by mmap, every one costs a
+    // page fault per 4 KiB page (measured: 3/4 of read_pfm's time on this VM); served from the
+    // heap, freed tiles are reused without faults. The heap then stays near the accounted peak,
+    // which the budget bounds anyway. Few arenas keep per-thread heaps from multiplying slack.
+    mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
+    mallopt(M_TRIM_THRESHOLD, 64 * 1024 * 1024);
     mallopt(M_ARENA_MAX, 4);
 }
 

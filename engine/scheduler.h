@@ -41,8 +41,8 @@ struct RunOptions {
 /// --memory M stays under a hard cap of M.
 std::uint64_t accountedBudgetFor(std::uint64_t memoryBytes);
 
-/// Makes large buffers come from (and go back to) the OS directly, so freed tiles do not linger
-/// in the heap as resident memory. Call once per process before running.
+/// Tunes malloc for tile-sized buffers: reused from the heap instead of mapped and faulted in
+/// afresh each time. Call once per process before running.
 void configureAllocatorForStreaming();
 
 struct RunReport {
