@@ -8,8 +8,10 @@
 /// "has its origo at an edge of a voxel": the voxel grid of a later partitioning starts at the
 /// new origin, so the anchor is a voxel corner. When the anchor is the structure's minimum corner
 /// in the new axes (the point a with x·a <= x·p, y·a <= y·p and z·a <= z·p for every point p of
-/// the structure), every point of it gets non-negative coordinates, as in the seed
-/// ("all points on the Parthenon having positive (x,y,z) values").
+/// the structure), every point of it gets non-negative coordinates, as in the seed ("all
+/// points on the Parthenon having positive (x,y,z) values"); a point lying on one of the
+/// anchor's faces may land a float rounding error (~1e-7 of its coordinates) below 0, so an
+/// anchor a little outside the structure keeps every coordinate strictly positive.
 #pragma once
 
 #include "engine/operator.h"

@@ -5,6 +5,7 @@
 #include "operators/barrier.h"
 #include "operators/common/range_image.h"
 #include "operators/read_pfm.h"
+#include "operators/read_ptx.h"
 #include "operators/subsample.h"
 #include "operators/transform.h"
 #include "operators/write_pfm.h"
@@ -17,6 +18,7 @@ void registerAllOperators(Registry& registry) {
     registry.codecs().add(kImageTileKind, [](Bytes bytes) { return ImageTile::decode(bytes); });
 
     registry.add<ReadPfm>();
+    registry.add<ReadPtx>();
     registry.add<WritePfm>();
     registry.add<Subsample>();
     registry.add<Transform>();

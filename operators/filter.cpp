@@ -1,5 +1,5 @@
 /// @file
-/// @brief `filter` (seed §3.2, equation 3.1; §4.1): thresholded 3×3 Gaussian, repeated, by row band.
+/// @brief `filter` (seed §3.2, equation 3.1; §4.1): thresholded 3×3 Gaussian, repeated, by band.
 #include "operators/filter.h"
 
 #include "engine/errors.h"
@@ -86,6 +86,7 @@ private:
         float* out = mValues[mCurrent ^ 1].data();
         std::uint8_t* outReturns = mReturns[mCurrent ^ 1].data();
         const double t = s.thresholdMeters;
+        const auto row = static_cast<std::ptrdiff_t>(mPaddedWidth);
         for (std::size_t p = first; p < first + mWidth; ++p) {
             const float* c = in + 3 * p;
             double sx = 0, sy = 0, sz = 0, sw = 0;
@@ -95,19 +96,28 @@ private:
                 sy = kCentreWeight * cy;
                 sz = kCentreWeight * cz;
                 sw = kCentreWeight;
-                // Branch-free: a weight of 0 adds nothing, and every pixel does the same work.
-                for (const Neighbour& n : hood) {
-                    const auto q = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(p) + n.offset);
-                    const float* v = in + 3 * q;
+                // Unrolled, and a neighbour that does not count adds with weight 0 rather than
+                // being skipped: fewer mispredicted branches near edges and holes.
+                auto add = [&](std::ptrdiff_t offset, double weight) {
+                    const float* v = c + 3 * offset;
                     const double nx = v[0], ny = v[1], nz = v[2];
-                    const bool counts = (inReturns[q] != 0) & (std::abs(nx - cx) <= t) &
-                                        (std::abs(ny - cy) <= t) & (std::abs(nz - cz) <= t);
-                    const double w = counts ? n.weight : 0.0;
+                    const bool counts = (inReturns[static_cast<std::ptrdiff_t>(p) + offset] != 0) &
+                                        (std::abs(nx - cx) <= t) & (std::abs(ny - cy) <= t) &
+                                        (std::abs(nz - cz) <= t);
+                    const double w = counts ? weight : 0.0;
                     sx += w * nx;
                     sy += w * ny;
                     sz += w * nz;
                     sw += w;
-                }
+                };
+                add(-row - 1, 1.0);
+                add(-row, 2.0);
+                add(-row + 1, 1.0);
+                add(-1, 2.0);
+                add(1, 2.0);
+                add(row - 1, 1.0);
+                add(row, 2.0);
+                add(row + 1, 1.0);
             } else if (!s.fillHoles || !fillHole(in, inReturns, p, hood, s, sx, sy, sz, sw)) {
                 out[3 * p] = out[3 * p + 1] = out[3 * p + 2] = 0.0f;
                 outReturns[p] = 0;
@@ -199,7 +209,7 @@ OperatorSpec Filter::spec() {
     passes.type = ParamType::Int;
     passes.defaultValue = std::int64_t{5};
     passes.unit = "";
-    passes.doc = "times the 3x3 kernel is applied, each pass to the previous result (seed §3.2: 5)";
+    passes.doc = "times the 3x3 kernel is applied, each to the previous result (seed §3.2: 5)";
     passes.min = 1;
     passes.max = kMaxPasses;
     passes.choices = {};

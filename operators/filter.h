@@ -88,7 +88,7 @@ std::shared_ptr<const ImageTile> filterTile(const ImageTile& withHalo,
                                             const FilterSettings& settings);
 
 /// Bytes of scratch filterTile() allocates for a tile of `storedRows` rows (halo included) of
-/// `width` pixels: two padded value planes and two return masks.
+/// `width` pixels: two copies with a one-pixel border, and their return masks.
 std::size_t filterScratchBytes(std::int64_t width, std::int64_t storedRows);
 
 } // namespace rf

@@ -23,8 +23,10 @@ public:
     bool produce(Emitter& out) override {
         const std::int64_t firstRow = mReader.nextRow();
         if (firstRow >= mScan->height) return false;
-        const int rows = static_cast<int>(std::min<std::int64_t>(mTileRows, mScan->height - firstRow));
-        const std::size_t pixels = static_cast<std::size_t>(mScan->width) * static_cast<std::size_t>(rows);
+        const int rows =
+            static_cast<int>(std::min<std::int64_t>(mTileRows, mScan->height - firstRow));
+        const std::size_t pixels =
+            static_cast<std::size_t>(mScan->width) * static_cast<std::size_t>(rows);
         std::vector<float> xyz(3 * pixels);
         const std::uint64_t nonFinite = mReader.readRows(firstRow, rows, xyz.data());
         std::uint64_t noReturn = 0;
@@ -82,7 +84,7 @@ ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTrans
         info.transform = kIdentity4;
     } else {
         info.scanner = {0, 0, 0};
-        info.transform = ptxToColumnVectorMatrix(scan.fileMatrix);
+        info.transform = kIdentity4;
     }
     return info;
 }
@@ -131,9 +133,9 @@ std::unique_ptr<StreamProducer> ReadPtx::openStream(const StreamInfo& stream, Co
                                "', which discover() did not return");
     const ScanInfo& scan = scanInfoOf(stream);
     const int rows = pfmTileRows(scan.width, scan.height, ctx.tileRows(), ctx.tileBytesTarget());
-    return std::make_unique<PtxTileProducer>(*it->second.file, it->second.scan,
-                                             std::static_pointer_cast<const ScanInfo>(stream.header),
-                                             mApplyTransform, rows);
+    return std::make_unique<PtxTileProducer>(
+        *it->second.file, it->second.scan, std::static_pointer_cast<const ScanInfo>(stream.header),
+        mApplyTransform, rows);
 }
 
 } // namespace rf

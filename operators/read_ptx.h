@@ -20,8 +20,9 @@ namespace rf {
 /// stream. Layout and missing points follow ptx_format.h: file column c is image column c, the
 /// first point of a column is the image's bottom row, `0 0 0` points stay no-return pixels in
 /// place. Tiles come top row first, without halos, tileRows rows each (the last may be shorter;
-/// sized as read_pfm does). Counters: `nonfinite_pixels` (points with nan/inf x, y or z, read
-/// as no return) and `no_return_pixels` (every (0,0,0) pixel emitted, those included).
+/// sized as read_pfm does). Counters: `nonfinite_pixels` (points whose x, y or z is nan/inf or
+/// beyond float range, read as no return) and `no_return_pixels` (every (0,0,0) pixel emitted,
+/// those included).
 /// Intensity and colour are parsed and checked but not stored: ImageTile has no channel for
 /// them yet.
 ///
@@ -34,8 +35,9 @@ namespace rf {
 ///   Registered coordinates are stored as float32 (about 7 digits: 0.5 m at 5e6 m), so for
 ///   georeferenced projects read with false and move the frame later.
 /// - false: points stay in the scanner's own frame; the ScanInfo carries the scanner at the
-///   origin and transform = the file's matrix converted to our convention (transposed to act on
-///   column vectors), i.e. the registration still to be applied, not one applied so far.
+///   origin and the identity transform (ScanInfo.transform is what has been applied, and nothing
+///   has). The file's matrix is not applied: register such scans with a `transform` node (e.g.
+///   from an .aln file).
 class ReadPtx final : public Source {
 public:
     static OperatorSpec spec();
@@ -60,7 +62,7 @@ private:
     };
     std::vector<std::string> mPatterns;
     bool mApplyTransform;
-    std::map<std::string, ScanSource> mSourceOfStream;  ///< filled by discover()
+    std::map<std::string, ScanSource> mSourceOfStream; ///< filled by discover()
 };
 
 /// The stream header of one indexed scan, per the frame policy above.

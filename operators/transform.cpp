@@ -59,8 +59,7 @@ OperatorSpec Transform::spec() {
 
     return OperatorSpec{
         .op = "transform",
-        .summary = "apply a rigid 4x4 matrix (given, or per scan from an .aln or translation "
-                   "file) to every return pixel",
+        .summary = "apply a rigid 4x4 matrix, given or per scan from a file, to every return",
         .inputs = {{"in", kImageTileKind}},
         .outputs = {{"out", kImageTileKind}},
         .params = {matrix, aln, translations, missing},

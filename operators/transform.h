@@ -28,8 +28,10 @@ public:
     static OperatorSpec spec();
 
     /// Reads and checks the alignment file, if one is set, so a bad file fails when the graph
-    /// loads. `matrix` is set "explicitly" when it is not the identity: Params carry defaults, so
-    /// an identity written in the graph cannot be told from the default (and changes nothing).
+    /// loads (and, as the engine makes one instance per stream, once more per stream: alignment
+    /// files are a few KiB). Every entry is checked, not only those of scans in this run.
+    /// `matrix` is set "explicitly" when it is not the identity: Params carry defaults, so an
+    /// identity written in the graph cannot be told from the default (and changes nothing).
     /// @throw ParamError("matrix", ...) unless checkRigid() accepts `matrix`, or if it is not the
     /// identity while `aln` or `translations` is set; ParamError("translations", ...) if both
     /// files are set; ParamError("missing", ...) for a value other than error / identity, or for

@@ -4,6 +4,7 @@
 
 #include "engine/errors.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
@@ -63,17 +64,23 @@ std::vector<std::string_view> splitFields(std::string_view text) {
     return fields;
 }
 
-enum class NumberStatus { Ok, NotANumber, NotFinite };
+enum class NumberStatus { Ok, NotANumber, NotFinite, OutOfRange };
 
 NumberStatus parseNumber(std::string_view token, double& value) {
     if (token.size() > 1 && token[0] == '+' && token[1] != '-' && token[1] != '+')
         token.remove_prefix(1);
     const char* end = token.data() + token.size();
     const auto [ptr, ec] = std::from_chars(token.data(), end, value, std::chars_format::general);
-    if (ptr != end || token.empty()) return NumberStatus::NotANumber;
-    if (ec == std::errc::result_out_of_range || !std::isfinite(value))
-        return NumberStatus::NotFinite;
-    return ec == std::errc() ? NumberStatus::Ok : NumberStatus::NotANumber;
+    if (token.empty() || ptr != end || ec == std::errc::invalid_argument)
+        return NumberStatus::NotANumber;
+    if (ec == std::errc::result_out_of_range) return NumberStatus::OutOfRange;
+    return std::isfinite(value) ? NumberStatus::Ok : NumberStatus::NotFinite;
+}
+
+// For a status other than Ok and NotANumber, whose wording depends on the caller.
+std::string numberProblem(NumberStatus status, const std::string& quotedToken) {
+    return quotedToken + (status == NumberStatus::NotFinite ? " is not a finite number"
+                                                            : " is out of the range of a double");
 }
 
 // Keeps messages one line long when a line is garbage (a binary file given by mistake).
@@ -83,6 +90,10 @@ std::string inQuotes(std::string_view text) {
     return "'" + std::string(text.substr(0, kMax - 3)) + "...'";
 }
 
+// Alignment files are a few KiB; the cap stops a range image given by mistake from being read
+// into memory whole on a small machine.
+constexpr std::uintmax_t kMaxFileBytes = 64u << 20;
+
 std::string readWholeFile(const std::filesystem::path& path) {
     std::ifstream in(path, std::ios::binary);
     if (!in)
@@ -90,6 +101,12 @@ std::string readWholeFile(const std::filesystem::path& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec))
         throw InputError(path.string(), 0, "not a regular file");
+    const std::uintmax_t size = std::filesystem::file_size(path, ec);
+    if (!ec && size > kMaxFileBytes)
+        throw InputError(path.string(), 0,
+                         "is " + std::to_string(size) +
+                             " bytes, too large for an alignment file (text, at most 64 MiB); "
+                             "is it the right file?");
     std::ostringstream text;
     text << in.rdbuf();
     if (in.bad()) throw InputError(path.string(), 0, "cannot read");
@@ -214,8 +231,8 @@ private:
             const NumberStatus status = parseNumber(fields[k], values[k]);
             if (status == NumberStatus::NotANumber)
                 fail(line.number, what + ": expected 4 numbers, got " + inQuotes(line.text));
-            if (status == NumberStatus::NotFinite)
-                fail(line.number, what + ": " + inQuotes(fields[k]) + " is not a finite number");
+            if (status != NumberStatus::Ok)
+                fail(line.number, what + ": " + numberProblem(status, inQuotes(fields[k])));
         }
         if (fields.size() != 4)
             fail(line.number, what + ": expected 4 numbers, got " + std::to_string(fields.size()) +
@@ -285,9 +302,9 @@ std::vector<AlignmentEntry> parseTranslations(std::string_view text, const std::
             if (status == NumberStatus::NotANumber)
                 fail(line->number, "scan " + inQuotes(entry.name) + ": " + kAxes[axis] +
                                        " must be a number, got " + inQuotes(field));
-            if (status == NumberStatus::NotFinite)
+            if (status != NumberStatus::Ok)
                 fail(line->number, "scan " + inQuotes(entry.name) + ": " + kAxes[axis] + " " +
-                                       inQuotes(field) + " is not a finite number");
+                                       numberProblem(status, inQuotes(field)));
         }
         if (auto seen = lineOf.find(entry.name); seen != lineOf.end())
             fail(line->number, "scan " + inQuotes(entry.name) + " is listed twice (first on line " +

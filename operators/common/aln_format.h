@@ -15,6 +15,9 @@
 /// ...                    N - 1 more meshes
 /// 0                      the end marker
 /// @endcode
+/// A mesh line may be any text except `0`, a line starting with '#' or a row of numbers: those
+/// are what a wrong count, a deleted name or a fifth matrix row look like, and are reported so.
+///
 /// **Translation file** (rangeflow's own format for the seed's "translations relatively to the
 /// identity range image, stored as vectors in a separate file"):
 /// @code
@@ -71,7 +74,8 @@ std::string alnMeshName(std::string_view meshLine);
 std::vector<AlignmentEntry> parseAln(std::string_view text, const std::string& file);
 
 /// parseAln() of the file at `path` (errors name `path` as given).
-/// @throw InputError "path: offset 0: cannot open: ..." if it cannot be read.
+/// @throw InputError "path: offset 0: ..." if it cannot be read or is over 64 MiB (no
+/// alignment file is; a range image given by mistake is not read into memory).
 std::vector<AlignmentEntry> readAln(const std::filesystem::path& path);
 
 /// Parses the text of a translation file; `file` only labels errors.
@@ -81,7 +85,7 @@ std::vector<AlignmentEntry> readAln(const std::filesystem::path& path);
 std::vector<AlignmentEntry> parseTranslations(std::string_view text, const std::string& file);
 
 /// parseTranslations() of the file at `path` (errors name `path` as given).
-/// @throw InputError "path: offset 0: cannot open: ..." if it cannot be read.
+/// @throw InputError "path: offset 0: ..." as readAln().
 std::vector<AlignmentEntry> readTranslations(const std::filesystem::path& path);
 
 } // namespace rf

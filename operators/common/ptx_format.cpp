@@ -92,7 +92,8 @@ std::string formatNumber(double v) {
 /// atLine() takes an int; a line past INT_MAX is located by its byte offset instead.
 [[noreturn]] void failAt(const std::string& file, std::int64_t line, std::uint64_t offset,
                          const std::string& message) {
-    if (line > 0 && line <= INT_MAX) throw InputError::atLine(file, static_cast<int>(line), message);
+    if (line > 0 && line <= INT_MAX)
+        throw InputError::atLine(file, static_cast<int>(line), message);
     throw InputError(file, offset, message);
 }
 
@@ -124,7 +125,8 @@ std::size_t preadFully(const std::string& file, int fd, char* data, std::size_t 
         const ssize_t n = ::pread(fd, data + done, size - done, static_cast<off_t>(offset + done));
         if (n < 0 && errno == EINTR) continue;
         if (n < 0)
-            throw InputError(file, offset + done, std::string("cannot read: ") + std::strerror(errno));
+            throw InputError(file, offset + done,
+                             std::string("cannot read: ") + std::strerror(errno));
         if (n == 0) break;
         done += static_cast<std::size_t>(n);
     }
@@ -142,10 +144,9 @@ public:
     bool next() {
         for (;;) {
             const char* begin = mBuffer.data() + mBegin;
-            const auto* newline =
-                static_cast<const char*>(std::memchr(begin, '\n', mEnd - mBegin));
-            const std::size_t available = newline ? static_cast<std::size_t>(newline - begin) + 1
-                                                  : mEnd - mBegin;
+            const auto* newline = static_cast<const char*>(std::memchr(begin, '\n', mEnd - mBegin));
+            const std::size_t available =
+                newline ? static_cast<std::size_t>(newline - begin) + 1 : mEnd - mBegin;
             if (available > kPtxMaxLineBytes) tooLong();
             if (newline || (mReadTo == mFileBytes && mEnd > mBegin)) {
                 mLine = std::string_view(begin, newline ? available - 1 : available);
@@ -175,8 +176,7 @@ private:
         const std::size_t want = static_cast<std::size_t>(
             std::min<std::uint64_t>(mBuffer.size() - mEnd, mFileBytes - mReadTo));
         const std::size_t got = preadFully(mFile, mFd, mBuffer.data() + mEnd, want, mReadTo);
-        if (got != want)
-            throw InputError(mFile, mReadTo + got, "file shrank while it was indexed");
+        if (got != want) throw InputError(mFile, mReadTo + got, "file shrank while it was indexed");
         mEnd += got;
         mReadTo += got;
     }
@@ -191,8 +191,8 @@ private:
     int mFd;
     std::uint64_t mFileBytes;
     std::vector<char> mBuffer;
-    std::uint64_t mBufferOffset = 0;  ///< file offset of mBuffer[0]
-    std::uint64_t mReadTo = 0;        ///< file offset just past the buffered bytes
+    std::uint64_t mBufferOffset = 0; ///< file offset of mBuffer[0]
+    std::uint64_t mReadTo = 0;       ///< file offset just past the buffered bytes
     std::size_t mBegin = 0, mEnd = 0;
     std::string_view mLine;
     std::uint64_t mLineOffset = 0;
@@ -234,7 +234,6 @@ private:
     std::shared_ptr<const PtxScanIndex> readScan(int scan) {
         auto index = std::make_shared<PtxScanIndex>();
         index->scanInFile = scan;
-        index->headerLine = mLines.number();
         index->columns = dimension(scan, "columns", "the column count");
         headerLine(scan, 2, "the row count (points per column)");
         index->rows = dimension(scan, "rows", "the row count (points per column)");
@@ -275,7 +274,8 @@ private:
         const std::string range = "1.." + std::to_string(kPtxMaxDimension);
         if (fields.count != 1) {
             std::string hint;
-            if (scan > 0 && std::string_view(name) == "columns" && (fields.count == 4 || fields.count == 7))
+            if (scan > 0 && std::string_view(name) == "columns" &&
+                (fields.count == 4 || fields.count == 7))
                 hint = " (this looks like a point line: does scan " + std::to_string(scan - 1) +
                        " hold more than its columns x rows points?)";
             failHere(scanPrefix(scan) + "expected 1 number (" + what + "), found " +
@@ -289,7 +289,8 @@ private:
             failHere(scanPrefix(scan) + name + " " + quoted(text) +
                      " is not a whole number; expected " + range);
         std::int64_t value = 0;
-        for (char c : digits) value = std::min<std::int64_t>(value * 10 + (c - '0'), kPtxMaxDimension + 1);
+        for (char c : digits)
+            value = std::min<std::int64_t>(value * 10 + (c - '0'), kPtxMaxDimension + 1);
         if (negative || value < 1 || value > kPtxMaxDimension)
             failHere(scanPrefix(scan) + name + " " + quoted(text) + " must be " + range +
                      (value > kPtxMaxDimension ? " (larger is taken as a corrupt header)" : ""));
@@ -305,7 +306,8 @@ private:
         for (int i = 0; i < count; ++i) {
             const std::string_view text = fields.token[static_cast<std::size_t>(i)];
             const std::optional<double> value = parseNumber(text);
-            if (!value) failHere(scanPrefix(scan) + what + ": " + quoted(text) + " is not a number");
+            if (!value)
+                failHere(scanPrefix(scan) + what + ": " + quoted(text) + " is not a number");
             if (!std::isfinite(*value))
                 failHere(scanPrefix(scan) + what + ": " + quoted(text) +
                          " is not finite; header numbers must be finite");
@@ -317,13 +319,15 @@ private:
         const std::string where = scanPrefix(scan) + "the 4x4 matrix (this line and the next 3) ";
         const std::string tolerance = formatNumber(kPtxRigidTolerance);
         double lastColumn = std::abs(m[15] - 1.0);
-        for (int r = 0; r < 3; ++r) lastColumn = std::max(lastColumn, std::abs(m[static_cast<std::size_t>(4 * r + 3)]));
+        for (int r = 0; r < 3; ++r)
+            lastColumn = std::max(lastColumn, std::abs(m[static_cast<std::size_t>(4 * r + 3)]));
         if (lastColumn > kPtxRigidTolerance)
             fail(line, offset,
                  where + "has last column " + formatNumber(m[3]) + " " + formatNumber(m[7]) + " " +
                      formatNumber(m[11]) + " " + formatNumber(m[15]) +
                      "; PTX puts the translation in the last row, so the last column must be "
-                     "0 0 0 1 (within " + tolerance + ")");
+                     "0 0 0 1 (within " +
+                     tolerance + ")");
         const auto r = [&m](int i, int j) { return m[static_cast<std::size_t>(4 * i + j)]; };
         double orthogonality = 0;
         for (int i = 0; i < 3; ++i)
@@ -339,8 +343,8 @@ private:
         if (orthogonality > kPtxRigidTolerance || detError > kPtxRigidTolerance)
             fail(line, offset,
                  where + "is not rigid: |R^T R - I| = " + formatNumber(orthogonality) +
-                     ", |det R - 1| = " + formatNumber(detError) + " (each must be <= " +
-                     tolerance + "; R is its upper-left 3x3)");
+                     ", |det R - 1| = " + formatNumber(detError) +
+                     " (each must be <= " + tolerance + "; R is its upper-left 3x3)");
     }
 
     void readPoints(int scan, PtxScanIndex& index) {
@@ -352,10 +356,12 @@ private:
             if (!mLines.next())
                 fail(mLines.number() + 1, mFileBytes,
                      scanPrefix(scan) + "expected " + std::to_string(points) + " point lines (" +
-                         std::to_string(index.columns) + " columns x " + std::to_string(index.rows) +
-                         " rows), file ends after " + std::to_string(n) + "; the file is truncated");
+                         std::to_string(index.columns) + " columns x " +
+                         std::to_string(index.rows) + " rows), file ends after " +
+                         std::to_string(n) + "; the file is truncated");
             if (n % index.rows == 0) index.columnOffsets.push_back(mLines.offset());
-            if (const auto error = parsePtxPoint(mLines.line(), point)) failHere(scanPrefix(scan) + *error);
+            if (const auto error = parsePtxPoint(mLines.line(), point))
+                failHere(scanPrefix(scan) + *error);
             index.maxPointLineBytes = std::max(index.maxPointLineBytes, mLines.bytes());
         }
         index.columnOffsets.push_back(mLines.endOffset());
@@ -364,7 +370,8 @@ private:
     [[noreturn]] void failHere(const std::string& message) const {
         fail(mLines.number(), mLines.offset(), message);
     }
-    [[noreturn]] void fail(std::int64_t line, std::uint64_t offset, const std::string& message) const {
+    [[noreturn]] void fail(std::int64_t line, std::uint64_t offset,
+                           const std::string& message) const {
         failAt(mFile, line, offset, message);
     }
 
@@ -379,7 +386,28 @@ constexpr double kFloatMax = static_cast<double>(std::numeric_limits<float>::max
 
 bool fitsFloat(const std::array<double, 3>& p) {
     return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]) &&
-           std::abs(p[0]) <= kFloatMax && std::abs(p[1]) <= kFloatMax && std::abs(p[2]) <= kFloatMax;
+           std::abs(p[0]) <= kFloatMax && std::abs(p[1]) <= kFloatMax &&
+           std::abs(p[2]) <= kFloatMax;
+}
+
+/// Writes p (mapped by `transform` if set) as a float pixel. A missing 0 0 0 point is never
+/// transformed, so it stays no return. @return 1 if the point was non-finite (and so was stored
+/// as no return), else 0.
+int storePoint(std::array<double, 3> p, const std::optional<Matrix4>& transform, float* out) {
+    const bool isMissing = p[0] == 0 && p[1] == 0 && p[2] == 0;
+    if (!isMissing && transform) {
+        const Matrix4& t = *transform;
+        std::array<double, 3> q{};
+        for (std::size_t i = 0; i < 3; ++i)
+            q[i] = t[4 * i] * p[0] + t[4 * i + 1] * p[1] + t[4 * i + 2] * p[2] + t[4 * i + 3];
+        p = q;
+    }
+    if (isMissing || !fitsFloat(p)) {
+        out[0] = out[1] = out[2] = 0.0f;
+        return isMissing ? 0 : 1;
+    }
+    for (std::size_t i = 0; i < 3; ++i) out[i] = static_cast<float>(p[i]);
+    return 0;
 }
 
 } // namespace
@@ -392,7 +420,8 @@ std::optional<std::string> parsePtxPoint(std::string_view line, PtxPoint& point)
     std::array<double, 7> values{};
     for (std::size_t i = 0; i < static_cast<std::size_t>(fields.count); ++i) {
         const std::optional<double> value = parseNumber(fields.token[i]);
-        if (!value) return std::string(kNames[i]) + " " + quoted(fields.token[i]) + " is not a number";
+        if (!value)
+            return std::string(kNames[i]) + " " + quoted(fields.token[i]) + " is not a number";
         values[i] = *value;
     }
     point.xyz = {values[0], values[1], values[2]};
@@ -446,9 +475,10 @@ PtxBandReader::~PtxBandReader() {
 std::uint64_t PtxBandReader::readRows(std::int64_t firstRow, int rows, float* xyz) {
     const PtxScanIndex& scan = *mScan;
     if (firstRow != mNextRow || rows < 0 || firstRow + rows > scan.rows)
-        throw std::logic_error("PtxBandReader: rows [" + std::to_string(firstRow) + ", " +
-                               std::to_string(firstRow + rows) + ") requested, expected the band from row " +
-                               std::to_string(mNextRow) + " within [0, " + std::to_string(scan.rows) + ")");
+        throw std::logic_error(
+            "PtxBandReader: rows [" + std::to_string(firstRow) + ", " +
+            std::to_string(firstRow + rows) + ") requested, expected the band from row " +
+            std::to_string(mNextRow) + " within [0, " + std::to_string(scan.rows) + ")");
     const auto width = static_cast<std::size_t>(scan.columns);
     // Every line of the band is at most maxPointLineBytes, so this window ending at the cursor
     // always holds the whole band of a column and the line end before it (which tells where the
@@ -474,32 +504,21 @@ std::uint64_t PtxBandReader::readRows(std::int64_t firstRow, int rows, float* xy
             const std::int64_t k = scan.rows - 1 - (firstRow + r);
             std::size_t lineEnd = pos;
             if (lineEnd > 0 && text[lineEnd - 1] == '\n') --lineEnd;
-            const std::size_t newline = lineEnd == 0 ? std::string_view::npos : text.rfind('\n', lineEnd - 1);
+            const std::size_t newline =
+                lineEnd == 0 ? std::string_view::npos : text.rfind('\n', lineEnd - 1);
             if (newline == std::string_view::npos && start != columnStart)
-                changed(static_cast<std::int64_t>(c), k, "a point line is longer than when indexed");
+                changed(static_cast<std::int64_t>(c), k,
+                        "a point line is longer than when indexed");
             const std::size_t lineStart = newline == std::string_view::npos ? 0 : newline + 1;
             if ((start == columnStart && lineStart == 0) != (k == 0))
                 changed(static_cast<std::int64_t>(c), k, "the column's lines moved");
-            if (const auto error = parsePtxPoint(text.substr(lineStart, lineEnd - lineStart), point))
+            if (const auto error =
+                    parsePtxPoint(text.substr(lineStart, lineEnd - lineStart), point))
                 changed(static_cast<std::int64_t>(c), k, *error);
             pos = lineStart;
 
-            float* out = xyz + 3 * (static_cast<std::size_t>(r) * width + c);
-            std::array<double, 3> p = point.xyz;
-            const bool isMissing = p[0] == 0 && p[1] == 0 && p[2] == 0;
-            if (!isMissing && mTransform) {
-                const Matrix4& t = *mTransform;
-                std::array<double, 3> q{};
-                for (std::size_t i = 0; i < 3; ++i)
-                    q[i] = t[4 * i] * p[0] + t[4 * i + 1] * p[1] + t[4 * i + 2] * p[2] + t[4 * i + 3];
-                p = q;
-            }
-            if (isMissing || !fitsFloat(p)) {
-                nonFinite += isMissing ? 0 : 1;
-                out[0] = out[1] = out[2] = 0.0f;
-            } else {
-                for (std::size_t i = 0; i < 3; ++i) out[i] = static_cast<float>(p[i]);
-            }
+            nonFinite += static_cast<std::uint64_t>(storePoint(
+                point.xyz, mTransform, xyz + 3 * (static_cast<std::size_t>(r) * width + c)));
         }
         mCursors[c] = start + pos;
     }

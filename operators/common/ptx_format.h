@@ -59,10 +59,10 @@ inline constexpr double kPtxRigidTolerance = 1e-4;
 
 /// One parsed point line.
 struct PtxPoint {
-    std::array<double, 3> xyz{0, 0, 0};  ///< metres, scanner frame; may be non-finite
-    double intensity = 0;                ///< parsed and checked, not stored in tiles (no channel)
+    std::array<double, 3> xyz{0, 0, 0}; ///< metres, scanner frame; may be non-finite
+    double intensity = 0;               ///< parsed and checked, not stored in tiles (no channel)
     bool hasColor = false;
-    std::array<int, 3> rgb{0, 0, 0};     ///< 0..255 when hasColor
+    std::array<int, 3> rgb{0, 0, 0}; ///< 0..255 when hasColor
 };
 
 /// Parses one point line (without its terminator; a trailing '\r' is ignored).
@@ -72,17 +72,16 @@ std::optional<std::string> parsePtxPoint(std::string_view line, PtxPoint& point)
 
 /// Where one scan sits in its file, found by indexPtxFile(). Immutable once built.
 struct PtxScanIndex {
-    int scanInFile = 0;                   ///< 0-based order in the file
-    std::int64_t columns = 0, rows = 0;   ///< image width and height
-    std::array<double, 3> scannerPosition{0, 0, 0};  ///< header line 3 (registered frame)
-    std::array<double, 9> scannerAxes{};  ///< header lines 4–6, row by row as written
-    Matrix4 fileMatrix = kIdentity4;      ///< header lines 7–10 exactly as written (p' = p · M)
-    std::int64_t headerLine = 0;          ///< 1-based file line of `columns`
-    std::int64_t firstPointLine = 0;      ///< 1-based file line of the first point
+    int scanInFile = 0;                             ///< 0-based order in the file
+    std::int64_t columns = 0, rows = 0;             ///< image width and height
+    std::array<double, 3> scannerPosition{0, 0, 0}; ///< header line 3 (registered frame)
+    std::array<double, 9> scannerAxes{};            ///< header lines 4–6, row by row as written
+    Matrix4 fileMatrix = kIdentity4; ///< header lines 7–10 exactly as written (p' = p · M)
+    std::int64_t firstPointLine = 0; ///< 1-based file line of the first point
     /// Byte offset of each column's first point line, plus one entry for the end of the point
     /// block (just past the last point line's terminator): columns + 1 entries, increasing.
     std::vector<std::uint64_t> columnOffsets;
-    std::size_t maxPointLineBytes = 0;    ///< longest point line, terminator included
+    std::size_t maxPointLineBytes = 0; ///< longest point line, terminator included
 
     /// The 1-based file line of point k (0..rows-1) of file column c.
     std::int64_t pointLine(std::int64_t c, std::int64_t k) const {
@@ -93,7 +92,7 @@ struct PtxScanIndex {
 /// Every scan of one file, in file order.
 struct PtxFileIndex {
     std::filesystem::path path;
-    std::uint64_t fileBytes = 0;  ///< size when indexed, to notice a file that changed
+    std::uint64_t fileBytes = 0; ///< size when indexed, to notice a file that changed
     std::vector<std::shared_ptr<const PtxScanIndex>> scans;
 };
 

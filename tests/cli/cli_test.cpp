@@ -112,3 +112,49 @@ TEST_CASE("synth, plan and run work end to end on a small scan", "[cli]") {
     CHECK(std::filesystem::exists(dir / "w" / "metrics.json"));
     CHECK(test::readFileBytes(dir / "copy.pfm") == test::readFileBytes(scan));
 }
+
+TEST_CASE("config/defaults.yaml says exactly what the built-in defaults are", "[cli]") {
+    const RunSettings file =
+        loadSettingsFile(std::string(RANGEFLOW_SOURCE_DIR) + "/config/defaults.yaml");
+    const RunSettings builtIn = cli::builtInSettings();
+    CHECK(file.memoryBytes == builtIn.memoryBytes);
+    CHECK(file.threads == builtIn.threads);
+    CHECK(file.workDir == builtIn.workDir);
+    CHECK(file.tileRows == builtIn.tileRows);
+    CHECK(file.tileBytes == builtIn.tileBytes);
+}
+
+TEST_CASE("settings resolve defaults < config file < graph < flags", "[cli]") {
+    TempDir dir("rfcli");
+    test::writeFileBytes(dir / "config.yaml", "memory: 300MiB\nthreads: 1\ntile_rows: 9\n");
+    test::writeFileBytes(dir / "g.yaml",
+                         "settings: { threads: 2, work: from-graph }\n"
+                         "nodes:\n  - { id: read, op: read_pfm, params: { path: x.pfm } }\n");
+    cli::GraphOptions options = cli::parseGraphOptions(
+        {(dir / "g.yaml").string(), "--config", (dir / "config.yaml").string(), "--tile-rows", "5"},
+        "run");
+    GraphSpec graph = loadGraphFile(options.graphPath, options.vars, cli::registry());
+    RunOptions run = cli::resolveRunOptions(options, graph);
+    CHECK(run.memoryBytes == 300ull << 20);
+    CHECK(run.threads == 2);
+    CHECK(run.workDir == "from-graph");
+    CHECK(run.tileRows == 5);
+    CHECK(run.tileBytes == 4ull << 20);
+}
+
+TEST_CASE("--progress always draws a live display on stderr; never and -q keep it quiet", "[cli]") {
+    TempDir dir("rfcli");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "64", "--height", "16", "--out", scan}).code == 0);
+    auto run = [&](const std::string& progress) {
+        return runRangeflow({"run", graphPath("resample.yaml"), "--var", "in=" + scan, "--var",
+                             "out=" + (dir / "half.pfm").string(), "--work", (dir / "w").string(),
+                             "--progress", progress});
+    };
+    Result shown = run("always");
+    CHECK(shown.code == 0);
+    CHECK_THAT(shown.err, Catch::Contains("rangeflow:") && Catch::Contains("subsample"));
+    Result quiet = run("never");
+    CHECK(quiet.code == 0);
+    CHECK(quiet.err.empty());
+}

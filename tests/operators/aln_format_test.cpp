@@ -8,6 +8,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <string>
 #include <utility>
 #include <vector>
@@ -108,8 +109,8 @@ TEST_CASE("an .aln file with three meshes is parsed exactly, names being the fil
     CHECK(entries[1].written == "C:\\parthenon\\north_01.pfm");
     CHECK(entries[1].line == 8);
     CHECK(entries[1].matrixLine == 10);
-    CHECK(entries[1].matrix == Matrix4{0.866025, -0.5, 0, 12.25, 0.5, 0.866025, 0, -3.125, 0, 0,
-                                       1, 0.015625, 0, 0, 0, 1});
+    CHECK(entries[1].matrix == Matrix4{0.866025, -0.5, 0, 12.25, 0.5, 0.866025, 0, -3.125, 0, 0, 1,
+                                       0.015625, 0, 0, 0, 1});
 
     CHECK(entries[2].name == "north_02");
     CHECK(entries[2].written == "north_02");
@@ -144,8 +145,9 @@ TEST_CASE("blank lines in an .aln file are skipped but still counted for line nu
     CHECK(entries[0].matrixLine == 7);
     CHECK(entries[2].line == 17);
     CHECK(entries[2].matrix == parseAln(kThreeMeshes, "x.aln")[2].matrix);
-    CHECK(alnError("\n\n1\n" + kMeshA + "\n\n") == ":12: expected the end marker '0' after mesh 1 "
-                                                   "of 1 (the count on line 3), got end of file");
+    CHECK(alnError("\n\n1\n" + kMeshA + "\n\n") ==
+          ":12: expected the end marker '0' after mesh 1 "
+          "of 1 (the count on line 3), got end of file");
 }
 
 TEST_CASE("a malformed .aln file is rejected with the line of the problem", "[operators][aln]") {
@@ -159,7 +161,9 @@ TEST_CASE("a malformed .aln file is rejected with the line of the problem", "[op
         {"1\na.ply\n#\n1 nan 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n0\n",
          ":4: mesh 'a.ply': matrix row 1: 'nan' is not a finite number"},
         {"1\na.ply\n#\n1 0 0 1e999\n0 1 0 0\n0 0 1 0\n0 0 0 1\n0\n",
-         ":4: mesh 'a.ply': matrix row 1: '1e999' is not a finite number"},
+         ":4: mesh 'a.ply': matrix row 1: '1e999' is out of the range of a double"},
+        {"1\na.ply\n#\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 inf\n0\n",
+         ":7: mesh 'a.ply': matrix row 4: 'inf' is not a finite number"},
         {"2\na.ply\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n" + kMeshB + "0\n",
          ":3: mesh 'a.ply': expected a line starting with '#' after the file name, got '1 0 0 0'"},
         {"1\na.ply\n",
@@ -194,9 +198,8 @@ TEST_CASE("a malformed .aln file is rejected with the line of the problem", "[op
         {"2.5\n", ":1: expected the mesh count (a whole number >= 1), got '2.5'"},
         {"", ":1: expected the mesh count (a whole number >= 1), got end of file"},
         {"\n \r\n", ":3: expected the mesh count (a whole number >= 1), got end of file"},
-        {std::string(100, 'x') + "\n",
-         ":1: expected the mesh count (a whole number >= 1), got '" + std::string(57, 'x') +
-             "...'"},
+        {std::string(100, 'x') + "\n", ":1: expected the mesh count (a whole number >= 1), got '" +
+                                           std::string(57, 'x') + "...'"},
     };
     for (const auto& [text, expected] : cases) {
         INFO("file:\n" << text);
@@ -209,6 +212,19 @@ TEST_CASE("a missing .aln file is reported with its path", "[operators][aln]") {
     const std::string path = (dir / "nope.aln").string();
     CHECK_THROWS_WITH(readAln(path), path + ": offset 0: cannot open: No such file or directory");
     CHECK_THROWS_WITH(readAln(dir.path()), dir.path().string() + ": offset 0: not a regular file");
+}
+
+TEST_CASE("a file too large to be an alignment file is refused before it is read",
+          "[operators][aln]") {
+    TempDir dir("aln");
+    const std::string path = (dir / "scan.pfm").string();
+    rf::test::writeFileBytes(path, "PF\n");
+    std::filesystem::resize_file(path, (64u << 20) + 1);
+    CHECK_THROWS_WITH(readAln(path), path +
+                                         ": offset 0: is 67108865 bytes, too large for an "
+                                         "alignment file (text, at most 64 MiB); is it the "
+                                         "right file?");
+    CHECK_THROWS_WITH(readTranslations(path), Catch::Contains("too large for an alignment file"));
 }
 
 TEST_CASE("an .aln mesh name is its file stem, whichever separator the path uses",
@@ -250,8 +266,7 @@ TEST_CASE("a malformed translation file is rejected with the line of the problem
           "[operators][aln]") {
     const std::string shape = "'<scan name> <tx> <ty> <tz>'";
     const std::vector<std::pair<std::string, std::string>> cases = {
-        {"# header\na 1 2\n",
-         ":2: expected " + shape + ", got 2 values after the name 'a'"},
+        {"# header\na 1 2\n", ":2: expected " + shape + ", got 2 values after the name 'a'"},
         {"a\n", ":1: expected " + shape + ", got 0 values after the name 'a'"},
         {"a 1 0 0 0 1 0 0 0 1 4 5 6\n",
          ":1: expected " + shape +
@@ -263,6 +278,7 @@ TEST_CASE("a malformed translation file is rejected with the line of the problem
              ", got 5 values after the name 'a' (a '#' comment must be a line of its own)"},
         {"a 1 x 3\n", ":1: scan 'a': ty must be a number, got 'x'"},
         {"a 1 2 inf\n", ":1: scan 'a': tz 'inf' is not a finite number"},
+        {"a 1e-999 2 3\n", ":1: scan 'a': tx '1e-999' is out of the range of a double"},
         {"a 1,5 2 3\n", ":1: scan 'a': tx must be a number, got '1,5'"},
         {"a 1 2 3\nb 0 0 0\r\na 0 0 0\n", ":3: scan 'a' is listed twice (first on line 1)"},
         {"# nothing yet\n\n", ":3: no translations: expected lines " + shape},

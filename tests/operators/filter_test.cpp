@@ -50,7 +50,8 @@ struct Image {
 
     Image(int w, int r, std::array<float, 3> fill = {0, 0, 0})
         : width(w), rows(r), xyz(3 * static_cast<std::size_t>(w) * static_cast<std::size_t>(r)) {
-        for (std::size_t k = 0; k < xyz.size(); k += 3) std::copy(fill.begin(), fill.end(), &xyz[k]);
+        for (std::size_t k = 0; k < xyz.size(); k += 3)
+            std::copy(fill.begin(), fill.end(), &xyz[k]);
     }
     static std::size_t indexOf(int width, int i, int j) {
         return 3 * (static_cast<std::size_t>(j) * static_cast<std::size_t>(width) +
@@ -100,7 +101,8 @@ Image noisyRamp(int width, int rows) {
             image.set(i, j, {0.02f * static_cast<float>(i) + noise(),
                              -0.02f * static_cast<float>(j) + noise(),
                              5.0f + 0.01f * static_cast<float>(i + j) + step + noise()});
-            const bool isHole = (i * 7 + j * 3) % 11 == 0 || ((i == 4 || i == 5) && (j == 8 || j == 9));
+            const bool isHole =
+                (i * 7 + j * 3) % 11 == 0 || ((i == 4 || i == 5) && (j == 8 || j == 9));
             if (isHole) image.set(i, j, {0, 0, 0});
         }
     return image;
@@ -126,11 +128,11 @@ StreamInfo streamOf(const std::shared_ptr<const ScanInfo>& scan) {
 std::vector<std::shared_ptr<const ImageTile>> tilesOf(const std::shared_ptr<const ScanInfo>& scan,
                                                       const Image& image, int tileRows) {
     std::vector<std::shared_ptr<const ImageTile>> tiles;
-    const std::size_t rowFloats = 3 * static_cast<std::size_t>(image.width);
+    const auto rowFloats = 3 * static_cast<std::ptrdiff_t>(image.width);
     for (int first = 0; first < image.rows; first += tileRows) {
         const int rows = std::min(tileRows, image.rows - first);
-        auto begin = image.xyz.begin() + static_cast<std::ptrdiff_t>(rowFloats * static_cast<std::size_t>(first));
-        std::vector<float> xyz(begin, begin + static_cast<std::ptrdiff_t>(rowFloats * static_cast<std::size_t>(rows)));
+        auto begin = image.xyz.begin() + rowFloats * first;
+        std::vector<float> xyz(begin, begin + rowFloats * rows);
         tiles.push_back(std::make_shared<ImageTile>(scan, first, rows, 0, 0, std::move(xyz)));
     }
     return tiles;
@@ -222,12 +224,14 @@ TEST_CASE("filter corners and borders weigh only in-image neighbours, without wr
     CHECK(pixelOf(out, 4, 0, 0)[2] == static_cast<float>(corner));
     const double farCorner = (4 * z(3, 2) + 2 * z(2, 2) + 2 * z(3, 1) + z(2, 1)) / 9;
     CHECK(pixelOf(out, 4, 3, 2)[2] == static_cast<float>(farCorner));
-    const double top = (4 * z(1, 0) + 2 * z(0, 0) + 2 * z(2, 0) + z(0, 1) + 2 * z(1, 1) + z(2, 1)) / 12;
+    const double top =
+        (4 * z(1, 0) + 2 * z(0, 0) + 2 * z(2, 0) + z(0, 1) + 2 * z(1, 1) + z(2, 1)) / 12;
     CHECK(pixelOf(out, 4, 1, 0)[2] == static_cast<float>(top));
-    const double left = (4 * z(0, 1) + 2 * z(0, 0) + 2 * z(0, 2) + z(1, 0) + 2 * z(1, 1) + z(1, 2)) / 12;
+    const double left =
+        (4 * z(0, 1) + 2 * z(0, 0) + 2 * z(0, 2) + z(1, 0) + 2 * z(1, 1) + z(1, 2)) / 12;
     CHECK(pixelOf(out, 4, 0, 1)[2] == static_cast<float>(left));
-    const double inner = (4 * z(1, 1) + z(0, 0) + 2 * z(1, 0) + z(2, 0) + 2 * z(0, 1) + 2 * z(2, 1) +
-                          z(0, 2) + 2 * z(1, 2) + z(2, 2)) / 16;
+    const double inner = (4 * z(1, 1) + z(0, 0) + 2 * z(1, 0) + z(2, 0) + 2 * z(0, 1) +
+                          2 * z(2, 1) + z(0, 2) + 2 * z(1, 2) + z(2, 2)) / 16;
     CHECK(pixelOf(out, 4, 1, 1)[2] == static_cast<float>(inner));
 }
 
@@ -260,7 +264,8 @@ TEST_CASE("filter fills a hole only when at least fill_min_neighbours of its nei
     image.set(0, 0, {1, 1, 1});
     image.set(1, 0, {1, 1, 1.125f});
     auto centreWith = [&](int minNeighbours) {
-        return pixelOf(filterImage(image.xyz, 3, 3, settingsOf(0.5, 1, true, minNeighbours)), 3, 1, 1);
+        auto out = filterImage(image.xyz, 3, 3, settingsOf(0.5, 1, true, minNeighbours));
+        return pixelOf(out, 3, 1, 1);
     };
     CHECK(centreWith(3) == std::array<float, 3>{0, 0, 0});
     CHECK(centreWith(2) == std::array<float, 3>{1, 1, static_cast<float>((1 + 2 * 1.125) / 3)});
@@ -334,9 +339,10 @@ TEST_CASE("filterTile own rows equal filterImage of its stored rows, even with a
           "[operators][filter]") {
     const Image image = noisyRamp(23, 17);
     auto scan = makeScan(23, 17);
-    const std::size_t rowFloats = 3 * 23;
+    const std::ptrdiff_t rowFloats = 3 * 23;
     // Rows 4..9 stored: one halo row above and below own rows 5..8.
-    std::vector<float> stored(image.xyz.begin() + 4 * rowFloats, image.xyz.begin() + 10 * rowFloats);
+    std::vector<float> stored(image.xyz.begin() + 4 * rowFloats,
+                              image.xyz.begin() + 10 * rowFloats);
     ImageTile tile(scan, 5, 4, 1, 1, stored);
 
     const FilterSettings s = settingsOf(0.05, 3, true);
@@ -344,7 +350,8 @@ TEST_CASE("filterTile own rows equal filterImage of its stored rows, even with a
     auto reference = filterImage(stored, 23, 6, s);
     CHECK(out->firstRow() == 5);
     CHECK(out->rowCount() == 4);
-    CHECK(out->xyz() == std::vector<float>(reference.begin() + rowFloats, reference.end() - rowFloats));
+    CHECK(out->xyz() ==
+          std::vector<float>(reference.begin() + rowFloats, reference.end() - rowFloats));
 }
 
 TEST_CASE("filter process rejects a tile with fewer halo rows than its passes need",
@@ -390,7 +397,8 @@ TEST_CASE("filter workingBytes covers the emitted tile and both pass buffers ove
     Filter op(paramsOf(0.05, 5, true, 3));
     for (std::size_t k = 0; k < tiles.size(); ++k) {
         PayloadPtr haloed = withHaloAsEngine(tiles, k, 5);
-        const auto storedRows = static_cast<std::size_t>(dynamic_cast<const ImageTile&>(*haloed).storedRows());
+        const auto storedRows =
+            static_cast<std::size_t>(dynamic_cast<const ImageTile&>(*haloed).storedRows());
         FakeEmitter out;
         op.process(Chunk{3, k, haloed}, out);
         REQUIRE(out.emitted.size() == 1);
@@ -424,7 +432,8 @@ TEST_CASE("filter parameters outside their ranges are rejected naming the parame
                       Catch::Contains("parameter 'passes'") && Catch::Contains("1..50"));
     CHECK_THROWS_WITH(Filter(paramsOf(0.05, 51, true, 3)), Catch::Contains("parameter 'passes'"));
     CHECK_THROWS_WITH(Filter(paramsOf(0.05, 5, true, 9)),
-                      Catch::Contains("parameter 'fill_min_neighbours'") && Catch::Contains("1..8"));
+                      Catch::Contains("parameter 'fill_min_neighbours'") &&
+                          Catch::Contains("1..8"));
     CHECK_THROWS_WITH(Filter(paramsOf(0.05, 5, true, 0)),
                       Catch::Contains("parameter 'fill_min_neighbours'"));
     CHECK_NOTHROW(Filter(paramsOf(1e-6, 50, false, 8)));

@@ -81,7 +81,7 @@ Params ptxParams(std::vector<std::string> paths, bool applyTransform = true) {
 }
 
 struct Produced {
-    std::vector<float> image;  ///< whole scan, row 0 first
+    std::vector<float> image; ///< whole scan, row 0 first
     std::vector<PayloadPtr> tiles;
     std::map<std::string, std::uint64_t> counters;
 };
@@ -178,8 +178,9 @@ TEST_CASE("read_ptx applies the header matrix as p' = p M, with the translation 
     // A quarter turn about z, then (10, 20, 30): (1,0,0) -> (10,21,30), (0,1,0) -> (9,20,30).
     const std::string matrix = "0 1 0 0\n-1 0 0 0\n0 0 1 0\n10 20 30 1\n";
     const std::vector<std::string> points = {"1 0 0 0.5", "0 1 0 0.5", "0 0 2 0.5", "0 0 0 0.5"};
-    writeFileBytes(dir / "moved.ptx",
-                   ptxScan(2, 2, "10 20 30", matrix, [&](int c, int k) { return points[std::size_t(2 * c + k)]; }));
+    writeFileBytes(dir / "moved.ptx", ptxScan(2, 2, "10 20 30", matrix, [&](int c, int k) {
+                       return points[std::size_t(2 * c + k)];
+                   }));
     FakeContext ctx(1, 0);
 
     SECTION("apply_transform true: registered points, scanner from line 3, identity transform") {
@@ -192,24 +193,19 @@ TEST_CASE("read_ptx applies the header matrix as p' = p M, with the translation 
         CHECK(pixel(got.image, 2, 0, 1) == std::array<float, 3>{10, 21, 30});
         CHECK(pixel(got.image, 2, 0, 0) == std::array<float, 3>{9, 20, 30});
         CHECK(pixel(got.image, 2, 1, 1) == std::array<float, 3>{10, 20, 32});
-        CHECK(pixel(got.image, 2, 1, 0) == std::array<float, 3>{0, 0, 0});  // missing stays missing
+        CHECK(pixel(got.image, 2, 1, 0) == std::array<float, 3>{0, 0, 0}); // missing stays missing
         CHECK(got.counters.at("no_return_pixels") == 1);
     }
-    SECTION("apply_transform false: scanner-frame points, the matrix transposed in the header") {
+    SECTION("apply_transform false: scanner-frame points, nothing applied, identity header") {
         ReadPtx source(ptxParams({(dir / "moved.ptx").string()}, false));
         const auto streams = discoverOne(source, ctx);
         const ScanInfo& scan = scanInfoOf(streams[0]);
         CHECK(scan.scanner == std::array<double, 3>{0, 0, 0});
-        CHECK(scan.transform == Matrix4{0, -1, 0, 10, 1, 0, 0, 20, 0, 0, 1, 30, 0, 0, 0, 1});
+        CHECK(scan.transform == kIdentity4);
         const Produced got = produceAll(source, streams[0], ctx);
         CHECK(pixel(got.image, 2, 0, 1) == std::array<float, 3>{1, 0, 0});
         CHECK(pixel(got.image, 2, 0, 0) == std::array<float, 3>{0, 1, 0});
         CHECK(pixel(got.image, 2, 1, 1) == std::array<float, 3>{0, 0, 2});
-        // The header's transform, applied to a raw point, gives the registered point.
-        const Matrix4& t = scan.transform;
-        CHECK(t[0] * 1 + t[3] == 10);
-        CHECK(t[4] * 1 + t[7] == 21);
-        CHECK(t[8] * 1 + t[11] == 30);
     }
 }
 
@@ -219,9 +215,10 @@ TEST_CASE("read_ptx makes each scan of a multi-scan file its own stream with its
     const std::string first = ptxScan(2, 3, "1 2 3", kIdentityRows, [](int c, int k) {
         return std::to_string(c) + " " + std::to_string(k) + " 1 0.5";
     });
-    const std::string second = ptxScan(3, 1, "-4 5.5 6", "1 0 0 0\n0 1 0 0\n0 0 1 0\n100 0 0 1\n",
-                                       [](int c, int) { return std::to_string(c + 1) + " 0 0 0.5"; });
-    writeFileBytes(dir / "pair.ptx", first + "\n" + second);  // a blank line between scans is fine
+    const std::string second =
+        ptxScan(3, 1, "-4 5.5 6", "1 0 0 0\n0 1 0 0\n0 0 1 0\n100 0 0 1\n",
+                [](int c, int) { return std::to_string(c + 1) + " 0 0 0.5"; });
+    writeFileBytes(dir / "pair.ptx", first + "\n" + second); // a blank line between scans is fine
     writeFileBytes(dir / "solo.ptx", second);
 
     ReadPtx source(ptxParams({(dir / "pair.ptx").string(), (dir / "solo.ptx").string()}));
@@ -247,13 +244,13 @@ TEST_CASE("read_ptx makes each scan of a multi-scan file its own stream with its
     CHECK(produceAll(source, streams[2], ctx).image == b.image);
 }
 
-TEST_CASE("read_ptx accepts 7-field lines with RGB, mixed with 4-field lines",
-          "[operators][ptx]") {
+TEST_CASE("read_ptx accepts 7-field lines with RGB, mixed with 4-field lines", "[operators][ptx]") {
     TempDir dir("read_ptx");
     writeFileBytes(dir / "rgb.ptx", ptxScan(2, 2, "0 0 0", kIdentityRows, [](int c, int k) {
-        const std::string xyz = std::to_string(c + 1) + " " + std::to_string(k + 1) + " 3 0.9";
-        return (c + k) % 2 == 0 ? xyz + " 255 0 17" : xyz;
-    }));
+                       const std::string xyz =
+                           std::to_string(c + 1) + " " + std::to_string(k + 1) + " 3 0.9";
+                       return (c + k) % 2 == 0 ? xyz + " 255 0 17" : xyz;
+                   }));
     ReadPtx source(ptxParams({(dir / "rgb.ptx").string()}));
     FakeContext ctx(0, 1 << 20);
     const auto streams = discoverOne(source, ctx);
@@ -276,7 +273,10 @@ TEST_CASE("read_ptx reads CRLF line ends, tabs, trailing blank lines and a last 
         return std::to_string(c) + ".5 " + std::to_string(k) + " 2 0.5";
     });
     std::string crlf;
-    for (char ch : plain) crlf += ch == '\n' ? std::string("\r\n") : ch == ' ' ? std::string(" \t") : std::string(1, ch);
+    for (char ch : plain)
+        crlf += ch == '\n'  ? std::string("\r\n")
+                : ch == ' ' ? std::string(" \t")
+                            : std::string(1, ch);
     writeFileBytes(dir / "plain.ptx", plain);
     writeFileBytes(dir / "crlf.ptx", crlf + "\r\n\n");
     writeFileBytes(dir / "open.ptx", plain.substr(0, plain.size() - 1));
@@ -322,7 +322,7 @@ TEST_CASE("read_ptx with tile rows 1, 3, 7 and from the byte target covers every
     const int tileRows = GENERATE(1, 3, 7, 0);
     INFO("tile rows " << tileRows);
     ReadPtx source(ptxParams({(dir / "ragged.ptx").string()}));
-    FakeContext ctx(tileRows, 2 * columns * 12);  // the byte target gives 2 rows
+    FakeContext ctx(tileRows, 2 * columns * 12); // the byte target gives 2 rows
     const auto streams = discoverOne(source, ctx);
     const int effectiveRows = tileRows > 0 ? tileRows : 2;
     CHECK(streams[0].expectedChunks == std::uint64_t((rows + effectiveRows - 1) / effectiveRows));
@@ -339,13 +339,47 @@ TEST_CASE("read_ptx with tile rows 1, 3, 7 and from the byte target covers every
     CHECK(got.counters.at("no_return_pixels") == std::uint64_t(missing));
 }
 
+TEST_CASE("read_ptx reads a file larger than its 1 MiB read block, lines across block "
+          "boundaries included",
+          "[operators][ptx]") {
+    TempDir dir("read_ptx");
+    const int columns = 400, rows = 120; // about 1.1 MB of text
+    const auto point = [](int c, int k) {
+        return std::to_string(c) + ".0625 " + std::to_string(k) + ".5 " +
+               std::string(std::size_t((c + k) % 7), '0') + "1 0.4" + std::to_string(k % 10);
+    };
+    const std::string text = ptxScan(columns, rows, "0 0 0", kIdentityRows, point);
+    REQUIRE(text.size() > (std::size_t{1} << 20));
+    writeFileBytes(dir / "big.ptx", text);
+    ReadPtx source(ptxParams({(dir / "big.ptx").string()}));
+    FakeContext ctx(7, 0);
+    const auto streams = discoverOne(source, ctx);
+    const Produced got = produceAll(source, streams[0], ctx);
+    for (int c = 0; c < columns; c += 37)
+        for (int k = 0; k < rows; k += 11) {
+            INFO("column " << c << ", point " << k);
+            CHECK(pixel(got.image, columns, c, rows - 1 - k) ==
+                  std::array<float, 3>{float(c) + 0.0625f, float(k) + 0.5f, 1});
+        }
+
+    // The last point line, well past the first block, is reported at its own line number.
+    const std::size_t lastLine = text.rfind('\n', text.size() - 2) + 1;
+    writeFileBytes(dir / "big.ptx", text.substr(0, lastLine) + "1 2\n");
+    ReadPtx bad(ptxParams({(dir / "big.ptx").string()}));
+    CHECK_THROWS_WITH(bad.discover(ctx),
+                      (dir / "big.ptx").string() + ":" + std::to_string(10 + columns * rows) +
+                          ": scan 0: point line has 2 field(s); expected 4 (x y z intensity) or "
+                          "7 (x y z intensity r g b)");
+}
+
 TEST_CASE("read_ptx reads nan, inf and float-overflowing points as no return and counts them",
           "[operators][ptx]") {
     TempDir dir("read_ptx");
     const std::vector<std::string> points = {"nan 1 1 0.5", "1 -inf 1 0.5", "1e39 0 0 0.5",
-                                             "1 2 3 nan", "0 0 0 0.5", "4 5 6 0.5"};
-    writeFileBytes(dir / "holes.ptx", ptxScan(2, 3, "0 0 0", kIdentityRows,
-                                              [&](int c, int k) { return points[std::size_t(3 * c + k)]; }));
+                                             "1 2 3 nan",   "0 0 0 0.5",    "4 5 6 0.5"};
+    writeFileBytes(dir / "holes.ptx", ptxScan(2, 3, "0 0 0", kIdentityRows, [&](int c, int k) {
+                       return points[std::size_t(3 * c + k)];
+                   }));
     ReadPtx source(ptxParams({(dir / "holes.ptx").string()}));
     FakeContext ctx(1, 0);
     const auto streams = discoverOne(source, ctx);
@@ -360,9 +394,9 @@ TEST_CASE("read_ptx reads nan, inf and float-overflowing points as no return and
 TEST_CASE("read_ptx rejects every malformed line at discover, naming its exact line",
           "[operators][ptx][malformed]") {
     // A valid 2 x 2 scan: lines 1-10 header, 11-14 points.
-    std::vector<std::string> base = {"2",       "2",       "0 0 0",   "1 0 0",     "0 1 0",
-                                     "0 0 1",   "1 0 0 0", "0 1 0 0", "0 0 1 0",   "0 0 0 1",
-                                     "1 2 3 0.5", "4 5 6 0.5", "7 8 9 0.5", "1 1 1 0.5"};
+    const std::vector<std::string> base = {
+        "2",       "2",       "0 0 0",   "1 0 0",     "0 1 0",     "0 0 1",     "1 0 0 0",
+        "0 1 0 0", "0 0 1 0", "0 0 0 1", "1 2 3 0.5", "4 5 6 0.5", "7 8 9 0.5", "1 1 1 0.5"};
     const auto withLine = [&](std::size_t line, const std::string& text) {
         std::vector<std::string> lines = base;
         lines.at(line - 1) = text;
@@ -387,35 +421,45 @@ TEST_CASE("read_ptx rejects every malformed line at discover, naming its exact l
     const std::vector<Case> cases = {
         {"two numbers for columns", withLine(1, "2 2"), 1,
          "scan 0: expected 1 number (the column count), found 2 field(s)"},
-        {"non-numeric rows", withLine(2, "two"), 2, "scan 0: rows 'two' is not a whole number; expected " + range},
-        {"fractional columns", withLine(1, "2.5"), 1, "scan 0: columns '2.5' is not a whole number; expected " + range},
+        {"non-numeric rows", withLine(2, "two"), 2,
+         "scan 0: rows 'two' is not a whole number; expected " + range},
+        {"fractional columns", withLine(1, "2.5"), 1,
+         "scan 0: columns '2.5' is not a whole number; expected " + range},
         {"zero columns", withLine(1, "0"), 1, "scan 0: columns '0' must be " + range},
         {"negative rows", withLine(2, "-3"), 2, "scan 0: rows '-3' must be " + range},
         {"absurd columns", withLine(1, "2000000"), 1,
          "scan 0: columns '2000000' must be " + range + " (larger is taken as a corrupt header)"},
         {"scanner position with 2 numbers", withLine(3, "0 0"), 3,
          "scan 0: scanner position: expected 3 numbers (x y z), found 2 field(s)"},
-        {"non-numeric axis", withLine(5, "0 1 x"), 5, "scan 0: scanner axis 2: 'x' is not a number"},
+        {"non-numeric axis", withLine(5, "0 1 x"), 5,
+         "scan 0: scanner axis 2: 'x' is not a number"},
         {"matrix row with 3 numbers", withLine(8, "0 1 0"), 8,
          "scan 0: matrix row 2: expected 4 numbers, found 3 field(s)"},
         {"non-finite matrix entry", withLine(9, "0 0 nan 0"), 9,
          "scan 0: matrix row 3: 'nan' is not finite; header numbers must be finite"},
         {"point with 3 fields", withLine(12, "4 5 6"), 12,
          "scan 0: point line has 3 field(s); expected 4" + shape},
-        {"point with 5 fields", withLine(13, "7 8 9 0.5 1"), 13, "scan 0: point line has 5 field(s); expected 4" + shape},
-        {"point with 8 fields", withLine(14, "1 1 1 0.5 1 2 3 4"), 14, "scan 0: point line has 8 field(s); expected 4" + shape},
-        {"blank point line", withLine(12, ""), 12, "scan 0: point line has 0 field(s); expected 4" + shape},
+        {"point with 5 fields", withLine(13, "7 8 9 0.5 1"), 13,
+         "scan 0: point line has 5 field(s); expected 4" + shape},
+        {"point with 8 fields", withLine(14, "1 1 1 0.5 1 2 3 4"), 14,
+         "scan 0: point line has 8 field(s); expected 4" + shape},
+        {"blank point line", withLine(12, ""), 12,
+         "scan 0: point line has 0 field(s); expected 4" + shape},
         {"non-numeric point", withLine(11, "1 2 abc 0.5"), 11, "scan 0: z 'abc' is not a number"},
         {"colour out of range", withLine(11, "1 2 3 0.5 256 0 0"), 11,
          "scan 0: r '256' must be a whole number 0..255"},
         {"file ends before the points", firstLines(13), 14,
-         "scan 0: expected 4 point lines (2 columns x 2 rows), file ends after 3; the file is truncated"},
+         "scan 0: expected 4 point lines (2 columns x 2 rows), file ends after 3; the file is "
+         "truncated"},
         {"file ends inside the header", firstLines(5), 6,
-         "scan 0: file ends inside the scan header, expected scanner axis 3 (x y z) (header line 6 of 10); "
-         "the file is truncated"},
-        {"second scan ends early", valid + "3\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n" + kIdentityRows +
-                                       "1 1 1 1\n1 1 1 1\n1 1 1 1\n1 1 1 1\n1 1 1 1\n",
-         30, "scan 1: expected 6 point lines (3 columns x 2 rows), file ends after 5; the file is truncated"},
+         "scan 0: file ends inside the scan header, expected scanner axis 3 (x y z) "
+         "(header line 6 of 10); the file is truncated"},
+        {"second scan ends early",
+         valid + "3\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n" + kIdentityRows +
+             "1 1 1 1\n1 1 1 1\n1 1 1 1\n1 1 1 1\n1 1 1 1\n",
+         30,
+         "scan 1: expected 6 point lines (3 columns x 2 rows), file ends after 5; the file is "
+         "truncated"},
         {"one point too many", valid + "5 5 5 0.5\n", 15,
          "scan 1: expected 1 number (the column count), found 4 field(s) (this looks like a point "
          "line: does scan 0 hold more than its columns x rows points?)"},
@@ -425,9 +469,11 @@ TEST_CASE("read_ptx rejects every malformed line at discover, naming its exact l
         {"translation in the last column", withLine(7, "1 0 0 5"), 7,
          "scan 0: the 4x4 matrix (this line and the next 3) has last column 5 0 0 1; PTX puts the "
          "translation in the last row, so the last column must be 0 0 0 1 (within 0.0001)"},
-        {"empty file", "", 1, "file is empty; expected a PTX scan (a header starting with the column count)"},
+        {"empty file", "", 1,
+         "file is empty; expected a PTX scan (a header starting with the column count)"},
         {"line too long", withLine(12, std::string(5000, '1')), 12,
-         "line is longer than 4096 bytes; a PTX line holds at most 10 numbers, so this is not a PTX file"},
+         "line is longer than 4096 bytes; a PTX line holds at most 10 numbers, so this is not a "
+         "PTX file"},
     };
     TempDir dir("read_ptx");
     FakeContext ctx(1, 0);
@@ -448,12 +494,16 @@ TEST_CASE("read_ptx rejects every malformed line at discover, naming its exact l
 
 TEST_CASE("read_ptx on every prefix of a valid file either reads it or names file and line",
           "[operators][ptx][malformed]") {
-    const std::string first =
-        ptxScan(2, 2, "0 0 0", kIdentityRows, [](int c, int k) { return std::to_string(c + k) + " 1 2 0.5 1 2 3"; });
-    const std::string text =
-        first + ptxScan(1, 2, "1 1 1", kIdentityRows, [](int, int k) { return std::to_string(k) + " 1 2 0.25"; });
+    const std::string first = ptxScan(2, 2, "0 0 0", kIdentityRows, [](int c, int k) {
+        return std::to_string(c + k) + " 1 2 0.5 1 2 3";
+    });
+    const std::string text = first + ptxScan(1, 2, "1 1 1", kIdentityRows, [](int, int k) {
+                                 return std::to_string(k) + " 1 2 0.25";
+                             });
     // A cut inside a scan's last line can leave a valid line ("2 1 2 0.5 1 2 3" -> "2 1 2 0.5").
-    const auto lastLineStart = [](const std::string& scan) { return scan.rfind('\n', scan.size() - 2) + 1; };
+    const auto lastLineStart = [](const std::string& scan) {
+        return scan.rfind('\n', scan.size() - 2) + 1;
+    };
     TempDir dir("read_ptx");
     const std::string file = (dir / "cut.ptx").string();
     FakeContext ctx(1, 0);
@@ -477,7 +527,8 @@ TEST_CASE("read_ptx on every prefix of a valid file either reads it or names fil
 TEST_CASE("read_ptx expands glob patterns in sorted order and rejects two scans with one name",
           "[operators][ptx]") {
     TempDir dir("read_ptx");
-    const std::string scan = ptxScan(1, 1, "0 0 0", kIdentityRows, [](int, int) { return "1 1 1 0.5"; });
+    const std::string scan =
+        ptxScan(1, 1, "0 0 0", kIdentityRows, [](int, int) { return "1 1 1 0.5"; });
     writeFileBytes(dir / "b.ptx", scan);
     writeFileBytes(dir / "a.ptx", scan + scan);
     FakeContext ctx(1, 0);
@@ -499,7 +550,9 @@ TEST_CASE("read_ptx reports a file that changed between discover and reading",
           "[operators][ptx][malformed]") {
     TempDir dir("read_ptx");
     const std::string file = (dir / "s.ptx").string();
-    const auto point = [](int c, int k) { return std::to_string(c) + " " + std::to_string(k) + " 1 0.5"; };
+    const auto point = [](int c, int k) {
+        return std::to_string(c) + " " + std::to_string(k) + " 1 0.5";
+    };
     const std::string original = ptxScan(2, 3, "0 0 0", kIdentityRows, point);
     writeFileBytes(file, original);
     ReadPtx source(ptxParams({file}));
