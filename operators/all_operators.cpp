@@ -2,6 +2,7 @@
 /// @brief THE registration list. Adding an operator = one file pair + one line here.
 #include "operators/all_operators.h"
 
+#include "operators/adjust_frame.h"
 #include "operators/barrier.h"
 #include "operators/common/range_image.h"
 #include "operators/read_pfm.h"
@@ -23,6 +24,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<Subsample>();
     registry.add<Transform>();
     registry.add<Barrier>();
+    registry.add<AdjustFrame>();
 }
 
 } // namespace rf

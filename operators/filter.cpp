@@ -47,14 +47,14 @@ public:
     PassBuffers(const float* xyz, std::size_t width, int rows)
         : mWidth(width), mPaddedWidth(width + 2) {
         const std::size_t pixels = mPaddedWidth * (static_cast<std::size_t>(rows) + 2);
-        for (int b = 0; b < 2; ++b) {
+        for (std::size_t b = 0; b < 2; ++b) {
             mValues[b].assign(3 * pixels, 0.0f);
             mReturns[b].assign(pixels, 0);
         }
         for (int r = 0; r < rows; ++r) {
             const float* src = xyz + 3 * mWidth * static_cast<std::size_t>(r);
             const std::size_t first = firstPixelOf(r);
-            std::copy(src, src + 3 * mWidth, mValues[0].begin() + 3 * first);
+            std::copy(src, src + 3 * mWidth, mValues[0].data() + 3 * first);
             for (std::size_t i = 0; i < mWidth; ++i)
                 mReturns[0][first + i] = isReturn(src + 3 * i) ? 1 : 0;
         }
@@ -70,8 +70,8 @@ public:
 
     void copyRows(int firstRow, int count, float* dst) const {
         for (int r = firstRow; r < firstRow + count; ++r, dst += 3 * mWidth) {
-            auto src = mValues[mCurrent].begin() + 3 * static_cast<std::ptrdiff_t>(firstPixelOf(r));
-            std::copy(src, src + 3 * static_cast<std::ptrdiff_t>(mWidth), dst);
+            const float* src = mValues[mCurrent].data() + 3 * firstPixelOf(r);
+            std::copy(src, src + 3 * mWidth, dst);
         }
     }
 
@@ -101,9 +101,9 @@ private:
                 auto add = [&](std::ptrdiff_t offset, double weight) {
                     const float* v = c + 3 * offset;
                     const double nx = v[0], ny = v[1], nz = v[2];
-                    const bool counts = (inReturns[static_cast<std::ptrdiff_t>(p) + offset] != 0) &
-                                        (std::abs(nx - cx) <= t) & (std::abs(ny - cy) <= t) &
-                                        (std::abs(nz - cz) <= t);
+                    const bool counts = inReturns[static_cast<std::ptrdiff_t>(p) + offset] != 0 &&
+                                        std::abs(nx - cx) <= t && std::abs(ny - cy) <= t &&
+                                        std::abs(nz - cz) <= t;
                     const double w = counts ? weight : 0.0;
                     sx += w * nx;
                     sy += w * ny;
@@ -162,7 +162,7 @@ private:
     std::size_t mWidth, mPaddedWidth;
     std::array<std::vector<float>, 2> mValues;
     std::array<std::vector<std::uint8_t>, 2> mReturns;
-    int mCurrent = 0;
+    std::size_t mCurrent = 0;  ///< which copy holds the latest pass
 };
 
 // Pass k (1-based) only computes the rows within passes − k of the own rows: those are all the
