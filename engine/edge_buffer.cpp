@@ -34,8 +34,18 @@ std::uint64_t EdgeBuffer::inMemoryBytes() const {
     return total;
 }
 
-std::uint64_t EdgeBuffer::spillNewest() {
+std::uint64_t EdgeBuffer::spillableBytes(std::size_t keepFront) const {
+    std::uint64_t total = 0;
+    for (std::size_t i = keepFront; i < mEntries.size(); ++i)
+        if (mEntries[i].isInMemory() && mEntries[i].pins == 0) total += mEntries[i].bytes;
+    return total;
+}
+
+std::uint64_t EdgeBuffer::spillNewest(std::size_t keepFront) {
+    std::size_t index = mEntries.size();
     for (auto it = mEntries.rbegin(); it != mEntries.rend(); ++it) {
+        --index;
+        if (index < keepFront) break;
         if (!it->isInMemory() || it->pins > 0) continue;
         it->block = writeBlock(*it->payload, it->stream, it->seq);
         it->payload.reset();

@@ -68,9 +68,13 @@ public:
     /// Bytes of entries held in memory.
     std::uint64_t inMemoryBytes() const;
 
-    /// Spills the newest in-memory, unpinned entry right away (relief when memory is short).
+    /// Spills the newest in-memory, unpinned entry right away (relief when memory is short),
+    /// never one of the first `keepFront` entries (those the consumer needs next: spilling them
+    /// would only make it read them back).
     /// @return bytes released, 0 if nothing could be spilled.
-    std::uint64_t spillNewest();
+    std::uint64_t spillNewest(std::size_t keepFront = 0);
+    /// Bytes of in-memory entries after the first `keepFront`.
+    std::uint64_t spillableBytes(std::size_t keepFront) const;
 
     /// Writes a payload as a spill block of this buffer (thread-safe; call outside the lock).
     SpillBlockRef writeBlock(const Payload& payload, std::uint32_t stream, std::uint64_t seq);

@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -60,6 +61,17 @@ public:
     virtual ~Emitter() = default;
     /// Sends one payload downstream (to every consumer of this node).
     virtual void emit(PayloadPtr payload) = 0;
+    /// Sends one payload on a sub-stream of the stream being processed, creating it on first use
+    /// (e.g. one stream per (scan, voxel)). Payloads with the same `name` go to the same
+    /// sub-stream, in emission order; `header` becomes the sub-stream's StreamInfo::header (only
+    /// the first emission's counts). Downstream nodes see each sub-stream as a stream of its own,
+    /// named "<parent>/<name>", opened and closed once; all sub-streams of a stream close when it
+    /// closes. Only Serial operators may create sub-streams, so creation order is deterministic.
+    /// @throw std::logic_error from emitters that do not support it (Parallel operators).
+    virtual void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) {
+        (void)name, (void)header, (void)payload;
+        throw std::logic_error("this emitter cannot create sub-streams (only serial operators can)");
+    }
     /// Adds n to a named per-node counter shown in metrics (e.g. "nan_pixels").
     virtual void count(std::string_view counter, std::uint64_t n) = 0;
 };

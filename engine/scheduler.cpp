@@ -23,6 +23,7 @@
 #include <mutex>
 #include <ostream>
 #include <thread>
+#include <tuple>
 
 namespace rf {
 
@@ -55,7 +56,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 struct PendingSpill {
-    std::size_t node;
+    EdgeBuffer* queue;
     std::uint32_t stream;
     std::uint64_t seq;
     PayloadPtr payload;
@@ -88,6 +89,8 @@ struct StreamState {
     std::uint64_t nextReleaseSeq = 0;
     std::map<std::uint64_t, ReleasedOutputs> reorder;
     std::uint64_t nextOutSeq = 0;
+    bool isSubstreamOrigin = false;       ///< made by this node's operator: nothing to process
+    std::vector<std::uint32_t> children;  ///< sub-streams this node made from this stream
 };
 
 struct NodeRuntime {
@@ -98,8 +101,9 @@ struct NodeRuntime {
     Concurrency concurrency = Concurrency::Serial;
     int upstream = -1;
     std::vector<std::size_t> consumers;
+    std::vector<std::size_t> descendants;  ///< every node downstream, for new sub-streams
     std::unique_ptr<Source> source;
-    std::vector<StreamState> streams;
+    std::deque<StreamState> streams;  ///< by stream id; a deque so sub-streams can be added
     std::unique_ptr<NodeMetrics> metrics;
     std::unique_ptr<Context> context;
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
@@ -115,6 +119,7 @@ struct Job {
     Reservation memory;  ///< Produce/Process: room for what it emits; Load: room for the chunk
     std::vector<PayloadPtr> above, below;  ///< Process with halo: neighbouring row bands
     std::vector<std::uint64_t> pinned;     ///< seqs of queued entries read as `below`
+    StreamState* state = nullptr;          ///< set by spawn(), under the lock
 };
 
 std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" + spec.op + ")"; }
@@ -128,6 +133,8 @@ public:
 
     // Called by emitters and contexts.
     void emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool);
+    void emitToSubstreamDirect(std::size_t node, std::uint32_t parent, const std::string& name,
+                               PayloadPtr header, PayloadPtr payload, Reservation& pool);
     std::unique_ptr<HoldBuffer> makeHoldBuffer(std::size_t node);
     const RunOptions& options() const { return mOptions; }
     double now() const { return std::chrono::duration<double>(Clock::now() - mStart).count(); }
@@ -141,6 +148,7 @@ private:
     bool tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
     bool tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
     bool reliefSpillLocked();
+    std::size_t neededFrontLocked(const StreamState& st) const;
     void spawn(Job job);
     void execute(Job& job);
     void runProduce(Job& job);
@@ -152,6 +160,8 @@ private:
                                             PayloadPtr payload, Reservation& pool);
     void writePendingSpills(std::vector<PendingSpill>& pending);
     void closeStreamLocked(std::size_t node, std::uint32_t stream);
+    std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, const std::string& name,
+                                  PayloadPtr header);
     void failLocked(std::size_t node, const std::string& message);
     void failLocked(const std::string& message);
     std::string deadlockMessageLocked() const;
@@ -169,6 +179,7 @@ private:
     std::vector<std::size_t> mServeOrder;  ///< deepest nodes first
     std::uint32_t mStreamCount = 0;
     std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
+    std::map<std::tuple<std::size_t, std::uint32_t, std::string>, std::uint32_t> mSubstreams;
 
     mutable std::mutex mMutex;
     std::condition_variable mProgressWake;
@@ -208,6 +219,10 @@ public:
         : mImpl(impl), mNode(node), mStream(stream), mPool(pool), mMetrics(metrics) {}
     void emit(PayloadPtr payload) override {
         mImpl.emitDirect(mNode, mStream, std::move(payload), mPool);
+    }
+    void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) override {
+        mImpl.emitToSubstreamDirect(mNode, mStream, name, std::move(header), std::move(payload),
+                                    mPool);
     }
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
@@ -285,6 +300,16 @@ void Scheduler::Impl::setUp() {
             mNodes[static_cast<std::size_t>(n.upstream)].consumers.push_back(i);
             n.depth = mNodes[static_cast<std::size_t>(n.upstream)].depth + 1;
         }
+    }
+    for (auto it = order.rbegin(); it != order.rend(); ++it) {
+        NodeRuntime& n = mNodes[*it];
+        for (std::size_t c : n.consumers) {
+            n.descendants.push_back(c);
+            for (std::size_t d : mNodes[c].descendants) n.descendants.push_back(d);
+        }
+        std::sort(n.descendants.begin(), n.descendants.end());
+        n.descendants.erase(std::unique(n.descendants.begin(), n.descendants.end()),
+                            n.descendants.end());
     }
     mServeOrder = order;
     std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
@@ -427,7 +452,8 @@ bool Scheduler::Impl::tryDispatchOneLocked() {
     for (std::size_t i : mServeOrder) {
         NodeRuntime& n = mNodes[i];
         for (std::uint32_t s = 0; s < mStreamCount; ++s) {
-            if (!n.streams[s].isActive || n.streams[s].isClosed) continue;
+            const StreamState& st = n.streams[s];
+            if (!st.isActive || st.isClosed || st.isSubstreamOrigin) continue;
             if (n.isSource ? trySourceJobLocked(n, s) : tryNodeJobLocked(n, s)) return true;
         }
     }
@@ -481,15 +507,14 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
                 if (next.isSpilled()) return tryLoadLocked(n, s, next);
                 job.below.push_back(next.payload);
                 job.pinned.push_back(next.seq);
-                haloBytes += next.bytes;
                 rowsBelow += next.rows;
                 hasEnough = rowsBelow >= st.haloRows || next.firstRow + next.rows >= next.gridRows;
             }
             if (!hasEnough && !st.isUpstreamClosed) return false;
-            for (const auto& a : st.above) {
-                job.above.push_back(a.payload);
-                haloBytes += a.bytes;
-            }
+            for (const auto& a : st.above) job.above.push_back(a.payload);
+            // withHalo copies the band and up to haloRows rows on each side.
+            haloBytes = head.bytes + head.bytes / static_cast<std::uint64_t>(head.rows) * 2 *
+                                         static_cast<std::uint64_t>(st.haloRows);
         }
         Chunk probe{head.stream, head.seq, head.payload};
         Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe) + haloBytes,
@@ -540,18 +565,33 @@ bool Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk
     return true;
 }
 
+std::size_t Scheduler::Impl::neededFrontLocked(const StreamState& st) const {
+    // The head, and for halo operators the bands below it that its halo reads.
+    if (st.queue->isEmpty()) return 0;
+    std::size_t needed = 1;
+    if (st.haloRows > 0) {
+        int rows = 0;
+        for (std::size_t i = 1; i < st.queue->size() && rows < st.haloRows; ++i, ++needed)
+            rows += st.queue->at(i).rows;
+    }
+    return needed;
+}
+
 bool Scheduler::Impl::reliefSpillLocked() {
-    // The fullest buffer gives up its newest chunk: it is the one needed last.
+    // The buffer with the most spillable bytes gives up its newest chunk: it is needed last.
     EdgeBuffer* queue = nullptr;
+    std::size_t keepFront = 0;
     SpillingHoldBuffer* hold = nullptr;
     std::uint64_t most = 0;
     for (auto& n : mNodes)
         for (auto& st : n.streams)
             if (st.queue) {
-                std::uint64_t bytes = st.queue->inMemoryBytes();
+                const std::size_t keep = neededFrontLocked(st);
+                const std::uint64_t bytes = st.queue->spillableBytes(keep);
                 if (bytes > most) {
                     most = bytes;
                     queue = st.queue.get();
+                    keepFront = keep;
                 }
             }
     for (SpillingHoldBuffer* h : mHolds) {
@@ -563,7 +603,7 @@ bool Scheduler::Impl::reliefSpillLocked() {
         }
     }
     if (hold) return hold->spillNewest() > 0;
-    return queue && queue->spillNewest() > 0;
+    return queue && queue->spillNewest(keepFront) > 0;
 }
 
 std::string Scheduler::Impl::deadlockMessageLocked() const {
@@ -592,13 +632,13 @@ std::string Scheduler::Impl::deadlockMessageLocked() const {
 
 void Scheduler::Impl::spawn(Job job) {
     ++mInflight;
-    ++mNodes[job.node].streams[job.stream].inflight;
+    job.state = &mNodes[job.node].streams[job.stream];
+    ++job.state->inflight;
     auto shared = std::make_shared<Job>(std::move(job));
     mGroup.run([this, shared] { execute(*shared); });
 }
 
 void Scheduler::Impl::execute(Job& job) {
-    NodeRuntime& n = mNodes[job.node];
     std::vector<PendingSpill> pending;
     try {
         switch (job.kind) {
@@ -618,9 +658,9 @@ void Scheduler::Impl::execute(Job& job) {
     job.below.clear();
     std::lock_guard lock(mMutex);
     for (std::uint64_t seq : job.pinned)
-        if (QueuedChunk* e = n.streams[job.stream].queue->find(seq)) e->pins -= 1;
+        if (QueuedChunk* e = job.state->queue->find(seq)) e->pins -= 1;
     --mInflight;
-    --n.streams[job.stream].inflight;
+    --job.state->inflight;
     dispatchLocked();
 }
 
@@ -634,7 +674,7 @@ void Scheduler::Impl::ensureOpened(NodeRuntime& n, StreamState& st) {
 
 void Scheduler::Impl::runProduce(Job& job) {
     NodeRuntime& n = mNodes[job.node];
-    StreamState& st = n.streams[job.stream];
+    StreamState& st = *job.state;
     bool more = false;
     {
         BusyTimer timer(*n.metrics);
@@ -651,8 +691,7 @@ void Scheduler::Impl::runProduce(Job& job) {
 }
 
 void Scheduler::Impl::runLoad(Job& job) {
-    NodeRuntime& n = mNodes[job.node];
-    StreamState& st = n.streams[job.stream];
+    StreamState& st = *job.state;
     SpillBlockRef ref;
     {
         std::lock_guard lock(mMutex);
@@ -677,7 +716,7 @@ void Scheduler::Impl::runLoad(Job& job) {
 
 void Scheduler::Impl::runProcess(Job& job, std::vector<PendingSpill>& pending) {
     NodeRuntime& n = mNodes[job.node];
-    StreamState& st = n.streams[job.stream];
+    StreamState& st = *job.state;
     Chunk chunk{job.stream, job.entry.seq, std::move(job.entry.payload)};
     if (st.haloRows > 0) {
         std::vector<const Payload*> above, below;
@@ -720,7 +759,7 @@ void Scheduler::Impl::runProcess(Job& job, std::vector<PendingSpill>& pending) {
 
 void Scheduler::Impl::runClose(Job& job) {
     NodeRuntime& n = mNodes[job.node];
-    StreamState& st = n.streams[job.stream];
+    StreamState& st = *job.state;
     {
         BusyTimer timer(*n.metrics);
         ensureOpened(n, st);
@@ -737,6 +776,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
     StreamState& st = n.streams[stream];
     st.isClosed = true;
     n.metrics->streamsDone += 1;
+    for (std::uint32_t child : st.children) closeStreamLocked(node, child);
     for (std::size_t c : n.consumers) {
         StreamState& cs = mNodes[c].streams[stream];
         if (!cs.hasInInfo) {
@@ -786,7 +826,7 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
             entry.memory.retag(c);
             entry.payload = payload;
         } else {
-            pending.push_back(PendingSpill{c, stream, seq, payload});
+            pending.push_back(PendingSpill{cs.queue.get(), stream, seq, payload});
         }
         cs.queue->push(std::move(entry));
     }
@@ -795,7 +835,7 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
 
 void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
     for (auto& p : pending) {
-        EdgeBuffer& queue = *mNodes[p.node].streams[p.stream].queue;
+        EdgeBuffer& queue = *p.queue;
         SpillBlockRef ref = queue.writeBlock(*p.payload, p.stream, p.seq);
         p.payload.reset();
         std::lock_guard lock(mMutex);
@@ -810,6 +850,48 @@ void Scheduler::Impl::emitDirect(std::size_t node, std::uint32_t stream, Payload
     {
         std::lock_guard lock(mMutex);
         pending = deliverLocked(node, stream, std::move(payload), pool);
+    }
+    writePendingSpills(pending);
+    std::lock_guard lock(mMutex);
+    dispatchLocked();
+}
+
+std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t parent,
+                                               const std::string& name, PayloadPtr header) {
+    auto key = std::make_tuple(node, parent, name);
+    if (auto it = mSubstreams.find(key); it != mSubstreams.end()) return it->second;
+    const std::uint32_t id = mStreamCount++;
+    mSubstreams.emplace(std::move(key), id);
+    for (auto& m : mNodes) m.streams.emplace_back();
+    NodeRuntime& n = mNodes[node];
+    StreamState& st = n.streams[id];
+    st.isActive = true;
+    st.isOpened = true;
+    st.isSubstreamOrigin = true;
+    st.outInfo.id = id;
+    st.outInfo.name = n.streams[parent].outInfo.name + "/" + name;
+    st.outInfo.header = std::move(header);
+    n.streams[parent].children.push_back(id);
+    ++mOpenPairs;
+    for (std::size_t d : n.descendants) {
+        NodeRuntime& dn = mNodes[d];
+        StreamState& ds = dn.streams[id];
+        ds.isActive = true;
+        ds.queue = std::make_unique<EdgeBuffer>(
+            mSpillDir, "queue-" + dn.spec->id + "-" + std::to_string(id), dn.metrics->spill);
+        ++mOpenPairs;
+    }
+    return id;
+}
+
+void Scheduler::Impl::emitToSubstreamDirect(std::size_t node, std::uint32_t parent,
+                                            const std::string& name, PayloadPtr header,
+                                            PayloadPtr payload, Reservation& pool) {
+    std::vector<PendingSpill> pending;
+    {
+        std::lock_guard lock(mMutex);
+        const std::uint32_t id = substreamLocked(node, parent, name, std::move(header));
+        pending = deliverLocked(node, id, std::move(payload), pool);
     }
     writePendingSpills(pending);
     std::lock_guard lock(mMutex);

@@ -5,6 +5,7 @@
 #include "operators/adjust_frame.h"
 #include "operators/barrier.h"
 #include "operators/common/range_image.h"
+#include "operators/filter.h"
 #include "operators/read_pfm.h"
 #include "operators/read_ptx.h"
 #include "operators/subsample.h"
@@ -25,6 +26,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<Transform>();
     registry.add<Barrier>();
     registry.add<AdjustFrame>();
+    registry.add<Filter>();
 }
 
 } // namespace rf

@@ -197,9 +197,9 @@ OperatorSpec Filter::spec() {
     threshold.type = ParamType::Double;
     threshold.defaultValue = 0.05;
     threshold.unit = "m";
-    threshold.doc = "a neighbour differing from the centre by more than this in x, y or z gets "
-                    "weight 0; 0.05 clears the seed's 0.5-3 cm noise between two pixels of one "
-                    "surface (3 cm x sqrt 2) yet keeps steps of 10 cm and more";
+    threshold.doc = "a neighbour whose x, y or z differs from the centre's by more than this gets "
+                    "weight 0; 0.05 lets through what the seed's worst noise (3 cm) puts between "
+                    "two pixels of one surface, 3 cm × √2 ≈ 4.2 cm, yet keeps steps of 10 cm";
     threshold.min = kMinThresholdMeters;
     threshold.max = std::nullopt;
     threshold.choices = {};

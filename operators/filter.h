@@ -18,17 +18,18 @@ struct FilterSettings {
     /// A neighbour whose x, y or z differs from the centre's by more than this (m) gets weight 0;
     /// exactly this much still counts. > 0 and finite.
     double thresholdMeters = 0.05;
-    int passes = 5;               ///< 1..50; each pass reads the previous pass's whole result
-    bool fillHoles = true;        ///< whether a no-return pixel may become a return
-    int fillMinNeighbours = 3;    ///< 1..8: return neighbours a hole needs to be filled
+    int passes = 5;             ///< 1..50; each pass reads the previous pass's whole result
+    bool fillHoles = true;      ///< whether a no-return pixel may become a return
+    int fillMinNeighbours = 3;  ///< 1..8: return neighbours a hole needs to be filled
 };
 
 /// One pass, pixel by pixel; every pass reads only the previous pass's result:
 /// - A return centre c becomes Σ w·p / Σ w over its 3×3 neighbourhood with the kernel
 ///   [1 2 1; 2 4 2; 1 2 1]. The centre always has weight 4. A neighbour has weight 0 when it is a
-///   no-return pixel, lies outside the image (there is no wrap-around at the left and right
-///   edges, although the scan is panoramic), or differs from c by more than the threshold on any
-///   axis. Sums and differences are taken in double, the result rounded to float once per pass.
+///   no-return pixel, lies outside the image (no wrap-around at the left and right edges: the
+///   scan is panoramic, so a `wrap` option may come later), or differs from c by more than the
+///   threshold on any axis. Sums and differences are taken in double, the result rounded to
+///   float once per pass.
 /// - A no-return centre stays (0, 0, 0) unless fillHoles is set, at least fillMinNeighbours of
 ///   its 8 in-image neighbours are returns, and each of those returns lies within the threshold
 ///   of their weighted mean m on every axis (so a hole on a depth edge is not bridged); then it

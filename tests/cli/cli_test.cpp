@@ -142,7 +142,7 @@ TEST_CASE("settings resolve defaults < config file < graph < flags", "[cli]") {
     CHECK(run.tileBytes == 4ull << 20);
 }
 
-TEST_CASE("--progress always draws a live display on stderr; never and -q keep it quiet", "[cli]") {
+TEST_CASE("the progress option draws a live display on stderr when always and nothing when never", "[cli]") {
     TempDir dir("rfcli");
     const std::string scan = (dir / "scan.pfm").string();
     REQUIRE(runRangeflow({"synth", "--width", "64", "--height", "16", "--out", scan}).code == 0);

@@ -3,6 +3,7 @@
 /// byte-identical results across threads and memory budgets.
 #include "engine/cli/cli.h"
 #include "operators/common/pfm_format.h"
+#include "operators/filter.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -104,4 +105,33 @@ TEST_CASE("barrier: same bytes with 1GiB and with a budget that forces spilling"
     CHECK(tightHold["read_back_bytes"].get<std::uint64_t>() > 0);
     const auto run = metricsOf(dir / "w2")["run"];
     CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <= run["budget_bytes"].get<std::uint64_t>());
+}
+
+TEST_CASE("preprocess: streamed filter x5 + subsample equals the in-core reference, across "
+          "threads {1,2} x tile rows {1,7,64} x budget {tiny,1GiB}",
+          "[cli][graphs][filter]") {
+    TempDir dir("rfgraphs");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "240", "--height", "90", "--out", scan, "--seed", "3"}) == 0);
+    std::int64_t w = 0, h = 0;
+    const std::vector<float> whole = readWhole(scan, w, h);
+    const std::vector<float> filtered =
+        filterImage(whole, static_cast<int>(w), static_cast<int>(h), FilterSettings{});
+    std::vector<float> expected;
+    for (std::int64_t j = 0; j < h; j += 2)
+        for (std::int64_t i = 0; i < w; i += 2)
+            for (int c = 0; c < 3; ++c)
+                expected.push_back(filtered[static_cast<std::size_t>(3 * (j * w + i) + c)]);
+    for (std::string threads : {"1", "2"})
+        for (std::string tileRows : {"1", "7", "64"})
+            for (std::string memory : {"3MiB", "1GiB"}) {
+                INFO("threads " << threads << " tile rows " << tileRows << " memory " << memory);
+                const std::string out = (dir / "pre.pfm").string();
+                REQUIRE(runRangeflow({"run", graphPath("preprocess.yaml"), "--var", "in=" + scan,
+                                      "--var", "out=" + out, "--threads", threads, "--tile-rows",
+                                      tileRows, "--memory", memory, "--work",
+                                      (dir / "w").string(), "-q"}) == 0);
+                std::int64_t hw = 0, hh = 0;
+                CHECK(readWhole(out, hw, hh) == expected);
+            }
 }

@@ -234,3 +234,38 @@ TEST_CASE("halo rows come from the neighbouring bands: streaming equals the in-c
     }
     CHECK(out.report.summary.peakAccountedBytes <= out.report.summary.budgetBytes);
 }
+
+TEST_CASE("sub-streams made by a serial operator each get their chunks in order and close once, "
+          "across threads {1,2} x budget {tiny,1GiB}",
+          "[engine][substream]") {
+    const int threads = GENERATE(1, 2);
+    const std::uint64_t memory = GENERATE(std::uint64_t{48} << 10, std::uint64_t{1} << 30);
+    const std::string key = uniqueKey();
+    auto out = runGraph({node("src", "fake_source", {},
+                              {{"streams", std::int64_t{2}}, {"chunks", std::int64_t{30}},
+                               {"chunk_bytes", std::int64_t{1500}}}),
+                         node("split", "test_split", {"src"}, {{"parts", std::int64_t{4}}}),
+                         node("hold", "test_hold", {"split"}),
+                         node("sink", "collect_sink", {"hold"}, {{"key", key}})},
+                        key, threads, memory);
+    // Stream ids of sub-streams depend on timing; names do not.
+    std::map<std::string, std::vector<std::uint64_t>> indicesByName;
+    for (const auto& [id, chunks] : out.collected.byStream)
+        for (const auto& bytes : chunks) {
+            auto block = TestBlock::decode(bytes);
+            indicesByName[out.collected.streamNames[id]].push_back(
+                static_cast<const TestBlock&>(*block).index);
+        }
+    REQUIRE(indicesByName.size() == 8);
+    for (int s = 0; s < 2; ++s)
+        for (int part = 0; part < 4; ++part) {
+            const std::string name = "stream" + std::to_string(s) + "/part" + std::to_string(part);
+            INFO(name);
+            std::vector<std::uint64_t> expected;
+            for (std::uint64_t i = static_cast<std::uint64_t>(part); i < 30; i += 4) expected.push_back(i);
+            CHECK(indicesByName[name] == expected);
+        }
+    for (const auto& [id, closes] : out.collected.closes) CHECK(closes == 1);
+    CHECK(out.collected.closes.size() == 10);  // the two parent streams flow on, empty
+    CHECK(out.report.summary.peakAccountedBytes <= out.report.summary.budgetBytes);
+}

@@ -326,6 +326,21 @@ std::vector<std::uint8_t> windowSumReference(std::uint32_t stream, std::int64_t 
     return out;
 }
 
+OperatorSpec TestSplit::spec() {
+    return {"test_split",
+            "block i goes to sub-stream part<i % parts>",
+            {{"in", kTestBlockKind}},
+            {{"out", kTestBlockKind}},
+            {{"parts", ParamType::Int, ParamValue{std::int64_t{3}}, "", "sub-streams", 1, 1000, {}}},
+            Concurrency::Serial};
+}
+TestSplit::TestSplit(const Params& params) : mParts(params.getInt("parts")) {}
+void TestSplit::process(const Chunk& in, Emitter& out) {
+    const auto& block = in.as<TestBlock>();
+    out.emitToSubstream("part" + std::to_string(block.index % static_cast<std::uint64_t>(mParts)),
+                        nullptr, in.payload);
+}
+
 void registerTestOperators(Registry& registry) {
     registry.codecs().add(kTestBlockKind, [](auto bytes) { return TestBlock::decode(bytes); });
     registry.codecs().add(kTestBandKind, [](auto bytes) { return TestBand::decode(bytes); });
@@ -336,6 +351,7 @@ void registerTestOperators(Registry& registry) {
     registry.add<TestExpand>();
     registry.add<TestHold>();
     registry.add<TestFail>();
+    registry.add<TestSplit>();
     registry.add<CollectSink>();
     registry.add<CollectBandSink>();
 }

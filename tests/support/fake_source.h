@@ -146,6 +146,18 @@ private:
     std::int64_t mAt;
 };
 
+/// `test_split` (Serial): block i goes to sub-stream "part<i % parts>" of its stream.
+class TestSplit final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestSplit(const Params& params);
+    std::size_t workingBytes(const Chunk&) const override { return 0; }
+    void process(const Chunk& in, Emitter& out) override;
+
+private:
+    std::int64_t mParts;
+};
+
 /// Registers the codec, fake_source, the test operators and collect_sink.
 void registerTestOperators(Registry& registry);
 
