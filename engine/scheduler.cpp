@@ -33,10 +33,11 @@ void configureAllocatorForStreaming() {
     // Tiles are a few MiB, allocated and freed at a high rate. Served by mmap, every one costs a
     // page fault per 4 KiB page (measured: 3/4 of read_pfm's time on this VM); served from the
     // heap, freed tiles are reused without faults. The heap then stays near the accounted peak,
-    // which the budget bounds anyway. Few arenas keep per-thread heaps from multiplying slack.
+    // which the budget bounds anyway. One arena: memory a thread frees is reusable by every
+    // thread (with one arena per thread, RSS was seen 50 % above the accounted peak).
     mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);
     mallopt(M_TRIM_THRESHOLD, 64 * 1024 * 1024);
-    mallopt(M_ARENA_MAX, 4);
+    mallopt(M_ARENA_MAX, 1);
 }
 
 std::vector<const NodeMetrics*> RunReport::view() const {
