@@ -2,17 +2,24 @@ add_library(rangeflow_operators STATIC
     adjust_frame.cpp
     all_operators.cpp
     barrier.cpp
+    bin_to_voxel.cpp
     filter.cpp
     read_pfm.cpp
     read_ptx.cpp
     subsample.cpp
     transform.cpp
+    triangulate.cpp
     write_pfm.cpp
+    write_ply.cpp
     common/aln_format.cpp
+    common/mesh_piece.cpp
     common/pfm_format.cpp
+    common/ply_format.cpp
     common/ptx_format.cpp
     common/range_image.cpp
     common/scan_sidecar.cpp
+    common/voxel_grid.cpp
+    common/voxel_shard.cpp
     synth/scanner.cpp
     synth/scene.cpp
 )

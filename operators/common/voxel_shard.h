@@ -1,0 +1,89 @@
+/// @file
+/// @brief One scan's points inside one big voxel, as they flow from bin_to_voxel to triangulate:
+/// a sub-stream per (scan, voxel), made of row-band pieces in image order.
+///
+/// Ranks: the points of one (scan, voxel) shard are numbered 0, 1, 2, ... in image order (row j,
+/// then column i) across all its pieces; a piece knows the rank of its first own point, so faces
+/// can name vertices shard-wide without any piece seeing the whole shard. Halo points (from the
+/// neighbouring pieces' rows, for triangulate) have the ranks that follow from contiguity.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/operator.h"
+#include "operators/common/range_image.h"
+#include "operators/common/voxel_grid.h"
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+namespace rf {
+
+inline constexpr ChunkKind kVoxelInfoKind = "voxel_info";
+inline constexpr ChunkKind kVoxelShardKind = "voxel_shard";
+
+/// Header of a (scan, voxel) sub-stream.
+struct VoxelInfo final : Payload {
+    std::shared_ptr<const ScanInfo> scan;
+    VoxelKey voxel;
+    Box3 extendedBox;  ///< the box whose points this shard holds (own box + overlap)
+
+    ChunkKind kind() const override { return kVoxelInfoKind; }
+    std::size_t bytes() const override { return sizeof(VoxelInfo); }
+    void serialize(std::vector<std::byte>& out) const override;
+    static std::shared_ptr<const VoxelInfo> decode(std::span<const std::byte> bytes);
+};
+
+/// A return pixel kept by a shard: its image position and coordinates.
+struct ShardPoint {
+    std::int32_t i = 0, j = 0;  ///< column and row in the scan's image
+    float x = 0, y = 0, z = 0;
+};
+
+/// The shard's points on image rows [firstRow, firstRow + rows), sorted by (j, i), plus optional
+/// halo points on the rows just above and below (at most `halo` rows each side).
+class VoxelShard final : public Payload, public RowBand {
+public:
+    /// `points` = halo-above points, own points, halo-below points, each sorted by (j, i).
+    /// @throw std::invalid_argument if the counts do not add up or a point lies outside its rows.
+    VoxelShard(std::shared_ptr<const VoxelInfo> info, std::int64_t firstRow, int rows,
+               std::uint64_t firstRank, std::vector<ShardPoint> points,
+               std::size_t haloAbovePoints, std::size_t haloBelowPoints);
+
+    const VoxelInfo& info() const { return *mInfo; }
+    const std::shared_ptr<const VoxelInfo>& infoPtr() const { return mInfo; }
+    /// Shard-wide rank of the first own point.
+    std::uint64_t firstRank() const { return mFirstRank; }
+    /// All stored points (halo included); storedPoints()[k] has rank
+    /// firstRank() - haloAbovePoints() + k.
+    const std::vector<ShardPoint>& storedPoints() const { return mPoints; }
+    std::size_t haloAbovePoints() const { return mHaloAbove; }
+    std::size_t haloBelowPoints() const { return mHaloBelow; }
+    std::span<const ShardPoint> ownPoints() const;
+
+    // RowBand (gridRows = the scan's height)
+    std::int64_t firstRow() const override { return mFirstRow; }
+    int rowCount() const override { return mRows; }
+    std::int64_t gridRows() const override { return mInfo->scan->height; }
+    /// Neighbours of another voxel or rows that are not adjacent contribute nothing.
+    PayloadPtr withHalo(const std::vector<const Payload*>& above,
+                        const std::vector<const Payload*>& below, int halo) const override;
+
+    // Payload
+    ChunkKind kind() const override { return kVoxelShardKind; }
+    std::size_t bytes() const override { return sizeof(VoxelShard) + mPoints.size() * sizeof(ShardPoint); }
+    std::uint64_t points() const override { return ownPoints().size(); }
+    void serialize(std::vector<std::byte>& out) const override;
+    static PayloadPtr decode(std::span<const std::byte> bytes);
+
+private:
+    std::shared_ptr<const VoxelInfo> mInfo;
+    std::int64_t mFirstRow;
+    int mRows;
+    std::uint64_t mFirstRank;
+    std::vector<ShardPoint> mPoints;
+    std::size_t mHaloAbove, mHaloBelow;
+};
+
+} // namespace rf
