@@ -105,6 +105,9 @@ struct NodeRuntime {
     std::vector<std::size_t> descendants;  ///< every node downstream, for new sub-streams
     std::unique_ptr<Source> source;
     std::deque<StreamState> streams;  ///< by stream id; a deque so sub-streams can be added
+    /// Ids of streams this node still has work for (active, not closed, not made here), in
+    /// ascending order: what dispatch scans, so closed streams cost nothing.
+    std::vector<std::uint32_t> openStreams;
     std::unique_ptr<NodeMetrics> metrics;
     std::unique_ptr<Context> context;
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
@@ -354,8 +357,11 @@ void Scheduler::Impl::discoverSources() {
             n.metrics->expectedChunks += info.expectedChunks;
             st.outInfo = std::move(info);
         }
-        for (auto& st : n.streams)
-            if (st.isActive) ++mOpenPairs;
+        for (std::uint32_t s = 0; s < mStreamCount; ++s)
+            if (n.streams[s].isActive) {
+                ++mOpenPairs;
+                n.openStreams.push_back(s);
+            }
     }
 }
 
@@ -452,9 +458,8 @@ void Scheduler::Impl::dispatchLocked() {
 bool Scheduler::Impl::tryDispatchOneLocked() {
     for (std::size_t i : mServeOrder) {
         NodeRuntime& n = mNodes[i];
-        for (std::uint32_t s = 0; s < mStreamCount; ++s) {
-            const StreamState& st = n.streams[s];
-            if (!st.isActive || st.isClosed || st.isSubstreamOrigin) continue;
+        for (std::size_t k = 0; k < n.openStreams.size(); ++k) {
+            const std::uint32_t s = n.openStreams[k];
             if (n.isSource ? trySourceJobLocked(n, s) : tryNodeJobLocked(n, s)) return true;
         }
     }
@@ -468,8 +473,8 @@ bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
         // Only as many scans are open at once as there are threads: more would only add
         // buffers and open files, not speed.
         int producing = 0;
-        for (const auto& other : n.streams)
-            if (other.producer && !other.isExhausted) ++producing;
+        for (std::uint32_t other : n.openStreams)
+            if (n.streams[other].producer) ++producing;
         if (producing >= mThreads) return false;
     }
     Reservation memory =
@@ -585,8 +590,8 @@ bool Scheduler::Impl::reliefSpillLocked() {
     SpillingHoldBuffer* hold = nullptr;
     std::uint64_t most = 0;
     for (auto& n : mNodes)
-        for (auto& st : n.streams)
-            if (st.queue) {
+        for (std::uint32_t s : n.openStreams)
+            if (StreamState& st = n.streams[s]; st.queue) {
                 const std::size_t keep = neededFrontLocked(st);
                 const std::uint64_t bytes = st.queue->spillableBytes(keep);
                 if (bytes > most) {
@@ -777,6 +782,9 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
     StreamState& st = n.streams[stream];
     st.isClosed = true;
     n.metrics->streamsDone += 1;
+    if (auto it = std::find(n.openStreams.begin(), n.openStreams.end(), stream);
+        it != n.openStreams.end())
+        n.openStreams.erase(it);
     for (std::uint32_t child : st.children) closeStreamLocked(node, child);
     for (std::size_t c : n.consumers) {
         StreamState& cs = mNodes[c].streams[stream];
@@ -880,6 +888,7 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
         ds.isActive = true;
         ds.queue = std::make_unique<EdgeBuffer>(
             mSpillDir, "queue-" + dn.spec->id + "-" + std::to_string(id), dn.metrics->spill);
+        dn.openStreams.push_back(id);
         ++mOpenPairs;
     }
     return id;
