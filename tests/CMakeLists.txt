@@ -1,7 +1,9 @@
 add_library(rangeflow_test_support STATIC
     support/collect_sink.cpp
     support/fake_source.cpp
+    support/operator_kit.cpp
     support/temp_dir.cpp
+    support/tmpfs_mount.cpp
 )
 target_link_libraries(rangeflow_test_support PUBLIC rangeflow::engine Catch2::Catch2)
 target_include_directories(rangeflow_test_support PUBLIC ${PROJECT_SOURCE_DIR})
@@ -27,6 +29,7 @@ add_executable(rangeflow_operators_tests
     operators/all_operators_test.cpp
     operators/aln_format_test.cpp
     operators/barrier_test.cpp
+    operators/bin_to_voxel_test.cpp
     operators/filter_test.cpp
     operators/pfm_format_test.cpp
     operators/range_image_test.cpp
@@ -35,7 +38,11 @@ add_executable(rangeflow_operators_tests
     operators/scene_test.cpp
     operators/subsample_test.cpp
     operators/transform_test.cpp
+    operators/triangulate_test.cpp
     operators/write_pfm_test.cpp
+    operators/write_ply_test.cpp
+    operators/ply_format_test.cpp
+    support/image_kit.cpp
 )
 target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

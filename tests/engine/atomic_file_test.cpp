@@ -6,21 +6,20 @@
 #include "engine/errors.h"
 #include "engine/params.h"
 #include "tests/support/temp_dir.h"
+#include "tests/support/tmpfs_mount.h"
 
 #include <catch2/catch.hpp>
 
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <random>
 
-#include <sys/mount.h>
 #include <unistd.h>
 
 namespace {
 
 using rf::AtomicFile;
 namespace fs = std::filesystem;
+using rf::test::TmpfsMount;
 
 std::vector<std::string> fileNames(const fs::path& dir) {
     std::vector<std::string> names;
@@ -30,27 +29,6 @@ std::vector<std::string> fileNames(const fs::path& dir) {
 }
 
 void write(AtomicFile& file, const std::string& text) { file.write(text.data(), text.size()); }
-
-/// Mounts a tmpfs for the scope of a test; unmounts on every path out.
-class TmpfsMount {
-public:
-    TmpfsMount(const fs::path& dir, const std::string& size) : mDir(dir) {
-        mIsMounted = ::mount("tmpfs", dir.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
-        if (!mIsMounted) mError = std::strerror(errno);
-    }
-    ~TmpfsMount() {
-        if (mIsMounted && ::umount(mDir.c_str()) != 0) ::umount2(mDir.c_str(), MNT_DETACH);
-    }
-    TmpfsMount(const TmpfsMount&) = delete;
-    TmpfsMount& operator=(const TmpfsMount&) = delete;
-    bool isMounted() const { return mIsMounted; }
-    const std::string& error() const { return mError; }
-
-private:
-    fs::path mDir;
-    bool mIsMounted = false;
-    std::string mError;
-};
 
 } // namespace
 

@@ -5,18 +5,16 @@
 
 #include "engine/errors.h"
 #include "tests/support/temp_dir.h"
+#include "tests/support/tmpfs_mount.h"
 
 #include <catch2/catch.hpp>
 
 #include <algorithm>
-#include <cerrno>
-#include <cstring>
 #include <random>
 #include <set>
 #include <thread>
 
 #include <fcntl.h>
-#include <sys/mount.h>
 #include <unistd.h>
 
 namespace {
@@ -25,6 +23,7 @@ using rf::SpillBlockRef;
 using rf::SpillFile;
 using Bytes = std::vector<std::byte>;
 namespace fs = std::filesystem;
+using rf::test::TmpfsMount;
 
 Bytes randomBytes(std::size_t size, std::uint64_t seed) {
     std::mt19937_64 rng(seed);
@@ -81,27 +80,6 @@ void requireRejected(const SpillFile& spill, const SpillBlockRef& ref) {
         CHECK(offset <= static_cast<long long>(ref.offset + ref.blockBytes));
     }
 }
-
-/// Mounts a tmpfs for the scope of a test; unmounts on every path out.
-class TmpfsMount {
-public:
-    TmpfsMount(const fs::path& dir, const std::string& size) : mDir(dir) {
-        mIsMounted = ::mount("tmpfs", dir.c_str(), "tmpfs", 0, ("size=" + size).c_str()) == 0;
-        if (!mIsMounted) mError = std::strerror(errno);
-    }
-    ~TmpfsMount() {
-        if (mIsMounted && ::umount(mDir.c_str()) != 0) ::umount2(mDir.c_str(), MNT_DETACH);
-    }
-    TmpfsMount(const TmpfsMount&) = delete;
-    TmpfsMount& operator=(const TmpfsMount&) = delete;
-    bool isMounted() const { return mIsMounted; }
-    const std::string& error() const { return mError; }
-
-private:
-    fs::path mDir;
-    bool mIsMounted = false;
-    std::string mError;
-};
 
 struct Appended {
     SpillBlockRef ref;

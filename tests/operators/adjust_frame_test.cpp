@@ -6,44 +6,22 @@
 
 #include "engine/errors.h"
 #include "operators/transform.h"
+#include "tests/support/operator_kit.h"
 
 #include <catch2/catch.hpp>
 
 #include <cmath>
 #include <limits>
-#include <map>
 #include <string>
 #include <vector>
 
 namespace {
 
 using namespace rf;
+using rf::test::CollectingEmitter;
+using rf::test::FakeContext;
+using rf::test::HoldBuffers;
 using Vec = std::array<double, 3>;
-
-class CollectingEmitter final : public Emitter {
-public:
-    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override {
-        counters[std::string(counter)] += n;
-    }
-    std::vector<PayloadPtr> emitted;
-    std::map<std::string, std::uint64_t> counters;
-};
-
-class FakeContext final : public Context {
-public:
-    const std::string& nodeId() const override { return mNodeId; }
-    int tileRows() const override { return 3; }
-    std::size_t tileBytesTarget() const override { return 4096; }
-    const std::filesystem::path& workDir() const override { return mWorkDir; }
-    std::unique_ptr<HoldBuffer> makeHoldBuffer() override {
-        throw std::logic_error("adjust_frame must not hold anything");
-    }
-
-private:
-    std::string mNodeId = "frame";
-    std::filesystem::path mWorkDir = "/nonexistent";
-};
 
 const double kCos30 = std::sqrt(3.0) / 2;
 const double kSin30 = 0.5;
@@ -126,7 +104,7 @@ TEST_CASE("adjust_frame makes the anchor the new origin", "[operators][adjust_fr
     AdjustFrame op(frameParams(kX30, kY30, kZ, kAnchor));
     auto scan = std::make_shared<ScanInfo>(*makeScan(1, 1));
     scan->scanner = kAnchor;
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     StreamInfo opened = op.open(streamOf(scan), ctx);
     CHECK(scanInfoOf(opened).scanner == Vec{0, 0, 0});
     // A return exactly at the anchor lands on (0, 0, 0) and so reads as no-return, as documented.
@@ -213,7 +191,7 @@ TEST_CASE("adjust_frame rejects vectors that are not 3 finite numbers and a tole
 TEST_CASE("adjust_frame moves the scanner into the new frame and composes the transform",
           "[operators][adjust_frame]") {
     AdjustFrame op(frameParams(kX30, kY30, kZ, kAnchor));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(3, 2);
     StreamInfo in = streamOf(scan);
     StreamInfo opened = op.open(in, ctx);

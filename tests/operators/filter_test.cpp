@@ -4,6 +4,7 @@
 #include "operators/filter.h"
 
 #include "engine/errors.h"
+#include "tests/support/operator_kit.h"
 
 #include <catch2/catch.hpp>
 
@@ -11,37 +12,14 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <map>
 #include <string>
 
 namespace {
 
 using namespace rf;
-
-class FakeEmitter final : public Emitter {
-public:
-    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override {
-        counters[std::string(counter)] += n;
-    }
-    std::vector<PayloadPtr> emitted;
-    std::map<std::string, std::uint64_t> counters;
-};
-
-class FakeContext final : public Context {
-public:
-    const std::string& nodeId() const override { return mNodeId; }
-    int tileRows() const override { return 3; }
-    std::size_t tileBytesTarget() const override { return 4096; }
-    const std::filesystem::path& workDir() const override { return mWorkDir; }
-    std::unique_ptr<HoldBuffer> makeHoldBuffer() override {
-        throw std::logic_error("filter must not hold anything");
-    }
-
-private:
-    std::string mNodeId = "smooth";
-    std::filesystem::path mWorkDir = "/nonexistent";
-};
+using rf::test::CollectingEmitter;
+using rf::test::FakeContext;
+using rf::test::HoldBuffers;
 
 // A width × rows image, every pixel set to `fill` (no-return by default).
 struct Image {
@@ -310,9 +288,9 @@ TEST_CASE("filter streamed over tiles of {1, 3, 7} rows with {1, 2, 5} passes eq
 
     Filter op(paramsOf(0.05, passes, fillHoles, 3));
     REQUIRE(op.haloRows() == passes);
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     op.open(streamOf(scan), ctx);
-    FakeEmitter out;
+    CollectingEmitter out;
     for (std::size_t k = 0; k < tiles.size(); ++k)
         op.process(Chunk{3, k, withHaloAsEngine(tiles, k, op.haloRows())}, out);
     op.close(out);
@@ -360,7 +338,7 @@ TEST_CASE("filter process rejects a tile with fewer halo rows than its passes ne
     auto scan = makeScan(23, 17);
     auto tiles = tilesOf(scan, image, 3);
     Filter op(paramsOf(0.05, 2, true, 3));
-    FakeEmitter out;
+    CollectingEmitter out;
 
     CHECK_THROWS_WITH(op.process(Chunk{3, 2, withHaloAsEngine(tiles, 2, 1)}, out),
                       Catch::Contains("rows [6, 9)") && Catch::Contains("needs 2 and 2"));
@@ -376,7 +354,7 @@ TEST_CASE("filter process counts the own pixels it filled", "[operators][filter]
     auto tiles = tilesOf(scan, image, 7);
     const bool fillHoles = GENERATE(true, false);
     Filter op(paramsOf(0.05, 2, fillHoles, 3));
-    FakeEmitter out;
+    CollectingEmitter out;
     op.process(Chunk{3, 1, withHaloAsEngine(tiles, 1, 2)}, out);
     REQUIRE(out.emitted.size() == 1);
 
@@ -399,7 +377,7 @@ TEST_CASE("filter workingBytes covers the emitted tile and both pass buffers ove
         PayloadPtr haloed = withHaloAsEngine(tiles, k, 5);
         const auto storedRows =
             static_cast<std::size_t>(dynamic_cast<const ImageTile&>(*haloed).storedRows());
-        FakeEmitter out;
+        CollectingEmitter out;
         op.process(Chunk{3, k, haloed}, out);
         REQUIRE(out.emitted.size() == 1);
         // The engine asks with the tile before it adds the halo.
@@ -412,7 +390,7 @@ TEST_CASE("filter workingBytes covers the emitted tile and both pass buffers ove
 TEST_CASE("filter open passes the stream through and needs a scan header",
           "[operators][filter]") {
     Filter op(paramsOf(0.05, 5, true, 3));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(23, 17);
     StreamInfo in = streamOf(scan);
     StreamInfo opened = op.open(in, ctx);

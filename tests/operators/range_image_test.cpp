@@ -5,6 +5,7 @@
 
 #include "engine/errors.h"
 #include "operators/common/scan_sidecar.h"
+#include "tests/support/image_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -16,6 +17,7 @@
 namespace {
 
 using namespace rf;
+using rf::test::asTile;
 using rf::test::readFileBytes;
 using rf::test::TempDir;
 using rf::test::writeFileBytes;
@@ -49,8 +51,6 @@ std::shared_ptr<const ImageTile> band(const std::shared_ptr<const ScanInfo>& sca
     return std::make_shared<ImageTile>(scan, first, rows, 0, 0,
                                        gridRows(scan->width, first, first + rows));
 }
-
-const ImageTile& asTile(const PayloadPtr& p) { return dynamic_cast<const ImageTile&>(*p); }
 
 void checkSameScan(const ScanInfo& a, const ScanInfo& b) {
     CHECK(a.name == b.name);

@@ -7,64 +7,21 @@
 #include "operators/common/pfm_format.h"
 #include "operators/common/range_image.h"
 #include "operators/common/scan_sidecar.h"
+#include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
 
-#include <deque>
 #include <limits>
-#include <map>
 #include <string>
 #include <vector>
 
 namespace {
 
 using namespace rf;
+using rf::test::CollectingEmitter;
+using rf::test::FakeContext;
 using rf::test::TempDir;
-
-class DequeHoldBuffer final : public HoldBuffer {
-public:
-    void push(PayloadPtr payload) override { mQueue.push_back(std::move(payload)); }
-    PayloadPtr pop() override {
-        if (mQueue.empty()) return nullptr;
-        PayloadPtr front = std::move(mQueue.front());
-        mQueue.pop_front();
-        return front;
-    }
-    std::size_t size() const override { return mQueue.size(); }
-
-private:
-    std::deque<PayloadPtr> mQueue;
-};
-
-class FakeContext final : public Context {
-public:
-    FakeContext(int tileRows, std::size_t tileBytesTarget)
-        : mTileRows(tileRows), mTileBytesTarget(tileBytesTarget) {}
-    const std::string& nodeId() const override { return mNodeId; }
-    int tileRows() const override { return mTileRows; }
-    std::size_t tileBytesTarget() const override { return mTileBytesTarget; }
-    const std::filesystem::path& workDir() const override { return mWorkDir; }
-    std::unique_ptr<HoldBuffer> makeHoldBuffer() override {
-        return std::make_unique<DequeHoldBuffer>();
-    }
-
-private:
-    std::string mNodeId = "read";
-    int mTileRows;
-    std::size_t mTileBytesTarget;
-    std::filesystem::path mWorkDir = "/nonexistent";
-};
-
-class CollectingEmitter final : public Emitter {
-public:
-    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override {
-        counters[std::string(counter)] += n;
-    }
-    std::vector<PayloadPtr> emitted;
-    std::map<std::string, std::uint64_t> counters;
-};
 
 /// Pixel (i, j) = (i + 0.25, j + 0.5, 7), except every 5th pixel, which is no return.
 std::vector<float> rampImage(std::int64_t width, std::int64_t height) {

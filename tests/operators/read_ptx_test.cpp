@@ -7,6 +7,7 @@
 #include "engine/errors.h"
 #include "operators/common/ptx_format.h"
 #include "operators/common/range_image.h"
+#include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -14,44 +15,17 @@
 #include <array>
 #include <functional>
 #include <map>
-#include <stdexcept>
 #include <string>
 #include <vector>
 
 namespace {
 
 using namespace rf;
+using rf::test::CollectingEmitter;
+using rf::test::FakeContext;
+using rf::test::HoldBuffers;
 using rf::test::TempDir;
 using rf::test::writeFileBytes;
-
-class FakeContext final : public Context {
-public:
-    FakeContext(int tileRows, std::size_t tileBytesTarget)
-        : mTileRows(tileRows), mTileBytesTarget(tileBytesTarget) {}
-    const std::string& nodeId() const override { return mNodeId; }
-    int tileRows() const override { return mTileRows; }
-    std::size_t tileBytesTarget() const override { return mTileBytesTarget; }
-    const std::filesystem::path& workDir() const override { return mWorkDir; }
-    std::unique_ptr<HoldBuffer> makeHoldBuffer() override {
-        throw std::logic_error("read_ptx holds nothing; it must not ask for a hold buffer");
-    }
-
-private:
-    std::string mNodeId = "read";
-    int mTileRows;
-    std::size_t mTileBytesTarget;
-    std::filesystem::path mWorkDir = "/nonexistent";
-};
-
-class CollectingEmitter final : public Emitter {
-public:
-    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override {
-        counters[std::string(counter)] += n;
-    }
-    std::vector<PayloadPtr> emitted;
-    std::map<std::string, std::uint64_t> counters;
-};
 
 constexpr const char* kIdentityRows = "1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
 
@@ -145,7 +119,7 @@ TEST_CASE("read_ptx puts file column c in image column c and a column's first po
     TempDir dir("read_ptx");
     writeFileBytes(dir / "grid.ptx", ptxScan(4, 3, "0 0 0", kIdentityRows, layoutPoint));
     ReadPtx source(ptxParams({(dir / "grid.ptx").string()}));
-    FakeContext ctx(2, 0);
+    FakeContext ctx(2, 0, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
     CHECK(streams[0].name == "grid");
     const ScanInfo& scan = scanInfoOf(streams[0]);
@@ -181,7 +155,7 @@ TEST_CASE("read_ptx applies the header matrix as p' = p M, with the translation 
     writeFileBytes(dir / "moved.ptx", ptxScan(2, 2, "10 20 30", matrix, [&](int c, int k) {
                        return points[std::size_t(2 * c + k)];
                    }));
-    FakeContext ctx(1, 0);
+    FakeContext ctx(1, 0, HoldBuffers::Forbidden);
 
     SECTION("apply_transform true: registered points, scanner from line 3, identity transform") {
         ReadPtx source(ptxParams({(dir / "moved.ptx").string()}, true));
@@ -222,7 +196,7 @@ TEST_CASE("read_ptx makes each scan of a multi-scan file its own stream with its
     writeFileBytes(dir / "solo.ptx", second);
 
     ReadPtx source(ptxParams({(dir / "pair.ptx").string(), (dir / "solo.ptx").string()}));
-    FakeContext ctx(2, 0);
+    FakeContext ctx(2, 0, HoldBuffers::Forbidden);
     const auto streams = source.discover(ctx);
     REQUIRE(streams.size() == 3);
     CHECK(streams[0].name == "pair_0");
@@ -252,7 +226,7 @@ TEST_CASE("read_ptx accepts 7-field lines with RGB, mixed with 4-field lines", "
                        return (c + k) % 2 == 0 ? xyz + " 255 0 17" : xyz;
                    }));
     ReadPtx source(ptxParams({(dir / "rgb.ptx").string()}));
-    FakeContext ctx(0, 1 << 20);
+    FakeContext ctx(0, 1 << 20, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
     const Produced got = produceAll(source, streams[0], ctx);
     CHECK(got.image == std::vector<float>{1, 2, 3, 2, 2, 3, 1, 1, 3, 2, 1, 3});
@@ -282,7 +256,7 @@ TEST_CASE("read_ptx reads CRLF line ends, tabs, trailing blank lines and a last 
     writeFileBytes(dir / "open.ptx", plain.substr(0, plain.size() - 1));
 
     const int tileRows = GENERATE(1, 3);
-    FakeContext ctx(tileRows, 0);
+    FakeContext ctx(tileRows, 0, HoldBuffers::Forbidden);
     std::vector<std::vector<float>> images;
     for (const char* name : {"plain.ptx", "crlf.ptx", "open.ptx"}) {
         INFO(name << ", tile rows " << tileRows);
@@ -322,7 +296,8 @@ TEST_CASE("read_ptx with tile rows 1, 3, 7 and from the byte target covers every
     const int tileRows = GENERATE(1, 3, 7, 0);
     INFO("tile rows " << tileRows);
     ReadPtx source(ptxParams({(dir / "ragged.ptx").string()}));
-    FakeContext ctx(tileRows, 2 * columns * 12); // the byte target gives 2 rows
+    // the byte target gives 2 rows
+    FakeContext ctx(tileRows, 2 * columns * 12, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
     const int effectiveRows = tileRows > 0 ? tileRows : 2;
     CHECK(streams[0].expectedChunks == std::uint64_t((rows + effectiveRows - 1) / effectiveRows));
@@ -352,7 +327,7 @@ TEST_CASE("read_ptx reads a file larger than its 1 MiB read block, lines across 
     REQUIRE(text.size() > (std::size_t{1} << 20));
     writeFileBytes(dir / "big.ptx", text);
     ReadPtx source(ptxParams({(dir / "big.ptx").string()}));
-    FakeContext ctx(7, 0);
+    FakeContext ctx(7, 0, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
     const Produced got = produceAll(source, streams[0], ctx);
     for (int c = 0; c < columns; c += 37)
@@ -381,7 +356,7 @@ TEST_CASE("read_ptx reads nan, inf and float-overflowing points as no return and
                        return points[std::size_t(3 * c + k)];
                    }));
     ReadPtx source(ptxParams({(dir / "holes.ptx").string()}));
-    FakeContext ctx(1, 0);
+    FakeContext ctx(1, 0, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
     const Produced got = produceAll(source, streams[0], ctx);
     CHECK(got.counters.at("nonfinite_pixels") == 3);
@@ -476,7 +451,7 @@ TEST_CASE("read_ptx rejects every malformed line at discover, naming its exact l
          "PTX file"},
     };
     TempDir dir("read_ptx");
-    FakeContext ctx(1, 0);
+    FakeContext ctx(1, 0, HoldBuffers::Forbidden);
     for (const Case& c : cases) {
         INFO(c.what);
         const std::string file = (dir / "bad.ptx").string();
@@ -506,7 +481,7 @@ TEST_CASE("read_ptx on every prefix of a valid file either reads it or names fil
     };
     TempDir dir("read_ptx");
     const std::string file = (dir / "cut.ptx").string();
-    FakeContext ctx(1, 0);
+    FakeContext ctx(1, 0, HoldBuffers::Forbidden);
     for (std::size_t size = 0; size < text.size(); ++size) {
         INFO("prefix of " << size << " bytes");
         writeFileBytes(file, text.substr(0, size));
@@ -531,7 +506,7 @@ TEST_CASE("read_ptx expands glob patterns in sorted order and rejects two scans 
         ptxScan(1, 1, "0 0 0", kIdentityRows, [](int, int) { return "1 1 1 0.5"; });
     writeFileBytes(dir / "b.ptx", scan);
     writeFileBytes(dir / "a.ptx", scan + scan);
-    FakeContext ctx(1, 0);
+    FakeContext ctx(1, 0, HoldBuffers::Forbidden);
     ReadPtx sorted(ptxParams({(dir / "*.ptx").string()}));
     std::vector<std::string> names;
     for (const auto& s : sorted.discover(ctx)) names.push_back(s.name);
@@ -556,7 +531,7 @@ TEST_CASE("read_ptx reports a file that changed between discover and reading",
     const std::string original = ptxScan(2, 3, "0 0 0", kIdentityRows, point);
     writeFileBytes(file, original);
     ReadPtx source(ptxParams({file}));
-    FakeContext ctx(1, 0);
+    FakeContext ctx(1, 0, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
 
     SECTION("a different size is refused when the stream opens") {

@@ -3,42 +3,23 @@
 #include "operators/subsample.h"
 
 #include "engine/errors.h"
+#include "tests/support/image_kit.h"
+#include "tests/support/operator_kit.h"
 
 #include <catch2/catch.hpp>
 
-#include <algorithm>
 #include <cstring>
-#include <map>
 #include <string>
 
 namespace {
 
 using namespace rf;
-
-class CollectingEmitter final : public Emitter {
-public:
-    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override {
-        counters[std::string(counter)] += n;
-    }
-    std::vector<PayloadPtr> emitted;
-    std::map<std::string, std::uint64_t> counters;
-};
-
-class FakeContext final : public Context {
-public:
-    const std::string& nodeId() const override { return mNodeId; }
-    int tileRows() const override { return 3; }
-    std::size_t tileBytesTarget() const override { return 4096; }
-    const std::filesystem::path& workDir() const override { return mWorkDir; }
-    std::unique_ptr<HoldBuffer> makeHoldBuffer() override {
-        throw std::logic_error("subsample must not hold anything");
-    }
-
-private:
-    std::string mNodeId = "half";
-    std::filesystem::path mWorkDir = "/nonexistent";
-};
+using rf::test::CollectingEmitter;
+using rf::test::FakeContext;
+using rf::test::HoldBuffers;
+using rf::test::rampImage;
+using rf::test::rowsOf;
+using rf::test::tilesOf;
 
 std::shared_ptr<const ScanInfo> makeScan(std::int64_t width, std::int64_t height) {
     auto scan = std::make_shared<ScanInfo>();
@@ -48,37 +29,6 @@ std::shared_ptr<const ScanInfo> makeScan(std::int64_t width, std::int64_t height
     scan->scanner = {1.5, -2.0, 0.25};
     scan->transform = {1, 0, 0, 4, 0, 1, 0, 5, 0, 0, 1, 6, 0, 0, 0, 1};
     return scan;
-}
-
-// A ramp whose every pixel tells its (i, j), with a scatter of no-return pixels.
-std::vector<float> rampImage(std::int64_t width, std::int64_t height) {
-    std::vector<float> xyz;
-    for (std::int64_t j = 0; j < height; ++j)
-        for (std::int64_t i = 0; i < width; ++i) {
-            bool noReturn = (i * 7 + j * 3) % 5 == 0;
-            xyz.push_back(noReturn ? 0.0f : static_cast<float>(i) + 0.25f);
-            xyz.push_back(noReturn ? 0.0f : static_cast<float>(j) + 0.5f);
-            xyz.push_back(noReturn ? 0.0f : static_cast<float>(100 * j + i + 1));
-        }
-    return xyz;
-}
-
-std::vector<float> rowsOf(const std::vector<float>& image, std::int64_t width, std::int64_t first,
-                          std::int64_t count) {
-    auto begin = image.begin() + 3 * width * first;
-    return {begin, begin + 3 * width * count};
-}
-
-std::vector<std::shared_ptr<const ImageTile>> tilesOf(const std::shared_ptr<const ScanInfo>& scan,
-                                                      const std::vector<float>& image,
-                                                      int tileRows) {
-    std::vector<std::shared_ptr<const ImageTile>> tiles;
-    for (std::int64_t first = 0; first < scan->height; first += tileRows) {
-        int rows = static_cast<int>(std::min<std::int64_t>(tileRows, scan->height - first));
-        tiles.push_back(std::make_shared<ImageTile>(scan, first, rows, 0, 0,
-                                                    rowsOf(image, scan->width, first, rows)));
-    }
-    return tiles;
 }
 
 // The in-core reference: the whole image, pixel by pixel.
@@ -153,7 +103,7 @@ TEST_CASE("subsample output is tiling-invariant: tiles of 1, 3 and 7 rows give t
     auto tiles = tilesOf(scan, image, tileRows);
 
     Subsample op(stepParams(step));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     StreamInfo opened = op.open(streamOf(scan, tiles.size()), ctx);
     CollectingEmitter out;
     for (std::size_t k = 0; k < tiles.size(); ++k) op.process(Chunk{7, k, tiles[k]}, out);
@@ -193,7 +143,7 @@ TEST_CASE("subsample rounds the output width and height up", "[operators][subsam
     CHECK(subsampledSize(0, 3) == 0);
 
     Subsample op(stepParams(2));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(7, 5);
     StreamInfo opened = op.open(streamOf(scan, 2), ctx);
     const ScanInfo& outScan = scanInfoOf(opened);
@@ -205,7 +155,7 @@ TEST_CASE("subsample rounds the output width and height up", "[operators][subsam
 TEST_CASE("subsample open keeps the scan's name, scanner and transform and leaves the input "
           "header alone", "[operators][subsample]") {
     Subsample op(stepParams(3));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(10, 9);
     StreamInfo in = streamOf(scan, 4);
     StreamInfo opened = op.open(in, ctx);
@@ -227,7 +177,7 @@ TEST_CASE("a tile none of whose rows is a multiple of step emits nothing",
     auto scan = makeScan(7, 5);
     auto image = rampImage(7, 5);
     Subsample op(stepParams(3));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     op.open(streamOf(scan, 5), ctx);
     CollectingEmitter out;
 
@@ -261,7 +211,7 @@ TEST_CASE("subsample workingBytes equals the bytes of the tile it emits",
     const int tileRows = GENERATE(1, 3, 7);
     auto scan = makeScan(10, 9);
     Subsample op(stepParams(step));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     op.open(streamOf(scan, 0), ctx);
     auto tiles = tilesOf(scan, rampImage(10, 9), tileRows);
     for (std::size_t k = 0; k < tiles.size(); ++k) {

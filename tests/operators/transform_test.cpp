@@ -4,6 +4,8 @@
 #include "operators/transform.h"
 
 #include "engine/errors.h"
+#include "tests/support/image_kit.h"
+#include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -12,7 +14,6 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
-#include <map>
 #include <string>
 #include <utility>
 #include <vector>
@@ -20,31 +21,10 @@
 namespace {
 
 using namespace rf;
-
-class CollectingEmitter final : public Emitter {
-public:
-    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override {
-        counters[std::string(counter)] += n;
-    }
-    std::vector<PayloadPtr> emitted;
-    std::map<std::string, std::uint64_t> counters;
-};
-
-class FakeContext final : public Context {
-public:
-    const std::string& nodeId() const override { return mNodeId; }
-    int tileRows() const override { return 3; }
-    std::size_t tileBytesTarget() const override { return 4096; }
-    const std::filesystem::path& workDir() const override { return mWorkDir; }
-    std::unique_ptr<HoldBuffer> makeHoldBuffer() override {
-        throw std::logic_error("transform must not hold anything");
-    }
-
-private:
-    std::string mNodeId = "align";
-    std::filesystem::path mWorkDir = "/nonexistent";
-};
+using rf::test::CollectingEmitter;
+using rf::test::FakeContext;
+using rf::test::HoldBuffers;
+using rf::test::rampImage;
 
 // Rotation by 90° about z, then translation by (10, 20, 30): (x, y, z) → (10 − y, 20 + x, 30 + z).
 const std::vector<double> kRz90Translate = {0, -1, 0, 10, 1, 0, 0, 20, 0, 0, 1, 30, 0, 0, 0, 1};
@@ -57,19 +37,6 @@ std::shared_ptr<const ScanInfo> makeScan(std::int64_t width, std::int64_t height
     scan->scanner = {1, 2, 3};
     scan->transform = {1, 0, 0, 5, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};  // translation (5, 0, 0)
     return scan;
-}
-
-// A ramp whose every pixel tells its (i, j), with a scatter of no-return pixels.
-std::vector<float> rampImage(std::int64_t width, std::int64_t height) {
-    std::vector<float> xyz;
-    for (std::int64_t j = 0; j < height; ++j)
-        for (std::int64_t i = 0; i < width; ++i) {
-            bool noReturn = (i * 7 + j * 3) % 5 == 0;
-            xyz.push_back(noReturn ? 0.0f : static_cast<float>(i) + 0.25f);
-            xyz.push_back(noReturn ? 0.0f : static_cast<float>(j) + 0.5f);
-            xyz.push_back(noReturn ? 0.0f : static_cast<float>(100 * j + i + 1));
-        }
-    return xyz;
 }
 
 // Every declared parameter at its default, as the graph loader hands them over.
@@ -238,7 +205,7 @@ TEST_CASE("transform accepts a rotation whose entries are rounded to a few digit
 TEST_CASE("transform open moves the scanner and composes the matrix after the old transform",
           "[operators][transform]") {
     Transform op(matrixParams(kRz90Translate));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(7, 5);
     StreamInfo in = streamOf(scan);
     StreamInfo opened = op.open(in, ctx);
@@ -261,7 +228,7 @@ TEST_CASE("transform open moves the scanner and composes the matrix after the ol
 
 TEST_CASE("transform output tiles point to the new scan header", "[operators][transform]") {
     Transform op(matrixParams(kRz90Translate));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(7, 5);
     StreamInfo opened = op.open(streamOf(scan), ctx);
     auto image = rampImage(7, 5);
@@ -360,7 +327,7 @@ std::shared_ptr<const ScanInfo> namedScan(const std::string& name) {
 
 // The one tile a 2×1 scan {(1, 2, 3), no return} becomes.
 std::vector<float> transformedPixels(Transform& op, const std::shared_ptr<const ScanInfo>& scan) {
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     op.open(streamOf(scan), ctx);
     CollectingEmitter out;
     op.process(Chunk{3, 0, std::make_shared<ImageTile>(scan, 0, 1, 0, 0,
@@ -383,7 +350,7 @@ TEST_CASE("transform with an .aln file applies to each scan the matrix of the me
     for (const auto& [name, matrix] : expected) {
         INFO("scan " << name);
         Transform op(fileParams("aln", aln.path));
-        FakeContext ctx;
+        FakeContext ctx(HoldBuffers::Forbidden);
         auto scan = namedScan(name);
         StreamInfo opened = op.open(streamOf(scan), ctx);
         CHECK(op.matrix() == matrix);
@@ -400,7 +367,7 @@ TEST_CASE("transform rejects a scan missing from the .aln file, naming the scan 
           "[operators][transform]") {
     AlignmentFile aln("scans.aln", kAln);
     Transform op(fileParams("aln", aln.path));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     StreamInfo in = streamOf(namedScan("scan_z"));
     CHECK_THROWS_WITH(op.open(in, ctx),
                       "parameter 'aln': scan 'scan_z' has no entry in '" + aln.path +
@@ -413,7 +380,7 @@ TEST_CASE("transform with missing: identity passes a scan without an entry uncha
           "[operators][transform]") {
     AlignmentFile aln("scans.aln", kAln);
     Transform op(fileParams("aln", aln.path, "identity"));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = makeScan(7, 5);  // named "ramp", which the file does not list
     StreamInfo opened = op.open(streamOf(scan), ctx);
     CHECK(op.matrix() == kIdentity4);
@@ -475,7 +442,7 @@ TEST_CASE("transform with a translation file moves each scan by its translation"
           "[operators][transform]") {
     AlignmentFile file("north.txt", "# north sequence\nscan_a 0 0 0\nscan_b 4.25 -0.5 0\n");
     Transform op(fileParams("translations", file.path));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     auto scan = namedScan("scan_b");
     StreamInfo opened = op.open(streamOf(scan), ctx);
     CHECK(op.matrix() == Matrix4{1, 0, 0, 4.25, 0, 1, 0, -0.5, 0, 0, 1, 0, 0, 0, 0, 1});
@@ -495,7 +462,7 @@ TEST_CASE("transform lists at most eight names of a large file when a scan is mi
     for (int k = 0; k < 10; ++k) text += "s" + std::to_string(k) + " 0 0 0\n";
     AlignmentFile file("many.txt", text);
     Transform op(fileParams("translations", file.path));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     CHECK_THROWS_WITH(
         op.open(streamOf(namedScan("other")), ctx),
         Catch::Contains("(it has s0, s1, s2, s3, s4, s5, s6, s7, ... (10 entries));"));
@@ -559,7 +526,7 @@ TEST_CASE("transform accepts .aln rotations rounded to MeshLab's six decimals",
     }
     AlignmentFile aln("meshlab.aln", text + "0\n");
     Transform op(fileParams("aln", aln.path));
-    FakeContext ctx;
+    FakeContext ctx(HoldBuffers::Forbidden);
     op.open(streamOf(namedScan("scan_a")), ctx);
     CHECK(op.matrix() == toMatrix(rounded));
 }

@@ -1,0 +1,83 @@
+/// @file
+/// @brief FakeContext's hold buffers.
+#include "tests/support/operator_kit.h"
+
+#include <catch2/catch.hpp>
+
+#include <deque>
+#include <stdexcept>
+#include <utility>
+
+namespace rf::test {
+
+namespace {
+
+/// Keeps the pointers it is given.
+class InMemoryHoldBuffer final : public HoldBuffer {
+public:
+    explicit InMemoryHoldBuffer(std::shared_ptr<HoldCounts> counts) : mCounts(std::move(counts)) {}
+    void push(PayloadPtr payload) override {
+        ++mCounts->pushes;
+        mHeld.push_back(std::move(payload));
+    }
+    PayloadPtr pop() override {
+        ++mCounts->pops;
+        if (mHeld.empty()) return nullptr;
+        PayloadPtr front = std::move(mHeld.front());
+        mHeld.pop_front();
+        return front;
+    }
+    std::size_t size() const override { return mHeld.size(); }
+
+private:
+    std::shared_ptr<HoldCounts> mCounts;
+    std::deque<PayloadPtr> mHeld;
+};
+
+/// Keeps only serialized bytes, as the engine's buffer does under memory pressure.
+class SpillingHoldBuffer final : public HoldBuffer {
+public:
+    SpillingHoldBuffer(std::shared_ptr<HoldCounts> counts, std::string kind, PayloadDecoder decode)
+        : mCounts(std::move(counts)), mKind(std::move(kind)), mDecode(std::move(decode)) {}
+    void push(PayloadPtr payload) override {
+        ++mCounts->pushes;
+        REQUIRE(payload->kind() == mKind);
+        mHeld.emplace_back();
+        payload->serialize(mHeld.back());
+    }
+    PayloadPtr pop() override {
+        ++mCounts->pops;
+        if (mHeld.empty()) return nullptr;
+        PayloadPtr front = mDecode(mHeld.front());
+        mHeld.pop_front();
+        return front;
+    }
+    std::size_t size() const override { return mHeld.size(); }
+
+private:
+    std::shared_ptr<HoldCounts> mCounts;
+    std::string mKind;
+    PayloadDecoder mDecode;
+    std::deque<std::vector<std::byte>> mHeld;
+};
+
+} // namespace
+
+FakeContext::FakeContext(int tileRows, std::size_t tileBytesTarget, HoldBuffers holds)
+    : mHolds(holds), mTileRows(tileRows), mTileBytesTarget(tileBytesTarget) {}
+
+std::unique_ptr<HoldBuffer> FakeContext::makeHoldBuffer() {
+    if (mHolds == HoldBuffers::Forbidden)
+        throw std::logic_error("node '" + mNodeId + "' must not ask for a hold buffer");
+    ++mCounts->buffers;
+    if (mSpillDecode)
+        return std::make_unique<SpillingHoldBuffer>(mCounts, mSpillKind, mSpillDecode);
+    return std::make_unique<InMemoryHoldBuffer>(mCounts);
+}
+
+void FakeContext::spillHeldPayloads(ChunkKind kind, PayloadDecoder decode) {
+    mSpillKind = std::string(kind);
+    mSpillDecode = std::move(decode);
+}
+
+} // namespace rf::test

@@ -1,0 +1,87 @@
+/// @file
+/// @brief Fakes for calling one operator directly, without the engine: a Context whose hold
+/// buffers live in memory (or spill to bytes, or are refused) and an Emitter that records what
+/// the operator sends. Engine types only, so every test executable can link it.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/operator.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace rf::test {
+
+/// What a FakeContext's hold buffers saw, over all of them.
+struct HoldCounts {
+    int buffers = 0;  ///< makeHoldBuffer() calls that returned a buffer
+    int pushes = 0;
+    int pops = 0;     ///< pop() calls, including those on an empty buffer
+};
+
+/// Whether FakeContext::makeHoldBuffer() may be called.
+enum class HoldBuffers {
+    InMemory,   ///< returns an in-memory FIFO
+    Forbidden,  ///< throws std::logic_error: for operators that must hold nothing
+};
+
+/// A Context for one node: tile rows 3 and a 4 KiB tile target unless told otherwise, a work
+/// directory that does not exist, and hold buffers that are in-memory FIFOs counted in
+/// holdCounts().
+class FakeContext final : public Context {
+public:
+    explicit FakeContext(HoldBuffers holds = HoldBuffers::InMemory) : mHolds(holds) {}
+    FakeContext(int tileRows, std::size_t tileBytesTarget,
+                HoldBuffers holds = HoldBuffers::InMemory);
+
+    const std::string& nodeId() const override { return mNodeId; }
+    int tileRows() const override { return mTileRows; }
+    std::size_t tileBytesTarget() const override { return mTileBytesTarget; }
+    const std::filesystem::path& workDir() const override { return mWorkDir; }
+    /// @throw std::logic_error if made with HoldBuffers::Forbidden.
+    std::unique_ptr<HoldBuffer> makeHoldBuffer() override;
+
+    void setNodeId(std::string nodeId) { mNodeId = std::move(nodeId); }
+    void setTileRows(int rows) { mTileRows = rows; }
+    void setTileBytesTarget(std::size_t bytes) { mTileBytesTarget = bytes; }
+    void setWorkDir(std::filesystem::path dir) { mWorkDir = std::move(dir); }
+
+    /// Hold buffers made from now on keep only the serialized bytes of what is pushed, as the
+    /// engine's do once they spill, and decode on pop(); so a payload outlives push() only if its
+    /// caller keeps it. Every payload pushed must be of `kind` (a failed REQUIRE otherwise).
+    void spillHeldPayloads(ChunkKind kind, PayloadDecoder decode);
+
+    /// Counts over every hold buffer this context made (they stay valid after it is gone).
+    const HoldCounts& holdCounts() const { return *mCounts; }
+
+private:
+    HoldBuffers mHolds = HoldBuffers::InMemory;
+    std::string mNodeId = "node";
+    int mTileRows = 3;
+    std::size_t mTileBytesTarget = 4096;
+    std::filesystem::path mWorkDir = "/nonexistent";
+    std::string mSpillKind;
+    PayloadDecoder mSpillDecode;  ///< empty: hold buffers keep the payloads themselves
+    std::shared_ptr<HoldCounts> mCounts = std::make_shared<HoldCounts>();
+};
+
+/// An Emitter that records what an operator sends: payloads in emission order and the sum of
+/// every counter. Sub-streams keep Emitter's default (they throw), as for a Parallel operator.
+class CollectingEmitter final : public Emitter {
+public:
+    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
+    void count(std::string_view counter, std::uint64_t n) override {
+        counters[std::string(counter)] += n;
+    }
+
+    std::vector<PayloadPtr> emitted;
+    std::map<std::string, std::uint64_t> counters;
+};
+
+} // namespace rf::test
