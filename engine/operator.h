@@ -66,7 +66,9 @@ public:
     /// sub-stream, in emission order; `header` becomes the sub-stream's StreamInfo::header (only
     /// the first emission's counts). Downstream nodes see each sub-stream as a stream of its own,
     /// named "<parent>/<name>", opened and closed once; all sub-streams of a stream close when it
-    /// closes. Only Serial operators may create sub-streams, so creation order is deterministic.
+    /// closes. A stream that fed sub-streams but got no chunk of its own ends at this node:
+    /// downstream nodes never see it. Only Serial operators may create sub-streams, so creation
+    /// order is deterministic.
     /// @throw std::logic_error from emitters that do not support it (Parallel operators).
     virtual void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) {
         (void)name, (void)header, (void)payload;

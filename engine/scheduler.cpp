@@ -786,13 +786,26 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
         it != n.openStreams.end())
         n.openStreams.erase(it);
     for (std::uint32_t child : st.children) closeStreamLocked(node, child);
-    for (std::size_t c : n.consumers) {
-        StreamState& cs = mNodes[c].streams[stream];
-        if (!cs.hasInInfo) {
-            cs.inInfo = st.outInfo;
-            cs.hasInInfo = true;
+    if (!st.children.empty() && st.nextOutSeq == 0) {
+        // The stream only fed sub-streams: it ends here, and downstream never sees it (their
+        // operators would be opened on a header meant for the splitter).
+        for (std::size_t d : n.descendants) {
+            NodeRuntime& dn = mNodes[d];
+            StreamState& ds = dn.streams[stream];
+            if (!ds.isActive || ds.isClosed) continue;
+            ds.isClosed = true;
+            std::erase(dn.openStreams, stream);
+            --mOpenPairs;
         }
-        cs.isUpstreamClosed = true;
+    } else {
+        for (std::size_t c : n.consumers) {
+            StreamState& cs = mNodes[c].streams[stream];
+            if (!cs.hasInInfo) {
+                cs.inInfo = st.outInfo;
+                cs.hasInInfo = true;
+            }
+            cs.isUpstreamClosed = true;
+        }
     }
     if (--mOpenPairs == 0) {
         mIsDone = true;

@@ -4,13 +4,18 @@
 
 #include "operators/adjust_frame.h"
 #include "operators/barrier.h"
+#include "operators/bin_to_voxel.h"
+#include "operators/common/mesh_piece.h"
 #include "operators/common/range_image.h"
+#include "operators/common/voxel_shard.h"
 #include "operators/filter.h"
 #include "operators/read_pfm.h"
 #include "operators/read_ptx.h"
 #include "operators/subsample.h"
 #include "operators/transform.h"
+#include "operators/triangulate.h"
 #include "operators/write_pfm.h"
+#include "operators/write_ply.h"
 
 namespace rf {
 
@@ -18,6 +23,9 @@ void registerAllOperators(Registry& registry) {
     using Bytes = std::span<const std::byte>;
     registry.codecs().add(kScanInfoKind, [](Bytes bytes) { return ScanInfo::decode(bytes); });
     registry.codecs().add(kImageTileKind, [](Bytes bytes) { return ImageTile::decode(bytes); });
+    registry.codecs().add(kVoxelInfoKind, [](Bytes bytes) { return VoxelInfo::decode(bytes); });
+    registry.codecs().add(kVoxelShardKind, [](Bytes bytes) { return VoxelShard::decode(bytes); });
+    registry.codecs().add(kMeshPieceKind, [](Bytes bytes) { return MeshPiece::decode(bytes); });
 
     registry.add<ReadPfm>();
     registry.add<ReadPtx>();
@@ -27,6 +35,9 @@ void registerAllOperators(Registry& registry) {
     registry.add<Barrier>();
     registry.add<AdjustFrame>();
     registry.add<Filter>();
+    registry.add<BinToVoxel>();
+    registry.add<Triangulate>();
+    registry.add<WritePly>();
 }
 
 } // namespace rf

@@ -1,1 +1,213 @@
-// placeholder
+/// @file
+/// @brief `bin_to_voxel` (seed §3.4.1, §4.3.2): each return pixel into every big voxel whose
+/// extended box holds it, streamed as one sub-stream per (scan, voxel).
+#include "operators/bin_to_voxel.h"
+
+#include "engine/errors.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <optional>
+#include <string>
+
+namespace rf {
+
+namespace {
+
+// Per piece, besides its points: the VoxelShard, a VoxelInfo if the voxel is new, their
+// shared_ptr control blocks, a map node in the kernel and one in the operator, the result pair.
+constexpr std::size_t kPieceOverheadBytes = sizeof(VoxelShard) + sizeof(VoxelInfo) + 256;
+// Per voxel entry held between calls: the map node, the VoxelInfo and its control block.
+constexpr std::size_t kVoxelEntryBytes = sizeof(VoxelInfo) + 128;
+
+ParamSpec param(std::string_view name, ParamType type, ParamValue defaultValue,
+                std::string_view unit, std::string_view doc, std::optional<double> min) {
+    ParamSpec p;
+    p.name = name;
+    p.type = type;
+    p.defaultValue = std::move(defaultValue);
+    p.unit = unit;
+    p.doc = doc;
+    p.min = min;
+    p.max = std::nullopt;
+    p.choices = {};
+    return p;
+}
+
+std::array<double, 3> readOrigin(const Params& params) {
+    const std::vector<double>& v = params.getDoubleList("origin");
+    if (v.size() != 3)
+        throw ParamError("origin", "expected 3 numbers (x, y, z), got " + std::to_string(v.size()));
+    for (double c : v)
+        if (!std::isfinite(c)) throw ParamError("origin", "every number must be finite");
+    return {v[0], v[1], v[2]};
+}
+
+std::array<std::int32_t, 3> readCounts(const Params& params) {
+    const std::vector<double>& v = params.getDoubleList("counts");
+    if (v.size() != 3)
+        throw ParamError("counts", "expected 3 whole numbers (x, y, z), got " +
+                                       std::to_string(v.size()));
+    std::array<std::int32_t, 3> counts{};
+    std::int64_t voxels = 1;
+    for (std::size_t a = 0; a < 3; ++a) {
+        if (!(v[a] >= 1 && v[a] <= BinToVoxel::kMaxCount) || v[a] != std::floor(v[a]))
+            throw ParamError("counts", "value " + formatParamValue(v[a]) +
+                                           " must be a whole number 1.." +
+                                           std::to_string(BinToVoxel::kMaxCount));
+        counts[a] = static_cast<std::int32_t>(v[a]);
+        voxels *= counts[a];
+    }
+    if (voxels > BinToVoxel::kMaxVoxels)
+        throw ParamError("counts", std::to_string(voxels) + " voxels in all; at most " +
+                                       std::to_string(BinToVoxel::kMaxVoxels) + " are allowed");
+    return counts;
+}
+
+} // namespace
+
+OperatorSpec BinToVoxel::spec() {
+    return OperatorSpec{
+        .op = "bin_to_voxel",
+        .summary = "sort return pixels into overlapping big voxels, one sub-stream per voxel",
+        .inputs = {{"in", kImageTileKind}},
+        .outputs = {{"out", kVoxelShardKind}},
+        .params =
+            {
+                param("origin", ParamType::DoubleList, std::vector<double>{0, 0, 0}, "m",
+                      "minimum corner of voxel 0_0_0, in the frame after adjust_frame",
+                      std::nullopt),
+                param("size", ParamType::Double, 4.2, "m",
+                      "edge of a big voxel (seed §4.3.2: 4.2)", 1e-6),
+                param("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
+                      "voxels along x, y, z: whole numbers >= 1 (seed: 8, 5, 17, voxel_0_0_0 to "
+                      "voxel_7_4_16)",
+                      std::nullopt),
+                param("overlap", ParamType::Double, 0.05, "m",
+                      "margin added on every side of a voxel; a return within it of a face also "
+                      "goes to the neighbour (seed §3.4.1); must be < size / 2",
+                      0.0),
+            },
+        .concurrency = Concurrency::Serial,
+    };
+}
+
+BinToVoxel::BinToVoxel(const Params& params) {
+    mGrid.origin = readOrigin(params);
+    mGrid.counts = readCounts(params);
+    mGrid.sizeMeters = params.getDouble("size");
+    if (!(mGrid.sizeMeters > 0) || !std::isfinite(mGrid.sizeMeters))
+        throw ParamError("size", "value " + formatParamValue(mGrid.sizeMeters) +
+                                     " must be a finite number > 0");
+    mGrid.overlapMeters = params.getDouble("overlap");
+    if (!(mGrid.overlapMeters >= 0 && mGrid.overlapMeters < mGrid.sizeMeters / 2))
+        throw ParamError("overlap", "value " + formatParamValue(mGrid.overlapMeters) +
+                                        " must be >= 0 and < size / 2 = " +
+                                        formatParamValue(mGrid.sizeMeters / 2));
+}
+
+StreamInfo BinToVoxel::open(const StreamInfo& in, Context& ctx) {
+    (void)ctx;
+    (void)scanInfoOf(in);
+    StreamInfo out = in;
+    out.expectedChunks = 0;
+    out.expectedPoints = 0;
+    return out;
+}
+
+std::size_t BinToVoxel::heldBytesBound(const StreamInfo& in) const {
+    (void)in;
+    const auto voxels = static_cast<std::size_t>(mGrid.counts[0]) *
+                        static_cast<std::size_t>(mGrid.counts[1]) *
+                        static_cast<std::size_t>(mGrid.counts[2]);
+    return voxels * kVoxelEntryBytes;
+}
+
+std::size_t BinToVoxel::workingBytes(const Chunk& in) const {
+    const auto& tile = in.as<ImageTile>();
+    const auto width = static_cast<std::size_t>(tile.width());
+    std::size_t returns = 0;
+    for (int r = 0; r < tile.rowCount(); ++r) {
+        const float* p = tile.row(r);
+        for (std::size_t i = 0; i < width; ++i) returns += isReturn(p + 3 * i) ? 1 : 0;
+    }
+    const std::size_t voxels = static_cast<std::size_t>(mGrid.counts[0]) *
+                               static_cast<std::size_t>(mGrid.counts[1]) *
+                               static_cast<std::size_t>(mGrid.counts[2]);
+    const std::size_t pieces = std::min(8 * returns, voxels);
+    return 8 * returns * sizeof(ShardPoint) + pieces * kPieceOverheadBytes;
+}
+
+void BinToVoxel::process(const Chunk& in, Emitter& out) {
+    const auto& tile = in.as<ImageTile>();
+    BinCounts counts;
+    auto pieces = binTile(tile, mGrid, &counts);
+    for (auto& [key, points] : pieces) {
+        VoxelState& state = mVoxels[key];
+        if (!state.info) {
+            auto info = std::make_shared<VoxelInfo>();
+            info->scan = tile.scanPtr();
+            info->voxel = key;
+            info->extendedBox = mGrid.extendedBox(key);
+            state.info = std::move(info);
+        }
+        const std::uint64_t firstRank = state.pointsSent;
+        state.pointsSent += points.size();
+        out.emitToSubstream(key.name(), state.info,
+                            std::make_shared<const VoxelShard>(state.info, tile.firstRow(),
+                                                               tile.rowCount(), firstRank,
+                                                               std::move(points), 0, 0));
+    }
+    out.count("returns_in", counts.returns);
+    out.count("binned_points", counts.binned);
+    out.count("outside_points", counts.outside);
+}
+
+std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTile& tile,
+                                                                  const VoxelGrid& grid,
+                                                                  BinCounts* counts) {
+    const auto width = static_cast<std::size_t>(tile.width());
+    VoxelKey keys[8];
+    // Two passes, counting then filling, so each piece's vector is allocated once at its exact
+    // size: workingBytes() and the pieces' bytes() then tell the budget the truth.
+    std::map<VoxelKey, std::size_t> sizes;
+    BinCounts seen;
+    for (int r = 0; r < tile.rowCount(); ++r) {
+        const float* row = tile.row(r);
+        for (std::size_t i = 0; i < width; ++i) {
+            const float* p = row + 3 * i;
+            if (!isReturn(p)) continue;
+            ++seen.returns;
+            const int n = grid.voxelsContaining(p, keys);
+            if (n == 0) ++seen.outside;
+            seen.binned += static_cast<std::uint64_t>(n);
+            for (int k = 0; k < n; ++k) ++sizes[keys[k]];
+        }
+    }
+    if (counts) *counts = seen;
+
+    std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> pieces;
+    pieces.reserve(sizes.size());
+    std::map<VoxelKey, std::vector<ShardPoint>*> slots;
+    for (const auto& [key, size] : sizes) {
+        pieces.emplace_back(key, std::vector<ShardPoint>());
+        pieces.back().second.reserve(size);
+        slots.emplace_hint(slots.end(), key, &pieces.back().second);
+    }
+    for (int r = 0; r < tile.rowCount(); ++r) {
+        const float* row = tile.row(r);
+        const auto j = static_cast<std::int32_t>(tile.firstRow() + r);
+        for (std::size_t i = 0; i < width; ++i) {
+            const float* p = row + 3 * i;
+            if (!isReturn(p)) continue;
+            const int n = grid.voxelsContaining(p, keys);
+            for (int k = 0; k < n; ++k)
+                slots.find(keys[k])->second->push_back(
+                    ShardPoint{static_cast<std::int32_t>(i), j, p[0], p[1], p[2]});
+        }
+    }
+    return pieces;
+}
+
+} // namespace rf

@@ -1,1 +1,237 @@
-// placeholder
+/// @file
+/// @brief `triangulate` (seed §3.4.2, §4.3.3, table 4.2): image-plane quads of a voxel shard,
+/// split and kept by the connectivity function, wound to face the scanner.
+#include "operators/triangulate.h"
+
+#include "engine/errors.h"
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace rf {
+
+namespace {
+
+using Vec3 = std::array<double, 3>;
+
+constexpr std::size_t kAbsent = std::numeric_limits<std::size_t>::max();
+
+Vec3 position(const ShardPoint& p) { return {p.x, p.y, p.z}; }
+
+Vec3 minus(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+
+double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+Vec3 cross(const Vec3& a, const Vec3& b) {
+    return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+
+double squaredDistance(const ShardPoint& a, const ShardPoint& b) {
+    const Vec3 d = minus(position(a), position(b));
+    return dot(d, d);
+}
+
+/// Finds column i in one row's points [cursor, end), which are sorted by i. Queries must come in
+/// non-decreasing i, so each row is walked once per quad row.
+std::size_t findColumn(const std::vector<ShardPoint>& points, std::size_t& cursor,
+                       std::size_t end, std::int64_t i) {
+    while (cursor < end && points[cursor].i < i) ++cursor;
+    return cursor < end && points[cursor].i == i ? cursor : kAbsent;
+}
+
+class FaceBuilder {
+public:
+    FaceBuilder(const VoxelShard& shard, const TriangulateSettings& settings,
+                std::vector<std::array<std::uint32_t, 3>>& faces)
+        : mPoints(shard.storedPoints()), mScanner(shard.info().scan->scanner),
+          mSettings(settings), mRankBase(shard.firstRank() - shard.haloAbovePoints()),
+          mFaces(faces) {}
+
+    /// Corners as stored indices, kAbsent when missing: p1, p2, p3, p4.
+    void addQuad(const std::array<std::size_t, 4>& q) {
+        const auto [p1, p2, p3, p4] = q;
+        int present = 0;
+        for (std::size_t k : q) present += k != kAbsent ? 1 : 0;
+        if (present == 4) {
+            if (squaredDistance(mPoints[p1], mPoints[p4]) <=
+                squaredDistance(mPoints[p2], mPoints[p3])) {
+                addTriangle(p1, p2, p4);
+                addTriangle(p1, p4, p3);
+            } else {
+                addTriangle(p1, p2, p3);
+                addTriangle(p2, p4, p3);
+            }
+        } else if (present == 3) {
+            // The quad's cycle p1 → p2 → p4 → p3 with the missing corner skipped keeps every
+            // triangle's image-plane winding the same as the full quad's.
+            if (p1 == kAbsent) addTriangle(p2, p4, p3);
+            else if (p2 == kAbsent) addTriangle(p1, p4, p3);
+            else if (p3 == kAbsent) addTriangle(p1, p2, p4);
+            else addTriangle(p1, p2, p3);
+        }
+    }
+
+private:
+    void addTriangle(std::size_t a, std::size_t b, std::size_t c) {
+        const Vec3 pa = position(mPoints[a]), pb = position(mPoints[b]), pc = position(mPoints[c]);
+        if (!connects(pa, pb, mScanner, mSettings) || !connects(pb, pc, mScanner, mSettings) ||
+            !connects(pc, pa, mScanner, mSettings))
+            return;
+        const Vec3 normal = cross(minus(pb, pa), minus(pc, pa));
+        const Vec3 centroid = {(pa[0] + pb[0] + pc[0]) / 3, (pa[1] + pb[1] + pc[1]) / 3,
+                               (pa[2] + pb[2] + pc[2]) / 3};
+        if (dot(normal, minus(mScanner, centroid)) < 0) std::swap(b, c);
+        mFaces.push_back({rank(a), rank(b), rank(c)});
+    }
+
+    std::uint32_t rank(std::size_t stored) const {
+        return static_cast<std::uint32_t>(mRankBase + stored);
+    }
+
+    const std::vector<ShardPoint>& mPoints;
+    Vec3 mScanner;
+    const TriangulateSettings& mSettings;
+    std::uint64_t mRankBase;
+    std::vector<std::array<std::uint32_t, 3>>& mFaces;
+};
+
+double checkedSetting(const Params& params, const char* name) {
+    const double value = params.getDouble(name);
+    if (!std::isfinite(value) || value < 0)
+        throw ParamError(name, "value " + std::to_string(value) + " must be finite and >= 0");
+    return value;
+}
+
+} // namespace
+
+bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
+              const std::array<double, 3>& scanner, const TriangulateSettings& settings) {
+    const Vec3 ab = minus(a, b), as = minus(a, scanner), bs = minus(b, scanner);
+    const double length = std::sqrt(dot(ab, ab));
+    if (length <= settings.maxEdgeMeters) return true;
+    const double meanRange = (std::sqrt(dot(as, as)) + std::sqrt(dot(bs, bs))) / 2;
+    return length <= settings.maxEdgeRatio * meanRange;
+}
+
+std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
+                                                  const TriangulateSettings& settings) {
+    // VoxelShard guarantees points strictly increasing in (j, i) and firstRank >= haloAbove,
+    // which the row index and the column walk rely on.
+    const std::vector<ShardPoint>& points = shard.storedPoints();
+
+    // rowStart[r] = first stored point on row firstRow + r or later, for the own rows and the
+    // one below them; row r is [rowStart[r], rowStart[r + 1]).
+    const int rows = shard.rowCount();
+    std::vector<std::size_t> rowStart(static_cast<std::size_t>(rows) + 2);
+    std::size_t k = 0;
+    for (std::size_t r = 0; r < rowStart.size(); ++r) {
+        const std::int64_t row = shard.firstRow() + static_cast<std::int64_t>(r);
+        while (k < points.size() && points[k].j < row) ++k;
+        rowStart[r] = k;
+    }
+    const std::uint64_t lastRankUsed =
+        shard.firstRank() - shard.haloAbovePoints() + rowStart.back();
+    if (rowStart.back() > 0 && lastRankUsed - 1 > std::numeric_limits<std::uint32_t>::max())
+        throw std::invalid_argument("triangulateShard: vertex rank " +
+                                    std::to_string(lastRankUsed - 1) +
+                                    " does not fit in a 32-bit face index");
+
+    const std::span<const ShardPoint> own = shard.ownPoints();
+    std::vector<std::array<float, 3>> vertices;
+    vertices.reserve(own.size());
+    for (const ShardPoint& p : own) vertices.push_back({p.x, p.y, p.z});
+
+    std::vector<std::array<std::uint32_t, 3>> faces;
+    faces.reserve(2 * own.size());
+    FaceBuilder builder(shard, settings, faces);
+    for (std::size_t r = 0; r < static_cast<std::size_t>(rows); ++r) {
+        const std::size_t topEnd = rowStart[r + 1], bottomEnd = rowStart[r + 2];
+        std::size_t top = rowStart[r], bottom = rowStart[r + 1];
+        // A quad with three corners has one on the top row, so the quads worth visiting are the
+        // two that each top point is a corner of, in increasing column.
+        std::int64_t lastColumn = std::numeric_limits<std::int64_t>::min();
+        for (std::size_t t = rowStart[r]; t < topEnd; ++t) {
+            for (std::int64_t c = std::int64_t{points[t].i} - 1; c <= points[t].i; ++c) {
+                if (c <= lastColumn) continue;
+                lastColumn = c;
+                const std::size_t p1 = findColumn(points, top, topEnd, c);
+                const std::size_t p3 = findColumn(points, bottom, bottomEnd, c);
+                const std::size_t p2 = findColumn(points, top, topEnd, c + 1);
+                const std::size_t p4 = findColumn(points, bottom, bottomEnd, c + 1);
+                builder.addQuad({p1, p2, p3, p4});
+            }
+        }
+    }
+    return std::make_shared<const MeshPiece>(shard.infoPtr(), shard.firstRank(),
+                                             std::move(vertices), std::move(faces));
+}
+
+OperatorSpec Triangulate::spec() {
+    ParamSpec maxEdge{
+        .name = "max_edge",
+        .type = ParamType::Double,
+        .defaultValue = 0.03,
+        .unit = "m",
+        .doc = "distance threshold: edges this long or shorter connect (seed table 4.2: 0.03 at "
+               "full resolution; after subsample by 2 use 0.06 and 0.0004; the graph sets them)",
+        .min = 0.0,
+        .max = std::nullopt,
+        .choices = {},
+    };
+    ParamSpec maxEdgeRatio{
+        .name = "max_edge_ratio",
+        .type = ParamType::Double,
+        .defaultValue = 0.0002,
+        .unit = "",
+        .doc = "scaled distance threshold: edges up to this times their mean range connect (seed "
+               "table 4.2: 0.0002; after subsample by 2 use 0.06 and 0.0004; the graph sets them)",
+        .min = 0.0,
+        .max = std::nullopt,
+        .choices = {},
+    };
+    return OperatorSpec{
+        .op = "triangulate",
+        .summary = "mesh each voxel shard in the image plane, connecting only close neighbours",
+        .inputs = {{"in", kVoxelShardKind}},
+        .outputs = {{"out", kMeshPieceKind}},
+        .params = {maxEdge, maxEdgeRatio},
+        .concurrency = Concurrency::Parallel,
+    };
+}
+
+Triangulate::Triangulate(const Params& params) {
+    mSettings.maxEdgeMeters = checkedSetting(params, "max_edge");
+    mSettings.maxEdgeRatio = checkedSetting(params, "max_edge_ratio");
+}
+
+StreamInfo Triangulate::open(const StreamInfo& in, Context& ctx) {
+    (void)ctx;
+    if (!dynamic_cast<const VoxelInfo*>(in.header.get()))
+        throw RuntimeError("stream '" + in.name + "' carries " +
+                           (in.header ? "a '" + std::string(in.header->kind()) + "' header"
+                                      : std::string("no header")) +
+                           ", but triangulate needs a (scan, voxel) shard (voxel_info) header");
+    return in;
+}
+
+std::size_t Triangulate::workingBytes(const Chunk& in) const {
+    const auto& shard = in.as<VoxelShard>();
+    const std::size_t own = shard.ownPoints().size();
+    return sizeof(MeshPiece) + own * sizeof(std::array<float, 3>) +
+           2 * own * sizeof(std::array<std::uint32_t, 3>) +
+           (static_cast<std::size_t>(shard.rowCount()) + 2) * sizeof(std::size_t);
+}
+
+void Triangulate::process(const Chunk& in, Emitter& out) {
+    auto piece = triangulateShard(in.as<VoxelShard>(), mSettings);
+    out.count("faces", piece->faces().size());
+    out.emit(std::move(piece));
+}
+
+} // namespace rf

@@ -1,1 +1,193 @@
-// placeholder
+/// @file
+/// @brief write_ply (seed §3.4.3): file naming and claiming, in-order piece appends, commit, and
+/// the shared per-directory manifest.
+#include "operators/write_ply.h"
+
+#include "engine/atomic_file.h"
+#include "engine/errors.h"
+#include "operators/write_pfm.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+
+namespace rf {
+
+namespace {
+
+constexpr std::string_view kManifestName = "manifest.json";
+
+/// PLY files being written in this process → the stream writing each. Instances never see each
+/// other, so this is the only place two streams aiming at one file can meet.
+class PathClaims {
+public:
+    static PathClaims& instance() {
+        static PathClaims claims;
+        return claims;
+    }
+
+    void claim(const std::filesystem::path& key, const std::string& stream) {
+        const std::lock_guard lock(mMutex);
+        const auto [it, isNew] = mOwners.emplace(key, stream);
+        if (!isNew)
+            throw ParamError("dir", "'" + key.string() + "' is already being written for stream '" +
+                                        it->second + "' (stream '" + stream +
+                                        "' would overwrite it); to write several scans with one "
+                                        "name, give each its own dir, e.g. \"out/{scan}\"");
+    }
+
+    void release(const std::filesystem::path& key) {
+        const std::lock_guard lock(mMutex);
+        mOwners.erase(key);
+    }
+
+private:
+    std::mutex mMutex;
+    std::map<std::filesystem::path, std::string> mOwners;
+};
+
+/// Manifest path → its entries by file name. Streams of one directory close on any thread and in
+/// any order; rewriting the whole sorted list under the lock makes the last write complete and
+/// the bytes independent of that order.
+class Manifests {
+public:
+    static Manifests& instance() {
+        static Manifests manifests;
+        return manifests;
+    }
+
+    void record(const std::filesystem::path& manifest, const std::string& file,
+                nlohmann::ordered_json entry) {
+        const std::lock_guard lock(mMutex);
+        auto& entries = mEntries[manifest];
+        entries[file] = std::move(entry);
+        nlohmann::ordered_json meshes = nlohmann::ordered_json::array();
+        for (const auto& [name, listed] : entries) meshes.push_back(listed);
+        nlohmann::ordered_json doc;
+        doc["version"] = 1;
+        doc["meshes"] = std::move(meshes);
+        writeFileAtomically(manifest, doc.dump(2) + "\n");
+    }
+
+private:
+    std::mutex mMutex;
+    std::map<std::filesystem::path, std::map<std::string, nlohmann::ordered_json>> mEntries;
+};
+
+nlohmann::ordered_json triple(const std::array<float, 3>& v) {
+    return nlohmann::ordered_json::array({v[0], v[1], v[2]});
+}
+
+} // namespace
+
+OperatorSpec WritePly::spec() {
+    ParamSpec dir;
+    dir.name = "dir";
+    dir.type = ParamType::String;
+    dir.doc = "output folder for <scan>_voxel_<x>_<y>_<z>.ply files and their manifest.json; "
+              "{scan} is replaced by the scan name; created if missing";
+    ParamSpec ascii;
+    ascii.name = "ascii";
+    ascii.type = ParamType::Bool;
+    ascii.defaultValue = false;
+    ascii.doc = "write ASCII PLY (for debugging) instead of binary little-endian";
+    OperatorSpec spec;
+    spec.op = "write_ply";
+    spec.summary = "write each (scan, voxel) mesh as a PLY file, atomically, listed in the "
+                   "folder's manifest.json";
+    spec.inputs = {{"mesh", kMeshPieceKind}};
+    spec.params = {dir, ascii};
+    // Serial: pieces append to one file in order, and the vertex count check needs that order.
+    spec.concurrency = Concurrency::Serial;
+    return spec;
+}
+
+WritePly::WritePly(const Params& params)
+    : mDirPattern(params.getString("dir")),
+      mEncoding(params.getBool("ascii") ? PlyEncoding::Ascii : PlyEncoding::BinaryLittleEndian) {
+    if (mDirPattern.empty())
+        throw ParamError("dir", "must name an output folder, e.g. \"out/meshes\"");
+}
+
+WritePly::~WritePly() {
+    // The writer goes first, so its temporaries are gone before another stream may claim the file.
+    mWriter.reset();
+    if (!mClaim.empty()) PathClaims::instance().release(mClaim);
+}
+
+std::string WritePly::fileNameOf(const VoxelInfo& info) {
+    return info.scan->name + "_" + info.voxel.name() + ".ply";
+}
+
+StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
+    (void)ctx;
+    if (mWriter) throw std::logic_error("write_ply: open() called twice on one instance");
+    mInfo = std::dynamic_pointer_cast<const VoxelInfo>(in.header);
+    if (!mInfo || !mInfo->scan)
+        throw RuntimeError("stream '" + in.name + "' carries " +
+                           (in.header ? "a '" + std::string(in.header->kind()) + "' header"
+                                      : std::string("no header")) +
+                           ", but write_ply needs a (scan, voxel) stream with a '" +
+                           std::string(kVoxelInfoKind) +
+                           "' header (the mesh pieces of triangulate)");
+    mDir = resolveOutputPath(mDirPattern, mInfo->scan->name);
+    mPath = mDir / fileNameOf(*mInfo);
+
+    const std::filesystem::path key = std::filesystem::absolute(mPath).lexically_normal();
+    PathClaims::instance().claim(key, in.name);
+    mClaim = key;
+    mWriter = std::make_unique<PlyWriter>(mPath, mEncoding);
+    return in;
+}
+
+void WritePly::process(const Chunk& in, Emitter& out) {
+    (void)out;
+    if (!mWriter) throw std::logic_error("write_ply: process() before open()");
+    const MeshPiece& piece = in.as<MeshPiece>();
+    if (piece.firstVertex() != mWriter->vertexCount())
+        throw std::logic_error("write_ply: '" + mPath.string() + "': piece " +
+                               std::to_string(in.seq) + " starts at vertex rank " +
+                               std::to_string(piece.firstVertex()) + " but " +
+                               std::to_string(mWriter->vertexCount()) +
+                               " vertices were written; pieces must arrive in order, each "
+                               "continuing the ranks of the one before");
+    for (const auto& v : piece.vertices())
+        for (std::size_t a = 0; a < 3; ++a) {
+            mMin[a] = std::min(mMin[a], v[a]);
+            mMax[a] = std::max(mMax[a], v[a]);
+        }
+    mWriter->addVertices(piece.vertices());
+    mWriter->addFaces(piece.faces());
+}
+
+void WritePly::close(Emitter& out) {
+    (void)out;
+    if (!mWriter) throw std::logic_error("write_ply: close() before open()");
+    // An empty shard (a voxel the scan only grazed) is not a mesh: no file, no entry.
+    if (mWriter->vertexCount() == 0 && mWriter->faceCount() == 0) {
+        mWriter.reset();
+        return;
+    }
+    mWriter->commit();
+
+    nlohmann::ordered_json entry;
+    entry["file"] = mPath.filename().string();
+    entry["scan"] = mInfo->scan->name;
+    entry["voxel"] = {mInfo->voxel.x, mInfo->voxel.y, mInfo->voxel.z};
+    entry["bounds"] = {{"min", triple(mMin)}, {"max", triple(mMax)}};
+    entry["vertices"] = mWriter->vertexCount();
+    entry["faces"] = mWriter->faceCount();
+    const std::filesystem::path manifest =
+        std::filesystem::absolute(mDir / kManifestName).lexically_normal();
+    Manifests::instance().record(manifest, mPath.filename().string(), std::move(entry));
+}
+
+std::size_t WritePly::workingBytes(const Chunk& in) const {
+    (void)in;
+    return 0;
+}
+
+} // namespace rf

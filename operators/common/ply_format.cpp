@@ -1,1 +1,471 @@
-// placeholder
+/// @file
+/// @brief PLY writing through two append-only temporaries and AtomicFile, and a strict reader for
+/// what we write.
+#include "operators/common/ply_format.h"
+
+#include "engine/atomic_file.h"
+#include "engine/errors.h"
+
+#include <algorithm>
+#include <bit>
+#include <cerrno>
+#include <charconv>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <stdexcept>
+#include <string_view>
+#include <system_error>
+
+#include <unistd.h>
+
+namespace rf {
+
+static_assert(std::endian::native == std::endian::little,
+              "PLY data is written and read as host floats and ints under binary_little_endian");
+static_assert(sizeof(std::array<float, 3>) == 12, "vertices are written as they lie in memory");
+
+namespace {
+
+constexpr std::uint64_t kFaceRecordBytes = 1 + 3 * sizeof(std::int32_t);
+/// Bytes gathered before one fwrite, and the commit-time copy buffer: fixed, not mesh-sized.
+constexpr std::size_t kBatchBytes = 64 * 1024;
+
+std::string_view formatName(PlyEncoding encoding) {
+    return encoding == PlyEncoding::Ascii ? "ascii" : "binary_little_endian";
+}
+
+/// Text quoted for a message: non-printable bytes escaped, long text cut.
+std::string quoted(std::string_view text) {
+    std::string out = "'";
+    for (std::size_t i = 0; i < text.size() && i < 40; ++i) {
+        const auto c = static_cast<unsigned char>(text[i]);
+        if (c >= 0x20 && c < 0x7f) {
+            out += static_cast<char>(c);
+        } else {
+            static const char* hex = "0123456789abcdef";
+            out += "\\x";
+            out += hex[c >> 4];
+            out += hex[c & 15];
+        }
+    }
+    if (text.size() > 40) out += "...";
+    return out + "'";
+}
+
+std::vector<std::string_view> splitTokens(std::string_view line) {
+    std::vector<std::string_view> tokens;
+    std::size_t pos = 0;
+    while (pos < line.size()) {
+        while (pos < line.size() && (line[pos] == ' ' || line[pos] == '\t')) ++pos;
+        const std::size_t start = pos;
+        while (pos < line.size() && line[pos] != ' ' && line[pos] != '\t') ++pos;
+        if (pos > start) tokens.push_back(line.substr(start, pos - start));
+    }
+    return tokens;
+}
+
+struct Line {
+    std::uint64_t offset = 0;
+    std::string_view text;  ///< without "\n" and a "\r" before it
+};
+
+/// Walks a file's bytes line by line and reports problems at byte offsets.
+class LineCursor {
+public:
+    LineCursor(std::string file, std::string_view bytes) : mFile(std::move(file)), mBytes(bytes) {}
+
+    /// The next "\n"-terminated line; `what` says what was expected if the file ends first.
+    Line next(const std::string& what) {
+        const std::size_t end = mBytes.find('\n', mPos);
+        if (end == std::string_view::npos)
+            fail(mBytes.size(), "file ends inside " + what + "; the file is truncated");
+        Line line{mPos, mBytes.substr(mPos, end - mPos)};
+        if (!line.text.empty() && line.text.back() == '\r') line.text.remove_suffix(1);
+        mPos = end + 1;
+        return line;
+    }
+
+    std::size_t pos() const { return mPos; }
+    bool atEnd() const { return mPos == mBytes.size(); }
+
+    [[noreturn]] void fail(std::uint64_t offset, const std::string& message) const {
+        throw InputError(mFile, offset, message);
+    }
+
+private:
+    std::string mFile;
+    std::string_view mBytes;
+    std::size_t mPos = 0;
+};
+
+/// Offset of `token` inside the file, given the line it was split from.
+std::uint64_t offsetOf(const Line& line, std::string_view token) {
+    return line.offset + static_cast<std::uint64_t>(token.data() - line.text.data());
+}
+
+struct PlyHeader {
+    PlyEncoding encoding = PlyEncoding::BinaryLittleEndian;
+    std::uint64_t vertices = 0, faces = 0;
+    std::size_t vertexProperties = 0;      ///< float properties per vertex
+    std::array<std::size_t, 3> xyzIndex{};  ///< which of them are x, y, z
+    std::uint64_t dataOffset = 0;
+};
+
+std::uint64_t parseCount(LineCursor& cursor, const Line& line, std::string_view token,
+                         std::string_view element) {
+    std::uint64_t value = 0;
+    const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
+    if (ec != std::errc() || end != token.data() + token.size() || value > kPlyMaxElements)
+        cursor.fail(offsetOf(line, token),
+                    "count " + quoted(token) + " of element '" + std::string(element) +
+                        "' must be a whole number 0.." + std::to_string(kPlyMaxElements));
+    return value;
+}
+
+PlyHeader parseHeader(LineCursor& cursor) {
+    const Line magic = cursor.next("the magic line 'ply'");
+    if (magic.text != "ply")
+        cursor.fail(0, "expected the magic line 'ply' (a PLY file), found " + quoted(magic.text));
+
+    PlyHeader header;
+    bool hasFormat = false;
+    enum class Element { None, Vertex, Face } element = Element::None;
+    std::vector<std::string_view> vertexNames;
+    bool hasFaceList = false;
+    const std::string propertyHelp =
+        "valid: 'property float <name>' in element vertex, 'property list uchar int "
+        "vertex_indices' in element face";
+
+    for (;;) {
+        const Line line = cursor.next("the PLY header (no 'end_header' line)");
+        const auto tokens = splitTokens(line.text);
+        const std::string_view keyword = tokens.empty() ? std::string_view() : tokens[0];
+        if (keyword == "end_header" && tokens.size() == 1) break;
+        if (keyword == "comment" || keyword == "obj_info") continue;
+        if (keyword == "format") {
+            if (hasFormat || element != Element::None)
+                cursor.fail(line.offset, "'format' must come once, before any element");
+            if (tokens.size() != 3 || tokens[2] != "1.0" ||
+                (tokens[1] != "ascii" && tokens[1] != "binary_little_endian"))
+                cursor.fail(line.offset, "unsupported format line " + quoted(line.text) +
+                                             "; valid: 'format ascii 1.0', 'format "
+                                             "binary_little_endian 1.0'");
+            header.encoding =
+                tokens[1] == "ascii" ? PlyEncoding::Ascii : PlyEncoding::BinaryLittleEndian;
+            hasFormat = true;
+        } else if (keyword == "element") {
+            if (!hasFormat) cursor.fail(line.offset, "'element' before the 'format' line");
+            if (tokens.size() != 3)
+                cursor.fail(line.offset, "expected 'element <name> <count>', found " +
+                                             quoted(line.text));
+            if (tokens[1] == "vertex" && element == Element::None) {
+                element = Element::Vertex;
+                header.vertices = parseCount(cursor, line, tokens[2], tokens[1]);
+            } else if (tokens[1] == "face" && element == Element::Vertex) {
+                element = Element::Face;
+                header.faces = parseCount(cursor, line, tokens[2], tokens[1]);
+            } else {
+                cursor.fail(line.offset, "unexpected element " + quoted(tokens[1]) +
+                                             "; valid: element vertex, then optionally element "
+                                             "face, each once");
+            }
+        } else if (keyword == "property") {
+            if (element == Element::Vertex) {
+                if (tokens.size() != 3 || (tokens[1] != "float" && tokens[1] != "float32"))
+                    cursor.fail(line.offset,
+                                "unsupported vertex property " + quoted(line.text) + "; " +
+                                    propertyHelp);
+                if (std::find(vertexNames.begin(), vertexNames.end(), tokens[2]) !=
+                    vertexNames.end())
+                    cursor.fail(offsetOf(line, tokens[2]),
+                                "vertex property " + quoted(tokens[2]) + " is declared twice");
+                vertexNames.push_back(tokens[2]);
+            } else if (element == Element::Face) {
+                const bool isFaceList = tokens.size() == 5 && tokens[1] == "list" &&
+                                        (tokens[2] == "uchar" || tokens[2] == "uint8") &&
+                                        (tokens[3] == "int" || tokens[3] == "int32") &&
+                                        tokens[4] == "vertex_indices";
+                if (!isFaceList || hasFaceList)
+                    cursor.fail(line.offset, "unsupported face property " + quoted(line.text) +
+                                                 "; " + propertyHelp + " (once)");
+                hasFaceList = true;
+            } else {
+                cursor.fail(line.offset, "'property' before any element");
+            }
+        } else {
+            cursor.fail(line.offset, "unknown header line " + quoted(line.text) +
+                                         "; valid: format, comment, obj_info, element, "
+                                         "property, end_header");
+        }
+    }
+
+    const std::uint64_t end = cursor.pos();
+    if (!hasFormat) cursor.fail(end, "the header has no 'format' line");
+    if (element == Element::None) cursor.fail(end, "the header has no 'element vertex'");
+    const char* axes[3] = {"x", "y", "z"};
+    for (std::size_t a = 0; a < 3; ++a) {
+        const auto it = std::find(vertexNames.begin(), vertexNames.end(), axes[a]);
+        if (it == vertexNames.end())
+            cursor.fail(end, std::string("element vertex has no float property '") + axes[a] +
+                                 "'; valid: float x, y and z");
+        header.xyzIndex[a] = static_cast<std::size_t>(it - vertexNames.begin());
+    }
+    if (element == Element::Face && !hasFaceList)
+        cursor.fail(end, "element face has no 'property list uchar int vertex_indices'");
+    header.vertexProperties = vertexNames.size();
+    header.dataOffset = end;
+    return header;
+}
+
+void checkIndex(LineCursor& cursor, std::uint64_t offset, std::int64_t index, std::uint64_t face,
+                std::uint64_t vertices) {
+    if (index < 0 || static_cast<std::uint64_t>(index) >= vertices)
+        cursor.fail(offset, "face " + std::to_string(face) + " names vertex " +
+                                std::to_string(index) + "; valid: 0.." +
+                                (vertices == 0 ? std::string("(none, there are no vertices)")
+                                               : std::to_string(vertices - 1)));
+}
+
+void readBinaryData(LineCursor& cursor, std::string_view bytes, const PlyHeader& header,
+                    PlyMesh& mesh) {
+    const std::uint64_t vertexBytes = 4 * header.vertexProperties;
+    const std::uint64_t expected =
+        header.dataOffset + header.vertices * vertexBytes + header.faces * kFaceRecordBytes;
+    if (bytes.size() != expected)
+        cursor.fail(std::min<std::uint64_t>(bytes.size(), expected),
+                    "header promises " + std::to_string(header.vertices) + " vertices and " +
+                        std::to_string(header.faces) + " faces = " + std::to_string(expected) +
+                        " bytes (" + std::to_string(header.dataOffset) + " of header, " +
+                        std::to_string(vertexBytes) + " per vertex, " +
+                        std::to_string(kFaceRecordBytes) + " per face), file has " +
+                        std::to_string(bytes.size()) +
+                        (bytes.size() < expected ? "; the file is truncated"
+                                                 : "; trailing data after the last face"));
+
+    mesh.vertices.resize(header.vertices);
+    std::uint64_t at = header.dataOffset;
+    for (auto& vertex : mesh.vertices) {
+        for (std::size_t a = 0; a < 3; ++a)
+            std::memcpy(&vertex[a], bytes.data() + at + 4 * header.xyzIndex[a], 4);
+        at += vertexBytes;
+    }
+    mesh.faces.resize(header.faces);
+    for (std::uint64_t f = 0; f < header.faces; ++f) {
+        const auto corners = static_cast<unsigned char>(bytes[at]);
+        if (corners != 3)
+            cursor.fail(at, "face " + std::to_string(f) + " has " + std::to_string(corners) +
+                                " vertices; only triangles (3) are read");
+        for (std::size_t c = 0; c < 3; ++c) {
+            const std::uint64_t indexAt = at + 1 + 4 * c;
+            std::int32_t index = 0;
+            std::memcpy(&index, bytes.data() + indexAt, 4);
+            checkIndex(cursor, indexAt, index, f, header.vertices);
+            mesh.faces[f][c] = static_cast<std::uint32_t>(index);
+        }
+        at += kFaceRecordBytes;
+    }
+}
+
+template <class T>
+T parseNumber(LineCursor& cursor, const Line& line, std::string_view token, const char* what) {
+    T value{};
+    const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
+    if (ec != std::errc() || end != token.data() + token.size())
+        cursor.fail(offsetOf(line, token), quoted(token) + " is not a valid " + what);
+    return value;
+}
+
+void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
+    mesh.vertices.resize(header.vertices);
+    for (std::uint64_t v = 0; v < header.vertices; ++v) {
+        const Line line = cursor.next("vertex " + std::to_string(v) + " of " +
+                                      std::to_string(header.vertices));
+        const auto tokens = splitTokens(line.text);
+        if (tokens.size() != header.vertexProperties)
+            cursor.fail(line.offset, "vertex " + std::to_string(v) + " has " +
+                                         std::to_string(tokens.size()) + " values; expected " +
+                                         std::to_string(header.vertexProperties) +
+                                         " on one line");
+        for (std::size_t a = 0; a < 3; ++a)
+            mesh.vertices[v][a] =
+                parseNumber<float>(cursor, line, tokens[header.xyzIndex[a]], "float");
+        for (const auto token : tokens) parseNumber<float>(cursor, line, token, "float");
+    }
+    mesh.faces.resize(header.faces);
+    for (std::uint64_t f = 0; f < header.faces; ++f) {
+        const Line line =
+            cursor.next("face " + std::to_string(f) + " of " + std::to_string(header.faces));
+        const auto tokens = splitTokens(line.text);
+        if (tokens.empty() || tokens[0] != "3" || tokens.size() != 4)
+            cursor.fail(line.offset, "face " + std::to_string(f) + " is " + quoted(line.text) +
+                                         "; expected a triangle '3 a b c' on one line");
+        for (std::size_t c = 0; c < 3; ++c) {
+            const auto index = parseNumber<std::int64_t>(cursor, line, tokens[c + 1], "index");
+            checkIndex(cursor, offsetOf(line, tokens[c + 1]), index, f, header.vertices);
+            mesh.faces[f][c] = static_cast<std::uint32_t>(index);
+        }
+    }
+    if (!cursor.atEnd()) cursor.fail(cursor.pos(), "trailing data after the last face");
+}
+
+} // namespace
+
+std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces) {
+    return "ply\nformat " + std::string(formatName(encoding)) +
+           " 1.0\ncomment rangeflow\nelement vertex " + std::to_string(vertices) +
+           "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+           std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n";
+}
+
+PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding)
+    : mPath(std::move(path)), mEncoding(encoding) {
+    if (!mPath.has_filename())
+        throw RuntimeError(mPath.string() + ": cannot write a PLY file here: the path names no file");
+    const std::filesystem::path dir = mPath.has_parent_path() ? mPath.parent_path() : ".";
+    std::error_code ec;
+    std::filesystem::create_directories(dir, ec);
+    if (ec)
+        throw RuntimeError(mPath.string() + ": cannot create its directory " + dir.string() +
+                           ": " + ec.message());
+    const std::string stem = "." + mPath.filename().string();
+    const std::string suffix = ".rf-tmp." + std::to_string(::getpid());
+    mVertexPart.path = dir / (stem + ".vertices" + suffix);
+    mFacePart.path = dir / (stem + ".faces" + suffix);
+    for (Part* part : {&mVertexPart, &mFacePart}) {
+        part->file = std::fopen(part->path.c_str(), "w+b");
+        if (!part->file) {
+            const int err = errno;
+            closeAndRemove(mVertexPart);
+            closeAndRemove(mFacePart);
+            throw RuntimeError(mPath.string() + ": cannot create the temporary file " +
+                               part->path.string() + ": " + std::strerror(err));
+        }
+    }
+}
+
+PlyWriter::~PlyWriter() {
+    closeAndRemove(mVertexPart);
+    closeAndRemove(mFacePart);
+}
+
+void PlyWriter::closeAndRemove(Part& part) noexcept {
+    if (part.file) {
+        std::fclose(part.file);
+        part.file = nullptr;
+        ::unlink(part.path.c_str());
+    }
+}
+
+void PlyWriter::append(Part& part, const void* data, std::size_t size) {
+    if (mCommitted) throw std::logic_error(mPath.string() + ": PLY write after commit");
+    if (size > 0 && std::fwrite(data, 1, size, part.file) != size)
+        throw RuntimeError(mPath.string() + ": cannot write " + std::to_string(size) +
+                           " bytes to the temporary file " + part.path.string() + ": " +
+                           std::strerror(errno));
+}
+
+void PlyWriter::addVertices(std::span<const std::array<float, 3>> vertices) {
+    if (vertices.size() > kPlyMaxElements - mVertices)
+        throw RuntimeError(mPath.string() + ": more than " + std::to_string(kPlyMaxElements) +
+                           " vertices; a PLY face index (int) cannot name them");
+    if (mEncoding == PlyEncoding::BinaryLittleEndian) {
+        append(mVertexPart, vertices.data(), vertices.size_bytes());
+    } else {
+        std::string text;
+        char line[64];
+        for (const auto& v : vertices) {
+            const int n = std::snprintf(line, sizeof line, "%.9g %.9g %.9g\n",
+                                        static_cast<double>(v[0]), static_cast<double>(v[1]),
+                                        static_cast<double>(v[2]));
+            text.append(line, static_cast<std::size_t>(n));
+            if (text.size() >= kBatchBytes) {
+                append(mVertexPart, text.data(), text.size());
+                text.clear();
+            }
+        }
+        append(mVertexPart, text.data(), text.size());
+    }
+    mVertices += vertices.size();
+}
+
+void PlyWriter::addFaces(std::span<const std::array<std::uint32_t, 3>> faces) {
+    if (faces.size() > kPlyMaxElements - mFaces)
+        throw RuntimeError(mPath.string() + ": more than " + std::to_string(kPlyMaxElements) +
+                           " faces in one PLY file");
+    std::string batch;
+    for (const auto& face : faces) {
+        for (const std::uint32_t index : face) {
+            if (index >= kPlyMaxElements)
+                throw RuntimeError(mPath.string() + ": face index " + std::to_string(index) +
+                                   " does not fit a PLY int (valid: 0.." +
+                                   std::to_string(kPlyMaxElements - 1) + ")");
+            mIndexLimit = std::max<std::uint64_t>(mIndexLimit, std::uint64_t{index} + 1);
+        }
+        if (mEncoding == PlyEncoding::BinaryLittleEndian) {
+            char record[kFaceRecordBytes];
+            record[0] = 3;
+            std::memcpy(record + 1, face.data(), 3 * sizeof(std::uint32_t));
+            batch.append(record, sizeof record);
+        } else {
+            batch += "3 " + std::to_string(face[0]) + " " + std::to_string(face[1]) + " " +
+                     std::to_string(face[2]) + "\n";
+        }
+        if (batch.size() >= kBatchBytes) {
+            append(mFacePart, batch.data(), batch.size());
+            batch.clear();
+        }
+    }
+    append(mFacePart, batch.data(), batch.size());
+    mFaces += faces.size();
+}
+
+void PlyWriter::commit() {
+    if (mCommitted) throw std::logic_error(mPath.string() + ": PLY commit called twice");
+    if (mIndexLimit > mVertices)
+        throw RuntimeError(mPath.string() + ": a face names vertex " +
+                           std::to_string(mIndexLimit - 1) + " but only " +
+                           std::to_string(mVertices) + " vertices were written; the file was "
+                                                       "not written");
+    AtomicFile out(mPath);
+    const std::string header = plyHeaderText(mEncoding, mVertices, mFaces);
+    out.write(header.data(), header.size());
+    std::vector<char> buffer(kBatchBytes);
+    for (Part* part : {&mVertexPart, &mFacePart}) {
+        if (std::fflush(part->file) != 0 || std::fseek(part->file, 0, SEEK_SET) != 0)
+            throw RuntimeError(mPath.string() + ": cannot flush the temporary file " +
+                               part->path.string() + ": " + std::strerror(errno));
+        for (;;) {
+            const std::size_t n = std::fread(buffer.data(), 1, buffer.size(), part->file);
+            if (n > 0) out.write(buffer.data(), n);
+            if (n < buffer.size()) break;
+        }
+        if (std::ferror(part->file))
+            throw RuntimeError(mPath.string() + ": cannot read back the temporary file " +
+                               part->path.string() + ": " + std::strerror(errno));
+    }
+    out.commit();
+    mCommitted = true;
+    closeAndRemove(mVertexPart);
+    closeAndRemove(mFacePart);
+}
+
+PlyMesh readPly(const std::filesystem::path& path) {
+    const std::string file = path.string();
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(file, 0, std::string("cannot open: ") + std::strerror(errno));
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (in.bad()) throw InputError(file, 0, "cannot read the file");
+
+    LineCursor cursor(file, bytes);
+    const PlyHeader header = parseHeader(cursor);
+    PlyMesh mesh;
+    mesh.encoding = header.encoding;
+    if (header.encoding == PlyEncoding::BinaryLittleEndian)
+        readBinaryData(cursor, bytes, header, mesh);
+    else
+        readAsciiData(cursor, header, mesh);
+    return mesh;
+}
+
+} // namespace rf

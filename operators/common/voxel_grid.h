@@ -32,9 +32,15 @@ struct VoxelGrid {
     double overlapMeters = 0.0;               ///< >= 0 and < sizeMeters / 2
 
     /// Writes the voxels whose extended box holds p into `out` in (x, y, z) lexicographic order.
-    /// @return how many (0..8; 0 = outside the grid and its margin).
+    /// With overlapMeters > 0 the extended boxes are closed, so a point exactly on an extended
+    /// face counts; with overlapMeters == 0 the extended box is the half-open own box, so every
+    /// point inside the grid lands in exactly one voxel (and the grid's upper faces are outside).
+    /// Membership is tested against the same doubles ownBox()/extendedBox() return.
+    /// @return how many (0..8; 0 = outside the grid and its margin, or a NaN coordinate).
+    /// @throw std::invalid_argument if the grid breaks the ranges above.
     int voxelsContaining(const float p[3], VoxelKey out[8]) const;
     /// The voxel owning p (half-open boxes), false if p is outside the grid.
+    /// @throw std::invalid_argument if the grid breaks the ranges above.
     bool ownerOf(const float p[3], VoxelKey& out) const;
     Box3 ownBox(const VoxelKey& key) const;
     Box3 extendedBox(const VoxelKey& key) const;

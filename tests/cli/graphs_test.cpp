@@ -3,7 +3,15 @@
 /// byte-identical results across threads and memory budgets.
 #include "engine/cli/cli.h"
 #include "operators/common/pfm_format.h"
+#include "operators/adjust_frame.h"
+#include "operators/bin_to_voxel.h"
+#include "operators/common/ply_format.h"
+#include "operators/common/range_image.h"
+#include "operators/common/scan_sidecar.h"
 #include "operators/filter.h"
+#include "operators/subsample.h"
+#include "operators/transform.h"
+#include "operators/triangulate.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -134,4 +142,78 @@ TEST_CASE("preprocess: streamed filter x5 + subsample equals the in-core referen
                 std::int64_t hw = 0, hh = 0;
                 CHECK(readWhole(out, hw, hh) == expected);
             }
+}
+
+namespace {
+
+/// The front graph without the engine: each stage's kernel on the whole image as one tile, one
+/// shard per voxel triangulated whole, written with the PLY writer. Settings mirror front.yaml.
+void frontReference(const std::string& scanPath, const std::filesystem::path& outDir) {
+    std::int64_t w = 0, h = 0;
+    const std::vector<float> whole = readWhole(scanPath, w, h);
+    auto scan = std::make_shared<ScanInfo>(readScanSidecar(scanPath, w, h));
+    auto filtered = std::make_shared<ImageTile>(
+        scan, 0, static_cast<int>(h), 0, 0,
+        filterImage(whole, static_cast<int>(w), static_cast<int>(h), FilterSettings{}));
+    auto halfScan = std::make_shared<ScanInfo>(*scan);
+    halfScan->width = (w + 1) / 2;
+    halfScan->height = (h + 1) / 2;
+    auto half = subsampleTile(*filtered, 2, halfScan);
+    const Matrix4 frame =
+        adjustFrameMatrix({1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {-18.9, -10.5, -0.5});
+    std::shared_ptr<const ScanInfo> framedScan = transformedScan(*halfScan, frame);
+    auto framed = transformTile(*half, frame, framedScan);
+    VoxelGrid grid;
+    grid.counts = {9, 5, 3};
+    grid.overlapMeters = 0.05;
+    for (auto& [key, points] : binTile(*framed, grid)) {
+        auto info = std::make_shared<VoxelInfo>();
+        info->scan = framedScan;
+        info->voxel = key;
+        info->extendedBox = grid.extendedBox(key);
+        VoxelShard shard(info, 0, static_cast<int>(framedScan->height), 0, points, 0, 0);
+        auto mesh = triangulateShard(shard, TriangulateSettings{0.06, 0.0004});
+        PlyWriter writer(outDir / (scan->name + "_" + key.name() + ".ply"),
+                         PlyEncoding::BinaryLittleEndian);
+        writer.addVertices(mesh->vertices());
+        writer.addFaces(mesh->faces());
+        writer.commit();
+    }
+}
+
+std::map<std::string, std::string> plyFilesIn(const std::filesystem::path& dir) {
+    std::map<std::string, std::string> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.path().extension() == ".ply") files[e.path().filename().string()] = readFileBytes(e.path());
+    return files;
+}
+
+} // namespace
+
+TEST_CASE("front: the streamed graph writes exactly the in-core reference PLY files, across "
+          "threads {1,2} x budget {3MiB,1GiB}",
+          "[cli][graphs][front]") {
+    TempDir dir("rfgraphs");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "1000", "--height", "400", "--out", scan, "--name",
+                          "a"}) == 0);
+    frontReference(scan, dir / "reference");
+    const auto expected = plyFilesIn(dir / "reference");
+    REQUIRE(expected.size() > 10);
+    std::string manifest;
+    for (std::string threads : {"1", "2"})
+        for (std::string memory : {"3MiB", "1GiB"}) {
+            INFO("threads " << threads << " memory " << memory);
+            const auto out = dir / ("out_" + threads + "_" + memory);
+            REQUIRE(runRangeflow({"run", graphPath("front.yaml"), "--var", "scans=" + scan, "--var",
+                                  "out=" + out.string(), "--threads", threads, "--memory", memory,
+                                  "--tile-rows", "16", "--work", (dir / "w").string(), "-q"}) == 0);
+            CHECK(plyFilesIn(out) == expected);
+            const std::string m = readFileBytes(out / "manifest.json");
+            if (manifest.empty()) manifest = m;
+            CHECK(m == manifest);
+            const auto run = metricsOf(dir / "w")["run"];
+            CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <=
+                  run["budget_bytes"].get<std::uint64_t>());
+        }
 }

@@ -266,6 +266,6 @@ TEST_CASE("sub-streams made by a serial operator each get their chunks in order 
             CHECK(indicesByName[name] == expected);
         }
     for (const auto& [id, closes] : out.collected.closes) CHECK(closes == 1);
-    CHECK(out.collected.closes.size() == 10);  // the two parent streams flow on, empty
+    CHECK(out.collected.closes.size() == 8);  // the parents fed only sub-streams: they end at split
     CHECK(out.report.summary.peakAccountedBytes <= out.report.summary.budgetBytes);
 }

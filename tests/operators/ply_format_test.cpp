@@ -1,1 +1,295 @@
-// placeholder
+/// @file
+/// @brief PLY writer and reader: exact bytes (binary and ASCII), round trips, appends in pieces,
+/// nothing left behind on failure, header/size mismatches, malformed headers and a truncation
+/// sweep, all naming file and offset.
+#include "operators/common/ply_format.h"
+
+#include "engine/errors.h"
+#include "tests/support/temp_dir.h"
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace {
+
+using namespace rf;
+using rf::test::readFileBytes;
+using rf::test::TempDir;
+using rf::test::writeFileBytes;
+
+using Vertices = std::vector<std::array<float, 3>>;
+using Faces = std::vector<std::array<std::uint32_t, 3>>;
+
+const Vertices kTriangleVertices = {{-2.0f, 0.0f, 0.0f}, {1.0f, 0.0f, 0.0f}, {0.0f, 1.0f, 0.5f}};
+const Faces kTriangleFaces = {{0, 1, 2}};
+
+const std::string kTriangleHeader = "ply\n"
+                                    "format binary_little_endian 1.0\n"
+                                    "comment rangeflow\n"
+                                    "element vertex 3\n"
+                                    "property float x\n"
+                                    "property float y\n"
+                                    "property float z\n"
+                                    "element face 1\n"
+                                    "property list uchar int vertex_indices\n"
+                                    "end_header\n";
+
+std::string bytesOf(std::initializer_list<int> values) {
+    std::string out;
+    for (const int v : values) out += static_cast<char>(v);
+    return out;
+}
+
+/// The triangle file, built by hand from the documented layout.
+std::string expectedTriangleFile() {
+    return kTriangleHeader +
+           bytesOf({0x00, 0x00, 0x00, 0xc0, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,  // -2 0 0
+                    0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,  // 1 0 0
+                    0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x3f,  // 0 1 .5
+                    0x03, 0x00, 0x00, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, 0x02, 0x00, 0x00, 0x00});
+}
+
+void writeMesh(const std::filesystem::path& path, PlyEncoding encoding, const Vertices& vertices,
+               const Faces& faces) {
+    PlyWriter writer(path, encoding);
+    writer.addVertices(vertices);
+    writer.addFaces(faces);
+    writer.commit();
+}
+
+std::vector<std::string> filesIn(const std::filesystem::path& dir) {
+    std::vector<std::string> names;
+    for (const auto& entry : std::filesystem::directory_iterator(dir))
+        names.push_back(entry.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+std::string inputErrorOf(const std::filesystem::path& path) {
+    try {
+        readPly(path);
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
+} // namespace
+
+TEST_CASE("ply writer writes the documented header then little-endian vertices and faces, byte "
+          "for byte",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    writeMesh(dir / "triangle.ply", PlyEncoding::BinaryLittleEndian, kTriangleVertices,
+              kTriangleFaces);
+    CHECK(readFileBytes(dir / "triangle.ply") == expectedTriangleFile());
+    CHECK(plyHeaderText(PlyEncoding::BinaryLittleEndian, 3, 1) == kTriangleHeader);
+    CHECK(filesIn(dir.path()) == std::vector<std::string>{"triangle.ply"});
+}
+
+TEST_CASE("ascii ply writer prints the same header and one %.9g line per element",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    writeMesh(dir / "triangle.ply", PlyEncoding::Ascii, {{0.1f, -2.0f, 1e-7f}, {1, 0, 0}, {0, 1, 0}},
+              kTriangleFaces);
+    std::string header = kTriangleHeader;
+    header.replace(header.find("binary_little_endian"), 20, "ascii");
+    CHECK(readFileBytes(dir / "triangle.ply") ==
+          header + "0.100000001 -2 1.00000001e-07\n1 0 0\n0 1 0\n3 0 1 2\n");
+}
+
+TEST_CASE("binary and ascii ply files round-trip through the reader exactly", "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    TempDir dir("ply");
+    const Vertices vertices = {{0.1f, -0.2f, 3.4e38f},    {1e-38f, 1.17549435e-38f, -0.0f},
+                               {123456.789f, 7.0f, -1.5f}, {0.3f, 0.7f, 2.0f / 3.0f},
+                               {-1e-7f, 9.99999e8f, 4.0f}};
+    const Faces faces = {{0, 1, 2}, {2, 3, 4}, {4, 1, 0}};
+    writeMesh(dir / "mesh.ply", encoding, vertices, faces);
+
+    const PlyMesh mesh = readPly(dir / "mesh.ply");
+    CHECK(mesh.encoding == encoding);
+    CHECK(mesh.vertices == vertices);
+    CHECK(mesh.faces == faces);
+}
+
+TEST_CASE("a mesh added in several calls, faces ahead of their vertices, gives the same bytes as "
+          "one call",
+          "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    TempDir dir("ply");
+    writeMesh(dir / "whole.ply", encoding, kTriangleVertices, kTriangleFaces);
+
+    PlyWriter writer(dir / "pieces.ply", encoding);
+    writer.addVertices(Vertices{kTriangleVertices[0]});
+    writer.addFaces(kTriangleFaces);  // names vertices 1 and 2 before they exist
+    writer.addVertices(Vertices{kTriangleVertices[1], kTriangleVertices[2]});
+    writer.addFaces(Faces{});
+    CHECK(writer.vertexCount() == 3);
+    CHECK(writer.faceCount() == 1);
+    writer.commit();
+    CHECK(readFileBytes(dir / "pieces.ply") == readFileBytes(dir / "whole.ply"));
+}
+
+TEST_CASE("an empty mesh is a header-only file the reader accepts", "[operators][ply]") {
+    TempDir dir("ply");
+    writeMesh(dir / "empty.ply", PlyEncoding::BinaryLittleEndian, {}, {});
+    CHECK(readFileBytes(dir / "empty.ply") ==
+          plyHeaderText(PlyEncoding::BinaryLittleEndian, 0, 0));
+    const PlyMesh mesh = readPly(dir / "empty.ply");
+    CHECK(mesh.vertices.empty());
+    CHECK(mesh.faces.empty());
+}
+
+TEST_CASE("a face naming a vertex that was never written publishes nothing and leaves no "
+          "temporaries",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    {
+        PlyWriter writer(dir / "bad.ply", PlyEncoding::BinaryLittleEndian);
+        writer.addVertices(kTriangleVertices);
+        writer.addFaces(Faces{{1, 2, 3}});
+        CHECK(filesIn(dir.path()).size() == 2);  // the two temporaries
+        REQUIRE_THROWS_WITH(writer.commit(),
+                            Catch::Contains("bad.ply: a face names vertex 3 but only 3 vertices "
+                                            "were written; the file was not written"));
+    }
+    CHECK(filesIn(dir.path()).empty());
+}
+
+TEST_CASE("a ply writer destroyed without commit leaves no file at all", "[operators][ply]") {
+    TempDir dir("ply");
+    {
+        PlyWriter writer(dir / "sub" / "gone.ply", PlyEncoding::Ascii);
+        writer.addVertices(kTriangleVertices);
+        writer.addFaces(kTriangleFaces);
+    }
+    CHECK(filesIn(dir / "sub").empty());
+}
+
+TEST_CASE("a binary ply whose size disagrees with its header names file, offset and both sizes",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    const auto path = dir / "sized.ply";
+    const std::string good = expectedTriangleFile();  // 187 header + 36 + 13 bytes
+    REQUIRE(good.size() == 236);
+
+    writeFileBytes(path, good.substr(0, good.size() - 1));
+    CHECK(inputErrorOf(path) ==
+          path.string() +
+              ": offset 235: header promises 3 vertices and 1 faces = 236 bytes (187 of header, "
+              "12 per vertex, 13 per face), file has 235; the file is truncated");
+
+    writeFileBytes(path, good + "x");
+    CHECK(inputErrorOf(path) ==
+          path.string() +
+              ": offset 236: header promises 3 vertices and 1 faces = 236 bytes (187 of header, "
+              "12 per vertex, 13 per face), file has 237; trailing data after the last face");
+}
+
+TEST_CASE("every prefix of a small ply file is rejected with its file name and an offset",
+          "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    TempDir dir("ply");
+    writeMesh(dir / "whole.ply", encoding, kTriangleVertices, kTriangleFaces);
+    const std::string whole = readFileBytes(dir / "whole.ply");
+    REQUIRE(readPly(dir / "whole.ply").faces == kTriangleFaces);
+
+    const auto path = dir / "prefix.ply";
+    for (std::size_t length = 0; length < whole.size(); ++length) {
+        INFO("prefix of " << length << " of " << whole.size() << " bytes");
+        writeFileBytes(path, whole.substr(0, length));
+        const std::string message = inputErrorOf(path);
+        const std::string prefix = path.string() + ": offset ";
+        REQUIRE_THAT(message, Catch::StartsWith(prefix));
+        CHECK(std::stoull(message.substr(prefix.size())) <= length);
+    }
+}
+
+TEST_CASE("malformed ply files are rejected with file, offset and what is valid",
+          "[operators][ply]") {
+    struct Case {
+        const char* what;
+        std::string bytes;
+        std::string expected;  ///< what() after "<file>: "
+    };
+    const std::string vertexXyz =
+        "element vertex 1\nproperty float x\nproperty float y\nproperty float z\n";
+    const std::string ascii = "ply\nformat ascii 1.0\n";
+    const std::string faceList = "element face 1\nproperty list uchar int vertex_indices\n";
+    const Case cases[] = {
+        {"not a ply", "PLY\n", "offset 0: expected the magic line 'ply' (a PLY file), found 'PLY'"},
+        {"big endian", "ply\nformat binary_big_endian 1.0\n",
+         "offset 4: unsupported format line 'format binary_big_endian 1.0'; valid: 'format ascii "
+         "1.0', 'format binary_little_endian 1.0'"},
+        {"unknown line", ascii + "colour red\n",
+         "offset 21: unknown header line 'colour red'; valid: format, comment, obj_info, "
+         "element, property, end_header"},
+        {"other element", ascii + "element edge 2\n",
+         "offset 21: unexpected element 'edge'; valid: element vertex, then optionally element "
+         "face, each once"},
+        {"bad count", ascii + "element vertex -1\n",
+         "offset 36: count '-1' of element 'vertex' must be a whole number 0..2147483647"},
+        {"double vertex", ascii + "element vertex 1\nproperty double x\n",
+         "offset 38: unsupported vertex property 'property double x'; valid: 'property float "
+         "<name>' in element vertex, 'property list uchar int vertex_indices' in element face"},
+        {"no z", ascii + "element vertex 0\nproperty float x\nproperty float y\nend_header\n",
+         "offset 83: element vertex has no float property 'z'; valid: float x, y and z"},
+        {"ushort list", ascii + vertexXyz + "element face 0\nproperty list ushort int vertex_indices\n",
+         "offset 104: unsupported face property 'property list ushort int vertex_indices'; valid: "
+         "'property float <name>' in element vertex, 'property list uchar int vertex_indices' in "
+         "element face (once)"},
+        {"quad", ascii + vertexXyz + faceList + "end_header\n0 0 0\n4 0 0 0 0\n",
+         "offset 160: face 0 is '4 0 0 0 0'; expected a triangle '3 a b c' on one line"},
+        {"index out of range", ascii + vertexXyz + faceList + "end_header\n0 0 0\n3 0 0 1\n",
+         "offset 166: face 0 names vertex 1; valid: 0..0"},
+        {"bad float", ascii + vertexXyz + faceList + "end_header\n0 x 0\n3 0 0 0\n",
+         "offset 156: 'x' is not a valid float"},
+        {"short vertex line", ascii + vertexXyz + faceList + "end_header\n0 0\n3 0 0 0\n",
+         "offset 154: vertex 0 has 2 values; expected 3 on one line"},
+        {"trailing ascii", ascii + vertexXyz + faceList + "end_header\n0 0 0\n3 0 0 0\n\n",
+         "offset 168: trailing data after the last face"},
+        {"binary quad",
+         "ply\nformat binary_little_endian 1.0\n" + vertexXyz + faceList + "end_header\n" +
+             std::string(12, '\0') + bytesOf({4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}),
+         "offset 181: face 0 has 4 vertices; only triangles (3) are read"},
+        {"binary negative index",
+         "ply\nformat binary_little_endian 1.0\n" + vertexXyz + faceList + "end_header\n" +
+             std::string(12, '\0') + bytesOf({3, 0, 0, 0, 0, 0xff, 0xff, 0xff, 0xff, 0, 0, 0, 0}),
+         "offset 186: face 0 names vertex -1; valid: 0..0"},
+    };
+    TempDir dir("ply");
+    const auto path = dir / "bad.ply";
+    for (const Case& c : cases) {
+        INFO(c.what);
+        writeFileBytes(path, c.bytes);
+        CHECK(inputErrorOf(path) == path.string() + ": " + c.expected);
+    }
+}
+
+TEST_CASE("the reader takes x, y, z from vertices with extra float properties and CRLF headers",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    writeFileBytes(dir / "normals.ply",
+                   "ply\r\nformat ascii 1.0\r\ncomment from elsewhere\r\nelement vertex 3\r\n"
+                   "property float nx\r\nproperty float z\r\nproperty float32 x\r\n"
+                   "property float y\r\nelement face 1\r\n"
+                   "property list uint8 int32 vertex_indices\r\nend_header\r\n"
+                   "9 0 -2 0\n9 0 1 0\n9 0.5 0 1\n3 0 1 2\n");
+    const PlyMesh mesh = readPly(dir / "normals.ply");
+    CHECK(mesh.encoding == PlyEncoding::Ascii);
+    CHECK(mesh.vertices == kTriangleVertices);
+    CHECK(mesh.faces == kTriangleFaces);
+}
+
+TEST_CASE("a missing ply file is an input error naming it", "[operators][ply]") {
+    TempDir dir("ply");
+    CHECK_THAT(inputErrorOf(dir / "absent.ply"),
+               Catch::StartsWith((dir / "absent.ply").string() + ": offset 0: cannot open"));
+}

@@ -1,1 +1,351 @@
-// placeholder
+/// @file
+/// @brief triangulate: the connectivity function, quad splitting and winding, MeshPiece's
+/// encoding, and pieces with one halo row below meshing exactly like the whole shard.
+#include "operators/triangulate.h"
+
+#include "engine/errors.h"
+#include "tests/support/operator_kit.h"
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <utility>
+
+using namespace rf;
+
+namespace {
+
+using Face = std::array<std::uint32_t, 3>;
+
+std::shared_ptr<const VoxelInfo> makeInfo(std::array<double, 3> scanner = {0, 0, 0}) {
+    auto scan = std::make_shared<ScanInfo>();
+    scan->name = "scan";
+    scan->width = 10;
+    scan->height = 8;
+    scan->scanner = scanner;
+    auto info = std::make_shared<VoxelInfo>();
+    info->scan = scan;
+    info->voxel = {1, 2, 3};
+    info->extendedBox = {{-1, -1, -1}, {1, 1, 1}};
+    return info;
+}
+
+ShardPoint pt(std::int32_t i, std::int32_t j, float x, float y, float z) { return {i, j, x, y, z}; }
+
+/// A shard of rows [0, 2) holding `points` (sorted), no halo, ranks from 0.
+VoxelShard quadShard(std::vector<ShardPoint> points, std::array<double, 3> scanner = {0, 0, 0}) {
+    return VoxelShard(makeInfo(scanner), 0, 2, 0, std::move(points), 0, 0);
+}
+
+/// The corners of quad (0, 0) as grid points spaced `step` metres at depth `z`.
+std::vector<ShardPoint> squareQuad(float step, float z) {
+    return {pt(0, 0, 0, 0, z), pt(1, 0, step, 0, z), pt(0, 1, 0, step, z), pt(1, 1, step, step, z)};
+}
+
+/// Faces with their indices sorted: which vertices are joined, whatever the winding.
+std::vector<Face> joined(const std::vector<Face>& faces) {
+    std::vector<Face> out = faces;
+    for (Face& f : out) std::sort(f.begin(), f.end());
+    return out;
+}
+
+TriangulateSettings onlyDistance(double maxEdgeMeters) {
+    TriangulateSettings s;
+    s.maxEdgeMeters = maxEdgeMeters;
+    s.maxEdgeRatio = 0;
+    return s;
+}
+
+/// n · (scanner − centroid) of a face whose ranks index `points`.
+double facing(const Face& f, const std::vector<ShardPoint>& points, std::array<double, 3> s) {
+    auto at = [&](std::uint32_t r) {
+        const ShardPoint& p = points[r];
+        return std::array<double, 3>{p.x, p.y, p.z};
+    };
+    const auto a = at(f[0]), b = at(f[1]), c = at(f[2]);
+    const std::array<double, 3> u{b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const std::array<double, 3> v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const std::array<double, 3> n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                                  u[0] * v[1] - u[1] * v[0]};
+    double d = 0;
+    for (int k = 0; k < 3; ++k) d += n[k] * (s[k] - (a[k] + b[k] + c[k]) / 3);
+    return d;
+}
+
+} // namespace
+
+TEST_CASE("connectivity accepts an edge exactly at max_edge and rejects one a hair longer",
+          "[operators][triangulate]") {
+    const std::array<double, 3> scanner{0, 0, 0};
+    REQUIRE(connects({0, 0, 100}, {3, 4, 100}, scanner, onlyDistance(5.0)));
+    const TriangulateSettings hairShort = onlyDistance(std::nextafter(5.0, 0.0));
+    REQUIRE_FALSE(connects({0, 0, 100}, {3, 4, 100}, scanner, hairShort));
+}
+
+TEST_CASE("a triangle whose longest edge equals max_edge is kept, and dropped for a hair less",
+          "[operators][triangulate]") {
+    // Legs 3 and 4, diagonal exactly 5: the longest edge decides.
+    const VoxelShard shard =
+        quadShard({pt(0, 0, 0, 0, 100), pt(1, 0, 3, 0, 100), pt(0, 1, 0, 4, 100)});
+    REQUIRE(triangulateShard(shard, onlyDistance(5.0))->faces().size() == 1);
+    REQUIRE(triangulateShard(shard, onlyDistance(std::nextafter(5.0, 0.0)))->faces().empty());
+}
+
+TEST_CASE("the ratio rule connects a long far edge that the distance rule rejects",
+          "[operators][triangulate]") {
+    TriangulateSettings settings;  // 0.03 m, 0.0002
+    const std::array<double, 3> scanner{0, 0, 0};
+    // 0.05 m at 1000 m is a ratio of 0.00005; at 5 m it is 0.01.
+    REQUIRE(connects({0, 0, 1000}, {0.05, 0, 1000}, scanner, settings));
+    REQUIRE_FALSE(connects({0, 0, 5}, {0.05, 0, 5}, scanner, settings));
+    REQUIRE_FALSE(connects({0, 0, 1000}, {0.05, 0, 1000}, scanner, onlyDistance(0.03)));
+
+    REQUIRE(triangulateShard(quadShard(squareQuad(0.05f, 1000)), settings)->faces().size() == 2);
+    REQUIRE(triangulateShard(quadShard(squareQuad(0.05f, 5)), settings)->faces().empty());
+}
+
+TEST_CASE("a full quad of close points gives two triangles split along the shorter diagonal",
+          "[operators][triangulate]") {
+    TriangulateSettings settings;
+    SECTION("p1-p4 shorter") {
+        const VoxelShard shard = quadShard({pt(0, 0, 0, 0, 5), pt(1, 0, 0.012f, 0, 5),
+                                            pt(0, 1, 0, 0.012f, 5), pt(1, 1, 0.01f, 0.01f, 5)});
+        REQUIRE(joined(triangulateShard(shard, settings)->faces()) ==
+                std::vector<Face>{{0, 1, 3}, {0, 2, 3}});
+    }
+    SECTION("p2-p3 shorter") {
+        const VoxelShard shard = quadShard({pt(0, 0, -0.002f, -0.002f, 5), pt(1, 0, 0.01f, 0, 5),
+                                            pt(0, 1, 0, 0.01f, 5), pt(1, 1, 0.012f, 0.012f, 5)});
+        REQUIRE(joined(triangulateShard(shard, settings)->faces()) ==
+                std::vector<Face>{{0, 1, 2}, {1, 2, 3}});
+    }
+    SECTION("a tie splits along p1-p4") {
+        REQUIRE(joined(triangulateShard(quadShard(squareQuad(0.01f, 5)), settings)->faces()) ==
+                std::vector<Face>{{0, 1, 3}, {0, 2, 3}});
+    }
+}
+
+TEST_CASE("a full quad gives one triangle when one half spans a depth jump, none when all do",
+          "[operators][triangulate]") {
+    TriangulateSettings settings;
+    // p4 lies 1 m deeper, so p2-p3 is the shorter diagonal and only (p1, p2, p3) connects.
+    const VoxelShard oneJump = quadShard({pt(0, 0, 0, 0, 5), pt(1, 0, 0.01f, 0, 5),
+                                          pt(0, 1, 0, 0.01f, 5), pt(1, 1, 0.01f, 0.01f, 6)});
+    REQUIRE(joined(triangulateShard(oneJump, settings)->faces()) == std::vector<Face>{{0, 1, 2}});
+    REQUIRE(triangulateShard(quadShard(squareQuad(0.1f, 5)), settings)->faces().empty());
+}
+
+TEST_CASE("a quad with one corner missing gives one triangle of the other three, with two none",
+          "[operators][triangulate]") {
+    TriangulateSettings settings;
+    const int missing = GENERATE(0, 1, 2, 3);
+    std::vector<ShardPoint> points = squareQuad(0.01f, 5);
+    points.erase(points.begin() + missing);
+    const auto faces = triangulateShard(quadShard(points), settings)->faces();
+    REQUIRE(joined(faces) == std::vector<Face>{{0, 1, 2}});
+
+    points.erase(points.begin());
+    REQUIRE(triangulateShard(quadShard(points), settings)->faces().empty());
+}
+
+TEST_CASE("every triangle faces the scanner, whichever side of the surface it stands",
+          "[operators][triangulate]") {
+    TriangulateSettings settings;
+    const std::array<double, 3> scanner = GENERATE(std::array<double, 3>{0, 0, 0},
+                                                   std::array<double, 3>{0, 0, 10});
+    std::vector<ShardPoint> full = squareQuad(0.01f, 5);
+    std::vector<ShardPoint> three = full;
+    three.erase(three.begin() + 1);
+    for (const auto& points : {full, three}) {
+        const auto faces = triangulateShard(quadShard(points, scanner), settings)->faces();
+        REQUIRE(!faces.empty());
+        for (const Face& f : faces) CHECK(facing(f, points, scanner) > 0);
+    }
+}
+
+TEST_CASE("columns do not wrap around at the panorama seam", "[operators][triangulate]") {
+    // Columns 9 and 0 are at the same place, but they are not image neighbours.
+    const VoxelShard shard = quadShard({pt(0, 0, 0, 0, 5), pt(9, 0, 0.01f, 0, 5),
+                                        pt(0, 1, 0, 0.01f, 5), pt(9, 1, 0.01f, 0.01f, 5)});
+    REQUIRE(triangulateShard(shard, TriangulateSettings{})->faces().empty());
+}
+
+namespace {
+
+/// A 10 × 8 image on a tilted plane, with a 0.5 m step at column 6, a few holes and an empty row.
+std::vector<ShardPoint> tiltedImage() {
+    std::vector<ShardPoint> points;
+    for (std::int32_t j = 0; j < 8; ++j)
+        for (std::int32_t i = 0; i < 10; ++i) {
+            const bool hole = j == 5 || (i == 2 && j == 1) || (i == 7 && j == 3) ||
+                              (i == 0 && j == 6) || (i == 4 && j == 7);
+            if (hole) continue;
+            const float step = i >= 6 ? 0.5f : 0.0f;
+            points.push_back(pt(i, j, 0.01f * static_cast<float>(i), 0.01f * static_cast<float>(j),
+                                5.0f + 0.004f * static_cast<float>(i) +
+                                    0.002f * static_cast<float>(j) + step));
+        }
+    return points;
+}
+
+/// Rows [firstRow, firstRow + rows) of `image` as one piece, with `haloAbove` and `haloBelow`
+/// halo rows (clipped at the grid border, as the engine attaches them).
+VoxelShard pieceOf(const std::shared_ptr<const VoxelInfo>& info,
+                   const std::vector<ShardPoint>& image, std::int64_t firstRow, int rows,
+                   int haloAbove, int haloBelow) {
+    std::vector<ShardPoint> stored;
+    std::size_t above = 0, below = 0;
+    std::uint64_t firstRank = 0;
+    for (const ShardPoint& p : image) {
+        if (p.j < firstRow) ++firstRank;
+        if (p.j >= firstRow - haloAbove && p.j < firstRow + rows + haloBelow) {
+            stored.push_back(p);
+            above += p.j < firstRow ? 1 : 0;
+            below += p.j >= firstRow + rows ? 1 : 0;
+        }
+    }
+    return VoxelShard(info, firstRow, rows, firstRank, std::move(stored), above, below);
+}
+
+} // namespace
+
+TEST_CASE("pieces of 1, 2 and 3 rows with a halo row below mesh exactly like the whole shard",
+          "[operators][triangulate]") {
+    TriangulateSettings settings;
+    const auto info = makeInfo({0.1, -0.2, 0});
+    const std::vector<ShardPoint> image = tiltedImage();
+    const auto whole = triangulateShard(VoxelShard(info, 0, 8, 0, image, 0, 0), settings);
+    REQUIRE(whole->vertices().size() == image.size());
+    REQUIRE(whole->faces().size() > 60);  // the plane meshes, not just a few quads
+
+    const int pieceRows = GENERATE(1, 2, 3);
+    // Halo made by hand as the contract says (without and with the unused row above), or by
+    // VoxelShard::withHalo from the neighbouring pieces, as the engine does.
+    const int haloSource = GENERATE(0, 1, 2);
+    std::vector<VoxelShard> bare;
+    for (std::int64_t first = 0; first < 8; first += pieceRows) {
+        const int rows = static_cast<int>(std::min<std::int64_t>(pieceRows, 8 - first));
+        bare.push_back(pieceOf(info, image, first, rows, 0, 0));
+    }
+    std::vector<std::array<float, 3>> vertices;
+    std::vector<Face> faces;
+    for (std::size_t k = 0; k < bare.size(); ++k) {
+        std::shared_ptr<const VoxelShard> haloed;
+        if (haloSource < 2) {
+            haloed = std::make_shared<VoxelShard>(
+                pieceOf(info, image, bare[k].firstRow(), bare[k].rowCount(), haloSource, 1));
+        } else {
+            std::vector<const Payload*> above, below;
+            for (std::size_t n = 0; n < k; ++n) above.push_back(&bare[n]);
+            for (std::size_t n = k + 1; n < bare.size(); ++n) below.push_back(&bare[n]);
+            haloed = std::dynamic_pointer_cast<const VoxelShard>(bare[k].withHalo(above, below, 1));
+            REQUIRE(haloed);
+        }
+        const auto piece = triangulateShard(*haloed, settings);
+        REQUIRE(piece->firstVertex() == vertices.size());
+        vertices.insert(vertices.end(), piece->vertices().begin(), piece->vertices().end());
+        faces.insert(faces.end(), piece->faces().begin(), piece->faces().end());
+    }
+    REQUIRE(vertices == whole->vertices());
+    REQUIRE(faces == whole->faces());
+    for (const Face& f : faces) REQUIRE((f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
+    for (const Face& f : faces) CHECK(facing(f, image, info->scan->scanner) > 0);
+}
+
+TEST_CASE("the depth step at column 6 is never bridged", "[operators][triangulate]") {
+    const std::vector<ShardPoint> image = tiltedImage();
+    const auto mesh =
+        triangulateShard(VoxelShard(makeInfo(), 0, 8, 0, image, 0, 0), TriangulateSettings{});
+    for (const Face& f : mesh->faces()) {
+        const bool deep = image[f[0]].i >= 6;
+        CHECK((image[f[1]].i >= 6) == deep);
+        CHECK((image[f[2]].i >= 6) == deep);
+    }
+}
+
+TEST_CASE("process emits one mesh piece per shard piece and counts its faces",
+          "[operators][triangulate]") {
+    Params params;
+    params.set("max_edge", 0.03);
+    params.set("max_edge_ratio", 0.0002);
+    Triangulate op(params);
+    REQUIRE(op.haloRows() == 1);
+    test::FakeContext ctx(test::HoldBuffers::Forbidden);
+    StreamInfo stream;
+    stream.name = "scan/voxel_1_2_3";
+    stream.header = makeInfo();
+    REQUIRE(op.open(stream, ctx).header == stream.header);
+
+    auto shard = std::make_shared<VoxelShard>(quadShard(squareQuad(0.01f, 5)));
+    Chunk chunk{0, 0, shard};
+    test::CollectingEmitter out;
+    op.process(chunk, out);
+    REQUIRE(out.emitted.size() == 1);
+    const auto& piece = dynamic_cast<const MeshPiece&>(*out.emitted[0]);
+    REQUIRE(piece.faces() == triangulateShard(*shard, op.settings())->faces());
+    REQUIRE(out.counters["faces"] == 2);
+    REQUIRE(op.workingBytes(chunk) >= piece.bytes());
+}
+
+TEST_CASE("triangulate rejects a stream without a voxel header and negative thresholds",
+          "[operators][triangulate]") {
+    Params params;
+    params.set("max_edge", 0.03);
+    params.set("max_edge_ratio", 0.0002);
+    Triangulate op(params);
+    test::FakeContext ctx;
+    StreamInfo stream;
+    stream.name = "scan";
+    stream.header = makeInfo()->scan;
+    REQUIRE_THROWS_WITH(op.open(stream, ctx), Catch::Contains("stream 'scan'") &&
+                                                  Catch::Contains("voxel_info"));
+
+    params.set("max_edge", -0.01);
+    REQUIRE_THROWS_AS(Triangulate(params), ParamError);
+    params.set("max_edge", 0.03);
+    params.set("max_edge_ratio", -1.0);
+    REQUIRE_THROWS_AS(Triangulate(params), ParamError);
+}
+
+TEST_CASE("triangulate spec declares the seed's full-resolution thresholds",
+          "[operators][triangulate]") {
+    const OperatorSpec spec = Triangulate::spec();
+    REQUIRE(spec.op == "triangulate");
+    REQUIRE(spec.inputs[0].kind == kVoxelShardKind);
+    REQUIRE(spec.outputs[0].kind == kMeshPieceKind);
+    std::map<std::string_view, double> defaults;
+    for (const ParamSpec& p : spec.params) defaults[p.name] = std::get<double>(*p.defaultValue);
+    REQUIRE(defaults == std::map<std::string_view, double>{{"max_edge", 0.03},
+                                                           {"max_edge_ratio", 0.0002}});
+}
+
+TEST_CASE("mesh piece survives serialize and decode, and every truncation is rejected",
+          "[operators][triangulate]") {
+    const MeshPiece piece(makeInfo({1, 2, 3}), 7, {{0.5f, 1, 2}, {3, 4, 5.25f}},
+                          {{7, 8, 6}, {9, 7, 8}});
+    std::vector<std::byte> bytes;
+    piece.serialize(bytes);
+    const auto back = std::dynamic_pointer_cast<const MeshPiece>(MeshPiece::decode(bytes));
+    REQUIRE(back);
+    REQUIRE(back->firstVertex() == 7);
+    REQUIRE(back->vertices() == piece.vertices());
+    REQUIRE(back->faces() == piece.faces());
+    REQUIRE(back->info().scan->scanner == piece.info().scan->scanner);
+    REQUIRE(back->info().voxel == piece.info().voxel);
+    std::vector<std::byte> again;
+    back->serialize(again);
+    REQUIRE(again == bytes);
+
+    for (std::size_t n = 0; n < bytes.size(); ++n)
+        REQUIRE_THROWS_AS(MeshPiece::decode(std::span(bytes).first(n)), RuntimeError);
+    bytes.push_back(std::byte{0});
+    REQUIRE_THROWS_AS(MeshPiece::decode(bytes), RuntimeError);
+}
+
+TEST_CASE("mesh piece rejects a face that repeats a vertex", "[operators][triangulate]") {
+    REQUIRE_THROWS_AS(MeshPiece(makeInfo(), 0, {{0, 0, 0}, {1, 0, 0}}, {{0, 1, 1}}),
+                      std::invalid_argument);
+    REQUIRE_THROWS_AS(MeshPiece(nullptr, 0, {}, {}), std::invalid_argument);
+}

@@ -1,0 +1,82 @@
+/// @file
+/// @brief `triangulate`: mesh one (scan, voxel) shard in the image plane, two triangles per quad
+/// of neighbouring pixels at most, connecting only points the connectivity function accepts
+/// (seed §3.4.2, §4.3.3, table 4.2).
+#pragma once
+
+#include "engine/operator.h"
+#include "operators/common/mesh_piece.h"
+#include "operators/common/voxel_shard.h"
+
+#include <array>
+#include <memory>
+
+namespace rf {
+
+/// The `triangulate` parameters, validated.
+struct TriangulateSettings {
+    /// Distance threshold (m, >= 0): an edge this long or shorter connects (seed eq. 4.1).
+    double maxEdgeMeters = 0.03;
+    /// Scaled distance threshold (>= 0): an edge connects when its length is at most this times
+    /// the mean distance of its two ends to the scanner (seed eq. 4.2).
+    double maxEdgeRatio = 0.0002;
+};
+
+/// The connectivity function (seed §4.3.3): true when |a − b| <= maxEdgeMeters, or
+/// |a − b| <= maxEdgeRatio · (|a − s| + |b − s|) / 2 with s the scanner position. Computed in
+/// double; the ratio test is written as a product so a point at the scanner needs no division.
+bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
+              const std::array<double, 3>& scanner, const TriangulateSettings& settings);
+
+/// The kernel. Quads are the 2 × 2 pixel blocks p1 = (i, j), p2 = (i + 1, j), p3 = (i, j + 1),
+/// p4 = (i + 1, j + 1) whose top row j is an own row of `shard`; row j + 1 of the last own row
+/// comes from the shard's halo-below points (halo-above points are not used). Per quad:
+/// - all four present: split along the shorter diagonal (p1–p4 or p2–p3; a tie takes p1–p4) into
+///   two triangles, each kept only if all three of its edges connect;
+/// - exactly one missing: the other three form one triangle, kept if its edges connect;
+/// - fewer: nothing.
+/// Every triangle is wound counter-clockwise seen from the scanner: with normal
+/// n = (b − a) × (c − a), it is flipped when n · (scanner − centroid) < 0 (a triangle seen exactly
+/// edge-on keeps the quad's order). Columns do not wrap around at the panorama seam (i = width−1
+/// and i = 0 are not neighbours). Faces come out by quad row, then quad column, then as listed:
+/// (p1, p2, p4), (p1, p4, p3) for the p1–p4 split, (p1, p2, p3), (p2, p4, p3) for the p2–p3 split,
+/// the three present corners in the cycle p1 → p2 → p4 → p3 otherwise (before the flip); they
+/// name vertices by shard-wide rank.
+/// @return a piece with info = the shard's VoxelInfo, firstVertex = firstRank(), the own points'
+/// coordinates in order, and the faces; pieces of one shard tiled with a halo of at least one row
+/// below concatenate to exactly the mesh of the whole shard triangulated at once.
+/// @throw std::invalid_argument if a face rank does not fit in 32 bits.
+std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
+                                                  const TriangulateSettings& settings);
+
+/// Parallel: process() only reads members set by the constructor.
+class Triangulate final : public Operator {
+public:
+    static OperatorSpec spec();
+
+    /// @throw ParamError naming the parameter and its valid range (the loader checks first).
+    explicit Triangulate(const Params& params);
+
+    /// @return `in` unchanged (the stream stays one (scan, voxel) sub-stream).
+    /// @throw RuntimeError if the stream has no VoxelInfo header.
+    StreamInfo open(const StreamInfo& in, Context& ctx) override;
+
+    /// 1: a quad whose top row is the piece's last own row needs the next row.
+    int haloRows() const override { return 1; }
+
+    /// The emitted piece at its largest (a quad gives at most as many triangles as it has top
+    /// corners, and each pixel is a top corner of two quads: <= 2 faces per own point) plus the
+    /// row index.
+    std::size_t workingBytes(const Chunk& in) const override;
+
+    /// Emits one MeshPiece per shard piece (also when it has no points, so every piece is
+    /// answered); counts "faces".
+    void process(const Chunk& in, Emitter& out) override;
+
+    const TriangulateSettings& settings() const { return mSettings; }
+
+private:
+    TriangulateSettings mSettings;
+};
+
+} // namespace rf

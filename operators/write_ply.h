@@ -1,0 +1,75 @@
+/// @file
+/// @brief The `write_ply` sink (seed §3.4.3): each (scan, voxel) mesh becomes
+/// `<dir>/<scan>_voxel_<x>_<y>_<z>.ply`, listed in `<dir>/manifest.json`.
+#pragma once
+
+#include "engine/operator.h"
+#include "engine/params.h"
+#include "operators/common/mesh_piece.h"
+#include "operators/common/ply_format.h"
+#include "operators/common/voxel_shard.h"
+
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <string>
+
+namespace rf {
+
+/// Writes one (scan, voxel) sub-stream of mesh pieces to one PLY file (binary little-endian, or
+/// ASCII with `ascii: true`), published atomically at close. Pieces must arrive in order, each
+/// one's vertices being the next shard-wide ranks, so face ranks are the file's vertex indices
+/// as they are. Serial: one writer per file.
+///
+/// Manifest: every instance writing into one directory adds an entry
+/// {file, scan, voxel [x, y, z], bounds {min, max} of the written vertices, vertices, faces} to a
+/// process-wide list kept for `<dir>/manifest.json`; each close rewrites that file atomically with
+/// all entries so far, sorted by file name, so the final manifest does not depend on the order
+/// (or threads) in which streams close. The list starts empty in each process: a manifest left by
+/// an earlier run is replaced, not merged. An entry for a file name already listed replaces it.
+///
+/// Empty shards (no vertices and no faces) write no PLY file and no manifest entry.
+///
+/// Two streams writing one file: open() claims the resolved path in a process-wide registry until
+/// this instance is destroyed, and a second claim is a ParamError (as write_pfm does).
+class WritePly final : public Operator {
+public:
+    static OperatorSpec spec();
+    /// @throw ParamError if `dir` is empty.
+    explicit WritePly(const Params& params);
+    ~WritePly() override;
+    WritePly(const WritePly&) = delete;
+    WritePly& operator=(const WritePly&) = delete;
+
+    /// Resolves `{scan}` in `dir`, claims the file and creates the PLY writer's temporaries.
+    /// @throw RuntimeError if the stream header is not a VoxelInfo or the temporaries cannot be
+    /// created; ParamError if another stream is writing the same file.
+    StreamInfo open(const StreamInfo& in, Context& ctx) override;
+    /// Appends the piece's vertices and faces. @throw std::logic_error if the piece's first vertex
+    /// is not the number of vertices written so far (pieces out of order or missing);
+    /// RuntimeError on an I/O error.
+    void process(const Chunk& in, Emitter& out) override;
+    /// Publishes the PLY, then rewrites the manifest. @throw RuntimeError if a face names a vertex
+    /// that never arrived (nothing is published then) or on an I/O error.
+    void close(Emitter& out) override;
+    /// Nothing is allocated per piece beyond a fixed batch buffer: data goes straight to disk.
+    std::size_t workingBytes(const Chunk& in) const override;
+
+    /// "<scan>_voxel_<x>_<y>_<z>.ply"
+    static std::string fileNameOf(const VoxelInfo& info);
+
+private:
+    static constexpr float kInf = std::numeric_limits<float>::infinity();
+    std::string mDirPattern;
+    PlyEncoding mEncoding;
+    std::filesystem::path mDir, mPath;
+    std::filesystem::path mClaim;  ///< registry key; empty until claimed
+    std::shared_ptr<const VoxelInfo> mInfo;
+    std::unique_ptr<PlyWriter> mWriter;
+    /// Bounds of the vertices written so far (+inf / -inf before the first).
+    std::array<float, 3> mMin{kInf, kInf, kInf}, mMax{-kInf, -kInf, -kInf};
+};
+
+} // namespace rf
