@@ -16,6 +16,7 @@ add_library(rangeflow_operators STATIC
     common/pfm_format.cpp
     common/ply_format.cpp
     common/ptx_format.cpp
+    common/quoted_text.cpp
     common/range_image.cpp
     common/scan_sidecar.cpp
     common/voxel_grid.cpp

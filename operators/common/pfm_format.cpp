@@ -1,5 +1,6 @@
 /// @file
 /// @brief PFM header parsing, row-band reads with pread, and atomic row-band writes.
+#include "operators/common/quoted_text.h"
 #include "operators/common/pfm_format.h"
 
 #include "engine/errors.h"
@@ -33,23 +34,6 @@ bool isSpace(char c) {
     return c == ' ' || c == '\t' || c == '\n' || c == '\v' || c == '\f' || c == '\r';
 }
 
-/// Header text quoted for a message: non-printable bytes escaped, long tokens cut.
-std::string quoted(std::string_view text) {
-    std::string out = "'";
-    for (std::size_t i = 0; i < text.size() && i < 24; ++i) {
-        const auto c = static_cast<unsigned char>(text[i]);
-        if (c >= 0x20 && c < 0x7f) {
-            out += static_cast<char>(c);
-        } else {
-            static const char* hex = "0123456789abcdef";
-            out += "\\x";
-            out += hex[c >> 4];
-            out += hex[c & 15];
-        }
-    }
-    if (text.size() > 24) out += "...";
-    return out + "'";
-}
 
 std::string dimensionRange() { return "1.." + std::to_string(kPfmMaxDimension); }
 
@@ -67,12 +51,12 @@ public:
             fail(0, "'Pf' is a greyscale PFM (one channel); range images need the three-channel "
                     "'PF' (x, y, z per pixel)");
         if (head != magic.substr(0, head.size()))
-            fail(0, "expected 'PF' (a three-channel PFM), found " + quoted(head));
+            fail(0, "expected 'PF' (a three-channel PFM), found " + quotedForMessage(head));
         mPos = head.size();
         if (mPos < magic.size()) endOfHeader("the magic 'PF'");
         if (mPos == mBytes.size()) endOfHeader("whitespace after 'PF'");
         if (!isSpace(mBytes[mPos]))
-            fail(mPos, "expected whitespace after 'PF', found " + quoted(mBytes.substr(mPos, 1)));
+            fail(mPos, "expected whitespace after 'PF', found " + quotedForMessage(mBytes.substr(mPos, 1)));
     }
 
     std::int64_t dimension(const char* what) {
@@ -81,14 +65,14 @@ public:
         const std::string_view digits = negative ? text.substr(1) : text;
         if (digits.empty() ||
             !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; }))
-            fail(offset, std::string(what) + " " + quoted(text) + " is not a whole number; " +
+            fail(offset, std::string(what) + " " + quotedForMessage(text) + " is not a whole number; " +
                              "expected " + dimensionRange());
         std::int64_t value = 0;
         for (char c : digits)
             value = std::min<std::int64_t>(value * 10 + (c - '0'), kPfmMaxDimension + 1);
         if (negative || value < 1 || value > kPfmMaxDimension)
             fail(offset,
-                 std::string(what) + " " + quoted(text) + " must be " + dimensionRange() +
+                 std::string(what) + " " + quotedForMessage(text) + " must be " + dimensionRange() +
                      (value > kPfmMaxDimension ? " (larger is taken as a corrupt header)" : ""));
         return value;
     }
@@ -98,11 +82,11 @@ public:
         double value = 0;
         const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
         if (ec == std::errc::invalid_argument || end != text.data() + text.size())
-            fail(offset, "scale " + quoted(text) +
+            fail(offset, "scale " + quotedForMessage(text) +
                              " is not a number; expected a non-zero number (negative = "
                              "little-endian data, positive = big-endian)");
         if (ec != std::errc() || value == 0 || !std::isfinite(value))
-            fail(offset, "scale " + quoted(text) +
+            fail(offset, "scale " + quotedForMessage(text) +
                              " must be a non-zero finite number (negative = little-endian data, "
                              "positive = big-endian)");
         return value;
@@ -126,7 +110,7 @@ private:
         // Every header token is followed by whitespace, so ending here means a cut-off file.
         if (mPos == mBytes.size())
             endOfHeader("whitespace after the " + std::string(what) + " " +
-                        quoted(mBytes.substr(start)));
+                        quotedForMessage(mBytes.substr(start)));
         return {start, mBytes.substr(start, mPos - start)};
     }
 

@@ -1,6 +1,7 @@
 /// @file
 /// @brief PLY writing through two append-only temporaries and AtomicFile, and a strict reader for
 /// what we write.
+#include "operators/common/quoted_text.h"
 #include "operators/common/ply_format.h"
 
 #include "engine/atomic_file.h"
@@ -35,23 +36,6 @@ std::string_view formatName(PlyEncoding encoding) {
     return encoding == PlyEncoding::Ascii ? "ascii" : "binary_little_endian";
 }
 
-/// Text quoted for a message: non-printable bytes escaped, long text cut.
-std::string quoted(std::string_view text) {
-    std::string out = "'";
-    for (std::size_t i = 0; i < text.size() && i < 40; ++i) {
-        const auto c = static_cast<unsigned char>(text[i]);
-        if (c >= 0x20 && c < 0x7f) {
-            out += static_cast<char>(c);
-        } else {
-            static const char* hex = "0123456789abcdef";
-            out += "\\x";
-            out += hex[c >> 4];
-            out += hex[c & 15];
-        }
-    }
-    if (text.size() > 40) out += "...";
-    return out + "'";
-}
 
 std::vector<std::string_view> splitTokens(std::string_view line) {
     std::vector<std::string_view> tokens;
@@ -118,7 +102,7 @@ std::uint64_t parseCount(LineCursor& cursor, const Line& line, std::string_view 
     const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
     if (ec != std::errc() || end != token.data() + token.size() || value > kPlyMaxElements)
         cursor.fail(offsetOf(line, token),
-                    "count " + quoted(token) + " of element '" + std::string(element) +
+                    "count " + quotedForMessage(token, 40) + " of element '" + std::string(element) +
                         "' must be a whole number 0.." + std::to_string(kPlyMaxElements));
     return value;
 }
@@ -126,7 +110,7 @@ std::uint64_t parseCount(LineCursor& cursor, const Line& line, std::string_view 
 PlyHeader parseHeader(LineCursor& cursor) {
     const Line magic = cursor.next("the magic line 'ply'");
     if (magic.text != "ply")
-        cursor.fail(0, "expected the magic line 'ply' (a PLY file), found " + quoted(magic.text));
+        cursor.fail(0, "expected the magic line 'ply' (a PLY file), found " + quotedForMessage(magic.text, 40));
 
     PlyHeader header;
     bool hasFormat = false;
@@ -148,7 +132,7 @@ PlyHeader parseHeader(LineCursor& cursor) {
                 cursor.fail(line.offset, "'format' must come once, before any element");
             if (tokens.size() != 3 || tokens[2] != "1.0" ||
                 (tokens[1] != "ascii" && tokens[1] != "binary_little_endian"))
-                cursor.fail(line.offset, "unsupported format line " + quoted(line.text) +
+                cursor.fail(line.offset, "unsupported format line " + quotedForMessage(line.text, 40) +
                                              "; valid: 'format ascii 1.0', 'format "
                                              "binary_little_endian 1.0'");
             header.encoding =
@@ -158,7 +142,7 @@ PlyHeader parseHeader(LineCursor& cursor) {
             if (!hasFormat) cursor.fail(line.offset, "'element' before the 'format' line");
             if (tokens.size() != 3)
                 cursor.fail(line.offset, "expected 'element <name> <count>', found " +
-                                             quoted(line.text));
+                                             quotedForMessage(line.text, 40));
             if (tokens[1] == "vertex" && element == Element::None) {
                 element = Element::Vertex;
                 header.vertices = parseCount(cursor, line, tokens[2], tokens[1]);
@@ -166,7 +150,7 @@ PlyHeader parseHeader(LineCursor& cursor) {
                 element = Element::Face;
                 header.faces = parseCount(cursor, line, tokens[2], tokens[1]);
             } else {
-                cursor.fail(line.offset, "unexpected element " + quoted(tokens[1]) +
+                cursor.fail(line.offset, "unexpected element " + quotedForMessage(tokens[1], 40) +
                                              "; valid: element vertex, then optionally element "
                                              "face, each once");
             }
@@ -174,12 +158,12 @@ PlyHeader parseHeader(LineCursor& cursor) {
             if (element == Element::Vertex) {
                 if (tokens.size() != 3 || (tokens[1] != "float" && tokens[1] != "float32"))
                     cursor.fail(line.offset,
-                                "unsupported vertex property " + quoted(line.text) + "; " +
+                                "unsupported vertex property " + quotedForMessage(line.text, 40) + "; " +
                                     propertyHelp);
                 if (std::find(vertexNames.begin(), vertexNames.end(), tokens[2]) !=
                     vertexNames.end())
                     cursor.fail(offsetOf(line, tokens[2]),
-                                "vertex property " + quoted(tokens[2]) + " is declared twice");
+                                "vertex property " + quotedForMessage(tokens[2], 40) + " is declared twice");
                 vertexNames.push_back(tokens[2]);
             } else if (element == Element::Face) {
                 const bool isFaceList = tokens.size() == 5 && tokens[1] == "list" &&
@@ -187,14 +171,14 @@ PlyHeader parseHeader(LineCursor& cursor) {
                                         (tokens[3] == "int" || tokens[3] == "int32") &&
                                         tokens[4] == "vertex_indices";
                 if (!isFaceList || hasFaceList)
-                    cursor.fail(line.offset, "unsupported face property " + quoted(line.text) +
+                    cursor.fail(line.offset, "unsupported face property " + quotedForMessage(line.text, 40) +
                                                  "; " + propertyHelp + " (once)");
                 hasFaceList = true;
             } else {
                 cursor.fail(line.offset, "'property' before any element");
             }
         } else {
-            cursor.fail(line.offset, "unknown header line " + quoted(line.text) +
+            cursor.fail(line.offset, "unknown header line " + quotedForMessage(line.text, 40) +
                                          "; valid: format, comment, obj_info, element, "
                                          "property, end_header");
         }
@@ -272,7 +256,7 @@ T parseNumber(LineCursor& cursor, const Line& line, std::string_view token, cons
     T value{};
     const auto [end, ec] = std::from_chars(token.data(), token.data() + token.size(), value);
     if (ec != std::errc() || end != token.data() + token.size())
-        cursor.fail(offsetOf(line, token), quoted(token) + " is not a valid " + what);
+        cursor.fail(offsetOf(line, token), quotedForMessage(token, 40) + " is not a valid " + what);
     return value;
 }
 
@@ -298,7 +282,7 @@ void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
             cursor.next("face " + std::to_string(f) + " of " + std::to_string(header.faces));
         const auto tokens = splitTokens(line.text);
         if (tokens.empty() || tokens[0] != "3" || tokens.size() != 4)
-            cursor.fail(line.offset, "face " + std::to_string(f) + " is " + quoted(line.text) +
+            cursor.fail(line.offset, "face " + std::to_string(f) + " is " + quotedForMessage(line.text, 40) +
                                          "; expected a triangle '3 a b c' on one line");
         for (std::size_t c = 0; c < 3; ++c) {
             const auto index = parseNumber<std::int64_t>(cursor, line, tokens[c + 1], "index");

@@ -1,5 +1,6 @@
 /// @file
 /// @brief PTX point-line parsing, the one-pass file index, and column-cursor band reads.
+#include "operators/common/quoted_text.h"
 #include "operators/common/ptx_format.h"
 
 #include "engine/errors.h"
@@ -62,23 +63,6 @@ std::optional<double> parseNumber(std::string_view text) {
     return value;
 }
 
-/// A field quoted for a message: non-printable bytes escaped, long text cut.
-std::string quoted(std::string_view text) {
-    std::string out = "'";
-    for (std::size_t i = 0; i < text.size() && i < 24; ++i) {
-        const auto c = static_cast<unsigned char>(text[i]);
-        if (c >= 0x20 && c < 0x7f) {
-            out += static_cast<char>(c);
-        } else {
-            static const char* hex = "0123456789abcdef";
-            out += "\\x";
-            out += hex[c >> 4];
-            out += hex[c & 15];
-        }
-    }
-    if (text.size() > 24) out += "...";
-    return out + "'";
-}
 
 std::string formatNumber(double v) {
     char buf[32];
@@ -286,13 +270,13 @@ private:
         const std::string_view digits = negative ? text.substr(1) : text;
         if (digits.empty() ||
             !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; }))
-            failHere(scanPrefix(scan) + name + " " + quoted(text) +
+            failHere(scanPrefix(scan) + name + " " + quotedForMessage(text) +
                      " is not a whole number; expected " + range);
         std::int64_t value = 0;
         for (char c : digits)
             value = std::min<std::int64_t>(value * 10 + (c - '0'), kPtxMaxDimension + 1);
         if (negative || value < 1 || value > kPtxMaxDimension)
-            failHere(scanPrefix(scan) + name + " " + quoted(text) + " must be " + range +
+            failHere(scanPrefix(scan) + name + " " + quotedForMessage(text) + " must be " + range +
                      (value > kPtxMaxDimension ? " (larger is taken as a corrupt header)" : ""));
         return value;
     }
@@ -307,9 +291,9 @@ private:
             const std::string_view text = fields.token[static_cast<std::size_t>(i)];
             const std::optional<double> value = parseNumber(text);
             if (!value)
-                failHere(scanPrefix(scan) + what + ": " + quoted(text) + " is not a number");
+                failHere(scanPrefix(scan) + what + ": " + quotedForMessage(text) + " is not a number");
             if (!std::isfinite(*value))
-                failHere(scanPrefix(scan) + what + ": " + quoted(text) +
+                failHere(scanPrefix(scan) + what + ": " + quotedForMessage(text) +
                          " is not finite; header numbers must be finite");
             out[i] = *value;
         }
@@ -421,7 +405,7 @@ std::optional<std::string> parsePtxPoint(std::string_view line, PtxPoint& point)
     for (std::size_t i = 0; i < static_cast<std::size_t>(fields.count); ++i) {
         const std::optional<double> value = parseNumber(fields.token[i]);
         if (!value)
-            return std::string(kNames[i]) + " " + quoted(fields.token[i]) + " is not a number";
+            return std::string(kNames[i]) + " " + quotedForMessage(fields.token[i]) + " is not a number";
         values[i] = *value;
     }
     point.xyz = {values[0], values[1], values[2]};
@@ -432,7 +416,7 @@ std::optional<std::string> parsePtxPoint(std::string_view line, PtxPoint& point)
         for (std::size_t i = 0; i < 3; ++i) {
             const double v = values[4 + i];
             if (!(v >= 0 && v <= 255 && v == std::floor(v)))
-                return std::string(kNames[4 + i]) + " " + quoted(fields.token[4 + i]) +
+                return std::string(kNames[4 + i]) + " " + quotedForMessage(fields.token[4 + i]) +
                        " must be a whole number 0..255";
             point.rgb[i] = static_cast<int>(v);
         }
