@@ -13,6 +13,7 @@ add_library(rangeflow_operators STATIC
     write_ply.cpp
     common/aln_format.cpp
     common/mesh_piece.cpp
+    common/output_claims.cpp
     common/pfm_format.cpp
     common/ply_format.cpp
     common/ptx_format.cpp

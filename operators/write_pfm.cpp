@@ -3,10 +3,9 @@
 #include "operators/write_pfm.h"
 
 #include "engine/errors.h"
+#include "operators/common/output_claims.h"
 #include "operators/common/scan_sidecar.h"
 
-#include <map>
-#include <mutex>
 #include <stdexcept>
 
 namespace rf {
@@ -14,36 +13,6 @@ namespace rf {
 namespace {
 
 constexpr std::string_view kScanPlaceholder = "{scan}";
-
-/// Output paths being written in this process → the scan writing each. Instances of one node
-/// never see each other, so this is the only place two streams aiming at one file can meet.
-class PathClaims {
-public:
-    static PathClaims& instance() {
-        static PathClaims claims;
-        return claims;
-    }
-
-    void claim(const std::filesystem::path& key, const std::string& scan) {
-        const std::lock_guard lock(mMutex);
-        const auto [it, isNew] = mOwners.emplace(key, scan);
-        if (!isNew)
-            throw ParamError("path", "'" + key.string() + "' is already being written for scan '" +
-                                         it->second + "' (scan '" + scan +
-                                         "' would overwrite it); to write several scans, put " +
-                                         std::string(kScanPlaceholder) +
-                                         " in the path, e.g. \"out/{scan}.pfm\"");
-    }
-
-    void release(const std::filesystem::path& key) {
-        const std::lock_guard lock(mMutex);
-        mOwners.erase(key);
-    }
-
-private:
-    std::mutex mMutex;
-    std::map<std::filesystem::path, std::string> mOwners;
-};
 
 } // namespace
 
@@ -84,7 +53,7 @@ WritePfm::WritePfm(const Params& params) : mPathPattern(params.getString("path")
 WritePfm::~WritePfm() {
     // The writer goes first, so its temporary is removed before another stream may claim the path.
     mWriter.reset();
-    if (!mClaim.empty()) PathClaims::instance().release(mClaim);
+    if (!mClaim.empty()) releaseOutputPath(mClaim);
 }
 
 StreamInfo WritePfm::open(const StreamInfo& in, Context& ctx) {
@@ -94,9 +63,9 @@ StreamInfo WritePfm::open(const StreamInfo& in, Context& ctx) {
     mScan = std::static_pointer_cast<const ScanInfo>(in.header);
     mPath = resolveOutputPath(mPathPattern, scan.name);
 
-    const std::filesystem::path key = std::filesystem::absolute(mPath).lexically_normal();
-    PathClaims::instance().claim(key, scan.name);
-    mClaim = key;
+    mClaim = claimOutputPath(mPath, scan.name, "path", "scan",
+                             "to write several scans, put " + std::string(kScanPlaceholder) +
+                                 " in the path, e.g. \"out/{scan}.pfm\"");
 
     if (scan.width < 1 || scan.width > kPfmMaxDimension || scan.height < 1 ||
         scan.height > kPfmMaxDimension)

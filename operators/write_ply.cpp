@@ -5,6 +5,7 @@
 
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
+#include "operators/common/output_claims.h"
 #include "operators/write_pfm.h"
 
 #include <nlohmann/json.hpp>
@@ -19,35 +20,6 @@ namespace rf {
 namespace {
 
 constexpr std::string_view kManifestName = "manifest.json";
-
-/// PLY files being written in this process → the stream writing each. Instances never see each
-/// other, so this is the only place two streams aiming at one file can meet.
-class PathClaims {
-public:
-    static PathClaims& instance() {
-        static PathClaims claims;
-        return claims;
-    }
-
-    void claim(const std::filesystem::path& key, const std::string& stream) {
-        const std::lock_guard lock(mMutex);
-        const auto [it, isNew] = mOwners.emplace(key, stream);
-        if (!isNew)
-            throw ParamError("dir", "'" + key.string() + "' is already being written for stream '" +
-                                        it->second + "' (stream '" + stream +
-                                        "' would overwrite it); to write several scans with one "
-                                        "name, give each its own dir, e.g. \"out/{scan}\"");
-    }
-
-    void release(const std::filesystem::path& key) {
-        const std::lock_guard lock(mMutex);
-        mOwners.erase(key);
-    }
-
-private:
-    std::mutex mMutex;
-    std::map<std::filesystem::path, std::string> mOwners;
-};
 
 /// Manifest path → its entries by file name. Streams of one directory close on any thread and in
 /// any order; rewriting the whole sorted list under the lock makes the last write complete and
@@ -115,7 +87,7 @@ WritePly::WritePly(const Params& params)
 WritePly::~WritePly() {
     // The writer goes first, so its temporaries are gone before another stream may claim the file.
     mWriter.reset();
-    if (!mClaim.empty()) PathClaims::instance().release(mClaim);
+    if (!mClaim.empty()) releaseOutputPath(mClaim);
 }
 
 std::string WritePly::fileNameOf(const VoxelInfo& info) {
@@ -136,9 +108,9 @@ StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
     mDir = resolveOutputPath(mDirPattern, mInfo->scan->name);
     mPath = mDir / fileNameOf(*mInfo);
 
-    const std::filesystem::path key = std::filesystem::absolute(mPath).lexically_normal();
-    PathClaims::instance().claim(key, in.name);
-    mClaim = key;
+    mClaim = claimOutputPath(mPath, in.name, "dir", "stream",
+                             "to write several scans with one name, give each its own dir, e.g. "
+                             "\"out/{scan}\"");
     mWriter = std::make_unique<PlyWriter>(mPath, mEncoding);
     return in;
 }
