@@ -5,7 +5,8 @@ add_library(rangeflow_test_support STATIC
     support/temp_dir.cpp
     support/tmpfs_mount.cpp
 )
-target_link_libraries(rangeflow_test_support PUBLIC rangeflow::engine Catch2::Catch2)
+target_link_libraries(rangeflow_test_support PUBLIC rangeflow::engine Catch2::Catch2
+    PRIVATE rangeflow_warnings)
 target_include_directories(rangeflow_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 
 add_executable(rangeflow_engine_tests
@@ -19,7 +20,7 @@ add_executable(rangeflow_engine_tests
     engine/spill_test.cpp
 )
 target_link_libraries(rangeflow_engine_tests PRIVATE rangeflow::engine rangeflow_test_support
-    Catch2::Catch2WithMain zstd::libzstd_shared)
+    Catch2::Catch2WithMain zstd::libzstd_shared rangeflow_warnings)
 target_compile_definitions(rangeflow_engine_tests PRIVATE
     RANGEFLOW_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}")
 catch_discover_tests(rangeflow_engine_tests TEST_PREFIX "engine.")
@@ -47,7 +48,7 @@ add_executable(rangeflow_operators_tests
 target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
-    rangeflow_test_support Catch2::Catch2WithMain)
+    rangeflow_test_support Catch2::Catch2WithMain rangeflow_warnings)
 catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")
 
 add_executable(rangeflow_cli_tests
@@ -55,7 +56,7 @@ add_executable(rangeflow_cli_tests
     cli/graphs_test.cpp
 )
 target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
-    Catch2::Catch2WithMain)
+    Catch2::Catch2WithMain rangeflow_warnings)
 target_compile_definitions(rangeflow_cli_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli.")
