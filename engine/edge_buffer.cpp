@@ -27,13 +27,6 @@ QueuedChunk* EdgeBuffer::find(std::uint64_t seq) {
     return nullptr;
 }
 
-std::uint64_t EdgeBuffer::inMemoryBytes() const {
-    std::uint64_t total = 0;
-    for (const auto& e : mEntries)
-        if (e.isInMemory()) total += e.bytes;
-    return total;
-}
-
 std::uint64_t EdgeBuffer::spillableBytes(std::size_t keepFront) const {
     std::uint64_t total = 0;
     for (std::size_t i = keepFront; i < mEntries.size(); ++i)
@@ -94,7 +87,7 @@ std::size_t SpillingHoldBuffer::size() const {
 
 std::uint64_t SpillingHoldBuffer::inMemoryBytes() const {
     std::lock_guard lock(mMutex);
-    return mBuffer.inMemoryBytes();
+    return mBuffer.spillableBytes(0);
 }
 
 std::uint64_t SpillingHoldBuffer::spillNewest() {

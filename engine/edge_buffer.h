@@ -65,9 +65,6 @@ public:
     /// The entry with this seq (for completing a spill that was written outside the lock).
     QueuedChunk* find(std::uint64_t seq);
 
-    /// Bytes of entries held in memory.
-    std::uint64_t inMemoryBytes() const;
-
     /// Spills the newest in-memory, unpinned entry right away (relief when memory is short),
     /// never one of the first `keepFront` entries (those the consumer needs next: spilling them
     /// would only make it read them back).

@@ -910,15 +910,12 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
 void Scheduler::Impl::emitToSubstreamDirect(std::size_t node, std::uint32_t parent,
                                             const std::string& name, PayloadPtr header,
                                             PayloadPtr payload, Reservation& pool) {
-    std::vector<PendingSpill> pending;
+    std::uint32_t id = 0;
     {
         std::lock_guard lock(mMutex);
-        const std::uint32_t id = substreamLocked(node, parent, name, std::move(header));
-        pending = deliverLocked(node, id, std::move(payload), pool);
+        id = substreamLocked(node, parent, name, std::move(header));
     }
-    writePendingSpills(pending);
-    std::lock_guard lock(mMutex);
-    dispatchLocked();
+    emitDirect(node, id, std::move(payload), pool);
 }
 
 std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {
