@@ -10,24 +10,6 @@
 
 namespace rf {
 
-namespace {
-
-constexpr std::string_view kScanPlaceholder = "{scan}";
-
-} // namespace
-
-std::filesystem::path resolveOutputPath(std::string_view pattern, std::string_view scanName) {
-    std::string path;
-    std::size_t from = 0;
-    for (std::size_t at; (at = pattern.find(kScanPlaceholder, from)) != std::string_view::npos;
-         from = at + kScanPlaceholder.size()) {
-        path.append(pattern.substr(from, at - from));
-        path.append(scanName);
-    }
-    path.append(pattern.substr(from));
-    return path;
-}
-
 OperatorSpec WritePfm::spec() {
     ParamSpec path;
     path.name = "path";

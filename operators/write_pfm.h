@@ -5,6 +5,7 @@
 
 #include "engine/operator.h"
 #include "engine/params.h"
+#include "operators/common/output_claims.h"
 #include "operators/common/pfm_format.h"
 #include "operators/common/range_image.h"
 
@@ -55,7 +56,5 @@ private:
     std::int64_t mRowsWritten = 0;
 };
 
-/// `pattern` with every `{scan}` replaced by `scanName`.
-std::filesystem::path resolveOutputPath(std::string_view pattern, std::string_view scanName);
 
 } // namespace rf

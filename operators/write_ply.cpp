@@ -6,7 +6,6 @@
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
 #include "operators/common/output_claims.h"
-#include "operators/write_pfm.h"
 
 #include <nlohmann/json.hpp>
 

@@ -30,6 +30,18 @@ std::filesystem::path claimOutputPath(const std::filesystem::path& path, const s
     return key;
 }
 
+std::filesystem::path resolveOutputPath(std::string_view pattern, std::string_view scanName) {
+    std::string path;
+    std::size_t from = 0;
+    for (std::size_t at; (at = pattern.find(kScanPlaceholder, from)) != std::string_view::npos;
+         from = at + kScanPlaceholder.size()) {
+        path.append(pattern.substr(from, at - from));
+        path.append(scanName);
+    }
+    path.append(pattern.substr(from));
+    return path;
+}
+
 void releaseOutputPath(const std::filesystem::path& claimed) {
     const std::lock_guard lock(gMutex);
     gOwners.erase(claimed);

@@ -1,5 +1,6 @@
 /// @file
-/// @brief Output files being written in this process, each claimed by the stream writing it.
+/// @brief Output paths of sinks: `{scan}` patterns, and the files being written in this process,
+/// each claimed by the stream writing it.
 /// Sink instances (one per stream) never see each other, so this is the one place where two
 /// streams aiming at the same file can meet, and the second is refused instead of overwriting.
 #pragma once
@@ -9,6 +10,12 @@
 #include <string_view>
 
 namespace rf {
+
+/// The placeholder output paths may contain, replaced by the stream's scan name.
+inline constexpr std::string_view kScanPlaceholder = "{scan}";
+
+/// `pattern` with every `{scan}` replaced by `scanName`.
+std::filesystem::path resolveOutputPath(std::string_view pattern, std::string_view scanName);
 
 /// Claims `path` (made absolute and normal) for `owner`.
 /// @throw ParamError on `param`: "'<path>' is already being written for <noun> '<other>'
