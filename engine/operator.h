@@ -27,6 +27,17 @@ namespace rf {
 /// in sequence order (for operators that hold state or write files).
 enum class Concurrency { Parallel, Serial };
 
+/// How a node's input streams map to the streams its operator sees.
+/// - PerStream: one operator instance per input stream (the default).
+/// - BySubstreamName: after everything upstream has finished, input streams are grouped by the
+///   last component of their name ("scan_a/voxel_1_2_3" → "voxel_1_2_3"); each group becomes one
+///   stream named after the group, whose chunks are the members' chunks, member after member in
+///   ascending member-name order, each member's in its own order. Used to bring every scan's
+///   shard of one big voxel together.
+/// - All: the same, with one group holding every input stream, named "all".
+/// Until upstream has finished, gathered input waits in spillable queues.
+enum class Gather { PerStream, BySubstreamName, All };
+
 /// A named, typed port. Checked when the graph loads: an edge joins an output and an input of the
 /// same kind.
 struct PortSpec {
@@ -41,6 +52,7 @@ struct OperatorSpec {
     std::vector<PortSpec> inputs, outputs;  ///< a source has no inputs, a sink no outputs
     std::vector<ParamSpec> params;
     Concurrency concurrency = Concurrency::Parallel;
+    Gather gather = Gather::PerStream;
 };
 
 /// What a stream is: its engine-assigned id, a human name (scan name), and a domain header the
@@ -51,6 +63,10 @@ struct StreamInfo {
     PayloadPtr header;                 ///< may be null; operators downcast to their header type
     std::uint64_t expectedChunks = 0;  ///< for progress and ETA; 0 = unknown
     std::uint64_t expectedPoints = 0;  ///< for progress and ETA; 0 = unknown
+    /// Gathered streams only: the members' names and headers, in the order their chunks come.
+    /// `header` is then the first member's header.
+    std::vector<std::string> memberNames;
+    std::vector<PayloadPtr> memberHeaders;
 };
 
 /// Where an operator sends its results. Output chunks belong to the stream being processed; the
@@ -105,6 +121,9 @@ public:
     virtual const std::filesystem::path& workDir() const = 0;
     /// A new accounted, spillable FIFO owned by the caller.
     virtual std::unique_ptr<HoldBuffer> makeHoldBuffer() = 0;
+    /// The accounted memory budget of the whole run, for operators that size their own working
+    /// state (they must keep it within closeWorkingBytes() / workingBytes()).
+    virtual std::uint64_t budgetBytes() const = 0;
 };
 
 /// A transform or sink node (it has inputs).
@@ -132,6 +151,9 @@ public:
     /// Bytes one process() call may allocate for what it emits plus its temporaries. The engine
     /// reserves this before calling, so keep it an upper bound. Default: the input's size.
     virtual std::size_t workingBytes(const Chunk& in) const { return in.bytes(); }
+
+    /// Bytes close() may allocate beyond what hold buffers hold; reserved before close() runs.
+    virtual std::size_t closeWorkingBytes() const { return 0; }
 
     /// One chunk in, zero or more out.
     virtual void process(const Chunk& in, Emitter& out) = 0;

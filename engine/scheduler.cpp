@@ -208,6 +208,9 @@ public:
     std::size_t tileBytesTarget() const override { return mImpl.options().tileBytes; }
     const std::filesystem::path& workDir() const override { return mImpl.options().workDir; }
     std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return mImpl.makeHoldBuffer(mNode); }
+    std::uint64_t budgetBytes() const override {
+        return accountedBudgetFor(mImpl.options().memoryBytes);
+    }
 
 private:
     Scheduler::Impl& mImpl;

@@ -4,14 +4,17 @@ add_library(rangeflow_operators STATIC
     barrier.cpp
     bin_to_voxel.cpp
     filter.cpp
+    merge.cpp
     read_pfm.cpp
     read_ptx.cpp
+    stitch.cpp
     subsample.cpp
     transform.cpp
     triangulate.cpp
     write_pfm.cpp
     write_ply.cpp
     common/aln_format.cpp
+    common/iso_surface.cpp
     common/mesh_piece.cpp
     common/output_claims.cpp
     common/pfm_format.cpp
@@ -20,6 +23,7 @@ add_library(rangeflow_operators STATIC
     common/quoted_text.cpp
     common/range_image.cpp
     common/scan_sidecar.cpp
+    common/tsdf_volume.cpp
     common/voxel_grid.cpp
     common/voxel_shard.cpp
     synth/scanner.cpp
@@ -29,4 +33,4 @@ add_library(rangeflow::operators ALIAS rangeflow_operators)
 target_compile_features(rangeflow_operators PUBLIC cxx_std_20)
 target_link_libraries(rangeflow_operators
     PUBLIC rangeflow::engine Eigen3::Eigen
-    PRIVATE nlohmann_json::nlohmann_json rangeflow_warnings)
+    PRIVATE OpenVDB::openvdb nlohmann_json::nlohmann_json rangeflow_warnings)

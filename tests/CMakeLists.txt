@@ -9,10 +9,16 @@ target_link_libraries(rangeflow_test_support PUBLIC rangeflow::engine Catch2::Ca
     PRIVATE rangeflow_warnings)
 target_include_directories(rangeflow_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 
+# Distances from meshes to the synthetic scene's true surface: for tests and bench/.
+add_library(rangeflow_mesh_accuracy STATIC support/mesh_accuracy.cpp)
+target_link_libraries(rangeflow_mesh_accuracy PUBLIC rangeflow::operators PRIVATE rangeflow_warnings)
+target_include_directories(rangeflow_mesh_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
+
 add_executable(rangeflow_engine_tests
     engine/atomic_file_test.cpp
     engine/chunk_test.cpp
     engine/edge_buffer_test.cpp
+    engine/gather_test.cpp
     engine/graph_yaml_test.cpp
     engine/memory_budget_test.cpp
     engine/params_test.cpp
@@ -32,13 +38,19 @@ add_executable(rangeflow_operators_tests
     operators/barrier_test.cpp
     operators/bin_to_voxel_test.cpp
     operators/filter_test.cpp
+    operators/iso_surface_test.cpp
+    operators/merge_test.cpp
+    operators/mesh_accuracy_test.cpp
+    operators/mesh_piece_test.cpp
     operators/pfm_format_test.cpp
     operators/range_image_test.cpp
     operators/read_pfm_test.cpp
     operators/read_ptx_test.cpp
     operators/scene_test.cpp
+    operators/stitch_test.cpp
     operators/subsample_test.cpp
     operators/transform_test.cpp
+    operators/tsdf_volume_test.cpp
     operators/triangulate_test.cpp
     operators/write_pfm_test.cpp
     operators/write_ply_test.cpp
@@ -48,7 +60,7 @@ add_executable(rangeflow_operators_tests
 target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
-    rangeflow_test_support Catch2::Catch2WithMain rangeflow_warnings)
+    rangeflow_mesh_accuracy rangeflow_test_support Catch2::Catch2WithMain rangeflow_warnings)
 catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")
 
 add_executable(rangeflow_cli_tests

@@ -57,6 +57,7 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
         std::size_t tileBytesTarget() const override { return run.tileBytes; }
         const std::filesystem::path& workDir() const override { return run.workDir; }
         std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return nullptr; }
+        std::uint64_t budgetBytes() const override { return accountedBudgetFor(run.memoryBytes); }
     } ctx(run);
 
     out << "nodes (execution order):\n";

@@ -46,6 +46,9 @@ public:
     const std::filesystem::path& workDir() const override { return mWorkDir; }
     /// @throw std::logic_error if made with HoldBuffers::Forbidden.
     std::unique_ptr<HoldBuffer> makeHoldBuffer() override;
+    /// 1 GiB unless set.
+    std::uint64_t budgetBytes() const override { return mBudgetBytes; }
+    void setBudgetBytes(std::uint64_t bytes) { mBudgetBytes = bytes; }
 
     void setNodeId(std::string nodeId) { mNodeId = std::move(nodeId); }
     void setTileRows(int rows) { mTileRows = rows; }
@@ -66,6 +69,7 @@ private:
     int mTileRows = 3;
     std::size_t mTileBytesTarget = 4096;
     std::filesystem::path mWorkDir = "/nonexistent";
+    std::uint64_t mBudgetBytes = 1ull << 30;
     std::string mSpillKind;
     PayloadDecoder mSpillDecode;  ///< empty: hold buffers keep the payloads themselves
     std::shared_ptr<HoldCounts> mCounts = std::make_shared<HoldCounts>();
