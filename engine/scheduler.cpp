@@ -92,6 +92,12 @@ struct StreamState {
     std::uint64_t nextOutSeq = 0;
     bool isSubstreamOrigin = false;       ///< made by this node's operator: nothing to process
     std::vector<std::uint32_t> children;  ///< sub-streams this node made from this stream
+    /// Gathered streams: the member streams whose queues (at this node) feed it, in order, and
+    /// the first member not yet drained.
+    bool isGroup = false;
+    std::vector<std::uint32_t> members;
+    std::size_t memberCursor = 0;
+    std::uint64_t nextGroupSeq = 0;  ///< the operator sees one sequence across all members
 };
 
 struct NodeRuntime {
@@ -100,9 +106,14 @@ struct NodeRuntime {
     std::size_t index = 0;
     bool isSource = false;
     Concurrency concurrency = Concurrency::Serial;
+    Gather gather = Gather::PerStream;
+    bool isGatherFormed = false;  ///< gather nodes: groups made, upstream has finished
     int upstream = -1;
     std::vector<std::size_t> consumers;
-    std::vector<std::size_t> descendants;  ///< every node downstream, for new sub-streams
+    std::vector<std::size_t> descendants;  ///< every node downstream
+    /// Nodes a stream made here reaches: downstream up to and including the first gather node
+    /// on each path (a gather node's output streams are its groups, never its inputs).
+    std::vector<std::size_t> reach;
     std::unique_ptr<Source> source;
     std::deque<StreamState> streams;  ///< by stream id; a deque so sub-streams can be added
     /// Ids of streams this node still has work for (active, not closed, not made here), in
@@ -166,6 +177,11 @@ private:
     void closeStreamLocked(std::size_t node, std::uint32_t stream);
     std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, const std::string& name,
                                   PayloadPtr header);
+    std::uint32_t newStreamLocked(std::size_t node, StreamInfo info);
+    bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
+    void formGroupsLocked(NodeRuntime& n);
+    bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
+    void retireMemberLocked(NodeRuntime& n, std::uint32_t member);
     void failLocked(std::size_t node, const std::string& message);
     void failLocked(const std::string& message);
     std::string deadlockMessageLocked() const;
@@ -292,6 +308,10 @@ void Scheduler::Impl::setUp() {
         n.index = i;
         n.isSource = static_cast<bool>(n.entry->makeSource);
         n.concurrency = n.entry->spec.concurrency;
+        n.gather = n.entry->spec.gather;
+        if (n.gather != Gather::PerStream && n.concurrency != Concurrency::Serial)
+            throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator must be "
+                               "serial");
         if (n.spec->inputs.size() > 1)
             throw RuntimeError(nodeLabel(*n.spec) + ": nodes with several inputs are not supported "
                                "by this version of the scheduler");
@@ -317,6 +337,13 @@ void Scheduler::Impl::setUp() {
         std::sort(n.descendants.begin(), n.descendants.end());
         n.descendants.erase(std::unique(n.descendants.begin(), n.descendants.end()),
                             n.descendants.end());
+        for (std::size_t c : n.consumers) {
+            n.reach.push_back(c);
+            if (mNodes[c].gather == Gather::PerStream)
+                n.reach.insert(n.reach.end(), mNodes[c].reach.begin(), mNodes[c].reach.end());
+        }
+        std::sort(n.reach.begin(), n.reach.end());
+        n.reach.erase(std::unique(n.reach.begin(), n.reach.end()), n.reach.end());
     }
     mServeOrder = order;
     std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
@@ -343,7 +370,8 @@ void Scheduler::Impl::discoverSources() {
         for (std::uint32_t s = 0; s < mStreamCount; ++s) {
             StreamState& st = n.streams[s];
             if (n.isSource) continue;
-            st.isActive = mNodes[static_cast<std::size_t>(n.upstream)].streams[s].isActive;
+            const NodeRuntime& up = mNodes[static_cast<std::size_t>(n.upstream)];
+            st.isActive = up.streams[s].isActive && up.gather == Gather::PerStream;
             if (st.isActive)
                 st.queue = std::make_unique<EdgeBuffer>(
                     mSpillDir, "queue-" + n.spec->id + "-" + std::to_string(s), n.metrics->spill);
@@ -461,12 +489,115 @@ void Scheduler::Impl::dispatchLocked() {
 bool Scheduler::Impl::tryDispatchOneLocked() {
     for (std::size_t i : mServeOrder) {
         NodeRuntime& n = mNodes[i];
+        if (n.gather != Gather::PerStream && !n.isGatherFormed) {
+            if (!isUpstreamFinishedLocked(n)) continue;
+            formGroupsLocked(n);
+        }
         for (std::size_t k = 0; k < n.openStreams.size(); ++k) {
             const std::uint32_t s = n.openStreams[k];
-            if (n.isSource ? trySourceJobLocked(n, s) : tryNodeJobLocked(n, s)) return true;
+            if (n.isSource                 ? trySourceJobLocked(n, s)
+                : n.streams[s].isGroup     ? tryGroupJobLocked(n, s)
+                                           : tryNodeJobLocked(n, s))
+                return true;
         }
     }
     return false;
+}
+
+bool Scheduler::Impl::isUpstreamFinishedLocked(const NodeRuntime& n) const {
+    for (int up = n.upstream; up >= 0; up = mNodes[static_cast<std::size_t>(up)].upstream)
+        if (!mNodes[static_cast<std::size_t>(up)].openStreams.empty()) return false;
+    return true;
+}
+
+void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
+    // Member order is by name, never by stream id: ids of sub-streams depend on timing.
+    std::map<std::string, std::vector<std::pair<std::string, std::uint32_t>>> groups;
+    for (std::uint32_t s : n.openStreams) {
+        const std::string& name = n.streams[s].inInfo.name;
+        std::string key = "all";
+        if (n.gather == Gather::BySubstreamName) key = name.substr(name.rfind('/') + 1);
+        groups[key].emplace_back(name, s);
+    }
+    n.openStreams.clear();
+    n.isGatherFormed = true;
+    for (auto& [key, members] : groups) {
+        std::sort(members.begin(), members.end());
+        StreamInfo info;
+        info.name = key;
+        for (const auto& [name, s] : members) {
+            const StreamInfo& in = n.streams[s].inInfo;
+            info.expectedChunks += in.expectedChunks;
+            info.expectedPoints += in.expectedPoints;
+            info.memberNames.push_back(name);
+            info.memberHeaders.push_back(in.header);
+        }
+        info.header = info.memberHeaders.front();
+        const std::uint32_t id = newStreamLocked(n.index, info);
+        StreamState& st = n.streams[id];
+        st.isSubstreamOrigin = false;
+        st.isGroup = true;
+        st.inInfo = std::move(info);
+        st.inInfo.id = id;
+        st.hasInInfo = true;
+        st.isOpened = false;
+        st.isUpstreamClosed = true;
+        for (const auto& member : members) st.members.push_back(member.second);
+        n.openStreams.push_back(id);
+    }
+}
+
+void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
+    StreamState& ms = n.streams[member];
+    ms.isClosed = true;
+    ms.queue.reset();
+    if (--mOpenPairs == 0) {
+        mIsDone = true;
+        mProgressWake.notify_all();
+    }
+}
+
+bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
+    StreamState& st = n.streams[s];
+    if (st.inflight > 0) return false;  // gathering operators are serial
+    while (st.memberCursor < st.members.size()) {
+        StreamState& ms = n.streams[st.members[st.memberCursor]];
+        if (ms.inflight > 0) return false;  // its head is being read back
+        if (!ms.queue->isEmpty()) break;
+        retireMemberLocked(n, st.members[st.memberCursor]);
+        ++st.memberCursor;
+    }
+    if (!st.op) {
+        st.op = n.entry->makeOperator(n.spec->params);
+        if (st.op->haloRows() > 0)
+            throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
+                               "ask for halo rows");
+    }
+    if (st.memberCursor < st.members.size()) {
+        const std::uint32_t member = st.members[st.memberCursor];
+        StreamState& ms = n.streams[member];
+        QueuedChunk& head = ms.queue->front();
+        if (!head.isReady()) return false;
+        if (head.isSpilled()) return tryLoadLocked(n, member, head);
+        Chunk probe{s, st.nextGroupSeq, head.payload};
+        Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe),
+                                                  ReservePriority::Work, n.index);
+        if (!memory.isValid()) return false;
+        QueuedChunk entry = ms.queue->popFront();
+        n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
+        entry.seq = st.nextGroupSeq++;
+        entry.stream = s;
+        Job job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
+        spawn(std::move(job));
+        return true;
+    }
+    if (st.isCloseDispatched) return false;
+    Reservation memory = Reservation::tryMake(*mBudget, st.op->closeWorkingBytes(),
+                                              ReservePriority::Work, n.index);
+    if (!memory.isValid()) return false;
+    st.isCloseDispatched = true;
+    spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
+    return true;
 }
 
 bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
@@ -489,6 +620,7 @@ bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
 
 bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams[s];
+    if (n.gather != Gather::PerStream) return false;  // members wait for their group
     if (!st.queue->isEmpty()) {
         QueuedChunk& head = st.queue->front();
         if (!head.isReady()) return false;
@@ -554,9 +686,12 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
     }
     if (st.isUpstreamClosed && st.inflight == 0 && st.reorder.empty() && !st.isCloseDispatched) {
         if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
+        Reservation memory = Reservation::tryMake(*mBudget, st.op->closeWorkingBytes(),
+                                                  ReservePriority::Work, n.index);
+        if (!memory.isValid()) return false;
         st.above.clear();
         st.isCloseDispatched = true;
-        spawn(Job{JobKind::Close, n.index, s, {}, {}, {}, {}, {}});
+        spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
         return true;
     }
     return false;
@@ -592,17 +727,26 @@ bool Scheduler::Impl::reliefSpillLocked() {
     std::size_t keepFront = 0;
     SpillingHoldBuffer* hold = nullptr;
     std::uint64_t most = 0;
+    auto consider = [&](StreamState& st, std::size_t keep) {
+        const std::uint64_t bytes = st.queue->spillableBytes(keep);
+        if (bytes > most) {
+            most = bytes;
+            queue = st.queue.get();
+            keepFront = keep;
+        }
+    };
     for (auto& n : mNodes)
-        for (std::uint32_t s : n.openStreams)
-            if (StreamState& st = n.streams[s]; st.queue) {
-                const std::size_t keep = neededFrontLocked(st);
-                const std::uint64_t bytes = st.queue->spillableBytes(keep);
-                if (bytes > most) {
-                    most = bytes;
-                    queue = st.queue.get();
-                    keepFront = keep;
-                }
+        for (std::uint32_t s : n.openStreams) {
+            StreamState& st = n.streams[s];
+            if (st.isGroup) {
+                // Members past the current one are read later, whole: nothing of theirs is needed.
+                for (std::size_t k = st.memberCursor; k < st.members.size(); ++k)
+                    consider(n.streams[st.members[k]], k == st.memberCursor ? 1 : 0);
+            } else if (st.queue) {
+                const bool waitsForGroups = n.gather != Gather::PerStream;
+                consider(st, waitsForGroups ? 0 : neededFrontLocked(st));
             }
+        }
     for (SpillingHoldBuffer* h : mHolds) {
         std::uint64_t bytes = h->inMemoryBytes();
         if (bytes > most) {
@@ -844,9 +988,14 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
             entry.rows = band->rowCount();
             entry.gridRows = band->gridRows();
         }
-        entry.memory = pool.bytes() >= bytes
-                           ? pool.split(bytes)
-                           : Reservation::tryMake(*mBudget, bytes, ReservePriority::Buffer, c);
+        // Input of a gathering node waits until everything upstream has finished, so beyond a
+        // quarter of the budget it goes to disk at once instead of stalling the sources.
+        const NodeRuntime& cn = mNodes[c];
+        const bool mustWait = cn.gather != Gather::PerStream && !cn.isGatherFormed;
+        if (!mustWait || mBudget->usedBy(c) + bytes <= mBudget->limit() / 4)
+            entry.memory = pool.bytes() >= bytes
+                               ? pool.split(bytes)
+                               : Reservation::tryMake(*mBudget, bytes, ReservePriority::Buffer, c);
         if (entry.memory.isValid()) {
             entry.memory.retag(c);
             entry.payload = payload;
@@ -885,20 +1034,27 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
                                                const std::string& name, PayloadPtr header) {
     auto key = std::make_tuple(node, parent, name);
     if (auto it = mSubstreams.find(key); it != mSubstreams.end()) return it->second;
-    const std::uint32_t id = mStreamCount++;
+    StreamInfo info;
+    info.name = mNodes[node].streams[parent].outInfo.name + "/" + name;
+    info.header = std::move(header);
+    const std::uint32_t id = newStreamLocked(node, std::move(info));
     mSubstreams.emplace(std::move(key), id);
+    mNodes[node].streams[parent].children.push_back(id);
+    return id;
+}
+
+std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info) {
+    const std::uint32_t id = mStreamCount++;
     for (auto& m : mNodes) m.streams.emplace_back();
     NodeRuntime& n = mNodes[node];
     StreamState& st = n.streams[id];
     st.isActive = true;
     st.isOpened = true;
     st.isSubstreamOrigin = true;
+    st.outInfo = std::move(info);
     st.outInfo.id = id;
-    st.outInfo.name = n.streams[parent].outInfo.name + "/" + name;
-    st.outInfo.header = std::move(header);
-    n.streams[parent].children.push_back(id);
     ++mOpenPairs;
-    for (std::size_t d : n.descendants) {
+    for (std::size_t d : n.reach) {
         NodeRuntime& dn = mNodes[d];
         StreamState& ds = dn.streams[id];
         ds.isActive = true;

@@ -341,6 +341,44 @@ void TestSplit::process(const Chunk& in, Emitter& out) {
                         nullptr, in.payload);
 }
 
+OperatorSpec TestGather::spec() {
+    return {"test_gather",
+            "blocks of every stream's sub-stream of one name, as one stream per name",
+            {{"in", kTestBlockKind}},
+            {{"out", kTestBlockKind}},
+            {},
+            Concurrency::Serial,
+            Gather::BySubstreamName};
+}
+StreamInfo TestGather::open(const StreamInfo& in, Context& ctx) {
+    (void)ctx;
+    mMembers = in.memberNames;
+    if (in.memberHeaders.size() != mMembers.size())
+        throw std::logic_error("test_gather: member names and headers differ in number");
+    return in;
+}
+void TestGather::process(const Chunk& in, Emitter& out) {
+    if (in.seq != mSeen) throw std::logic_error("test_gather: sequence numbers are not 0, 1, 2...");
+    ++mSeen;
+    out.emit(in.payload);
+}
+void TestGather::close(Emitter& out) {
+    auto summary = std::make_shared<TestBlock>();
+    summary->stream = 999999;
+    summary->index = mSeen;
+    std::string names;
+    for (const auto& m : mMembers) names += m + "\n";
+    for (char c : names) summary->data.push_back(static_cast<std::uint8_t>(c));
+    out.emit(summary);
+}
+OperatorSpec TestGatherAll::spec() {
+    OperatorSpec spec = TestGather::spec();
+    spec.op = "test_gather_all";
+    spec.summary = "blocks of every stream, as one stream";
+    spec.gather = Gather::All;
+    return spec;
+}
+
 void registerTestOperators(Registry& registry) {
     registry.codecs().add(kTestBlockKind, [](auto bytes) { return TestBlock::decode(bytes); });
     registry.codecs().add(kTestBandKind, [](auto bytes) { return TestBand::decode(bytes); });
@@ -352,6 +390,8 @@ void registerTestOperators(Registry& registry) {
     registry.add<TestHold>();
     registry.add<TestFail>();
     registry.add<TestSplit>();
+    registry.add<TestGather>();
+    registry.add<TestGatherAll>();
     registry.add<CollectSink>();
     registry.add<CollectBandSink>();
 }

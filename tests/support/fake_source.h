@@ -158,6 +158,35 @@ private:
     std::int64_t mParts;
 };
 
+/// `test_gather` (Serial, Gather::BySubstreamName) and `test_gather_all` (Gather::All): pass every
+/// block on unchanged, then at close one block with stream 999999, index = blocks seen, and data
+/// = the member names joined by '\n', so a test sees both the order and the grouping.
+class TestGather final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestGather(const Params&) {}
+    StreamInfo open(const StreamInfo& in, Context& ctx) override;
+    std::size_t workingBytes(const Chunk&) const override { return 0; }
+    void process(const Chunk& in, Emitter& out) override;
+    void close(Emitter& out) override;
+
+private:
+    std::vector<std::string> mMembers;
+    std::uint64_t mSeen = 0;
+};
+class TestGatherAll final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestGatherAll(const Params& params) : mGather(params) {}
+    StreamInfo open(const StreamInfo& in, Context& ctx) override { return mGather.open(in, ctx); }
+    std::size_t workingBytes(const Chunk&) const override { return 0; }
+    void process(const Chunk& in, Emitter& out) override { mGather.process(in, out); }
+    void close(Emitter& out) override { mGather.close(out); }
+
+private:
+    TestGather mGather;
+};
+
 /// Registers the codec, fake_source, the test operators and collect_sink.
 void registerTestOperators(Registry& registry);
 
