@@ -22,7 +22,7 @@ namespace rf {
 
 namespace {
 
-const std::vector<std::string> kTopKeys = {"settings", "nodes"};
+const std::vector<std::string> kTopKeys = {"variables", "settings", "nodes"};
 const std::vector<std::string> kNodeKeys = {"id", "op", "inputs", "params"};
 const std::vector<std::string> kSettingsKeys = {"memory", "threads", "work", "tile_rows",
                                                 "tile_bytes"};
@@ -89,7 +89,7 @@ class Loader {
 public:
     Loader(std::string file, const Variables& vars) : mFile(std::move(file)), mVars(vars) {}
 
-    GraphSpec readGraph(const YAML::Node& root, const Registry& registry) const {
+    GraphSpec readGraph(const YAML::Node& root, const Registry& registry) {
         if (root.IsNull())
             fail(root, "empty graph: expected a map with 'nodes:' (and optionally 'settings:')");
         if (!root.IsMap()) fail(root, "a graph must be a map with keys: " + joined(kTopKeys));
@@ -97,6 +97,8 @@ public:
         checkKeys(entries, kTopKeys, "", "unknown top-level key");
         GraphSpec graph;
         graph.file = mFile;
+        if (const MapEntry* variables = findEntry(entries, "variables"))
+            readVariableDefaults(variables->value);
         if (const MapEntry* settings = findEntry(entries, "settings"))
             graph.settings = readSettings(settings->value, "settings: ");
         const MapEntry* nodes = findEntry(entries, "nodes");
@@ -154,6 +156,22 @@ private:
             if (std::find(valid.begin(), valid.end(), e.key) == valid.end())
                 fail(e.keyNode,
                      prefix + what + " '" + e.key + "' " + suggestName(e.key, valid, "valid keys"));
+    }
+
+    // Defaults only: a --var of the same name wins.
+    void readVariableDefaults(const YAML::Node& map) {
+        if (map.IsNull()) return;
+        if (!map.IsMap())
+            fail(map, "'variables' must be a map of NAME: default value, got " + describe(map));
+        for (const auto& e : readMap(map, "variables: ")) {
+            if (!isVariableName(e.key))
+                fail(e.keyNode, "variables: bad variable name '" + e.key +
+                                    "' (names are letters, digits and '_')");
+            if (!e.value.IsScalar())
+                fail(e.value, "variables: " + e.key + " must be a single value, got " +
+                                  describe(e.value));
+            mVars.emplace(e.key, e.value.Scalar());
+        }
     }
 
     // `subject` says whose value this is ("settings: work"), to start messages with.
@@ -408,7 +426,7 @@ private:
     }
 
     std::string mFile;
-    const Variables& mVars;
+    Variables mVars;
 };
 
 YAML::Node parseYaml(const std::string& text, const std::string& file) {

@@ -11,7 +11,8 @@
 ///   - { id: half,  op: subsample, inputs: [read], params: { step: 2 } }
 /// @endcode
 ///
-/// - Top level: `settings` (optional), `nodes` (a non-empty list). Settings: `memory` and
+/// - Top level: `variables` (optional: NAME: default value, used where no --var NAME is given),
+///   `settings` (optional), `nodes` (a non-empty list). Settings: `memory` and
 ///   `tile_bytes` are byte sizes above 0 ("1GiB", "4096"), `threads` and `tile_rows` integers of
 ///   at least 1, `work` a non-empty path.
 /// - A node: `id` ([A-Za-z_][A-Za-z0-9_-]*, unique), `op` (a registered op), `inputs` (a node id

@@ -916,7 +916,10 @@ void Scheduler::Impl::runClose(Job& job) {
     {
         BusyTimer timer(*n.metrics);
         ensureOpened(n, st);
-        DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
+        // job.memory is the operator's working state (closeWorkingBytes); what it emits gets
+        // reservations of its own, so the state stays accounted while close() runs.
+        Reservation emitted;
+        DirectEmitter emitter(*this, job.node, job.stream, emitted, *n.metrics);
         st.op->close(emitter);
         st.op.reset();
     }

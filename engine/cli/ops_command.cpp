@@ -30,6 +30,11 @@ static void printOp(const OperatorEntry& e, std::ostream& out) {
     ports("outputs", s.outputs);
     out << "  runs:    "
         << (e.makeSource ? "source" : s.concurrency == Concurrency::Parallel ? "parallel" : "serial")
+        << (s.gather == Gather::BySubstreamName
+                ? ", after all upstream work: one stream per sub-stream name, gathered over all "
+                  "input streams"
+            : s.gather == Gather::All ? ", after all upstream work: all input streams as one"
+                                      : "")
         << "\n";
     if (s.params.empty()) out << "  params:  (none)\n";
     for (const auto& p : s.params) {

@@ -284,6 +284,25 @@ TEST_CASE("a variable's value is not scanned again for references", "[engine][gr
     CHECK(g.nodes[0].params.getString("path") == "${nope}$$");
 }
 
+TEST_CASE("a graph's variables give defaults that --var values override",
+          "[engine][graph_yaml]") {
+    const std::string text = R"(variables: { in: "default", k: 3 }
+nodes:
+  - { id: a, op: src, params: { path: "${in}" } }
+  - { id: b, op: half, inputs: [a], params: { step: "${k}" } }
+)";
+    GraphSpec defaults = load(text, {});
+    CHECK(defaults.nodes[0].params.getString("path") == "default");
+    CHECK(defaults.nodes[1].params.getInt("step") == 3);
+    GraphSpec given = load(text, {{"in", "given"}});
+    CHECK(given.nodes[0].params.getString("path") == "given");
+    CHECK(loadError("variables: [a]\nnodes:\n  - { id: a, op: src, params: { path: x } }\n", {}) ==
+          "g.yaml:1:12: 'variables' must be a map of NAME: default value, got a list");
+    CHECK(loadError("variables: { a-b: 1 }\nnodes:\n  - { id: a, op: src, params: { path: x } }\n",
+                    {}) == "g.yaml:1:14: variables: bad variable name 'a-b' (names are letters, "
+                           "digits and '_')");
+}
+
 TEST_CASE("an undefined variable names the defined ones and how to pass it",
           "[engine][graph_yaml]") {
     std::string error = loadError("nodes:\n  - { id: a, op: src, params: { path: \"${ot}\" } }\n",

@@ -1,2 +1,2 @@
-# expect: 2:1: a graph must be a map with keys: settings, nodes
+# expect: 2:1: a graph must be a map with keys: variables, settings, nodes
 - { id: read, op: src }
