@@ -50,6 +50,7 @@ void ByteWriter::str(std::string_view s) {
 
 void ByteReader::raw(void* data, std::size_t size) {
     if (size > remaining()) throw RuntimeError("truncated payload");
+    if (size == 0) return;  // `data` may then be an empty vector's null pointer
     std::memcpy(data, mIn.data() + mPos, size);
     mPos += size;
 }

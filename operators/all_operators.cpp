@@ -9,8 +9,10 @@
 #include "operators/common/range_image.h"
 #include "operators/common/voxel_shard.h"
 #include "operators/filter.h"
+#include "operators/merge.h"
 #include "operators/read_pfm.h"
 #include "operators/read_ptx.h"
+#include "operators/stitch.h"
 #include "operators/subsample.h"
 #include "operators/transform.h"
 #include "operators/triangulate.h"
@@ -38,6 +40,8 @@ void registerAllOperators(Registry& registry) {
     registry.add<BinToVoxel>();
     registry.add<Triangulate>();
     registry.add<WritePly>();
+    registry.add<Merge>();
+    registry.add<Stitch>();
 }
 
 } // namespace rf

@@ -150,6 +150,7 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
             info->scan = tile.scanPtr();
             info->voxel = key;
             info->extendedBox = mGrid.extendedBox(key);
+            info->ownBox = mGrid.ownBox(key);
             state.info = std::move(info);
         }
         const std::uint64_t firstRank = state.pointsSent;

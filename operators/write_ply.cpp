@@ -58,8 +58,9 @@ OperatorSpec WritePly::spec() {
     ParamSpec dir;
     dir.name = "dir";
     dir.type = ParamType::String;
-    dir.doc = "output folder for <scan>_voxel_<x>_<y>_<z>.ply files and their manifest.json; "
-              "{scan} is replaced by the scan name; created if missing";
+    dir.doc = "output folder for <scan>_voxel_<x>_<y>_<z>.ply files (voxel_<x>_<y>_<z>.ply for "
+              "merged voxels) and their manifest.json; {scan} is replaced by the scan name (not "
+              "allowed for merged voxels); created if missing";
     ParamSpec ascii;
     ascii.name = "ascii";
     ascii.type = ParamType::Bool;
@@ -67,8 +68,8 @@ OperatorSpec WritePly::spec() {
     ascii.doc = "write ASCII PLY (for debugging) instead of binary little-endian";
     OperatorSpec spec;
     spec.op = "write_ply";
-    spec.summary = "write each (scan, voxel) mesh as a PLY file, atomically, listed in the "
-                   "folder's manifest.json";
+    spec.summary = "write each (scan, voxel) or merged voxel mesh as a PLY file, atomically, "
+                   "listed in the folder's manifest.json";
     spec.inputs = {{"mesh", kMeshPieceKind}};
     spec.params = {dir, ascii};
     // Serial: pieces append to one file in order, and the vertex count check needs that order.
@@ -90,6 +91,7 @@ WritePly::~WritePly() {
 }
 
 std::string WritePly::fileNameOf(const VoxelInfo& info) {
+    if (info.isMerged()) return info.voxel.name() + ".ply";
     return info.scan->name + "_" + info.voxel.name() + ".ply";
 }
 
@@ -97,19 +99,27 @@ StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
     (void)ctx;
     if (mWriter) throw std::logic_error("write_ply: open() called twice on one instance");
     mInfo = std::dynamic_pointer_cast<const VoxelInfo>(in.header);
-    if (!mInfo || !mInfo->scan)
+    if (!mInfo)
         throw RuntimeError("stream '" + in.name + "' carries " +
                            (in.header ? "a '" + std::string(in.header->kind()) + "' header"
                                       : std::string("no header")) +
                            ", but write_ply needs a (scan, voxel) stream with a '" +
                            std::string(kVoxelInfoKind) +
                            "' header (the mesh pieces of triangulate)");
-    mDir = resolveOutputPath(mDirPattern, mInfo->scan->name);
+    if (mInfo->isMerged() && mDirPattern.find(kScanPlaceholder) != std::string::npos)
+        throw ParamError("dir", "'" + mDirPattern + "' contains " +
+                                    std::string(kScanPlaceholder) + ", but stream '" + in.name +
+                                    "' is a merged voxel, which belongs to no scan; give a plain "
+                                    "folder, e.g. \"out/merged\"");
+    mDir = mInfo->isMerged() ? std::filesystem::path(mDirPattern)
+                             : resolveOutputPath(mDirPattern, mInfo->scan->name);
     mPath = mDir / fileNameOf(*mInfo);
 
     mClaim = claimOutputPath(mPath, in.name, "dir", "stream",
-                             "to write several scans with one name, give each its own dir, e.g. "
-                             "\"out/{scan}\"");
+                             mInfo->isMerged()
+                                 ? "each voxel must be merged once; give each merge its own dir"
+                                 : "to write several scans with one name, give each its own dir, "
+                                   "e.g. \"out/{scan}\"");
     mWriter = std::make_unique<PlyWriter>(mPath, mEncoding);
     return in;
 }
@@ -146,8 +156,9 @@ void WritePly::close(Emitter& out) {
 
     nlohmann::ordered_json entry;
     entry["file"] = mPath.filename().string();
-    entry["scan"] = mInfo->scan->name;
+    if (!mInfo->isMerged()) entry["scan"] = mInfo->scan->name;
     entry["voxel"] = {mInfo->voxel.x, mInfo->voxel.y, mInfo->voxel.z};
+    if (mInfo->isMerged()) entry["scans"] = mInfo->scans;
     entry["bounds"] = {{"min", triple(mMin)}, {"max", triple(mMax)}};
     entry["vertices"] = mWriter->vertexCount();
     entry["faces"] = mWriter->faceCount();

@@ -1,6 +1,7 @@
 /// @file
 /// @brief The `write_ply` sink (seed §3.4.3): each (scan, voxel) mesh becomes
-/// `<dir>/<scan>_voxel_<x>_<y>_<z>.ply`, listed in `<dir>/manifest.json`.
+/// `<dir>/<scan>_voxel_<x>_<y>_<z>.ply`, and each merged voxel mesh `<dir>/voxel_<x>_<y>_<z>.ply`,
+/// listed in `<dir>/manifest.json`.
 #pragma once
 
 #include "engine/operator.h"
@@ -18,13 +19,15 @@
 
 namespace rf {
 
-/// Writes one (scan, voxel) sub-stream of mesh pieces to one PLY file (binary little-endian, or
+/// Writes one (scan, voxel) sub-stream of mesh pieces, or one merged voxel's stream (merge's
+/// output, VoxelInfo::isMerged()), to one PLY file (binary little-endian, or
 /// ASCII with `ascii: true`), published atomically at close. Pieces must arrive in order, each
 /// one's vertices being the next shard-wide ranks, so face ranks are the file's vertex indices
 /// as they are. Serial: one writer per file.
 ///
 /// Manifest: every instance writing into one directory adds an entry
-/// {file, scan, voxel [x, y, z], bounds {min, max} of the written vertices, vertices, faces} to a
+/// {file, scan, voxel [x, y, z], bounds {min, max} of the written vertices, vertices, faces} (for a
+/// merged voxel {file, voxel, scans [names], bounds, vertices, faces}: no "scan") to a
 /// process-wide list kept for `<dir>/manifest.json`; each close rewrites that file atomically with
 /// all entries so far, sorted by file name, so the final manifest does not depend on the order
 /// (or threads) in which streams close. The list starts empty in each process: a manifest left by
@@ -45,7 +48,8 @@ public:
 
     /// Resolves `{scan}` in `dir`, claims the file and creates the PLY writer's temporaries.
     /// @throw RuntimeError if the stream header is not a VoxelInfo or the temporaries cannot be
-    /// created; ParamError if another stream is writing the same file.
+    /// created; ParamError if another stream is writing the same file, or if `dir` holds `{scan}`
+    /// and the stream is a merged voxel (it belongs to no scan).
     StreamInfo open(const StreamInfo& in, Context& ctx) override;
     /// Appends the piece's vertices and faces. @throw std::logic_error if the piece's first vertex
     /// is not the number of vertices written so far (pieces out of order or missing);
@@ -57,7 +61,7 @@ public:
     /// Nothing is allocated per piece beyond a fixed batch buffer: data goes straight to disk.
     std::size_t workingBytes(const Chunk& in) const override;
 
-    /// "<scan>_voxel_<x>_<y>_<z>.ply"
+    /// "<scan>_voxel_<x>_<y>_<z>.ply", or "voxel_<x>_<y>_<z>.ply" for a merged voxel.
     static std::string fileNameOf(const VoxelInfo& info);
 
 private:

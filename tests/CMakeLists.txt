@@ -66,6 +66,7 @@ catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")
 add_executable(rangeflow_cli_tests
     cli/cli_test.cpp
     cli/graphs_test.cpp
+    cli/merge_graph_test.cpp
 )
 target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
     Catch2::Catch2WithMain rangeflow_warnings)

@@ -3,9 +3,14 @@
 /// the piece's own vertices and the faces whose first quad row lies in its rows. Faces name
 /// vertices by shard-wide rank (see voxel_shard.h), so pieces append to one file in order
 /// without any renumbering.
+///
+/// A merged voxel's pieces (merge's output, VoxelInfo::isMerged()) also carry seam vertices: the
+/// vertices shared with neighbouring voxels, by global lattice-edge key, so stitch can weld the
+/// union of voxel meshes without any geometric search.
 #pragma once
 
 #include "engine/chunk.h"
+#include "operators/common/seam_vertex.h"
 #include "operators/common/voxel_shard.h"
 
 #include <array>
@@ -17,13 +22,19 @@
 namespace rf {
 
 inline constexpr ChunkKind kMeshPieceKind = "mesh_piece";
+/// Version tag leading every serialized mesh_piece; 2 added seam vertices.
+inline constexpr std::uint32_t kMeshPieceFormat = 2;
 
 class MeshPiece final : public Payload {
 public:
     /// @param firstVertex rank of vertices[0] within the shard.
+    /// @param seams vertices of this piece shared with neighbouring voxels, in any order.
+    /// @throw std::invalid_argument if info is null, a face repeats a vertex, or a seam names a
+    /// vertex outside this piece or one vertex twice.
     MeshPiece(std::shared_ptr<const VoxelInfo> info, std::uint64_t firstVertex,
               std::vector<std::array<float, 3>> vertices,
-              std::vector<std::array<std::uint32_t, 3>> faces);
+              std::vector<std::array<std::uint32_t, 3>> faces,
+              std::vector<SeamVertex> seams = {});
 
     const VoxelInfo& info() const { return *mInfo; }
     const std::shared_ptr<const VoxelInfo>& infoPtr() const { return mInfo; }
@@ -31,14 +42,20 @@ public:
     const std::vector<std::array<float, 3>>& vertices() const { return mVertices; }
     /// Counter-clockwise seen from the scanner; indices are shard-wide vertex ranks.
     const std::vector<std::array<std::uint32_t, 3>>& faces() const { return mFaces; }
+    /// Seam vertices; `vertex` indexes vertices() (not a shard-wide rank). Empty for shards.
+    const std::vector<SeamVertex>& seams() const { return mSeams; }
 
     ChunkKind kind() const override { return kMeshPieceKind; }
     std::size_t bytes() const override {
         return sizeof(MeshPiece) + mVertices.size() * sizeof(mVertices[0]) +
-               mFaces.size() * sizeof(mFaces[0]);
+               mFaces.size() * sizeof(mFaces[0]) + mSeams.size() * sizeof(SeamVertex);
     }
     std::uint64_t points() const override { return mVertices.size(); }
+    /// Wire format: u32 kMeshPieceFormat, u64 length + VoxelInfo bytes, u64 firstVertex, u64 V +
+    /// V × 3 f32, u64 F + F × 3 u32, u64 S + S × (u32 vertex, u64 key), native byte order.
     void serialize(std::vector<std::byte>& out) const override;
+    /// @throw RuntimeError "malformed mesh_piece payload: ..." for another format version, a
+    /// count larger than the bytes left, trailing bytes, or contents the constructor refuses.
     static PayloadPtr decode(std::span<const std::byte> bytes);
 
 private:
@@ -46,6 +63,7 @@ private:
     std::uint64_t mFirstVertex;
     std::vector<std::array<float, 3>> mVertices;
     std::vector<std::array<std::uint32_t, 3>> mFaces;
+    std::vector<SeamVertex> mSeams;
 };
 
 } // namespace rf

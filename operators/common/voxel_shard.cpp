@@ -18,34 +18,63 @@ namespace {
 // Points travel as raw bytes; this layout is the wire format.
 static_assert(sizeof(ShardPoint) == 20 && std::is_trivially_copyable_v<ShardPoint>);
 
+void writeBox(ByteWriter& w, const Box3& box) {
+    for (double v : box.min) w.f64(v);
+    for (double v : box.max) w.f64(v);
+}
+
+void readBox(ByteReader& r, Box3& box) {
+    for (double& v : box.min) v = r.f64();
+    for (double& v : box.max) v = r.f64();
+}
+
 void writeInfo(ByteWriter& w, const VoxelInfo& info) {
-    std::vector<std::byte> scan;
-    info.scan->serialize(scan);
-    w.u64(scan.size());
-    w.raw(scan.data(), scan.size());
+    w.u32(info.scan ? 1 : 0);
+    if (info.scan) {
+        std::vector<std::byte> scan;
+        info.scan->serialize(scan);
+        w.u64(scan.size());
+        w.raw(scan.data(), scan.size());
+    }
     w.u32(static_cast<std::uint32_t>(info.voxel.x));
     w.u32(static_cast<std::uint32_t>(info.voxel.y));
     w.u32(static_cast<std::uint32_t>(info.voxel.z));
-    for (double v : info.extendedBox.min) w.f64(v);
-    for (double v : info.extendedBox.max) w.f64(v);
+    writeBox(w, info.extendedBox);
+    writeBox(w, info.ownBox);
+    w.u64(info.scans.size());
+    for (const auto& name : info.scans) w.str(name);
 }
 
 std::shared_ptr<VoxelInfo> readInfo(ByteReader& r, const char* kind) {
-    const std::uint64_t scanBytes = r.u64();
-    // Checked before allocating: the length comes from untrusted bytes.
-    if (scanBytes > r.remaining())
-        throw RuntimeError(std::string("malformed ") + kind + " payload: scan_info length " +
-                           std::to_string(scanBytes) + " exceeds the " +
-                           std::to_string(r.remaining()) + " bytes left");
-    std::vector<std::byte> scan(static_cast<std::size_t>(scanBytes));
-    r.raw(scan.data(), scan.size());
     auto info = std::make_shared<VoxelInfo>();
-    info->scan = ScanInfo::decode(scan);
+    const std::uint32_t hasScan = r.u32();
+    if (hasScan > 1)
+        throw RuntimeError(std::string("malformed ") + kind + " payload: scan flag " +
+                           std::to_string(hasScan) + " must be 0 (merged voxel) or 1");
+    if (hasScan == 1) {
+        const std::uint64_t scanBytes = r.u64();
+        // Checked before allocating: the length comes from untrusted bytes.
+        if (scanBytes > r.remaining())
+            throw RuntimeError(std::string("malformed ") + kind + " payload: scan_info length " +
+                               std::to_string(scanBytes) + " exceeds the " +
+                               std::to_string(r.remaining()) + " bytes left");
+        std::vector<std::byte> scan(static_cast<std::size_t>(scanBytes));
+        r.raw(scan.data(), scan.size());
+        info->scan = ScanInfo::decode(scan);
+    }
     info->voxel.x = static_cast<std::int32_t>(r.u32());
     info->voxel.y = static_cast<std::int32_t>(r.u32());
     info->voxel.z = static_cast<std::int32_t>(r.u32());
-    for (double& v : info->extendedBox.min) v = r.f64();
-    for (double& v : info->extendedBox.max) v = r.f64();
+    readBox(r, info->extendedBox);
+    readBox(r, info->ownBox);
+    const std::uint64_t names = r.u64();
+    // Each name takes at least its 4-byte length, so this bounds the reservation.
+    if (names > r.remaining() / sizeof(std::uint32_t))
+        throw RuntimeError(std::string("malformed ") + kind + " payload: " +
+                           std::to_string(names) + " scan names cannot fit in the " +
+                           std::to_string(r.remaining()) + " bytes left");
+    info->scans.reserve(static_cast<std::size_t>(names));
+    for (std::uint64_t k = 0; k < names; ++k) info->scans.push_back(r.str());
     return info;
 }
 
@@ -54,7 +83,8 @@ bool isBefore(const ShardPoint& a, const ShardPoint& b) {
 }
 
 bool isSameShard(const VoxelInfo& a, const VoxelInfo& b) {
-    return a.voxel == b.voxel && a.scan->name == b.scan->name;
+    if (a.voxel != b.voxel || !a.scan != !b.scan) return false;
+    return !a.scan || a.scan->name == b.scan->name;
 }
 
 const VoxelShard& asNeighbour(const Payload* p) {

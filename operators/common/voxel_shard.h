@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace rf {
@@ -23,14 +24,25 @@ namespace rf {
 inline constexpr ChunkKind kVoxelInfoKind = "voxel_info";
 inline constexpr ChunkKind kVoxelShardKind = "voxel_shard";
 
-/// Header of a (scan, voxel) sub-stream.
+/// Header of a (scan, voxel) sub-stream, or of a merged voxel's stream (all scans of one voxel
+/// merged into one mesh): then `scan` is null and `scans` names the scans merged.
 struct VoxelInfo final : Payload {
-    std::shared_ptr<const ScanInfo> scan;
+    std::shared_ptr<const ScanInfo> scan;  ///< null for a merged voxel
     VoxelKey voxel;
     Box3 extendedBox;  ///< the box whose points this shard holds (own box + overlap)
+    Box3 ownBox;       ///< the voxel's half-open own box (VoxelGrid::ownBox)
+    std::vector<std::string> scans;  ///< scans merged into this voxel; empty for a shard
+
+    bool isMerged() const { return scan == nullptr; }
 
     ChunkKind kind() const override { return kVoxelInfoKind; }
-    std::size_t bytes() const override { return sizeof(VoxelInfo); }
+    std::size_t bytes() const override {
+        std::size_t names = 0;
+        for (const auto& name : scans) names += sizeof(name) + name.size();
+        return sizeof(VoxelInfo) + names;
+    }
+    /// Wire format: u32 has-scan flag (0 or 1), [u64 length, ScanInfo bytes], voxel (3 × u32),
+    /// extendedBox and ownBox (6 × f64 each), u64 scan-name count, names (u32 length + bytes).
     void serialize(std::vector<std::byte>& out) const override;
     static std::shared_ptr<const VoxelInfo> decode(std::span<const std::byte> bytes);
 };

@@ -1,1 +1,170 @@
-// placeholder
+/// @file
+/// @brief mesh_piece and voxel_info wire formats: seams and merged-voxel headers round-trip, every
+/// truncation and a foreign format version are refused, bad seams are refused at construction.
+#include "operators/common/mesh_piece.h"
+
+#include "engine/errors.h"
+#include "operators/common/voxel_shard.h"
+
+#include <catch2/catch.hpp>
+
+#include <cstring>
+#include <memory>
+#include <stdexcept>
+#include <vector>
+
+namespace {
+
+using namespace rf;
+
+std::shared_ptr<const VoxelInfo> mergedVoxel() {
+    auto info = std::make_shared<VoxelInfo>();
+    info->voxel = {1, -2, 3};
+    info->extendedBox = {{4.1, -8.5, 12.5}, {8.5, -4.1, 16.9}};
+    info->ownBox = {{4.2, -8.4, 12.6}, {8.4, -4.2, 16.8}};
+    info->scans = {"scan_a", "", "scan_c"};
+    return info;
+}
+
+std::shared_ptr<const VoxelInfo> shardVoxel() {
+    auto scan = std::make_shared<ScanInfo>();
+    scan->name = "scan_7";
+    scan->width = 4;
+    scan->height = 6;
+    scan->scanner = {0.5, 1.5, -2.0};
+    auto info = std::make_shared<VoxelInfo>();
+    info->scan = std::move(scan);
+    info->voxel = {0, 0, 1};
+    info->ownBox = {{0, 0, 4.2}, {4.2, 4.2, 8.4}};
+    return info;
+}
+
+std::vector<std::byte> bytesOf(const Payload& payload) {
+    std::vector<std::byte> bytes;
+    payload.serialize(bytes);
+    return bytes;
+}
+
+void checkSameInfo(const VoxelInfo& back, const VoxelInfo& info) {
+    CHECK(back.isMerged() == info.isMerged());
+    if (info.scan && back.scan) {
+        CHECK(back.scan->name == info.scan->name);
+        CHECK(back.scan->width == info.scan->width);
+        CHECK(back.scan->scanner == info.scan->scanner);
+    }
+    CHECK(back.voxel == info.voxel);
+    CHECK(back.extendedBox.min == info.extendedBox.min);
+    CHECK(back.extendedBox.max == info.extendedBox.max);
+    CHECK(back.ownBox.min == info.ownBox.min);
+    CHECK(back.ownBox.max == info.ownBox.max);
+    CHECK(back.scans == info.scans);
+}
+
+const MeshPiece kSeamPiece(mergedVoxel(), 5,
+                           {{0.0f, 1.0f, 2.0f}, {3.0f, 4.0f, 5.0f}, {-1.0f, 0.5f, 0.25f}},
+                           {{5, 6, 7}, {2, 6, 5}},
+                           {{2, 0xfedcba9876543210ull}, {0, 7}});
+
+} // namespace
+
+TEST_CASE("a merged voxel_info (no scan, scan names, own box) survives serialization and every "
+          "prefix is refused",
+          "[operators][mesh_piece]") {
+    const auto info = mergedVoxel();
+    CHECK(info->isMerged());
+    const auto bytes = bytesOf(*info);
+    const auto back = VoxelInfo::decode(bytes);
+    CHECK(back->scan == nullptr);
+    checkSameInfo(*back, *info);
+    CHECK(bytesOf(*back) == bytes);
+    for (std::size_t n = 0; n < bytes.size(); ++n) {
+        INFO("prefix of " << n << " bytes");
+        CHECK_THROWS_AS(VoxelInfo::decode(std::span(bytes).first(n)), RuntimeError);
+    }
+}
+
+TEST_CASE("a shard's voxel_info keeps its scan and own box through serialization",
+          "[operators][mesh_piece]") {
+    const auto info = shardVoxel();
+    CHECK_FALSE(info->isMerged());
+    const auto back = VoxelInfo::decode(bytesOf(*info));
+    REQUIRE(back->scan != nullptr);
+    checkSameInfo(*back, *info);
+}
+
+TEST_CASE("a voxel_info whose scan flag is neither 0 nor 1 is refused", "[operators][mesh_piece]") {
+    auto bytes = bytesOf(*mergedVoxel());
+    const std::uint32_t flag = 2;
+    std::memcpy(bytes.data(), &flag, sizeof flag);
+    CHECK_THROWS_MATCHES(VoxelInfo::decode(bytes), RuntimeError,
+                         Catch::Matchers::Message("malformed voxel_info payload: scan flag 2 must "
+                                                  "be 0 (merged voxel) or 1"));
+}
+
+TEST_CASE("a mesh_piece's seam vertices survive serialization, and it re-serializes to the same "
+          "bytes",
+          "[operators][mesh_piece]") {
+    const auto bytes = bytesOf(kSeamPiece);
+    const auto back = std::dynamic_pointer_cast<const MeshPiece>(MeshPiece::decode(bytes));
+    REQUIRE(back);
+    checkSameInfo(back->info(), kSeamPiece.info());
+    CHECK(back->firstVertex() == 5);
+    CHECK(back->vertices() == kSeamPiece.vertices());
+    CHECK(back->faces() == kSeamPiece.faces());
+    CHECK(back->seams() == kSeamPiece.seams());
+    CHECK(bytesOf(*back) == bytes);
+}
+
+TEST_CASE("a mesh_piece made without seams has none and counts no seam bytes",
+          "[operators][mesh_piece]") {
+    const MeshPiece plain(shardVoxel(), 0, {{0, 0, 0}}, {});
+    CHECK(plain.seams().empty());
+    CHECK(kSeamPiece.bytes() - kSeamPiece.seams().size() * sizeof(SeamVertex) ==
+          sizeof(MeshPiece) + 3 * sizeof(kSeamPiece.vertices()[0]) +
+              2 * sizeof(kSeamPiece.faces()[0]));
+    const auto back = std::dynamic_pointer_cast<const MeshPiece>(MeshPiece::decode(bytesOf(plain)));
+    REQUIRE(back);
+    CHECK(back->seams().empty());
+    CHECK(back->info().scan->name == "scan_7");
+}
+
+TEST_CASE("every truncation of a mesh_piece with seams is refused", "[operators][mesh_piece]") {
+    const auto bytes = bytesOf(kSeamPiece);
+    for (std::size_t n = 0; n < bytes.size(); ++n) {
+        INFO("prefix of " << n << " bytes");
+        CHECK_THROWS_AS(MeshPiece::decode(std::span(bytes).first(n)), RuntimeError);
+    }
+    auto longer = bytes;
+    longer.push_back(std::byte{0});
+    CHECK_THROWS_WITH(MeshPiece::decode(longer),
+                      "malformed mesh_piece payload: 1 trailing bytes");
+}
+
+TEST_CASE("a mesh_piece of another format version is refused", "[operators][mesh_piece]") {
+    auto bytes = bytesOf(kSeamPiece);
+    const std::uint32_t version = kMeshPieceFormat - 1;
+    std::memcpy(bytes.data(), &version, sizeof version);
+    CHECK_THROWS_WITH(MeshPiece::decode(bytes),
+                      "malformed mesh_piece payload: format 1, this build reads format 2");
+}
+
+TEST_CASE("a mesh_piece refuses a seam outside its vertices or two seams on one vertex",
+          "[operators][mesh_piece]") {
+    const std::vector<std::array<float, 3>> two = {{0, 0, 0}, {1, 0, 0}};
+    CHECK_THROWS_MATCHES(MeshPiece(mergedVoxel(), 0, two, {}, {{2, 9}}), std::invalid_argument,
+                         Catch::Matchers::Message(
+                             "MeshPiece: seam 0 names vertex 2 but the piece has 2 vertices"));
+    CHECK_THROWS_MATCHES(MeshPiece(mergedVoxel(), 0, two, {}, {{1, 9}, {1, 10}}),
+                         std::invalid_argument,
+                         Catch::Matchers::Message("MeshPiece: seam 1 names vertex 1 again; a "
+                                                  "vertex lies on at most one lattice edge"));
+
+    // The same check guards decode, reported as a malformed payload.
+    const MeshPiece good(mergedVoxel(), 0, two, {}, {{1, 9}});
+    auto bytes = bytesOf(good);
+    const std::uint32_t badVertex = 5;
+    std::memcpy(bytes.data() + bytes.size() - 12, &badVertex, sizeof badVertex);
+    CHECK_THROWS_WITH(MeshPiece::decode(bytes),
+                      "malformed mesh_piece payload: MeshPiece: seam 0 names vertex 5 but the "
+                      "piece has 2 vertices");
+}

@@ -338,3 +338,110 @@ TEST_CASE("write_ply refuses a second stream writing the same file while the fir
     WritePly second(plyParams(dir.path().string() + "/."));
     CHECK_THROWS_AS(second.open(streamOf(info), ctx), ParamError);
 }
+
+namespace {
+
+std::shared_ptr<const VoxelInfo> makeMergedVoxel(VoxelKey key) {
+    auto info = std::make_shared<VoxelInfo>();
+    info->voxel = key;
+    info->scans = {"s1", "s2"};
+    return info;
+}
+
+StreamInfo mergedStreamOf(const std::shared_ptr<const VoxelInfo>& info) {
+    StreamInfo stream;
+    stream.name = info->voxel.name();
+    stream.header = info;
+    return stream;
+}
+
+} // namespace
+
+TEST_CASE("write_ply writes a merged voxel as voxel_<x>_<y>_<z>.ply, listed with its scans and no "
+          "scan",
+          "[operators][write_ply]") {
+    TempDir dir("write_ply");
+    const auto info = makeMergedVoxel({1, 2, 3});
+    FakeContext ctx;
+    CollectingEmitter out;
+    {
+        WritePly op(plyParams(dir.path().string(), true));
+        op.open(mergedStreamOf(info), ctx);
+        op.process(
+            pieceChunk(info, 0, 0, Vertices(kGrid.begin(), kGrid.begin() + 3), kGridFaces), out);
+        op.process(pieceChunk(info, 1, 3, Vertices(kGrid.begin() + 3, kGrid.end()), {}), out);
+        op.close(out);
+    }
+    CHECK(filesIn(dir.path()) == std::vector<std::string>{"manifest.json", "voxel_1_2_3.ply"});
+    CHECK(readFileBytes(dir / "voxel_1_2_3.ply") == "ply\n"
+                                                    "format ascii 1.0\n"
+                                                    "comment rangeflow\n"
+                                                    "element vertex 6\n"
+                                                    "property float x\n"
+                                                    "property float y\n"
+                                                    "property float z\n"
+                                                    "element face 4\n"
+                                                    "property list uchar int vertex_indices\n"
+                                                    "end_header\n"
+                                                    "0 0 1\n"
+                                                    "0.5 0 1.25\n"
+                                                    "1 0 1\n"
+                                                    "0 -2 1.5\n"
+                                                    "0.5 -2 1\n"
+                                                    "1 -2 3\n"
+                                                    "3 0 3 1\n"
+                                                    "3 1 3 4\n"
+                                                    "3 1 4 2\n"
+                                                    "3 2 4 5\n");
+    CHECK(readFileBytes(dir / "manifest.json") == R"({
+  "version": 1,
+  "meshes": [
+    {
+      "file": "voxel_1_2_3.ply",
+      "voxel": [
+        1,
+        2,
+        3
+      ],
+      "scans": [
+        "s1",
+        "s2"
+      ],
+      "bounds": {
+        "min": [
+          0.0,
+          -2.0,
+          1.0
+        ],
+        "max": [
+          1.0,
+          0.0,
+          3.0
+        ]
+      },
+      "vertices": 6,
+      "faces": 4
+    }
+  ]
+}
+)");
+}
+
+TEST_CASE("write_ply refuses {scan} in dir for a merged voxel, which belongs to no scan",
+          "[operators][write_ply]") {
+    TempDir dir("write_ply");
+    const auto info = makeMergedVoxel({1, 2, 3});
+    FakeContext ctx;
+    const std::string pattern = (dir / "{scan}").string();
+    WritePly op(plyParams(pattern));
+    try {
+        op.open(mergedStreamOf(info), ctx);
+        FAIL("open() accepted {scan} for a merged voxel");
+    } catch (const ParamError& e) {
+        CHECK(e.param() == "dir");
+        CHECK_THAT(e.what(), Catch::Contains("'" + pattern + "' contains {scan}, but stream "
+                                             "'voxel_1_2_3' is a merged voxel, which belongs to "
+                                             "no scan"));
+    }
+    CHECK(filesIn(dir.path()).empty());
+}

@@ -1,0 +1,38 @@
+# parthenon.yaml — the seed's whole pipeline (§3.2–3.6, §4.1–4.5): from range scans to one merged
+# mesh per big voxel, plus the welded union of all of them as one file.
+#
+#   read ─► smooth (filter ×5) ─► half (subsample 2) ─► register (transform) ─► frame (adjust_frame)
+#        ─► bin (bin_to_voxel) ─► merge (TSDF per voxel, all scans) ─┬► voxels (write_ply)
+#                                                                    └► stitch (one PLY)
+#
+#   rangeflow run graphs/parthenon.yaml --var scans='scans/*.pfm' --var out=merged/
+#
+# Output: ${out}/voxel_<x>_<y>_<z>.ply for every non-empty big voxel, ${out}/manifest.json
+# listing them (voxel, bounds, counts, scans used), and ${out}/merged.ply, their welded union.
+#
+# Merging waits until every scan has been binned (a voxel needs all scans), so the binned points
+# of all scans go to the work directory's spill files first: plan for about 20 bytes per point,
+# zstd-compressed, of free disk under --work.
+#
+# Seams: merge checks that bin_to_voxel's overlap covers what its cubes read (truncation +
+# 1.87 × resolution = 6.3 cm here); 0.1 m leaves room. Each voxel emits only the fine cells it
+# owns, so the voxel files hold each surface piece once and `stitch` only welds shared vertices.
+#
+# Frame and grid as in front.yaml: the synthetic temple (x -18..18, y -9..9, z 0..9.5 m) moved to
+# positive coordinates, 9 × 5 × 3 voxels of 4.2 m. To re-merge some voxels alone (the same bytes
+# as in the full run), pass --var voxels=voxel_4_2_0,voxel_5_2_0.
+variables: { voxels: all }
+settings: { memory: 1GiB }
+nodes:
+  - { id: read,     op: read_pfm,     params: { path: "${scans}" } }
+  - { id: smooth,   op: filter,       inputs: [read],     params: { threshold: 0.05, passes: 5 } }
+  - { id: half,     op: subsample,    inputs: [smooth],   params: { step: 2 } }
+  - { id: register, op: transform,    inputs: [half] }
+  - { id: frame,    op: adjust_frame, inputs: [register], params: { anchor: [-18.9, -10.5, -0.5] } }
+  - { id: bin,      op: bin_to_voxel, inputs: [frame],
+      params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.1 } }
+  - { id: merge,    op: merge,        inputs: [bin],
+      params: { resolution: 0.012, truncation: 0.04, min_weight: 1.0, weighting: range,
+                voxels: "${voxels}" } }
+  - { id: voxels,   op: write_ply,    inputs: [merge],    params: { dir: "${out}" } }
+  - { id: stitch,   op: stitch,       inputs: [merge],    params: { file: "${out}/merged.ply" } }

@@ -1,0 +1,81 @@
+/// @file
+/// @brief `merge`: the seed's volumetric integration (§2.4, §3.5, §4.4) per big voxel, on one
+/// global fine lattice, with seams and redundancy removal by construction (§3.6.1's zipper step
+/// is not needed).
+///
+/// Input: the points of every scan that fall in one big voxel (with bin_to_voxel's overlap),
+/// gathered by the engine into one stream per voxel, scan after scan in name order. Output: the
+/// voxel's mesh as mesh pieces, on a stream whose VoxelInfo names no scan (write_ply then writes
+/// voxel_<x>_<y>_<z>.ply) and lists the scans merged.
+///
+/// Method (VDBFusion-style, which suits panoramic scans: each point is integrated along its own
+/// line of sight from the scanner, no camera model):
+/// - Every point p seen from its scanner o updates the truncated signed distance of the lattice
+///   samples its line of sight passes within ±truncation of p (TsdfVolume), a running weighted
+///   average with weight 1 (`uniform`) or min(1, (reference_range / |p − o|)²) (`range`: the
+///   synthetic scanner's and real scanners' noise grows with range).
+/// - The voxel owns the fine cubes whose min corner lies in its half-open own box; it extracts
+///   only those (marching tetrahedra, IsoSurfaceExtractor), from samples of weight ≥ min_weight.
+/// - Exact seams: a sample's value depends only on the points near it and their order (scan name,
+///   then image order), and the overlap holds every point that can reach a sample the voxel's
+///   cubes read; so both neighbours compute the same bits at shared samples and the same vertex
+///   on a shared lattice edge. open() checks the overlap is wide enough.
+///
+/// Memory: process() only holds the input (an accounted, spillable hold buffer); close() merges
+/// with closeWorkingBytes() = block memory reserved. When the voxel's TSDF would outgrow it, the
+/// voxel is merged in z-slabs of cubes, each replaying the held input; sample values do not
+/// depend on the slab, and extraction runs in z order, so the bytes are the same for any split.
+#pragma once
+
+#include "engine/operator.h"
+#include "operators/common/voxel_shard.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace rf {
+
+/// The `merge` parameters, validated.
+struct MergeSettings {
+    double resolution = 0.012;      ///< fine lattice spacing (m); seed: 1.2 cm
+    double truncation = 0.04;       ///< TSDF band half-width (m), >= resolution
+    double minWeight = 1.0;         ///< samples with less total weight are not surface
+    bool rangeWeighting = true;     ///< `weighting: range` (else uniform)
+    double referenceRange = 10.0;   ///< m: range below which a point has weight 1
+    std::uint64_t blockMemory = 256ull << 20;  ///< most bytes one slab's TSDF may hold
+    std::vector<std::string> onlyVoxels;       ///< voxel names; empty with mergesAll
+};
+
+/// Overlap bin_to_voxel must give so that seams are exact: every point whose line of sight can
+/// reach a sample read by the voxel's own cubes (one lattice step beyond the own box) must be
+/// in the voxel's input: truncation + resolution · (1 + √3/2), plus a micrometre for rounding.
+double mergeOverlapNeeded(const MergeSettings& settings);
+
+class Merge final : public Operator {
+public:
+    static OperatorSpec spec();
+    /// @throw ParamError naming the parameter and its valid range.
+    explicit Merge(const Params& params);
+    ~Merge() override;
+
+    /// @throw RuntimeError if the stream is not a gathered voxel stream of bin_to_voxel shards,
+    /// or if its overlap is narrower than mergeOverlapNeeded (naming both figures).
+    StreamInfo open(const StreamInfo& in, Context& ctx) override;
+    std::size_t workingBytes(const Chunk& in) const override;
+    std::size_t closeWorkingBytes() const override;
+    void process(const Chunk& in, Emitter& out) override;
+    void close(Emitter& out) override;
+
+    const MergeSettings& settings() const { return mSettings; }
+
+private:
+    struct State;
+    MergeSettings mSettings;
+    bool mMergesAll = false;
+    std::unique_ptr<State> mState;
+};
+
+} // namespace rf
