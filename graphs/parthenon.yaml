@@ -32,7 +32,7 @@ nodes:
   - { id: bin,      op: bin_to_voxel, inputs: [frame],
       params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.1 } }
   - { id: merge,    op: merge,        inputs: [bin],
-      params: { resolution: 0.012, truncation: 0.04, min_weight: 1.0, weighting: range,
+      params: { resolution: 0.012, truncation: 0.04, min_weight: 1.0, weighting: range, distance: point_to_plane,
                 voxels: "${voxels}" } }
   - { id: voxels,   op: write_ply,    inputs: [merge],    params: { dir: "${out}" } }
   - { id: stitch,   op: stitch,       inputs: [merge],    params: { file: "${out}/merged.ply" } }

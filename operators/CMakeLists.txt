@@ -14,6 +14,7 @@ add_library(rangeflow_operators STATIC
     write_pfm.cpp
     write_ply.cpp
     common/aln_format.cpp
+    common/grid_normals.cpp
     common/iso_surface.cpp
     common/mesh_piece.cpp
     common/output_claims.cpp

@@ -88,6 +88,10 @@ OperatorSpec BinToVoxel::spec() {
                       "margin added on every side of a voxel; a return within it of a face also "
                       "goes to the neighbour (seed §3.4.1); must be < size / 2",
                       0.0),
+                param("normal_reach", ParamType::Double, kDefaultNormalReach, "m",
+                      "image neighbours farther than this from a point are a depth edge and do "
+                      "not shape its normal (normals weight and orient merge's distances)",
+                      1e-6),
             },
         .concurrency = Concurrency::Serial,
     };
@@ -101,6 +105,7 @@ BinToVoxel::BinToVoxel(const Params& params) {
         throw ParamError("size", "value " + formatParamValue(mGrid.sizeMeters) +
                                      " must be a finite number > 0");
     mGrid.overlapMeters = params.getDouble("overlap");
+    mNormalReach = params.getDouble("normal_reach");
     if (!(mGrid.overlapMeters >= 0 && mGrid.overlapMeters < mGrid.sizeMeters / 2))
         throw ParamError("overlap", "value " + formatParamValue(mGrid.overlapMeters) +
                                         " must be >= 0 and < size / 2 = " +
@@ -142,7 +147,7 @@ std::size_t BinToVoxel::workingBytes(const Chunk& in) const {
 void BinToVoxel::process(const Chunk& in, Emitter& out) {
     const auto& tile = in.as<ImageTile>();
     BinCounts counts;
-    auto pieces = binTile(tile, mGrid, &counts);
+    auto pieces = binTile(tile, mGrid, &counts, mNormalReach);
     for (auto& [key, points] : pieces) {
         VoxelState& state = mVoxels[key];
         if (!state.info) {
@@ -167,7 +172,8 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
 
 std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTile& tile,
                                                                   const VoxelGrid& grid,
-                                                                  BinCounts* counts) {
+                                                                  BinCounts* counts,
+                                                                  double normalReach) {
     const auto width = static_cast<std::size_t>(tile.width());
     VoxelKey keys[8];
     // Two passes, counting then filling, so each piece's vector is allocated once at its exact
@@ -203,9 +209,13 @@ std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTil
             const float* p = row + 3 * i;
             if (!isReturn(p)) continue;
             const int n = grid.voxelsContaining(p, keys);
+            if (n == 0) continue;
+            const auto normal = packNormal(gridNormal(tile, r, static_cast<std::int64_t>(i),
+                                                      normalReach));
             for (int k = 0; k < n; ++k)
-                slots.find(keys[k])->second->push_back(
-                    ShardPoint{static_cast<std::int32_t>(i), j, p[0], p[1], p[2]});
+                slots.find(keys[k])->second->push_back(ShardPoint{static_cast<std::int32_t>(i), j,
+                                                                  p[0], p[1], p[2], normal[0],
+                                                                  normal[1], normal[2], 0});
         }
     }
     return pieces;

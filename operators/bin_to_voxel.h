@@ -6,6 +6,7 @@
 #include "engine/operator.h"
 #include "operators/common/range_image.h"
 #include "operators/common/voxel_grid.h"
+#include "operators/common/grid_normals.h"
 #include "operators/common/voxel_shard.h"
 
 #include <cstdint>
@@ -51,7 +52,11 @@ public:
     /// An upper bound: every return of the own rows in 8 voxels, plus per-piece overheads.
     std::size_t workingBytes(const Chunk& in) const override;
 
-    /// Bins the tile's own rows (halo rows are ignored) and emits its pieces in VoxelKey order.
+    /// One halo row, for the normals of the tile's first and last rows.
+    int haloRows() const override { return 1; }
+
+    /// Bins the tile's own rows (halo rows only feed normals) and emits its pieces in VoxelKey
+    /// order.
     void process(const Chunk& in, Emitter& out) override;
 
     const VoxelGrid& grid() const { return mGrid; }
@@ -63,6 +68,7 @@ private:
     };
 
     VoxelGrid mGrid;
+    double mNormalReach = 0;
     std::map<VoxelKey, VoxelState> mVoxels;  ///< of the one stream this instance serves
 };
 
@@ -75,10 +81,13 @@ struct BinCounts {
 
 /// The kernel: for every voxel that holds at least one return of `tile`'s own rows, those
 /// points in row-major image order (global i, j), voxels in VoxelKey order. Each vector's
-/// capacity equals its size. @param counts if not null, receives the tile's counts.
+/// capacity equals its size. Each point carries its gridNormal() (with `normalReach`), from the
+/// tile's stored rows. @param counts if not null, receives the tile's counts.
 /// @throw std::invalid_argument if the grid breaks VoxelGrid's ranges.
 std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTile& tile,
                                                                   const VoxelGrid& grid,
-                                                                  BinCounts* counts = nullptr);
+                                                                  BinCounts* counts = nullptr,
+                                                                  double normalReach =
+                                                                      kDefaultNormalReach);
 
 } // namespace rf

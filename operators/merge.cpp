@@ -71,6 +71,7 @@ struct Merge::State {
     std::uint64_t points = 0;
     std::uint64_t slabs = 0;
     std::uint64_t overBudgetLayers = 0;
+    std::uint64_t withoutNormal = 0;
 };
 
 OperatorSpec Merge::spec() {
@@ -92,9 +93,14 @@ OperatorSpec Merge::spec() {
               "or nearer weighs 1)",
               0.0, 1e9),
         param("weighting", ParamType::String, std::string("range"), "",
-              "range: weight min(1, (reference_range / range)^2), as scanner noise grows with "
-              "range; uniform: every point weighs 1",
-              std::nullopt, std::nullopt, {"range", "uniform"}),
+              "angle_range: weight cos(viewing angle) x min(1, (reference_range / range)^2), as "
+              "noise grows with range and with grazing angles; range: only the range factor; "
+              "uniform: every point weighs 1",
+              std::nullopt, std::nullopt, {"angle_range", "range", "uniform"}),
+        param("distance", ParamType::String, std::string("point_to_plane"), "",
+              "point_to_plane: signed distance from a sample to the plane of a point and its "
+              "normal; projective: along the line of sight (VDBFusion)",
+              std::nullopt, std::nullopt, {"point_to_plane", "projective"}),
         param("reference_range", ParamType::Double, 10.0, "m",
               "range up to which a point has full weight (weighting: range)", 0.01, 1e6),
         param("block_memory", ParamType::Size, std::int64_t{256} << 20, "bytes",
@@ -116,7 +122,10 @@ Merge::Merge(const Params& params) : mState(std::make_unique<State>()) {
     mSettings.resolution = params.getDouble("resolution");
     mSettings.truncation = params.getDouble("truncation");
     mSettings.minWeight = params.getDouble("min_weight");
-    mSettings.rangeWeighting = params.getString("weighting") == "range";
+    const std::string& weighting = params.getString("weighting");
+    mSettings.rangeWeighting = weighting != "uniform";
+    mSettings.angleWeighting = weighting == "angle_range";
+    mSettings.pointToPlane = params.getString("distance") == "point_to_plane";
     mSettings.referenceRange = params.getDouble("reference_range");
     mSettings.blockMemory = params.getSize("block_memory");
     for (const std::string& item : params.getStringList("voxels")) {
@@ -211,21 +220,35 @@ std::size_t Merge::closeWorkingBytes() const {
 void Merge::process(const Chunk& in, Emitter& out) {
     (void)out;
     if (!mState->isSelected) return;
-    mState->points += in.as<VoxelShard>().ownPoints().size();
+    const auto points = in.as<VoxelShard>().ownPoints();
+    mState->points += points.size();
+    for (const ShardPoint& p : points)
+        if (p.nx == 0 && p.ny == 0 && p.nz == 0) ++mState->withoutNormal;
     mState->hold->push(in.payload);
 }
 
 namespace {
 
+// A point seen this close to edge-on still counts a little: the angle factor's floor.
+constexpr double kMinCosine = 0.05;
+
 void integrateShard(TsdfVolume& volume, const VoxelShard& shard, const MergeSettings& s) {
     const std::array<double, 3>& origin = shard.info().scan->scanner;
     for (const ShardPoint& p : shard.ownPoints()) {
+        if (p.nx == 0 && p.ny == 0 && p.nz == 0) continue;
+        std::array<double, 3> n{p.nx / 32767.0, p.ny / 32767.0, p.nz / 32767.0};
+        const double length = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        for (double& c : n) c /= length;
         const double dx = p.x - origin[0], dy = p.y - origin[1], dz = p.z - origin[2];
         const double range = std::sqrt(dx * dx + dy * dy + dz * dz);
+        if (!(range > 0)) continue;
         double weight = 1.0;
         if (s.rangeWeighting && range > s.referenceRange)
             weight = (s.referenceRange / range) * (s.referenceRange / range);
-        volume.integrate({p.x, p.y, p.z}, origin, static_cast<float>(weight));
+        if (s.angleWeighting)
+            weight *= std::max(kMinCosine, -(n[0] * dx + n[1] * dy + n[2] * dz) / range);
+        volume.integrate({p.x, p.y, p.z}, origin, static_cast<float>(weight),
+                         s.pointToPlane ? &n : nullptr);
     }
 }
 
@@ -302,6 +325,7 @@ void Merge::close(Emitter& out) {
     if (pending) send();
     out.count("input_points", st.points);
     out.count("slabs", st.slabs);
+    out.count("points_without_normal", st.withoutNormal);
     out.count("faces", extractor.faceCount());
     if (st.overBudgetLayers > 0) out.count("layers_over_block_memory", st.overBudgetLayers);
     st.hold.reset();

@@ -12,8 +12,16 @@
 /// line of sight from the scanner, no camera model):
 /// - Every point p seen from its scanner o updates the truncated signed distance of the lattice
 ///   samples its line of sight passes within ±truncation of p (TsdfVolume), a running weighted
-///   average with weight 1 (`uniform`) or min(1, (reference_range / |p − o|)²) (`range`: the
-///   synthetic scanner's and real scanners' noise grows with range).
+///   average. The distance is point to plane along p's normal (bin_to_voxel computes it on the
+///   whole image grid, so it is the same in every voxel), or projective along the line of sight
+///   (`distance: projective`, VDBFusion's choice; measured 4× noisier on the synthetic ground,
+///   because where the line of sight crosses a sample's cell adds up to resolution × tan(angle)).
+///   Weight: min(1, (reference_range / range)²) (`range`, the default), that times
+///   cos(angle between normal and line of sight) (`angle_range`, Curless–Levoy's), or 1
+///   (`uniform`). Measured on four synthetic scans at 2 cm (bench/RESULTS.md): the angle factor
+///   made the mesh slightly worse (mean error 0.85 vs 0.76 mm), since with point-to-plane
+///   distances grazing points are no longer the noisy ones. Points without a normal (no usable
+///   image neighbours: depth edges, isolated returns) are left out and counted.
 /// - The voxel owns the fine cubes whose min corner lies in its half-open own box; it extracts
 ///   only those (marching tetrahedra, IsoSurfaceExtractor), from samples of weight ≥ min_weight.
 /// - Exact seams: a sample's value depends only on the points near it and their order (scan name,
@@ -43,7 +51,9 @@ struct MergeSettings {
     double resolution = 0.012;      ///< fine lattice spacing (m); seed: 1.2 cm
     double truncation = 0.04;       ///< TSDF band half-width (m), >= resolution
     double minWeight = 1.0;         ///< samples with less total weight are not surface
-    bool rangeWeighting = true;     ///< `weighting: range` (else uniform)
+    bool rangeWeighting = true;     ///< `weighting` has a range factor
+    bool angleWeighting = false;    ///< `weighting` has a viewing-angle factor
+    bool pointToPlane = true;       ///< `distance: point_to_plane` (else projective)
     double referenceRange = 10.0;   ///< m: range below which a point has weight 1
     std::uint64_t blockMemory = 256ull << 20;  ///< most bytes one slab's TSDF may hold
     std::vector<std::string> onlyVoxels;       ///< voxel names; empty with mergesAll

@@ -38,6 +38,7 @@ add_executable(rangeflow_operators_tests
     operators/barrier_test.cpp
     operators/bin_to_voxel_test.cpp
     operators/filter_test.cpp
+    operators/grid_normals_test.cpp
     operators/iso_surface_test.cpp
     operators/merge_test.cpp
     operators/mesh_accuracy_test.cpp
@@ -69,6 +70,7 @@ add_executable(rangeflow_cli_tests
     cli/merge_graph_test.cpp
 )
 target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
+    rangeflow_mesh_accuracy
     Catch2::Catch2WithMain rangeflow_warnings)
 target_compile_definitions(rangeflow_cli_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

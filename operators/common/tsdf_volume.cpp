@@ -75,7 +75,7 @@ TsdfVolume::TsdfVolume(TsdfVolume&&) noexcept = default;
 TsdfVolume& TsdfVolume::operator=(TsdfVolume&&) noexcept = default;
 
 void TsdfVolume::integrate(const std::array<float, 3>& p, const std::array<double, 3>& origin,
-                           float weight)
+                           float weight, const std::array<double, 3>* normal)
 {
     if (!std::isfinite(weight) || !(weight > 0.0f)) {
         throw std::invalid_argument("tsdf: point weight " + std::to_string(weight) +
@@ -136,9 +136,13 @@ void TsdfVolume::integrate(const std::array<float, 3>& p, const std::array<doubl
         const LatticeIndex index{static_cast<std::int32_t>(cell[0]), static_cast<std::int32_t>(cell[1]),
                                  static_cast<std::int32_t>(cell[2])};
         if (mRegion.contains(index)) {
-            const double sdf = depth - ((static_cast<double>(index[0]) * r - origin[0]) * dir[0] +
-                                        (static_cast<double>(index[1]) * r - origin[1]) * dir[1] +
-                                        (static_cast<double>(index[2]) * r - origin[2]) * dir[2]);
+            const double sdf =
+                normal ? (static_cast<double>(index[0]) * r - point[0]) * (*normal)[0] +
+                             (static_cast<double>(index[1]) * r - point[1]) * (*normal)[1] +
+                             (static_cast<double>(index[2]) * r - point[2]) * (*normal)[2]
+                       : depth - ((static_cast<double>(index[0]) * r - origin[0]) * dir[0] +
+                                  (static_cast<double>(index[1]) * r - origin[1]) * dir[1] +
+                                  (static_cast<double>(index[2]) * r - origin[2]) * dir[2]);
             if (sdf >= truncationFloor) {
                 const openvdb::Coord coord(index[0], index[1], index[2]);
                 float oldWeight = 0.0f;

@@ -50,7 +50,10 @@ public:
     /// sample whose cell (the cube of side r centred on the sample) the segment
     /// [p − truncation·dir, p + truncation·dir] passes through (a cell the segment meets only on
     /// its boundary may or may not be visited, the same way every time); for each
-    /// visited sample c in `region`: sdf = depth − (c·r − origin)·dir; if sdf < −truncation
+    /// visited sample c in `region`: sdf = depth − (c·r − origin)·dir (projective: the distance
+    /// along the line of sight), or, when `normal` (unit, towards the scanner) is given,
+    /// sdf = (c·r − p)·normal (point to plane: no error from where in the cell the line of sight
+    /// passes, which grows as tan of the viewing angle); if sdf < −truncation
     /// skip; else, in float and in this order, tsdf = (tsdf·W + min(sdf, truncation)·w)/(W + w),
     /// W = W + w (an untouched sample starts at tsdf = 0, W = 0).
     /// The samples visited and the values computed depend only on (p, origin, w, settings),
@@ -58,7 +61,8 @@ public:
     /// Ignored: non-finite p or origin, p == origin, and points whose segment reaches beyond
     /// lattice index ±2^30.
     /// @throw std::invalid_argument if w is not finite and > 0.
-    void integrate(const std::array<float, 3>& p, const std::array<double, 3>& origin, float weight);
+    void integrate(const std::array<float, 3>& p, const std::array<double, 3>& origin, float weight,
+                   const std::array<double, 3>* normal = nullptr);
 
     /// Bytes both grids hold now (OpenVDB memUsage); walks the tree nodes, not the voxels, so
     /// it is cheap enough to call after every ~10k points.

@@ -16,7 +16,7 @@ namespace rf {
 namespace {
 
 // Points travel as raw bytes; this layout is the wire format.
-static_assert(sizeof(ShardPoint) == 20 && std::is_trivially_copyable_v<ShardPoint>);
+static_assert(sizeof(ShardPoint) == 28 && std::is_trivially_copyable_v<ShardPoint>);
 
 void writeBox(ByteWriter& w, const Box3& box) {
     for (double v : box.min) w.f64(v);

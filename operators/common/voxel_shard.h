@@ -47,10 +47,14 @@ struct VoxelInfo final : Payload {
     static std::shared_ptr<const VoxelInfo> decode(std::span<const std::byte> bytes);
 };
 
-/// A return pixel kept by a shard: its image position and coordinates.
+/// A return pixel kept by a shard: its image position, coordinates and surface normal.
 struct ShardPoint {
     std::int32_t i = 0, j = 0;  ///< column and row in the scan's image
     float x = 0, y = 0, z = 0;
+    /// Unit normal × 32767 (packNormal, grid_normals.h), towards the scanner, from the whole
+    /// image's grid; (0, 0, 0) = unknown (no usable neighbours).
+    std::int16_t nx = 0, ny = 0, nz = 0;
+    std::int16_t unused = 0;  ///< zero: keeps the wire bytes free of padding
 };
 
 /// The shard's points on image rows [firstRow, firstRow + rows), sorted by (j, i), plus optional

@@ -5,6 +5,7 @@
 /// determinism across threads and budgets, the shipped parthenon.yaml.
 #include "engine/cli/cli.h"
 #include "operators/common/ply_format.h"
+#include "tests/support/mesh_accuracy.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -49,22 +50,33 @@ std::string mergeGraph(int n, double size, const std::string& extraMergeParams =
       << "  - { id: bin, op: bin_to_voxel, inputs: [smooth], params: { origin: [" << kGridOrigin[0]
       << ", " << kGridOrigin[1] << ", " << kGridOrigin[2] << "], size: " << size << ", counts: ["
       << n << ", " << n << ", " << n << "], overlap: 0.25 } }\n"
-      << "  - { id: merge, op: merge, inputs: [bin], params: { resolution: 0.04, truncation: "
-         "0.12, min_weight: 1.0" << extraMergeParams << " } }\n"
+      << "  - { id: merge, op: merge, inputs: [bin], params: { resolution: 0.02, truncation: "
+         "0.06, min_weight: 1.0" << extraMergeParams << " } }\n"
       << "  - { id: voxels, op: write_ply, inputs: [merge], params: { dir: \"${out}\" } }\n"
       << "  - { id: stitch, op: stitch, inputs: [merge], params: { file: \"${out}/merged.ply\" } }\n";
     return g.str();
 }
 
-/// The four scans, made once for the whole test binary.
+/// The four scans (default noise: 0.5 cm at 0 m to 3 cm at 40 m), and the same scans without
+/// noise or dropouts, whose returns are samples of exactly the surfaces the scans saw. Made once
+/// for the whole test binary.
 struct Scans {
     TempDir dir{"rfmerge"};
     std::string glob;
+    std::vector<std::string> noiseless;
     Scans() {
         for (std::size_t k = 0; k < kScanners.size(); ++k) {
-            const std::string path = (dir / ("s" + std::to_string(k) + ".pfm")).string();
-            REQUIRE(runRangeflow({"synth", "--width", "3600", "--height", "640", "--scanner",
-                                  kScanners[k], "--seed", std::to_string(k + 1), "--out", path}) == 0);
+            const std::string name = std::to_string(k);
+            const std::string path = (dir / ("s" + name + ".pfm")).string();
+            const std::string truth = (dir / "truth" / ("t" + name + ".pfm")).string();
+            std::filesystem::create_directories(dir / "truth");
+            for (const auto& [out, noise] : {std::pair{path, std::string("0.005,0.03")},
+                                             std::pair{truth, std::string("0,0")}})
+                REQUIRE(runRangeflow({"synth", "--width", "3600", "--height", "640", "--scanner",
+                                      kScanners[k], "--seed", std::to_string(k + 1), "--noise",
+                                      noise, "--dropout", noise == "0,0" ? "0" : "0.003", "--out",
+                                      out}) == 0);
+            noiseless.push_back(truth);
         }
         glob = (dir / "s*.pfm").string();
     }
@@ -119,6 +131,35 @@ std::multiset<Triangle> voxelTriangles(const std::filesystem::path& dir) {
 }
 
 /// Whether v lies on a face between two voxels of the 3 × 3 × 3 grid of 2 m.
+/// Edge statistics of a welded mesh; boundary edges by their end positions (directed as in
+/// their face), so two meshes with different numbering compare.
+struct MeshEdges {
+    std::size_t degenerateFaces = 0, duplicateFaces = 0, nonManifold = 0, misoriented = 0;
+    std::set<std::pair<std::array<float, 3>, std::array<float, 3>>> boundary;
+};
+
+MeshEdges edgesOf(const PlyMesh& mesh) {
+    MeshEdges out;
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
+    std::set<std::array<std::uint32_t, 3>> seenFaces;
+    for (const auto& f : mesh.faces) {
+        if (f[0] == f[1] || f[1] == f[2] || f[0] == f[2]) ++out.degenerateFaces;
+        auto sorted = f;
+        std::sort(sorted.begin(), sorted.end());
+        if (!seenFaces.insert(sorted).second) ++out.duplicateFaces;
+        for (int e = 0; e < 3; ++e) directed[{f[e], f[(e + 1) % 3]}] += 1;
+    }
+    for (const auto& [edge, count] : directed) {
+        if (count > 1) ++out.misoriented;  // the same directed edge twice: flipped or worse
+        const auto reverse = directed.find({edge.second, edge.first});
+        const int opposite = reverse == directed.end() ? 0 : reverse->second;
+        if (count + opposite > 2) ++out.nonManifold;
+        if (opposite == 0)
+            out.boundary.insert({mesh.vertices[edge.first], mesh.vertices[edge.second]});
+    }
+    return out;
+}
+
 bool onInnerFace(const std::array<float, 3>& v) {
     for (int a = 0; a < 3; ++a)
         for (int k = 1; k < 3; ++k)
@@ -154,28 +195,22 @@ TEST_CASE("merge: the voxel meshes of a 3x3x3 grid are together exactly the mesh
     std::set<std::array<float, 3>> positions(welded.vertices.begin(), welded.vertices.end());
     CHECK(positions.size() == welded.vertices.size());
 
-    std::map<std::pair<std::uint32_t, std::uint32_t>, int> directed;
-    std::set<std::array<std::uint32_t, 3>> seenFaces;
-    for (const auto& f : welded.faces) {
-        CHECK((f[0] != f[1] && f[1] != f[2] && f[0] != f[2]));
-        auto sorted = f;
-        std::sort(sorted.begin(), sorted.end());
-        CHECK(seenFaces.insert(sorted).second);
-        for (int e = 0; e < 3; ++e) directed[{f[e], f[(e + 1) % 3]}] += 1;
-    }
-    std::size_t boundaryOnInnerFaces = 0, nonManifold = 0, misoriented = 0;
-    for (const auto& [edge, count] : directed) {
-        if (count > 1) ++misoriented;  // the same directed edge twice: flipped or non-manifold
-        const auto reverse = directed.find({edge.second, edge.first});
-        const int opposite = reverse == directed.end() ? 0 : reverse->second;
-        if (count + opposite > 2) ++nonManifold;
-        if (opposite == 0 && onInnerFace(welded.vertices[edge.first]) &&
-            onInnerFace(welded.vertices[edge.second]))
-            ++boundaryOnInnerFaces;
-    }
-    CHECK(nonManifold == 0);
-    CHECK(misoriented == 0);
-    CHECK(boundaryOnInnerFaces == 0);
+    const MeshEdges edges = edgesOf(welded);
+    CHECK(edges.degenerateFaces == 0);
+    CHECK(edges.duplicateFaces == 0);
+    CHECK(edges.nonManifold == 0);
+    CHECK(edges.misoriented == 0);
+    // A crack would be a boundary edge the one-voxel mesh does not have. The surfaces have holes
+    // where no scan saw them, and the 2 cm lattice puts the voxel faces on lattice planes, so
+    // some hole borders do run along inner faces; they must be the same in both.
+    const MeshEdges wholeEdges = edgesOf(readPly(one / "merged.ply"));
+    CHECK(wholeEdges.nonManifold == 0);
+    CHECK(edges.boundary == wholeEdges.boundary);
+    std::size_t onInner = 0;
+    for (const auto& [a, b] : edges.boundary)
+        if (onInnerFace(a) && onInnerFace(b)) ++onInner;
+    INFO("boundary edges: " << edges.boundary.size() << ", on inner voxel faces: " << onInner);
+    CHECK(edges.boundary.size() > 0);
 }
 
 TEST_CASE("merge: a voxel merged alone is byte-identical to the same voxel from the full run",
@@ -214,4 +249,82 @@ TEST_CASE("merge: identical bytes with 1 and 2 threads and with a budget that fo
     CHECK(smallSpilled > 0);
     INFO("slabs with 1 GiB: " << bigSlabs << ", with 24 MiB: " << smallSlabs);
     CHECK(smallSlabs > bigSlabs);  // some voxels were merged in several slabs
+}
+
+namespace {
+
+struct Quality {
+    VertexAccuracy accuracy;
+    Completeness completeness;
+};
+
+/// Accuracy of every vertex of the PLY files in `dir`, and completeness against all four
+/// noiseless scans' returns inside the grid's own boxes.
+Quality qualityOf(const std::filesystem::path& dir, const synth::Scene& scene) {
+    VertexAccuracyMeter meter(scene, Eigen::Vector3d::Zero());
+    TriangleGrid grid(0.01, 0, Eigen::Vector3d::Zero());
+    std::vector<std::filesystem::path> files;
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.path().extension() == ".ply" && e.path().filename() != "merged.ply")
+            files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    for (const auto& f : files) {
+        const PlyMesh mesh = readPly(f);
+        meter.addVertices(mesh.vertices);
+        grid.addMesh(mesh, f.string());
+    }
+    grid.finish();
+    ReferenceFilter filter;
+    filter.box = synth::Box{{kGridOrigin[0], kGridOrigin[1], kGridOrigin[2]},
+                            {kGridOrigin[0] + 4, kGridOrigin[1] + 4, kGridOrigin[2] + 4}};
+    CompletenessMeter completeness(grid, filter);
+    for (const auto& truth : scans().noiseless) completeness.addReferenceScan(truth);
+    return {meter.result(), completeness.result()};
+}
+
+} // namespace
+
+TEST_CASE("merge: the merged mesh is closer to the true surface than the best single filtered "
+          "scan's triangulation and more complete than any single scan",
+          "[cli][merge][accuracy]") {
+    TempDir dir("rfaccuracy");
+    const synth::Scene scene = synth::Scene::makeDefault();
+    const Quality merged = qualityOf(runMerge(dir.path(), "merged", mergeGraph(2, 2.0)), scene);
+
+    // Each scan alone, as the front half of the pipeline meshes it (seed table 4.2 thresholds
+    // at full resolution), on the same grid.
+    std::ostringstream single;
+    single << "nodes:\n"
+           << "  - { id: read, op: read_pfm, params: { path: \"${scans}\" } }\n"
+           << "  - { id: smooth, op: filter, inputs: [read], params: { threshold: 0.05, passes: 5 } }\n"
+           << "  - { id: bin, op: bin_to_voxel, inputs: [smooth], params: { origin: ["
+           << kGridOrigin[0] << ", " << kGridOrigin[1] << ", " << kGridOrigin[2]
+           << "], size: 2, counts: [2, 2, 2], overlap: 0 } }\n"
+           << "  - { id: mesh, op: triangulate, inputs: [bin], params: { max_edge: 0.03, "
+              "max_edge_ratio: 0.0002 } }\n"
+           << "  - { id: ply, op: write_ply, inputs: [mesh], params: { dir: \"${out}/{scan}\" } }\n";
+    const auto singles = runMerge(dir.path(), "single", single.str());
+    double bestMean = 1e9, bestRms = 1e9, bestCompleteness = 0;
+    for (std::size_t k = 0; k < kScanners.size(); ++k) {
+        const Quality q = qualityOf(singles / ("s" + std::to_string(k)), scene);
+        INFO("scan " << k << ": mean " << q.accuracy.meanM * 1e3 << " mm, rms "
+                     << q.accuracy.rmsM * 1e3 << " mm, completeness " << q.completeness.fraction);
+        CHECK(q.accuracy.vertices > 10000);
+        bestMean = std::min(bestMean, q.accuracy.meanM);
+        bestRms = std::min(bestRms, q.accuracy.rmsM);
+        bestCompleteness = std::max(bestCompleteness, q.completeness.fraction);
+    }
+    INFO("merged: mean " << merged.accuracy.meanM * 1e3 << " mm, rms " << merged.accuracy.rmsM * 1e3
+                         << " mm, p95 " << merged.accuracy.p95M * 1e3 << " mm, completeness "
+                         << merged.completeness.fraction << "; best single: mean " << bestMean * 1e3
+                         << " mm, rms " << bestRms * 1e3 << " mm, completeness "
+                         << bestCompleteness);
+    // Measured (bench/RESULTS.md): merged 0.76 mm mean, 1.37 mm RMS, 96 % complete; the best
+    // single scan 1.28 mm, 2.22 mm, 73 %. The margins leave room for noise, not for a regression.
+    CHECK(merged.completeness.referencePoints > 100000);
+    CHECK(merged.accuracy.meanM < 0.8 * bestMean);
+    CHECK(merged.accuracy.rmsM < 0.9 * bestRms);
+    CHECK(merged.accuracy.p95M < 0.004);
+    CHECK(merged.completeness.fraction > bestCompleteness + 0.1);
+    CHECK(merged.completeness.fraction > 0.9);
 }

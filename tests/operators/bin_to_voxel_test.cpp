@@ -134,6 +134,7 @@ Params binParams(std::vector<double> origin, double size, std::vector<double> co
     params.set("size", size);
     params.set("counts", std::move(counts));
     params.set("overlap", overlap);
+    params.set("normal_reach", kDefaultNormalReach);
     return params;
 }
 

@@ -4,6 +4,7 @@
 #include "operators/merge.h"
 
 #include "engine/errors.h"
+#include "operators/common/grid_normals.h"
 #include "operators/common/mesh_piece.h"
 #include "tests/support/operator_kit.h"
 
@@ -49,6 +50,7 @@ double planeZ(double x) { return 0.2137 + 0.5 * x; }
 std::vector<PayloadPtr> planeShards(const std::shared_ptr<VoxelInfo>& info) {
     std::vector<PayloadPtr> pieces;
     const int n = 160;
+    const auto normal = packNormal({-0.5 / std::sqrt(1.25), 0, 1 / std::sqrt(1.25)});
     std::uint64_t rank = 0;
     for (int band = 0; band < n; band += 20) {
         std::vector<ShardPoint> points;
@@ -56,7 +58,8 @@ std::vector<PayloadPtr> planeShards(const std::shared_ptr<VoxelInfo>& info) {
             for (int i = 0; i < n; ++i)
                 points.push_back({i, j, static_cast<float>(-0.3 + 0.01 * i),
                                   static_cast<float>(-0.3 + 0.01 * j),
-                                  static_cast<float>(planeZ(-0.3 + 0.01 * i))});
+                                  static_cast<float>(planeZ(-0.3 + 0.01 * i)), normal[0],
+                                  normal[1], normal[2], 0});
         const std::size_t count = points.size();
         pieces.push_back(std::make_shared<VoxelShard>(info, band, 20, rank, std::move(points), 0, 0));
         rank += count;
