@@ -7,8 +7,9 @@
 #
 #   rangeflow run graphs/parthenon.yaml --var scans='scans/*.pfm' --var out=merged/
 #
-# Output: ${out}/voxel_<x>_<y>_<z>.ply for every non-empty big voxel, ${out}/manifest.json
-# listing them (voxel, bounds, counts, scans used), and ${out}/merged.ply, their welded union.
+# Output: ${out}/voxels/voxel_<x>_<y>_<z>.ply for every non-empty big voxel, with
+# ${out}/voxels/manifest.json listing them (voxel, bounds, counts, scans used), and
+# ${out}/merged.ply, their welded union.
 #
 # Merging waits until every scan has been binned (a voxel needs all scans), so the binned points
 # of all scans go to the work directory's spill files first: plan for about 20 bytes per point,
@@ -34,5 +35,5 @@ nodes:
   - { id: merge,    op: merge,        inputs: [bin],
       params: { resolution: 0.012, truncation: 0.04, min_weight: 1.0, weighting: range, distance: point_to_plane,
                 voxels: "${voxels}" } }
-  - { id: voxels,   op: write_ply,    inputs: [merge],    params: { dir: "${out}" } }
+  - { id: voxels,   op: write_ply,    inputs: [merge],    params: { dir: "${out}/voxels" } }
   - { id: stitch,   op: stitch,       inputs: [merge],    params: { file: "${out}/merged.ply" } }

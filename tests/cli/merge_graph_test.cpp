@@ -328,3 +328,28 @@ TEST_CASE("merge: the merged mesh is closer to the true surface than the best si
     CHECK(merged.completeness.fraction > bestCompleteness + 0.1);
     CHECK(merged.completeness.fraction > 0.9);
 }
+
+TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files, their manifest and the welded "
+          "union, whose faces are the voxels' faces",
+          "[cli][merge][graphs]") {
+    TempDir dir("rfparthenon");
+    for (const std::string k : {"0", "1"})
+        REQUIRE(runRangeflow({"synth", "--width", "1800", "--height", "320", "--scanner",
+                              k == "0" ? "-20,-12,1.7" : "20,12,1.7", "--seed", k, "--out",
+                              (dir / ("p" + k + ".pfm")).string()}) == 0);
+    const auto out = dir / "out";
+    REQUIRE(runRangeflow({"run", std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/parthenon.yaml",
+                          "--var", "scans=" + (dir / "p*.pfm").string(), "--var",
+                          "out=" + out.string(), "--work", (dir / "w").string(), "-q"}) == 0);
+    const auto manifest = nlohmann::json::parse(readFileBytes(out / "voxels" / "manifest.json"));
+    // Scans this coarse (0.4 degrees after subsampling) touch all 8 corners of few 1.2 cm cubes:
+    // a smoke test of the graph, not of coverage (the [seams] and [accuracy] tests are).
+    REQUIRE(manifest["meshes"].size() >= 1);
+    std::uint64_t faces = 0;
+    for (const auto& m : manifest["meshes"]) {
+        CHECK(std::filesystem::exists(out / "voxels" / m["file"].get<std::string>()));
+        faces += m["faces"].get<std::uint64_t>();
+    }
+    CHECK(faces > 0);
+    CHECK(readPly(out / "merged.ply").faces.size() == faces);
+}
