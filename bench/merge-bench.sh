@@ -9,7 +9,8 @@
 # ../shared/tools/memcap --limit 1G. Scans are cached in $BENCH_DIR (default /tmp/rangeflow-bench),
 # ~660 MiB each; the run's spill files go to $BENCH_DIR/merge-work (about 1.5 GiB at full size).
 # Prints rangeflow's per-node table, memcap's peak RSS, and rangeflow-accuracy's figures for the
-# merged voxels against noiseless copies of the scans (every 16th reference point).
+# merged voxels against noiseless copies of the scans (every 16th reference point inside the
+# grid: the surrounding terrain is not merged).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -54,5 +55,5 @@ du -sh "$out" | sed 's/^/== output: /'
 if [ "$accuracy" = 1 ]; then
   # adjust_frame in parthenon.yaml subtracts the anchor (-18.9, -10.5, -0.5).
   "$build/bench/rangeflow-accuracy" --mesh-dir "$out/voxels" --reference "$dir"/truth/t*.pfm \
-      --translate 18.9,10.5,0.5 --stride 16
+      --translate 18.9,10.5,0.5 --stride 16 --box -18.9,-10.5,-0.5,18.9,10.5,12.1
 fi

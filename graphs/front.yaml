@@ -21,6 +21,9 @@
 # z 0..9.5 m; the anchor moves its min corner (with a margin) to the origin, so the grid of
 # 9 × 5 × 3 voxels of 4.2 m (the seed's voxel size) holds all of it with positive coordinates.
 # Points outside the grid (the surrounding terrain) are counted and dropped.
+# For a grid from the data's extent instead (the seed's dynamic grid), run graphs/extent.yaml
+# first and pass --var grid=grid.json; the default, empty, keeps the static grid above.
+variables: { grid: "" }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,     params: { path: "${scans}" } }
@@ -29,6 +32,6 @@ nodes:
   - { id: register, op: transform,    inputs: [half] }
   - { id: frame,    op: adjust_frame, inputs: [register], params: { anchor: [-18.9, -10.5, -0.5] } }
   - { id: bin,      op: bin_to_voxel, inputs: [frame],
-      params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.05 } }
+      params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.05, grid_file: "${grid}" } }
   - { id: mesh,     op: triangulate,  inputs: [bin],      params: { max_edge: 0.06, max_edge_ratio: 0.0004 } }
   - { id: ply,      op: write_ply,    inputs: [mesh],     params: { dir: "${out}" } }

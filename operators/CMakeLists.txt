@@ -4,6 +4,7 @@ add_library(rangeflow_operators STATIC
     barrier.cpp
     bin_to_voxel.cpp
     filter.cpp
+    measure_extent.cpp
     merge.cpp
     read_pfm.cpp
     read_ptx.cpp

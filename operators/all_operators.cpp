@@ -9,6 +9,7 @@
 #include "operators/common/range_image.h"
 #include "operators/common/voxel_shard.h"
 #include "operators/filter.h"
+#include "operators/measure_extent.h"
 #include "operators/merge.h"
 #include "operators/read_pfm.h"
 #include "operators/read_ptx.h"
@@ -41,6 +42,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<Triangulate>();
     registry.add<WritePly>();
     registry.add<Merge>();
+    registry.add<MeasureExtent>();
     registry.add<Stitch>();
 }
 

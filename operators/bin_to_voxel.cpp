@@ -5,7 +5,10 @@
 
 #include "engine/errors.h"
 
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
+#include <fstream>
 #include <array>
 #include <cmath>
 #include <optional>
@@ -65,6 +68,46 @@ std::array<std::int32_t, 3> readCounts(const Params& params) {
     return counts;
 }
 
+/// measure_extent's output: origin, size, counts.
+void readGridFile(const std::string& path, VoxelGrid& grid) {
+    std::ifstream in(path);
+    if (!in)
+        throw ParamError("grid_file", "cannot open '" + path + "'; run the first pass " +
+                                          "(measure_extent, e.g. graphs/extent.yaml) to make it");
+    auto fail = [&](const std::string& what) {
+        throw ParamError("grid_file", "'" + path + "': " + what +
+                                          "; expected measure_extent's {\"origin\": [x, y, z], "
+                                          "\"size\": s, \"counts\": [nx, ny, nz], ...}");
+    };
+    nlohmann::json doc;
+    try {
+        doc = nlohmann::json::parse(in);
+    } catch (const nlohmann::json::parse_error& e) {
+        fail(std::string("not JSON (") + e.what() + ")");
+    }
+    const auto triple = [&](const char* key) {
+        if (!doc.contains(key) || !doc[key].is_array() || doc[key].size() != 3)
+            fail(std::string("no '") + key + "' list of 3 numbers");
+        std::array<double, 3> v{};
+        for (std::size_t a = 0; a < 3; ++a) {
+            if (!doc[key][a].is_number()) fail(std::string("'") + key + "' holds a non-number");
+            v[a] = doc[key][a].get<double>();
+        }
+        return v;
+    };
+    grid.origin = triple("origin");
+    const auto counts = triple("counts");
+    for (std::size_t a = 0; a < 3; ++a) {
+        if (!(counts[a] >= 1 && counts[a] <= BinToVoxel::kMaxCount) || counts[a] != std::floor(counts[a]))
+            fail("counts must be whole numbers 1.." + std::to_string(BinToVoxel::kMaxCount));
+        grid.counts[a] = static_cast<std::int32_t>(counts[a]);
+    }
+    if (counts[0] * counts[1] * counts[2] > double(BinToVoxel::kMaxVoxels))
+        fail("more than " + std::to_string(BinToVoxel::kMaxVoxels) + " voxels");
+    if (!doc.contains("size") || !doc["size"].is_number()) fail("no 'size' number");
+    grid.sizeMeters = doc["size"].get<double>();
+}
+
 } // namespace
 
 OperatorSpec BinToVoxel::spec() {
@@ -88,6 +131,10 @@ OperatorSpec BinToVoxel::spec() {
                       "margin added on every side of a voxel; a return within it of a face also "
                       "goes to the neighbour (seed §3.4.1); must be < size / 2",
                       0.0),
+                param("grid_file", ParamType::String, std::string(), "",
+                      "a grid file from measure_extent (the dynamic grid's first pass): its "
+                      "origin, size and counts replace those given here; empty = none",
+                      std::nullopt),
                 param("normal_reach", ParamType::Double, kDefaultNormalReach, "m",
                       "image neighbours farther than this from a point are a depth edge and do "
                       "not shape its normal (normals weight and orient merge's distances)",
@@ -101,6 +148,8 @@ BinToVoxel::BinToVoxel(const Params& params) {
     mGrid.origin = readOrigin(params);
     mGrid.counts = readCounts(params);
     mGrid.sizeMeters = params.getDouble("size");
+    if (params.has("grid_file") && !params.getString("grid_file").empty())
+        readGridFile(params.getString("grid_file"), mGrid);
     if (!(mGrid.sizeMeters > 0) || !std::isfinite(mGrid.sizeMeters))
         throw ParamError("size", "value " + formatParamValue(mGrid.sizeMeters) +
                                      " must be a finite number > 0");

@@ -5,6 +5,7 @@
 
 #include "engine/errors.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -110,6 +111,31 @@ double checkedSetting(const Params& params, const char* name) {
 
 } // namespace
 
+namespace {
+
+/// The packed normal over 32767, renormalized; (0, 0, 0) when unknown.
+Vec3 unpackedNormal(const ShardPoint& p) {
+    const Vec3 n = {p.nx / 32767.0, p.ny / 32767.0, p.nz / 32767.0};
+    const double length = std::sqrt(dot(n, n));
+    if (length == 0) return {0, 0, 0};
+    return {n[0] / length, n[1] / length, n[2] / length};
+}
+
+} // namespace
+
+std::array<float, 3> vertexNormal(const ShardPoint& p) {
+    const Vec3 n = unpackedNormal(p);
+    return {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])};
+}
+
+float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner) {
+    const Vec3 n = unpackedNormal(p);
+    const Vec3 view = minus(scanner, position(p));
+    const double range = std::sqrt(dot(view, view));
+    if (range == 0) return 0;  // also covers an unknown normal, whose dot product is 0 anyway
+    return static_cast<float>(std::clamp(dot(n, view) / range, 0.0, 1.0));
+}
+
 bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
               const std::array<double, 3>& scanner, const TriangulateSettings& settings) {
     const Vec3 ab = minus(a, b), as = minus(a, scanner), bs = minus(b, scanner);
@@ -143,9 +169,17 @@ std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
                                     " does not fit in a 32-bit face index");
 
     const std::span<const ShardPoint> own = shard.ownPoints();
-    std::vector<std::array<float, 3>> vertices;
+    const std::array<double, 3>& scanner = shard.info().scan->scanner;
+    std::vector<std::array<float, 3>> vertices, normals;
+    std::vector<float> confidence;
     vertices.reserve(own.size());
-    for (const ShardPoint& p : own) vertices.push_back({p.x, p.y, p.z});
+    normals.reserve(own.size());
+    confidence.reserve(own.size());
+    for (const ShardPoint& p : own) {
+        vertices.push_back({p.x, p.y, p.z});
+        normals.push_back(vertexNormal(p));
+        confidence.push_back(vertexConfidence(p, scanner));
+    }
 
     std::vector<std::array<std::uint32_t, 3>> faces;
     faces.reserve(2 * own.size());
@@ -169,7 +203,9 @@ std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
         }
     }
     return std::make_shared<const MeshPiece>(shard.infoPtr(), shard.firstRank(),
-                                             std::move(vertices), std::move(faces));
+                                             std::move(vertices), std::move(faces),
+                                             std::vector<SeamVertex>{}, std::move(normals),
+                                             std::move(confidence));
 }
 
 OperatorSpec Triangulate::spec() {
@@ -223,7 +259,7 @@ StreamInfo Triangulate::open(const StreamInfo& in, Context& ctx) {
 std::size_t Triangulate::workingBytes(const Chunk& in) const {
     const auto& shard = in.as<VoxelShard>();
     const std::size_t own = shard.ownPoints().size();
-    return sizeof(MeshPiece) + own * sizeof(std::array<float, 3>) +
+    return sizeof(MeshPiece) + own * (2 * sizeof(std::array<float, 3>) + sizeof(float)) +
            2 * own * sizeof(std::array<std::uint32_t, 3>) +
            (static_cast<std::size_t>(shard.rowCount()) + 2) * sizeof(std::size_t);
 }

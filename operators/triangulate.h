@@ -43,9 +43,20 @@ bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
 /// the three present corners in the cycle p1 → p2 → p4 → p3 otherwise (before the flip); they
 /// name vertices by shard-wide rank.
 /// @return a piece with info = the shard's VoxelInfo, firstVertex = firstRank(), the own points'
-/// coordinates in order, and the faces; pieces of one shard tiled with a halo of at least one row
+/// coordinates in order, the faces, and per own point (see vertexNormal, vertexConfidence) its
+/// normal and confidence; pieces of one shard tiled with a halo of at least one row
 /// below concatenate to exactly the mesh of the whole shard triangulated at once.
 /// @throw std::invalid_argument if a face rank does not fit in 32 bits.
+/// A vertex's normal: the point's packed normal (nx, ny, nz) / 32767, renormalized to unit length
+/// in double, then rounded to float; (0, 0, 0) (unknown) stays (0, 0, 0).
+std::array<float, 3> vertexNormal(const ShardPoint& p);
+
+/// A vertex's confidence, the usual per-vertex quality of range scanning (PlyMC weighs samples by
+/// it): the cosine of the viewing angle, n · (s − p) / |s − p| with n = vertexNormal(p) (in
+/// double) and s the scanner position, clamped to [0, 1]. 0 when the normal is unknown or the
+/// point is at the scanner.
+float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner);
+
 std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
                                                   const TriangulateSettings& settings);
 
@@ -65,8 +76,8 @@ public:
     int haloRows() const override { return 1; }
 
     /// The emitted piece at its largest (a quad gives at most as many triangles as it has top
-    /// corners, and each pixel is a top corner of two quads: <= 2 faces per own point) plus the
-    /// row index.
+    /// corners, and each pixel is a top corner of two quads: <= 2 faces per own point; a normal
+    /// and a confidence per own point) plus the row index.
     std::size_t workingBytes(const Chunk& in) const override;
 
     /// Emits one MeshPiece per shard piece (also when it has no points, so every piece is

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <map>
 #include <mutex>
+#include <span>
 #include <stdexcept>
 
 namespace rf {
@@ -66,12 +67,34 @@ OperatorSpec WritePly::spec() {
     ascii.type = ParamType::Bool;
     ascii.defaultValue = false;
     ascii.doc = "write ASCII PLY (for debugging) instead of binary little-endian";
+    ParamSpec normals{
+        .name = "normals",
+        .type = ParamType::Bool,
+        .defaultValue = false,
+        .unit = "",
+        .doc = "also write each vertex's unit normal (float nx, ny, nz) from the shard's grid "
+               "normals; needs pieces that carry them (triangulate's, not merge's)",
+        .min = std::nullopt,
+        .max = std::nullopt,
+        .choices = {},
+    };
+    ParamSpec confidence{
+        .name = "confidence",
+        .type = ParamType::Bool,
+        .defaultValue = false,
+        .unit = "",
+        .doc = "also write each vertex's confidence (float confidence, the cosine of its viewing "
+               "angle, in [0, 1]); needs pieces that carry it (triangulate's, not merge's)",
+        .min = std::nullopt,
+        .max = std::nullopt,
+        .choices = {},
+    };
     OperatorSpec spec;
     spec.op = "write_ply";
     spec.summary = "write each (scan, voxel) or merged voxel mesh as a PLY file, atomically, "
                    "listed in the folder's manifest.json";
     spec.inputs = {{"mesh", kMeshPieceKind}};
-    spec.params = {dir, ascii};
+    spec.params = {dir, ascii, normals, confidence};
     // Serial: pieces append to one file in order, and the vertex count check needs that order.
     spec.concurrency = Concurrency::Serial;
     return spec;
@@ -79,7 +102,8 @@ OperatorSpec WritePly::spec() {
 
 WritePly::WritePly(const Params& params)
     : mDirPattern(params.getString("dir")),
-      mEncoding(params.getBool("ascii") ? PlyEncoding::Ascii : PlyEncoding::BinaryLittleEndian) {
+      mEncoding(params.getBool("ascii") ? PlyEncoding::Ascii : PlyEncoding::BinaryLittleEndian),
+      mExtras{.normals = params.getBool("normals"), .confidence = params.getBool("confidence")} {
     if (mDirPattern.empty())
         throw ParamError("dir", "must name an output folder, e.g. \"out/meshes\"");
 }
@@ -120,7 +144,7 @@ StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
                                  ? "each voxel must be merged once; give each merge its own dir"
                                  : "to write several scans with one name, give each its own dir, "
                                    "e.g. \"out/{scan}\"");
-    mWriter = std::make_unique<PlyWriter>(mPath, mEncoding);
+    mWriter = std::make_unique<PlyWriter>(mPath, mEncoding, mExtras);
     return in;
 }
 
@@ -135,12 +159,27 @@ void WritePly::process(const Chunk& in, Emitter& out) {
                                std::to_string(mWriter->vertexCount()) +
                                " vertices were written; pieces must arrive in order, each "
                                "continuing the ranks of the one before");
+    const auto refuseMissing = [&](const char* what, const char* param) {
+        throw RuntimeError(mPath.string() + ": piece " + std::to_string(in.seq) + " carries no " +
+                           what + ", but write_ply was given " + param +
+                           ": true; this input carries no " + what +
+                           " (triangulate's pieces do, merge's do not): set " + param +
+                           ": false for it");
+    };
+    if (mExtras.normals && piece.normals().size() != piece.vertices().size())
+        refuseMissing("normals", "normals");
+    if (mExtras.confidence && piece.confidence().size() != piece.vertices().size())
+        refuseMissing("confidence", "confidence");
     for (const auto& v : piece.vertices())
         for (std::size_t a = 0; a < 3; ++a) {
             mMin[a] = std::min(mMin[a], v[a]);
             mMax[a] = std::max(mMax[a], v[a]);
         }
-    mWriter->addVertices(piece.vertices());
+    mWriter->addVertices(piece.vertices(),
+                         mExtras.normals ? std::span(piece.normals())
+                                         : std::span<const std::array<float, 3>>(),
+                         mExtras.confidence ? std::span(piece.confidence())
+                                            : std::span<const float>());
     mWriter->addFaces(piece.faces());
 }
 

@@ -21,7 +21,9 @@ namespace rf {
 
 /// Writes one (scan, voxel) sub-stream of mesh pieces, or one merged voxel's stream (merge's
 /// output, VoxelInfo::isMerged()), to one PLY file (binary little-endian, or
-/// ASCII with `ascii: true`), published atomically at close. Pieces must arrive in order, each
+/// ASCII with `ascii: true`), published atomically at close. With `normals: true` and/or
+/// `confidence: true` every vertex also gets float nx, ny, nz and/or confidence (ply_format.h);
+/// every piece of the stream must then carry them (triangulate's do; merge's carry none yet). Pieces must arrive in order, each
 /// one's vertices being the next shard-wide ranks, so face ranks are the file's vertex indices
 /// as they are. Serial: one writer per file.
 ///
@@ -51,9 +53,11 @@ public:
     /// created; ParamError if another stream is writing the same file, or if `dir` holds `{scan}`
     /// and the stream is a merged voxel (it belongs to no scan).
     StreamInfo open(const StreamInfo& in, Context& ctx) override;
-    /// Appends the piece's vertices and faces. @throw std::logic_error if the piece's first vertex
-    /// is not the number of vertices written so far (pieces out of order or missing);
-    /// RuntimeError on an I/O error.
+    /// Appends the piece's vertices (with the normals and confidence asked for) and faces.
+    /// @throw std::logic_error if the piece's first vertex is not the number of vertices written
+    /// so far (pieces out of order or missing); RuntimeError naming the file and the piece if
+    /// normals or confidence are asked for but the piece carries none (nothing is published), or
+    /// on an I/O error.
     void process(const Chunk& in, Emitter& out) override;
     /// Publishes the PLY, then rewrites the manifest. @throw RuntimeError if a face names a vertex
     /// that never arrived (nothing is published then) or on an I/O error.
@@ -68,6 +72,7 @@ private:
     static constexpr float kInf = std::numeric_limits<float>::infinity();
     std::string mDirPattern;
     PlyEncoding mEncoding;
+    PlyVertexExtras mExtras;
     std::filesystem::path mDir, mPath;
     std::filesystem::path mClaim;  ///< registry key; empty until claimed
     std::shared_ptr<const VoxelInfo> mInfo;

@@ -12,10 +12,25 @@ namespace rf {
 MeshPiece::MeshPiece(std::shared_ptr<const VoxelInfo> info, std::uint64_t firstVertex,
                      std::vector<std::array<float, 3>> vertices,
                      std::vector<std::array<std::uint32_t, 3>> faces,
-                     std::vector<SeamVertex> seams)
+                     std::vector<SeamVertex> seams,
+                     std::vector<std::array<float, 3>> normals, std::vector<float> confidence)
     : mInfo(std::move(info)), mFirstVertex(firstVertex), mVertices(std::move(vertices)),
-      mFaces(std::move(faces)), mSeams(std::move(seams)) {
+      mFaces(std::move(faces)), mSeams(std::move(seams)), mNormals(std::move(normals)),
+      mConfidence(std::move(confidence)) {
     if (!mInfo) throw std::invalid_argument("MeshPiece: no VoxelInfo");
+    const auto checkPerVertex = [&](std::size_t count, const char* what) {
+        if (count != 0 && count != mVertices.size())
+            throw std::invalid_argument("MeshPiece: " + std::to_string(count) + " " + what +
+                                        " for " + std::to_string(mVertices.size()) +
+                                        " vertices; give none or one per vertex");
+    };
+    checkPerVertex(mNormals.size(), "normals");
+    checkPerVertex(mConfidence.size(), "confidence values");
+    for (std::size_t v = 0; v < mConfidence.size(); ++v)
+        if (!(mConfidence[v] >= 0.0f && mConfidence[v] <= 1.0f))
+            throw std::invalid_argument("MeshPiece: confidence " + std::to_string(mConfidence[v]) +
+                                        " of vertex " + std::to_string(v) +
+                                        " is outside [0, 1]");
     // Faces may name halo vertices held by the neighbouring pieces, so ranks outside this piece's
     // vertices are legal; only a repeated index is certainly wrong.
     for (std::size_t f = 0; f < mFaces.size(); ++f) {
@@ -60,6 +75,10 @@ void MeshPiece::serialize(std::vector<std::byte>& out) const {
         w.u32(seam.vertex);
         w.u64(seam.key);
     }
+    w.u64(mNormals.size());
+    w.raw(mNormals.data(), mNormals.size() * sizeof(mNormals[0]));
+    w.u64(mConfidence.size());
+    w.raw(mConfidence.data(), mConfidence.size() * sizeof(float));
 }
 
 namespace {
@@ -106,12 +125,18 @@ PayloadPtr MeshPiece::decode(std::span<const std::byte> bytes) {
         seam.vertex = r.u32();
         seam.key = r.u64();
     }
+    std::vector<std::array<float, 3>> normals(
+        readItemCount(r, sizeof(std::array<float, 3>), "normals"));
+    readInto(r, normals);
+    std::vector<float> confidence(readItemCount(r, sizeof(float), "confidence values"));
+    readInto(r, confidence);
     if (r.remaining() != 0)
         throw RuntimeError("malformed mesh_piece payload: " + std::to_string(r.remaining()) +
                            " trailing bytes");
     try {
         return std::make_shared<MeshPiece>(std::move(info), firstVertex, std::move(vertices),
-                                           std::move(faces), std::move(seams));
+                                           std::move(faces), std::move(seams),
+                                           std::move(normals), std::move(confidence));
     } catch (const std::invalid_argument& e) {
         throw RuntimeError(std::string("malformed mesh_piece payload: ") + e.what());
     }

@@ -93,6 +93,10 @@ struct PlyHeader {
     std::uint64_t vertices = 0, faces = 0;
     std::size_t vertexProperties = 0;      ///< float properties per vertex
     std::array<std::size_t, 3> xyzIndex{};  ///< which of them are x, y, z
+    bool hasNormals = false;                ///< nx, ny and nz are all declared
+    std::array<std::size_t, 3> normalIndex{};
+    bool hasConfidence = false;
+    std::size_t confidenceIndex = 0;
     std::uint64_t dataOffset = 0;
 };
 
@@ -195,11 +199,37 @@ PlyHeader parseHeader(LineCursor& cursor) {
                                  "'; valid: float x, y and z");
         header.xyzIndex[a] = static_cast<std::size_t>(it - vertexNames.begin());
     }
+    const auto indexOf = [&](std::string_view name) {
+        return static_cast<std::size_t>(std::find(vertexNames.begin(), vertexNames.end(), name) -
+                                        vertexNames.begin());
+    };
+    header.normalIndex = {indexOf("nx"), indexOf("ny"), indexOf("nz")};
+    header.hasNormals = std::all_of(header.normalIndex.begin(), header.normalIndex.end(),
+                                    [&](std::size_t k) { return k < vertexNames.size(); });
+    header.confidenceIndex = indexOf("confidence");
+    header.hasConfidence = header.confidenceIndex < vertexNames.size();
     if (element == Element::Face && !hasFaceList)
         cursor.fail(end, "element face has no 'property list uchar int vertex_indices'");
     header.vertexProperties = vertexNames.size();
     header.dataOffset = end;
     return header;
+}
+
+/// Sizes the mesh's vertex arrays for the properties the header declares.
+void resizeVertices(const PlyHeader& header, PlyMesh& mesh) {
+    mesh.vertices.resize(header.vertices);
+    if (header.hasNormals) mesh.normals.resize(header.vertices);
+    if (header.hasConfidence) mesh.confidence.resize(header.vertices);
+}
+
+/// Stores vertex v from its property values, `values[k]` being the k-th declared property.
+template <class Value> void storeVertex(const PlyHeader& header, std::uint64_t v, Value values,
+                                        PlyMesh& mesh) {
+    for (std::size_t a = 0; a < 3; ++a) {
+        mesh.vertices[v][a] = values(header.xyzIndex[a]);
+        if (header.hasNormals) mesh.normals[v][a] = values(header.normalIndex[a]);
+    }
+    if (header.hasConfidence) mesh.confidence[v] = values(header.confidenceIndex);
 }
 
 void checkIndex(LineCursor& cursor, std::uint64_t offset, std::int64_t index, std::uint64_t face,
@@ -227,11 +257,14 @@ void readBinaryData(LineCursor& cursor, std::string_view bytes, const PlyHeader&
                         (bytes.size() < expected ? "; the file is truncated"
                                                  : "; trailing data after the last face"));
 
-    mesh.vertices.resize(header.vertices);
+    resizeVertices(header, mesh);
     std::uint64_t at = header.dataOffset;
-    for (auto& vertex : mesh.vertices) {
-        for (std::size_t a = 0; a < 3; ++a)
-            std::memcpy(&vertex[a], bytes.data() + at + 4 * header.xyzIndex[a], 4);
+    for (std::uint64_t v = 0; v < header.vertices; ++v) {
+        storeVertex(header, v, [&](std::size_t k) {
+            float value = 0;
+            std::memcpy(&value, bytes.data() + at + 4 * k, 4);
+            return value;
+        }, mesh);
         at += vertexBytes;
     }
     mesh.faces.resize(header.faces);
@@ -261,7 +294,8 @@ T parseNumber(LineCursor& cursor, const Line& line, std::string_view token, cons
 }
 
 void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
-    mesh.vertices.resize(header.vertices);
+    resizeVertices(header, mesh);
+    std::vector<float> values(header.vertexProperties);
     for (std::uint64_t v = 0; v < header.vertices; ++v) {
         const Line line = cursor.next("vertex " + std::to_string(v) + " of " +
                                       std::to_string(header.vertices));
@@ -271,10 +305,9 @@ void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
                                          std::to_string(tokens.size()) + " values; expected " +
                                          std::to_string(header.vertexProperties) +
                                          " on one line");
-        for (std::size_t a = 0; a < 3; ++a)
-            mesh.vertices[v][a] =
-                parseNumber<float>(cursor, line, tokens[header.xyzIndex[a]], "float");
-        for (const auto token : tokens) parseNumber<float>(cursor, line, token, "float");
+        for (std::size_t k = 0; k < tokens.size(); ++k)
+            values[k] = parseNumber<float>(cursor, line, tokens[k], "float");
+        storeVertex(header, v, [&](std::size_t k) { return values[k]; }, mesh);
     }
     mesh.faces.resize(header.faces);
     for (std::uint64_t f = 0; f < header.faces; ++f) {
@@ -295,15 +328,18 @@ void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
 
 } // namespace
 
-std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces) {
+std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces,
+                          PlyVertexExtras extras) {
     return "ply\nformat " + std::string(formatName(encoding)) +
            " 1.0\ncomment rangeflow\nelement vertex " + std::to_string(vertices) +
-           "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+           "\nproperty float x\nproperty float y\nproperty float z\n" +
+           (extras.normals ? "property float nx\nproperty float ny\nproperty float nz\n" : "") +
+           (extras.confidence ? "property float confidence\n" : "") + "element face " +
            std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n";
 }
 
-PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding)
-    : mPath(std::move(path)), mEncoding(encoding) {
+PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertexExtras extras)
+    : mPath(std::move(path)), mEncoding(encoding), mExtras(extras) {
     if (!mPath.has_filename())
         throw RuntimeError(mPath.string() + ": cannot write a PLY file here: the path names no file");
     const std::filesystem::path dir = mPath.has_parent_path() ? mPath.parent_path() : ".";
@@ -349,27 +385,52 @@ void PlyWriter::append(Part& part, const void* data, std::size_t size) {
                            std::strerror(errno));
 }
 
-void PlyWriter::addVertices(std::span<const std::array<float, 3>> vertices) {
+void PlyWriter::addVertices(std::span<const std::array<float, 3>> vertices,
+                            std::span<const std::array<float, 3>> normals,
+                            std::span<const float> confidence) {
+    const auto checkSize = [&](std::size_t given, bool wanted, const char* what) {
+        const std::size_t expected = wanted ? vertices.size() : 0;
+        if (given != expected)
+            throw std::invalid_argument(mPath.string() + ": " + std::to_string(given) + " " +
+                                        what + " for " + std::to_string(vertices.size()) +
+                                        " vertices; this file takes " +
+                                        std::to_string(expected));
+    };
+    checkSize(normals.size(), mExtras.normals, "normals");
+    checkSize(confidence.size(), mExtras.confidence, "confidence values");
     if (vertices.size() > kPlyMaxElements - mVertices)
         throw RuntimeError(mPath.string() + ": more than " + std::to_string(kPlyMaxElements) +
                            " vertices; a PLY face index (int) cannot name them");
-    if (mEncoding == PlyEncoding::BinaryLittleEndian) {
+    if (mEncoding == PlyEncoding::BinaryLittleEndian && !mExtras.normals && !mExtras.confidence) {
         append(mVertexPart, vertices.data(), vertices.size_bytes());
-    } else {
-        std::string text;
-        char line[64];
-        for (const auto& v : vertices) {
-            const int n = std::snprintf(line, sizeof line, "%.9g %.9g %.9g\n",
-                                        static_cast<double>(v[0]), static_cast<double>(v[1]),
-                                        static_cast<double>(v[2]));
-            text.append(line, static_cast<std::size_t>(n));
-            if (text.size() >= kBatchBytes) {
-                append(mVertexPart, text.data(), text.size());
-                text.clear();
+        mVertices += vertices.size();
+        return;
+    }
+    // One record per vertex in the header's property order: the parallel arrays interleave.
+    std::string batch;
+    std::array<float, 7> record{};
+    for (std::size_t v = 0; v < vertices.size(); ++v) {
+        std::size_t n = 0;
+        for (const float value : vertices[v]) record[n++] = value;
+        if (mExtras.normals)
+            for (const float value : normals[v]) record[n++] = value;
+        if (mExtras.confidence) record[n++] = confidence[v];
+        if (mEncoding == PlyEncoding::BinaryLittleEndian) {
+            batch.append(reinterpret_cast<const char*>(record.data()), n * sizeof(float));
+        } else {
+            char text[32];
+            for (std::size_t k = 0; k < n; ++k) {
+                const int length = std::snprintf(text, sizeof text, k + 1 < n ? "%.9g " : "%.9g\n",
+                                                 static_cast<double>(record[k]));
+                batch.append(text, static_cast<std::size_t>(length));
             }
         }
-        append(mVertexPart, text.data(), text.size());
+        if (batch.size() >= kBatchBytes) {
+            append(mVertexPart, batch.data(), batch.size());
+            batch.clear();
+        }
     }
+    append(mVertexPart, batch.data(), batch.size());
     mVertices += vertices.size();
 }
 
@@ -412,7 +473,7 @@ void PlyWriter::commit() {
                            std::to_string(mVertices) + " vertices were written; the file was "
                                                        "not written");
     AtomicFile out(mPath);
-    const std::string header = plyHeaderText(mEncoding, mVertices, mFaces);
+    const std::string header = plyHeaderText(mEncoding, mVertices, mFaces, mExtras);
     out.write(header.data(), header.size());
     std::vector<char> buffer(kBatchBytes);
     for (Part* part : {&mVertexPart, &mFacePart}) {

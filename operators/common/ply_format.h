@@ -3,7 +3,8 @@
 /// at the end) and a reader for the files it writes.
 ///
 /// What we write, byte for byte (V vertices, F faces; `<format>` is `binary_little_endian 1.0`, or
-/// `ascii 1.0` when asked, for debugging):
+/// `ascii 1.0` when asked, for debugging; the bracketed lines only when the writer was asked for
+/// those vertex properties, see PlyVertexExtras):
 ///
 ///     ply
 ///     format <format>
@@ -12,14 +13,20 @@
 ///     property float x
 ///     property float y
 ///     property float z
+///     [property float nx]
+///     [property float ny]
+///     [property float nz]
+///     [property float confidence]
 ///     element face F
 ///     property list uchar int vertex_indices
 ///     end_header
 ///
 /// every line ending in a single "\n" (no version or date, so equal meshes give equal bytes).
-/// Binary data follows: V × 3 float32 (x, y, z), then F × (uint8 3, 3 × int32), all little-endian,
-/// 12 V + 13 F bytes. ASCII data is one line per vertex, "x y z\n" printed with %.9g (so floats
-/// round-trip), then one line per face, "3 a b c\n".
+/// Binary data follows: V vertex records of P float32 each, in the header's property order
+/// (x, y, z [, nx, ny, nz] [, confidence]; P = 3, 4, 6 or 7), then F × (uint8 3, 3 × int32), all
+/// little-endian, 4 P V + 13 F bytes (12 V + 13 F by default). ASCII data is one line per vertex,
+/// its P values separated by single spaces and printed with %.9g (so floats round-trip), e.g.
+/// "x y z nx ny nz confidence\n", then one line per face, "3 a b c\n".
 #pragma once
 
 #include <array>
@@ -37,8 +44,15 @@ enum class PlyEncoding { BinaryLittleEndian, Ascii };
 /// Most vertices or faces in one file: face indices are PLY `int`, so vertex ranks stop at 2^31-1.
 inline constexpr std::uint64_t kPlyMaxElements = 0x7fffffff;
 
+/// Optional vertex properties written after x, y, z (see the file comment).
+struct PlyVertexExtras {
+    bool normals = false;     ///< float nx, ny, nz
+    bool confidence = false;  ///< float confidence
+};
+
 /// The exact header text (see the file comment) for `vertices` vertices and `faces` faces.
-std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces);
+std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces,
+                          PlyVertexExtras extras = {});
 
 /// Writes one PLY file, appending vertices and faces in any interleaving. They go to two
 /// temporaries in the output's directory (`.<name>.vertices.rf-tmp.<pid>` and
@@ -48,16 +62,22 @@ std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uin
 /// Memory: a fixed copy buffer at commit(), nothing that grows with the mesh. Not thread-safe.
 class PlyWriter {
 public:
-    /// Creates missing parent directories and both temporaries.
+    /// Creates missing parent directories and both temporaries. `extras` says which optional
+    /// vertex properties every vertex of the file carries.
     /// @throw RuntimeError naming the path if they cannot be created.
-    PlyWriter(std::filesystem::path path, PlyEncoding encoding);
+    PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertexExtras extras = {});
     ~PlyWriter();
     PlyWriter(const PlyWriter&) = delete;
     PlyWriter& operator=(const PlyWriter&) = delete;
 
     /// Appends vertices; they get the next indices (vertexCount() before the call, and up).
-    /// @throw RuntimeError on an I/O error or beyond kPlyMaxElements vertices.
-    void addVertices(std::span<const std::array<float, 3>> vertices);
+    /// `normals` and `confidence` are parallel to `vertices`: one per vertex when the writer's
+    /// extras ask for them, empty otherwise.
+    /// @throw RuntimeError on an I/O error or beyond kPlyMaxElements vertices;
+    /// std::invalid_argument if `normals` or `confidence` has the wrong size (nothing is added).
+    void addVertices(std::span<const std::array<float, 3>> vertices,
+                     std::span<const std::array<float, 3>> normals = {},
+                     std::span<const float> confidence = {});
     /// Appends faces (counter-clockwise vertex indices). An index may name a vertex that is
     /// added later; commit() checks that every index names a vertex.
     /// @throw RuntimeError on an I/O error, an index above kPlyMaxElements - 1 or beyond
@@ -67,6 +87,7 @@ public:
     std::uint64_t vertexCount() const { return mVertices; }
     std::uint64_t faceCount() const { return mFaces; }
     const std::filesystem::path& path() const { return mPath; }
+    PlyVertexExtras extras() const { return mExtras; }
 
     /// Publishes the file under its final name and removes the temporaries.
     /// @throw RuntimeError if a face names a vertex that was never added (nothing is published)
@@ -83,6 +104,7 @@ private:
 
     std::filesystem::path mPath;
     PlyEncoding mEncoding;
+    PlyVertexExtras mExtras;
     Part mVertexPart, mFacePart;
     std::uint64_t mVertices = 0, mFaces = 0;
     std::uint64_t mIndexLimit = 0;  ///< 1 + the largest face index so far (0 = no faces)
@@ -94,12 +116,17 @@ struct PlyMesh {
     PlyEncoding encoding = PlyEncoding::BinaryLittleEndian;
     std::vector<std::array<float, 3>> vertices;
     std::vector<std::array<std::uint32_t, 3>> faces;
+    /// One per vertex when the file has float nx, ny and nz, else empty.
+    std::vector<std::array<float, 3>> normals;
+    /// One per vertex when the file has float confidence, else empty.
+    std::vector<float> confidence;
 };
 
 /// Reads a PLY file like the ones PlyWriter writes, whole, into memory (for checks and tests; the
 /// mesh must fit in memory). Accepted: `format ascii 1.0` or `format binary_little_endian 1.0`;
 /// `comment` and `obj_info` lines; an `element vertex` whose properties are all `float`/`float32`
-/// and include x, y and z (others are skipped); an optional `element face` after it with the one
+/// and include x, y and z (nx, ny, nz, when all three are present, and confidence are returned too;
+/// others are skipped); an optional `element face` after it with the one
 /// property `list uchar int vertex_indices` (`uint8`, `int32` also accepted) and triangles only.
 /// Header lines may end in "\r\n". ASCII data must be one element per "\n"-terminated line.
 /// @throw InputError "FILE: offset N: ..." for anything else: a missing or unknown header line,

@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <fstream>
 #include <sstream>
 
 using namespace rf;
@@ -216,4 +217,81 @@ TEST_CASE("front: the streamed graph writes exactly the in-core reference PLY fi
             CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <=
                   run["budget_bytes"].get<std::uint64_t>());
         }
+}
+
+TEST_CASE("dynamic grid: extent.yaml writes the grid of every scan's extent, and front.yaml with "
+          "that grid_file bins every return",
+          "[cli][graphs][extent]") {
+    TempDir dir("rfextent");
+    for (const std::string k : {"0", "1"})
+        REQUIRE(runRangeflow({"synth", "--width", "400", "--height", "120", "--scanner",
+                              k == "0" ? "-20,-12,1.7" : "20,12,1.7", "--seed", k, "--out",
+                              (dir / ("e" + k + ".pfm")).string()}) == 0);
+    // The in-core reference: min and max over both scans' returns, moved by adjust_frame's
+    // anchor (-18.9, -10.5, -0.5) as the graph does, in float then double.
+    std::array<double, 3> lo{1e300, 1e300, 1e300}, hi{-1e300, -1e300, -1e300};
+    const float anchor[3] = {-18.9f, -10.5f, -0.5f};
+    std::uint64_t returns = 0;
+    for (const std::string k : {"0", "1"}) {
+        std::int64_t w = 0, h = 0;
+        const auto xyz = readWhole((dir / ("e" + k + ".pfm")).string(), w, h);
+        for (std::size_t p = 0; p < xyz.size(); p += 3) {
+            if (xyz[p] == 0 && xyz[p + 1] == 0 && xyz[p + 2] == 0) continue;
+            ++returns;
+            for (std::size_t a = 0; a < 3; ++a) {
+                const double v = static_cast<double>(static_cast<float>(xyz[p + a] - anchor[a]));
+                lo[a] = std::min(lo[a], v);
+                hi[a] = std::max(hi[a], v);
+            }
+        }
+    }
+    const auto grid = dir / "grid.json";
+    REQUIRE(runRangeflow({"run", graphPath("extent.yaml"), "--var",
+                          "scans=" + (dir / "e*.pfm").string(), "--var", "grid=" + grid.string(),
+                          "--work", (dir / "w1").string(), "-q"}) == 0);
+    const auto doc = nlohmann::json::parse(readFileBytes(grid));
+    CHECK(doc["returns"].get<std::uint64_t>() == returns);
+    for (std::size_t a = 0; a < 3; ++a) {
+        CHECK(doc["extent"]["min"][a].get<double>() == Approx(lo[a]).margin(1e-5));
+        CHECK(doc["extent"]["max"][a].get<double>() == Approx(hi[a]).margin(1e-5));
+        CHECK(doc["origin"][a].get<double>() == Approx(lo[a] - 0.01).margin(1e-5));
+        // Cubes of `size` cover the extent plus the margin, along every axis.
+        CHECK(doc["counts"][a].get<double>() * doc["size"].get<double>() >= hi[a] - lo[a] + 0.02 - 1e-9);
+    }
+    int full = 0;
+    for (std::size_t a = 0; a < 3; ++a) {
+        const double span = hi[a] - lo[a] + 0.02;
+        if (std::abs(span / doc["size"].get<double>() - doc["counts"][a].get<double>()) < 1e-9) ++full;
+    }
+    CHECK(full >= 1);  // the longest axis (relative to its count) sets the size
+    REQUIRE(runRangeflow({"run", graphPath("front.yaml"), "--var",
+                          "scans=" + (dir / "e*.pfm").string(), "--var",
+                          "out=" + (dir / "out").string(), "--var", "grid=" + grid.string(),
+                          "--work", (dir / "w2").string(), "-q"}) == 0);
+    const auto bin = nodeMetrics(metricsOf(dir / "w2"), "bin");
+    CHECK(bin["counters"]["outside_points"].get<std::uint64_t>() == 0);
+    CHECK(bin["counters"]["returns_in"].get<std::uint64_t>() > 0);
+}
+
+TEST_CASE("a grid_file that is missing or malformed is a clear error before any work",
+          "[cli][graphs][extent]") {
+    TempDir dir("rfextentbad");
+    REQUIRE(runRangeflow({"synth", "--width", "40", "--height", "12", "--out",
+                          (dir / "e.pfm").string()}) == 0);
+    std::ostringstream out, err;
+    const auto run = [&](const std::string& grid) {
+        err.str("");
+        return rf::cli::runCli({"run", graphPath("front.yaml"), "--var",
+                                "scans=" + (dir / "e.pfm").string(), "--var",
+                                "out=" + (dir / "out").string(), "--var", "grid=" + grid, "--work",
+                                (dir / "w").string(), "-q"},
+                               out, err);
+    };
+    CHECK(run((dir / "none.json").string()) == 2);
+    CHECK_THAT(err.str(), Catch::Contains("grid_file") && Catch::Contains("cannot open") &&
+                              Catch::Contains("measure_extent"));
+    std::ofstream(dir / "bad.json") << "{\"origin\": [0, 0], \"size\": 1, \"counts\": [1, 1, 1]}";
+    CHECK(run((dir / "bad.json").string()) == 2);
+    CHECK_THAT(err.str(), Catch::Contains("no 'origin' list of 3 numbers"));
+    CHECK_FALSE(std::filesystem::exists(dir / "out"));
 }

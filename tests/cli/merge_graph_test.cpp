@@ -237,10 +237,13 @@ TEST_CASE("merge: identical bytes with 1 and 2 threads and with a budget that fo
     auto figures = [&](const std::string& run) {
         const auto metrics = nlohmann::json::parse(readFileBytes(dir / ("work_" + run) / "metrics.json"));
         std::uint64_t spilled = 0, slabs = 0;
-        for (const auto& n : metrics["nodes"]) {
-            spilled += n["spilled_bytes"].get<std::uint64_t>();
-            if (n["id"] == "merge") slabs = n["counters"]["slabs"].get<std::uint64_t>();
-        }
+        for (const auto& n : metrics["nodes"])
+            if (n["id"] == "merge") {
+                // merge's input queues hold bin_to_voxel's (scan, voxel) shards until every scan
+                // is binned: what spills there are the shards.
+                spilled = n["spilled_bytes"].get<std::uint64_t>();
+                slabs = n["counters"]["slabs"].get<std::uint64_t>();
+            }
         return std::pair{spilled, slabs};
     };
     const auto [bigSpilled, bigSlabs] = figures("t2");

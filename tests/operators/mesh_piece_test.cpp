@@ -1,6 +1,7 @@
 /// @file
-/// @brief mesh_piece and voxel_info wire formats: seams and merged-voxel headers round-trip, every
-/// truncation and a foreign format version are refused, bad seams are refused at construction.
+/// @brief mesh_piece and voxel_info wire formats: seams, normals, confidence and merged-voxel
+/// headers round-trip, every truncation and a foreign format version are refused, bad seams and
+/// per-vertex arrays of the wrong size are refused at construction.
 #include "operators/common/mesh_piece.h"
 
 #include "engine/errors.h"
@@ -64,6 +65,12 @@ const MeshPiece kSeamPiece(mergedVoxel(), 5,
                            {{0.0f, 1.0f, 2.0f}, {3.0f, 4.0f, 5.0f}, {-1.0f, 0.5f, 0.25f}},
                            {{5, 6, 7}, {2, 6, 5}},
                            {{2, 0xfedcba9876543210ull}, {0, 7}});
+
+const MeshPiece kNormalPiece(shardVoxel(), 2,
+                             {{0.0f, 1.0f, 2.0f}, {3.0f, 4.0f, 5.0f}, {-1.0f, 0.5f, 0.25f}},
+                             {{2, 3, 4}}, {},
+                             {{0.0f, 0.0f, 1.0f}, {0.6f, 0.0f, -0.8f}, {0.0f, 0.0f, 0.0f}},
+                             {1.0f, 0.25f, 0.0f});
 
 } // namespace
 
@@ -145,7 +152,7 @@ TEST_CASE("a mesh_piece of another format version is refused", "[operators][mesh
     const std::uint32_t version = kMeshPieceFormat - 1;
     std::memcpy(bytes.data(), &version, sizeof version);
     CHECK_THROWS_WITH(MeshPiece::decode(bytes),
-                      "malformed mesh_piece payload: format 1, this build reads format 2");
+                      "malformed mesh_piece payload: format 2, this build reads format 3");
 }
 
 TEST_CASE("a mesh_piece refuses a seam outside its vertices or two seams on one vertex",
@@ -163,8 +170,61 @@ TEST_CASE("a mesh_piece refuses a seam outside its vertices or two seams on one 
     const MeshPiece good(mergedVoxel(), 0, two, {}, {{1, 9}});
     auto bytes = bytesOf(good);
     const std::uint32_t badVertex = 5;
-    std::memcpy(bytes.data() + bytes.size() - 12, &badVertex, sizeof badVertex);
+    // The last seam (u32 vertex, u64 key) comes before the empty normal and confidence counts.
+    std::memcpy(bytes.data() + bytes.size() - 12 - 2 * 8, &badVertex, sizeof badVertex);
     CHECK_THROWS_WITH(MeshPiece::decode(bytes),
                       "malformed mesh_piece payload: MeshPiece: seam 0 names vertex 5 but the "
                       "piece has 2 vertices");
+}
+
+TEST_CASE("a mesh_piece's normals and confidence survive serialization and count in bytes()",
+          "[operators][mesh_piece]") {
+    const auto bytes = bytesOf(kNormalPiece);
+    const auto back = std::dynamic_pointer_cast<const MeshPiece>(MeshPiece::decode(bytes));
+    REQUIRE(back);
+    CHECK(back->vertices() == kNormalPiece.vertices());
+    CHECK(back->faces() == kNormalPiece.faces());
+    CHECK(back->normals() == kNormalPiece.normals());
+    CHECK(back->confidence() == std::vector<float>{1.0f, 0.25f, 0.0f});
+    CHECK(bytesOf(*back) == bytes);
+    CHECK(kNormalPiece.bytes() == sizeof(MeshPiece) + 3 * 12 + 1 * 12 + 3 * 12 + 3 * 4);
+    CHECK(kSeamPiece.normals().empty());
+    CHECK(kSeamPiece.confidence().empty());
+}
+
+TEST_CASE("every truncation of a mesh_piece with normals and confidence is refused",
+          "[operators][mesh_piece]") {
+    const auto bytes = bytesOf(kNormalPiece);
+    for (std::size_t n = 0; n < bytes.size(); ++n) {
+        INFO("prefix of " << n << " bytes");
+        CHECK_THROWS_AS(MeshPiece::decode(std::span(bytes).first(n)), RuntimeError);
+    }
+}
+
+TEST_CASE("a mesh_piece refuses normals or confidence that are not one per vertex, and "
+          "confidence outside [0, 1]",
+          "[operators][mesh_piece]") {
+    const std::vector<std::array<float, 3>> two = {{0, 0, 0}, {1, 0, 0}};
+    CHECK_THROWS_MATCHES(MeshPiece(shardVoxel(), 0, two, {}, {}, {{0, 0, 1}}),
+                         std::invalid_argument,
+                         Catch::Matchers::Message("MeshPiece: 1 normals for 2 vertices; give none "
+                                                  "or one per vertex"));
+    CHECK_THROWS_MATCHES(MeshPiece(shardVoxel(), 0, two, {}, {}, {}, {0.5f, 0.5f, 0.5f}),
+                         std::invalid_argument,
+                         Catch::Matchers::Message("MeshPiece: 3 confidence values for 2 "
+                                                  "vertices; give none or one per vertex"));
+    CHECK_THROWS_MATCHES(MeshPiece(shardVoxel(), 0, two, {}, {}, {}, {0.5f, 1.5f}),
+                         std::invalid_argument,
+                         Catch::Matchers::Message("MeshPiece: confidence 1.500000 of vertex 1 is "
+                                                  "outside [0, 1]"));
+    CHECK_NOTHROW(MeshPiece(shardVoxel(), 0, two, {}, {}, {{0, 0, 1}, {0, 0, 0}}, {}));
+
+    // The same checks guard decode: a confidence count of 2 for 3 vertices, shortened to match.
+    auto bytes = bytesOf(kNormalPiece);
+    bytes.resize(bytes.size() - 4);
+    const std::uint64_t count = 2;
+    std::memcpy(bytes.data() + bytes.size() - 8 - 2 * 4, &count, sizeof count);
+    CHECK_THROWS_WITH(MeshPiece::decode(bytes),
+                      "malformed mesh_piece payload: MeshPiece: 2 confidence values for 3 "
+                      "vertices; give none or one per vertex");
 }

@@ -1,5 +1,6 @@
 /// @file
-/// @brief PLY writer and reader: exact bytes (binary and ASCII), round trips, appends in pieces,
+/// @brief PLY writer and reader: exact bytes (binary and ASCII, with and without normals and
+/// confidence), round trips, appends in pieces,
 /// nothing left behind on failure, header/size mismatches, malformed headers and a truncation
 /// sweep, all naming file and offset.
 #include "operators/common/ply_format.h"
@@ -13,6 +14,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -286,10 +288,162 @@ TEST_CASE("the reader takes x, y, z from vertices with extra float properties an
     CHECK(mesh.encoding == PlyEncoding::Ascii);
     CHECK(mesh.vertices == kTriangleVertices);
     CHECK(mesh.faces == kTriangleFaces);
+    CHECK(mesh.normals.empty());  // nx alone is not a normal
+    CHECK(mesh.confidence.empty());
 }
 
 TEST_CASE("a missing ply file is an input error naming it", "[operators][ply]") {
     TempDir dir("ply");
     CHECK_THAT(inputErrorOf(dir / "absent.ply"),
                Catch::StartsWith((dir / "absent.ply").string() + ": offset 0: cannot open"));
+}
+
+namespace {
+
+const Vertices kTriangleNormals = {{0.0f, 0.0f, 1.0f}, {1.0f, 0.0f, 0.0f}, {0.0f, -1.0f, 0.0f}};
+const std::vector<float> kTriangleConfidence = {1.0f, 0.5f, 0.25f};
+const PlyVertexExtras kAllExtras{.normals = true, .confidence = true};
+
+const std::string kExtrasHeader = "ply\n"
+                                  "format binary_little_endian 1.0\n"
+                                  "comment rangeflow\n"
+                                  "element vertex 3\n"
+                                  "property float x\n"
+                                  "property float y\n"
+                                  "property float z\n"
+                                  "property float nx\n"
+                                  "property float ny\n"
+                                  "property float nz\n"
+                                  "property float confidence\n"
+                                  "element face 1\n"
+                                  "property list uchar int vertex_indices\n"
+                                  "end_header\n";
+
+void writeMeshWithExtras(const std::filesystem::path& path, PlyEncoding encoding,
+                         const Vertices& vertices, const Vertices& normals,
+                         const std::vector<float>& confidence, const Faces& faces) {
+    PlyWriter writer(path, encoding, kAllExtras);
+    writer.addVertices(vertices, normals, confidence);
+    writer.addFaces(faces);
+    writer.commit();
+}
+
+} // namespace
+
+TEST_CASE("ply writer with normals and confidence writes x y z nx ny nz confidence per vertex, "
+          "byte for byte",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    writeMeshWithExtras(dir / "triangle.ply", PlyEncoding::BinaryLittleEndian, kTriangleVertices,
+                        kTriangleNormals, kTriangleConfidence, kTriangleFaces);
+    const std::string expected =
+        kExtrasHeader +
+        bytesOf({0x00, 0x00, 0x00, 0xc0, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,    // -2 0 0
+                 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f,    // 0 0 1
+                 0x00, 0x00, 0x80, 0x3f,                                                    // 1
+                 0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,    // 1 0 0
+                 0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,    // 1 0 0
+                 0x00, 0x00, 0x00, 0x3f,                                                    // .5
+                 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x3f, 0x00, 0x00, 0x00, 0x3f,    // 0 1 .5
+                 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0xbf, 0x00, 0x00, 0x00, 0x00,    // 0 -1 0
+                 0x00, 0x00, 0x80, 0x3e,                                                    // .25
+                 0x03, 0x00, 0x00, 0x00, 0x00, 0x01, 0x00, 0x00, 0x00, 0x02, 0x00, 0x00, 0x00});
+    CHECK(readFileBytes(dir / "triangle.ply") == expected);
+    CHECK(plyHeaderText(PlyEncoding::BinaryLittleEndian, 3, 1, kAllExtras) == kExtrasHeader);
+
+    const PlyMesh mesh = readPly(dir / "triangle.ply");
+    CHECK(mesh.vertices == kTriangleVertices);
+    CHECK(mesh.normals == kTriangleNormals);
+    CHECK(mesh.confidence == kTriangleConfidence);
+    CHECK(mesh.faces == kTriangleFaces);
+}
+
+TEST_CASE("ascii ply writer with normals and confidence prints seven %.9g values per vertex line",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    const Vertices normals = {{0.6f, 0.0f, -0.8f}, {1, 0, 0}, {0, 0, 1}};
+    const std::vector<float> confidence = {0.1f, 1.0f, 0.0f};
+    writeMeshWithExtras(dir / "triangle.ply", PlyEncoding::Ascii, kTriangleVertices, normals,
+                        confidence, kTriangleFaces);
+    std::string header = kExtrasHeader;
+    header.replace(header.find("binary_little_endian"), 20, "ascii");
+    CHECK(readFileBytes(dir / "triangle.ply") == header +
+                                                      "-2 0 0 0.600000024 0 -0.800000012 "
+                                                      "0.100000001\n"
+                                                      "1 0 0 1 0 0 1\n"
+                                                      "0 1 0.5 0 0 1 0\n"
+                                                      "3 0 1 2\n");
+    const PlyMesh mesh = readPly(dir / "triangle.ply");
+    CHECK(mesh.encoding == PlyEncoding::Ascii);
+    CHECK(mesh.vertices == kTriangleVertices);
+    CHECK(mesh.normals == normals);
+    CHECK(mesh.confidence == confidence);
+}
+
+TEST_CASE("the header declares nx ny nz alone, or confidence alone, after z", "[operators][ply]") {
+    const std::string normalsOnly = plyHeaderText(PlyEncoding::Ascii, 1, 0, {.normals = true});
+    CHECK(normalsOnly.find("property float z\nproperty float nx\nproperty float ny\nproperty "
+                           "float nz\nelement face 0\n") != std::string::npos);
+    CHECK(normalsOnly.find("confidence") == std::string::npos);
+    const std::string confidenceOnly =
+        plyHeaderText(PlyEncoding::Ascii, 1, 0, {.normals = false, .confidence = true});
+    CHECK(confidenceOnly.find("property float z\nproperty float confidence\nelement face 0\n") !=
+          std::string::npos);
+    CHECK(confidenceOnly.find("nx") == std::string::npos);
+    CHECK(plyHeaderText(PlyEncoding::BinaryLittleEndian, 3, 1, {}) == kTriangleHeader);
+}
+
+TEST_CASE("a ply with confidence alone round-trips, and its size check counts 16 bytes per vertex",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    {
+        PlyWriter writer(dir / "c.ply", PlyEncoding::BinaryLittleEndian, {.normals = false,
+                                                                           .confidence = true});
+        writer.addVertices(kTriangleVertices, {}, kTriangleConfidence);
+        writer.addFaces(kTriangleFaces);
+        writer.commit();
+    }
+    const PlyMesh mesh = readPly(dir / "c.ply");
+    CHECK(mesh.vertices == kTriangleVertices);
+    CHECK(mesh.normals.empty());
+    CHECK(mesh.confidence == kTriangleConfidence);
+    const std::string whole = readFileBytes(dir / "c.ply");
+    writeFileBytes(dir / "short.ply", whole.substr(0, whole.size() - 1));
+    CHECK_THAT(inputErrorOf(dir / "short.ply"), Catch::Contains("16 per vertex"));
+}
+
+TEST_CASE("a ply writer refuses normals or confidence it was not set up for, or missing ones",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    PlyWriter plain(dir / "plain.ply", PlyEncoding::BinaryLittleEndian);
+    CHECK_THROWS_MATCHES(plain.addVertices(kTriangleVertices, kTriangleNormals, {}),
+                         std::invalid_argument,
+                         Catch::Matchers::Message((dir / "plain.ply").string() +
+                                                  ": 3 normals for 3 vertices; this file takes 0"));
+    PlyWriter extras(dir / "extras.ply", PlyEncoding::Ascii, kAllExtras);
+    CHECK_THROWS_MATCHES(extras.addVertices(kTriangleVertices, kTriangleNormals, {}),
+                         std::invalid_argument,
+                         Catch::Matchers::Message((dir / "extras.ply").string() +
+                                                  ": 0 confidence values for 3 vertices; this "
+                                                  "file takes 3"));
+    CHECK(plain.vertexCount() == 0);
+    CHECK(extras.vertexCount() == 0);
+}
+
+TEST_CASE("every prefix of a ply file with normals and confidence is rejected with an offset",
+          "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    TempDir dir("ply");
+    writeMeshWithExtras(dir / "whole.ply", encoding, kTriangleVertices, kTriangleNormals,
+                        kTriangleConfidence, kTriangleFaces);
+    const std::string whole = readFileBytes(dir / "whole.ply");
+    const auto path = dir / "prefix.ply";
+    for (std::size_t length = 0; length < whole.size(); ++length) {
+        INFO("prefix of " << length << " of " << whole.size() << " bytes");
+        writeFileBytes(path, whole.substr(0, length));
+        const std::string message = inputErrorOf(path);
+        const std::string prefix = path.string() + ": offset ";
+        REQUIRE_THAT(message, Catch::StartsWith(prefix));
+        CHECK(std::stoull(message.substr(prefix.size())) <= length);
+    }
 }

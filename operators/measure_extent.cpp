@@ -1,0 +1,125 @@
+/// @file
+/// @brief measure_extent: min/max over every return, then the grid that covers them.
+#include "operators/measure_extent.h"
+
+#include "engine/atomic_file.h"
+#include "engine/errors.h"
+#include "operators/common/range_image.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <optional>
+
+namespace rf {
+
+namespace {
+
+ParamSpec param(std::string_view name, ParamType type, std::optional<ParamValue> defaultValue,
+                std::string_view unit, std::string_view doc, std::optional<double> min) {
+    ParamSpec p;
+    p.name = name;
+    p.type = type;
+    p.defaultValue = std::move(defaultValue);
+    p.unit = unit;
+    p.doc = doc;
+    p.min = min;
+    p.max = std::nullopt;
+    p.choices = {};
+    return p;
+}
+
+} // namespace
+
+OperatorSpec MeasureExtent::spec() {
+    OperatorSpec spec;
+    spec.op = "measure_extent";
+    spec.summary = "first pass of a dynamic voxel grid: the extent of every scan's returns, "
+                   "written as a grid file for bin_to_voxel's grid_file";
+    spec.inputs = {{"in", kImageTileKind}};
+    spec.params = {
+        param("file", ParamType::String, std::nullopt, "",
+              "grid file to write (JSON: origin, size, counts, extent, returns)", std::nullopt),
+        param("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
+              "most voxels along x, y, z when size is 0 (the seed's divisions per direction)",
+              std::nullopt),
+        param("size", ParamType::Double, 0.0, "m",
+              "voxel edge; 0 = the largest extent / counts over the axes", 0.0),
+        param("margin", ParamType::Double, 0.01, "m",
+              "added to the extent on every side, so no point lies on the grid's outer faces",
+              0.0),
+    };
+    spec.concurrency = Concurrency::Serial;
+    spec.gather = Gather::All;
+    return spec;
+}
+
+MeasureExtent::MeasureExtent(const Params& params)
+    : mFile(params.getString("file")), mSize(params.getDouble("size")),
+      mMargin(params.getDouble("margin")) {
+    if (mFile.empty()) throw ParamError("file", "must name the grid file to write, e.g. grid.json");
+    const auto& counts = params.getDoubleList("counts");
+    if (counts.size() != 3)
+        throw ParamError("counts", "expected 3 whole numbers (x, y, z), got " +
+                                       std::to_string(counts.size()));
+    for (std::size_t a = 0; a < 3; ++a) {
+        if (!(counts[a] >= 1 && counts[a] <= 4096) || counts[a] != std::floor(counts[a]))
+            throw ParamError("counts", "value " + formatParamValue(counts[a]) +
+                                           " must be a whole number 1..4096");
+        mCounts[a] = counts[a];
+    }
+}
+
+std::size_t MeasureExtent::workingBytes(const Chunk& in) const {
+    (void)in;
+    return 0;
+}
+
+void MeasureExtent::process(const Chunk& in, Emitter& out) {
+    (void)out;
+    const auto& tile = in.as<ImageTile>();
+    const auto width = static_cast<std::size_t>(tile.width());
+    for (int r = 0; r < tile.rowCount(); ++r) {
+        const float* row = tile.row(r);
+        for (std::size_t i = 0; i < width; ++i) {
+            const float* p = row + 3 * i;
+            if (!isReturn(p)) continue;
+            ++mReturns;
+            for (std::size_t a = 0; a < 3; ++a) {
+                mMin[a] = std::min(mMin[a], static_cast<double>(p[a]));
+                mMax[a] = std::max(mMax[a], static_cast<double>(p[a]));
+            }
+        }
+    }
+}
+
+void MeasureExtent::close(Emitter& out) {
+    if (mReturns == 0)
+        throw RuntimeError("measure_extent: no scan has a return, so there is no extent to grid");
+    std::array<double, 3> origin{}, extent{};
+    for (std::size_t a = 0; a < 3; ++a) {
+        origin[a] = mMin[a] - mMargin;
+        extent[a] = mMax[a] - mMin[a] + 2 * mMargin;
+    }
+    double size = mSize;
+    if (size == 0)
+        for (std::size_t a = 0; a < 3; ++a) size = std::max(size, extent[a] / mCounts[a]);
+    if (!(size > 0))
+        throw RuntimeError("measure_extent: every return lies at one point; give size or margin "
+                           "> 0");
+    nlohmann::ordered_json counts = nlohmann::ordered_json::array();
+    for (std::size_t a = 0; a < 3; ++a)
+        // The slack keeps extent / (extent / n) from rounding up to n + 1.
+        counts.push_back(std::max<std::int64_t>(
+            1, static_cast<std::int64_t>(std::ceil(extent[a] / size * (1 - 1e-12)))));
+    nlohmann::ordered_json doc;
+    doc["origin"] = origin;
+    doc["size"] = size;
+    doc["counts"] = counts;
+    doc["extent"] = {{"min", mMin}, {"max", mMax}};
+    doc["returns"] = mReturns;
+    writeFileAtomically(mFile, doc.dump(2) + "\n");
+    out.count("returns", mReturns);
+}
+
+} // namespace rf
