@@ -1,6 +1,7 @@
 /// @file
 /// @brief triangulate: the connectivity function, quad splitting and winding, MeshPiece's
-/// encoding, and pieces with one halo row below meshing exactly like the whole shard.
+/// encoding, pieces with one halo row below meshing exactly like the whole shard, and per-vertex
+/// normals and viewing-angle confidence.
 #include "operators/triangulate.h"
 
 #include "engine/errors.h"
@@ -348,4 +349,85 @@ TEST_CASE("mesh piece rejects a face that repeats a vertex", "[operators][triang
     REQUIRE_THROWS_AS(MeshPiece(makeInfo(), 0, {{0, 0, 0}, {1, 0, 0}}, {{0, 1, 1}}),
                       std::invalid_argument);
     REQUIRE_THROWS_AS(MeshPiece(nullptr, 0, {}, {}), std::invalid_argument);
+}
+
+namespace {
+
+ShardPoint withNormal(ShardPoint p, std::int16_t nx, std::int16_t ny, std::int16_t nz) {
+    p.nx = nx;
+    p.ny = ny;
+    p.nz = nz;
+    return p;
+}
+
+} // namespace
+
+TEST_CASE("triangulate gives each vertex its unpacked unit normal and the cosine of its viewing "
+          "angle as confidence",
+          "[operators][triangulate]") {
+    // The plane z = 0 seen from (0, 0, 2).
+    const std::array<double, 3> scanner{0, 0, 2};
+    const std::vector<ShardPoint> points = {
+        withNormal(pt(0, 0, 0, 0, 0), 0, 0, 32767),       // straight below: cos 0° = 1
+        withNormal(pt(1, 0, 2, 0, 0), 0, 0, 32767),       // view (-2, 0, 2) / √8: cos 45° = √½
+        withNormal(pt(2, 0, -2, 0, 0), 23170, 0, 23170),  // tilted 45° towards the scanner: 1
+        withNormal(pt(0, 1, 0, 2, 0), 0, 0, 16000),       // short: renormalized to (0, 0, 1)
+        withNormal(pt(1, 1, 2, 2, 0), 0, 0, 0),           // unknown
+        withNormal(pt(2, 1, 0, 0, 1), 0, 0, -32767),      // facing away: clamped to 0
+    };
+    const auto piece = triangulateShard(quadShard(points, scanner), TriangulateSettings{});
+    REQUIRE(piece->vertices().size() == 6);
+    REQUIRE(piece->normals().size() == 6);
+    REQUIRE(piece->confidence().size() == 6);
+
+    using N = std::array<float, 3>;
+    CHECK(piece->normals()[0] == N{0, 0, 1});
+    CHECK(piece->normals()[1] == N{0, 0, 1});
+    CHECK(piece->normals()[2][0] == Approx(std::sqrt(0.5)).margin(1e-7));
+    CHECK(piece->normals()[2][1] == 0.0f);
+    CHECK(piece->normals()[2][2] == Approx(std::sqrt(0.5)).margin(1e-7));
+    CHECK(piece->normals()[3] == N{0, 0, 1});
+    CHECK(piece->normals()[4] == N{0, 0, 0});
+    CHECK(piece->normals()[5] == N{0, 0, -1});
+
+    CHECK(piece->confidence()[0] == 1.0f);
+    CHECK(piece->confidence()[1] == static_cast<float>(std::sqrt(0.5)));
+    CHECK(piece->confidence()[2] == Approx(1.0).margin(1e-7));
+    CHECK(piece->confidence()[2] <= 1.0f);
+    CHECK(piece->confidence()[3] == static_cast<float>(std::sqrt(0.5)));
+    CHECK(piece->confidence()[4] == 0.0f);
+    CHECK(piece->confidence()[5] == 0.0f);
+}
+
+TEST_CASE("triangulate's normals and confidence belong to the own points only, and leave "
+          "positions and faces as they were",
+          "[operators][triangulate]") {
+    const std::array<double, 3> scanner{0, 0, 0};
+    std::vector<ShardPoint> points;
+    for (std::int32_t j = 0; j < 3; ++j)
+        for (std::int32_t i = 0; i < 2; ++i)
+            points.push_back(withNormal(pt(i, j, 0.01f * static_cast<float>(i),
+                                           0.01f * static_cast<float>(j), 5),
+                                        0, 0, static_cast<std::int16_t>(-1000 * (j + 1))));
+    // Row 1 is own; rows 0 and 2 are halo.
+    const VoxelShard shard(makeInfo(scanner), 1, 1, 2, points, 2, 2);
+    const auto piece = triangulateShard(shard, TriangulateSettings{});
+
+    std::vector<ShardPoint> bare = points;
+    for (ShardPoint& p : bare) p.nx = p.ny = p.nz = 0;
+    const auto unknown = triangulateShard(VoxelShard(makeInfo(scanner), 1, 1, 2, bare, 2, 2),
+                                          TriangulateSettings{});
+    CHECK(piece->vertices() == unknown->vertices());
+    CHECK(piece->faces() == unknown->faces());
+    CHECK(piece->faces().size() == 2);
+
+    using N = std::array<float, 3>;
+    CHECK(piece->normals() == std::vector<N>{{0, 0, -1}, {0, 0, -1}});
+    // Normal -z seen from the origin: cos = 5 / |p| for p = (0, d, 5) and (d, d, 5).
+    const double d = 0.01f;
+    CHECK(piece->confidence()[0] == static_cast<float>(5 / std::sqrt(d * d + 25.0)));
+    CHECK(piece->confidence()[1] == static_cast<float>(5 / std::sqrt(d * d + d * d + 25.0)));
+    CHECK(piece->confidence()[1] < piece->confidence()[0]);
+    CHECK(unknown->normals() == std::vector<N>{{0, 0, 0}, {0, 0, 0}});
+    CHECK(unknown->confidence() == std::vector<float>{0, 0});
 }

@@ -1,6 +1,7 @@
 /// @file
 /// @brief write_ply: spec, file naming, pieces appended in order equal one whole mesh, wrong ranks
-/// refused, empty shards skipped, the shared manifest sorted whatever the close order or thread,
+/// refused, normals and confidence written on request and refused when a piece lacks them, empty
+/// shards skipped, the shared manifest sorted whatever the close order or thread,
 /// nothing left behind on failure.
 #include "operators/write_ply.h"
 
@@ -50,10 +51,13 @@ StreamInfo streamOf(const std::shared_ptr<const VoxelInfo>& info) {
     return stream;
 }
 
-Params plyParams(const std::string& dir, bool ascii = false) {
+Params plyParams(const std::string& dir, bool ascii = false, bool normals = false,
+                 bool confidence = false) {
     Params params;
     params.set("dir", dir);
     params.set("ascii", ascii);
+    params.set("normals", normals);
+    params.set("confidence", confidence);
     return params;
 }
 
@@ -153,11 +157,18 @@ TEST_CASE("write_ply spec: one serial mesh_piece input, a required dir and ascii
     CHECK(spec.inputs[0].kind == kMeshPieceKind);
     CHECK(spec.outputs.empty());
     CHECK(spec.concurrency == Concurrency::Serial);
-    REQUIRE(spec.params.size() == 2);
+    REQUIRE(spec.params.size() == 4);
     CHECK(spec.params[0].name == "dir");
     CHECK_FALSE(spec.params[0].defaultValue.has_value());
     CHECK(spec.params[1].name == "ascii");
     CHECK(spec.params[1].defaultValue == ParamValue{false});
+    CHECK(spec.params[2].name == "normals");
+    CHECK(spec.params[3].name == "confidence");
+    for (std::size_t k = 2; k < 4; ++k) {
+        CHECK(spec.params[k].type == ParamType::Bool);
+        CHECK(spec.params[k].defaultValue == ParamValue{false});
+        CHECK_FALSE(spec.params[k].doc.empty());
+    }
     CHECK_THROWS_AS(WritePly(plyParams("")), ParamError);
 }
 
@@ -442,6 +453,83 @@ TEST_CASE("write_ply refuses {scan} in dir for a merged voxel, which belongs to 
         CHECK_THAT(e.what(), Catch::Contains("'" + pattern + "' contains {scan}, but stream "
                                              "'voxel_1_2_3' is a merged voxel, which belongs to "
                                              "no scan"));
+    }
+    CHECK(filesIn(dir.path()).empty());
+}
+
+namespace {
+
+const Vertices kGridNormals = {{0, 0, -1}, {0, 0.6f, -0.8f}, {0, 0, -1},
+                               {0, 0, -1}, {0, 0, 0},        {1, 0, 0}};
+const std::vector<float> kGridConfidence = {1.0f, 0.75f, 0.5f, 0.25f, 0.0f, 0.125f};
+
+Chunk normalChunk(const std::shared_ptr<const VoxelInfo>& info, std::uint64_t seq,
+                  std::size_t first, std::size_t count, Faces faces) {
+    const auto from = static_cast<std::ptrdiff_t>(first);
+    const auto to = static_cast<std::ptrdiff_t>(first + count);
+    return Chunk{0, seq,
+                 std::make_shared<MeshPiece>(
+                     info, first, Vertices(kGrid.begin() + from, kGrid.begin() + to),
+                     std::move(faces), std::vector<SeamVertex>{},
+                     Vertices(kGridNormals.begin() + from, kGridNormals.begin() + to),
+                     std::vector<float>(kGridConfidence.begin() + from,
+                                        kGridConfidence.begin() + to))};
+}
+
+} // namespace
+
+TEST_CASE("write_ply with normals: true and confidence: true writes both per vertex, in binary and "
+          "ascii",
+          "[operators][write_ply]") {
+    const bool ascii = GENERATE(false, true);
+    TempDir dir("write_ply");
+    const auto info = makeVoxel("s1", {0, 1, 2});
+    writeStream(plyParams(dir.path().string(), ascii, true, true), info,
+                {normalChunk(info, 0, 0, 3, kGridFaces), normalChunk(info, 1, 3, 3, {})});
+    const std::string bytes = readFileBytes(dir / "s1_voxel_0_1_2.ply");
+    CHECK(bytes.find("property float z\nproperty float nx\nproperty float ny\nproperty float "
+                     "nz\nproperty float confidence\nelement face 4\n") != std::string::npos);
+    const PlyMesh mesh = readPly(dir / "s1_voxel_0_1_2.ply");
+    CHECK(mesh.vertices == kGrid);
+    CHECK(mesh.normals == kGridNormals);
+    CHECK(mesh.confidence == kGridConfidence);
+    CHECK(mesh.faces == kGridFaces);
+}
+
+TEST_CASE("write_ply with normals: true alone writes normals and no confidence",
+          "[operators][write_ply]") {
+    TempDir dir("write_ply");
+    const auto info = makeVoxel("s1", {0, 1, 2});
+    writeStream(plyParams(dir.path().string(), false, true, false), info,
+                {normalChunk(info, 0, 0, 6, kGridFaces)});
+    const PlyMesh mesh = readPly(dir / "s1_voxel_0_1_2.ply");
+    CHECK(mesh.normals == kGridNormals);
+    CHECK(mesh.confidence.empty());
+    CHECK(readFileBytes(dir / "s1_voxel_0_1_2.ply").find("confidence") == std::string::npos);
+}
+
+TEST_CASE("write_ply refuses a piece without the normals or confidence it was asked for, and "
+          "leaves no file",
+          "[operators][write_ply]") {
+    const bool wantNormals = GENERATE(true, false);
+    TempDir dir("write_ply");
+    const auto info = makeVoxel("s1", {0, 1, 2});
+    const auto path = dir / "s1_voxel_0_1_2.ply";
+    FakeContext ctx;
+    CollectingEmitter out;
+    {
+        WritePly op(plyParams(dir.path().string(), false, wantNormals, !wantNormals));
+        op.open(streamOf(info), ctx);
+        op.process(normalChunk(info, 0, 0, 3, kGridFaces), out);
+        const std::string what = wantNormals ? "normals" : "confidence";
+        CHECK_THROWS_MATCHES(
+            op.process(pieceChunk(info, 1, 3, Vertices(kGrid.begin() + 3, kGrid.end()), {}), out),
+            RuntimeError,
+            Catch::Matchers::Message(path.string() + ": piece 1 carries no " + what +
+                                     ", but write_ply was given " + what +
+                                     ": true; this input carries no " + what +
+                                     " (triangulate's pieces do, merge's do not): set " + what +
+                                     ": false for it"));
     }
     CHECK(filesIn(dir.path()).empty());
 }
