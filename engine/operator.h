@@ -53,6 +53,9 @@ struct OperatorSpec {
     std::vector<ParamSpec> params;
     Concurrency concurrency = Concurrency::Parallel;
     Gather gather = Gather::PerStream;
+    /// Its outputs are sub-streams only (emitToSubstream), so every input stream ends at this
+    /// node, also one that fed no sub-stream at all (a scan with no point in the grid).
+    bool makesSubstreams = false;
 };
 
 /// What a stream is: its engine-assigned id, a human name (scan name), and a domain header the

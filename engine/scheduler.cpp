@@ -936,7 +936,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
         it != n.openStreams.end())
         n.openStreams.erase(it);
     for (std::uint32_t child : st.children) closeStreamLocked(node, child);
-    if (!st.children.empty() && st.nextOutSeq == 0) {
+    if ((!st.children.empty() || (n.entry && n.entry->spec.makesSubstreams)) && st.nextOutSeq == 0) {
         // The stream only fed sub-streams: it ends here, and downstream never sees it (their
         // operators would be opened on a header meant for the splitter).
         for (std::size_t d : n.descendants) {

@@ -141,6 +141,8 @@ OperatorSpec BinToVoxel::spec() {
                       1e-6),
             },
         .concurrency = Concurrency::Serial,
+        .gather = Gather::PerStream,
+        .makesSubstreams = true,
     };
 }
 

@@ -219,6 +219,22 @@ TEST_CASE("front: the streamed graph writes exactly the in-core reference PLY fi
         }
 }
 
+TEST_CASE("front: a scan with no point in the grid ends at bin_to_voxel and writes nothing",
+          "[cli][graphs][front]") {
+    TempDir dir("rffar");
+    const std::string scan = (dir / "far.pfm").string();
+    // 100 m from the temple, with a 40 m range: every return is terrain outside the grid.
+    REQUIRE(runRangeflow({"synth", "--width", "200", "--height", "50", "--scanner", "100,100,1.7",
+                          "--out", scan}) == 0);
+    REQUIRE(runRangeflow({"run", graphPath("front.yaml"), "--var", "scans=" + scan, "--var",
+                          "out=" + (dir / "out").string(), "--work", (dir / "w").string(),
+                          "-q"}) == 0);
+    const auto bin = nodeMetrics(metricsOf(dir / "w"), "bin");
+    CHECK(bin["counters"]["binned_points"].get<std::uint64_t>() == 0);
+    CHECK(bin["counters"]["outside_points"].get<std::uint64_t>() > 0);
+    CHECK_FALSE(std::filesystem::exists(dir / "out" / "manifest.json"));
+}
+
 TEST_CASE("dynamic grid: extent.yaml writes the grid of every scan's extent, and front.yaml with "
           "that grid_file bins every return",
           "[cli][graphs][extent]") {
