@@ -11,6 +11,7 @@ add_library(rangeflow_engine STATIC
     registry.cpp
     scheduler.cpp
     spill.cpp
+    work_lock.cpp
 )
 add_library(rangeflow::engine ALIAS rangeflow_engine)
 target_include_directories(rangeflow_engine PUBLIC ${PROJECT_SOURCE_DIR})

@@ -207,6 +207,7 @@ private:
     std::size_t mOpenPairs = 0;  ///< (node, stream) pairs not yet closed
     bool mIsAborting = false;
     bool mIsDone = false;
+    int mStopSignal = 0;  ///< the signal that stopped the run, 0 = none
     std::string mError;
     Clock::time_point mStart;
     tbb::task_arena mArena;
@@ -434,6 +435,12 @@ RunReport Scheduler::Impl::run() {
     for (auto& n : mNodes) n.streams.clear();
     std::error_code ec;
     std::filesystem::remove_all(mSpillDir, ec);
+    if (mStopSignal != 0)
+        throw Interrupted(mStopSignal, "interrupted by signal " + std::to_string(mStopSignal) +
+                                           " after " + std::to_string(int(wall)) +
+                                           " s: the jobs in flight finished and every file "
+                                           "written is complete; nothing was published "
+                                           "half-written");
     if (!mError.empty()) throw RuntimeError(mError);
     if (mOpenPairs != 0) throw RuntimeError("internal error: run ended with unfinished streams");
     return report;
@@ -467,6 +474,11 @@ void Scheduler::Impl::failLocked(const std::string& message) {
 
 void Scheduler::Impl::dispatchLocked() {
     if (mIsAborting || mIsDone) return;
+    if (mOptions.stopSignal && mOptions.stopSignal->load() != 0 && mStopSignal == 0) {
+        mStopSignal = mOptions.stopSignal->load();
+        failLocked("interrupted");
+        return;
+    }
     try {
         while (mInflight < mThreads && tryDispatchOneLocked()) {
         }

@@ -19,6 +19,9 @@
 #include "engine/metrics.h"
 #include "engine/registry.h"
 
+#include "engine/errors.h"
+
+#include <atomic>
 #include <cstdint>
 #include <filesystem>
 #include <iosfwd>
@@ -34,6 +37,20 @@ struct RunOptions {
     int tileRows = 0;                        ///< 0 = from tileBytes
     std::uint64_t tileBytes = 4ull << 20;
     std::ostream* progress = nullptr;        ///< live progress display (a TTY), or null
+    /// Set (to the signal number) from a signal handler to stop the run at the next safe point:
+    /// no new job starts, the jobs in flight finish, nothing half-written is published, and run()
+    /// throws Interrupted. Null = not interruptible.
+    const std::atomic<int>* stopSignal = nullptr;
+};
+
+/// run() was stopped through RunOptions::stopSignal.
+class Interrupted : public RuntimeError {
+public:
+    Interrupted(int signal, const std::string& message) : RuntimeError(message), mSignal(signal) {}
+    int signal() const { return mSignal; }
+
+private:
+    int mSignal;
 };
 
 /// Bytes of --memory the engine accounts for chunks: 7/8 of it. The rest covers what is not

@@ -24,6 +24,7 @@ add_executable(rangeflow_engine_tests
     engine/params_test.cpp
     engine/scheduler_test.cpp
     engine/spill_test.cpp
+    engine/work_lock_test.cpp
 )
 target_link_libraries(rangeflow_engine_tests PRIVATE rangeflow::engine rangeflow_test_support
     Catch2::Catch2WithMain zstd::libzstd_shared rangeflow_warnings)
@@ -74,6 +75,8 @@ target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_s
     Catch2::Catch2WithMain rangeflow_warnings)
 target_compile_definitions(rangeflow_cli_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(rangeflow_cli_tests PRIVATE RANGEFLOW_BINARY="$<TARGET_FILE:rangeflow>")
+add_dependencies(rangeflow_cli_tests rangeflow)
 catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli.")
 
 add_test(NAME cli.has_help COMMAND rangeflow --help)

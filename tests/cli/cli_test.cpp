@@ -2,10 +2,17 @@
 /// @brief The command line at the user's level: commands called in-process, exit codes and the
 /// words a user reads.
 #include "engine/cli/cli.h"
+#include "operators/common/ply_format.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
 
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdio>
+#include <fstream>
 #include <sstream>
 
 using namespace rf;
@@ -157,4 +164,66 @@ TEST_CASE("the progress option draws a live display on stderr when always and no
     Result quiet = run("never");
     CHECK(quiet.code == 0);
     CHECK(quiet.err.empty());
+}
+
+namespace {
+
+/// Runs the rangeflow binary with `args`, stderr to `errFile`; returns its pid.
+pid_t spawnRangeflow(const std::vector<std::string>& args, const std::filesystem::path& errFile) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+        std::FILE* err = std::freopen(errFile.c_str(), "w", stderr);
+        (void)err;
+        std::vector<char*> argv;
+        std::string binary = RANGEFLOW_BINARY;
+        argv.push_back(binary.data());
+        std::vector<std::string> copy = args;
+        for (auto& a : copy) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        ::execv(binary.c_str(), argv.data());
+        std::_Exit(127);
+    }
+    return pid;
+}
+
+} // namespace
+
+TEST_CASE("SIGINT or SIGTERM stops a run cleanly: status 128+signal, a message, nothing "
+          "half-written",
+          "[cli][signals]") {
+    const int signal = GENERATE(SIGINT, SIGTERM);
+    rf::test::TempDir dir("rfsignal");
+    const auto scan = dir / "scan.pfm";
+    std::ostringstream out, err;
+    REQUIRE(rf::cli::runCli({"synth", "--width", "2000", "--height", "800", "--out", scan.string()},
+                            out, err) == 0);
+    const auto work = dir / "work";
+    const auto outDir = dir / "out";
+    const pid_t pid = spawnRangeflow({"run", std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/front.yaml",
+                                      "--var", "scans=" + scan.string(), "--var",
+                                      "out=" + outDir.string(), "--work", work.string(), "-q"},
+                                     dir / "stderr.txt");
+    REQUIRE(pid > 0);
+    // The lock file names the process once its handlers are in place.
+    for (int i = 0; i < 2000; ++i) {
+        std::ifstream lock(work / "lock");
+        std::string text((std::istreambuf_iterator<char>(lock)), std::istreambuf_iterator<char>());
+        if (text.find("pid " + std::to_string(pid)) != std::string::npos) break;
+        ::usleep(1000);
+    }
+    ::kill(pid, signal);
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, 0) == pid);
+    REQUIRE(WIFEXITED(status));
+    CHECK(WEXITSTATUS(status) == 128 + signal);
+    const std::string message = rf::test::readFileBytes(dir / "stderr.txt");
+    CHECK_THAT(message, Catch::Contains("interrupted by signal " + std::to_string(signal)));
+    CHECK_THAT(message, Catch::Contains("nothing was published half-written"));
+    if (std::filesystem::exists(outDir))
+        for (const auto& e : std::filesystem::directory_iterator(outDir)) {
+            INFO(e.path());
+            CHECK(e.path().string().find("rf-tmp") == std::string::npos);
+            if (e.path().extension() == ".ply") CHECK_NOTHROW(rf::readPly(e.path()));
+        }
+    CHECK_FALSE(std::filesystem::exists(work / "spill"));
 }
