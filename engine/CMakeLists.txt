@@ -5,6 +5,7 @@ add_library(rangeflow_engine STATIC
     errors.cpp
     graph.cpp
     graph_yaml.cpp
+    journal.cpp
     memory_budget.cpp
     metrics.cpp
     params.cpp

@@ -20,6 +20,7 @@ add_executable(rangeflow_engine_tests
     engine/edge_buffer_test.cpp
     engine/gather_test.cpp
     engine/graph_yaml_test.cpp
+    engine/journal_test.cpp
     engine/memory_budget_test.cpp
     engine/params_test.cpp
     engine/scheduler_test.cpp
