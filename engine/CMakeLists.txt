@@ -3,6 +3,7 @@ add_library(rangeflow_engine STATIC
     chunk.cpp
     edge_buffer.cpp
     errors.cpp
+    file_identity.cpp
     graph.cpp
     graph_yaml.cpp
     journal.cpp

@@ -6,7 +6,10 @@
 #include "engine/params.h"
 
 #include <algorithm>
+#include <signal.h>
+
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 #include <system_error>
@@ -24,9 +27,29 @@ std::filesystem::path directoryOf(const std::filesystem::path& path) {
 
 } // namespace
 
+void removeStaleTemporaries(const std::filesystem::path& finalPath) noexcept {
+    std::error_code ec;
+    const std::filesystem::path dir = finalPath.has_parent_path() ? finalPath.parent_path() : ".";
+    const std::string prefix = "." + finalPath.filename().string();
+    const std::string marker = ".rf-tmp.";
+    for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        const std::size_t at = name.rfind(marker);
+        if (name.rfind(prefix, 0) != 0 || at == std::string::npos) continue;
+        const std::string pidText = name.substr(at + marker.size());
+        if (pidText.empty() || pidText.find_first_not_of("0123456789") != std::string::npos) continue;
+        const long pid = std::strtol(pidText.c_str(), nullptr, 10);
+        if (pid <= 0 || (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
+            std::error_code ignored;
+            std::filesystem::remove(it->path(), ignored);
+        }
+    }
+}
+
 AtomicFile::AtomicFile(std::filesystem::path finalPath) : mFinal(std::move(finalPath)) {
     if (!mFinal.has_filename())
         throw RuntimeError(mFinal.string() + ": cannot write a file here: the path names no file");
+    removeStaleTemporaries(mFinal);
     // Same directory as the final file, so the rename never crosses file systems.
     mTemp = mFinal.parent_path() /
             ("." + mFinal.filename().string() + ".rf-tmp." + std::to_string(::getpid()));

@@ -10,6 +10,11 @@
 
 namespace rf {
 
+/// Removes the temporaries that processes no longer alive left for `finalPath` (a run killed
+/// outright cannot clean up): files in its directory named `.<name>` + anything + `.rf-tmp.<pid>`
+/// where no process <pid> exists. Temporaries of live processes are left alone. Never throws.
+void removeStaleTemporaries(const std::filesystem::path& finalPath) noexcept;
+
 /// Writes a file atomically. Not thread-safe (one writer per file).
 /// Usage: AtomicFile f(path); f.write(...) / f.writeAt(...); f.commit();
 /// If commit() is never reached (exception, crash), the final path is untouched and the

@@ -40,6 +40,7 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
         {"memory_bytes", run.memoryBytes},
         {"threads", run.threads},
         {"streams", run.streams},
+        {"reused_streams", run.reusedStreams},
     };
     auto list = nlohmann::ordered_json::array();
     for (const NodeMetrics* n : nodes) {

@@ -44,6 +44,9 @@ struct RunSummary {
     std::uint64_t memoryBytes = 0;      ///< what the user asked for (--memory)
     int threads = 0;
     std::uint32_t streams = 0;
+    /// Source streams the journal showed finished, with their outputs intact: not run again.
+    std::uint32_t reusedStreams = 0;
+    std::string journalNote;  ///< why the journal is not used, or what it discarded; "" = none
 };
 
 /// Peak resident set of this process so far (bytes), from getrusage.

@@ -66,6 +66,9 @@ struct StreamInfo {
     PayloadPtr header;                 ///< may be null; operators downcast to their header type
     std::uint64_t expectedChunks = 0;  ///< for progress and ETA; 0 = unknown
     std::uint64_t expectedPoints = 0;  ///< for progress and ETA; 0 = unknown
+    /// Sources: what identifies this stream's input, for reruns (e.g. the file's absolute path,
+    /// size and modification time); empty = its work is never reused.
+    std::string sourceIdentity;
     /// Gathered streams only: the members' names and headers, in the order their chunks come.
     /// `header` is then the first member's header.
     std::vector<std::string> memberNames;
@@ -95,6 +98,9 @@ public:
     }
     /// Adds n to a named per-node counter shown in metrics (e.g. "nan_pixels").
     virtual void count(std::string_view counter, std::uint64_t n) = 0;
+    /// Tells the engine that a final output file of this stream is complete and durable (after
+    /// its atomic rename), so a rerun can check it and skip the work that made it.
+    virtual void recordOutput(const std::filesystem::path& path) { (void)path; }
 };
 
 /// A FIFO of payloads for state an operator holds between calls (a barrier holds a whole scan).

@@ -6,7 +6,11 @@
 #include "engine/atomic_file.h"
 #include "engine/edge_buffer.h"
 #include "engine/errors.h"
+#include "engine/file_identity.h"
+#include "engine/journal.h"
 #include "engine/memory_budget.h"
+
+#include <nlohmann/json.hpp>
 
 #include <oneapi/tbb/info.h>
 #include <oneapi/tbb/task_arena.h>
@@ -139,6 +143,31 @@ struct Job {
 
 std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" + spec.op + ")"; }
 
+constexpr std::uint32_t kNoRoot = 0xffffffffu;
+
+/// 96 bits of two independent hashes, hex: a journal key (not adversarial, only unique).
+std::string keyOf(const std::string& text) {
+    std::uint64_t fnv = 1469598103934665603ull;
+    for (unsigned char c : text) fnv = (fnv ^ c) * 1099511628211ull;
+    char hex[32];
+    std::snprintf(hex, sizeof hex, "%016llx%08x", static_cast<unsigned long long>(fnv),
+                  crc32c(text.data(), text.size()));
+    return hex;
+}
+
+/// Everything in the graph that can change an output, in a fixed order.
+std::string graphFingerprint(const GraphSpec& graph, const std::string& version) {
+    std::string text = "rangeflow " + version + "\n";
+    for (const auto& n : graph.nodes) {
+        text += n.id + " " + n.op + " <-";
+        for (const auto& in : n.inputs) text += " " + in;
+        for (const auto& [name, value] : n.params.values())
+            text += " " + name + "=" + formatParamValue(value);
+        text += "\n";
+    }
+    return text;
+}
+
 } // namespace
 
 class Scheduler::Impl {
@@ -177,7 +206,15 @@ private:
     void closeStreamLocked(std::size_t node, std::uint32_t stream);
     std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, const std::string& name,
                                   PayloadPtr header);
-    std::uint32_t newStreamLocked(std::size_t node, StreamInfo info);
+    std::uint32_t newStreamLocked(std::size_t node, StreamInfo info, std::uint32_t root);
+    void pairOpenedLocked(std::uint32_t stream);
+    void pairClosedLocked(std::uint32_t stream);
+    void setUpJournal();
+    void skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s);
+    void journalFinished(const std::vector<std::uint32_t>& roots);
+  public:
+    void recordOutput(std::uint32_t stream, const std::filesystem::path& path);
+  private:
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
     void formGroupsLocked(NodeRuntime& n);
     bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
@@ -200,6 +237,17 @@ private:
     std::uint32_t mStreamCount = 0;
     std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
     std::map<std::tuple<std::size_t, std::uint32_t, std::string>, std::uint32_t> mSubstreams;
+
+    // Reruns (scheduler.h). Roots are source streams; every stream made from one shares its root.
+    std::unique_ptr<Journal> mJournal;  ///< null: this run journals nothing
+    std::vector<std::uint32_t> mRootOf;              ///< by stream id; kNoRoot for groups
+    std::vector<std::uint64_t> mRootOpenPairs;       ///< by root
+    std::vector<std::string> mRootKey;               ///< by root; "" = not journaled
+    std::vector<std::size_t> mRootNode;              ///< by root: its source node
+    std::vector<std::vector<std::filesystem::path>> mOutputsOf;  ///< by root
+    std::vector<std::uint32_t> mFinishedRoots;       ///< to journal, outside the lock
+    std::uint32_t mReused = 0;
+    std::string mJournalNote;
 
     mutable std::mutex mMutex;
     std::condition_variable mProgressWake;
@@ -251,6 +299,9 @@ public:
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
     }
+    void recordOutput(const std::filesystem::path& path) override {
+        mImpl.recordOutput(mStream, path);
+    }
 
 private:
     Scheduler::Impl& mImpl;
@@ -267,6 +318,10 @@ public:
     void emit(PayloadPtr payload) override { mPayloads.push_back(std::move(payload)); }
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
+    }
+    void recordOutput(const std::filesystem::path& path) override {
+        throw std::logic_error("a parallel operator wrote '" + path.string() +
+                               "': final outputs come from serial operators");
     }
     std::vector<PayloadPtr> take() { return std::move(mPayloads); }
 
@@ -366,6 +421,14 @@ void Scheduler::Impl::discoverSources() {
         for (auto& info : found[i]) info.id = mStreamCount++;
     }
     for (auto& n : mNodes) n.streams.resize(mStreamCount);
+    mRootOf.resize(mStreamCount);
+    for (std::uint32_t r = 0; r < mStreamCount; ++r) mRootOf[r] = r;
+    mRootOpenPairs.assign(mStreamCount, 0);
+    mRootKey.assign(mStreamCount, "");
+    mRootNode.assign(mStreamCount, 0);
+    mOutputsOf.assign(mStreamCount, {});
+    for (std::size_t i = 0; i < mNodes.size(); ++i)
+        for (const auto& info : found[i]) mRootNode[info.id] = i;
     for (std::size_t i : mGraph.topologicalOrder()) {
         NodeRuntime& n = mNodes[i];
         for (std::uint32_t s = 0; s < mStreamCount; ++s) {
@@ -391,7 +454,7 @@ void Scheduler::Impl::discoverSources() {
         }
         for (std::uint32_t s = 0; s < mStreamCount; ++s)
             if (n.streams[s].isActive) {
-                ++mOpenPairs;
+                pairOpenedLocked(s);
                 n.openStreams.push_back(s);
             }
     }
@@ -404,6 +467,7 @@ RunReport Scheduler::Impl::run() {
     std::filesystem::remove_all(mSpillDir);
     setUp();
     discoverSources();
+    setUpJournal();
 
     std::thread progress;
     if (mOptions.progress) progress = std::thread([this] { progressLoop(); });
@@ -455,6 +519,8 @@ RunReport Scheduler::Impl::makeReport(double wallSeconds) {
     report.summary.memoryBytes = mOptions.memoryBytes;
     report.summary.threads = mThreads;
     report.summary.streams = mStreamCount;
+    report.summary.reusedStreams = mReused;
+    report.summary.journalNote = mJournalNote;
     for (auto& n : mNodes) {
         n.metrics->peakAccountedBytes = mBudget->peakOf(n.index);
         report.nodes.push_back(std::move(n.metrics));
@@ -545,7 +611,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
             info.memberHeaders.push_back(in.header);
         }
         info.header = info.memberHeaders.front();
-        const std::uint32_t id = newStreamLocked(n.index, info);
+        const std::uint32_t id = newStreamLocked(n.index, info, kNoRoot);
         StreamState& st = n.streams[id];
         st.isSubstreamOrigin = false;
         st.isGroup = true;
@@ -563,7 +629,8 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
     StreamState& ms = n.streams[member];
     ms.isClosed = true;
     ms.queue.reset();
-    if (--mOpenPairs == 0) {
+    pairClosedLocked(member);
+    if (mOpenPairs == 0) {
         mIsDone = true;
         mProgressWake.notify_all();
     }
@@ -821,6 +888,19 @@ void Scheduler::Impl::execute(Job& job) {
     job.entry = QueuedChunk{};
     job.above.clear();
     job.below.clear();
+    std::vector<std::uint32_t> finished;
+    {
+        std::lock_guard lock(mMutex);
+        finished.swap(mFinishedRoots);
+    }
+    if (!finished.empty()) {
+        try {
+            journalFinished(finished);
+        } catch (const std::exception& e) {
+            std::lock_guard lock(mMutex);
+            failLocked(e.what());
+        }
+    }
     std::lock_guard lock(mMutex);
     for (std::uint64_t seq : job.pinned)
         if (QueuedChunk* e = job.state->queue->find(seq)) e->pins -= 1;
@@ -957,7 +1037,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
             if (!ds.isActive || ds.isClosed) continue;
             ds.isClosed = true;
             std::erase(dn.openStreams, stream);
-            --mOpenPairs;
+            pairClosedLocked(stream);
         }
     } else {
         for (std::size_t c : n.consumers) {
@@ -969,9 +1049,132 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
             cs.isUpstreamClosed = true;
         }
     }
-    if (--mOpenPairs == 0) {
+    pairClosedLocked(stream);
+    if (mOpenPairs == 0) {
         mIsDone = true;
         mProgressWake.notify_all();
+    }
+}
+
+void Scheduler::Impl::pairOpenedLocked(std::uint32_t stream) {
+    ++mOpenPairs;
+    if (const std::uint32_t root = mRootOf[stream]; root != kNoRoot) ++mRootOpenPairs[root];
+}
+
+void Scheduler::Impl::pairClosedLocked(std::uint32_t stream) {
+    --mOpenPairs;
+    const std::uint32_t root = mRootOf[stream];
+    if (root != kNoRoot && --mRootOpenPairs[root] == 0 && !mRootKey[root].empty())
+        mFinishedRoots.push_back(root);
+}
+
+void Scheduler::Impl::recordOutput(std::uint32_t stream, const std::filesystem::path& path) {
+    std::error_code ec;
+    auto absolute = std::filesystem::absolute(path, ec).lexically_normal();
+    std::lock_guard lock(mMutex);
+    if (const std::uint32_t root = mRootOf[stream]; root != kNoRoot)
+        mOutputsOf[root].push_back(std::move(absolute));
+}
+
+void Scheduler::Impl::setUpJournal() {
+    const auto path = mOptions.workDir / "journal";
+    if (mOptions.fresh && std::filesystem::exists(path)) {
+        std::size_t finished = 0;
+        {
+            Journal old(path);
+            finished = old.records().size();
+        }
+        std::filesystem::remove(path);
+        mJournalNote = "--fresh: discarded the journal of " + std::to_string(finished) +
+                       " finished stream" + (finished == 1 ? "" : "s");
+    }
+    for (const auto& n : mNodes)
+        if (n.gather != Gather::PerStream) {
+            if (mJournalNote.empty())
+                mJournalNote = "no journal: " + nodeLabel(*n.spec) + " gathers every stream, "
+                               "so this version reruns graphs with it whole";
+            return;
+        }
+    mJournal = std::make_unique<Journal>(path);
+    if (mJournal->discardedBytes() > 0)
+        mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
+                       " were torn or corrupt and were discarded (that work runs again)";
+    std::map<std::string, nlohmann::json> done;
+    for (const auto& text : mJournal->records()) {
+        auto record = nlohmann::json::parse(text, nullptr, false);
+        if (record.is_object() && record.contains("key") && record["key"].is_string()) {
+            std::string key = record["key"].get<std::string>();
+            done[std::move(key)] = std::move(record);
+        }
+    }
+    const std::string fingerprint = graphFingerprint(mGraph, mOptions.version);
+    for (std::size_t i = 0; i < mNodes.size(); ++i) {
+        NodeRuntime& n = mNodes[i];
+        if (!n.isSource) continue;
+        for (std::uint32_t s = 0; s < n.streams.size(); ++s) {
+            const StreamState& st = n.streams[s];
+            if (!st.isActive || st.outInfo.sourceIdentity.empty()) continue;
+            const std::string key = keyOf(fingerprint + '\0' + n.spec->id + '\0' +
+                                          st.outInfo.name + '\0' + st.outInfo.sourceIdentity);
+            const auto it = done.find(key);
+            bool intact = it != done.end() && it->second.contains("outputs") &&
+                          it->second["outputs"].is_array();
+            if (intact)
+                for (const auto& o : it->second["outputs"]) {
+                    FileContent expected;
+                    expected.exists = true;
+                    expected.size = o.value("size", std::uint64_t{0});
+                    expected.crc32c = o.value("crc32c", std::uint32_t{0});
+                    if (!o.contains("path") || !o["path"].is_string() ||
+                        !(fileContent(o["path"].get<std::string>()) == expected)) {
+                        intact = false;
+                        break;
+                    }
+                }
+            if (intact) {
+                std::lock_guard lock(mMutex);
+                skipSourceStreamLocked(n, s);
+            } else {
+                mRootKey[s] = key;
+            }
+        }
+    }
+}
+
+void Scheduler::Impl::skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s) {
+    ++mReused;
+    n.metrics->streamsDone += 1;
+    n.streams[s].isExhausted = true;
+    n.streams[s].isClosed = true;
+    std::erase(n.openStreams, s);
+    pairClosedLocked(s);
+    for (std::size_t d : n.descendants) {
+        StreamState& ds = mNodes[d].streams[s];
+        if (!ds.isActive || ds.isClosed) continue;
+        ds.isClosed = true;
+        std::erase(mNodes[d].openStreams, s);
+        pairClosedLocked(s);
+    }
+}
+
+void Scheduler::Impl::journalFinished(const std::vector<std::uint32_t>& roots) {
+    for (std::uint32_t root : roots) {
+        nlohmann::ordered_json record;
+        std::vector<std::filesystem::path> outputs;
+        {
+            std::lock_guard lock(mMutex);
+            record["source"] = mNodes[mRootNode[root]].spec->id;
+            record["stream"] = mNodes[mRootNode[root]].streams[root].outInfo.name;
+            record["key"] = mRootKey[root];
+            outputs = mOutputsOf[root];
+        }
+        nlohmann::ordered_json list = nlohmann::ordered_json::array();
+        for (const auto& path : outputs) {
+            const FileContent content = fileContent(path);
+            list.push_back({{"path", path.string()}, {"size", content.size}, {"crc32c", content.crc32c}});
+        }
+        record["outputs"] = std::move(list);
+        mJournal->append(record.dump());
     }
 }
 
@@ -1052,15 +1255,17 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
     StreamInfo info;
     info.name = mNodes[node].streams[parent].outInfo.name + "/" + name;
     info.header = std::move(header);
-    const std::uint32_t id = newStreamLocked(node, std::move(info));
+    const std::uint32_t id = newStreamLocked(node, std::move(info), mRootOf[parent]);
     mSubstreams.emplace(std::move(key), id);
     mNodes[node].streams[parent].children.push_back(id);
     return id;
 }
 
-std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info) {
+std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info,
+                                               std::uint32_t root) {
     const std::uint32_t id = mStreamCount++;
     for (auto& m : mNodes) m.streams.emplace_back();
+    mRootOf.push_back(root);
     NodeRuntime& n = mNodes[node];
     StreamState& st = n.streams[id];
     st.isActive = true;
@@ -1068,7 +1273,7 @@ std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info
     st.isSubstreamOrigin = true;
     st.outInfo = std::move(info);
     st.outInfo.id = id;
-    ++mOpenPairs;
+    pairOpenedLocked(id);
     for (std::size_t d : n.reach) {
         NodeRuntime& dn = mNodes[d];
         StreamState& ds = dn.streams[id];
@@ -1076,7 +1281,7 @@ std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info
         ds.queue = std::make_unique<EdgeBuffer>(
             mSpillDir, "queue-" + dn.spec->id + "-" + std::to_string(id), dn.metrics->spill);
         dn.openStreams.push_back(id);
-        ++mOpenPairs;
+        pairOpenedLocked(id);
     }
     return id;
 }

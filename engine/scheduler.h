@@ -3,6 +3,15 @@
 /// tasks on oneTBB, every growing buffer reserved in a MemoryBudget and spilled to disk when the
 /// budget is short, and every edge kept in sequence order so outputs are deterministic.
 ///
+/// Reruns: the work directory's `journal` records every source stream whose work finished (all
+/// streams made from it closed), keyed by a hash of the rangeflow version, the whole graph (ops,
+/// params, edges) and the stream's source identity (StreamInfo::sourceIdentity: for files their
+/// path, size and modification time), with the outputs it wrote (Emitter::recordOutput) and their
+/// size and CRC-32C. A rerun skips a stream whose key matches and whose outputs are unchanged;
+/// anything else (a changed parameter anywhere, a touched input, a missing or altered output)
+/// runs again. Graphs with a gathering node (merge) journal nothing yet: each gathered stream
+/// depends on every source stream, so this version reruns them whole.
+///
 /// Scheduling policy, in one place:
 /// - A job is one produce() of a source stream, one process() of one chunk, one close(), or the
 ///   read-back of a spilled chunk. At most `threads` jobs run at once.
@@ -41,6 +50,10 @@ struct RunOptions {
     /// no new job starts, the jobs in flight finish, nothing half-written is published, and run()
     /// throws Interrupted. Null = not interruptible.
     const std::atomic<int>* stopSignal = nullptr;
+    /// Discard the work directory's journal first, so nothing is reused (--fresh).
+    bool fresh = false;
+    /// Part of every journal key: a new rangeflow version reuses nothing.
+    std::string version = "unknown";
 };
 
 /// run() was stopped through RunOptions::stopSignal.

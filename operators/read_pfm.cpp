@@ -3,6 +3,7 @@
 #include "operators/read_pfm.h"
 
 #include "engine/errors.h"
+#include "engine/file_identity.h"
 #include "operators/common/pfm_format.h"
 #include "operators/common/range_image.h"
 #include "operators/common/scan_sidecar.h"
@@ -142,6 +143,7 @@ std::vector<StreamInfo> ReadPfm::discover(Context& ctx) {
         stream.expectedPoints =
             static_cast<std::uint64_t>(header.width) * static_cast<std::uint64_t>(header.height);
         stream.header = std::move(scan);
+        stream.sourceIdentity = fileIdentity(file) + " " + fileIdentity(sidecarPathFor(file));
         streams.push_back(std::move(stream));
     }
     return streams;

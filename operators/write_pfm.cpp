@@ -75,7 +75,6 @@ void WritePfm::process(const Chunk& in, Emitter& out) {
 }
 
 void WritePfm::close(Emitter& out) {
-    (void)out;
     if (!mWriter) throw std::logic_error("write_pfm: close() before open()");
     // Tiles never overlap in their own rows, so a count short of the height means lost rows; the
     // uncommitted temporary is then removed and no half-filled image appears.
@@ -85,6 +84,8 @@ void WritePfm::close(Emitter& out) {
                            mScan->name + "'; the file was not written");
     mWriter->commit();
     writeScanSidecar(mPath, *mScan);
+    out.recordOutput(mPath);
+    out.recordOutput(sidecarPathFor(mPath));
 }
 
 std::size_t WritePfm::workingBytes(const Chunk& in) const {

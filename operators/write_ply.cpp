@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <span>
@@ -23,7 +24,9 @@ constexpr std::string_view kManifestName = "manifest.json";
 
 /// Manifest path → its entries by file name. Streams of one directory close on any thread and in
 /// any order; rewriting the whole sorted list under the lock makes the last write complete and
-/// the bytes independent of that order.
+/// the bytes independent of that order. A manifest already on disk is read first, keeping the
+/// entries whose files are still there: a rerun that skips finished scans (the journal) then
+/// lists their files too, and the folder's manifest always describes the folder.
 class Manifests {
 public:
     static Manifests& instance() {
@@ -34,6 +37,7 @@ public:
     void record(const std::filesystem::path& manifest, const std::string& file,
                 nlohmann::ordered_json entry) {
         const std::lock_guard lock(mMutex);
+        if (!mEntries.count(manifest)) mEntries[manifest] = entriesOnDisk(manifest);
         auto& entries = mEntries[manifest];
         entries[file] = std::move(entry);
         nlohmann::ordered_json meshes = nlohmann::ordered_json::array();
@@ -45,8 +49,25 @@ public:
     }
 
 private:
+    using Entries = std::map<std::string, nlohmann::ordered_json>;
+
+    /// An unreadable or foreign manifest is replaced, not an error: it only lists files.
+    static Entries entriesOnDisk(const std::filesystem::path& manifest) {
+        Entries entries;
+        std::ifstream in(manifest);
+        if (!in) return entries;
+        const auto doc = nlohmann::ordered_json::parse(in, nullptr, false);
+        if (doc.is_discarded() || !doc.contains("meshes") || !doc["meshes"].is_array())
+            return entries;
+        for (const auto& e : doc["meshes"])
+            if (e.contains("file") && e["file"].is_string() &&
+                std::filesystem::exists(manifest.parent_path() / e["file"].get<std::string>()))
+                entries[e["file"].get<std::string>()] = e;
+        return entries;
+    }
+
     std::mutex mMutex;
-    std::map<std::filesystem::path, std::map<std::string, nlohmann::ordered_json>> mEntries;
+    std::map<std::filesystem::path, Entries> mEntries;
 };
 
 nlohmann::ordered_json triple(const std::array<float, 3>& v) {
@@ -184,7 +205,6 @@ void WritePly::process(const Chunk& in, Emitter& out) {
 }
 
 void WritePly::close(Emitter& out) {
-    (void)out;
     if (!mWriter) throw std::logic_error("write_ply: close() before open()");
     // An empty shard (a voxel the scan only grazed) is not a mesh: no file, no entry.
     if (mWriter->vertexCount() == 0 && mWriter->faceCount() == 0) {
@@ -192,6 +212,7 @@ void WritePly::close(Emitter& out) {
         return;
     }
     mWriter->commit();
+    out.recordOutput(mPath);
 
     nlohmann::ordered_json entry;
     entry["file"] = mPath.filename().string();

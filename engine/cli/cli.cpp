@@ -36,7 +36,8 @@ Exit codes: 0 ok, 1 runtime failure, 2 bad usage or bad graph.
 const char* const kGraphFlagsHelp = R"(  --var NAME=VALUE   replace ${NAME} in the graph's strings (repeatable)
   --memory SIZE      memory budget for the whole process, e.g. 1GiB, 200MiB (default 1GiB)
   --threads N        worker threads (default: all cores)
-  --work DIR         work directory for spill files and metrics.json (default rangeflow-work)
+  --work DIR         work directory: journal, spill files, metrics.json (default rangeflow-work)
+  --fresh            run: discard the work directory's journal and redo everything
   --tile-rows N      rows per image tile (default: tiles of about 4 MiB)
   --config FILE      settings file (default $RANGEFLOW_CONFIG, else built-in defaults)
   --progress WHEN    live progress display: auto (on a terminal), always, never
@@ -105,6 +106,8 @@ GraphOptions parseGraphOptions(const std::vector<std::string>& args, std::string
                 throw UsageError("--progress must be auto, always or never, got '" + o.progress + "'");
         } else if (a == "-q" || a == "--quiet") {
             o.isQuiet = true;
+        } else if (a == "--fresh") {
+            o.isFresh = true;
         } else if (!a.empty() && a[0] == '-') {
             throw UsageError("unknown option '" + args[i] + "' for '" + std::string(command) +
                              "' (see rangeflow " + std::string(command) + " --help)");

@@ -37,6 +37,7 @@ struct GraphOptions {
     std::optional<int> tileRows;
     std::optional<std::string> configPath;
     bool isQuiet = false;
+    bool isFresh = false;            ///< --fresh: reuse nothing from the work directory
     std::string progress = "auto";  ///< auto | always | never
 };
 

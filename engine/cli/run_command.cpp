@@ -46,9 +46,18 @@ static const char* const kRunHelp = R"(Usage: rangeflow run GRAPH [--var NAME=VA
 
 Runs a pipeline graph. The graph is checked completely before any work starts. Every run writes
 metrics.json in its work directory and prints a per-node table at the end. One run at a time may
-use a work directory (a second one is refused). Ctrl-C or SIGTERM stops the run within about a
-job's time: the jobs in flight finish, nothing is published half-written, exit status 130 or
-143 (a second Ctrl-C ends it at once). Rerunning starts over; resuming is not implemented yet.
+use a work directory (a second one is refused).
+
+Reruns: the work directory's journal lists every scan whose outputs are finished. Running the
+same graph again on the same work directory skips those scans (their outputs are checked by size
+and CRC-32C) and does the rest; a changed parameter or graph, a touched input file or a missing
+or altered output redoes the scans concerned. --fresh discards the journal. Graphs with merge
+(which needs every scan at once) run whole each time, for now.
+
+Ctrl-C or SIGTERM stops the run within about a job's time: the jobs in flight finish, nothing is
+published half-written, finished scans stay journaled, exit status 130 or 143 (a second Ctrl-C
+ends it at once). Rerun the same command to go on. A run killed outright (SIGKILL, power loss)
+goes on the same way.
 
 Options:
 )";
@@ -71,12 +80,21 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
     StopOnSignals stopOnSignals;
     WorkDirLock lock(run.workDir);
     run.stopSignal = &gStopSignal;
+    run.fresh = options.isFresh;
+    run.version = RANGEFLOW_VERSION;
     Scheduler scheduler(graph, registry(), run);
     try {
         RunReport report = scheduler.run();
+        if (!report.summary.journalNote.empty())
+            err << "rangeflow run: " << report.summary.journalNote << "\n";
+        if (report.summary.reusedStreams > 0)
+            err << "rangeflow run: " << report.summary.reusedStreams
+                << " finished stream(s) reused from the journal in " << run.workDir.string()
+                << " (--fresh to redo them)\n";
         if (!options.isQuiet) out << metricsTable(report.summary, report.view());
     } catch (const Interrupted& e) {
-        err << "rangeflow run: " << e.what() << ". Run the same command again to start over.\n";
+        err << "rangeflow run: " << e.what() << ". Run the same command again to go on from "
+               "the finished scans.\n";
         return 128 + e.signal();
     }
     return kExitOk;

@@ -348,6 +348,7 @@ PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertex
     if (ec)
         throw RuntimeError(mPath.string() + ": cannot create its directory " + dir.string() +
                            ": " + ec.message());
+    removeStaleTemporaries(mPath);
     const std::string stem = "." + mPath.filename().string();
     const std::string suffix = ".rf-tmp." + std::to_string(::getpid());
     mVertexPart.path = dir / (stem + ".vertices" + suffix);

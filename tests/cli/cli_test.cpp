@@ -10,7 +10,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <nlohmann/json.hpp>
+
+#include <chrono>
 #include <csignal>
+#include <map>
+#include <random>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -226,4 +231,93 @@ TEST_CASE("SIGINT or SIGTERM stops a run cleanly: status 128+signal, a message, 
             if (e.path().extension() == ".ply") CHECK_NOTHROW(rf::readPly(e.path()));
         }
     CHECK_FALSE(std::filesystem::exists(work / "spill"));
+}
+
+namespace {
+
+std::map<std::string, std::string> outputFiles(const std::filesystem::path& dir) {
+    std::map<std::string, std::string> files;
+    if (!std::filesystem::exists(dir)) return files;
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        files[e.path().filename().string()] = rf::test::readFileBytes(e.path());
+    return files;
+}
+
+int waitExit(pid_t pid) {
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, 0) == pid);
+    if (WIFEXITED(status)) return WEXITSTATUS(status);
+    return 128 + WTERMSIG(status);
+}
+
+std::size_t journalRecords(const std::filesystem::path& work) {
+    const auto path = work / "journal";
+    if (!std::filesystem::exists(path)) return 0;
+    const std::string bytes = rf::test::readFileBytes(path);
+    std::size_t n = 0;
+    for (std::size_t at = bytes.find("RFJ1"); at != std::string::npos; at = bytes.find("RFJ1", at + 4))
+        ++n;
+    return n;
+}
+
+} // namespace
+
+TEST_CASE("killed at 30 seeded random instants (SIGKILL, then SIGINT) and resumed each time, "
+          "the front graph ends with exactly the bytes of an uninterrupted run",
+          "[cli][resume][kill]") {
+    const int signal = GENERATE(SIGKILL, SIGINT);
+    rf::test::TempDir dir("rfkill");
+    std::ostringstream out, err;
+    for (int k = 0; k < 6; ++k)
+        REQUIRE(rf::cli::runCli({"synth", "--width", "1500", "--height", "500", "--scanner",
+                                 std::to_string(-24 + 8 * k) + ",-12,1.7", "--seed",
+                                 std::to_string(k + 1), "--out",
+                                 (dir / ("k" + std::to_string(k) + ".pfm")).string()},
+                                out, err) == 0);
+    const std::string graph = std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/front.yaml";
+    const auto args = [&](const std::filesystem::path& outDir, const std::filesystem::path& work) {
+        return std::vector<std::string>{"run", graph, "--var", "scans=" + (dir / "k*.pfm").string(),
+                                        "--var", "out=" + outDir.string(), "--work", work.string(),
+                                        "--threads", "2", "-q", "--progress", "never"};
+    };
+    // The uninterrupted run, and how long it takes (only to spread the kill instants over it).
+    const auto started = std::chrono::steady_clock::now();
+    REQUIRE(waitExit(spawnRangeflow(args(dir / "reference", dir / "w0"), dir / "err0.txt")) == 0);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    const auto reference = outputFiles(dir / "reference");
+    REQUIRE(reference.size() > 20);
+
+    std::mt19937 random(20261215);
+    std::size_t redone = 0, killedMidRun = 0;
+    for (int trial = 0; trial < 30; ++trial) {
+        INFO("trial " << trial);
+        const auto outDir = dir / ("out" + std::to_string(trial));
+        const auto work = dir / ("w" + std::to_string(trial + 1));
+        const double at = std::uniform_real_distribution<double>(0.05, 0.95)(random) * seconds;
+        const pid_t pid = spawnRangeflow(args(outDir, work), dir / "err.txt");
+        ::usleep(static_cast<useconds_t>(at * 1e6));
+        ::kill(pid, signal);
+        const int code = waitExit(pid);
+        CHECK((code == 0 || code == 128 + signal));
+        if (code != 0) ++killedMidRun;
+        // Resume until done; everything journaled must be reused, the rest redone.
+        for (int attempt = 0; attempt < 3; ++attempt) {
+            const std::size_t finished = journalRecords(work);
+            const int rerun = waitExit(spawnRangeflow(args(outDir, work), dir / "err.txt"));
+            REQUIRE(rerun == 0);
+            const auto metrics =
+                nlohmann::json::parse(rf::test::readFileBytes(work / "metrics.json"));
+            const auto reused = metrics["run"]["reused_streams"].get<std::size_t>();
+            CHECK(reused == std::min<std::size_t>(finished, 6));
+            redone += 6 - reused;
+            break;
+        }
+        CHECK(outputFiles(outDir) == reference);
+    }
+    // Reported, not asserted: how much the resumed runs did again.
+    WARN("signal " << signal << ": " << killedMidRun << " of 30 runs stopped mid-way; resumed "
+                   "runs redid " << redone << " of " << 30 * 6 << " scans (uninterrupted run "
+                   << seconds << " s)");
+    CHECK(killedMidRun >= 20);
 }
