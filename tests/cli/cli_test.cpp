@@ -4,6 +4,7 @@
 #include "engine/cli/cli.h"
 #include "operators/common/ply_format.h"
 #include "tests/support/temp_dir.h"
+#include "tests/support/tmpfs_mount.h"
 
 #include <catch2/catch.hpp>
 
@@ -320,4 +321,74 @@ TEST_CASE("killed at 30 seeded random instants (SIGKILL, then SIGINT) and resume
                    "runs redid " << redone << " of " << 30 * 6 << " scans (uninterrupted run "
                    << seconds << " s)");
     CHECK(killedMidRun >= 20);
+}
+
+TEST_CASE("a full disk while spilling or writing outputs is a clear error naming the path, and a "
+          "rerun with space completes with the same bytes",
+          "[cli][resume][diskfull]") {
+    rf::test::TempDir dir("rfdiskfull");
+    std::ostringstream out, err;
+    const auto scan = dir / "scan.pfm";
+    REQUIRE(rf::cli::runCli({"synth", "--width", "1500", "--height", "500", "--out", scan.string()},
+                            out, err) == 0);
+    const auto small = dir / "small";
+    std::filesystem::create_directories(small);
+    const std::string barrier = std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/barrier.yaml";
+    const std::string front = std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/front.yaml";
+    const auto run = [&](std::vector<std::string> args) {
+        out.str("");
+        err.str("");
+        return rf::cli::runCli(args, out, err);
+    };
+    SECTION("spill") {
+        {
+            rf::test::TmpfsMount mount(small, "1m");
+            if (!mount.isMounted()) {
+                WARN("skipped: cannot mount a tmpfs (" << mount.error() << ")");
+                return;
+            }
+            // The barrier holds the whole 8.6 MiB scan; with 6 MiB it must spill, into 1 MiB.
+            CHECK(run({"run", barrier, "--var", "in=" + scan.string(), "--var",
+                       "out=" + (dir / "copy.pfm").string(), "--work", (small / "w").string(),
+                       "--memory", "6MiB", "--tile-rows", "8", "-q"}) == 1);
+            CHECK_THAT(err.str(), Catch::Contains("spill file " + (small / "w").string()) &&
+                                      Catch::Contains("No space left on device") &&
+                                      Catch::Contains("point --work at a larger disk"));
+            CHECK_FALSE(std::filesystem::exists(dir / "copy.pfm"));
+        }
+        CHECK(run({"run", barrier, "--var", "in=" + scan.string(), "--var",
+                   "out=" + (dir / "copy.pfm").string(), "--work", (dir / "w").string(), "--memory",
+                   "6MiB", "--tile-rows", "8", "-q"}) == 0);
+        CHECK(rf::test::readFileBytes(dir / "copy.pfm") == rf::test::readFileBytes(scan));
+    }
+    SECTION("outputs") {
+        REQUIRE(run({"run", front, "--var", "scans=" + scan.string(), "--var",
+                     "out=" + (dir / "reference").string(), "--work", (dir / "w0").string(),
+                     "-q"}) == 0);
+        const auto reference = outputFiles(dir / "reference");
+        {
+            rf::test::TmpfsMount mount(small, "200k");
+            if (!mount.isMounted()) {
+                WARN("skipped: cannot mount a tmpfs (" << mount.error() << ")");
+                return;
+            }
+            CHECK(run({"run", front, "--var", "scans=" + scan.string(), "--var",
+                       "out=" + (small / "out").string(), "--work", (dir / "w1").string(), "-q"}) == 1);
+            CHECK_THAT(err.str(), Catch::Contains("No space left on device") &&
+                                      Catch::Contains((small / "out").string()));
+            // Whatever made it to the small disk is complete; no temporaries are left.
+            for (const auto& [name, bytes] : outputFiles(small / "out")) {
+                INFO(name);
+                CHECK(name.find("rf-tmp") == std::string::npos);
+                if (name != "manifest.json") CHECK(reference.at(name) == bytes);
+            }
+            // Move what was written to the big disk, as a user would, and run again.
+            std::filesystem::create_directories(dir / "out");
+            for (const auto& e : std::filesystem::directory_iterator(small / "out"))
+                std::filesystem::copy(e.path(), dir / "out" / e.path().filename());
+        }
+        CHECK(run({"run", front, "--var", "scans=" + scan.string(), "--var",
+                   "out=" + (dir / "out").string(), "--work", (dir / "w1").string(), "-q"}) == 0);
+        CHECK(outputFiles(dir / "out") == reference);
+    }
 }
