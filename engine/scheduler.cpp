@@ -27,6 +27,7 @@
 #include <mutex>
 #include <ostream>
 #include <thread>
+#include <set>
 #include <tuple>
 
 namespace rf {
@@ -210,6 +211,12 @@ private:
     void pairOpenedLocked(std::uint32_t stream);
     void pairClosedLocked(std::uint32_t stream);
     void setUpJournal();
+  public:
+    std::vector<StreamStatus> status();
+  private:
+    /// The journal key of source stream s of node n ("" if it has no source identity).
+    std::string keyOfSourceStream(const NodeRuntime& n, std::uint32_t s,
+                                  const std::string& fingerprint) const;
     void skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s);
     void journalFinished(const std::vector<std::uint32_t>& roots);
   public:
@@ -1076,6 +1083,102 @@ void Scheduler::Impl::recordOutput(std::uint32_t stream, const std::filesystem::
         mOutputsOf[root].push_back(std::move(absolute));
 }
 
+std::string Scheduler::Impl::keyOfSourceStream(const NodeRuntime& n, std::uint32_t s,
+                                               const std::string& fingerprint) const {
+    const StreamState& st = n.streams[s];
+    if (st.outInfo.sourceIdentity.empty()) return "";
+    return keyOf(fingerprint + '\0' + n.spec->id + '\0' + st.outInfo.name + '\0' +
+                 st.outInfo.sourceIdentity);
+}
+
+namespace {
+
+/// Whether every output a journal record lists is still what was written; else why not.
+bool outputsIntact(const nlohmann::json& record, std::string& why, std::uint64_t& outputs,
+                   std::uint64_t& bytes) {
+    if (!record.contains("outputs") || !record["outputs"].is_array()) {
+        why = "the journal record lists no outputs";
+        return false;
+    }
+    for (const auto& o : record["outputs"]) {
+        FileContent expected;
+        expected.exists = true;
+        expected.size = o.value("size", std::uint64_t{0});
+        expected.crc32c = o.value("crc32c", std::uint32_t{0});
+        const std::string path = o.contains("path") && o["path"].is_string() ? o["path"].get<std::string>() : "";
+        const FileContent found = fileContent(path);
+        if (!(found == expected)) {
+            why = path + (found.exists ? " changed" : " is missing");
+            return false;
+        }
+        ++outputs;
+        bytes += found.size;
+    }
+    return true;
+}
+
+std::map<std::string, nlohmann::json> recordsByKey(const Journal& journal) {
+    std::map<std::string, nlohmann::json> done;
+    for (const auto& text : journal.records()) {
+        auto record = nlohmann::json::parse(text, nullptr, false);
+        if (record.is_object() && record.contains("key") && record["key"].is_string()) {
+            std::string key = record["key"].get<std::string>();
+            done[std::move(key)] = std::move(record);
+        }
+    }
+    return done;
+}
+
+} // namespace
+
+std::vector<StreamStatus> Scheduler::Impl::status() {
+    setUp();
+    discoverSources();
+    std::vector<StreamStatus> out;
+    std::string gathering;
+    for (const auto& n : mNodes)
+        if (n.gather != Gather::PerStream) gathering = nodeLabel(*n.spec);
+    const auto path = mOptions.workDir / "journal";
+    std::map<std::string, nlohmann::json> done;
+    std::set<std::pair<std::string, std::string>> journaledStreams;
+    if (std::filesystem::exists(path)) {
+        Journal journal(path);
+        done = recordsByKey(journal);
+        for (const auto& [key, record] : done)
+            journaledStreams.emplace(record.value("source", ""), record.value("stream", ""));
+    }
+    const std::string fingerprint = graphFingerprint(mGraph, mOptions.version);
+    for (const auto& n : mNodes) {
+        if (!n.isSource) continue;
+        for (std::uint32_t s = 0; s < n.streams.size(); ++s) {
+            const StreamState& st = n.streams[s];
+            if (!st.isActive) continue;
+            StreamStatus status;
+            status.node = n.spec->id;
+            status.stream = st.outInfo.name;
+            const std::string key = keyOfSourceStream(n, s, fingerprint);
+            if (!gathering.empty()) {
+                status.state = StreamStatus::State::NotJournaled;
+                status.reason = gathering + " gathers every stream: graphs with it rerun whole";
+            } else if (key.empty()) {
+                status.state = StreamStatus::State::NotJournaled;
+                status.reason = "its source gives no input identity";
+            } else if (const auto it = done.find(key); it != done.end()) {
+                status.state = outputsIntact(it->second, status.reason, status.outputs,
+                                             status.outputBytes)
+                                   ? StreamStatus::State::Done
+                                   : StreamStatus::State::Stale;
+            } else if (journaledStreams.count({status.node, status.stream})) {
+                status.state = StreamStatus::State::Stale;
+                status.reason = "the graph, a parameter, the rangeflow version or the input file "
+                                "changed since it was done";
+            }
+            out.push_back(std::move(status));
+        }
+    }
+    return out;
+}
+
 void Scheduler::Impl::setUpJournal() {
     const auto path = mOptions.workDir / "journal";
     if (mOptions.fresh && std::filesystem::exists(path)) {
@@ -1099,39 +1202,20 @@ void Scheduler::Impl::setUpJournal() {
     if (mJournal->discardedBytes() > 0)
         mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
                        " were torn or corrupt and were discarded (that work runs again)";
-    std::map<std::string, nlohmann::json> done;
-    for (const auto& text : mJournal->records()) {
-        auto record = nlohmann::json::parse(text, nullptr, false);
-        if (record.is_object() && record.contains("key") && record["key"].is_string()) {
-            std::string key = record["key"].get<std::string>();
-            done[std::move(key)] = std::move(record);
-        }
-    }
+    const std::map<std::string, nlohmann::json> done = recordsByKey(*mJournal);
     const std::string fingerprint = graphFingerprint(mGraph, mOptions.version);
     for (std::size_t i = 0; i < mNodes.size(); ++i) {
         NodeRuntime& n = mNodes[i];
         if (!n.isSource) continue;
         for (std::uint32_t s = 0; s < n.streams.size(); ++s) {
             const StreamState& st = n.streams[s];
-            if (!st.isActive || st.outInfo.sourceIdentity.empty()) continue;
-            const std::string key = keyOf(fingerprint + '\0' + n.spec->id + '\0' +
-                                          st.outInfo.name + '\0' + st.outInfo.sourceIdentity);
+            if (!st.isActive) continue;
+            const std::string key = keyOfSourceStream(n, s, fingerprint);
+            if (key.empty()) continue;
             const auto it = done.find(key);
-            bool intact = it != done.end() && it->second.contains("outputs") &&
-                          it->second["outputs"].is_array();
-            if (intact)
-                for (const auto& o : it->second["outputs"]) {
-                    FileContent expected;
-                    expected.exists = true;
-                    expected.size = o.value("size", std::uint64_t{0});
-                    expected.crc32c = o.value("crc32c", std::uint32_t{0});
-                    if (!o.contains("path") || !o["path"].is_string() ||
-                        !(fileContent(o["path"].get<std::string>()) == expected)) {
-                        intact = false;
-                        break;
-                    }
-                }
-            if (intact) {
+            std::string why;
+            std::uint64_t outputs = 0, bytes = 0;
+            if (it != done.end() && outputsIntact(it->second, why, outputs, bytes)) {
                 std::lock_guard lock(mMutex);
                 skipSourceStreamLocked(n, s);
             } else {
@@ -1370,5 +1454,6 @@ Scheduler::Scheduler(const GraphSpec& graph, const Registry& registry, RunOption
     : mImpl(std::make_unique<Impl>(graph, registry, std::move(options))) {}
 Scheduler::~Scheduler() = default;
 RunReport Scheduler::run() { return mImpl->run(); }
+std::vector<StreamStatus> Scheduler::status() { return mImpl->status(); }
 
 } // namespace rf

@@ -82,6 +82,15 @@ struct RunReport {
     const NodeMetrics* find(std::string_view id) const;
 };
 
+/// What the journal says of one source stream (rangeflow status).
+struct StreamStatus {
+    enum class State { Done, Stale, Pending, NotJournaled };
+    std::string node, stream;
+    State state = State::Pending;
+    std::string reason;               ///< for Stale and NotJournaled
+    std::uint64_t outputs = 0, outputBytes = 0;
+};
+
 class Scheduler {
 public:
     /// @param graph must have passed validateGraph.
@@ -94,6 +103,10 @@ public:
     /// @throw RuntimeError "node 'id' (op): ..." (also wrapping input errors) on the first
     /// failure, after in-flight jobs have finished; nothing further is started.
     RunReport run();
+
+    /// Discovers the sources and checks the work directory's journal, without running anything
+    /// or changing the journal. Call instead of run().
+    std::vector<StreamStatus> status();
 
     class Impl;  ///< the implementation; public so that its helpers in scheduler.cpp can name it
 

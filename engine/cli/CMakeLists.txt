@@ -4,6 +4,7 @@ add_library(rangeflow_cli OBJECT
     ops_command.cpp
     plan_command.cpp
     run_command.cpp
+    status_command.cpp
     synth_command.cpp
     validate_command.cpp
 )

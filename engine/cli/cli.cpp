@@ -21,6 +21,7 @@ Commands:
   run GRAPH       run a pipeline graph (YAML)
   validate GRAPH  check a graph without running it
   plan GRAPH      show the resolved graph, parameters and memory bounds
+  status GRAPH    what a rerun on the work directory would reuse, redo or do
   ops [OP]        list operators with their ports and parameters
   synth           write a synthetic panoramic range scan (PFM + sidecar)
 
@@ -182,6 +183,7 @@ int runCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         if (command == "run") return runCommand(rest, out, err, errIsTty);
         if (command == "validate") return validateCommand(rest, out, err);
         if (command == "plan") return planCommand(rest, out, err);
+        if (command == "status") return statusCommand(rest, out, err);
         if (command == "ops") return opsCommand(rest, out, err);
         if (command == "synth") return runSynthCommand(rest, out, err);
         err << "rangeflow: unknown command '" << command << "'\n\n" << kMainHelp;

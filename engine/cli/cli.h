@@ -56,6 +56,7 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
 int validateCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 int planCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 int opsCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+int statusCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
 /// Help text shared by run/validate/plan for the graph flags.
 extern const char* const kGraphFlagsHelp;

@@ -392,3 +392,47 @@ TEST_CASE("a full disk while spilling or writing outputs is a clear error naming
         CHECK(outputFiles(dir / "out") == reference);
     }
 }
+
+TEST_CASE("status shows per scan what a rerun reuses, and a rerun does exactly that",
+          "[cli][resume][status]") {
+    rf::test::TempDir dir("rfstatus");
+    std::ostringstream out, err;
+    for (const std::string k : {"0", "1"})
+        REQUIRE(rf::cli::runCli({"synth", "--width", "600", "--height", "200", "--seed", k,
+                                 "--name", "scan" + k, "--out", (dir / ("s" + k + ".pfm")).string()},
+                                out, err) == 0);
+    const std::vector<std::string> graph = {
+        std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/front.yaml", "--var",
+        "scans=" + (dir / "s*.pfm").string(), "--var", "out=" + (dir / "out").string(),
+        "--work", (dir / "w").string()};
+    const auto cli = [&](const std::string& command, std::vector<std::string> extra = {}) {
+        std::vector<std::string> args{command};
+        args.insert(args.end(), graph.begin(), graph.end());
+        args.insert(args.end(), extra.begin(), extra.end());
+        out.str("");
+        err.str("");
+        REQUIRE(rf::cli::runCli(args, out, err) == 0);
+        return out.str() + err.str();
+    };
+    CHECK_THAT(cli("status"), Catch::Contains("read/scan0  pending") &&
+                                  Catch::Contains("0 done (0 B of outputs), 0 stale, 2 pending"));
+    cli("run", {"-q"});
+    CHECK_THAT(cli("status"), Catch::Contains("read/scan0  done") &&
+                                  Catch::Contains("2 done (") && Catch::Contains("0 stale, 0 pending"));
+    CHECK_THAT(cli("run", {"-q"}), Catch::Contains("2 finished stream(s) reused"));
+    // Touch scan 1's input and delete one of scan 0's outputs: both are redone, nothing else.
+    std::filesystem::last_write_time(dir / "s1.pfm", std::filesystem::file_time_type::clock::now());
+    std::filesystem::path removed;
+    for (const auto& e : std::filesystem::directory_iterator(dir / "out"))
+        if (e.path().filename().string().rfind("scan0_", 0) == 0) removed = e.path();
+    REQUIRE(!removed.empty());
+    std::filesystem::remove(removed);
+    const std::string stale = cli("status");
+    CHECK_THAT(stale, Catch::Contains("read/scan1  stale  (the graph, a parameter"));
+    CHECK_THAT(stale, Catch::Contains("read/scan0  stale  (" + removed.string() + " is missing)"));
+    CHECK_THAT(cli("run", {"-q"}), !Catch::Contains("reused"));
+    CHECK(std::filesystem::exists(removed));
+    CHECK_THAT(cli("run", {"-q", "--fresh"}),
+               Catch::Contains("--fresh: discarded the journal of"));
+    CHECK_THAT(cli("status"), Catch::Contains("2 done ("));
+}
