@@ -85,10 +85,11 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
     Scheduler scheduler(graph, registry(), run);
     try {
         RunReport report = scheduler.run();
+        // On stdout, even with -q: what a rerun skipped is part of the result, not a warning.
         if (!report.summary.journalNote.empty())
-            err << "rangeflow run: " << report.summary.journalNote << "\n";
+            out << "rangeflow run: " << report.summary.journalNote << "\n";
         if (report.summary.reusedStreams > 0)
-            err << "rangeflow run: " << report.summary.reusedStreams
+            out << "rangeflow run: " << report.summary.reusedStreams
                 << " finished stream(s) reused from the journal in " << run.workDir.string()
                 << " (--fresh to redo them)\n";
         if (!options.isQuiet) out << metricsTable(report.summary, report.view());
