@@ -86,6 +86,21 @@ std::uint64_t Params::getSize(std::string_view name) const {
     return static_cast<std::uint64_t>(typed<std::int64_t>(get(name), name));
 }
 
+ParamSpec paramSpec(std::string_view name, ParamType type, std::optional<ParamValue> defaultValue,
+                    std::string_view unit, std::string_view doc, std::optional<double> min,
+                    std::optional<double> max, std::vector<std::string_view> choices) {
+    ParamSpec p;
+    p.name = name;
+    p.type = type;
+    p.defaultValue = std::move(defaultValue);
+    p.unit = unit;
+    p.doc = doc;
+    p.min = min;
+    p.max = max;
+    p.choices = std::move(choices);
+    return p;
+}
+
 std::optional<std::uint64_t> parseByteSize(std::string_view text) {
     std::size_t i = 0;
     while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;

@@ -40,6 +40,13 @@ struct ParamSpec {
     std::vector<std::string_view> choices;   ///< allowed values for a String, empty = any
 };
 
+/// A ParamSpec with every field given, in declaration order (so a spec list reads as a table).
+ParamSpec paramSpec(std::string_view name, ParamType type, std::optional<ParamValue> defaultValue,
+                    std::string_view unit, std::string_view doc,
+                    std::optional<double> min = std::nullopt,
+                    std::optional<double> max = std::nullopt,
+                    std::vector<std::string_view> choices = {});
+
 /// Text form of a value for `plan`/`ops` ("2", "0.03", "true", "[1, 2]", "\"x\"").
 std::string formatParamValue(const ParamValue& value);
 

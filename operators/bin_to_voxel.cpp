@@ -24,20 +24,6 @@ constexpr std::size_t kPieceOverheadBytes = sizeof(VoxelShard) + sizeof(VoxelInf
 // Per voxel entry held between calls: the map node, the VoxelInfo and its control block.
 constexpr std::size_t kVoxelEntryBytes = sizeof(VoxelInfo) + 128;
 
-ParamSpec param(std::string_view name, ParamType type, ParamValue defaultValue,
-                std::string_view unit, std::string_view doc, std::optional<double> min) {
-    ParamSpec p;
-    p.name = name;
-    p.type = type;
-    p.defaultValue = std::move(defaultValue);
-    p.unit = unit;
-    p.doc = doc;
-    p.min = min;
-    p.max = std::nullopt;
-    p.choices = {};
-    return p;
-}
-
 std::array<double, 3> readOrigin(const Params& params) {
     const std::vector<double>& v = params.getDoubleList("origin");
     if (v.size() != 3)
@@ -118,24 +104,24 @@ OperatorSpec BinToVoxel::spec() {
         .outputs = {{"out", kVoxelShardKind}},
         .params =
             {
-                param("origin", ParamType::DoubleList, std::vector<double>{0, 0, 0}, "m",
+                paramSpec("origin", ParamType::DoubleList, std::vector<double>{0, 0, 0}, "m",
                       "minimum corner of voxel 0_0_0, in the frame after adjust_frame",
                       std::nullopt),
-                param("size", ParamType::Double, 4.2, "m",
+                paramSpec("size", ParamType::Double, 4.2, "m",
                       "edge of a big voxel (seed §4.3.2: 4.2)", 1e-6),
-                param("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
+                paramSpec("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
                       "voxels along x, y, z: whole numbers >= 1 (seed: 8, 5, 17, voxel_0_0_0 to "
                       "voxel_7_4_16)",
                       std::nullopt),
-                param("overlap", ParamType::Double, 0.05, "m",
+                paramSpec("overlap", ParamType::Double, 0.05, "m",
                       "margin added on every side of a voxel; a return within it of a face also "
                       "goes to the neighbour (seed §3.4.1); must be < size / 2",
                       0.0),
-                param("grid_file", ParamType::String, std::string(), "",
+                paramSpec("grid_file", ParamType::String, std::string(), "",
                       "a grid file from measure_extent (the dynamic grid's first pass): its "
                       "origin, size and counts replace those given here; empty = none",
                       std::nullopt),
-                param("normal_reach", ParamType::Double, kDefaultNormalReach, "m",
+                paramSpec("normal_reach", ParamType::Double, kDefaultNormalReach, "m",
                       "image neighbours farther than this from a point are a depth edge and do "
                       "not shape its normal (normals weight and orient merge's distances)",
                       1e-6),

@@ -15,20 +15,6 @@ namespace rf {
 
 namespace {
 
-ParamSpec param(std::string_view name, ParamType type, std::optional<ParamValue> defaultValue,
-                std::string_view unit, std::string_view doc, std::optional<double> min) {
-    ParamSpec p;
-    p.name = name;
-    p.type = type;
-    p.defaultValue = std::move(defaultValue);
-    p.unit = unit;
-    p.doc = doc;
-    p.min = min;
-    p.max = std::nullopt;
-    p.choices = {};
-    return p;
-}
-
 } // namespace
 
 OperatorSpec MeasureExtent::spec() {
@@ -38,14 +24,14 @@ OperatorSpec MeasureExtent::spec() {
                    "written as a grid file for bin_to_voxel's grid_file";
     spec.inputs = {{"in", kImageTileKind}};
     spec.params = {
-        param("file", ParamType::String, std::nullopt, "",
+        paramSpec("file", ParamType::String, std::nullopt, "",
               "grid file to write (JSON: origin, size, counts, extent, returns)", std::nullopt),
-        param("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
+        paramSpec("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
               "most voxels along x, y, z when size is 0 (the seed's divisions per direction)",
               std::nullopt),
-        param("size", ParamType::Double, 0.0, "m",
+        paramSpec("size", ParamType::Double, 0.0, "m",
               "voxel edge; 0 = the largest extent / counts over the axes", 0.0),
-        param("margin", ParamType::Double, 0.01, "m",
+        paramSpec("margin", ParamType::Double, 0.01, "m",
               "added to the extent on every side, so no point lies on the grid's outer faces",
               0.0),
     };

@@ -25,21 +25,6 @@ constexpr std::uint64_t kExtractBytesPerSample = 16;
 // Faces per emitted mesh piece: about 1.6 MiB of vertices and faces.
 constexpr std::size_t kFacesPerPiece = std::size_t{1} << 16;
 
-ParamSpec param(std::string_view name, ParamType type, std::optional<ParamValue> defaultValue,
-                std::string_view unit, std::string_view doc, std::optional<double> min,
-                std::optional<double> max, std::vector<std::string_view> choices = {}) {
-    ParamSpec p;
-    p.name = name;
-    p.type = type;
-    p.defaultValue = std::move(defaultValue);
-    p.unit = unit;
-    p.doc = doc;
-    p.min = min;
-    p.max = max;
-    p.choices = std::move(choices);
-    return p;
-}
-
 std::string metres(double m) {
     char text[32];
     std::snprintf(text, sizeof text, "%.4g m", m);
@@ -82,32 +67,32 @@ OperatorSpec Merge::spec() {
     spec.inputs = {{"points", kVoxelShardKind}};
     spec.outputs = {{"mesh", kMeshPieceKind}};
     spec.params = {
-        param("resolution", ParamType::Double, 0.012, "m",
+        paramSpec("resolution", ParamType::Double, 0.012, "m",
               "fine lattice spacing, the same for every voxel (seed: 1.2 cm)", 0.0005, 1.0),
-        param("truncation", ParamType::Double, 0.04, "m",
+        paramSpec("truncation", ParamType::Double, 0.04, "m",
               "signed distances are kept within ±this of each point; >= resolution and above the "
               "scans' noise",
               0.0005, 10.0),
-        param("min_weight", ParamType::Double, 1.0, "",
+        paramSpec("min_weight", ParamType::Double, 1.0, "",
               "samples seen with less total weight are not surface (a point at reference_range "
               "or nearer weighs 1)",
               0.0, 1e9),
-        param("weighting", ParamType::String, std::string("range"), "",
+        paramSpec("weighting", ParamType::String, std::string("range"), "",
               "angle_range: weight cos(viewing angle) x min(1, (reference_range / range)^2), as "
               "noise grows with range and with grazing angles; range: only the range factor; "
               "uniform: every point weighs 1",
               std::nullopt, std::nullopt, {"angle_range", "range", "uniform"}),
-        param("distance", ParamType::String, std::string("point_to_plane"), "",
+        paramSpec("distance", ParamType::String, std::string("point_to_plane"), "",
               "point_to_plane: signed distance from a sample to the plane of a point and its "
               "normal; projective: along the line of sight (VDBFusion)",
               std::nullopt, std::nullopt, {"point_to_plane", "projective"}),
-        param("reference_range", ParamType::Double, 10.0, "m",
+        paramSpec("reference_range", ParamType::Double, 10.0, "m",
               "range up to which a point has full weight (weighting: range)", 0.01, 1e6),
-        param("block_memory", ParamType::Size, std::int64_t{256} << 20, "bytes",
+        paramSpec("block_memory", ParamType::Size, std::int64_t{256} << 20, "bytes",
               "most memory one voxel's TSDF may use (capped at a quarter of the budget); a "
               "voxel that needs more is merged in z-slabs, with the same result",
               1 << 20, std::nullopt),
-        param("voxels", ParamType::StringList, std::vector<std::string>{"all"}, "",
+        paramSpec("voxels", ParamType::StringList, std::vector<std::string>{"all"}, "",
               "merge only these voxels, e.g. [voxel_3_1_0, voxel_4_1_0] or \"voxel_3_1_0,"
               "voxel_4_1_0\"; all = every voxel (a voxel re-merged alone gives the same bytes as "
               "in the full run)",

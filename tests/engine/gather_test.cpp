@@ -19,25 +19,10 @@ using namespace rf::test;
 
 namespace {
 
-Registry& testRegistry() {
-    static Registry registry = [] {
-        Registry r;
-        registerTestOperators(r);
-        return r;
-    }();
-    return registry;
-}
-
+/// Shorter to read in graphs below.
 NodeSpec node(const std::string& id, const std::string& op, std::vector<std::string> inputs,
               std::map<std::string, ParamValue> given = {}) {
-    NodeSpec n;
-    n.id = id;
-    n.op = op;
-    n.inputs = std::move(inputs);
-    for (const auto& p : testRegistry().find(op)->spec.params)
-        if (p.defaultValue) n.params.set(std::string(p.name), *p.defaultValue);
-    for (auto& [k, v] : given) n.params.set(k, v);
-    return n;
+    return testNode(id, op, std::move(inputs), std::move(given));
 }
 
 std::string uniqueKey() {

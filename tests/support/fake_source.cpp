@@ -379,6 +379,27 @@ OperatorSpec TestGatherAll::spec() {
     return spec;
 }
 
+Registry& testRegistry() {
+    static Registry registry = [] {
+        Registry r;
+        registerTestOperators(r);
+        return r;
+    }();
+    return registry;
+}
+
+NodeSpec testNode(const std::string& id, const std::string& op, std::vector<std::string> inputs,
+                  std::map<std::string, ParamValue> given) {
+    NodeSpec n;
+    n.id = id;
+    n.op = op;
+    n.inputs = std::move(inputs);
+    for (const auto& p : testRegistry().find(op)->spec.params)
+        if (p.defaultValue) n.params.set(std::string(p.name), *p.defaultValue);
+    for (auto& [k, v] : given) n.params.set(k, v);
+    return n;
+}
+
 void registerTestOperators(Registry& registry) {
     registry.codecs().add(kTestBlockKind, [](auto bytes) { return TestBlock::decode(bytes); });
     registry.codecs().add(kTestBandKind, [](auto bytes) { return TestBand::decode(bytes); });

@@ -5,10 +5,13 @@
 #pragma once
 
 #include "engine/chunk.h"
+#include "engine/graph.h"
 #include "engine/operator.h"
 #include "engine/registry.h"
 
 #include <cstdint>
+#include <map>
+#include <string>
 #include <vector>
 
 namespace rf::test {
@@ -189,5 +192,12 @@ private:
 
 /// Registers the codec, fake_source, the test operators and collect_sink.
 void registerTestOperators(Registry& registry);
+
+/// One registry with registerTestOperators, built once.
+Registry& testRegistry();
+
+/// A node of the test registry with every declared param at its default, then `given` on top.
+NodeSpec testNode(const std::string& id, const std::string& op, std::vector<std::string> inputs,
+                  std::map<std::string, ParamValue> given = {});
 
 } // namespace rf::test
