@@ -3,6 +3,7 @@
 #include "operators/read_ptx.h"
 
 #include "engine/errors.h"
+#include "engine/file_identity.h"
 #include "operators/read_pfm.h"
 
 #include <algorithm>
@@ -113,6 +114,8 @@ std::vector<StreamInfo> ReadPtx::discover(Context& ctx) {
                                     static_cast<std::uint64_t>(scanIndex->rows);
             stream.header = std::make_shared<const ScanInfo>(
                 ptxScanInfo(*scanIndex, std::move(name), mApplyTransform));
+            stream.sourceIdentity =
+                fileIdentity(path) + " scan " + std::to_string(scanIndex->scanInFile);
             streams.push_back(std::move(stream));
         }
     }

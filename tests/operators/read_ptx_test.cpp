@@ -5,6 +5,7 @@
 #include "operators/read_ptx.h"
 
 #include "engine/errors.h"
+#include "engine/file_identity.h"
 #include "operators/common/ptx_format.h"
 #include "operators/common/range_image.h"
 #include "tests/support/operator_kit.h"
@@ -202,6 +203,10 @@ TEST_CASE("read_ptx makes each scan of a multi-scan file its own stream with its
     CHECK(streams[0].name == "pair_0");
     CHECK(streams[1].name == "pair_1");
     CHECK(streams[2].name == "solo");
+    // What a rerun recognises the scans by: the file's path, size and time, and the scan's place.
+    CHECK(streams[0].sourceIdentity == fileIdentity(dir / "pair.ptx") + " scan 0");
+    CHECK(streams[1].sourceIdentity == fileIdentity(dir / "pair.ptx") + " scan 1");
+    CHECK_THAT(streams[2].sourceIdentity, Catch::Contains("solo.ptx size="));
     CHECK(scanInfoOf(streams[0]).name == "pair_0");
     CHECK(scanInfoOf(streams[0]).width == 2);
     CHECK(scanInfoOf(streams[0]).height == 3);
