@@ -175,8 +175,10 @@ class Scheduler::Impl {
 public:
     Impl(const GraphSpec& graph, const Registry& registry, RunOptions options);
     RunReport run();
+    std::vector<StreamStatus> status();
 
     // Called by emitters and contexts.
+    void recordOutput(std::uint32_t stream, const std::filesystem::path& path);
     void emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool);
     void emitToSubstreamDirect(std::size_t node, std::uint32_t parent, const std::string& name,
                                PayloadPtr header, PayloadPtr payload, Reservation& pool);
@@ -211,17 +213,14 @@ private:
     void pairOpenedLocked(std::uint32_t stream);
     void pairClosedLocked(std::uint32_t stream);
     void setUpJournal();
-  public:
-    std::vector<StreamStatus> status();
-  private:
     /// The journal key of source stream s of node n ("" if it has no source identity).
     std::string keyOfSourceStream(const NodeRuntime& n, std::uint32_t s,
                                   const std::string& fingerprint) const;
     void skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s);
     void journalFinished(const std::vector<std::uint32_t>& roots);
-  public:
-    void recordOutput(std::uint32_t stream, const std::filesystem::path& path);
-  private:
+    /// The stream ends at n: no node below it sees the stream.
+    void endBelowLocked(NodeRuntime& n, std::uint32_t stream);
+    const NodeRuntime* gatheringNode() const;
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
     void formGroupsLocked(NodeRuntime& n);
     bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
@@ -1038,14 +1037,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
     if ((!st.children.empty() || (n.entry && n.entry->spec.makesSubstreams)) && st.nextOutSeq == 0) {
         // The stream only fed sub-streams: it ends here, and downstream never sees it (their
         // operators would be opened on a header meant for the splitter).
-        for (std::size_t d : n.descendants) {
-            NodeRuntime& dn = mNodes[d];
-            StreamState& ds = dn.streams[stream];
-            if (!ds.isActive || ds.isClosed) continue;
-            ds.isClosed = true;
-            std::erase(dn.openStreams, stream);
-            pairClosedLocked(stream);
-        }
+        endBelowLocked(n, stream);
     } else {
         for (std::size_t c : n.consumers) {
             StreamState& cs = mNodes[c].streams[stream];
@@ -1135,9 +1127,7 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
     setUp();
     discoverSources();
     std::vector<StreamStatus> out;
-    std::string gathering;
-    for (const auto& n : mNodes)
-        if (n.gather != Gather::PerStream) gathering = nodeLabel(*n.spec);
+    const NodeRuntime* gathering = gatheringNode();
     const auto path = mOptions.workDir / "journal";
     std::map<std::string, nlohmann::json> done;
     std::set<std::pair<std::string, std::string>> journaledStreams;
@@ -1157,9 +1147,10 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
             status.node = n.spec->id;
             status.stream = st.outInfo.name;
             const std::string key = keyOfSourceStream(n, s, fingerprint);
-            if (!gathering.empty()) {
+            if (gathering) {
                 status.state = StreamStatus::State::NotJournaled;
-                status.reason = gathering + " gathers every stream: graphs with it rerun whole";
+                status.reason = nodeLabel(*gathering->spec) +
+                                " gathers every stream: graphs with it rerun whole";
             } else if (key.empty()) {
                 status.state = StreamStatus::State::NotJournaled;
                 status.reason = "its source gives no input identity";
@@ -1191,13 +1182,12 @@ void Scheduler::Impl::setUpJournal() {
         mJournalNote = "--fresh: discarded the journal of " + std::to_string(finished) +
                        " finished stream" + (finished == 1 ? "" : "s");
     }
-    for (const auto& n : mNodes)
-        if (n.gather != Gather::PerStream) {
-            if (mJournalNote.empty())
-                mJournalNote = "no journal: " + nodeLabel(*n.spec) + " gathers every stream, "
-                               "so this version reruns graphs with it whole";
-            return;
-        }
+    if (const NodeRuntime* gathering = gatheringNode()) {
+        if (mJournalNote.empty())
+            mJournalNote = "no journal: " + nodeLabel(*gathering->spec) + " gathers every "
+                           "stream, so this version reruns graphs with it whole";
+        return;
+    }
     mJournal = std::make_unique<Journal>(path);
     if (mJournal->discardedBytes() > 0)
         mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
@@ -1232,13 +1222,23 @@ void Scheduler::Impl::skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s) {
     n.streams[s].isClosed = true;
     std::erase(n.openStreams, s);
     pairClosedLocked(s);
+    endBelowLocked(n, s);
+}
+
+void Scheduler::Impl::endBelowLocked(NodeRuntime& n, std::uint32_t stream) {
     for (std::size_t d : n.descendants) {
-        StreamState& ds = mNodes[d].streams[s];
+        StreamState& ds = mNodes[d].streams[stream];
         if (!ds.isActive || ds.isClosed) continue;
         ds.isClosed = true;
-        std::erase(mNodes[d].openStreams, s);
-        pairClosedLocked(s);
+        std::erase(mNodes[d].openStreams, stream);
+        pairClosedLocked(stream);
     }
+}
+
+const NodeRuntime* Scheduler::Impl::gatheringNode() const {
+    for (const auto& n : mNodes)
+        if (n.gather != Gather::PerStream) return &n;
+    return nullptr;
 }
 
 void Scheduler::Impl::journalFinished(const std::vector<std::uint32_t>& roots) {

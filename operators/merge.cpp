@@ -279,6 +279,9 @@ void Merge::close(Emitter& out) {
         region.lo[2] = z0;
         region.hi = {st.ownedCubes.hi[0] + 1, st.ownedCubes.hi[1] + 1, z1 + 1};
         TsdfVolume volume(tsdf, region);
+        const auto bytesNeeded = [&] {
+            return volume.memoryBytes() + volume.touchedSamples() * kExtractBytesPerSample;
+        };
         bool fits = true;
         // A full cycle through the FIFO leaves it in its original order for the next slab.
         const std::size_t chunks = st.hold->size();
@@ -286,9 +289,7 @@ void Merge::close(Emitter& out) {
             PayloadPtr payload = st.hold->pop();
             if (fits) {
                 integrateShard(volume, static_cast<const VoxelShard&>(*payload), mSettings);
-                const std::uint64_t bytes =
-                    volume.memoryBytes() + volume.touchedSamples() * kExtractBytesPerSample;
-                if (bytes > st.allowance && z1 > z0) {
+                if (bytesNeeded() > st.allowance && z1 > z0) {
                     fits = false;
                     volume = TsdfVolume(tsdf, LatticeBox{});
                 }
@@ -301,8 +302,7 @@ void Merge::close(Emitter& out) {
             self(self, mid + 1, z1);
             return;
         }
-        if (volume.memoryBytes() + volume.touchedSamples() * kExtractBytesPerSample > st.allowance)
-            st.overBudgetLayers += 1;
+        if (bytesNeeded() > st.allowance) st.overBudgetLayers += 1;
         st.slabs += 1;
         extractor.extract(volume, z0, z1, emitPiece);
     };
