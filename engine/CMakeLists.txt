@@ -13,6 +13,7 @@ add_library(rangeflow_engine STATIC
     registry.cpp
     scheduler.cpp
     spill.cpp
+    stream_checkpoint.cpp
     work_lock.cpp
 )
 add_library(rangeflow::engine ALIAS rangeflow_engine)

@@ -70,4 +70,12 @@ public:
     using std::runtime_error::runtime_error;
 };
 
+/// A spilled block (a temporary of this run) failed its checks when read back. Nothing derived
+/// from it was trusted; what it held can be recomputed from the inputs, so `rangeflow run`
+/// retries the run once from the journal instead of giving up.
+class SpillCorruption : public RuntimeError {
+public:
+    using RuntimeError::RuntimeError;
+};
+
 } // namespace rf

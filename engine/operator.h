@@ -191,6 +191,12 @@ public:
     /// Most bytes one produce() call emits, so the engine can reserve it first.
     virtual std::size_t chunkBytesBound(const StreamInfo& stream, Context& ctx) const = 0;
     virtual std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) = 0;
+    /// The stream's input identity as it is now (same form as StreamInfo::sourceIdentity), asked
+    /// by the engine after the stream's work finished: a difference means the input changed
+    /// while it was read, and the run reports it instead of journaling the result.
+    virtual std::string currentIdentity(const StreamInfo& stream) const {
+        return stream.sourceIdentity;
+    }
 };
 
 /// Implemented by payloads that are a band of consecutive rows of a larger 2-D grid (image tiles),

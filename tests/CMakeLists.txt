@@ -25,6 +25,8 @@ add_executable(rangeflow_engine_tests
     engine/params_test.cpp
     engine/scheduler_test.cpp
     engine/spill_test.cpp
+    engine/spill_fuzz_test.cpp
+    engine/stream_checkpoint_test.cpp
     engine/work_lock_test.cpp
 )
 target_link_libraries(rangeflow_engine_tests PRIVATE rangeflow::engine rangeflow_test_support
@@ -68,6 +70,7 @@ catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")
 
 add_executable(rangeflow_cli_tests
     cli/cli_test.cpp
+    cli/fault_test.cpp
     cli/graphs_test.cpp
     cli/merge_graph_test.cpp
 )

@@ -1,0 +1,108 @@
+/// @file
+/// @brief Checkpoints: what one node sent for one unit of work (a scan and every sub-stream it
+/// made there, or one gathered stream), persisted in the work directory so that a rerun replays it
+/// to the nodes below instead of recomputing everything above.
+///
+/// File layout (all integers little-endian), a sequence of records:
+///   file header   "RFCK" u32 format version (1)
+///   each record   u8 type, u32 body length L, L bytes body, u32 CRC-32C of type+length+body
+///     type 'S' (a stream)  u32 stream index (0, 1, 2... in order of first appearance), str name
+///                          (relative: "" = the unit's own stream, else the sub-stream's name),
+///                          u64 expectedChunks, u64 expectedPoints, str header kind ("" = none),
+///                          u64 header size H, H bytes header serialization
+///     type 'C' (a chunk)   u32 stream index (declared by an earlier 'S'), str payload kind,
+///                          u64 raw size, u64 compressed size Z, Z bytes zstd frame
+///     type 'E' (the end)   u64 stream count, u64 chunk count: the file is complete
+///   (str = u32 length + bytes.) Nothing may follow the 'E' record.
+/// The writer writes to a temporary name beside the final one, fsyncs, renames and fsyncs the
+/// directory (engine/atomic_file.h), so a checkpoint under its final name is always complete.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/operator.h"
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+namespace rf {
+
+/// Writes one checkpoint. Not thread-safe: one writer per unit, used by one job at a time.
+class CheckpointWriter {
+public:
+    /// Creates the temporary file beside `finalPath` (its directory is created if missing).
+    /// @throw RuntimeError naming the path on an I/O error.
+    explicit CheckpointWriter(std::filesystem::path finalPath, int zstdLevel = 1);
+    /// Removes the temporary file unless commit() succeeded.
+    ~CheckpointWriter();
+    CheckpointWriter(const CheckpointWriter&) = delete;
+    CheckpointWriter& operator=(const CheckpointWriter&) = delete;
+
+    /// Declares a stream: `relativeName` "" for the unit's own stream, else the sub-stream's
+    /// name; name, header, expectedChunks and expectedPoints of `info` are kept (id and the rest
+    /// are not). @return its index for append(). @throw std::logic_error if the name was
+    /// declared already.
+    std::uint32_t declareStream(const std::string& relativeName, const StreamInfo& info);
+    /// Appends one chunk of a declared stream. @throw RuntimeError naming the path, the offset
+    /// and the bytes wanted on a write error (e.g. disk full). @throw std::logic_error for an
+    /// undeclared index.
+    void append(std::uint32_t streamIndex, const Payload& payload);
+    /// Writes the end record, fsyncs, renames to the final path and fsyncs the directory.
+    /// @return the final file's size. @throw RuntimeError on an I/O error (nothing is then left
+    /// under the final name).
+    std::uint64_t commit();
+
+    const std::filesystem::path& finalPath() const { return mFinalPath; }
+    std::uint64_t chunkCount() const { return mChunks; }
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+    std::filesystem::path mFinalPath;
+    std::uint64_t mChunks = 0;
+};
+
+/// One record read back.
+struct CheckpointItem {
+    enum class Type { Stream, Chunk };
+    Type type = Type::Stream;
+    std::uint32_t streamIndex = 0;
+    /// Stream records: the relative name and the StreamInfo (name = the relative name, header
+    /// decoded, expected counts; id 0, no source identity).
+    std::string relativeName;
+    StreamInfo info;
+    /// Chunk records: the payload, decoded.
+    PayloadPtr payload;
+};
+
+/// Reads a checkpoint front to back, verifying every record. Not thread-safe.
+class CheckpointReader {
+public:
+    /// Opens the file and checks its header.
+    /// @throw RuntimeError "PATH: offset N: ..." when it is missing, not a checkpoint or of
+    /// another format version.
+    CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs);
+    ~CheckpointReader();
+    CheckpointReader(const CheckpointReader&) = delete;
+    CheckpointReader& operator=(const CheckpointReader&) = delete;
+
+    /// The next stream or chunk record; nullopt after the end record (having checked its counts
+    /// and that nothing follows it).
+    /// @throw RuntimeError "PATH: offset N: ..." (N = the offset of the bad record) on a CRC
+    /// mismatch, a truncated file, an unknown record type, a chunk of an undeclared stream, a
+    /// zstd or payload decoding error, counts that disagree with the end record, or bytes after it.
+    std::optional<CheckpointItem> next();
+
+    const std::filesystem::path& path() const { return mPath; }
+    /// Bytes of the file consumed so far (for metrics).
+    std::uint64_t bytesRead() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> mImpl;
+    std::filesystem::path mPath;
+};
+
+} // namespace rf
