@@ -11,6 +11,7 @@ add_library(rangeflow_engine STATIC
     metrics.cpp
     params.cpp
     registry.cpp
+    rerun_plan.cpp
     scheduler.cpp
     spill.cpp
     stream_checkpoint.cpp

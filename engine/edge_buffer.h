@@ -75,7 +75,7 @@ public:
 
     /// Writes a payload as a spill block of this buffer (thread-safe; call outside the lock).
     SpillBlockRef writeBlock(const Payload& payload, std::uint32_t stream, std::uint64_t seq);
-    /// Reads an entry's block back (thread-safe). @throw RuntimeError on a bad block.
+    /// Reads an entry's block back (thread-safe). @throw SpillCorruption on a bad block.
     PayloadPtr readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs);
 
 private:

@@ -216,6 +216,12 @@ void checkEdges(const GraphSpec& graph, const Registry& registry) {
                                      "': no node has that id " +
                                      suggestName(node.inputs[i], ids, "nodes"));
         const auto& ports = entry.spec.inputs;
+        if (node.checkpoint && (entry.makeSource || entry.spec.concurrency != Concurrency::Serial))
+            throw GraphError(node.checkpointWhere.line > 0 ? node.checkpointWhere : node.where,
+                             nodeLabel(node) + ": checkpoint: true needs a serial operator that "
+                             "has inputs, and op '" + node.op + "' is " +
+                             (entry.makeSource ? "a source" : "parallel") +
+                             " (checkpoint the serial node below it instead, e.g. bin_to_voxel)");
         if (entry.makeSource && !node.inputs.empty())
             throw GraphError(inputPlace(node, 0), nodeLabel(node) + ": op '" + node.op +
                                                       "' is a source and takes no inputs, got " +

@@ -30,6 +30,11 @@ struct NodeSpec {
     std::string op;
     std::vector<std::string> inputs;  ///< ids of upstream nodes, one per input port, in port order
     Params params;                    ///< validated: every declared param present, typed
+    /// `checkpoint: true`: what the node sends is kept in the work directory per unit of work
+    /// (a scan, or a gathered stream), so that reruns replay it instead of redoing everything
+    /// above it. Serial operators only. Not part of any journal key (it changes no output).
+    bool checkpoint = false;
+    Location checkpointWhere;         ///< of the `checkpoint:` value
     Location where;                   ///< of the node's id value (for runtime messages)
     Location opWhere;                 ///< of the `op:` value
     std::vector<Location> inputWhere; ///< of each entry in `inputs:` (may be empty in code-built

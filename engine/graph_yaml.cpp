@@ -23,7 +23,7 @@ namespace rf {
 namespace {
 
 const std::vector<std::string> kTopKeys = {"variables", "settings", "nodes"};
-const std::vector<std::string> kNodeKeys = {"id", "op", "inputs", "params"};
+const std::vector<std::string> kNodeKeys = {"id", "op", "inputs", "params", "checkpoint"};
 const std::vector<std::string> kSettingsKeys = {"memory", "threads", "work", "tile_rows",
                                                 "tile_bytes"};
 
@@ -304,6 +304,14 @@ private:
 
         if (const MapEntry* inputs = findEntry(entries, "inputs"))
             readInputs(inputs->value, label, spec);
+        if (const MapEntry* checkpoint = findEntry(entries, "checkpoint")) {
+            spec.checkpointWhere = at(checkpoint->value);
+            bool value = false;
+            if (!checkpoint->value.IsScalar() || !YAML::convert<bool>::decode(checkpoint->value, value))
+                fail(checkpoint->value,
+                     label + ": checkpoint must be true or false, got " + describe(checkpoint->value));
+            spec.checkpoint = value;
+        }
         const MapEntry* params = findEntry(entries, "params");
         readParams(params ? params->value : YAML::Node(), params ? params->value : node, label,
                    entry->spec, spec);

@@ -41,6 +41,8 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
         {"threads", run.threads},
         {"streams", run.streams},
         {"reused_streams", run.reusedStreams},
+        {"replayed_units", run.replayedUnits},
+        {"skipped_units", run.skippedUnits},
     };
     auto list = nlohmann::ordered_json::array();
     for (const NodeMetrics* n : nodes) {

@@ -45,7 +45,9 @@ struct RunSummary {
     int threads = 0;
     std::uint32_t streams = 0;
     /// Source streams the journal showed finished, with their outputs intact: not run again.
-    std::uint32_t reusedStreams = 0;
+    std::uint32_t reusedStreams = 0;   ///< source streams a rerun did not read at all
+    std::uint64_t replayedUnits = 0;   ///< units sent again from their checkpoints
+    std::uint64_t skippedUnits = 0;    ///< units a rerun found done and did not need
     std::string journalNote;  ///< why the journal is not used, or what it discarded; "" = none
 };
 

@@ -9,6 +9,8 @@
 #include "engine/file_identity.h"
 #include "engine/journal.h"
 #include "engine/memory_budget.h"
+#include "engine/rerun_plan.h"
+#include "engine/stream_checkpoint.h"
 
 #include <nlohmann/json.hpp>
 
@@ -83,6 +85,9 @@ struct StreamState {
     std::unique_ptr<StreamProducer> producer;
     std::uint64_t chunkBound = 0;  ///< sources: bytes one produce() may emit
     bool isExhausted = false;      ///< sources
+    /// This node sends the stream from its checkpoint instead of processing it (like a source).
+    bool isReplay = false;
+    std::string replayPath;
     bool isUpstreamClosed = false;
     bool isCloseDispatched = false;
     bool isClosed = false;
@@ -116,10 +121,8 @@ struct NodeRuntime {
     int upstream = -1;
     std::vector<std::size_t> consumers;
     std::vector<std::size_t> descendants;  ///< every node downstream
-    /// Nodes a stream made here reaches: downstream up to and including the first gather node
-    /// on each path (a gather node's output streams are its groups, never its inputs).
-    std::vector<std::size_t> reach;
     std::unique_ptr<Source> source;
+    std::vector<std::uint32_t> discovered;  ///< sources: their streams' ids
     std::deque<StreamState> streams;  ///< by stream id; a deque so sub-streams can be added
     /// Ids of streams this node still has work for (active, not closed, not made here), in
     /// ascending order: what dispatch scans, so closed streams cost nothing.
@@ -144,30 +147,20 @@ struct Job {
 
 std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" + spec.op + ")"; }
 
-constexpr std::uint32_t kNoRoot = 0xffffffffu;
+constexpr std::uint32_t kNoFamily = 0xffffffffu;
 
-/// 96 bits of two independent hashes, hex: a journal key (not adversarial, only unique).
-std::string keyOf(const std::string& text) {
-    std::uint64_t fnv = 1469598103934665603ull;
-    for (unsigned char c : text) fnv = (fnv ^ c) * 1099511628211ull;
-    char hex[32];
-    std::snprintf(hex, sizeof hex, "%016llx%08x", static_cast<unsigned long long>(fnv),
-                  crc32c(text.data(), text.size()));
-    return hex;
-}
-
-/// Everything in the graph that can change an output, in a fixed order.
-std::string graphFingerprint(const GraphSpec& graph, const std::string& version) {
-    std::string text = "rangeflow " + version + "\n";
-    for (const auto& n : graph.nodes) {
-        text += n.id + " " + n.op + " <-";
-        for (const auto& in : n.inputs) text += " " + in;
-        for (const auto& [name, value] : n.params.values())
-            text += " " + name + "=" + formatParamValue(value);
-        text += "\n";
-    }
-    return text;
-}
+/// One node's work for one family of streams (rerun_plan.h).
+struct Unit {
+    std::string name;  ///< the family's name: its scan, or its gathered stream
+    std::string key;   ///< "" = never journaled
+    UnitRole role = UnitRole::None;
+    bool isGatherInput = false;  ///< a gathering node taking a scan: its units are its groups
+    std::uint64_t openPairs = 0;
+    std::vector<std::filesystem::path> outputs;
+    std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
+    std::map<std::string, std::uint32_t> checkpointStreams;
+    std::uint64_t maxChunkBytes = 0;
+};
 
 } // namespace
 
@@ -178,8 +171,10 @@ public:
     std::vector<StreamStatus> status();
 
     // Called by emitters and contexts.
-    void recordOutput(std::uint32_t stream, const std::filesystem::path& path);
+    void recordOutput(std::size_t node, std::uint32_t stream, const std::filesystem::path& path);
     void emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool);
+    void deliverAndDispatch(std::size_t node, std::uint32_t stream, PayloadPtr payload,
+                            Reservation& pool);
     void emitToSubstreamDirect(std::size_t node, std::uint32_t parent, const std::string& name,
                                PayloadPtr header, PayloadPtr payload, Reservation& pool);
     std::unique_ptr<HoldBuffer> makeHoldBuffer(std::size_t node);
@@ -209,18 +204,26 @@ private:
     void closeStreamLocked(std::size_t node, std::uint32_t stream);
     std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, const std::string& name,
                                   PayloadPtr header);
-    std::uint32_t newStreamLocked(std::size_t node, StreamInfo info, std::uint32_t root);
-    void pairOpenedLocked(std::uint32_t stream);
-    void pairClosedLocked(std::uint32_t stream);
-    void setUpJournal();
-    /// The journal key of source stream s of node n ("" if it has no source identity).
-    std::string keyOfSourceStream(const NodeRuntime& n, std::uint32_t s,
-                                  const std::string& fingerprint) const;
-    void skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s);
-    void journalFinished(const std::vector<std::uint32_t>& roots);
+    std::uint32_t newStreamLocked(std::size_t node, StreamInfo info, std::uint32_t family);
+    void pairOpenedLocked(std::size_t node, std::uint32_t stream);
+    void pairClosedLocked(std::size_t node, std::uint32_t stream);
+    Unit* unitOf(std::size_t node, std::uint32_t stream);
+    UnitRole roleOf(std::size_t node, std::uint32_t family) const;
+    void openJournal();
+    void planScansLocked();
+    /// Records the roles of a family's units and makes its stream `stream` active where they
+    /// say, below `top` (which the caller has set up).
+    void applyDecisionLocked(std::size_t top, std::uint32_t family, const std::string& name,
+                             const UnitDecision& decision);
+    /// Makes `stream` (made at or passing through `node`) active at every consumer that runs or
+    /// replays its family, recursively below the ones that run it.
+    void activateBelowLocked(std::size_t node, std::uint32_t stream);
+    void checkpointEmission(std::size_t node, std::uint32_t stream, const std::string& relative,
+                            const PayloadPtr& header, const Payload& payload);
+    void finishUnits(const std::vector<std::pair<std::size_t, std::uint32_t>>& units);
+    std::unique_ptr<StreamProducer> openReplay(NodeRuntime& n, StreamState& st);
     /// The stream ends at n: no node below it sees the stream.
     void endBelowLocked(NodeRuntime& n, std::uint32_t stream);
-    const NodeRuntime* gatheringNode() const;
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
     void formGroupsLocked(NodeRuntime& n);
     bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
@@ -244,15 +247,16 @@ private:
     std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
     std::map<std::tuple<std::size_t, std::uint32_t, std::string>, std::uint32_t> mSubstreams;
 
-    // Reruns (scheduler.h). Roots are source streams; every stream made from one shares its root.
-    std::unique_ptr<Journal> mJournal;  ///< null: this run journals nothing
-    std::vector<std::uint32_t> mRootOf;              ///< by stream id; kNoRoot for groups
-    std::vector<std::uint64_t> mRootOpenPairs;       ///< by root
-    std::vector<std::string> mRootKey;               ///< by root; "" = not journaled
-    std::vector<std::size_t> mRootNode;              ///< by root: its source node
-    std::vector<std::vector<std::filesystem::path>> mOutputsOf;  ///< by root
-    std::vector<std::uint32_t> mFinishedRoots;       ///< to journal, outside the lock
-    std::uint32_t mReused = 0;
+    // Reruns (rerun_plan.h). A family is a source stream or a gathered stream with every stream
+    // made from it; its id is that stream's.
+    std::unique_ptr<Journal> mJournal;
+    std::unique_ptr<RerunPlan> mPlan;
+    std::vector<std::uint32_t> mFamilyOf;  ///< by stream id
+    std::map<std::pair<std::size_t, std::uint32_t>, Unit> mUnits;  ///< by (node, family)
+    std::vector<std::pair<std::size_t, std::uint32_t>> mFinishedUnits;  ///< to journal, unlocked
+    std::map<std::size_t, std::map<std::string, std::string>> mPredictedKeys;
+    std::uint32_t mReused = 0;  ///< source streams not read at all
+    std::uint64_t mReplayedUnits = 0, mSkippedUnits = 0;
     std::string mJournalNote;
 
     mutable std::mutex mMutex;
@@ -262,6 +266,7 @@ private:
     bool mIsAborting = false;
     bool mIsDone = false;
     int mStopSignal = 0;  ///< the signal that stopped the run, 0 = none
+    bool mIsSpillCorrupt = false;  ///< the first failure was a corrupt spill block or checkpoint
     std::string mError;
     Clock::time_point mStart;
     tbb::task_arena mArena;
@@ -306,7 +311,7 @@ public:
         mMetrics.addCounter(counter, n);
     }
     void recordOutput(const std::filesystem::path& path) override {
-        mImpl.recordOutput(mStream, path);
+        mImpl.recordOutput(mNode, mStream, path);
     }
 
 private:
@@ -399,13 +404,6 @@ void Scheduler::Impl::setUp() {
         std::sort(n.descendants.begin(), n.descendants.end());
         n.descendants.erase(std::unique(n.descendants.begin(), n.descendants.end()),
                             n.descendants.end());
-        for (std::size_t c : n.consumers) {
-            n.reach.push_back(c);
-            if (mNodes[c].gather == Gather::PerStream)
-                n.reach.insert(n.reach.end(), mNodes[c].reach.begin(), mNodes[c].reach.end());
-        }
-        std::sort(n.reach.begin(), n.reach.end());
-        n.reach.erase(std::unique(n.reach.begin(), n.reach.end()), n.reach.end());
     }
     mServeOrder = order;
     std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
@@ -424,45 +422,133 @@ void Scheduler::Impl::discoverSources() {
         } catch (const std::exception& e) {
             throw RuntimeError(nodeLabel(*n.spec) + ": " + e.what());
         }
-        for (auto& info : found[i]) info.id = mStreamCount++;
+        for (auto& info : found[i]) {
+            info.id = mStreamCount++;
+            n.discovered.push_back(info.id);
+        }
     }
     for (auto& n : mNodes) n.streams.resize(mStreamCount);
-    mRootOf.resize(mStreamCount);
-    for (std::uint32_t r = 0; r < mStreamCount; ++r) mRootOf[r] = r;
-    mRootOpenPairs.assign(mStreamCount, 0);
-    mRootKey.assign(mStreamCount, "");
-    mRootNode.assign(mStreamCount, 0);
-    mOutputsOf.assign(mStreamCount, {});
-    for (std::size_t i = 0; i < mNodes.size(); ++i)
-        for (const auto& info : found[i]) mRootNode[info.id] = i;
-    for (std::size_t i : mGraph.topologicalOrder()) {
+    mFamilyOf.resize(mStreamCount);
+    for (std::uint32_t f = 0; f < mStreamCount; ++f) mFamilyOf[f] = f;
+    for (std::size_t i = 0; i < mNodes.size(); ++i) {
         NodeRuntime& n = mNodes[i];
-        for (std::uint32_t s = 0; s < mStreamCount; ++s) {
-            StreamState& st = n.streams[s];
-            if (n.isSource) continue;
-            const NodeRuntime& up = mNodes[static_cast<std::size_t>(n.upstream)];
-            st.isActive = up.streams[s].isActive && up.gather == Gather::PerStream;
-            if (st.isActive)
-                st.queue = std::make_unique<EdgeBuffer>(
-                    mSpillDir, "queue-" + n.spec->id + "-" + std::to_string(s), n.metrics->spill);
-        }
         for (auto& info : found[i]) {
             StreamState& st = n.streams[info.id];
-            st.isActive = true;
-            st.isOpened = true;
             try {
                 st.chunkBound = n.source->chunkBytesBound(info, *n.context);
             } catch (const std::exception& e) {
                 throw RuntimeError(nodeLabel(*n.spec) + ": " + e.what());
             }
-            n.metrics->expectedChunks += info.expectedChunks;
             st.outInfo = std::move(info);
         }
-        for (std::uint32_t s = 0; s < mStreamCount; ++s)
-            if (n.streams[s].isActive) {
-                pairOpenedLocked(s);
+    }
+}
+
+void Scheduler::Impl::openJournal() {
+    const auto path = mOptions.workDir / "journal";
+    if (mOptions.fresh && std::filesystem::exists(path)) {
+        std::size_t finished = 0;
+        {
+            Journal old(path);
+            finished = old.records().size();
+        }
+        std::filesystem::remove(path);
+        std::error_code ec;
+        std::filesystem::remove_all(mOptions.workDir / "checkpoints", ec);
+        mJournalNote = "--fresh: discarded the journal of " + std::to_string(finished) +
+                       " finished unit" + (finished == 1 ? "" : "s") + " and every checkpoint";
+    }
+    mJournal = std::make_unique<Journal>(path);
+    if (mJournal->discardedBytes() > 0)
+        mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
+                       " were torn or corrupt and were discarded (that work runs again)";
+    mPlan = std::make_unique<RerunPlan>(mGraph, mRegistry, mOptions.version, mJournal->records());
+}
+
+void Scheduler::Impl::planScansLocked() {
+    for (std::size_t i : mGraph.topologicalOrder()) {
+        NodeRuntime& n = mNodes[i];
+        if (!n.isSource) continue;
+        for (std::uint32_t s : n.discovered) {
+            StreamState& st = n.streams[s];
+            const std::string key = mPlan->sourceKey(i, st.outInfo.name, st.outInfo.sourceIdentity);
+            const UnitDecision decision = mPlan->decide(i, key);
+            if (decision.roles.at(i) == UnitRole::Run) {
+                st.isActive = true;
+                st.isOpened = true;
+                n.metrics->expectedChunks += st.outInfo.expectedChunks;
                 n.openStreams.push_back(s);
+            } else {
+                ++mReused;
+                n.metrics->streamsDone += 1;
             }
+            applyDecisionLocked(i, s, st.outInfo.name, decision);
+            if (st.isActive) pairOpenedLocked(i, s);
+        }
+    }
+}
+
+void Scheduler::Impl::applyDecisionLocked(std::size_t top, std::uint32_t family,
+                                          const std::string& name, const UnitDecision& decision) {
+    for (const auto& [node, role] : decision.roles) {
+        Unit& unit = mUnits[{node, family}];
+        unit.name = name;
+        unit.role = role;
+        unit.isGatherInput = node != top && mNodes[node].gather != Gather::PerStream;
+        if (const auto k = decision.keys.find(node); k != decision.keys.end()) unit.key = k->second;
+        if (role == UnitRole::Replay) mReplayedUnits += 1;
+        if (role != UnitRole::Run && !unit.isGatherInput) mSkippedUnits += role == UnitRole::None;
+    }
+    for (const auto& [node, keys] : decision.predictedKeys)
+        for (const auto& [group, key] : keys) mPredictedKeys[node][group] = key;
+    // Even when the top does not run, the nodes below it that replay a checkpoint start there.
+    activateBelowLocked(top, family);
+}
+
+UnitRole Scheduler::Impl::roleOf(std::size_t node, std::uint32_t family) const {
+    const auto it = mUnits.find({node, family});
+    return it == mUnits.end() ? UnitRole::None : it->second.role;
+}
+
+Unit* Scheduler::Impl::unitOf(std::size_t node, std::uint32_t stream) {
+    const auto it = mUnits.find({node, mFamilyOf[stream]});
+    return it == mUnits.end() ? nullptr : &it->second;
+}
+
+void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream) {
+    const std::uint32_t family = mFamilyOf[stream];
+    for (std::size_t c : mNodes[node].consumers) {
+        const UnitRole role = roleOf(c, family);
+        if (role == UnitRole::None) {
+            // Nodes above a replaying one have nothing to do, but it sits below them.
+            if (stream == family && mNodes[c].gather == Gather::PerStream)
+                activateBelowLocked(c, stream);
+            continue;
+        }
+        NodeRuntime& cn = mNodes[c];
+        StreamState& cs = cn.streams[stream];
+        // A replaying node sends the family's streams itself: what is made above never reaches it.
+        if (cs.isActive || (role == UnitRole::Replay && stream != family)) continue;
+        cs.isActive = true;
+        if (role == UnitRole::Replay) {
+            const UnitRecord* record = mPlan->intactRecord(mUnits.at({c, family}).key);
+            cs.isReplay = true;
+            cs.isOpened = true;
+            cs.isUpstreamClosed = true;
+            cs.replayPath = record->at("checkpoint").value("path", std::string());
+            cs.chunkBound = std::max<std::uint64_t>(
+                1, record->at("checkpoint").value("max_chunk_bytes", std::uint64_t{0}));
+            cs.outInfo.id = stream;
+            cs.outInfo.name = mUnits.at({c, family}).name;
+            cn.metrics->addCounter("units_replayed", 1);
+        } else {
+            cs.queue = std::make_unique<EdgeBuffer>(
+                mSpillDir, "queue-" + cn.spec->id + "-" + std::to_string(stream), cn.metrics->spill);
+        }
+        cn.openStreams.push_back(stream);
+        std::sort(cn.openStreams.begin(), cn.openStreams.end());
+        pairOpenedLocked(c, stream);
+        if (cn.gather == Gather::PerStream || role == UnitRole::Replay) activateBelowLocked(c, stream);
     }
 }
 
@@ -473,7 +559,11 @@ RunReport Scheduler::Impl::run() {
     std::filesystem::remove_all(mSpillDir);
     setUp();
     discoverSources();
-    setUpJournal();
+    openJournal();
+    {
+        std::lock_guard lock(mMutex);
+        planScansLocked();
+    }
 
     std::thread progress;
     if (mOptions.progress) progress = std::thread([this] { progressLoop(); });
@@ -511,6 +601,7 @@ RunReport Scheduler::Impl::run() {
                                            " s: the jobs in flight finished and every file "
                                            "written is complete; nothing was published "
                                            "half-written");
+    if (mIsSpillCorrupt) throw SpillCorruption(mError);
     if (!mError.empty()) throw RuntimeError(mError);
     if (mOpenPairs != 0) throw RuntimeError("internal error: run ended with unfinished streams");
     return report;
@@ -526,6 +617,8 @@ RunReport Scheduler::Impl::makeReport(double wallSeconds) {
     report.summary.threads = mThreads;
     report.summary.streams = mStreamCount;
     report.summary.reusedStreams = mReused;
+    report.summary.replayedUnits = mReplayedUnits;
+    report.summary.skippedUnits = mSkippedUnits;
     report.summary.journalNote = mJournalNote;
     for (auto& n : mNodes) {
         n.metrics->peakAccountedBytes = mBudget->peakOf(n.index);
@@ -579,9 +672,10 @@ bool Scheduler::Impl::tryDispatchOneLocked() {
         }
         for (std::size_t k = 0; k < n.openStreams.size(); ++k) {
             const std::uint32_t s = n.openStreams[k];
-            if (n.isSource                 ? trySourceJobLocked(n, s)
-                : n.streams[s].isGroup     ? tryGroupJobLocked(n, s)
-                                           : tryNodeJobLocked(n, s))
+            const StreamState& st = n.streams[s];
+            if (n.isSource || st.isReplay ? trySourceJobLocked(n, s)
+                : st.isGroup              ? tryGroupJobLocked(n, s)
+                                          : tryNodeJobLocked(n, s))
                 return true;
         }
     }
@@ -605,29 +699,64 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
     }
     n.openStreams.clear();
     n.isGatherFormed = true;
-    for (auto& [key, members] : groups) {
+    const std::size_t up = static_cast<std::size_t>(n.upstream);
+    std::vector<std::pair<std::string, std::string>> siblings;
+    for (auto& [name, members] : groups) {
         std::sort(members.begin(), members.end());
+        std::vector<std::pair<std::string, std::string>> memberKeys;
+        for (const auto& [memberName, s] : members) {
+            const Unit* unit = unitOf(up, s);
+            memberKeys.emplace_back(memberName, unit ? unit->key : std::string());
+        }
+        std::string key = mPlan->groupKey(n.index, name, memberKeys);
+        if (const auto p = mPredictedKeys.find(n.index); p != mPredictedKeys.end())
+            if (const auto k = p->second.find(name); k != p->second.end()) key = k->second;
+        siblings.emplace_back(name, key);
+    }
+    std::size_t index = 0;
+    for (auto& [name, members] : groups) {
+        const std::string key = siblings[index++].second;
         StreamInfo info;
-        info.name = key;
-        for (const auto& [name, s] : members) {
+        info.name = name;
+        for (const auto& [memberName, s] : members) {
             const StreamInfo& in = n.streams[s].inInfo;
             info.expectedChunks += in.expectedChunks;
             info.expectedPoints += in.expectedPoints;
-            info.memberNames.push_back(name);
+            info.memberNames.push_back(memberName);
             info.memberHeaders.push_back(in.header);
         }
         info.header = info.memberHeaders.front();
-        const std::uint32_t id = newStreamLocked(n.index, info, kNoRoot);
+        const std::uint32_t id = newStreamLocked(n.index, info, kNoFamily);
+        const UnitDecision decision = mPlan->decide(n.index, key, siblings);
+        const UnitRole role = decision.roles.at(n.index);
         StreamState& st = n.streams[id];
         st.isSubstreamOrigin = false;
-        st.isGroup = true;
         st.inInfo = std::move(info);
         st.inInfo.id = id;
         st.hasInInfo = true;
-        st.isOpened = false;
         st.isUpstreamClosed = true;
         for (const auto& member : members) st.members.push_back(member.second);
+        if (role == UnitRole::Run) {
+            st.isGroup = true;
+            st.isOpened = false;
+        } else {
+            // Done before (or replayed from its checkpoint): its members are not needed.
+            for (std::uint32_t member : st.members) retireMemberLocked(n, member);
+            st.members.clear();
+        }
+        if (role == UnitRole::Replay) {
+            const UnitRecord* record = mPlan->intactRecord(key);
+            st.isReplay = true;
+            st.replayPath = record->at("checkpoint").value("path", std::string());
+            st.chunkBound = std::max<std::uint64_t>(
+                1, record->at("checkpoint").value("max_chunk_bytes", std::uint64_t{0}));
+            n.metrics->addCounter("units_replayed", 1);
+        }
+        if (role == UnitRole::None) n.metrics->addCounter("units_skipped", 1);
         n.openStreams.push_back(id);
+        applyDecisionLocked(n.index, id, name, decision);
+        pairOpenedLocked(n.index, id);
+        if (role == UnitRole::None) closeStreamLocked(n.index, id);
     }
 }
 
@@ -635,7 +764,7 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
     StreamState& ms = n.streams[member];
     ms.isClosed = true;
     ms.queue.reset();
-    pairClosedLocked(member);
+    pairClosedLocked(n.index, member);
     if (mOpenPairs == 0) {
         mIsDone = true;
         mProgressWake.notify_all();
@@ -886,6 +1015,10 @@ void Scheduler::Impl::execute(Job& job) {
         case JobKind::Close: runClose(job); break;
         }
         writePendingSpills(pending);
+    } catch (const SpillCorruption& e) {
+        std::lock_guard lock(mMutex);
+        if (mError.empty()) mIsSpillCorrupt = true;
+        failLocked(job.node, e.what());
     } catch (const std::exception& e) {
         std::lock_guard lock(mMutex);
         failLocked(job.node, e.what());
@@ -894,14 +1027,14 @@ void Scheduler::Impl::execute(Job& job) {
     job.entry = QueuedChunk{};
     job.above.clear();
     job.below.clear();
-    std::vector<std::uint32_t> finished;
+    std::vector<std::pair<std::size_t, std::uint32_t>> finished;
     {
         std::lock_guard lock(mMutex);
-        finished.swap(mFinishedRoots);
+        finished.swap(mFinishedUnits);
     }
     if (!finished.empty()) {
         try {
-            journalFinished(finished);
+            finishUnits(finished);
         } catch (const std::exception& e) {
             std::lock_guard lock(mMutex);
             failLocked(e.what());
@@ -929,10 +1062,31 @@ void Scheduler::Impl::runProduce(Job& job) {
     bool more = false;
     {
         BusyTimer timer(*n.metrics);
-        if (!st.producer) st.producer = n.source->openStream(st.outInfo, *n.context);
         DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
-        more = st.producer->produce(emitter);
+        if (st.isReplay) {
+            try {
+                if (!st.producer) st.producer = openReplay(n, st);
+                more = st.producer->produce(emitter);
+            } catch (const RuntimeError& e) {
+                // Never trusted again: without the file the rerun recomputes the unit.
+                std::error_code ec;
+                std::filesystem::remove(st.replayPath, ec);
+                throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so "
+                                      "running again recomputes what it held)");
+            }
+        } else {
+            if (!st.producer) st.producer = n.source->openStream(st.outInfo, *n.context);
+            more = st.producer->produce(emitter);
+        }
         if (!more) st.producer.reset();
+        if (!more && n.isSource) {
+            const std::string nowIdentity = n.source->currentIdentity(st.outInfo);
+            if (nowIdentity != st.outInfo.sourceIdentity)
+                throw RuntimeError("the input of '" + st.outInfo.name + "' changed while it was "
+                                   "read (was: " + st.outInfo.sourceIdentity + "; now: " +
+                                   nowIdentity + "); nothing made from it is journaled: run "
+                                   "again to process the new content");
+        }
     }
     std::lock_guard lock(mMutex);
     if (!more) {
@@ -1041,6 +1195,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
     } else {
         for (std::size_t c : n.consumers) {
             StreamState& cs = mNodes[c].streams[stream];
+            if (!cs.isActive || cs.isReplay) continue;
             if (!cs.hasInInfo) {
                 cs.inInfo = st.outInfo;
                 cs.hasInInfo = true;
@@ -1048,209 +1203,187 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
             cs.isUpstreamClosed = true;
         }
     }
-    pairClosedLocked(stream);
+    pairClosedLocked(node, stream);
     if (mOpenPairs == 0) {
         mIsDone = true;
         mProgressWake.notify_all();
     }
 }
 
-void Scheduler::Impl::pairOpenedLocked(std::uint32_t stream) {
+void Scheduler::Impl::pairOpenedLocked(std::size_t node, std::uint32_t stream) {
     ++mOpenPairs;
-    if (const std::uint32_t root = mRootOf[stream]; root != kNoRoot) ++mRootOpenPairs[root];
+    if (Unit* unit = unitOf(node, stream)) ++unit->openPairs;
 }
 
-void Scheduler::Impl::pairClosedLocked(std::uint32_t stream) {
+void Scheduler::Impl::pairClosedLocked(std::size_t node, std::uint32_t stream) {
     --mOpenPairs;
-    const std::uint32_t root = mRootOf[stream];
-    if (root != kNoRoot && --mRootOpenPairs[root] == 0 && !mRootKey[root].empty())
-        mFinishedRoots.push_back(root);
+    Unit* unit = unitOf(node, stream);
+    if (!unit || --unit->openPairs != 0) return;
+    const bool isJournaled = unit->role == UnitRole::Run && !unit->isGatherInput &&
+                             !unit->key.empty() &&
+                             (mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint);
+    if (isJournaled && !mIsAborting) mFinishedUnits.emplace_back(node, mFamilyOf[stream]);
 }
 
-void Scheduler::Impl::recordOutput(std::uint32_t stream, const std::filesystem::path& path) {
+void Scheduler::Impl::recordOutput(std::size_t node, std::uint32_t stream,
+                                   const std::filesystem::path& path) {
     std::error_code ec;
     auto absolute = std::filesystem::absolute(path, ec).lexically_normal();
     std::lock_guard lock(mMutex);
-    if (const std::uint32_t root = mRootOf[stream]; root != kNoRoot)
-        mOutputsOf[root].push_back(std::move(absolute));
+    if (Unit* unit = unitOf(node, stream)) unit->outputs.push_back(std::move(absolute));
 }
-
-std::string Scheduler::Impl::keyOfSourceStream(const NodeRuntime& n, std::uint32_t s,
-                                               const std::string& fingerprint) const {
-    const StreamState& st = n.streams[s];
-    if (st.outInfo.sourceIdentity.empty()) return "";
-    return keyOf(fingerprint + '\0' + n.spec->id + '\0' + st.outInfo.name + '\0' +
-                 st.outInfo.sourceIdentity);
-}
-
-namespace {
-
-/// Whether every output a journal record lists is still what was written; else why not.
-bool outputsIntact(const nlohmann::json& record, std::string& why, std::uint64_t& outputs,
-                   std::uint64_t& bytes) {
-    if (!record.contains("outputs") || !record["outputs"].is_array()) {
-        why = "the journal record lists no outputs";
-        return false;
-    }
-    for (const auto& o : record["outputs"]) {
-        FileContent expected;
-        expected.exists = true;
-        expected.size = o.value("size", std::uint64_t{0});
-        expected.crc32c = o.value("crc32c", std::uint32_t{0});
-        const std::string path = o.contains("path") && o["path"].is_string() ? o["path"].get<std::string>() : "";
-        const FileContent found = fileContent(path);
-        if (!(found == expected)) {
-            why = path + (found.exists ? " changed" : " is missing");
-            return false;
-        }
-        ++outputs;
-        bytes += found.size;
-    }
-    return true;
-}
-
-std::map<std::string, nlohmann::json> recordsByKey(const Journal& journal) {
-    std::map<std::string, nlohmann::json> done;
-    for (const auto& text : journal.records()) {
-        auto record = nlohmann::json::parse(text, nullptr, false);
-        if (record.is_object() && record.contains("key") && record["key"].is_string()) {
-            std::string key = record["key"].get<std::string>();
-            done[std::move(key)] = std::move(record);
-        }
-    }
-    return done;
-}
-
-} // namespace
 
 std::vector<StreamStatus> Scheduler::Impl::status() {
     setUp();
     discoverSources();
+    std::vector<std::string> records;
+    if (const auto path = mOptions.workDir / "journal"; std::filesystem::exists(path))
+        records = Journal(path).records();
+    const RerunPlan plan(mGraph, mRegistry, mOptions.version, records);
     std::vector<StreamStatus> out;
-    const NodeRuntime* gathering = gatheringNode();
-    const auto path = mOptions.workDir / "journal";
-    std::map<std::string, nlohmann::json> done;
-    std::set<std::pair<std::string, std::string>> journaledStreams;
-    if (std::filesystem::exists(path)) {
-        Journal journal(path);
-        done = recordsByKey(journal);
-        for (const auto& [key, record] : done)
-            journaledStreams.emplace(record.value("source", ""), record.value("stream", ""));
-    }
-    const std::string fingerprint = graphFingerprint(mGraph, mOptions.version);
-    for (const auto& n : mNodes) {
-        if (!n.isSource) continue;
-        for (std::uint32_t s = 0; s < n.streams.size(); ++s) {
-            const StreamState& st = n.streams[s];
-            if (!st.isActive) continue;
-            StreamStatus status;
-            status.node = n.spec->id;
-            status.stream = st.outInfo.name;
-            const std::string key = keyOfSourceStream(n, s, fingerprint);
-            if (gathering) {
-                status.state = StreamStatus::State::NotJournaled;
-                status.reason = nodeLabel(*gathering->spec) +
-                                " gathers every stream: graphs with it rerun whole";
-            } else if (key.empty()) {
-                status.state = StreamStatus::State::NotJournaled;
-                status.reason = "its source gives no input identity";
-            } else if (const auto it = done.find(key); it != done.end()) {
-                status.state = outputsIntact(it->second, status.reason, status.outputs,
-                                             status.outputBytes)
-                                   ? StreamStatus::State::Done
-                                   : StreamStatus::State::Stale;
-            } else if (journaledStreams.count({status.node, status.stream})) {
-                status.state = StreamStatus::State::Stale;
-                status.reason = "the graph, a parameter, the rangeflow version or the input file "
-                                "changed since it was done";
+    std::set<std::size_t> later;
+    for (std::size_t i : mGraph.topologicalOrder()) {
+        const NodeRuntime& n = mNodes[i];
+        for (std::uint32_t s : n.discovered) {
+            const StreamInfo& info = n.streams[s].outInfo;
+            const std::string key = plan.sourceKey(i, info.name, info.sourceIdentity);
+            const UnitDecision decision = plan.decide(i, key);
+            std::vector<StreamStatus> units;
+            bool isAnyStale = false;
+            for (std::size_t node : plan.region(i)) {
+                if (node != i && plan.isGathering(node)) {
+                    for (std::size_t d : mNodes[node].descendants) later.insert(d);
+                    later.insert(node);
+                    continue;
+                }
+                StreamStatus status;
+                status.node = mNodes[node].spec->id;
+                status.stream = info.name;
+                const std::string& unitKey = decision.keys.at(node);
+                const UnitRole role = decision.roles.at(node);
+                const bool isJournaled = plan.isSink(node) || mNodes[node].spec->checkpoint;
+                std::string why;
+                const UnitRecord* record = plan.intactRecord(unitKey, &why);
+                if (key.empty()) {
+                    status.state = StreamStatus::State::NotJournaled;
+                    status.reason = "its source gives no input identity";
+                } else if (role != UnitRole::Run) {
+                    status.state = StreamStatus::State::Done;
+                    if (role == UnitRole::Replay) status.reason = "replayed from its checkpoint";
+                } else if (isJournaled && record == nullptr && why != "not journaled") {
+                    status.state = StreamStatus::State::Stale;
+                    status.reason = why;
+                } else if (isJournaled && plan.earlierRecord(node, info.name, unitKey)) {
+                    status.state = StreamStatus::State::Stale;
+                    status.reason = "the graph, a parameter, the rangeflow version or an input "
+                                    "file changed since it was done";
+                }
+                if (status.state == StreamStatus::State::Done && record && isJournaled) {
+                    for (const auto& o : record->value("outputs", nlohmann::json::array())) {
+                        status.outputs += 1;
+                        status.outputBytes += o.value("size", std::uint64_t{0});
+                    }
+                    if (record->contains("checkpoint"))
+                        status.outputBytes += record->at("checkpoint").value("size", std::uint64_t{0});
+                }
+                isAnyStale = isAnyStale || status.state == StreamStatus::State::Stale;
+                units.push_back(std::move(status));
             }
-            out.push_back(std::move(status));
+            for (auto& u : units)
+                if (isAnyStale && u.state == StreamStatus::State::Pending) {
+                    u.state = StreamStatus::State::Stale;
+                    u.reason = "feeds a stale unit below";
+                }
+            out.insert(out.end(), units.begin(), units.end());
         }
+    }
+    for (std::size_t node : later) {
+        StreamStatus status;
+        status.node = mNodes[node].spec->id;
+        status.stream = "*";
+        status.state = StreamStatus::State::Later;
+        std::size_t journaled = 0;
+        for (const auto& text : records) {
+            const auto record = nlohmann::json::parse(text, nullptr, false);
+            journaled += record.is_object() && record.value("node", std::string()) == status.node;
+        }
+        status.reason = "its units are gathered streams, decided when they form after the scans; " +
+                        std::to_string(journaled) + " journaled";
+        out.push_back(std::move(status));
     }
     return out;
 }
 
-void Scheduler::Impl::setUpJournal() {
-    const auto path = mOptions.workDir / "journal";
-    if (mOptions.fresh && std::filesystem::exists(path)) {
-        std::size_t finished = 0;
-        {
-            Journal old(path);
-            finished = old.records().size();
-        }
-        std::filesystem::remove(path);
-        mJournalNote = "--fresh: discarded the journal of " + std::to_string(finished) +
-                       " finished stream" + (finished == 1 ? "" : "s");
-    }
-    if (const NodeRuntime* gathering = gatheringNode()) {
-        if (mJournalNote.empty())
-            mJournalNote = "no journal: " + nodeLabel(*gathering->spec) + " gathers every "
-                           "stream, so this version reruns graphs with it whole";
-        return;
-    }
-    mJournal = std::make_unique<Journal>(path);
-    if (mJournal->discardedBytes() > 0)
-        mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
-                       " were torn or corrupt and were discarded (that work runs again)";
-    const std::map<std::string, nlohmann::json> done = recordsByKey(*mJournal);
-    const std::string fingerprint = graphFingerprint(mGraph, mOptions.version);
-    for (std::size_t i = 0; i < mNodes.size(); ++i) {
-        NodeRuntime& n = mNodes[i];
-        if (!n.isSource) continue;
-        for (std::uint32_t s = 0; s < n.streams.size(); ++s) {
-            const StreamState& st = n.streams[s];
-            if (!st.isActive) continue;
-            const std::string key = keyOfSourceStream(n, s, fingerprint);
-            if (key.empty()) continue;
-            const auto it = done.find(key);
-            std::string why;
-            std::uint64_t outputs = 0, bytes = 0;
-            if (it != done.end() && outputsIntact(it->second, why, outputs, bytes)) {
-                std::lock_guard lock(mMutex);
-                skipSourceStreamLocked(n, s);
-            } else {
-                mRootKey[s] = key;
-            }
-        }
-    }
-}
-
-void Scheduler::Impl::skipSourceStreamLocked(NodeRuntime& n, std::uint32_t s) {
-    ++mReused;
-    n.metrics->streamsDone += 1;
-    n.streams[s].isExhausted = true;
-    n.streams[s].isClosed = true;
-    std::erase(n.openStreams, s);
-    pairClosedLocked(s);
-    endBelowLocked(n, s);
-}
-
 void Scheduler::Impl::endBelowLocked(NodeRuntime& n, std::uint32_t stream) {
-    for (std::size_t d : n.descendants) {
-        StreamState& ds = mNodes[d].streams[stream];
-        if (!ds.isActive || ds.isClosed) continue;
-        ds.isClosed = true;
-        std::erase(mNodes[d].openStreams, stream);
-        pairClosedLocked(stream);
+    for (std::size_t c : n.consumers) {
+        NodeRuntime& cn = mNodes[c];
+        StreamState& cs = cn.streams[stream];
+        if (!cs.isActive || cs.isClosed || cs.isReplay) continue;
+        cs.isClosed = true;
+        std::erase(cn.openStreams, stream);
+        pairClosedLocked(c, stream);
+        if (cn.gather == Gather::PerStream) endBelowLocked(cn, stream);
     }
 }
 
-const NodeRuntime* Scheduler::Impl::gatheringNode() const {
-    for (const auto& n : mNodes)
-        if (n.gather != Gather::PerStream) return &n;
-    return nullptr;
+namespace {
+
+/// A file name for a unit's checkpoint: readable, and distinct for distinct unit names.
+std::string checkpointStem(const std::string& unitName) {
+    std::string stem;
+    for (char c : unitName)
+        stem += std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' ? c : '_';
+    char tag[16];
+    std::snprintf(tag, sizeof tag, "~%08x", crc32c(unitName.data(), unitName.size()));
+    return stem + tag;
 }
 
-void Scheduler::Impl::journalFinished(const std::vector<std::uint32_t>& roots) {
-    for (std::uint32_t root : roots) {
+} // namespace
+
+void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
+                                         const std::string& relative, const PayloadPtr& header,
+                                         const Payload& payload) {
+    Unit* unit = nullptr;
+    StreamInfo own;
+    {
+        std::lock_guard lock(mMutex);
+        unit = unitOf(node, stream);
+        if (!unit || unit->role != UnitRole::Run || unit->key.empty()) return;
+        own = mNodes[node].streams[mFamilyOf[stream]].outInfo;
+    }
+    // Serial operators emit one call at a time per family, so the writer needs no lock.
+    if (!unit->checkpoint) {
+        const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
+                          (checkpointStem(unit->name) + "." + unit->key + ".rfck");
+        unit->checkpoint = std::make_unique<CheckpointWriter>(path);
+        unit->checkpointStreams[""] = unit->checkpoint->declareStream("", own);
+    }
+    auto it = unit->checkpointStreams.find(relative);
+    if (it == unit->checkpointStreams.end()) {
+        StreamInfo info;
+        info.name = relative;
+        info.header = header;
+        it = unit->checkpointStreams.emplace(relative, unit->checkpoint->declareStream(relative, info))
+                 .first;
+    }
+    unit->checkpoint->append(it->second, payload);
+    unit->maxChunkBytes = std::max<std::uint64_t>(unit->maxChunkBytes, payload.bytes());
+}
+
+void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::uint32_t>>& units) {
+    for (const auto& [node, family] : units) {
         nlohmann::ordered_json record;
         std::vector<std::filesystem::path> outputs;
+        Unit* unit = nullptr;
+        StreamInfo own;
         {
             std::lock_guard lock(mMutex);
-            record["source"] = mNodes[mRootNode[root]].spec->id;
-            record["stream"] = mNodes[mRootNode[root]].streams[root].outInfo.name;
-            record["key"] = mRootKey[root];
-            outputs = mOutputsOf[root];
+            unit = &mUnits.at({node, family});
+            record["node"] = mNodes[node].spec->id;
+            record["unit"] = unit->name;
+            record["key"] = unit->key;
+            outputs = unit->outputs;
+            own = mNodes[node].streams[family].outInfo;
         }
         nlohmann::ordered_json list = nlohmann::ordered_json::array();
         for (const auto& path : outputs) {
@@ -1258,8 +1391,75 @@ void Scheduler::Impl::journalFinished(const std::vector<std::uint32_t>& roots) {
             list.push_back({{"path", path.string()}, {"size", content.size}, {"crc32c", content.crc32c}});
         }
         record["outputs"] = std::move(list);
+        if (mNodes[node].spec->checkpoint) {
+            if (!unit->checkpoint) {
+                const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
+                                  (checkpointStem(unit->name) + "." + unit->key + ".rfck");
+                unit->checkpoint = std::make_unique<CheckpointWriter>(path);
+                unit->checkpoint->declareStream("", own);
+            }
+            const auto path = unit->checkpoint->finalPath();
+            const std::uint64_t size = unit->checkpoint->commit();
+            unit->checkpoint.reset();
+            // Checkpoints of this unit under older keys can never be replayed again.
+            const std::string stem = checkpointStem(unit->name) + ".";
+            std::error_code ec;
+            for (const auto& entry : std::filesystem::directory_iterator(path.parent_path(), ec)) {
+                const std::string name = entry.path().filename().string();
+                if (name.rfind(stem, 0) == 0 && entry.path() != path &&
+                    entry.path().extension() == ".rfck")
+                    std::filesystem::remove(entry.path(), ec);
+            }
+            record["checkpoint"] = {{"path", std::filesystem::absolute(path).lexically_normal().string()},
+                                    {"size", size},
+                                    {"max_chunk_bytes", unit->maxChunkBytes}};
+        }
         mJournal->append(record.dump());
     }
+}
+
+namespace {
+
+/// Sends a unit's checkpointed streams again, one chunk per produce().
+class CheckpointReplay final : public StreamProducer {
+public:
+    CheckpointReplay(const std::filesystem::path& path, const PayloadCodecs& codecs, StreamInfo& own)
+        : mReader(path, codecs) {
+        std::optional<CheckpointItem> first = mReader.next();
+        if (!first || first->type != CheckpointItem::Type::Stream || !first->relativeName.empty())
+            throw RuntimeError(path.string() + ": offset 8: the unit's own stream is not declared first");
+        own.header = first->info.header;
+        own.expectedChunks = first->info.expectedChunks;
+        own.expectedPoints = first->info.expectedPoints;
+        mStreams.push_back({"", first->info.header});
+    }
+    bool produce(Emitter& out) override {
+        while (std::optional<CheckpointItem> item = mReader.next()) {
+            if (item->type == CheckpointItem::Type::Stream) {
+                mStreams.resize(std::max<std::size_t>(mStreams.size(), item->streamIndex + 1));
+                mStreams[item->streamIndex] = {item->relativeName, item->info.header};
+                continue;
+            }
+            const auto& [name, header] = mStreams.at(item->streamIndex);
+            if (name.empty())
+                out.emit(std::move(item->payload));
+            else
+                out.emitToSubstream(name, header, std::move(item->payload));
+            return true;
+        }
+        return false;
+    }
+
+private:
+    CheckpointReader mReader;
+    std::vector<std::pair<std::string, PayloadPtr>> mStreams;
+};
+
+} // namespace
+
+std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(NodeRuntime& n, StreamState& st) {
+    (void)n;
+    return std::make_unique<CheckpointReplay>(st.replayPath, mRegistry.codecs(), st.outInfo);
 }
 
 std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::uint32_t stream,
@@ -1275,6 +1475,7 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
     std::vector<PendingSpill> pending;
     for (std::size_t c : n.consumers) {
         StreamState& cs = mNodes[c].streams[stream];
+        if (!cs.isActive || cs.isReplay || cs.isClosed) continue;
         if (!cs.hasInInfo) {
             cs.inInfo = st.outInfo;
             cs.hasInInfo = true;
@@ -1322,6 +1523,13 @@ void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
 
 void Scheduler::Impl::emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload,
                                  Reservation& pool) {
+    if (mNodes[node].spec->checkpoint && stream == mFamilyOf[stream])
+        checkpointEmission(node, stream, "", nullptr, *payload);
+    deliverAndDispatch(node, stream, std::move(payload), pool);
+}
+
+void Scheduler::Impl::deliverAndDispatch(std::size_t node, std::uint32_t stream,
+                                         PayloadPtr payload, Reservation& pool) {
     std::vector<PendingSpill> pending;
     {
         std::lock_guard lock(mMutex);
@@ -1339,34 +1547,25 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
     StreamInfo info;
     info.name = mNodes[node].streams[parent].outInfo.name + "/" + name;
     info.header = std::move(header);
-    const std::uint32_t id = newStreamLocked(node, std::move(info), mRootOf[parent]);
+    const std::uint32_t id = newStreamLocked(node, std::move(info), mFamilyOf[parent]);
     mSubstreams.emplace(std::move(key), id);
     mNodes[node].streams[parent].children.push_back(id);
+    pairOpenedLocked(node, id);
+    activateBelowLocked(node, id);
     return id;
 }
 
 std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info,
-                                               std::uint32_t root) {
+                                               std::uint32_t family) {
     const std::uint32_t id = mStreamCount++;
     for (auto& m : mNodes) m.streams.emplace_back();
-    mRootOf.push_back(root);
-    NodeRuntime& n = mNodes[node];
-    StreamState& st = n.streams[id];
+    mFamilyOf.push_back(family == kNoFamily ? id : family);
+    StreamState& st = mNodes[node].streams[id];
     st.isActive = true;
     st.isOpened = true;
     st.isSubstreamOrigin = true;
     st.outInfo = std::move(info);
     st.outInfo.id = id;
-    pairOpenedLocked(id);
-    for (std::size_t d : n.reach) {
-        NodeRuntime& dn = mNodes[d];
-        StreamState& ds = dn.streams[id];
-        ds.isActive = true;
-        ds.queue = std::make_unique<EdgeBuffer>(
-            mSpillDir, "queue-" + dn.spec->id + "-" + std::to_string(id), dn.metrics->spill);
-        dn.openStreams.push_back(id);
-        pairOpenedLocked(id);
-    }
     return id;
 }
 
@@ -1376,9 +1575,10 @@ void Scheduler::Impl::emitToSubstreamDirect(std::size_t node, std::uint32_t pare
     std::uint32_t id = 0;
     {
         std::lock_guard lock(mMutex);
-        id = substreamLocked(node, parent, name, std::move(header));
+        id = substreamLocked(node, parent, name, header);
     }
-    emitDirect(node, id, std::move(payload), pool);
+    if (mNodes[node].spec->checkpoint) checkpointEmission(node, parent, name, header, *payload);
+    deliverAndDispatch(node, id, std::move(payload), pool);
 }
 
 std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {

@@ -84,8 +84,8 @@ struct RunReport {
 
 /// What the journal says of one source stream (rangeflow status).
 struct StreamStatus {
-    enum class State { Done, Stale, Pending, NotJournaled };
-    std::string node, stream;
+    enum class State { Done, Stale, Pending, NotJournaled, Later };
+    std::string node, stream;  ///< stream: the unit's name (a scan), "*" for Later
     State state = State::Pending;
     std::string reason;               ///< for Stale and NotJournaled
     std::uint64_t outputs = 0, outputBytes = 0;

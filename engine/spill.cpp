@@ -1,5 +1,11 @@
 /// @file
 /// @brief SpillFile (segment files of zstd blocks with CRC-32C) and the software CRC-32C.
+///
+/// Fault injection for tests: with the environment variable RANGEFLOW_FAULT_CORRUPT_SPILL=N (N a
+/// positive integer), the Nth block the process appends (1-based, counted over all its
+/// SpillFiles) gets one byte of its body flipped on disk right after it is written, once per
+/// process, so a test can make a real run meet a corrupt block. Unset, empty or not a positive
+/// integer: no fault. The variable is read once, at the first append.
 #include "engine/spill.h"
 
 #include "engine/errors.h"
@@ -9,8 +15,10 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cerrno>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <new>
 #include <stdexcept>
@@ -145,10 +153,39 @@ std::size_t preadAll(int fd, unsigned char* data, std::size_t size, std::uint64_
     return done;
 }
 
-RuntimeError corrupted(const std::filesystem::path& path, std::uint64_t offset,
-                       const std::string& what) {
-    return RuntimeError(path.string() + ": offset " + std::to_string(offset) + ": " + what +
-                        " (spill block corrupted; the run cannot trust it)");
+SpillCorruption corrupted(const std::filesystem::path& path, std::uint64_t offset,
+                          const std::string& what) {
+    return SpillCorruption(path.string() + ": offset " + std::to_string(offset) + ": " + what +
+                           " (spill block corrupted; the run cannot trust it)");
+}
+
+/// 0 = no fault injected (see the file comment).
+std::uint64_t faultBlockNumber() {
+    static const std::uint64_t number = [] {
+        const char* text = std::getenv("RANGEFLOW_FAULT_CORRUPT_SPILL");
+        if (!text || !*text) return std::uint64_t{0};
+        char* end = nullptr;
+        const unsigned long long n = std::strtoull(text, &end, 10);
+        return *end == '\0' && text[0] != '-' ? std::uint64_t{n} : std::uint64_t{0};
+    }();
+    return number;
+}
+
+std::atomic<std::uint64_t> gBlocksAppended{0};
+
+/// Flips the middle byte of the block just written, on disk only (the caller's copy stays good), so
+/// nothing but the read-back checks can notice it.
+void injectFaultIfDue(int fd, const std::filesystem::path& path, std::uint64_t offset,
+                      const std::vector<unsigned char>& block) {
+    const std::uint64_t due = faultBlockNumber();
+    if (due == 0 || gBlocksAppended.fetch_add(1) + 1 != due) return;
+    const std::size_t at = block.size() / 2;
+    const unsigned char flipped = static_cast<unsigned char>(block[at] ^ 0xFF);
+    std::size_t written = 0;
+    if (const int err = pwriteAll(fd, &flipped, 1, offset + at, written))
+        throw RuntimeError("spill file " + path.string() + ": RANGEFLOW_FAULT_CORRUPT_SPILL: " +
+                           "cannot write offset " + std::to_string(offset + at) + ": " +
+                           std::strerror(err));
 }
 
 } // namespace
@@ -277,6 +314,7 @@ SpillBlockRef SpillFile::append(std::string_view kind, std::uint32_t stream, std
                        " also failed: " + std::strerror(errno);
         throw RuntimeError(message);
     }
+    injectFaultIfDue(segment.file->get(), segment.path, offset, block);
     segment.endBytes += block.size();
     ++segment.liveBlocks;
     mBytesWritten += block.size();

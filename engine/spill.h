@@ -1,7 +1,11 @@
 /// @file
 /// @brief Spill files: zstd-compressed, checksummed blocks of serialized payloads, appended to
 /// segment files in a directory and read back by reference. A block that fails its checksum is
-/// reported, never trusted.
+/// reported (as SpillCorruption), never trusted.
+///
+/// Test hook: RANGEFLOW_FAULT_CORRUPT_SPILL=N flips one byte of the Nth block the process appends
+/// (1-based, over all SpillFiles, once per process) right after writing it, so tests can corrupt
+/// a spill block of a real run.
 ///
 /// Block layout (all integers little-endian):
 ///   offset 0   u32 magic "RFSB"      offset 4   u32 format version (1)
@@ -65,7 +69,7 @@ public:
     SpillBlockRef append(std::string_view kind, std::uint32_t stream, std::uint64_t seq,
                          const std::vector<std::byte>& raw);
 
-    /// Reads and verifies one block. @throw RuntimeError "FILE: offset N: ..." on a checksum
+    /// Reads and verifies one block. @throw SpillCorruption "FILE: offset N: ..." on a checksum
     /// mismatch, a bad header, a short read or a zstd error (FILE is the segment path, N the
     /// absolute offset of the bad field). @throw std::logic_error for a ref this file never made
     /// or one already released.

@@ -1,1 +1,529 @@
-// placeholder
+/// @file
+/// @brief CheckpointWriter (buffered records through an AtomicFile) and CheckpointReader
+/// (record-by-record reads, every length checked against the file before it is trusted).
+#include "engine/stream_checkpoint.h"
+
+#include "engine/atomic_file.h"
+#include "engine/errors.h"
+#include "engine/params.h"
+#include "engine/spill.h"
+
+#include <zstd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <new>
+#include <set>
+#include <stdexcept>
+#include <vector>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+namespace rf {
+
+namespace {
+
+constexpr std::uint32_t kMagic = 0x4B434652; // the bytes "RFCK" read as a little-endian u32
+constexpr std::uint32_t kFormatVersion = 1;
+constexpr std::size_t kFileHeaderBytes = 8;
+constexpr std::size_t kRecordPrefixBytes = 5; // type, body length
+constexpr std::size_t kCrcBytes = 4;
+constexpr std::size_t kEndBodyBytes = 16;
+constexpr unsigned char kStreamRecord = 'S';
+constexpr unsigned char kChunkRecord = 'C';
+constexpr unsigned char kEndRecord = 'E';
+// Small records collect up to this much before one write; a big chunk record is written as soon
+// as it is complete, so the buffer never holds more than one compressed payload beyond this.
+constexpr std::size_t kFlushBytes = 1u << 20;
+// Scratch buffers a big payload grew are given back after use, so an idle writer or reader
+// holds little between chunks.
+constexpr std::size_t kKeepCapacityBytes = 4u << 20;
+// A zstd block holds at most 128 KiB and takes at least 4 bytes (3-byte header + 1 RLE byte),
+// so a frame of Z bytes never decodes to more than this many bytes per compressed byte.
+constexpr std::uint64_t kZstdMaxExpansion = (128u << 10) / 4;
+constexpr std::uint64_t kZstdBlockBytes = 128u << 10;
+
+std::uint32_t load32(const unsigned char* p) {
+    return std::uint32_t{p[0]} | std::uint32_t{p[1]} << 8 | std::uint32_t{p[2]} << 16 |
+           std::uint32_t{p[3]} << 24;
+}
+
+std::uint64_t load64(const unsigned char* p) {
+    return std::uint64_t{load32(p)} | std::uint64_t{load32(p + 4)} << 32;
+}
+
+void put32(std::vector<unsigned char>& out, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) out.push_back(static_cast<unsigned char>(v >> (8 * i)));
+}
+
+void put64(std::vector<unsigned char>& out, std::uint64_t v) {
+    for (int i = 0; i < 8; ++i) out.push_back(static_cast<unsigned char>(v >> (8 * i)));
+}
+
+void putStr(std::vector<unsigned char>& out, const std::string& s) {
+    put32(out, static_cast<std::uint32_t>(s.size()));
+    out.insert(out.end(), s.begin(), s.end());
+}
+
+void store32(unsigned char* p, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) p[i] = static_cast<unsigned char>(v >> (8 * i));
+}
+
+std::string hex32(std::uint32_t v) {
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "0x%08X", v);
+    return buf;
+}
+
+template <class T>
+void releaseIfLarge(std::vector<T>& buffer) {
+    if (buffer.capacity() > kKeepCapacityBytes) std::vector<T>().swap(buffer);
+}
+
+RuntimeError badRecord(const std::filesystem::path& path, std::uint64_t offset,
+                       const std::string& what) {
+    return RuntimeError(path.string() + ": offset " + std::to_string(offset) + ": " + what);
+}
+
+/// Reads the fields of one record body whose CRC has passed; a field that runs past the body
+/// still means a malformed file (a writer bug or a crafted file), never a crash.
+class BodyReader {
+public:
+    BodyReader(const std::vector<unsigned char>& body, const std::filesystem::path& path,
+               std::uint64_t recordOffset, const char* recordName)
+        : mBody(body), mPath(path), mRecordOffset(recordOffset), mRecordName(recordName) {}
+
+    std::uint32_t u32(const char* field) { return load32(take(4, field)); }
+    std::uint64_t u64(const char* field) { return load64(take(8, field)); }
+    std::string str(const char* field) {
+        const std::uint32_t size = u32(field);
+        const unsigned char* p = take(size, field);
+        return std::string(reinterpret_cast<const char*>(p), size);
+    }
+    const unsigned char* take(std::uint64_t size, const char* field) {
+        if (size > remaining())
+            throw fail(std::string(field) + " needs " + std::to_string(size) +
+                       " bytes but only " + std::to_string(remaining()) + " remain in the body");
+        const unsigned char* p = mBody.data() + mPos;
+        mPos += static_cast<std::size_t>(size);
+        return p;
+    }
+    std::size_t remaining() const { return mBody.size() - mPos; }
+    void expectEnd() {
+        if (remaining() != 0)
+            throw fail(std::to_string(remaining()) + " unexpected bytes after the last field");
+    }
+    RuntimeError fail(const std::string& what) const {
+        return badRecord(mPath, mRecordOffset, std::string(mRecordName) + " record: " + what);
+    }
+
+private:
+    const std::vector<unsigned char>& mBody;
+    const std::filesystem::path& mPath;
+    std::uint64_t mRecordOffset;
+    const char* mRecordName;
+    std::size_t mPos = 0;
+};
+
+} // namespace
+
+struct CheckpointWriter::Impl {
+    Impl(const std::filesystem::path& finalPath, int zstdLevel)
+        : file(finalPath), compressor(ZSTD_createCCtx()) {
+        if (!compressor) throw std::bad_alloc();
+        ZSTD_CCtx_setParameter(compressor, ZSTD_c_compressionLevel, zstdLevel);
+        ZSTD_CCtx_setParameter(compressor, ZSTD_c_contentSizeFlag, 1);
+    }
+    ~Impl() { ZSTD_freeCCtx(compressor); }
+    Impl(const Impl&) = delete;
+    Impl& operator=(const Impl&) = delete;
+
+    /// Starts a record in `pending`; @return where it starts.
+    std::size_t beginRecord(unsigned char type) {
+        const std::size_t start = pending.size();
+        pending.push_back(type);
+        put32(pending, 0);
+        return start;
+    }
+
+    /// Fills in the length and appends the CRC of the record that began at `start`.
+    void endRecord(std::size_t start) {
+        const std::size_t bodyBytes = pending.size() - start - kRecordPrefixBytes;
+        if (bodyBytes > UINT32_MAX) {
+            pending.resize(start);
+            throw RuntimeError(file.finalPath().string() + ": a record of " +
+                               formatBytes(bodyBytes) +
+                               " exceeds the checkpoint format's 4 GiB record limit");
+        }
+        store32(pending.data() + start + 1, static_cast<std::uint32_t>(bodyBytes));
+        put32(pending, crc32c(pending.data() + start, pending.size() - start));
+    }
+
+    void flush() {
+        if (pending.empty()) return;
+        try {
+            file.write(pending.data(), pending.size());
+        } catch (...) {
+            hasFailed = true;
+            throw;
+        }
+        written += pending.size();
+        pending.clear();
+        releaseIfLarge(pending);
+    }
+
+    void flushIfFull() {
+        if (pending.size() >= kFlushBytes) flush();
+    }
+
+    AtomicFile file;
+    ZSTD_CCtx* compressor;
+    std::vector<unsigned char> pending; ///< records not yet written
+    std::vector<std::byte> raw;         ///< one payload's serialization
+    std::set<std::string> names;        ///< declared so far; their count is the next index
+    std::uint64_t written = 0;
+    bool hasFailed = false;
+    bool isCommitted = false;
+};
+
+CheckpointWriter::CheckpointWriter(std::filesystem::path finalPath, int zstdLevel)
+    : mFinalPath(std::move(finalPath)) {
+    if (zstdLevel < ZSTD_minCLevel() || zstdLevel > ZSTD_maxCLevel())
+        throw std::invalid_argument("checkpoint " + mFinalPath.string() + ": zstd level " +
+                                    std::to_string(zstdLevel) + " must be " +
+                                    std::to_string(ZSTD_minCLevel()) + ".." +
+                                    std::to_string(ZSTD_maxCLevel()));
+    mImpl = std::make_unique<Impl>(mFinalPath, zstdLevel);
+    put32(mImpl->pending, kMagic);
+    put32(mImpl->pending, kFormatVersion);
+}
+
+CheckpointWriter::~CheckpointWriter() = default;
+
+std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
+                                              const StreamInfo& info) {
+    Impl& impl = *mImpl;
+    if (impl.isCommitted)
+        throw std::logic_error(mFinalPath.string() + ": stream '" + relativeName +
+                               "' declared after commit");
+    if (impl.names.count(relativeName) != 0)
+        throw std::logic_error(mFinalPath.string() + ": stream '" + relativeName +
+                               "' declared twice");
+    const auto index = static_cast<std::uint32_t>(impl.names.size());
+
+    std::vector<std::byte> header;
+    if (info.header) info.header->serialize(header);
+    const std::size_t start = impl.beginRecord(kStreamRecord);
+    put32(impl.pending, index);
+    putStr(impl.pending, relativeName);
+    put64(impl.pending, info.expectedChunks);
+    put64(impl.pending, info.expectedPoints);
+    putStr(impl.pending, info.header ? std::string(info.header->kind()) : std::string());
+    put64(impl.pending, header.size());
+    const auto* headerBytes = reinterpret_cast<const unsigned char*>(header.data());
+    impl.pending.insert(impl.pending.end(), headerBytes, headerBytes + header.size());
+    impl.endRecord(start);
+    impl.names.insert(relativeName);
+    impl.flushIfFull();
+    return index;
+}
+
+void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload) {
+    Impl& impl = *mImpl;
+    if (impl.isCommitted) throw std::logic_error(mFinalPath.string() + ": append after commit");
+    if (streamIndex >= impl.names.size())
+        throw std::logic_error(mFinalPath.string() + ": append to stream index " +
+                               std::to_string(streamIndex) + ", but only " +
+                               std::to_string(impl.names.size()) + " streams are declared");
+
+    impl.raw.clear();
+    payload.serialize(impl.raw);
+    const std::size_t start = impl.beginRecord(kChunkRecord);
+    try {
+        put32(impl.pending, streamIndex);
+        putStr(impl.pending, std::string(payload.kind()));
+        put64(impl.pending, impl.raw.size());
+        const std::size_t sizeAt = impl.pending.size();
+        put64(impl.pending, 0);
+        // Compressing straight into the record buffer keeps a single compressed copy.
+        const std::size_t frameAt = impl.pending.size();
+        impl.pending.resize(frameAt + ZSTD_compressBound(impl.raw.size()));
+        const std::size_t frameBytes =
+            ZSTD_compress2(impl.compressor, impl.pending.data() + frameAt,
+                           impl.pending.size() - frameAt, impl.raw.data(), impl.raw.size());
+        if (ZSTD_isError(frameBytes))
+            throw RuntimeError(mFinalPath.string() + ": zstd cannot compress " +
+                               formatBytes(impl.raw.size()) + " of '" +
+                               std::string(payload.kind()) + "': " +
+                               ZSTD_getErrorName(frameBytes));
+        impl.pending.resize(frameAt + frameBytes);
+        for (int i = 0; i < 8; ++i)
+            impl.pending[sizeAt + static_cast<std::size_t>(i)] =
+                static_cast<unsigned char>(std::uint64_t{frameBytes} >> (8 * i));
+        impl.endRecord(start);
+    } catch (...) {
+        // Nothing of a record that could not be built may reach the file.
+        impl.pending.resize(start);
+        throw;
+    }
+    releaseIfLarge(impl.raw);
+    ++mChunks;
+    impl.flushIfFull();
+}
+
+std::uint64_t CheckpointWriter::commit() {
+    Impl& impl = *mImpl;
+    if (impl.isCommitted) throw std::logic_error(mFinalPath.string() + ": committed twice");
+    if (impl.hasFailed)
+        throw std::logic_error(mFinalPath.string() +
+                               ": commit after a failed write; the checkpoint is incomplete and "
+                               "is not published");
+    const std::size_t start = impl.beginRecord(kEndRecord);
+    put64(impl.pending, impl.names.size());
+    put64(impl.pending, mChunks);
+    impl.endRecord(start);
+    impl.flush();
+    impl.file.commit();
+    impl.isCommitted = true;
+    return impl.written;
+}
+
+struct CheckpointReader::Impl {
+    Impl(const std::filesystem::path& filePath, const PayloadCodecs& payloadCodecs)
+        : path(filePath), codecs(payloadCodecs) {}
+    ~Impl() {
+        if (fd >= 0) ::close(fd);
+    }
+    Impl(const Impl&) = delete;
+    Impl& operator=(const Impl&) = delete;
+
+    /// @return bytes read, fewer than `size` only at the end of the file.
+    std::size_t readAt(std::uint64_t offset, unsigned char* data, std::size_t size) const {
+        std::size_t done = 0;
+        while (done < size) {
+            const ssize_t n =
+                ::pread(fd, data + done, size - done, static_cast<off_t>(offset + done));
+            if (n < 0) {
+                if (errno == EINTR) continue;
+                throw badRecord(path, offset + done,
+                                "cannot read " + formatBytes(size - done) + ": " +
+                                    std::strerror(errno));
+            }
+            if (n == 0) break;
+            done += static_cast<std::size_t>(n);
+        }
+        return done;
+    }
+
+    StreamInfo readStream(std::uint64_t at, CheckpointItem& item) const {
+        BodyReader in(body, path, at, "stream");
+        item.streamIndex = in.u32("stream index");
+        if (item.streamIndex != names.size())
+            throw in.fail("stream index " + std::to_string(item.streamIndex) + ", expected " +
+                          std::to_string(names.size()) + " (indices count up from 0)");
+        item.relativeName = in.str("name");
+        if (names.count(item.relativeName) != 0)
+            throw in.fail("stream '" + item.relativeName + "' is declared twice");
+        StreamInfo info;
+        info.name = item.relativeName;
+        info.expectedChunks = in.u64("expected chunks");
+        info.expectedPoints = in.u64("expected points");
+        const std::string headerKind = in.str("header kind");
+        const std::uint64_t headerBytes = in.u64("header size");
+        const unsigned char* header = in.take(headerBytes, "header");
+        in.expectEnd();
+        if (headerKind.empty() && headerBytes != 0)
+            throw in.fail("a header of " + std::to_string(headerBytes) + " bytes but no kind");
+        if (!headerKind.empty())
+            info.header = decode(in, headerKind, header, static_cast<std::size_t>(headerBytes),
+                                 "header");
+        return info;
+    }
+
+    PayloadPtr readChunk(std::uint64_t at, std::uint32_t& streamIndex) {
+        BodyReader in(body, path, at, "chunk");
+        streamIndex = in.u32("stream index");
+        if (streamIndex >= names.size())
+            throw in.fail("stream index " + std::to_string(streamIndex) + " was not declared (" +
+                          std::to_string(names.size()) + " streams so far)");
+        const std::string kind = in.str("payload kind");
+        const std::uint64_t rawBytes = in.u64("raw size");
+        const std::uint64_t frameBytes = in.u64("compressed size");
+        if (frameBytes != in.remaining())
+            throw in.fail("compressed size " + std::to_string(frameBytes) + ", but " +
+                          std::to_string(in.remaining()) + " bytes remain in the body");
+        const unsigned char* frame = in.take(frameBytes, "zstd frame");
+        const auto frameSize = static_cast<std::size_t>(frameBytes);
+        if (rawBytes > frameBytes * kZstdMaxExpansion + kZstdBlockBytes)
+            throw in.fail("raw size " + std::to_string(rawBytes) +
+                          " cannot come from a zstd frame of " + std::to_string(frameBytes) +
+                          " bytes");
+        const unsigned long long contentBytes = ZSTD_getFrameContentSize(frame, frameSize);
+        if (contentBytes != rawBytes)
+            throw in.fail("zstd frame declares " +
+                          (contentBytes == ZSTD_CONTENTSIZE_ERROR
+                               ? std::string("no valid content size")
+                               : contentBytes == ZSTD_CONTENTSIZE_UNKNOWN
+                                     ? std::string("an unknown content size")
+                                     : std::to_string(contentBytes) + " bytes") +
+                          ", expected the raw size " + std::to_string(rawBytes));
+        raw.resize(static_cast<std::size_t>(rawBytes));
+        const std::size_t decoded =
+            ZSTD_decompress(raw.data(), raw.size(), frame, frameSize);
+        if (ZSTD_isError(decoded))
+            throw in.fail(std::string("zstd: ") + ZSTD_getErrorName(decoded));
+        if (decoded != rawBytes)
+            throw in.fail("zstd frame holds " + std::to_string(decoded) + " bytes, expected " +
+                          std::to_string(rawBytes));
+        PayloadPtr payload = decode(in, kind, raw.data(), raw.size(), "payload");
+        releaseIfLarge(raw);
+        return payload;
+    }
+
+    PayloadPtr decode(const BodyReader& in, const std::string& kind, const void* data,
+                      std::size_t size, const char* what) const {
+        PayloadPtr payload;
+        try {
+            payload = codecs.decode(kind, {static_cast<const std::byte*>(data), size});
+        } catch (const std::exception& e) {
+            // Decoders report only what is wrong; the file and record are ours to name.
+            throw in.fail(std::string(what) + " '" + kind + "': " + e.what());
+        }
+        if (!payload || payload->kind() != kind)
+            throw in.fail(std::string(what) + " '" + kind + "' decoded to " +
+                          (payload ? "'" + std::string(payload->kind()) + "'" : "nothing"));
+        return payload;
+    }
+
+    const std::filesystem::path path;
+    const PayloadCodecs& codecs;
+    int fd = -1;
+    std::uint64_t fileBytes = 0;
+    std::uint64_t pos = 0;
+    std::vector<unsigned char> body; ///< the current record's body and CRC
+    std::vector<std::byte> raw;      ///< the current chunk's decompressed serialization
+    std::set<std::string> names;     ///< declared so far; their count is the next index
+    std::uint64_t chunks = 0;
+    bool isAtEnd = false;
+};
+
+CheckpointReader::CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs)
+    : mPath(std::move(path)) {
+    mImpl = std::make_unique<Impl>(mPath, codecs);
+    Impl& impl = *mImpl;
+    impl.fd = ::open(mPath.c_str(), O_RDONLY | O_CLOEXEC);
+    if (impl.fd < 0)
+        throw badRecord(mPath, 0, std::string("cannot open the checkpoint: ") +
+                                      std::strerror(errno));
+    struct stat st {};
+    if (::fstat(impl.fd, &st) != 0)
+        throw badRecord(mPath, 0, std::string("cannot stat the checkpoint: ") +
+                                      std::strerror(errno));
+    impl.fileBytes = static_cast<std::uint64_t>(st.st_size);
+
+    unsigned char header[kFileHeaderBytes];
+    const std::size_t got = impl.readAt(0, header, sizeof header);
+    if (got < sizeof header)
+        throw badRecord(mPath, got,
+                        "file of " + std::to_string(got) +
+                            " bytes ends inside the 8-byte checkpoint header (not a checkpoint)");
+    if (const std::uint32_t magic = load32(header); magic != kMagic)
+        throw badRecord(mPath, 0,
+                        "not a checkpoint: starts with " + hex32(magic) + ", expected \"RFCK\"");
+    if (const std::uint32_t version = load32(header + 4); version != kFormatVersion)
+        throw badRecord(mPath, 4,
+                        "checkpoint format version " + std::to_string(version) +
+                            ", this build reads version " + std::to_string(kFormatVersion));
+    impl.pos = kFileHeaderBytes;
+}
+
+CheckpointReader::~CheckpointReader() = default;
+
+std::uint64_t CheckpointReader::bytesRead() const { return mImpl->pos; }
+
+std::optional<CheckpointItem> CheckpointReader::next() {
+    Impl& impl = *mImpl;
+    if (impl.isAtEnd) return std::nullopt;
+    const std::uint64_t at = impl.pos;
+    const std::uint64_t left = impl.fileBytes - at;
+    if (left == 0)
+        throw badRecord(mPath, at, "file ends without the end record (checkpoint incomplete)");
+    if (left < kRecordPrefixBytes + kCrcBytes)
+        throw badRecord(mPath, at,
+                        "file ends " + std::to_string(left) +
+                            " bytes into a record (a record takes at least " +
+                            std::to_string(kRecordPrefixBytes + kCrcBytes) + ")");
+
+    unsigned char prefix[kRecordPrefixBytes];
+    if (impl.readAt(at, prefix, sizeof prefix) < sizeof prefix)
+        throw badRecord(mPath, at, "file shrank while it was read");
+    const unsigned char type = prefix[0];
+    const std::uint32_t bodyBytes = load32(prefix + 1);
+    if (type != kStreamRecord && type != kChunkRecord && type != kEndRecord)
+        throw badRecord(mPath, at,
+                        "unknown record type " + std::to_string(type) +
+                            " (expected 'S' stream, 'C' chunk or 'E' end)");
+    if (type == kEndRecord && bodyBytes != kEndBodyBytes)
+        throw badRecord(mPath, at,
+                        "end record body of " + std::to_string(bodyBytes) + " bytes, expected " +
+                            std::to_string(kEndBodyBytes));
+    // Checked before allocating: a flipped length byte must not make us allocate gigabytes.
+    const std::uint64_t room = left - kRecordPrefixBytes - kCrcBytes;
+    if (bodyBytes > room)
+        throw badRecord(mPath, at,
+                        "record body of " + std::to_string(bodyBytes) +
+                            " bytes runs past the end of the file (" + std::to_string(room) +
+                            " bytes remain for it; truncated or corrupted)");
+
+    impl.body.resize(bodyBytes + kCrcBytes);
+    if (impl.readAt(at + kRecordPrefixBytes, impl.body.data(), impl.body.size()) <
+        impl.body.size())
+        throw badRecord(mPath, at, "file shrank while it was read");
+    const std::uint32_t storedCrc = load32(impl.body.data() + bodyBytes);
+    const std::uint32_t crc =
+        crc32c(impl.body.data(), bodyBytes, crc32c(prefix, sizeof prefix));
+    if (crc != storedCrc)
+        throw badRecord(mPath, at,
+                        "record CRC-32C " + hex32(crc) + " does not match the stored " +
+                            hex32(storedCrc) + " (checkpoint corrupted)");
+    impl.body.resize(bodyBytes);
+    const std::uint64_t recordEnd = at + kRecordPrefixBytes + bodyBytes + kCrcBytes;
+
+    if (type == kEndRecord) {
+        const std::uint64_t streams = load64(impl.body.data());
+        const std::uint64_t chunks = load64(impl.body.data() + 8);
+        if (streams != impl.names.size() || chunks != impl.chunks)
+            throw badRecord(mPath, at,
+                            "end record counts " + std::to_string(streams) + " streams and " +
+                                std::to_string(chunks) + " chunks, but the file holds " +
+                                std::to_string(impl.names.size()) + " and " +
+                                std::to_string(impl.chunks));
+        if (recordEnd != impl.fileBytes)
+            throw badRecord(mPath, recordEnd,
+                            std::to_string(impl.fileBytes - recordEnd) +
+                                " bytes after the end record (nothing may follow it)");
+        impl.pos = recordEnd;
+        impl.isAtEnd = true;
+        releaseIfLarge(impl.body);
+        return std::nullopt;
+    }
+
+    CheckpointItem item;
+    if (type == kStreamRecord) {
+        item.type = CheckpointItem::Type::Stream;
+        item.info = impl.readStream(at, item);
+        impl.names.insert(item.relativeName);
+    } else {
+        item.type = CheckpointItem::Type::Chunk;
+        item.payload = impl.readChunk(at, item.streamIndex);
+        ++impl.chunks;
+    }
+    releaseIfLarge(impl.body);
+    impl.pos = recordEnd;
+    return item;
+}
+
+} // namespace rf

@@ -33,7 +33,9 @@ namespace rf {
 class CheckpointWriter {
 public:
     /// Creates the temporary file beside `finalPath` (its directory is created if missing).
-    /// @throw RuntimeError naming the path on an I/O error.
+    /// @param zstdLevel ZSTD_minCLevel()..ZSTD_maxCLevel() (1 = fast).
+    /// @throw RuntimeError naming the path on an I/O error. @throw std::invalid_argument if
+    /// zstdLevel is out of range.
     explicit CheckpointWriter(std::filesystem::path finalPath, int zstdLevel = 1);
     /// Removes the temporary file unless commit() succeeded.
     ~CheckpointWriter();
@@ -41,17 +43,20 @@ public:
     CheckpointWriter& operator=(const CheckpointWriter&) = delete;
 
     /// Declares a stream: `relativeName` "" for the unit's own stream, else the sub-stream's
-    /// name; name, header, expectedChunks and expectedPoints of `info` are kept (id and the rest
-    /// are not). @return its index for append(). @throw std::logic_error if the name was
-    /// declared already.
+    /// name; `relativeName` and the header, expectedChunks and expectedPoints of `info` are kept
+    /// (info.name, id and the rest are not: the reader gives name = relativeName).
+    /// @return its index for append(). @throw std::logic_error if the name was declared already
+    /// or after commit(). @throw RuntimeError as append() when a buffered write fails.
     std::uint32_t declareStream(const std::string& relativeName, const StreamInfo& info);
     /// Appends one chunk of a declared stream. @throw RuntimeError naming the path, the offset
-    /// and the bytes wanted on a write error (e.g. disk full). @throw std::logic_error for an
-    /// undeclared index.
+    /// and the bytes wanted on a write error (e.g. disk full); also for a payload whose
+    /// compressed record would exceed the format's u32 record length. @throw std::logic_error for
+    /// an undeclared index, a null payload or a call after commit(). Writes are buffered (about
+    /// 1 MiB), so an error may surface on a later call or in commit().
     void append(std::uint32_t streamIndex, const Payload& payload);
     /// Writes the end record, fsyncs, renames to the final path and fsyncs the directory.
     /// @return the final file's size. @throw RuntimeError on an I/O error (nothing is then left
-    /// under the final name).
+    /// under the final name). @throw std::logic_error if called twice or after a failed write.
     std::uint64_t commit();
 
     const std::filesystem::path& finalPath() const { return mFinalPath; }

@@ -31,7 +31,7 @@ nodes:
   - { id: half,     op: subsample,    inputs: [smooth],   params: { step: 2 } }
   - { id: register, op: transform,    inputs: [half] }
   - { id: frame,    op: adjust_frame, inputs: [register], params: { anchor: [-18.9, -10.5, -0.5] } }
-  - { id: bin,      op: bin_to_voxel, inputs: [frame],
+  - { id: bin,      op: bin_to_voxel, inputs: [frame], checkpoint: true,
       params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.05, grid_file: "${grid}" } }
   - { id: mesh,     op: triangulate,  inputs: [bin],      params: { max_edge: 0.06, max_edge_ratio: 0.0004 } }
   - { id: ply,      op: write_ply,    inputs: [mesh],     params: { dir: "${out}" } }

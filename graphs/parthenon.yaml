@@ -30,9 +30,9 @@ nodes:
   - { id: half,     op: subsample,    inputs: [smooth],   params: { step: 2 } }
   - { id: register, op: transform,    inputs: [half] }
   - { id: frame,    op: adjust_frame, inputs: [register], params: { anchor: [-18.9, -10.5, -0.5] } }
-  - { id: bin,      op: bin_to_voxel, inputs: [frame],
+  - { id: bin,      op: bin_to_voxel, inputs: [frame], checkpoint: true,
       params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.1 } }
-  - { id: merge,    op: merge,        inputs: [bin],
+  - { id: merge,    op: merge,        inputs: [bin], checkpoint: true,
       params: { resolution: 0.012, truncation: 0.04, min_weight: 1.0, weighting: range, distance: point_to_plane,
                 voxels: "${voxels}" } }
   - { id: voxels,   op: write_ply,    inputs: [merge],    params: { dir: "${out}/voxels" } }

@@ -117,7 +117,7 @@ OperatorSpec BinToVoxel::spec() {
                       "margin added on every side of a voxel; a return within it of a face also "
                       "goes to the neighbour (seed §3.4.1); must be < size / 2",
                       0.0),
-                paramSpec("grid_file", ParamType::String, std::string(), "",
+                paramSpec("grid_file", ParamType::String, std::string(), "input file",
                       "a grid file from measure_extent (the dynamic grid's first pass): its "
                       "origin, size and counts replace those given here; empty = none",
                       std::nullopt),

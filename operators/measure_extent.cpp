@@ -105,6 +105,7 @@ void MeasureExtent::close(Emitter& out) {
     doc["extent"] = {{"min", mMin}, {"max", mMax}};
     doc["returns"] = mReturns;
     writeFileAtomically(mFile, doc.dump(2) + "\n");
+    out.recordOutput(mFile);
     out.count("returns", mReturns);
 }
 

@@ -202,9 +202,9 @@ void Stitch::process(const Chunk& in, Emitter& out) {
 }
 
 void Stitch::close(Emitter& out) {
-    (void)out;
     if (!mWriter) throw std::logic_error("stitch: close() before open()");
     mWriter->commit();
+    out.recordOutput(mPath);
 }
 
 std::size_t Stitch::heldBytesBound(const StreamInfo& in) const {

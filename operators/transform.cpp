@@ -39,6 +39,7 @@ OperatorSpec Transform::spec() {
     aln.name = "aln";
     aln.type = ParamType::String;
     aln.defaultValue = std::string();
+    aln.unit = "input file";
     aln.doc = "MeshAlign .aln file: each scan gets the matrix of the mesh with its name (file "
               "stem); \"\" = not used";
 
@@ -46,6 +47,7 @@ OperatorSpec Transform::spec() {
     translations.name = "translations";
     translations.type = ParamType::String;
     translations.defaultValue = std::string();
+    translations.unit = "input file";
     translations.doc = "pre-alignment file of '<scan name> <tx> <ty> <tz>' lines (m, relative to "
                        "the sequence's identity scan); \"\" = not used";
 

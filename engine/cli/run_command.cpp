@@ -40,6 +40,23 @@ private:
     struct sigaction mOldInt {}, mOldTerm {};
 };
 
+/// A corrupt spill block is a temporary gone bad, not bad input: what it held can be recomputed, so
+/// it costs one more run that reuses what the journal says is finished. A second one means the
+/// disk keeps failing, so it fails the run.
+RunReport runRecomputingCorruptSpill(const GraphSpec& graph, RunOptions run, std::ostream& out) {
+    try {
+        Scheduler scheduler(graph, registry(), run);
+        return scheduler.run();
+    } catch (const SpillCorruption& e) {
+        out << "rangeflow run: " << e.what()
+            << "; nothing made from that spill block was used: running again, reusing the "
+               "journal (retry 1 of 1)\n";
+    }
+    run.fresh = false;
+    Scheduler scheduler(graph, registry(), run);
+    return scheduler.run();
+}
+
 } // namespace
 
 static const char* const kRunHelp = R"(Usage: rangeflow run GRAPH [--var NAME=VALUE]... [options]
@@ -48,16 +65,23 @@ Runs a pipeline graph. The graph is checked completely before any work starts. E
 metrics.json in its work directory and prints a per-node table at the end. One run at a time may
 use a work directory (a second one is refused).
 
-Reruns: the work directory's journal lists every scan whose outputs are finished. Running the
-same graph again on the same work directory skips those scans (their outputs are checked by size
-and CRC-32C) and does the rest; a changed parameter or graph, a touched input file or a missing
-or altered output redoes the scans concerned. --fresh discards the journal. Graphs with merge
-(which needs every scan at once) run whole each time, for now.
+Reruns: the work directory's journal lists every finished unit of work (one node's work for one
+scan, or for one merged voxel), keyed by the node's parameters, everything above it and the
+input files' path, size and mtime. Running again on the same work directory redoes only what
+changed: a changed parameter redoes that node and what is below it, a touched scan its own units
+and the voxels it feeds, a missing or altered output (checked by size and CRC-32C) the unit that
+wrote it. Nodes marked `checkpoint: true` keep what they sent in the work directory, so the
+nodes below them can be rerun without redoing anything above. --fresh discards the journal and
+the checkpoints. `rangeflow status` shows what a rerun would do.
 
 Ctrl-C or SIGTERM stops the run within about a job's time: the jobs in flight finish, nothing is
 published half-written, finished scans stay journaled, exit status 130 or 143 (a second Ctrl-C
 ends it at once). Rerun the same command to go on. A run killed outright (SIGKILL, power loss)
 goes on the same way.
+
+A spill block or checkpoint found corrupt when read back is never used: the run starts once
+more, reusing the journal (a corrupt checkpoint is deleted, so its unit is recomputed), and fails
+(exit 1) only if a block is corrupt again.
 
 Options:
 )";
@@ -82,21 +106,28 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
     run.stopSignal = &gStopSignal;
     run.fresh = options.isFresh;
     run.version = RANGEFLOW_VERSION;
-    Scheduler scheduler(graph, registry(), run);
     try {
-        RunReport report = scheduler.run();
+        RunReport report = runRecomputingCorruptSpill(graph, run, out);
         // On stdout, even with -q: what a rerun skipped is part of the result, not a warning.
         if (!report.summary.journalNote.empty())
             out << "rangeflow run: " << report.summary.journalNote << "\n";
-        if (report.summary.reusedStreams > 0)
-            out << "rangeflow run: " << report.summary.reusedStreams
-                << " finished stream(s) reused from the journal in " << run.workDir.string()
-                << " (--fresh to redo them)\n";
+        const RunSummary& summary = report.summary;
+        if (summary.reusedStreams + summary.replayedUnits + summary.skippedUnits > 0)
+            out << "rangeflow run: reused from the journal in " << run.workDir.string() << ": "
+                << summary.skippedUnits << " finished unit(s) skipped, " << summary.replayedUnits
+                << " replayed from checkpoints, " << summary.reusedStreams
+                << " scan(s) not read at all (--fresh to redo everything)\n";
         if (!options.isQuiet) out << metricsTable(report.summary, report.view());
     } catch (const Interrupted& e) {
         err << "rangeflow run: " << e.what() << ". Run the same command again to go on from "
                "the finished scans.\n";
         return 128 + e.signal();
+    } catch (const SpillCorruption& e) {
+        err << "rangeflow run: " << e.what()
+            << "; a spill block was corrupt again after one retry, so the disk under the work "
+               "directory " << run.workDir.string() << " is suspect (check it or use another "
+               "--work)\n";
+        return kExitFailure;
     }
     return kExitOk;
 }

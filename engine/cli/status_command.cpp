@@ -2,23 +2,46 @@
 /// @brief `rangeflow status GRAPH`: what a rerun of GRAPH on its work directory would reuse.
 #include "engine/cli/cli.h"
 
+#include <map>
 #include <ostream>
 
 namespace rf::cli {
 
 static const char* const kStatusHelp = R"(Usage: rangeflow status GRAPH [--var NAME=VALUE]... [--work DIR]
 
-Shows, per scan (source stream) of GRAPH, what the work directory's journal says a rerun of
-`rangeflow run GRAPH` with the same variables would do:
-  done      finished, outputs unchanged (size and CRC-32C): reused
-  stale     finished before, but the graph, a parameter, the rangeflow version or the input
-            changed, or an output is missing or altered: redone
+Shows what the work directory's journal says a rerun of `rangeflow run GRAPH` with the same
+variables would do, per unit of work (one node's work for one scan) and per node:
+  done      finished and unchanged (outputs and checkpoints checked by size, outputs also by
+            CRC-32C), or not needed because what is below it is done or replays a checkpoint
+  stale     finished before, but the graph, a parameter, the rangeflow version or an input
+            changed, or an output is missing or altered, or it feeds such a unit: redone
   pending   not finished yet: done by the rerun
-  whole     not journaled (graphs with merge rerun whole for now)
+  later     a gathering node (merge, stitch...) and what is below it: its units are formed
+            from every scan, so they are decided during the run; the count journaled is shown
 Nothing is run and nothing is changed. Exit 0.
 
 Options:
 )";
+
+namespace {
+
+const char* stateName(StreamStatus::State state) {
+    switch (state) {
+    case StreamStatus::State::Done: return "done";
+    case StreamStatus::State::Stale: return "stale";
+    case StreamStatus::State::Pending: return "pending";
+    case StreamStatus::State::NotJournaled: return "not journaled";
+    case StreamStatus::State::Later: return "later";
+    }
+    return "?";
+}
+
+struct NodeCounts {
+    std::size_t done = 0, stale = 0, pending = 0, other = 0, outputs = 0;
+    std::uint64_t bytes = 0;
+};
+
+} // namespace
 
 int statusCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
     (void)err;
@@ -32,26 +55,45 @@ int statusCommand(const std::vector<std::string>& args, std::ostream& out, std::
     RunOptions run = resolveRunOptions(options, graph);
     run.version = RANGEFLOW_VERSION;
     Scheduler scheduler(graph, registry(), run);
-    const auto streams = scheduler.status();
-    std::size_t counts[4] = {};
-    std::uint64_t bytes = 0;
+    const auto units = scheduler.status();
+    std::map<std::string, NodeCounts> byNode;
+    NodeCounts total;
     out << "work directory " << run.workDir.string() << ":\n";
-    for (const auto& s : streams) {
-        const char* state = s.state == StreamStatus::State::Done      ? "done"
-                            : s.state == StreamStatus::State::Stale   ? "stale"
-                            : s.state == StreamStatus::State::Pending ? "pending"
-                                                                      : "whole";
-        counts[static_cast<int>(s.state)] += 1;
-        bytes += s.outputBytes;
-        out << "  " << s.node << "/" << s.stream << "  " << state;
-        if (s.state == StreamStatus::State::Done)
-            out << "  " << s.outputs << " outputs, " << formatBytes(s.outputBytes);
-        if (!s.reason.empty()) out << "  (" << s.reason << ")";
+    for (const auto& u : units) {
+        NodeCounts& c = byNode[u.node];
+        for (NodeCounts* k : {&c, &total}) {
+            k->done += u.state == StreamStatus::State::Done;
+            k->stale += u.state == StreamStatus::State::Stale;
+            k->pending += u.state == StreamStatus::State::Pending;
+            k->other += u.state == StreamStatus::State::NotJournaled;
+            k->outputs += u.outputs;
+            k->bytes += u.outputBytes;
+        }
+        out << "  " << u.node << "/" << u.stream << "  " << stateName(u.state);
+        if (u.state == StreamStatus::State::Done && u.outputBytes > 0)
+            out << "  " << u.outputs << " outputs, " << formatBytes(u.outputBytes);
+        if (!u.reason.empty()) out << "  (" << u.reason << ")";
         out << "\n";
     }
-    out << counts[0] << " done (" << formatBytes(bytes) << " of outputs), " << counts[1]
-        << " stale, " << counts[2] << " pending";
-    if (counts[3] > 0) out << ", " << counts[3] << " not journaled";
+    out << "per node:\n";
+    for (const auto& node : graph.nodes) {
+        const auto it = byNode.find(node.id);
+        if (it == byNode.end()) continue;
+        const NodeCounts& c = it->second;
+        out << "  " << node.id << " (" << node.op << "): ";
+        if (c.done + c.stale + c.pending + c.other == 0) {
+            out << "later\n";
+            continue;
+        }
+        out << c.done << " done";
+        if (c.bytes > 0) out << " (" << c.outputs << " outputs, " << formatBytes(c.bytes) << ")";
+        out << ", " << c.stale << " stale, " << c.pending << " pending";
+        if (c.other > 0) out << ", " << c.other << " not journaled";
+        out << "\n";
+    }
+    out << total.done << " done (" << formatBytes(total.bytes) << " of outputs and checkpoints), "
+        << total.stale << " stale, " << total.pending << " pending";
+    if (total.other > 0) out << ", " << total.other << " not journaled";
     out << "\n";
     return kExitOk;
 }

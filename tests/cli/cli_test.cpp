@@ -2,6 +2,7 @@
 /// @brief The command line at the user's level: commands called in-process, exit codes and the
 /// words a user reads.
 #include "engine/cli/cli.h"
+#include "tests/cli/cli_kit.h"
 #include "operators/common/ply_format.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tmpfs_mount.h"
@@ -23,6 +24,9 @@
 
 using namespace rf;
 using rf::test::TempDir;
+using rf::test::outputFiles;
+using rf::test::spawnRangeflow;
+using rf::test::waitExit;
 
 namespace {
 
@@ -172,28 +176,6 @@ TEST_CASE("the progress option draws a live display on stderr when always and no
     CHECK(quiet.err.empty());
 }
 
-namespace {
-
-/// Runs the rangeflow binary with `args`, stderr to `errFile`; returns its pid.
-pid_t spawnRangeflow(const std::vector<std::string>& args, const std::filesystem::path& errFile) {
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        std::FILE* err = std::freopen(errFile.c_str(), "w", stderr);
-        (void)err;
-        std::vector<char*> argv;
-        std::string binary = RANGEFLOW_BINARY;
-        argv.push_back(binary.data());
-        std::vector<std::string> copy = args;
-        for (auto& a : copy) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        ::execv(binary.c_str(), argv.data());
-        std::_Exit(127);
-    }
-    return pid;
-}
-
-} // namespace
-
 TEST_CASE("SIGINT or SIGTERM stops a run cleanly: status 128+signal, a message, nothing "
           "half-written",
           "[cli][signals]") {
@@ -234,97 +216,6 @@ TEST_CASE("SIGINT or SIGTERM stops a run cleanly: status 128+signal, a message, 
     CHECK_FALSE(std::filesystem::exists(work / "spill"));
 }
 
-namespace {
-
-std::map<std::string, std::string> outputFiles(const std::filesystem::path& dir) {
-    std::map<std::string, std::string> files;
-    if (!std::filesystem::exists(dir)) return files;
-    for (const auto& e : std::filesystem::directory_iterator(dir))
-        files[e.path().filename().string()] = rf::test::readFileBytes(e.path());
-    return files;
-}
-
-int waitExit(pid_t pid) {
-    int status = 0;
-    REQUIRE(::waitpid(pid, &status, 0) == pid);
-    if (WIFEXITED(status)) return WEXITSTATUS(status);
-    return 128 + WTERMSIG(status);
-}
-
-std::size_t journalRecords(const std::filesystem::path& work) {
-    const auto path = work / "journal";
-    if (!std::filesystem::exists(path)) return 0;
-    const std::string bytes = rf::test::readFileBytes(path);
-    std::size_t n = 0;
-    for (std::size_t at = bytes.find("RFJ1"); at != std::string::npos; at = bytes.find("RFJ1", at + 4))
-        ++n;
-    return n;
-}
-
-} // namespace
-
-TEST_CASE("killed at 30 seeded random instants (SIGKILL, then SIGINT) and resumed each time, "
-          "the front graph ends with exactly the bytes of an uninterrupted run",
-          "[cli][resume][kill]") {
-    const int signal = GENERATE(SIGKILL, SIGINT);
-    rf::test::TempDir dir("rfkill");
-    std::ostringstream out, err;
-    for (int k = 0; k < 6; ++k)
-        REQUIRE(rf::cli::runCli({"synth", "--width", "1500", "--height", "500", "--scanner",
-                                 std::to_string(-24 + 8 * k) + ",-12,1.7", "--seed",
-                                 std::to_string(k + 1), "--out",
-                                 (dir / ("k" + std::to_string(k) + ".pfm")).string()},
-                                out, err) == 0);
-    const std::string graph = std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/front.yaml";
-    const auto args = [&](const std::filesystem::path& outDir, const std::filesystem::path& work) {
-        return std::vector<std::string>{"run", graph, "--var", "scans=" + (dir / "k*.pfm").string(),
-                                        "--var", "out=" + outDir.string(), "--work", work.string(),
-                                        "--threads", "2", "-q", "--progress", "never"};
-    };
-    // The uninterrupted run, and how long it takes (only to spread the kill instants over it).
-    const auto started = std::chrono::steady_clock::now();
-    REQUIRE(waitExit(spawnRangeflow(args(dir / "reference", dir / "w0"), dir / "err0.txt")) == 0);
-    const double seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    const auto reference = outputFiles(dir / "reference");
-    REQUIRE(reference.size() > 20);
-
-    std::mt19937 random(20261215);
-    std::size_t redone = 0, killedMidRun = 0;
-    for (int trial = 0; trial < 30; ++trial) {
-        INFO("trial " << trial);
-        const auto outDir = dir / ("out" + std::to_string(trial));
-        const auto work = dir / ("w" + std::to_string(trial + 1));
-        // Within the first 70 % of the uninterrupted time: later runs may be faster (warm cache).
-        const double at = std::uniform_real_distribution<double>(0.02, 0.7)(random) * seconds;
-        const pid_t pid = spawnRangeflow(args(outDir, work), dir / "err.txt");
-        ::usleep(static_cast<useconds_t>(at * 1e6));
-        ::kill(pid, signal);
-        const int code = waitExit(pid);
-        CHECK((code == 0 || code == 128 + signal));
-        if (code != 0) ++killedMidRun;
-        // Resume until done; everything journaled must be reused, the rest redone.
-        for (int attempt = 0; attempt < 3; ++attempt) {
-            const std::size_t finished = journalRecords(work);
-            const int rerun = waitExit(spawnRangeflow(args(outDir, work), dir / "err.txt"));
-            REQUIRE(rerun == 0);
-            const auto metrics =
-                nlohmann::json::parse(rf::test::readFileBytes(work / "metrics.json"));
-            const auto reused = metrics["run"]["reused_streams"].get<std::size_t>();
-            CHECK(reused == std::min<std::size_t>(finished, 6));
-            redone += 6 - reused;
-            break;
-        }
-        CHECK(outputFiles(outDir) == reference);
-    }
-    // Reported, not asserted: how much the resumed runs did again.
-    WARN("signal " << signal << ": " << killedMidRun << " of 30 runs stopped mid-way; resumed "
-                   "runs redid " << redone << " of " << 30 * 6 << " scans (uninterrupted run "
-                   << seconds << " s)");
-    // Loose on purpose (timing decides it): the test is about the bytes, but must not pass
-    // without having stopped runs mid-way.
-    CHECK(killedMidRun >= 10);
-}
 
 TEST_CASE("a full disk while spilling or writing outputs is a clear error naming the path, and a "
           "rerun with space completes with the same bytes",
@@ -417,12 +308,16 @@ TEST_CASE("status shows per scan what a rerun reuses, and a rerun does exactly t
         REQUIRE(rf::cli::runCli(args, out, err) == 0);
         return out.str() + err.str();
     };
-    CHECK_THAT(cli("status"), Catch::Contains("read/scan0  pending") &&
-                                  Catch::Contains("0 done (0 B of outputs), 0 stale, 2 pending"));
+    CHECK_THAT(cli("status"), Catch::Contains("ply/scan0  pending") &&
+                                  Catch::Contains("ply (write_ply): 0 done, 0 stale, 2 pending") &&
+                                  Catch::Contains("0 done (0 B of outputs and checkpoints), 0 "
+                                                  "stale, 16 pending"));
     cli("run", {"-q"});
-    CHECK_THAT(cli("status"), Catch::Contains("read/scan0  done") &&
-                                  Catch::Contains("2 done (") && Catch::Contains("0 stale, 0 pending"));
-    CHECK_THAT(cli("run", {"-q"}), Catch::Contains("2 finished stream(s) reused"));
+    CHECK_THAT(cli("status"), Catch::Contains("ply/scan0  done") &&
+                                  Catch::Contains("ply (write_ply): 2 done (") &&
+                                  Catch::Contains("16 done (") && Catch::Contains("0 stale, 0 pending"));
+    CHECK_THAT(cli("run", {"-q"}), Catch::Contains("16 finished unit(s) skipped, 0 replayed from "
+                                                   "checkpoints, 2 scan(s) not read at all"));
     // Touch scan 1's input and delete one of scan 0's outputs: both are redone, nothing else.
     std::filesystem::last_write_time(dir / "s1.pfm", std::filesystem::file_time_type::clock::now());
     std::filesystem::path removed;
@@ -431,11 +326,15 @@ TEST_CASE("status shows per scan what a rerun reuses, and a rerun does exactly t
     REQUIRE(!removed.empty());
     std::filesystem::remove(removed);
     const std::string stale = cli("status");
-    CHECK_THAT(stale, Catch::Contains("read/scan1  stale  (the graph, a parameter"));
-    CHECK_THAT(stale, Catch::Contains("read/scan0  stale  (" + removed.string() + " is missing)"));
-    CHECK_THAT(cli("run", {"-q"}), !Catch::Contains("reused"));
+    CHECK_THAT(stale, Catch::Contains("ply/scan1  stale  (the graph, a parameter"));
+    CHECK_THAT(stale, Catch::Contains("read/scan1  stale  (feeds a stale unit below)"));
+    CHECK_THAT(stale, Catch::Contains("ply/scan0  stale  (" + removed.string() + " is missing)"));
+    CHECK_THAT(stale, Catch::Contains("bin/scan0  done") && Catch::Contains("read/scan0  done"));
+    // Scan 0's shards come from bin's checkpoint; scan 1 is read again.
+    CHECK_THAT(cli("run", {"-q"}), Catch::Contains("1 replayed from checkpoints, 1 scan(s) not "
+                                                   "read at all"));
     CHECK(std::filesystem::exists(removed));
     CHECK_THAT(cli("run", {"-q", "--fresh"}),
                Catch::Contains("--fresh: discarded the journal of"));
-    CHECK_THAT(cli("status"), Catch::Contains("2 done ("));
+    CHECK_THAT(cli("status"), Catch::Contains("ply (write_ply): 2 done ("));
 }

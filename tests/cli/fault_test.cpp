@@ -1,1 +1,167 @@
-// placeholder
+/// @file
+/// @brief Faults under the real binary: a corrupt spill block costs one retry and never a wrong
+/// byte; a journal damaged at random is cut back and the work redone to the same bytes.
+#include "tests/support/temp_dir.h"
+
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace {
+
+namespace fs = std::filesystem;
+using rf::test::readFileBytes;
+using rf::test::TempDir;
+using rf::test::writeFileBytes;
+
+struct Exit {
+    int code = -1;
+    std::string out, err;
+};
+
+/// Runs the rangeflow binary to completion; `faultBlock` > 0 sets RANGEFLOW_FAULT_CORRUPT_SPILL
+/// for it alone.
+Exit runBinary(const std::vector<std::string>& args, const fs::path& scratch, int faultBlock = 0) {
+    const fs::path outFile = scratch / "stdout.txt", errFile = scratch / "stderr.txt";
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+        if (!std::freopen(outFile.c_str(), "w", stdout) ||
+            !std::freopen(errFile.c_str(), "w", stderr))
+            std::_Exit(126);
+        const std::string fault = std::to_string(faultBlock);
+        if (faultBlock > 0) ::setenv("RANGEFLOW_FAULT_CORRUPT_SPILL", fault.c_str(), 1);
+        else ::unsetenv("RANGEFLOW_FAULT_CORRUPT_SPILL");
+        std::string binary = RANGEFLOW_BINARY;
+        std::vector<std::string> copy = args;
+        std::vector<char*> argv{binary.data()};
+        for (auto& a : copy) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        ::execv(binary.c_str(), argv.data());
+        std::_Exit(127);
+    }
+    REQUIRE(pid > 0);
+    int status = 0;
+    REQUIRE(::waitpid(pid, &status, 0) == pid);
+    Exit e;
+    e.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    e.out = readFileBytes(outFile);
+    e.err = readFileBytes(errFile);
+    return e;
+}
+
+std::map<std::string, std::string> outputFiles(const fs::path& dir) {
+    std::map<std::string, std::string> files;
+    if (!fs::exists(dir)) return files;
+    for (const auto& e : fs::directory_iterator(dir))
+        files[e.path().filename().string()] = readFileBytes(e.path());
+    return files;
+}
+
+std::string graphPath(const std::string& name) {
+    return std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/" + name;
+}
+
+nlohmann::json nodeMetrics(const fs::path& work, const std::string& id) {
+    const auto metrics = nlohmann::json::parse(readFileBytes(work / "metrics.json"));
+    for (const auto& n : metrics["nodes"])
+        if (n["id"] == id) return n;
+    return {};
+}
+
+} // namespace
+
+TEST_CASE("a spill block corrupted on disk during a run is detected, the run is retried once from "
+          "the journal, and the output is byte-identical to a clean run's",
+          "[cli][fault][spill]") {
+    TempDir dir("rffaultspill");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runBinary({"synth", "--width", "400", "--height", "300", "--out", scan}, dir.path())
+                .code == 0);
+    // The barrier holds the whole 1.4 MiB scan: with 1 MiB and 4-row tiles, most of it is spilled
+    // and read back, so the corrupted block is one the run needs.
+    const auto args = [&](const std::string& out, const fs::path& work) {
+        return std::vector<std::string>{"run", graphPath("barrier.yaml"), "--var", "in=" + scan,
+                                        "--var", "out=" + out, "--work", work.string(),
+                                        "--memory", "1MiB", "--tile-rows", "4", "--threads", "2",
+                                        "-q"};
+    };
+    const std::string clean = (dir / "clean.pfm").string();
+    const Exit reference = runBinary(args(clean, dir / "w0"), dir.path());
+    REQUIRE(reference.code == 0);
+    CHECK_THAT(reference.out, !Catch::Contains("retry"));
+    // Every N below must name a block that exists.
+    REQUIRE(nodeMetrics(dir / "w0", "hold")["spilled_chunks"].get<std::uint64_t>() >= 30);
+
+    for (const int block : {1, 7, 30}) {
+        INFO("RANGEFLOW_FAULT_CORRUPT_SPILL=" << block);
+        const std::string out =
+            (dir / ("faulted_" + std::to_string(block) + ".pfm")).string();
+        const fs::path work = dir / ("w" + std::to_string(block));
+        const Exit faulted = runBinary(args(out, work), dir.path(), block);
+        INFO(faulted.err);
+        CHECK(faulted.code == 0);
+        CHECK_THAT(faulted.out,
+                   Catch::Contains((work / "spill").string()) &&
+                       Catch::Contains(".spill: offset ") &&
+                       Catch::Contains("nothing made from that spill block was used") &&
+                       Catch::Contains("(retry 1 of 1)"));
+        CHECK(readFileBytes(out) == readFileBytes(clean));
+        CHECK((!fs::exists(work / "spill") || fs::is_empty(work / "spill")));
+    }
+}
+
+TEST_CASE("a journal with one random byte flipped or cut at a random offset is cut back to its "
+          "valid records, and the rerun redoes the rest to the clean run's bytes, 20 seeded times",
+          "[cli][fault][journal]") {
+    TempDir dir("rffaultjournal");
+    for (const std::string k : {"0", "1"})
+        REQUIRE(runBinary({"synth", "--width", "500", "--height", "200", "--seed", k, "--name",
+                           "scan" + k, "--out", (dir / ("s" + k + ".pfm")).string()},
+                          dir.path())
+                    .code == 0);
+    const fs::path work = dir / "w", out = dir / "out";
+    const std::vector<std::string> args{"run", graphPath("front.yaml"), "--var",
+                                        "scans=" + (dir / "s*.pfm").string(), "--var",
+                                        "out=" + out.string(), "--work", work.string(), "-q"};
+    REQUIRE(runBinary(args, dir.path()).code == 0);
+    const auto reference = outputFiles(out);
+    REQUIRE(reference.size() > 10);
+    const std::string journal = readFileBytes(work / "journal");
+    REQUIRE(journal.size() > 16);
+
+    std::mt19937_64 rng(20261215);
+    int redone = 0;
+    for (int trial = 0; trial < 20; ++trial) {
+        std::string damaged = journal;
+        const auto at = std::uniform_int_distribution<std::size_t>(0, journal.size() - 1)(rng);
+        if (trial % 2 == 0) {
+            const auto mask = static_cast<char>(std::uniform_int_distribution<int>(1, 255)(rng));
+            damaged[at] = static_cast<char>(damaged[at] ^ mask);
+        } else {
+            damaged.resize(at);
+        }
+        INFO("trial " << trial << (trial % 2 == 0 ? ": byte flipped at " : ": cut to ") << at);
+        writeFileBytes(work / "journal", damaged);
+        const Exit rerun = runBinary(args, dir.path());
+        INFO(rerun.err);
+        REQUIRE(rerun.code == 0);
+        CHECK(outputFiles(out) == reference);
+        const auto metrics = nlohmann::json::parse(readFileBytes(work / "metrics.json"));
+        // 2 scans x 8 nodes: fewer skipped means some unit ran again.
+        if (metrics["run"]["skipped_units"].get<int>() < 16) ++redone;
+        // The rerun journals what it redid: the next trial starts from a whole journal again.
+        CHECK(readFileBytes(work / "journal").size() >= journal.size());
+    }
+    // Every flip and every cut falls inside some record, so every trial redid at least one unit.
+    CHECK(redone == 20);
+}

@@ -1,1 +1,507 @@
-// placeholder
+/// @file
+/// @brief Checkpoints: round trips of several streams, atomic publication, end-record checks,
+/// hand-made bad records, disk full, and a flip-and-truncate fuzz sweep.
+#include "engine/stream_checkpoint.h"
+
+#include "engine/errors.h"
+#include "engine/spill.h"
+#include "tests/support/temp_dir.h"
+#include "tests/support/tmpfs_mount.h"
+
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <random>
+
+namespace {
+
+using rf::CheckpointItem;
+using rf::CheckpointReader;
+using rf::CheckpointWriter;
+namespace fs = std::filesystem;
+
+constexpr rf::ChunkKind kNoteKind = "checkpoint_test_note";
+constexpr rf::ChunkKind kScanHeaderKind = "checkpoint_test_header";
+
+/// A label and some bytes; the same shape serves as chunk payload and as stream header.
+struct Note final : rf::Payload {
+    Note(rf::ChunkKind noteKind, std::string noteLabel, std::vector<std::uint8_t> noteData)
+        : payloadKind(noteKind), label(std::move(noteLabel)), data(std::move(noteData)) {}
+
+    rf::ChunkKind kind() const override { return payloadKind; }
+    std::size_t bytes() const override { return sizeof(Note) + label.size() + data.size(); }
+    std::uint64_t points() const override { return data.size(); }
+    void serialize(std::vector<std::byte>& out) const override {
+        rf::ByteWriter w(out);
+        w.str(label);
+        w.u64(data.size());
+        w.raw(data.data(), data.size());
+    }
+
+    rf::ChunkKind payloadKind;
+    std::string label;
+    std::vector<std::uint8_t> data;
+};
+
+rf::PayloadDecoder noteDecoder(rf::ChunkKind kind) {
+    return [kind](std::span<const std::byte> bytes) -> rf::PayloadPtr {
+        rf::ByteReader r(bytes);
+        std::string label = r.str();
+        const std::uint64_t size = r.u64();
+        if (size != r.remaining())
+            throw rf::RuntimeError("note of " + std::to_string(size) + " bytes in " +
+                                   std::to_string(r.remaining()));
+        std::vector<std::uint8_t> data(static_cast<std::size_t>(size));
+        r.raw(data.data(), data.size());
+        return std::make_shared<Note>(kind, std::move(label), std::move(data));
+    };
+}
+
+const rf::PayloadCodecs& codecs() {
+    static const rf::PayloadCodecs instance = [] {
+        rf::PayloadCodecs c;
+        c.add(kNoteKind, noteDecoder(kNoteKind));
+        c.add(kScanHeaderKind, noteDecoder(kScanHeaderKind));
+        return c;
+    }();
+    return instance;
+}
+
+std::shared_ptr<const Note> note(const std::string& label, std::size_t size, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::vector<std::uint8_t> data(size);
+    // Half repetitive, half random, so zstd has something to compress and something it cannot.
+    for (std::size_t i = 0; i < size; ++i)
+        data[i] = static_cast<std::uint8_t>(i % 2 ? rng() & 0xFF : i % 7);
+    return std::make_shared<const Note>(kNoteKind, label, std::move(data));
+}
+
+rf::StreamInfo streamInfo(const std::string& headerLabel, std::uint64_t chunks,
+                          std::uint64_t points) {
+    rf::StreamInfo info;
+    info.id = 42;
+    info.name = "ignored/" + headerLabel;
+    if (!headerLabel.empty())
+        info.header = std::make_shared<const Note>(kScanHeaderKind, headerLabel,
+                                                   std::vector<std::uint8_t>{1, 2, 3});
+    info.expectedChunks = chunks;
+    info.expectedPoints = points;
+    info.sourceIdentity = "not kept";
+    return info;
+}
+
+std::string hexBytes(const rf::Payload* payload) {
+    if (!payload) return "none";
+    std::vector<std::byte> bytes;
+    payload->serialize(bytes);
+    std::string out = std::string(payload->kind()) + ":";
+    static constexpr char kDigits[] = "0123456789abcdef";
+    for (const std::byte b : bytes) {
+        out += kDigits[std::to_integer<unsigned>(b) >> 4];
+        out += kDigits[std::to_integer<unsigned>(b) & 15];
+    }
+    return out;
+}
+
+/// Everything an item says, as one comparable line.
+std::string describe(const CheckpointItem& item) {
+    if (item.type == CheckpointItem::Type::Stream)
+        return "S " + std::to_string(item.streamIndex) + " '" + item.relativeName + "' name '" +
+               item.info.name + "' id " + std::to_string(item.info.id) + " chunks " +
+               std::to_string(item.info.expectedChunks) + " points " +
+               std::to_string(item.info.expectedPoints) + " identity '" +
+               item.info.sourceIdentity + "' header " + hexBytes(item.info.header.get());
+    return "C " + std::to_string(item.streamIndex) + " " + hexBytes(item.payload.get());
+}
+
+std::vector<std::string> readAll(const fs::path& path) {
+    CheckpointReader reader(path, codecs());
+    std::vector<std::string> items;
+    while (auto item = reader.next()) items.push_back(describe(*item));
+    CHECK(reader.bytesRead() == fs::file_size(path));
+    CHECK_FALSE(reader.next().has_value());
+    return items;
+}
+
+/// Writes the checkpoint the tests share: the unit's own stream (with a header) and two
+/// sub-streams (one without a header), chunks interleaved across them, one of them empty.
+std::uint64_t writeSample(const fs::path& path) {
+    CheckpointWriter writer(path);
+    const std::uint32_t own = writer.declareStream("", streamInfo("scan_a", 3, 300));
+    writer.append(own, *note("own 0", 100, 1));
+    const std::uint32_t voxelA = writer.declareStream("voxel_0_0_0", streamInfo("vox", 2, 0));
+    writer.append(voxelA, *note("a 0", 5000, 2));
+    writer.append(own, *note("own 1", 100, 3));
+    const std::uint32_t voxelB = writer.declareStream("voxel_1_0_0", streamInfo("", 0, 0));
+    writer.append(voxelB, *note("", 0, 4));
+    writer.append(voxelA, *note("a 1", 1, 5));
+    writer.append(own, *note("own 2", 100, 6));
+    writer.declareStream("voxel_2_0_0", streamInfo("", 0, 0));
+    CHECK(writer.chunkCount() == 6);
+    return writer.commit();
+}
+
+std::vector<std::string> expectedSample() {
+    auto stream = [](std::uint32_t index, const std::string& name, const std::string& header,
+                     std::uint64_t chunks, std::uint64_t points) {
+        CheckpointItem item;
+        item.type = CheckpointItem::Type::Stream;
+        item.streamIndex = index;
+        item.relativeName = name;
+        item.info.name = name;
+        item.info.expectedChunks = chunks;
+        item.info.expectedPoints = points;
+        item.info.header = streamInfo(header, 0, 0).header;
+        return describe(item);
+    };
+    auto chunk = [](std::uint32_t index, rf::PayloadPtr payload) {
+        CheckpointItem item;
+        item.type = CheckpointItem::Type::Chunk;
+        item.streamIndex = index;
+        item.payload = std::move(payload);
+        return describe(item);
+    };
+    return {stream(0, "", "scan_a", 3, 300),       chunk(0, note("own 0", 100, 1)),
+            stream(1, "voxel_0_0_0", "vox", 2, 0), chunk(1, note("a 0", 5000, 2)),
+            chunk(0, note("own 1", 100, 3)),       stream(2, "voxel_1_0_0", "", 0, 0),
+            chunk(2, note("", 0, 4)),              chunk(1, note("a 1", 1, 5)),
+            chunk(0, note("own 2", 100, 6)),       stream(3, "voxel_2_0_0", "", 0, 0)};
+}
+
+std::vector<std::string> fileNames(const fs::path& dir) {
+    std::vector<std::string> names;
+    for (const auto& entry : fs::directory_iterator(dir)) names.push_back(entry.path().filename());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+/// Reads the whole file, which must fail with "PATH: offset N: ..." whose message contains
+/// `expected`; @return the message.
+std::string requireRejected(const fs::path& path, const std::string& expected) {
+    try {
+        const auto items = readAll(path);
+        FAIL("read " << items.size() << " items instead of throwing");
+    } catch (const rf::RuntimeError& e) {
+        const std::string message = e.what();
+        INFO(message);
+        CHECK(message.rfind(path.string() + ": offset ", 0) == 0);
+        CHECK_THAT(message, Catch::Contains(expected));
+        return message;
+    }
+    return {};
+}
+
+// Hand-made files, for records the writer never produces.
+
+void putU32(std::string& out, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) out += static_cast<char>((v >> (8 * i)) & 0xFF);
+}
+
+void putU64(std::string& out, std::uint64_t v) {
+    for (int i = 0; i < 8; ++i) out += static_cast<char>((v >> (8 * i)) & 0xFF);
+}
+
+void putStr(std::string& out, const std::string& s) {
+    putU32(out, static_cast<std::uint32_t>(s.size()));
+    out += s;
+}
+
+std::string record(char type, const std::string& body) {
+    std::string out(1, type);
+    putU32(out, static_cast<std::uint32_t>(body.size()));
+    out += body;
+    putU32(out, rf::crc32c(out.data(), out.size()));
+    return out;
+}
+
+std::string fileHeader() { return std::string("RFCK") + std::string("\x01\0\0\0", 4); }
+
+std::string streamBody(std::uint32_t index, const std::string& name) {
+    std::string body;
+    putU32(body, index);
+    putStr(body, name);
+    putU64(body, 0);
+    putU64(body, 0);
+    putStr(body, "");
+    putU64(body, 0);
+    return body;
+}
+
+std::string endRecord(std::uint64_t streams, std::uint64_t chunks) {
+    std::string body;
+    putU64(body, streams);
+    putU64(body, chunks);
+    return record('E', body);
+}
+
+} // namespace
+
+TEST_CASE("checkpoint of several streams with interleaved chunks reads back the same streams, "
+          "headers, counts and payloads in order",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    const std::uint64_t size = writeSample(path);
+    CHECK(size == fs::file_size(path));
+    CHECK(readAll(path) == expectedSample());
+}
+
+TEST_CASE("checkpoint bytes are identical across writes of the same streams",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    writeSample(dir / "a.ckpt");
+    writeSample(dir / "b.ckpt");
+    CHECK(rf::test::readFileBytes(dir / "a.ckpt") == rf::test::readFileBytes(dir / "b.ckpt"));
+}
+
+TEST_CASE("checkpoint with payloads far beyond the write buffer round trips",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "big.ckpt";
+    std::vector<std::string> expected;
+    {
+        CheckpointWriter writer(path);
+        const std::uint32_t own = writer.declareStream("", streamInfo("", 0, 0));
+        for (int i = 0; i < 4; ++i) writer.append(own, *note("big", 3u << 20, 10u + unsigned(i)));
+        for (int i = 0; i < 300; ++i) writer.append(own, *note("small", 64, 20u + unsigned(i)));
+        writer.commit();
+    }
+    CheckpointReader reader(path, codecs());
+    std::uint64_t chunks = 0;
+    while (auto item = reader.next()) {
+        if (item->type != CheckpointItem::Type::Chunk) continue;
+        const auto& got = dynamic_cast<const Note&>(*item->payload);
+        const auto want = chunks < 4 ? note("big", 3u << 20, 10 + chunks)
+                                     : note("small", 64, 20 + chunks - 4);
+        REQUIRE(got.label == want->label);
+        REQUIRE(got.data == want->data);
+        ++chunks;
+    }
+    CHECK(chunks == 304);
+}
+
+TEST_CASE("checkpoint appears under its final name only at commit and leaves no temporary "
+          "when abandoned",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "sub" / "unit.ckpt";
+    {
+        CheckpointWriter writer(path);
+        CHECK(writer.finalPath() == path);
+        const std::uint32_t own = writer.declareStream("", streamInfo("h", 1, 1));
+        writer.append(own, *note("x", 3u << 20, 1));
+        CHECK_FALSE(fs::exists(path));
+        CHECK(fileNames(dir / "sub").size() == 1);
+    }
+    CHECK(fileNames(dir / "sub").empty());
+
+    {
+        CheckpointWriter writer(path);
+        writer.declareStream("", streamInfo("", 0, 0));
+        CHECK_FALSE(fs::exists(path));
+        writer.commit();
+        CHECK(fileNames(dir / "sub") == std::vector<std::string>{"unit.ckpt"});
+    }
+    CHECK(fileNames(dir / "sub") == std::vector<std::string>{"unit.ckpt"});
+}
+
+TEST_CASE("checkpoint writer refuses a name declared twice, an undeclared stream and use after "
+          "commit",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    CheckpointWriter writer(dir / "unit.ckpt");
+    writer.declareStream("", streamInfo("", 0, 0));
+    const std::uint32_t sub = writer.declareStream("voxel_1", streamInfo("", 0, 0));
+    CHECK(sub == 1);
+    CHECK_THROWS_AS(writer.declareStream("voxel_1", streamInfo("", 0, 0)), std::logic_error);
+    CHECK_THROWS_AS(writer.declareStream("", streamInfo("", 0, 0)), std::logic_error);
+    CHECK_THROWS_AS(writer.append(2, *note("x", 1, 1)), std::logic_error);
+    writer.commit();
+    CHECK_THROWS_AS(writer.append(0, *note("x", 1, 1)), std::logic_error);
+    CHECK_THROWS_AS(writer.commit(), std::logic_error);
+    // The refused calls left nothing behind: the file holds exactly the two streams.
+    CHECK(readAll(dir / "unit.ckpt").size() == 2);
+    CHECK_THROWS_AS(CheckpointWriter(dir / "x.ckpt", 1000), std::invalid_argument);
+}
+
+TEST_CASE("checkpoint without its end record is rejected at the offset where it ends",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    writeSample(path);
+    std::string bytes = rf::test::readFileBytes(path);
+    bytes.resize(bytes.size() - 25);  // the end record: 5 prefix + 16 body + 4 CRC
+    rf::test::writeFileBytes(path, bytes);
+    const std::string message = requireRejected(path, "without the end record");
+    CHECK_THAT(message, Catch::StartsWith(path.string() + ": offset " +
+                                          std::to_string(bytes.size()) + ":"));
+}
+
+TEST_CASE("checkpoint with bytes after its end record is rejected", "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    const std::uint64_t size = writeSample(path);
+    rf::test::writeFileBytes(path, rf::test::readFileBytes(path) + "xyz");
+    const std::string message = requireRejected(path, "3 bytes after the end record");
+    CHECK_THAT(message, Catch::StartsWith(path.string() + ": offset " + std::to_string(size)));
+}
+
+TEST_CASE("checkpoint reader rejects a missing file, another file type and another version",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
+                      Catch::StartsWith(path.string() + ": offset 0: cannot open"));
+    rf::test::writeFileBytes(path, "RFC");
+    CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
+                      Catch::StartsWith(path.string() + ": offset 3:") &&
+                          Catch::Contains("not a checkpoint"));
+    rf::test::writeFileBytes(path, "PF\n1 1\n-1\n");
+    CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
+                      Catch::StartsWith(path.string() + ": offset 0: not a checkpoint"));
+    rf::test::writeFileBytes(path, std::string("RFCK\x02\0\0\0", 8) + endRecord(0, 0));
+    CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
+                      Catch::StartsWith(path.string() + ": offset 4:") &&
+                          Catch::Contains("version 2, this build reads version 1"));
+}
+
+TEST_CASE("checkpoint records with a valid CRC but wrong contents are rejected at their offset",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    const std::string head = fileHeader() + record('S', streamBody(0, ""));
+    const std::string at = std::to_string(head.size());
+
+    SECTION("a chunk of an undeclared stream") {
+        std::string body;
+        putU32(body, 1);
+        putStr(body, std::string(kNoteKind));
+        putU64(body, 0);
+        putU64(body, 0);
+        rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
+        requireRejected(path, "offset " + at + ": chunk record: stream index 1 was not declared");
+    }
+    SECTION("a stream index out of order") {
+        rf::test::writeFileBytes(path, head + record('S', streamBody(5, "v")) + endRecord(2, 0));
+        requireRejected(path, "offset " + at + ": stream record: stream index 5, expected 1");
+    }
+    SECTION("a stream name declared twice") {
+        rf::test::writeFileBytes(path, head + record('S', streamBody(1, "")) + endRecord(2, 0));
+        requireRejected(path, "offset " + at + ": stream record: stream '' is declared twice");
+    }
+    SECTION("end counts that disagree with the records") {
+        rf::test::writeFileBytes(path, head + endRecord(1, 7));
+        requireRejected(path, "offset " + at + ": end record counts 1 streams and 7 chunks, but "
+                                               "the file holds 1 and 0");
+    }
+    SECTION("an unknown record type") {
+        rf::test::writeFileBytes(path, head + record('X', "") + endRecord(1, 0));
+        requireRejected(path, "offset " + at + ": unknown record type 88");
+    }
+    SECTION("a body length far beyond the file, without allocating it") {
+        std::string bad = record('S', streamBody(1, "v"));
+        bad[1] = bad[2] = bad[3] = bad[4] = '\xFF';
+        rf::test::writeFileBytes(path, head + bad + endRecord(2, 0));
+        requireRejected(path, "offset " + at + ": record body of 4294967295 bytes runs past");
+    }
+    SECTION("a raw size no zstd frame of that size can hold") {
+        std::string body;
+        putU32(body, 0);
+        putStr(body, std::string(kNoteKind));
+        putU64(body, 1ull << 40);
+        putU64(body, 4);
+        body += "abcd";
+        rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
+        requireRejected(path, "raw size 1099511627776 cannot come from a zstd frame of 4 bytes");
+    }
+    SECTION("a frame that is not zstd") {
+        std::string body;
+        putU32(body, 0);
+        putStr(body, std::string(kNoteKind));
+        putU64(body, 4);
+        putU64(body, 4);
+        body += "abcd";
+        rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
+        requireRejected(path, "zstd frame declares no valid content size");
+    }
+    SECTION("a payload kind without a codec") {
+        std::string body;
+        putU32(body, 0);
+        putStr(body, "mystery");
+        putU64(body, 0);
+        putU64(body, 0);
+        rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
+        requireRejected(path, "offset " + at + ": chunk record:");
+    }
+}
+
+TEST_CASE("checkpoint append on a full disk names the file, the offset and the bytes wanted, "
+          "and publishes nothing",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    rf::test::TmpfsMount mount(dir.path(), "1m");
+    if (!mount.isMounted()) {
+        WARN("not run: cannot mount a tmpfs on " << dir.path() << ": " << mount.error());
+        return;
+    }
+    const fs::path path = dir / "unit.ckpt";
+    {
+        CheckpointWriter writer(path);
+        const std::uint32_t own = writer.declareStream("", streamInfo("", 0, 0));
+        std::mt19937 rng(7);
+        std::vector<std::uint8_t> noise(2u << 20);
+        for (auto& b : noise) b = static_cast<std::uint8_t>(rng() & 0xFF);
+        const Note incompressible(kNoteKind, "noise", std::move(noise));
+        CHECK_THROWS_WITH(writer.append(own, incompressible),
+                          Catch::StartsWith(path.string() + ":") &&
+                              Catch::Contains("at offset") && Catch::Contains("more bytes"));
+        CHECK_THROWS_AS(writer.commit(), std::logic_error);
+    }
+    CHECK(fileNames(dir.path()).empty());
+}
+
+TEST_CASE("checkpoint with any flipped byte or any truncation is rejected naming the file, "
+          "never misread",
+          "[engine][checkpoint][fuzz]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path original = dir / "unit.ckpt";
+    const fs::path damaged = dir / "damaged.ckpt";
+    writeSample(original);
+    const std::string bytes = rf::test::readFileBytes(original);
+    const std::vector<std::string> expected = readAll(original);
+    REQUIRE(expected == expectedSample());
+
+    // @return whether reading threw; a read that succeeds must give exactly the original.
+    auto isRejected = [&](const std::string& contents) {
+        rf::test::writeFileBytes(damaged, contents);
+        try {
+            const auto items = readAll(damaged);
+            CHECK(items == expected);
+            return false;
+        } catch (const rf::RuntimeError& e) {
+            INFO(e.what());
+            CHECK_THAT(e.what(), Catch::StartsWith(damaged.string() + ": offset "));
+            return true;
+        }
+    };
+
+    std::mt19937_64 rng(20240611);
+    std::uniform_int_distribution<std::size_t> offsetOf(0, bytes.size() - 1);
+    std::uniform_int_distribution<int> flipOf(1, 255);
+    int flipsRejected = 0;
+    for (int i = 0; i < 300; ++i) {
+        std::string flipped = bytes;
+        const std::size_t at = offsetOf(rng);
+        flipped[at] = static_cast<char>(flipped[at] ^ flipOf(rng));
+        INFO("flip at offset " << at);
+        flipsRejected += isRejected(flipped) ? 1 : 0;
+    }
+    // A CRC-32C catches every error burst of up to 32 bits, so every flip must be caught.
+    CHECK(flipsRejected == 300);
+
+    for (int i = 0; i < 50; ++i) {
+        const std::size_t length = offsetOf(rng);
+        INFO("truncated to " << length << " bytes");
+        CHECK(isRejected(bytes.substr(0, length)));
+    }
+}

@@ -1,0 +1,114 @@
+/// @file
+/// @brief What a rerun must do: the journal key of every unit of work, and for each unit whether
+/// its node runs it, replays it from a checkpoint, or has nothing to do.
+///
+/// A unit is one node's work for one family of streams: a scan (the source stream and every
+/// sub-stream made from it) at the nodes between its source and the first gathering node, or one
+/// gathered stream (and what is made from it) at a gathering node and below it.
+///
+/// Keys (Bazel-style action keys): a source's unit hashes the rangeflow version, the node (id, op,
+/// parameters) and the scan's name and input identity (path, size, mtime); every node below
+/// hashes its upstream unit's key with its own id, op and parameters; a gathered stream hashes the
+/// gathering node with every member's name and upstream key, in name order. Parameters that name
+/// an input file (ParamSpec::unit "input file") add that file's identity. So a changed parameter
+/// changes the keys of its node and of everything below, a touched scan those of its units and of
+/// the gathered streams it feeds, and nothing else.
+///
+/// Roles, decided bottom-up when a family's streams appear (at discovery for scans, when a
+/// gathering node forms its streams for those): a sink runs a unit unless the journal holds its
+/// key with every output unchanged (size and CRC-32C); any other node runs it only if a node
+/// below needs it, and replays it instead when it is a checkpoint node whose checkpoint for that
+/// key is intact. A gathering node at the bottom of a scan's region takes every scan (its streams
+/// are not known before they are formed); below a gathering node, one that gathers again predicts
+/// its streams from the groups formed above it and takes nothing when those are done.
+#pragma once
+
+#include "engine/graph.h"
+#include "engine/registry.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace rf {
+
+enum class UnitRole : std::uint8_t {
+    None,    ///< nothing to do: the node does not see the family
+    Run,     ///< the node processes the family (a gathering node at a region's bottom: takes it)
+    Replay,  ///< the node sends its checkpointed output instead of processing
+};
+
+/// A journal record (JSON) of a finished unit:
+///   {"node": id, "unit": name, "key": K, "outputs": [{"path","size","crc32c"}...],
+///    "checkpoint": {"path", "size", "max_chunk_bytes"}}   (checkpoint only at checkpoint nodes)
+using UnitRecord = nlohmann::json;
+
+/// The roles and keys of one family's units in one region.
+struct UnitDecision {
+    std::map<std::size_t, UnitRole> roles;   ///< by node index; nodes of the region only
+    std::map<std::size_t, std::string> keys; ///< by node index; "" = not journaled
+    /// Gathering nodes below the region's top whose streams were predicted: node → stream name
+    /// → key (use it when they form, so prediction and formation agree).
+    std::map<std::size_t, std::map<std::string, std::string>> predictedKeys;
+};
+
+class RerunPlan {
+public:
+    /// @param records the journal's valid records, in order (later ones win for a key).
+    RerunPlan(const GraphSpec& graph, const Registry& registry, std::string version,
+              const std::vector<std::string>& records);
+
+    /// Key of a source's unit; "" when the source gives no input identity.
+    std::string sourceKey(std::size_t node, const std::string& streamName,
+                          const std::string& sourceIdentity) const;
+    /// Key of a gathered stream at `node`: members as (stream name, upstream unit key), in the
+    /// order the node sees them; "" if any member key is "".
+    std::string groupKey(std::size_t node, const std::string& groupName,
+                         const std::vector<std::pair<std::string, std::string>>& members) const;
+
+    /// Decides the region that starts at node `top` for a family whose unit key there is
+    /// `topKey`. `siblings`: every (name, key) of the streams `top` formed together with this one
+    /// (gathering tops only; empty for sources), used to predict gathers below.
+    UnitDecision decide(std::size_t top, const std::string& topKey,
+                        const std::vector<std::pair<std::string, std::string>>& siblings = {}) const;
+
+    /// The intact record for `key` (every output and the checkpoint unchanged), or null with
+    /// `why` set when there is none.
+    const UnitRecord* intactRecord(const std::string& key, std::string* why = nullptr) const;
+    /// A record for the same node and unit name under another key (for "stale"), or null.
+    const UnitRecord* earlierRecord(std::size_t node, const std::string& unitName,
+                                    const std::string& key) const;
+
+    /// Nodes in the region below `top` (PerStream consumers, recursively, and the gathering
+    /// nodes that end it), in topological order, `top` first.
+    std::vector<std::size_t> region(std::size_t top) const;
+    bool isGathering(std::size_t node) const;
+    bool isSink(std::size_t node) const;
+    const std::vector<std::size_t>& consumers(std::size_t node) const { return mConsumers[node]; }
+
+private:
+    std::string nodeText(std::size_t node) const;
+    std::string chainKey(const std::string& upstreamKey, std::size_t node) const;
+    bool isDone(std::size_t node, const std::string& key) const;
+
+    const GraphSpec& mGraph;
+    const Registry& mRegistry;
+    std::string mVersion;
+    std::vector<std::vector<std::size_t>> mConsumers;  ///< by node, in file order
+    std::vector<int> mUpstream;                        ///< by node; -1 for sources
+    std::vector<std::string> mNodeText;                ///< by node
+    std::map<std::string, UnitRecord> mByKey;
+    std::map<std::pair<std::string, std::string>, std::vector<std::string>> mKeysByUnit;
+    mutable std::map<std::string, bool> mIntact;       ///< cache: outputs are read to check them
+};
+
+/// 96 bits of two independent hashes, hex: a journal key (not adversarial, only unique).
+std::string unitKeyOf(const std::string& text);
+
+} // namespace rf
