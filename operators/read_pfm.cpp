@@ -122,6 +122,19 @@ int pfmTileRows(std::int64_t width, std::int64_t height, int tileRows,
     return static_cast<int>(std::min(rows, height));
 }
 
+namespace {
+
+std::string identityOf(const std::filesystem::path& file) {
+    return fileIdentity(file) + " " + fileIdentity(sidecarPathFor(file));
+}
+
+} // namespace
+
+std::string ReadPfm::currentIdentity(const StreamInfo& stream) const {
+    const auto it = mFileOfStream.find(stream.name);
+    return it == mFileOfStream.end() ? stream.sourceIdentity : identityOf(it->second);
+}
+
 std::vector<StreamInfo> ReadPfm::discover(Context& ctx) {
     std::vector<StreamInfo> streams;
     mFileOfStream.clear();
@@ -143,7 +156,7 @@ std::vector<StreamInfo> ReadPfm::discover(Context& ctx) {
         stream.expectedPoints =
             static_cast<std::uint64_t>(header.width) * static_cast<std::uint64_t>(header.height);
         stream.header = std::move(scan);
-        stream.sourceIdentity = fileIdentity(file) + " " + fileIdentity(sidecarPathFor(file));
+        stream.sourceIdentity = identityOf(file);
         streams.push_back(std::move(stream));
     }
     return streams;

@@ -34,6 +34,8 @@ public:
     /// Reopens the stream's file (safe to call for different streams concurrently).
     /// @throw InputError if the file changed since discover().
     std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) override;
+    /// The file's and its sidecar's identity now (path, size, modification time).
+    std::string currentIdentity(const StreamInfo& stream) const override;
 
 private:
     std::vector<std::string> mPatterns;

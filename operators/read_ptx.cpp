@@ -90,6 +90,14 @@ ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTrans
     return info;
 }
 
+namespace {
+
+std::string identityOf(const std::filesystem::path& path, int scanInFile) {
+    return fileIdentity(path) + " scan " + std::to_string(scanInFile);
+}
+
+} // namespace
+
 std::vector<StreamInfo> ReadPtx::discover(Context& ctx) {
     std::vector<StreamInfo> streams;
     mSourceOfStream.clear();
@@ -114,12 +122,17 @@ std::vector<StreamInfo> ReadPtx::discover(Context& ctx) {
                                     static_cast<std::uint64_t>(scanIndex->rows);
             stream.header = std::make_shared<const ScanInfo>(
                 ptxScanInfo(*scanIndex, std::move(name), mApplyTransform));
-            stream.sourceIdentity =
-                fileIdentity(path) + " scan " + std::to_string(scanIndex->scanInFile);
+            stream.sourceIdentity = identityOf(path, scanIndex->scanInFile);
             streams.push_back(std::move(stream));
         }
     }
     return streams;
+}
+
+std::string ReadPtx::currentIdentity(const StreamInfo& stream) const {
+    const auto it = mSourceOfStream.find(stream.name);
+    if (it == mSourceOfStream.end()) return stream.sourceIdentity;
+    return identityOf(it->second.file->path, it->second.scan->scanInFile);
 }
 
 std::size_t ReadPtx::chunkBytesBound(const StreamInfo& stream, Context& ctx) const {

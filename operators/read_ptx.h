@@ -54,6 +54,8 @@ public:
     /// the same file read it through separate descriptors).
     /// @throw InputError if the file changed size since discover().
     std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) override;
+    /// The file's identity now (path, size, modification time) and the scan's index in it.
+    std::string currentIdentity(const StreamInfo& stream) const override;
 
 private:
     struct ScanSource {

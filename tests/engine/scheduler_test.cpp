@@ -3,6 +3,7 @@
 /// budgets, spilling, accounting, failures.
 #include "engine/errors.h"
 #include "engine/graph.h"
+#include "engine/journal.h"
 #include "engine/scheduler.h"
 #include "tests/support/collect_sink.h"
 #include "tests/support/fake_source.h"
@@ -252,4 +253,67 @@ TEST_CASE("sub-streams made by a serial operator each get their chunks in order 
     for (const auto& [id, closes] : out.collected.closes) CHECK(closes == 1);
     CHECK(out.collected.closes.size() == 8);  // the parents fed only sub-streams: they end at split
     CHECK(out.report.summary.peakAccountedBytes <= out.report.summary.budgetBytes);
+}
+
+TEST_CASE("an input whose identity changed while it was read fails the run, names the stream "
+          "and both identities, and journals nothing made from it",
+          "[engine][scheduler][resume]") {
+    GraphSpec graph;
+    graph.file = "test";
+    const std::string key = uniqueKey();
+    graph.nodes = {node("src", "fake_source", {},
+                        {{"streams", std::int64_t{2}}, {"chunks", std::int64_t{3}},
+                         {"identity", std::string("file v1")},
+                         {"identity_later", std::string("file v2")}}),
+                   node("sink", "collect_sink", {"src"}, {{"key", key}})};
+    validateGraph(graph, testRegistry());
+    TempDir work("rfchanged");
+    RunOptions options;
+    options.workDir = work.path();
+    Scheduler scheduler(graph, testRegistry(), options);
+    try {
+        scheduler.run();
+        FAIL("the run succeeded");
+    } catch (const RuntimeError& e) {
+        const std::string message = e.what();
+        CHECK_THAT(message, Catch::Contains("node 'src'") &&
+                                Catch::Contains("changed while it was read") &&
+                                Catch::Contains("was: file v1; now: file v2"));
+    }
+    takeCollected(key);
+    const Journal journal(work.path() / "journal");
+    CHECK(journal.records().empty());
+}
+
+TEST_CASE("a rerun with the same identities skips every unit; a changed parameter below reruns "
+          "only that node, a changed identity reruns the stream",
+          "[engine][scheduler][resume]") {
+    TempDir work("rfrerun");
+    const std::string key = uniqueKey();
+    auto runWith = [&](int amount, const std::string& identity) {
+        GraphSpec graph;
+        graph.file = "test";
+        graph.nodes = {node("src", "fake_source", {},
+                            {{"streams", std::int64_t{2}}, {"chunks", std::int64_t{4}},
+                             {"identity", identity}}),
+                       node("add", "test_add", {"src"}, {{"amount", std::int64_t{amount}}}),
+                       node("sink", "collect_sink", {"add"}, {{"key", key}})};
+        validateGraph(graph, testRegistry());
+        RunOptions options;
+        options.workDir = work.path();
+        Scheduler scheduler(graph, testRegistry(), options);
+        RunReport report = scheduler.run();
+        takeCollected(key);
+        return report;
+    };
+    CHECK(runWith(1, "v1").find("sink")->chunksIn == 8);
+    const RunReport same = runWith(1, "v1");
+    CHECK(same.summary.reusedStreams == 2);
+    CHECK(same.summary.skippedUnits == 6);
+    CHECK(same.find("src")->chunksOut == 0);
+    // No checkpoint in this graph: a changed parameter redoes the whole path above the sink.
+    const RunReport changed = runWith(2, "v1");
+    CHECK(changed.find("add")->chunksIn == 8);
+    CHECK(runWith(2, "v1").find("add")->chunksIn == 0);
+    CHECK(runWith(2, "v2").find("src")->chunksOut == 8);
 }

@@ -254,3 +254,19 @@ TEST_CASE("read_pfm reports a file that changed size between discover and readin
         Catch::EndsWith(
             "header now says 2x3, but 2x2 when the run started; the file changed during the run"));
 }
+
+TEST_CASE("read_pfm's current identity equals the discovered one until the file is rewritten",
+          "[operators][read_pfm][resume]") {
+    TempDir dir("read_pfm");
+    std::vector<float> image(3 * 3 * 2, 1.0f);
+    writePfm(dir / "scan.pfm", 3, 2, image);
+    ReadPfm source(pathParams({(dir / "scan.pfm").string()}));
+    FakeContext ctx(1, 0);
+    const auto streams = source.discover(ctx);
+    REQUIRE_FALSE(streams.at(0).sourceIdentity.empty());
+    CHECK(source.currentIdentity(streams.at(0)) == streams.at(0).sourceIdentity);
+    image.push_back(1.0f);
+    image.resize(3 * 3 * 3, 1.0f);
+    writePfm(dir / "scan.pfm", 3, 3, image);
+    CHECK(source.currentIdentity(streams.at(0)) != streams.at(0).sourceIdentity);
+}

@@ -207,6 +207,7 @@ TEST_CASE("read_ptx makes each scan of a multi-scan file its own stream with its
     CHECK(streams[0].sourceIdentity == fileIdentity(dir / "pair.ptx") + " scan 0");
     CHECK(streams[1].sourceIdentity == fileIdentity(dir / "pair.ptx") + " scan 1");
     CHECK_THAT(streams[2].sourceIdentity, Catch::Contains("solo.ptx size="));
+    CHECK(source.currentIdentity(streams[1]) == streams[1].sourceIdentity);
     CHECK(scanInfoOf(streams[0]).name == "pair_0");
     CHECK(scanInfoOf(streams[0]).width == 2);
     CHECK(scanInfoOf(streams[0]).height == 3);

@@ -38,6 +38,11 @@ static std::vector<ParamSpec> fakeSourceParams() {
         {"chunks", ParamType::Int, ParamValue{std::int64_t{10}}, "", "blocks per stream", 0, 1e9, {}},
         {"chunk_bytes", ParamType::Int, ParamValue{std::int64_t{1000}}, "bytes", "bytes per block",
          3, 1e9, {}},
+        {"identity", ParamType::String, ParamValue{std::string()}, "",
+         "input identity of every stream (\"\" = none, never reused)", {}, {}, {}},
+        {"identity_later", ParamType::String, ParamValue{std::string()}, "",
+         "what currentIdentity() says after the stream (\"\" = unchanged): an input changing "
+         "while it is read", {}, {}, {}},
     };
 }
 
@@ -48,7 +53,12 @@ OperatorSpec FakeSource::spec() {
 
 FakeSource::FakeSource(const Params& params)
     : mStreams(params.getInt("streams")), mChunks(params.getInt("chunks")),
-      mChunkBytes(params.getInt("chunk_bytes")) {}
+      mChunkBytes(params.getInt("chunk_bytes")), mIdentity(params.getString("identity")),
+      mIdentityLater(params.getString("identity_later")) {}
+
+std::string FakeSource::currentIdentity(const StreamInfo& stream) const {
+    return mIdentityLater.empty() ? stream.sourceIdentity : mIdentityLater;
+}
 
 std::vector<StreamInfo> FakeSource::discover(Context&) {
     std::vector<StreamInfo> out;
@@ -56,6 +66,7 @@ std::vector<StreamInfo> FakeSource::discover(Context&) {
         StreamInfo info;
         info.name = "stream" + std::to_string(s);
         info.expectedChunks = static_cast<std::uint64_t>(mChunks);
+        info.sourceIdentity = mIdentity;
         out.push_back(info);
     }
     return out;

@@ -97,9 +97,11 @@ public:
     std::vector<StreamInfo> discover(Context& ctx) override;
     std::size_t chunkBytesBound(const StreamInfo& stream, Context& ctx) const override;
     std::unique_ptr<StreamProducer> openStream(const StreamInfo& stream, Context& ctx) override;
+    std::string currentIdentity(const StreamInfo& stream) const override;
 
 private:
     std::int64_t mStreams, mChunks, mChunkBytes;
+    std::string mIdentity, mIdentityLater;
 };
 
 /// `test_add` (Parallel): adds `amount` to every byte.
