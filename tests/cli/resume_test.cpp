@@ -181,7 +181,8 @@ KillReport killAndResume(const fs::path& dir, const std::string& graph, const st
     };
     // The uninterrupted run, and how long it takes (only to spread the kill instants over it).
     const auto started = std::chrono::steady_clock::now();
-    REQUIRE(waitExit(spawnRangeflow(args(dir / "reference", dir / "w0"), dir / "err0.txt")) == 0);
+    REQUIRE(waitExit(spawnRangeflow(args(dir / "reference", dir / "w0"), dir / "err0.txt",
+                                    dir / "out0.txt")) == 0);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
     const auto reference = outputFiles(dir / "reference");
@@ -195,13 +196,13 @@ KillReport killAndResume(const fs::path& dir, const std::string& graph, const st
         const auto work = dir / ("w" + std::to_string(trial + 1));
         // Within the first 70 % of the uninterrupted time: later runs may be faster (warm cache).
         const double at = std::uniform_real_distribution<double>(0.02, 0.7)(random) * seconds;
-        const pid_t pid = spawnRangeflow(args(outDir, work), dir / "err.txt");
+        const pid_t pid = spawnRangeflow(args(outDir, work), dir / "err.txt", dir / "out.txt");
         ::usleep(static_cast<useconds_t>(at * 1e6));
         ::kill(pid, signal);
         const int code = waitExit(pid);
         CHECK((code == 0 || code == 128 + signal));
         if (code != 0) ++report.killedMidRun;
-        REQUIRE(waitExit(spawnRangeflow(args(outDir, work), dir / "err.txt")) == 0);
+        REQUIRE(waitExit(spawnRangeflow(args(outDir, work), dir / "err.txt", dir / "out.txt")) == 0);
         const auto metrics = nlohmann::json::parse(readFileBytes(work / "metrics.json"));
         report.scansReread += scanCount - metrics["run"]["reused_streams"].get<std::size_t>();
         // A unit journaled once is never done again: what a resume redoes is what was in flight.
