@@ -23,6 +23,9 @@
 # Points outside the grid (the surrounding terrain) are counted and dropped.
 # For a grid from the data's extent instead (the seed's dynamic grid), run graphs/extent.yaml
 # first and pass --var grid=grid.json; the default, empty, keeps the static grid above.
+#
+# Reruns: `bin` is a checkpoint node, so after a change to `mesh` or `ply` a rerun replays the
+# shards kept in the work directory instead of reading and filtering the scans again.
 variables: { grid: "" }
 settings: { memory: 1GiB }
 nodes:

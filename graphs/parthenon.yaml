@@ -22,6 +22,11 @@
 # Frame and grid as in front.yaml: the synthetic temple (x -18..18, y -9..9, z 0..9.5 m) moved to
 # positive coordinates, 9 × 5 × 3 voxels of 4.2 m. To re-merge some voxels alone (the same bytes
 # as in the full run), pass --var voxels=voxel_4_2_0,voxel_5_2_0.
+#
+# Reruns: `bin` and `merge` are checkpoint nodes. A rerun after a touched scan reads and bins
+# that scan alone, merges the voxels it feeds and replays every other voxel from merge's
+# checkpoints into stitch; after a merge parameter change it replays bin's shards instead of
+# reading the scans. A rerun with nothing changed does nothing.
 variables: { voxels: all }
 settings: { memory: 1GiB }
 nodes:
