@@ -123,26 +123,20 @@ std::vector<std::size_t> RerunPlan::region(std::size_t top) const {
     return ordered;
 }
 
-const UnitRecord* RerunPlan::intactRecord(const std::string& key, std::string* why) const {
-    auto say = [&](const std::string& text) {
-        if (why) *why = text;
-        return nullptr;
-    };
-    const auto it = mByKey.find(key);
-    if (key.empty() || it == mByKey.end()) return say("not journaled");
-    const UnitRecord& record = it->second;
-    if (const auto cached = mIntact.find(key); cached != mIntact.end() && cached->second)
-        return &record;
+namespace {
+
+/// "" when the record's checkpoint and outputs are what it says, else why not.
+std::string damageOf(const UnitRecord& record) {
     if (record.contains("checkpoint")) {
         const auto& c = record["checkpoint"];
         const std::string path = c.value("path", std::string());
         std::error_code ec;
         const auto size = std::filesystem::file_size(path, ec);
         if (ec || size != c.value("size", std::uint64_t{0}))
-            return say("checkpoint " + path + (ec ? " is missing" : " changed"));
+            return "checkpoint " + path + (ec ? " is missing" : " changed");
     }
     if (!record.contains("outputs") || !record["outputs"].is_array())
-        return say("the journal record lists no outputs");
+        return "the journal record lists no outputs";
     for (const auto& o : record["outputs"]) {
         FileContent expected;
         expected.exists = true;
@@ -150,10 +144,31 @@ const UnitRecord* RerunPlan::intactRecord(const std::string& key, std::string* w
         expected.crc32c = o.value("crc32c", std::uint32_t{0});
         const std::string path = o.value("path", std::string());
         const FileContent found = fileContent(path);
-        if (!(found == expected)) return say(path + (found.exists ? " changed" : " is missing"));
+        if (!(found == expected)) return path + (found.exists ? " changed" : " is missing");
     }
-    mIntact[key] = true;
-    return &record;
+    return "";
+}
+
+} // namespace
+
+const UnitRecord* RerunPlan::intactRecord(const std::string& key, std::string* why) const {
+    const auto it = mByKey.find(key);
+    if (key.empty() || it == mByKey.end()) {
+        if (why) *why = "not journaled";
+        return nullptr;
+    }
+    auto cached = mIntact.find(key);
+    if (cached == mIntact.end()) cached = mIntact.emplace(key, damageOf(it->second)).first;
+    if (cached->second.empty()) return &it->second;
+    if (why) *why = cached->second;
+    return nullptr;
+}
+
+std::size_t RerunPlan::recordCount(std::size_t node) const {
+    std::size_t count = 0;
+    for (const auto& [unit, keys] : mKeysByUnit)
+        if (unit.first == mGraph.nodes[node].id) count += keys.size();
+    return count;
 }
 
 const UnitRecord* RerunPlan::earlierRecord(std::size_t node, const std::string& unitName,

@@ -85,6 +85,8 @@ public:
     const UnitRecord* earlierRecord(std::size_t node, const std::string& unitName,
                                     const std::string& key) const;
 
+    /// Journal records of `node`, under any key.
+    std::size_t recordCount(std::size_t node) const;
     /// Nodes in the region below `top` (PerStream consumers, recursively, and the gathering
     /// nodes that end it), in topological order, `top` first.
     std::vector<std::size_t> region(std::size_t top) const;
@@ -105,7 +107,8 @@ private:
     std::vector<std::string> mNodeText;                ///< by node
     std::map<std::string, UnitRecord> mByKey;
     std::map<std::pair<std::string, std::string>, std::vector<std::string>> mKeysByUnit;
-    mutable std::map<std::string, bool> mIntact;       ///< cache: outputs are read to check them
+    /// By key: "" = intact, else why not. A cache: checking reads every output.
+    mutable std::map<std::string, std::string> mIntact;
 };
 
 /// 96 bits of two independent hashes, hex: a journal key (not adversarial, only unique).

@@ -218,10 +218,14 @@ private:
     /// Makes `stream` (made at or passing through `node`) active at every consumer that runs or
     /// replays its family, recursively below the ones that run it.
     void activateBelowLocked(std::size_t node, std::uint32_t stream);
+    /// Node n sends family's streams from the checkpoint its unit's journal record names.
+    void replayFromCheckpointLocked(NodeRuntime& n, std::uint32_t family);
+    /// The unit's checkpoint writer, with the family's own stream declared first.
+    void startCheckpoint(std::size_t node, Unit& unit, const StreamInfo& own);
     void checkpointEmission(std::size_t node, std::uint32_t stream, const std::string& relative,
                             const PayloadPtr& header, const Payload& payload);
     void finishUnits(const std::vector<std::pair<std::size_t, std::uint32_t>>& units);
-    std::unique_ptr<StreamProducer> openReplay(NodeRuntime& n, StreamState& st);
+    std::unique_ptr<StreamProducer> openReplay(StreamState& st);
     /// The stream ends at n: no node below it sees the stream.
     void endBelowLocked(NodeRuntime& n, std::uint32_t stream);
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
@@ -497,12 +501,26 @@ void Scheduler::Impl::applyDecisionLocked(std::size_t top, std::uint32_t family,
         unit.isGatherInput = node != top && mNodes[node].gather != Gather::PerStream;
         if (const auto k = decision.keys.find(node); k != decision.keys.end()) unit.key = k->second;
         if (role == UnitRole::Replay) mReplayedUnits += 1;
-        if (role != UnitRole::Run && !unit.isGatherInput) mSkippedUnits += role == UnitRole::None;
+        if (role == UnitRole::None && !unit.isGatherInput) mSkippedUnits += 1;
     }
     for (const auto& [node, keys] : decision.predictedKeys)
         for (const auto& [group, key] : keys) mPredictedKeys[node][group] = key;
     // Even when the top does not run, the nodes below it that replay a checkpoint start there.
     activateBelowLocked(top, family);
+}
+
+void Scheduler::Impl::replayFromCheckpointLocked(NodeRuntime& n, std::uint32_t family) {
+    const Unit& unit = mUnits.at({n.index, family});
+    const UnitRecord& checkpoint = mPlan->intactRecord(unit.key)->at("checkpoint");
+    StreamState& st = n.streams[family];
+    st.isReplay = true;
+    st.isOpened = true;
+    st.isUpstreamClosed = true;
+    st.replayPath = checkpoint.value("path", std::string());
+    st.chunkBound = std::max<std::uint64_t>(1, checkpoint.value("max_chunk_bytes", std::uint64_t{0}));
+    st.outInfo.id = family;
+    st.outInfo.name = unit.name;
+    n.metrics->addCounter("units_replayed", 1);
 }
 
 UnitRole Scheduler::Impl::roleOf(std::size_t node, std::uint32_t family) const {
@@ -531,22 +549,14 @@ void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream
         if (cs.isActive || (role == UnitRole::Replay && stream != family)) continue;
         cs.isActive = true;
         if (role == UnitRole::Replay) {
-            const UnitRecord* record = mPlan->intactRecord(mUnits.at({c, family}).key);
-            cs.isReplay = true;
-            cs.isOpened = true;
-            cs.isUpstreamClosed = true;
-            cs.replayPath = record->at("checkpoint").value("path", std::string());
-            cs.chunkBound = std::max<std::uint64_t>(
-                1, record->at("checkpoint").value("max_chunk_bytes", std::uint64_t{0}));
-            cs.outInfo.id = stream;
-            cs.outInfo.name = mUnits.at({c, family}).name;
-            cn.metrics->addCounter("units_replayed", 1);
+            replayFromCheckpointLocked(cn, stream);
         } else {
             cs.queue = std::make_unique<EdgeBuffer>(
                 mSpillDir, "queue-" + cn.spec->id + "-" + std::to_string(stream), cn.metrics->spill);
         }
+        // Ascending without sorting: families are planned in id order, and a stream made later
+        // has a larger id than every stream planned before it.
         cn.openStreams.push_back(stream);
-        std::sort(cn.openStreams.begin(), cn.openStreams.end());
         pairOpenedLocked(c, stream);
         if (cn.gather == Gather::PerStream || role == UnitRole::Replay) activateBelowLocked(c, stream);
     }
@@ -744,17 +754,10 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
             for (std::uint32_t member : st.members) retireMemberLocked(n, member);
             st.members.clear();
         }
-        if (role == UnitRole::Replay) {
-            const UnitRecord* record = mPlan->intactRecord(key);
-            st.isReplay = true;
-            st.replayPath = record->at("checkpoint").value("path", std::string());
-            st.chunkBound = std::max<std::uint64_t>(
-                1, record->at("checkpoint").value("max_chunk_bytes", std::uint64_t{0}));
-            n.metrics->addCounter("units_replayed", 1);
-        }
         if (role == UnitRole::None) n.metrics->addCounter("units_skipped", 1);
         n.openStreams.push_back(id);
         applyDecisionLocked(n.index, id, name, decision);
+        if (role == UnitRole::Replay) replayFromCheckpointLocked(n, id);
         pairOpenedLocked(n.index, id);
         if (role == UnitRole::None) closeStreamLocked(n.index, id);
     }
@@ -1065,7 +1068,7 @@ void Scheduler::Impl::runProduce(Job& job) {
         DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
         if (st.isReplay) {
             try {
-                if (!st.producer) st.producer = openReplay(n, st);
+                if (!st.producer) st.producer = openReplay(st);
                 more = st.producer->produce(emitter);
             } catch (const RuntimeError& e) {
                 // Never trusted again: without the file the rerun recomputes the unit.
@@ -1302,13 +1305,8 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
         status.node = mNodes[node].spec->id;
         status.stream = "*";
         status.state = StreamStatus::State::Later;
-        std::size_t journaled = 0;
-        for (const auto& text : records) {
-            const auto record = nlohmann::json::parse(text, nullptr, false);
-            journaled += record.is_object() && record.value("node", std::string()) == status.node;
-        }
         status.reason = "its units are gathered streams, decided when they form after the scans; " +
-                        std::to_string(journaled) + " journaled";
+                        std::to_string(plan.recordCount(node)) + " journaled";
         out.push_back(std::move(status));
     }
     return out;
@@ -1340,6 +1338,13 @@ std::string checkpointStem(const std::string& unitName) {
 
 } // namespace
 
+void Scheduler::Impl::startCheckpoint(std::size_t node, Unit& unit, const StreamInfo& own) {
+    const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
+                      (checkpointStem(unit.name) + "." + unit.key + ".rfck");
+    unit.checkpoint = std::make_unique<CheckpointWriter>(path);
+    unit.checkpointStreams[""] = unit.checkpoint->declareStream("", own);
+}
+
 void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
                                          const std::string& relative, const PayloadPtr& header,
                                          const Payload& payload) {
@@ -1352,12 +1357,7 @@ void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
         own = mNodes[node].streams[mFamilyOf[stream]].outInfo;
     }
     // Serial operators emit one call at a time per family, so the writer needs no lock.
-    if (!unit->checkpoint) {
-        const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
-                          (checkpointStem(unit->name) + "." + unit->key + ".rfck");
-        unit->checkpoint = std::make_unique<CheckpointWriter>(path);
-        unit->checkpointStreams[""] = unit->checkpoint->declareStream("", own);
-    }
+    if (!unit->checkpoint) startCheckpoint(node, *unit, own);
     auto it = unit->checkpointStreams.find(relative);
     if (it == unit->checkpointStreams.end()) {
         StreamInfo info;
@@ -1392,12 +1392,7 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
         }
         record["outputs"] = std::move(list);
         if (mNodes[node].spec->checkpoint) {
-            if (!unit->checkpoint) {
-                const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
-                                  (checkpointStem(unit->name) + "." + unit->key + ".rfck");
-                unit->checkpoint = std::make_unique<CheckpointWriter>(path);
-                unit->checkpoint->declareStream("", own);
-            }
+            if (!unit->checkpoint) startCheckpoint(node, *unit, own);
             const auto path = unit->checkpoint->finalPath();
             const std::uint64_t size = unit->checkpoint->commit();
             unit->checkpoint.reset();
@@ -1457,8 +1452,7 @@ private:
 
 } // namespace
 
-std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(NodeRuntime& n, StreamState& st) {
-    (void)n;
+std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(StreamState& st) {
     return std::make_unique<CheckpointReplay>(st.replayPath, mRegistry.codecs(), st.outInfo);
 }
 
