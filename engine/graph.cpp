@@ -242,12 +242,27 @@ void checkEdges(const GraphSpec& graph, const Registry& registry) {
                 throw GraphError(inputPlace(node, i),
                                  nodeLabel(node) + ": " + port + " comes from node '" +
                                      upstream.id + "' (" + upstream.op + "), which has no outputs");
-            if (upSpec.outputs[0].kind != ports[i].kind)
+            const std::string_view wanted = inputPortOf(node, i);
+            const std::size_t from = outputPortIndex(upSpec, wanted);
+            if (from == upSpec.outputs.size()) {
+                std::vector<std::string> names;
+                for (const auto& o : upSpec.outputs) names.emplace_back(o.name);
+                throw GraphError(inputPlace(node, i),
+                                 nodeLabel(node) + ": " + port + " takes port '" +
+                                     std::string(wanted) + "' of node '" + upstream.id + "' (" +
+                                     upstream.op + "), which has no such output " +
+                                     suggestName(wanted, names, "its outputs"));
+            }
+            const PortSpec& sent = upSpec.outputs[from];
+            if (sent.kind != ports[i].kind)
                 throw GraphError(inputPlace(node, i),
                                  nodeLabel(node) + ": " + port + " of op '" + node.op +
-                                     "' takes '" + std::string(ports[i].kind) + "', but node '" +
-                                     upstream.id + "' (" + upstream.op + ") sends '" +
-                                     std::string(upSpec.outputs[0].kind) + "'");
+                                     "' takes '" + std::string(ports[i].kind) + "', but " +
+                                     (upSpec.outputs.size() > 1
+                                          ? "port '" + std::string(sent.name) + "' of "
+                                          : std::string()) +
+                                     "node '" + upstream.id + "' (" + upstream.op + ") sends '" +
+                                     std::string(sent.kind) + "'");
         }
     }
 }
@@ -342,6 +357,28 @@ void validateGraph(const GraphSpec& graph, const Registry& registry) {
     checkEdges(graph, registry);
     checkAcyclic(graph);
     checkFactoriesAccept(graph, registry);
+}
+
+std::pair<std::string, std::string> splitInputRef(std::string_view ref) {
+    const std::size_t dot = ref.find('.');
+    if (dot == std::string_view::npos) return {std::string(ref), std::string()};
+    return {std::string(ref.substr(0, dot)), std::string(ref.substr(dot + 1))};
+}
+
+std::string_view inputPortOf(const NodeSpec& node, std::size_t k) {
+    return k < node.inputPorts.size() ? std::string_view(node.inputPorts[k]) : std::string_view();
+}
+
+std::size_t outputPortIndex(const OperatorSpec& spec, std::string_view name) {
+    if (name.empty()) return 0;
+    for (std::size_t p = 0; p < spec.outputs.size(); ++p)
+        if (spec.outputs[p].name == name) return p;
+    return spec.outputs.size();
+}
+
+std::string inputRefOf(const NodeSpec& node, std::size_t k) {
+    const std::string_view port = inputPortOf(node, k);
+    return node.inputs[k] + (port.empty() ? std::string() : "." + std::string(port));
 }
 
 bool isValidNodeId(std::string_view id) {

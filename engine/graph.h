@@ -29,6 +29,9 @@ struct NodeSpec {
     std::string id;
     std::string op;
     std::vector<std::string> inputs;  ///< ids of upstream nodes, one per input port, in port order
+    /// Per input, which output port of the upstream node it takes ("" = the first; YAML
+    /// `inputs: [bin.outside]`). May be shorter than `inputs` (code-built graphs): missing = "".
+    std::vector<std::string> inputPorts;
     Params params;                    ///< validated: every declared param present, typed
     /// `checkpoint: true`: what the node sends is kept in the work directory per unit of work
     /// (a scan, or a gathered stream), so that reruns replay it instead of redoing everything
@@ -60,12 +63,25 @@ struct GraphSpec {
 
 /// Checks everything that needs no data, in this order: ids well-formed and unique, ops exist,
 /// parameters exactly the declared ones with their declared types, numbers within [min, max] and
-/// strings among `choices`; then every input names a node, input counts equal the op's input
-/// ports (sources take none), port kinds match; then no cycles; finally each node's factory is
+/// strings among `choices`; then every input names a node and one of its output ports, input
+/// counts equal the op's input ports (sources take none), port kinds match; then no cycles; finally each node's factory is
 /// invoked once so the operator can reject values (its ParamError is reported at the parameter).
 /// A graph without sinks is valid. @throw GraphError at the offending place (file:line:col when
 /// the graph came from YAML), the message starting with "node 'id': " where a node is at fault.
 void validateGraph(const GraphSpec& graph, const Registry& registry);
+
+/// "bin.outside" → {"bin", "outside"}; "bin" → {"bin", ""}. Ids hold no '.', so the first one
+/// splits.
+std::pair<std::string, std::string> splitInputRef(std::string_view ref);
+
+/// The output port input `k` of `node` takes: its name, "" for the upstream's first port.
+std::string_view inputPortOf(const NodeSpec& node, std::size_t k);
+
+/// Index of output port `name` in `spec` ("" = 0), or spec.outputs.size() if there is none.
+std::size_t outputPortIndex(const OperatorSpec& spec, std::string_view name);
+
+/// How input `k` of `node` is written: "bin" or "bin.outside".
+std::string inputRefOf(const NodeSpec& node, std::size_t k);
 
 /// True for ids of the form [A-Za-z_][A-Za-z0-9_-]*.
 bool isValidNodeId(std::string_view id);

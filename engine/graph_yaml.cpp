@@ -327,8 +327,13 @@ private:
     void readInputs(const YAML::Node& inputs, const std::string& label, NodeSpec& spec) const {
         auto add = [&](const YAML::Node& input) {
             if (!input.IsScalar())
-                fail(input, label + ": an input must be a node id, got " + describe(input));
-            spec.inputs.push_back(input.Scalar());
+                fail(input, label + ": an input must be a node id (or id.port), got " + describe(input));
+            auto [id, port] = splitInputRef(input.Scalar());
+            if (port.empty() && input.Scalar().find('.') != std::string::npos)
+                fail(input, label + ": input '" + input.Scalar() + "' names no port after the "
+                            "'.' (write the node id alone for its first output, or id.port)");
+            spec.inputs.push_back(std::move(id));
+            spec.inputPorts.push_back(std::move(port));
             spec.inputWhere.push_back(at(input));
         };
         if (inputs.IsNull()) return;

@@ -39,7 +39,9 @@ enum class Concurrency { Parallel, Serial };
 enum class Gather { PerStream, BySubstreamName, All };
 
 /// A named, typed port. Checked when the graph loads: an edge joins an output and an input of the
-/// same kind.
+/// same kind. A node's first output port carries its streams; further output ports carry
+/// sub-streams only (Emitter::emitToSubstreamOn), and a consumer takes one with
+/// `inputs: [node.port]`. Each output port's streams reach that port's consumers only.
 struct PortSpec {
     std::string_view name;
     ChunkKind kind;
@@ -92,8 +94,18 @@ public:
     /// downstream nodes never see it. Only Serial operators may create sub-streams, so creation
     /// order is deterministic.
     /// @throw std::logic_error from emitters that do not support it (Parallel operators).
-    virtual void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) {
-        (void)name, (void)header, (void)payload;
+    void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) {
+        emitToSubstreamOn(0, name, std::move(header), std::move(payload));
+    }
+    /// The same, on output port `port` (an index into OperatorSpec::outputs): the sub-stream
+    /// reaches the consumers of that port only. A sub-stream's name is unique per port. Emitting
+    /// on a port that has no consumers (Context::isOutputConnected) costs its delivery only, but
+    /// operators should not compute what nobody takes.
+    /// @throw std::logic_error for a port the operator does not declare, and from emitters that do
+    /// not support sub-streams (Parallel operators).
+    virtual void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
+                                   PayloadPtr payload) {
+        (void)port, (void)name, (void)header, (void)payload;
         throw std::logic_error("this emitter cannot create sub-streams (only serial operators can)");
     }
     /// Adds n to a named per-node counter shown in metrics (e.g. "nan_pixels").
@@ -133,6 +145,11 @@ public:
     /// The accounted memory budget of the whole run, for operators that size their own working
     /// state (they must keep it within closeWorkingBytes() / workingBytes()).
     virtual std::uint64_t budgetBytes() const = 0;
+    /// Whether any node takes output port `port` (an index into OperatorSpec::outputs) of this
+    /// node, so that an operator computes a port's data only when something consumes it. Fixed
+    /// for a graph, and part of the node's journal key, so checkpoints stay faithful.
+    /// Contexts outside a graph (tests, `plan`) say the first port only.
+    virtual bool isOutputConnected(std::size_t port) const { return port == 0; }
 };
 
 /// A transform or sink node (it has inputs).

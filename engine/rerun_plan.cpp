@@ -56,11 +56,28 @@ RerunPlan::RerunPlan(const GraphSpec& graph, const Registry& registry, std::stri
             mUpstream[i] = static_cast<int>(up);
             mConsumers[up].push_back(i);
         }
+    }
+    for (std::size_t i = 0; i < count; ++i) {
+        const NodeSpec& n = graph.nodes[i];
         std::string text = n.id + " " + n.op;
+        // Which port a node takes is part of what it computes; and an operator with several
+        // ports sends on those that have consumers only (Context::isOutputConnected).
+        if (mUpstream[i] >= 0)
+            if (const OperatorEntry* up = registry.find(graph.nodes[std::size_t(mUpstream[i])].op))
+                if (const std::size_t port = outputPortIndex(up->spec, inputPortOf(n, 0)); port > 0)
+                    text += " from=" + std::string(up->spec.outputs.at(port).name);
+        const OperatorEntry* self = registry.find(n.op);
+        if (self && self->spec.outputs.size() > 1) {
+            std::set<std::size_t> connected;
+            for (std::size_t c : mConsumers[i])
+                connected.insert(outputPortIndex(self->spec, inputPortOf(graph.nodes[c], 0)));
+            text += " sends=";
+            for (std::size_t port : connected) text += std::to_string(port) + ",";
+        }
         for (const auto& [name, value] : n.params.values())
             text += " " + name + "=" + formatParamValue(value);
-        if (const OperatorEntry* entry = registry.find(n.op))
-            for (const auto& file : inputFilesOf(n, entry->spec)) text += " <" + fileIdentity(file);
+        if (self)
+            for (const auto& file : inputFilesOf(n, self->spec)) text += " <" + fileIdentity(file);
         mNodeText.push_back(std::move(text));
     }
     for (const auto& text : records) {

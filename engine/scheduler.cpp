@@ -101,6 +101,7 @@ struct StreamState {
     std::map<std::uint64_t, ReleasedOutputs> reorder;
     std::uint64_t nextOutSeq = 0;
     bool isSubstreamOrigin = false;       ///< made by this node's operator: nothing to process
+    std::size_t port = 0;                 ///< the output port it leaves this node on
     std::vector<std::uint32_t> children;  ///< sub-streams this node made from this stream
     /// Gathered streams: the member streams whose queues (at this node) feed it, in order, and
     /// the first member not yet drained.
@@ -119,6 +120,8 @@ struct NodeRuntime {
     Gather gather = Gather::PerStream;
     bool isGatherFormed = false;  ///< gather nodes: groups made, upstream has finished
     int upstream = -1;
+    std::size_t upstreamPort = 0;  ///< which output port of `upstream` this node takes
+    std::vector<bool> connectedPorts;  ///< by output port: some node takes it
     std::vector<std::size_t> consumers;
     std::vector<std::size_t> descendants;  ///< every node downstream
     std::unique_ptr<Source> source;
@@ -158,7 +161,7 @@ struct Unit {
     std::uint64_t openPairs = 0;
     std::vector<std::filesystem::path> outputs;
     std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
-    std::map<std::string, std::uint32_t> checkpointStreams;
+    std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
     std::uint64_t maxChunkBytes = 0;
 };
 
@@ -175,8 +178,13 @@ public:
     void emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool);
     void deliverAndDispatch(std::size_t node, std::uint32_t stream, PayloadPtr payload,
                             Reservation& pool);
-    void emitToSubstreamDirect(std::size_t node, std::uint32_t parent, const std::string& name,
-                               PayloadPtr header, PayloadPtr payload, Reservation& pool);
+    void emitToSubstreamDirect(std::size_t node, std::uint32_t parent, std::size_t port,
+                               const std::string& name, PayloadPtr header, PayloadPtr payload,
+                               Reservation& pool);
+    bool isOutputConnected(std::size_t node, std::size_t port) const {
+        const auto& ports = mNodes[node].connectedPorts;
+        return port < ports.size() && ports[port];
+    }
     std::unique_ptr<HoldBuffer> makeHoldBuffer(std::size_t node);
     const RunOptions& options() const { return mOptions; }
     double now() const { return std::chrono::duration<double>(Clock::now() - mStart).count(); }
@@ -202,8 +210,8 @@ private:
                                             PayloadPtr payload, Reservation& pool);
     void writePendingSpills(std::vector<PendingSpill>& pending);
     void closeStreamLocked(std::size_t node, std::uint32_t stream);
-    std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, const std::string& name,
-                                  PayloadPtr header);
+    std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, std::size_t port,
+                                  const std::string& name, PayloadPtr header);
     std::uint32_t newStreamLocked(std::size_t node, StreamInfo info, std::uint32_t family);
     void pairOpenedLocked(std::size_t node, std::uint32_t stream);
     void pairClosedLocked(std::size_t node, std::uint32_t stream);
@@ -222,10 +230,11 @@ private:
     void replayFromCheckpointLocked(NodeRuntime& n, std::uint32_t family);
     /// The unit's checkpoint writer, with the family's own stream declared first.
     void startCheckpoint(std::size_t node, Unit& unit, const StreamInfo& own);
-    void checkpointEmission(std::size_t node, std::uint32_t stream, const std::string& relative,
-                            const PayloadPtr& header, const Payload& payload);
+    void checkpointEmission(std::size_t node, std::uint32_t stream, std::size_t port,
+                            const std::string& relative, const PayloadPtr& header,
+                            const Payload& payload);
     void finishUnits(const std::vector<std::pair<std::size_t, std::uint32_t>>& units);
-    std::unique_ptr<StreamProducer> openReplay(StreamState& st);
+    std::unique_ptr<StreamProducer> openReplay(StreamState& st, std::size_t outputPorts);
     /// The stream ends at n: no node below it sees the stream.
     void endBelowLocked(NodeRuntime& n, std::uint32_t stream);
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
@@ -249,7 +258,9 @@ private:
     std::vector<std::size_t> mServeOrder;  ///< deepest nodes first
     std::uint32_t mStreamCount = 0;
     std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
-    std::map<std::tuple<std::size_t, std::uint32_t, std::string>, std::uint32_t> mSubstreams;
+    /// (node, parent stream, port, name) → the sub-stream's id.
+    std::map<std::tuple<std::size_t, std::uint32_t, std::size_t, std::string>, std::uint32_t>
+        mSubstreams;
 
     // Reruns (rerun_plan.h). A family is a source stream or a gathered stream with every stream
     // made from it; its id is that stream's.
@@ -291,6 +302,9 @@ public:
     std::uint64_t budgetBytes() const override {
         return accountedBudgetFor(mImpl.options().memoryBytes);
     }
+    bool isOutputConnected(std::size_t port) const override {
+        return mImpl.isOutputConnected(mNode, port);
+    }
 
 private:
     Scheduler::Impl& mImpl;
@@ -307,9 +321,10 @@ public:
     void emit(PayloadPtr payload) override {
         mImpl.emitDirect(mNode, mStream, std::move(payload), mPool);
     }
-    void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) override {
-        mImpl.emitToSubstreamDirect(mNode, mStream, name, std::move(header), std::move(payload),
-                                    mPool);
+    void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
+                           PayloadPtr payload) override {
+        mImpl.emitToSubstreamDirect(mNode, mStream, port, name, std::move(header),
+                                    std::move(payload), mPool);
     }
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
@@ -386,7 +401,12 @@ void Scheduler::Impl::setUp() {
         if (n.spec->inputs.size() > 1)
             throw RuntimeError(nodeLabel(*n.spec) + ": nodes with several inputs are not supported "
                                "by this version of the scheduler");
-        if (!n.spec->inputs.empty()) n.upstream = static_cast<int>(indexOf.at(n.spec->inputs[0]));
+        if (!n.spec->inputs.empty()) {
+            n.upstream = static_cast<int>(indexOf.at(n.spec->inputs[0]));
+            const OperatorEntry* up = mRegistry.find(mGraph.nodes[std::size_t(n.upstream)].op);
+            n.upstreamPort = outputPortIndex(up->spec, inputPortOf(*n.spec, 0));
+        }
+        n.connectedPorts.assign(n.entry->spec.outputs.size(), false);
         n.metrics = std::make_unique<NodeMetrics>();
         n.metrics->id = n.spec->id;
         n.metrics->op = n.spec->op;
@@ -396,6 +416,7 @@ void Scheduler::Impl::setUp() {
         NodeRuntime& n = mNodes[i];
         if (n.upstream >= 0) {
             mNodes[static_cast<std::size_t>(n.upstream)].consumers.push_back(i);
+            mNodes[static_cast<std::size_t>(n.upstream)].connectedPorts.at(n.upstreamPort) = true;
             n.depth = mNodes[static_cast<std::size_t>(n.upstream)].depth + 1;
         }
     }
@@ -535,7 +556,9 @@ Unit* Scheduler::Impl::unitOf(std::size_t node, std::uint32_t stream) {
 
 void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream) {
     const std::uint32_t family = mFamilyOf[stream];
+    const std::size_t port = mNodes[node].streams[stream].port;
     for (std::size_t c : mNodes[node].consumers) {
+        if (mNodes[c].upstreamPort != port) continue;  // it takes another port of this node
         const UnitRole role = roleOf(c, family);
         if (role == UnitRole::None) {
             // Nodes above a replaying one have nothing to do, but it sits below them.
@@ -1068,7 +1091,7 @@ void Scheduler::Impl::runProduce(Job& job) {
         DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
         if (st.isReplay) {
             try {
-                if (!st.producer) st.producer = openReplay(st);
+                if (!st.producer) st.producer = openReplay(st, n.entry->spec.outputs.size());
                 more = st.producer->produce(emitter);
             } catch (const RuntimeError& e) {
                 // Never trusted again: without the file the rerun recomputes the unit.
@@ -1342,12 +1365,12 @@ void Scheduler::Impl::startCheckpoint(std::size_t node, Unit& unit, const Stream
     const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
                       (checkpointStem(unit.name) + "." + unit.key + ".rfck");
     unit.checkpoint = std::make_unique<CheckpointWriter>(path);
-    unit.checkpointStreams[""] = unit.checkpoint->declareStream("", own);
+    unit.checkpointStreams[{0, ""}] = unit.checkpoint->declareStream("", own);
 }
 
 void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
-                                         const std::string& relative, const PayloadPtr& header,
-                                         const Payload& payload) {
+                                         std::size_t port, const std::string& relative,
+                                         const PayloadPtr& header, const Payload& payload) {
     Unit* unit = nullptr;
     StreamInfo own;
     {
@@ -1358,13 +1381,14 @@ void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
     }
     // Serial operators emit one call at a time per family, so the writer needs no lock.
     if (!unit->checkpoint) startCheckpoint(node, *unit, own);
-    auto it = unit->checkpointStreams.find(relative);
+    auto it = unit->checkpointStreams.find({port, relative});
     if (it == unit->checkpointStreams.end()) {
         StreamInfo info;
         info.name = relative;
         info.header = header;
-        it = unit->checkpointStreams.emplace(relative, unit->checkpoint->declareStream(relative, info))
-                 .first;
+        const std::uint32_t index =
+            unit->checkpoint->declareStream(relative, info, static_cast<std::uint32_t>(port));
+        it = unit->checkpointStreams.emplace(std::make_pair(port, relative), index).first;
     }
     unit->checkpoint->append(it->second, payload);
     unit->maxChunkBytes = std::max<std::uint64_t>(unit->maxChunkBytes, payload.bytes());
@@ -1415,45 +1439,59 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
 
 namespace {
 
-/// Sends a unit's checkpointed streams again, one chunk per produce().
+/// Sends a unit's checkpointed streams again, one chunk per produce(), each on its port.
 class CheckpointReplay final : public StreamProducer {
 public:
-    CheckpointReplay(const std::filesystem::path& path, const PayloadCodecs& codecs, StreamInfo& own)
-        : mReader(path, codecs) {
+    CheckpointReplay(const std::filesystem::path& path, const PayloadCodecs& codecs, StreamInfo& own,
+                     std::size_t outputPorts)
+        : mReader(path, codecs), mOutputPorts(outputPorts) {
         std::optional<CheckpointItem> first = mReader.next();
-        if (!first || first->type != CheckpointItem::Type::Stream || !first->relativeName.empty())
+        if (!first || first->type != CheckpointItem::Type::Stream ||
+            !first->relativeName.empty() || first->port != 0)
             throw RuntimeError(path.string() + ": offset 8: the unit's own stream is not declared first");
         own.header = first->info.header;
         own.expectedChunks = first->info.expectedChunks;
         own.expectedPoints = first->info.expectedPoints;
-        mStreams.push_back({"", first->info.header});
+        mStreams.push_back({"", first->info.header, 0});
     }
     bool produce(Emitter& out) override {
         while (std::optional<CheckpointItem> item = mReader.next()) {
             if (item->type == CheckpointItem::Type::Stream) {
+                if (item->port >= mOutputPorts)
+                    throw RuntimeError(mReader.path().string() + ": stream '" + item->relativeName +
+                                       "' is on output port " + std::to_string(item->port) +
+                                       ", but the node has " + std::to_string(mOutputPorts));
                 mStreams.resize(std::max<std::size_t>(mStreams.size(), item->streamIndex + 1));
-                mStreams[item->streamIndex] = {item->relativeName, item->info.header};
+                mStreams[item->streamIndex] = {item->relativeName, item->info.header, item->port};
                 continue;
             }
-            const auto& [name, header] = mStreams.at(item->streamIndex);
-            if (name.empty())
+            const Declared& stream = mStreams.at(item->streamIndex);
+            if (stream.name.empty() && stream.port == 0)
                 out.emit(std::move(item->payload));
             else
-                out.emitToSubstream(name, header, std::move(item->payload));
+                out.emitToSubstreamOn(stream.port, stream.name, stream.header,
+                                      std::move(item->payload));
             return true;
         }
         return false;
     }
 
 private:
+    struct Declared {
+        std::string name;
+        PayloadPtr header;
+        std::size_t port = 0;
+    };
     CheckpointReader mReader;
-    std::vector<std::pair<std::string, PayloadPtr>> mStreams;
+    std::size_t mOutputPorts;
+    std::vector<Declared> mStreams;
 };
 
 } // namespace
 
-std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(StreamState& st) {
-    return std::make_unique<CheckpointReplay>(st.replayPath, mRegistry.codecs(), st.outInfo);
+std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(StreamState& st, std::size_t outputPorts) {
+    return std::make_unique<CheckpointReplay>(st.replayPath, mRegistry.codecs(), st.outInfo,
+                                              outputPorts);
 }
 
 std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::uint32_t stream,
@@ -1518,7 +1556,7 @@ void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
 void Scheduler::Impl::emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload,
                                  Reservation& pool) {
     if (mNodes[node].spec->checkpoint && stream == mFamilyOf[stream])
-        checkpointEmission(node, stream, "", nullptr, *payload);
+        checkpointEmission(node, stream, 0, "", nullptr, *payload);
     deliverAndDispatch(node, stream, std::move(payload), pool);
 }
 
@@ -1535,13 +1573,15 @@ void Scheduler::Impl::deliverAndDispatch(std::size_t node, std::uint32_t stream,
 }
 
 std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t parent,
-                                               const std::string& name, PayloadPtr header) {
-    auto key = std::make_tuple(node, parent, name);
+                                               std::size_t port, const std::string& name,
+                                               PayloadPtr header) {
+    auto key = std::make_tuple(node, parent, port, name);
     if (auto it = mSubstreams.find(key); it != mSubstreams.end()) return it->second;
     StreamInfo info;
     info.name = mNodes[node].streams[parent].outInfo.name + "/" + name;
     info.header = std::move(header);
     const std::uint32_t id = newStreamLocked(node, std::move(info), mFamilyOf[parent]);
+    mNodes[node].streams[id].port = port;
     mSubstreams.emplace(std::move(key), id);
     mNodes[node].streams[parent].children.push_back(id);
     pairOpenedLocked(node, id);
@@ -1564,14 +1604,20 @@ std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info
 }
 
 void Scheduler::Impl::emitToSubstreamDirect(std::size_t node, std::uint32_t parent,
-                                            const std::string& name, PayloadPtr header,
-                                            PayloadPtr payload, Reservation& pool) {
+                                            std::size_t port, const std::string& name,
+                                            PayloadPtr header, PayloadPtr payload,
+                                            Reservation& pool) {
+    if (port >= mNodes[node].entry->spec.outputs.size())
+        throw std::logic_error("op '" + mNodes[node].spec->op + "' emitted on output port " +
+                               std::to_string(port) + ", but declares " +
+                               std::to_string(mNodes[node].entry->spec.outputs.size()));
     std::uint32_t id = 0;
     {
         std::lock_guard lock(mMutex);
-        id = substreamLocked(node, parent, name, header);
+        id = substreamLocked(node, parent, port, name, header);
     }
-    if (mNodes[node].spec->checkpoint) checkpointEmission(node, parent, name, header, *payload);
+    if (mNodes[node].spec->checkpoint)
+        checkpointEmission(node, parent, port, name, header, *payload);
     deliverAndDispatch(node, id, std::move(payload), pool);
 }
 

@@ -27,7 +27,8 @@ namespace rf {
 namespace {
 
 constexpr std::uint32_t kMagic = 0x4B434652; // the bytes "RFCK" read as a little-endian u32
-constexpr std::uint32_t kFormatVersion = 1;
+// 2: stream records carry their output port.
+constexpr std::uint32_t kFormatVersion = 2;
 constexpr std::size_t kFileHeaderBytes = 8;
 constexpr std::size_t kRecordPrefixBytes = 5; // type, body length
 constexpr std::size_t kCrcBytes = 4;
@@ -183,7 +184,8 @@ struct CheckpointWriter::Impl {
     ZSTD_CCtx* compressor;
     std::vector<unsigned char> pending; ///< records not yet written
     std::vector<std::byte> raw;         ///< one payload's serialization
-    std::set<std::string> names;        ///< declared so far; their count is the next index
+    /// (port, name) declared so far; their count is the next index.
+    std::set<std::pair<std::uint32_t, std::string>> names;
     std::uint64_t written = 0;
     bool hasFailed = false;
     bool isCommitted = false;
@@ -204,12 +206,12 @@ CheckpointWriter::CheckpointWriter(std::filesystem::path finalPath, int zstdLeve
 CheckpointWriter::~CheckpointWriter() = default;
 
 std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
-                                              const StreamInfo& info) {
+                                              const StreamInfo& info, std::uint32_t port) {
     Impl& impl = *mImpl;
     if (impl.isCommitted)
         throw std::logic_error(mFinalPath.string() + ": stream '" + relativeName +
                                "' declared after commit");
-    if (impl.names.count(relativeName) != 0)
+    if (impl.names.count({port, relativeName}) != 0)
         throw std::logic_error(mFinalPath.string() + ": stream '" + relativeName +
                                "' declared twice");
     const auto index = static_cast<std::uint32_t>(impl.names.size());
@@ -219,6 +221,7 @@ std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
     const std::size_t start = impl.beginRecord(kStreamRecord);
     put32(impl.pending, index);
     putStr(impl.pending, relativeName);
+    put32(impl.pending, port);
     put64(impl.pending, info.expectedChunks);
     put64(impl.pending, info.expectedPoints);
     putStr(impl.pending, info.header ? std::string(info.header->kind()) : std::string());
@@ -226,7 +229,7 @@ std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
     const auto* headerBytes = reinterpret_cast<const unsigned char*>(header.data());
     impl.pending.insert(impl.pending.end(), headerBytes, headerBytes + header.size());
     impl.endRecord(start);
-    impl.names.insert(relativeName);
+    impl.names.insert({port, relativeName});
     impl.flushIfFull();
     return index;
 }
@@ -325,7 +328,8 @@ struct CheckpointReader::Impl {
             throw in.fail("stream index " + std::to_string(item.streamIndex) + ", expected " +
                           std::to_string(names.size()) + " (indices count up from 0)");
         item.relativeName = in.str("name");
-        if (names.count(item.relativeName) != 0)
+        item.port = in.u32("port");
+        if (names.count({item.port, item.relativeName}) != 0)
             throw in.fail("stream '" + item.relativeName + "' is declared twice");
         StreamInfo info;
         info.name = item.relativeName;
@@ -405,7 +409,8 @@ struct CheckpointReader::Impl {
     std::uint64_t pos = 0;
     std::vector<unsigned char> body; ///< the current record's body and CRC
     std::vector<std::byte> raw;      ///< the current chunk's decompressed serialization
-    std::set<std::string> names;     ///< declared so far; their count is the next index
+    /// (port, name) declared so far; their count is the next index.
+    std::set<std::pair<std::uint32_t, std::string>> names;
     std::uint64_t chunks = 0;
     bool isAtEnd = false;
 };
@@ -515,7 +520,7 @@ std::optional<CheckpointItem> CheckpointReader::next() {
     if (type == kStreamRecord) {
         item.type = CheckpointItem::Type::Stream;
         item.info = impl.readStream(at, item);
-        impl.names.insert(item.relativeName);
+        impl.names.insert({item.port, item.relativeName});
     } else {
         item.type = CheckpointItem::Type::Chunk;
         item.payload = impl.readChunk(at, item.streamIndex);

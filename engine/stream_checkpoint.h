@@ -4,11 +4,11 @@
 /// to the nodes below instead of recomputing everything above.
 ///
 /// File layout (all integers little-endian), a sequence of records:
-///   file header   "RFCK" u32 format version (1)
+///   file header   "RFCK" u32 format version (2)
 ///   each record   u8 type, u32 body length L, L bytes body, u32 CRC-32C of type+length+body
 ///     type 'S' (a stream)  u32 stream index (0, 1, 2... in order of first appearance), str name
 ///                          (relative: "" = the unit's own stream, else the sub-stream's name),
-///                          u64 expectedChunks, u64 expectedPoints, str header kind ("" = none),
+///                          u32 output port (0 for the own stream), u64 expectedChunks, u64 expectedPoints, str header kind ("" = none),
 ///                          u64 header size H, H bytes header serialization
 ///     type 'C' (a chunk)   u32 stream index (declared by an earlier 'S'), str payload kind,
 ///                          u64 raw size, u64 compressed size Z, Z bytes zstd frame
@@ -43,11 +43,12 @@ public:
     CheckpointWriter& operator=(const CheckpointWriter&) = delete;
 
     /// Declares a stream: `relativeName` "" for the unit's own stream, else the sub-stream's
-    /// name; `relativeName` and the header, expectedChunks and expectedPoints of `info` are kept
-    /// (info.name, id and the rest are not: the reader gives name = relativeName).
-    /// @return its index for append(). @throw std::logic_error if the name was declared already
-    /// or after commit(). @throw RuntimeError as append() when a buffered write fails.
-    std::uint32_t declareStream(const std::string& relativeName, const StreamInfo& info);
+    /// name, sent on output `port`; those and the header, expectedChunks and expectedPoints of
+    /// `info` are kept (info.name, id and the rest are not: the reader gives name = relativeName).
+    /// @return its index for append(). @throw std::logic_error if (port, name) was declared
+    /// already or after commit(). @throw RuntimeError as append() when a buffered write fails.
+    std::uint32_t declareStream(const std::string& relativeName, const StreamInfo& info,
+                                std::uint32_t port = 0);
     /// Appends one chunk of a declared stream. @throw RuntimeError naming the path, the offset
     /// and the bytes wanted on a write error (e.g. disk full); also for a payload whose
     /// compressed record would exceed the format's u32 record length. @throw std::logic_error for
@@ -77,6 +78,7 @@ struct CheckpointItem {
     /// Stream records: the relative name and the StreamInfo (name = the relative name, header
     /// decoded, expected counts; id 0, no source identity).
     std::string relativeName;
+    std::uint32_t port = 0;  ///< stream records: the output port it is sent on
     StreamInfo info;
     /// Chunk records: the payload, decoded.
     PayloadPtr payload;

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -101,7 +102,7 @@ OperatorSpec BinToVoxel::spec() {
         .op = "bin_to_voxel",
         .summary = "sort return pixels into overlapping big voxels, one sub-stream per voxel",
         .inputs = {{"in", kImageTileKind}},
-        .outputs = {{"out", kVoxelShardKind}},
+        .outputs = {{"out", kVoxelShardKind}, {"outside", kVoxelShardKind}},
         .params =
             {
                 paramSpec("origin", ParamType::DoubleList, std::vector<double>{0, 0, 0}, "m",
@@ -150,8 +151,8 @@ BinToVoxel::BinToVoxel(const Params& params) {
 }
 
 StreamInfo BinToVoxel::open(const StreamInfo& in, Context& ctx) {
-    (void)ctx;
     (void)scanInfoOf(in);
+    mSendsOutside = ctx.isOutputConnected(kOutsidePort);
     StreamInfo out = in;
     out.expectedChunks = 0;
     out.expectedPoints = 0;
@@ -184,7 +185,8 @@ std::size_t BinToVoxel::workingBytes(const Chunk& in) const {
 void BinToVoxel::process(const Chunk& in, Emitter& out) {
     const auto& tile = in.as<ImageTile>();
     BinCounts counts;
-    auto pieces = binTile(tile, mGrid, &counts, mNormalReach);
+    std::vector<ShardPoint> outside;
+    auto pieces = binTile(tile, mGrid, &counts, mNormalReach, mSendsOutside ? &outside : nullptr);
     for (auto& [key, points] : pieces) {
         VoxelState& state = mVoxels[key];
         if (!state.info) {
@@ -202,6 +204,23 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
                                                                tile.rowCount(), firstRank,
                                                                std::move(points), 0, 0));
     }
+    if (!outside.empty()) {
+        if (!mOutside.info) {
+            auto info = std::make_shared<VoxelInfo>();
+            info->scan = tile.scanPtr();
+            info->isOutside = true;
+            const double inf = std::numeric_limits<double>::infinity();
+            info->extendedBox = Box3{{-inf, -inf, -inf}, {inf, inf, inf}};
+            info->ownBox = info->extendedBox;
+            mOutside.info = std::move(info);
+        }
+        const std::uint64_t firstRank = mOutside.pointsSent;
+        mOutside.pointsSent += outside.size();
+        out.emitToSubstreamOn(kOutsidePort, std::string(VoxelInfo::kOutsideName), mOutside.info,
+                              std::make_shared<const VoxelShard>(mOutside.info, tile.firstRow(),
+                                                                 tile.rowCount(), firstRank,
+                                                                 std::move(outside), 0, 0));
+    }
     out.count("returns_in", counts.returns);
     out.count("binned_points", counts.binned);
     out.count("outside_points", counts.outside);
@@ -210,7 +229,8 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
 std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTile& tile,
                                                                   const VoxelGrid& grid,
                                                                   BinCounts* counts,
-                                                                  double normalReach) {
+                                                                  double normalReach,
+                                                                  std::vector<ShardPoint>* outside) {
     const auto width = static_cast<std::size_t>(tile.width());
     VoxelKey keys[8];
     // Two passes, counting then filling, so each piece's vector is allocated once at its exact
@@ -230,6 +250,7 @@ std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTil
         }
     }
     if (counts) *counts = seen;
+    if (outside) outside->reserve(static_cast<std::size_t>(seen.outside));
 
     std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> pieces;
     pieces.reserve(sizes.size());
@@ -246,9 +267,12 @@ std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTil
             const float* p = row + 3 * i;
             if (!isReturn(p)) continue;
             const int n = grid.voxelsContaining(p, keys);
-            if (n == 0) continue;
+            if (n == 0 && !outside) continue;
             const auto normal = packNormal(gridNormal(tile, r, static_cast<std::int64_t>(i),
                                                       normalReach));
+            if (n == 0)
+                outside->push_back(ShardPoint{static_cast<std::int32_t>(i), j, p[0], p[1], p[2],
+                                              normal[0], normal[1], normal[2], 0});
             for (int k = 0; k < n; ++k)
                 slots.find(keys[k])->second->push_back(ShardPoint{static_cast<std::int32_t>(i), j,
                                                                   p[0], p[1], p[2], normal[0],

@@ -148,6 +148,11 @@ StreamInfo Merge::open(const StreamInfo& in, Context& ctx) {
                            "header is " +
                            (in.header ? "'" + std::string(in.header->kind()) + "'" : "missing") +
                            "); merge takes bin_to_voxel's output");
+    if (first->isOutside)
+        throw RuntimeError("stream '" + in.name + "' holds points outside the voxel grid "
+                           "(bin_to_voxel's 'outside' port), which have no voxel box to merge "
+                           "in; take bin_to_voxel's 'out' port, or mesh the outside points with "
+                           "triangulate and write_ply");
     std::vector<PayloadPtr> members = in.memberHeaders;
     if (members.empty()) members.push_back(in.header);
     auto out = std::make_shared<VoxelInfo>(*first);

@@ -137,7 +137,7 @@ WritePly::~WritePly() {
 
 std::string WritePly::fileNameOf(const VoxelInfo& info) {
     if (info.isMerged()) return info.voxel.name() + ".ply";
-    return info.scan->name + "_" + info.voxel.name() + ".ply";
+    return info.scan->name + "_" + info.shardName() + ".ply";
 }
 
 StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
@@ -217,7 +217,10 @@ void WritePly::close(Emitter& out) {
     nlohmann::ordered_json entry;
     entry["file"] = mPath.filename().string();
     if (!mInfo->isMerged()) entry["scan"] = mInfo->scan->name;
-    entry["voxel"] = {mInfo->voxel.x, mInfo->voxel.y, mInfo->voxel.z};
+    if (mInfo->isOutside)
+        entry["voxel"] = std::string(VoxelInfo::kOutsideName);
+    else
+        entry["voxel"] = {mInfo->voxel.x, mInfo->voxel.y, mInfo->voxel.z};
     if (mInfo->isMerged()) entry["scans"] = mInfo->scans;
     entry["bounds"] = {{"min", triple(mMin)}, {"max", triple(mMax)}};
     entry["vertices"] = mWriter->vertexCount();

@@ -23,6 +23,7 @@ add_executable(rangeflow_engine_tests
     engine/journal_test.cpp
     engine/memory_budget_test.cpp
     engine/params_test.cpp
+    engine/ports_test.cpp
     engine/scheduler_test.cpp
     engine/spill_test.cpp
     engine/spill_fuzz_test.cpp

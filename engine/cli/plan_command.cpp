@@ -68,7 +68,7 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
             << (e.spec.concurrency == Concurrency::Parallel ? "parallel" : "serial") << ")";
         if (!n.inputs.empty()) {
             out << " <- ";
-            for (std::size_t k = 0; k < n.inputs.size(); ++k) out << (k ? ", " : "") << n.inputs[k];
+            for (std::size_t k = 0; k < n.inputs.size(); ++k) out << (k ? ", " : "") << inputRefOf(n, k);
         }
         out << "\n";
         for (const auto& p : e.spec.params) {

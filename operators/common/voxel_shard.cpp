@@ -29,7 +29,7 @@ void readBox(ByteReader& r, Box3& box) {
 }
 
 void writeInfo(ByteWriter& w, const VoxelInfo& info) {
-    w.u32(info.scan ? 1 : 0);
+    w.u32((info.scan ? 1u : 0u) | (info.isOutside ? 2u : 0u));
     if (info.scan) {
         std::vector<std::byte> scan;
         info.scan->serialize(scan);
@@ -47,11 +47,13 @@ void writeInfo(ByteWriter& w, const VoxelInfo& info) {
 
 std::shared_ptr<VoxelInfo> readInfo(ByteReader& r, const char* kind) {
     auto info = std::make_shared<VoxelInfo>();
-    const std::uint32_t hasScan = r.u32();
-    if (hasScan > 1)
-        throw RuntimeError(std::string("malformed ") + kind + " payload: scan flag " +
-                           std::to_string(hasScan) + " must be 0 (merged voxel) or 1");
-    if (hasScan == 1) {
+    const std::uint32_t flags = r.u32();
+    if (flags != 0 && flags != 1 && flags != 3)
+        throw RuntimeError(std::string("malformed ") + kind + " payload: flags " +
+                           std::to_string(flags) + " must be 0 (merged voxel), 1 (a scan's "
+                           "voxel) or 3 (a scan's points outside the grid)");
+    info->isOutside = (flags & 2u) != 0;
+    if ((flags & 1u) != 0) {
         const std::uint64_t scanBytes = r.u64();
         // Checked before allocating: the length comes from untrusted bytes.
         if (scanBytes > r.remaining())
@@ -83,7 +85,7 @@ bool isBefore(const ShardPoint& a, const ShardPoint& b) {
 }
 
 bool isSameShard(const VoxelInfo& a, const VoxelInfo& b) {
-    if (a.voxel != b.voxel || !a.scan != !b.scan) return false;
+    if (a.voxel != b.voxel || a.isOutside != b.isOutside || !a.scan != !b.scan) return false;
     return !a.scan || a.scan->name == b.scan->name;
 }
 

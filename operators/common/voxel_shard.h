@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <memory>
 #include <span>
+#include <string_view>
 #include <string>
 #include <vector>
 
@@ -25,15 +26,21 @@ inline constexpr ChunkKind kVoxelInfoKind = "voxel_info";
 inline constexpr ChunkKind kVoxelShardKind = "voxel_shard";
 
 /// Header of a (scan, voxel) sub-stream, or of a merged voxel's stream (all scans of one voxel
-/// merged into one mesh): then `scan` is null and `scans` names the scans merged.
+/// merged into one mesh): then `scan` is null and `scans` names the scans merged. Or of a scan's
+/// points outside the grid (bin_to_voxel's `outside` port, the seed's surrounding terrain, §4.7):
+/// then `isOutside`, `voxel` is unused (0, 0, 0) and both boxes are all of space (±infinity).
 struct VoxelInfo final : Payload {
     std::shared_ptr<const ScanInfo> scan;  ///< null for a merged voxel
     VoxelKey voxel;
+    bool isOutside = false;
     Box3 extendedBox;  ///< the box whose points this shard holds (own box + overlap)
     Box3 ownBox;       ///< the voxel's half-open own box (VoxelGrid::ownBox)
     std::vector<std::string> scans;  ///< scans merged into this voxel; empty for a shard
 
     bool isMerged() const { return scan == nullptr; }
+    /// "voxel_3_0_12", or "outside".
+    std::string shardName() const { return isOutside ? std::string(kOutsideName) : voxel.name(); }
+    static constexpr std::string_view kOutsideName = "outside";
 
     ChunkKind kind() const override { return kVoxelInfoKind; }
     std::size_t bytes() const override {
@@ -41,7 +48,8 @@ struct VoxelInfo final : Payload {
         for (const auto& name : scans) names += sizeof(name) + name.size();
         return sizeof(VoxelInfo) + names;
     }
-    /// Wire format: u32 has-scan flag (0 or 1), [u64 length, ScanInfo bytes], voxel (3 × u32),
+    /// Wire format: u32 flags (bit 0: has a scan; bit 1: outside, which needs a scan), [u64
+    /// length, ScanInfo bytes when it has a scan], voxel (3 × u32),
     /// extendedBox and ownBox (6 × f64 each), u64 scan-name count, names (u32 length + bytes).
     void serialize(std::vector<std::byte>& out) const override;
     static std::shared_ptr<const VoxelInfo> decode(std::span<const std::byte> bytes);

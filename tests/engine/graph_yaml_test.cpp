@@ -11,6 +11,7 @@
 ///           tags (list of strings: a|b|c, [])
 ///   capped  in: tile -> out: tile; step (integer, 1); its constructor rejects step > 100
 ///   mesher  in: mesh -> out: mesh
+///   edger   in: tile -> out: tile, edges: mesh (two output ports)
 ///   sink    in: tile, no outputs; path (string, required)
 /// Bad graphs are loaded with the variables {in: "x"}.
 #include "engine/graph_yaml.h"
@@ -135,6 +136,14 @@ public:
     explicit Mesher(const Params&) {}
 };
 
+class Edger final : public PassThrough {
+public:
+    static OperatorSpec spec() {
+        return opSpec("edger", {{"in", "tile"}}, {{"out", "tile"}, {"edges", "mesh"}}, {});
+    }
+    explicit Edger(const Params&) {}
+};
+
 class Sink final : public Operator {
 public:
     static OperatorSpec spec() {
@@ -157,6 +166,7 @@ const Registry& testRegistry() {
         r.add<Cache>();
         r.add<Capped>();
         r.add<Mesher>();
+        r.add<Edger>();
         r.add<Sink>();
         return r;
     }();
@@ -509,4 +519,27 @@ TEST_CASE("every graph in tests/graphs/bad fails at its expected place with its 
             CHECK(error.find(expected.substring) != std::string::npos);
         }
     }
+}
+
+TEST_CASE("an input names an output port with node.port; the node alone means its first port",
+          "[engine][graph_yaml][ports]") {
+    GraphSpec g = load(R"(nodes:
+  - { id: read, op: src, params: { path: "${in}" } }
+  - { id: edge, op: edger, inputs: [read] }
+  - { id: mesh, op: mesher, inputs: [edge.edges] }
+  - { id: again, op: half, inputs: [edge.out] }
+  - { id: write, op: sink, inputs: [edge], params: { path: o } }
+)");
+    const NodeSpec& mesh = *g.findNode("mesh");
+    CHECK(mesh.inputs == Strings{"edge"});
+    CHECK(mesh.inputPorts == Strings{"edges"});
+    CHECK(inputRefOf(mesh, 0) == "edge.edges");
+    CHECK(g.findNode("write")->inputPorts == Strings{""});
+    CHECK(inputRefOf(*g.findNode("write"), 0) == "edge");
+    const OperatorSpec edger = Edger::spec();
+    CHECK(outputPortIndex(edger, "") == 0);
+    CHECK(outputPortIndex(edger, "out") == 0);
+    CHECK(outputPortIndex(edger, "edges") == 1);
+    CHECK(outputPortIndex(edger, "edgs") == 2);
+    CHECK(ids(g, g.topologicalOrder()) == Strings{"read", "edge", "mesh", "again", "write"});
 }

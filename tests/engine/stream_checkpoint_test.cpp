@@ -214,12 +214,13 @@ std::string record(char type, const std::string& body) {
     return out;
 }
 
-std::string fileHeader() { return std::string("RFCK") + std::string("\x01\0\0\0", 4); }
+std::string fileHeader() { return std::string("RFCK") + std::string("\x02\0\0\0", 4); }
 
-std::string streamBody(std::uint32_t index, const std::string& name) {
+std::string streamBody(std::uint32_t index, const std::string& name, std::uint32_t port = 0) {
     std::string body;
     putU32(body, index);
     putStr(body, name);
+    putU32(body, port);
     putU64(body, 0);
     putU64(body, 0);
     putStr(body, "");
@@ -244,6 +245,37 @@ TEST_CASE("checkpoint of several streams with interleaved chunks reads back the 
     const std::uint64_t size = writeSample(path);
     CHECK(size == fs::file_size(path));
     CHECK(readAll(path) == expectedSample());
+}
+
+TEST_CASE("checkpoint keeps each stream's output port, and one name may be used once per port",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "ports.ckpt";
+    {
+        CheckpointWriter writer(path);
+        const std::uint32_t own = writer.declareStream("", streamInfo("", 0, 0));
+        const std::uint32_t first = writer.declareStream("part", streamInfo("", 0, 0));
+        const std::uint32_t second = writer.declareStream("part", streamInfo("", 0, 0), 1);
+        CHECK(second != first);
+        CHECK_THROWS_AS(writer.declareStream("part", streamInfo("", 0, 0), 1), std::logic_error);
+        writer.append(second, *note("on port 1", 8, 1));
+        writer.append(first, *note("on port 0", 8, 2));
+        writer.append(own, *note("own", 8, 3));
+        writer.commit();
+    }
+    CheckpointReader reader(path, codecs());
+    std::vector<std::pair<std::string, std::uint32_t>> declared;
+    std::vector<std::pair<std::uint32_t, std::string>> chunks;
+    while (auto item = reader.next()) {
+        if (item->type == CheckpointItem::Type::Stream)
+            declared.emplace_back(item->relativeName, item->port);
+        else
+            chunks.emplace_back(item->streamIndex, dynamic_cast<const Note&>(*item->payload).label);
+    }
+    CHECK(declared == std::vector<std::pair<std::string, std::uint32_t>>{{"", 0}, {"part", 0},
+                                                                         {"part", 1}});
+    CHECK(chunks == std::vector<std::pair<std::uint32_t, std::string>>{
+                        {2, "on port 1"}, {1, "on port 0"}, {0, "own"}});
 }
 
 TEST_CASE("checkpoint bytes are identical across writes of the same streams",
@@ -359,10 +391,10 @@ TEST_CASE("checkpoint reader rejects a missing file, another file type and anoth
     rf::test::writeFileBytes(path, "PF\n1 1\n-1\n");
     CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
                       Catch::StartsWith(path.string() + ": offset 0: not a checkpoint"));
-    rf::test::writeFileBytes(path, std::string("RFCK\x02\0\0\0", 8) + endRecord(0, 0));
+    rf::test::writeFileBytes(path, std::string("RFCK\x03\0\0\0", 8) + endRecord(0, 0));
     CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
                       Catch::StartsWith(path.string() + ": offset 4:") &&
-                          Catch::Contains("version 2, this build reads version 1"));
+                          Catch::Contains("version 3, this build reads version 2"));
 }
 
 TEST_CASE("checkpoint records with a valid CRC but wrong contents are rejected at their offset",

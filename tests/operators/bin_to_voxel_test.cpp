@@ -109,14 +109,17 @@ struct Emission {
     std::string name;
     PayloadPtr header;
     PayloadPtr payload;
+    std::size_t port = 0;
 };
 
-/// Records emitToSubstream() calls; the main stream and counters as CollectingEmitter does.
+/// Records sub-stream emissions (with their port); the main stream and counters as
+/// CollectingEmitter does.
 class SubstreamRecorder final : public Emitter {
 public:
     void emit(PayloadPtr payload) override { mainStream.push_back(std::move(payload)); }
-    void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) override {
-        substreams.push_back({name, std::move(header), std::move(payload)});
+    void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
+                           PayloadPtr payload) override {
+        substreams.push_back({name, std::move(header), std::move(payload), port});
     }
     void count(std::string_view counter, std::uint64_t n) override {
         counters[std::string(counter)] += n;

@@ -352,6 +352,28 @@ void TestSplit::process(const Chunk& in, Emitter& out) {
                         nullptr, in.payload);
 }
 
+OperatorSpec TestRoute::spec() {
+    return {"test_route",
+            "even blocks stay, odd ones go to sub-stream 'odd' on port 'odd'",
+            {{"in", kTestBlockKind}},
+            {{"out", kTestBlockKind}, {"odd", kTestBlockKind}},
+            {},
+            Concurrency::Serial};
+}
+StreamInfo TestRoute::open(const StreamInfo& in, Context& ctx) {
+    mSendsOdd = ctx.isOutputConnected(1);
+    return in;
+}
+void TestRoute::process(const Chunk& in, Emitter& out) {
+    const auto& block = in.as<TestBlock>();
+    if (block.index % 2 == 0)
+        out.emit(in.payload);
+    else if (mSendsOdd)
+        out.emitToSubstreamOn(1, "odd", nullptr, in.payload);
+    else
+        out.count("dropped", 1);
+}
+
 OperatorSpec TestGather::spec() {
     return {"test_gather",
             "blocks of every stream's sub-stream of one name, as one stream per name",
@@ -404,7 +426,11 @@ NodeSpec testNode(const std::string& id, const std::string& op, std::vector<std:
     NodeSpec n;
     n.id = id;
     n.op = op;
-    n.inputs = std::move(inputs);
+    for (const auto& ref : inputs) {
+        auto [id, port] = splitInputRef(ref);
+        n.inputs.push_back(std::move(id));
+        n.inputPorts.push_back(std::move(port));
+    }
     for (const auto& p : testRegistry().find(op)->spec.params)
         if (p.defaultValue) n.params.set(std::string(p.name), *p.defaultValue);
     for (auto& [k, v] : given) n.params.set(k, v);
@@ -422,6 +448,7 @@ void registerTestOperators(Registry& registry) {
     registry.add<TestHold>();
     registry.add<TestFail>();
     registry.add<TestSplit>();
+    registry.add<TestRoute>();
     registry.add<TestGather>();
     registry.add<TestGatherAll>();
     registry.add<CollectSink>();

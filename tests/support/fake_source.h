@@ -163,6 +163,21 @@ private:
     std::int64_t mParts;
 };
 
+/// `test_route` (Serial, two output ports "out" and "odd"): blocks with an even index stay on the
+/// stream (port "out"); odd ones go to its sub-stream "odd" on port "odd" when a node takes that
+/// port, else they are dropped and counted ("dropped").
+class TestRoute final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestRoute(const Params&) {}
+    StreamInfo open(const StreamInfo& in, Context& ctx) override;
+    std::size_t workingBytes(const Chunk&) const override { return 0; }
+    void process(const Chunk& in, Emitter& out) override;
+
+private:
+    bool mSendsOdd = false;
+};
+
 /// `test_gather` (Serial, Gather::BySubstreamName) and `test_gather_all` (Gather::All): pass every
 /// block on unchanged, then at close one block with stream 999999, index = blocks seen, and data
 /// = the member names joined by '\n', so a test sees both the order and the grouping.

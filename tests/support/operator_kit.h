@@ -54,6 +54,14 @@ public:
     void setTileRows(int rows) { mTileRows = rows; }
     void setTileBytesTarget(std::size_t bytes) { mTileBytesTarget = bytes; }
     void setWorkDir(std::filesystem::path dir) { mWorkDir = std::move(dir); }
+    /// Port 0 is connected unless told otherwise; the others are not.
+    bool isOutputConnected(std::size_t port) const override {
+        return port < mConnected.size() ? mConnected[port] : false;
+    }
+    void setOutputConnected(std::size_t port, bool connected) {
+        if (mConnected.size() <= port) mConnected.resize(port + 1, false);
+        mConnected[port] = connected;
+    }
 
     /// Hold buffers made from now on keep only the serialized bytes of what is pushed, as the
     /// engine's do once they spill, and decode on pop(); so a payload outlives push() only if its
@@ -73,6 +81,7 @@ private:
     std::string mSpillKind;
     PayloadDecoder mSpillDecode;  ///< empty: hold buffers keep the payloads themselves
     std::shared_ptr<HoldCounts> mCounts = std::make_shared<HoldCounts>();
+    std::vector<bool> mConnected{true};
 };
 
 /// An Emitter that records what an operator sends: payloads in emission order and the sum of
