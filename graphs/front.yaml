@@ -20,7 +20,8 @@
 # Frame and grid: the built-in synthetic temple (`rangeflow synth`) spans x -18..18, y -9..9,
 # z 0..9.5 m; the anchor moves its min corner (with a margin) to the origin, so the grid of
 # 9 × 5 × 3 voxels of 4.2 m (the seed's voxel size) holds all of it with positive coordinates.
-# Points outside the grid (the surrounding terrain) are counted and dropped.
+# Points outside the grid (the surrounding terrain) are counted and dropped: nothing takes bin's
+# `outside` port here (graphs/terrain.yaml does).
 # For a grid from the data's extent instead (the seed's dynamic grid), run graphs/extent.yaml
 # first and pass --var grid=grid.json; the default, empty, keeps the static grid above.
 #

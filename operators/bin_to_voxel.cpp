@@ -100,7 +100,8 @@ void readGridFile(const std::string& path, VoxelGrid& grid) {
 OperatorSpec BinToVoxel::spec() {
     return OperatorSpec{
         .op = "bin_to_voxel",
-        .summary = "sort return pixels into overlapping big voxels, one sub-stream per voxel",
+        .summary = "sort return pixels into overlapping big voxels, one sub-stream per voxel; the "
+                   "returns in none on port 'outside'",
         .inputs = {{"in", kImageTileKind}},
         .outputs = {{"out", kVoxelShardKind}, {"outside", kVoxelShardKind}},
         .params =

@@ -149,7 +149,8 @@ namespace {
 
 /// The front graph without the engine: each stage's kernel on the whole image as one tile, one
 /// shard per voxel triangulated whole, written with the PLY writer. Settings mirror front.yaml.
-void frontReference(const std::string& scanPath, const std::filesystem::path& outDir) {
+void frontReference(const std::string& scanPath, const std::filesystem::path& outDir,
+                    const std::filesystem::path& terrainDir = {}) {
     std::int64_t w = 0, h = 0;
     const std::vector<float> whole = readWhole(scanPath, w, h);
     auto scan = std::make_shared<ScanInfo>(readScanSidecar(scanPath, w, h));
@@ -167,7 +168,9 @@ void frontReference(const std::string& scanPath, const std::filesystem::path& ou
     VoxelGrid grid;
     grid.counts = {9, 5, 3};
     grid.overlapMeters = 0.05;
-    for (auto& [key, points] : binTile(*framed, grid)) {
+    std::vector<ShardPoint> outside;
+    for (auto& [key, points] : binTile(*framed, grid, nullptr, kDefaultNormalReach,
+                                       terrainDir.empty() ? nullptr : &outside)) {
         auto info = std::make_shared<VoxelInfo>();
         info->scan = framedScan;
         info->voxel = key;
@@ -180,6 +183,17 @@ void frontReference(const std::string& scanPath, const std::filesystem::path& ou
         writer.addFaces(mesh->faces());
         writer.commit();
     }
+    if (terrainDir.empty() || outside.empty()) return;
+    auto info = std::make_shared<VoxelInfo>();
+    info->scan = framedScan;
+    info->isOutside = true;
+    VoxelShard shard(info, 0, static_cast<int>(framedScan->height), 0, outside, 0, 0);
+    auto mesh = triangulateShard(shard, TriangulateSettings{0.06, 0.0004});
+    std::filesystem::create_directories(terrainDir);
+    PlyWriter writer(terrainDir / (scan->name + "_outside.ply"), PlyEncoding::BinaryLittleEndian);
+    writer.addVertices(mesh->vertices());
+    writer.addFaces(mesh->faces());
+    writer.commit();
 }
 
 std::map<std::string, std::string> plyFilesIn(const std::filesystem::path& dir) {
@@ -214,6 +228,47 @@ TEST_CASE("front: the streamed graph writes exactly the in-core reference PLY fi
             if (manifest.empty()) manifest = m;
             CHECK(m == manifest);
             const auto run = metricsOf(dir / "w")["run"];
+            CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <=
+                  run["budget_bytes"].get<std::uint64_t>());
+        }
+}
+
+TEST_CASE("terrain: one bin_to_voxel node feeds both its ports; the voxel files equal front's "
+          "reference and <scan>_outside.ply the in-core mesh of the returns in no voxel, across "
+          "threads {1,2} x budget {3MiB,1GiB}",
+          "[cli][graphs][terrain]") {
+    TempDir dir("rfterrain");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "1000", "--height", "400", "--out", scan, "--name",
+                          "a"}) == 0);
+    frontReference(scan, dir / "reference", dir / "reference_terrain");
+    const auto voxels = plyFilesIn(dir / "reference");
+    const auto terrain = plyFilesIn(dir / "reference_terrain");
+    REQUIRE(voxels.size() > 10);
+    REQUIRE(terrain.size() == 1);
+    REQUIRE(terrain.count("a_outside.ply") == 1);
+    for (std::string threads : {"1", "2"})
+        for (std::string memory : {"3MiB", "1GiB"}) {
+            INFO("threads " << threads << " memory " << memory);
+            const auto out = dir / ("out_" + threads + "_" + memory);
+            REQUIRE(runRangeflow({"run", graphPath("terrain.yaml"), "--var", "scans=" + scan,
+                                  "--var", "out=" + out.string(), "--threads", threads,
+                                  "--memory", memory, "--tile-rows", "16", "--work",
+                                  (dir / "w").string(), "--fresh", "-q"}) == 0);
+            CHECK(plyFilesIn(out / "voxels") == voxels);
+            CHECK(plyFilesIn(out / "terrain") == terrain);
+            const auto m = metricsOf(dir / "w");
+            const auto bin = nodeMetrics(m, "bin");
+            const auto ground = nodeMetrics(m, "ground");
+            // Every return outside the grid reaches the terrain mesh, each exactly once.
+            CHECK(ground["points_in"].get<std::uint64_t>() ==
+                  bin["counters"]["outside_points"].get<std::uint64_t>());
+            CHECK(bin["counters"]["outside_points"].get<std::uint64_t>() > 1000);
+            const auto manifest = nlohmann::json::parse(readFileBytes(out / "terrain" / "manifest.json"));
+            REQUIRE(manifest["meshes"].size() == 1);
+            CHECK(manifest["meshes"][0]["voxel"] == "outside");
+            CHECK(manifest["meshes"][0]["scan"] == "a");
+            const auto run = m["run"];
             CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <=
                   run["budget_bytes"].get<std::uint64_t>());
         }

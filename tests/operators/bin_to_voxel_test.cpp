@@ -614,8 +614,11 @@ TEST_CASE("bin_to_voxel declares a serial image_tile to voxel_shard node with th
     CHECK(spec.concurrency == Concurrency::Serial);
     REQUIRE(spec.inputs.size() == 1);
     CHECK(spec.inputs[0].kind == kImageTileKind);
-    REQUIRE(spec.outputs.size() == 1);
+    REQUIRE(spec.outputs.size() == 2);
+    CHECK(spec.outputs[0].name == "out");
     CHECK(spec.outputs[0].kind == kVoxelShardKind);
+    CHECK(spec.outputs[BinToVoxel::kOutsidePort].name == "outside");
+    CHECK(spec.outputs[BinToVoxel::kOutsidePort].kind == kVoxelShardKind);
     Params defaults;
     for (const ParamSpec& p : spec.params) {
         REQUIRE(p.defaultValue);
@@ -632,4 +635,111 @@ TEST_CASE("bin_to_voxel refuses a stream without a scan header", "[operators][bi
     BinToVoxel op(binParams({0, 0, 0}, 1.0, {2, 2, 1}, 0.1));
     test::FakeContext ctx;
     CHECK_THROWS_AS(op.open(StreamInfo{}, ctx), RuntimeError);
+}
+
+TEST_CASE("bin_to_voxel sends the returns in no voxel to its 'outside' port when that port is "
+          "taken: one shard per scan equal to the in-core reference, voxel pieces unchanged",
+          "[operators][bin_to_voxel]") {
+    const int width = 12, height = 9;
+    const auto scan = makeScan("scan_a", width, height);
+    const auto image = syntheticImage();
+    const Params params = binParams({0, 0, 0}, 1.0, {2, 2, 1}, 0.1);
+    std::vector<ShardPoint> reference;
+    {
+        const BinToVoxel probe(params);
+        for (int j = 0; j < height; ++j)
+            for (int i = 0; i < width; ++i) {
+                const float* p = image.data() + 3 * (j * width + i);
+                VoxelKey keys[8];
+                if (isReturn(p) && probe.grid().voxelsContaining(p, keys) == 0)
+                    reference.push_back(ShardPoint{i, j, p[0], p[1], p[2]});
+            }
+    }
+    REQUIRE(reference.size() >= 2 * 9 - 4);
+
+    const int tileRows = GENERATE(1, 3, 7);
+    INFO("tile rows " << tileRows);
+    auto run = [&](bool takesOutside) {
+        BinToVoxel op(params);
+        test::FakeContext ctx(test::HoldBuffers::Forbidden);
+        ctx.setOutputConnected(BinToVoxel::kOutsidePort, takesOutside);
+        StreamInfo stream;
+        stream.name = "scan_a";
+        stream.header = scan;
+        op.open(stream, ctx);
+        SubstreamRecorder out;
+        std::uint64_t seq = 0;
+        for (const auto& tile : test::tilesOf(scan, image, tileRows)) {
+            const Chunk chunk{0, seq++, tile};
+            const std::size_t before = out.substreams.size();
+            const std::size_t bound = op.workingBytes(chunk);
+            op.process(chunk, out);
+            std::size_t bytes = 0;
+            for (std::size_t k = before; k < out.substreams.size(); ++k)
+                bytes += out.substreams[k].payload->bytes();
+            CHECK(bytes <= bound);
+            // The tile's outside piece, if any, comes after its voxel pieces.
+            for (std::size_t k = before + 1; k < out.substreams.size(); ++k)
+                CHECK(out.substreams[k - 1].port <= out.substreams[k].port);
+        }
+        return out;
+    };
+    const SubstreamRecorder without = run(false);
+    const SubstreamRecorder with = run(true);
+
+    std::vector<ShardPoint> outside;
+    std::vector<const Emission*> voxelPieces;
+    PayloadPtr outsideHeader;
+    for (const Emission& e : with.substreams) {
+        const auto& piece = dynamic_cast<const VoxelShard&>(*e.payload);
+        if (e.port == 0) {
+            voxelPieces.push_back(&e);
+            continue;
+        }
+        REQUIRE(e.port == BinToVoxel::kOutsidePort);
+        CHECK(e.name == "outside");
+        const auto& header = dynamic_cast<const VoxelInfo&>(*e.header);
+        CHECK(header.isOutside);
+        CHECK(header.shardName() == "outside");
+        CHECK(header.scan == scan);
+        CHECK(header.extendedBox.min[0] == -std::numeric_limits<double>::infinity());
+        CHECK(header.ownBox.max[2] == std::numeric_limits<double>::infinity());
+        if (!outsideHeader) outsideHeader = e.header;
+        CHECK(outsideHeader == e.header);  // one header for the scan's whole outside shard
+        CHECK(piece.firstRank() == outside.size());
+        CHECK(piece.firstRow() % tileRows == 0);
+        outside.insert(outside.end(), piece.storedPoints().begin(), piece.storedPoints().end());
+    }
+    REQUIRE(outside.size() == reference.size());
+    for (std::size_t k = 0; k < reference.size(); ++k) REQUIRE(isSamePoint(outside[k], reference[k]));
+    CHECK(with.counters.at("outside_points") == reference.size());
+    CHECK(without.counters.at("outside_points") == reference.size());
+    for (const Emission& e : without.substreams) CHECK(e.port == 0);
+
+    // The voxel pieces do not depend on whether the outside port is taken.
+    REQUIRE(voxelPieces.size() == without.substreams.size());
+    for (std::size_t k = 0; k < voxelPieces.size(); ++k) {
+        CHECK(voxelPieces[k]->name == without.substreams[k].name);
+        std::vector<std::byte> a, b;
+        voxelPieces[k]->payload->serialize(a);
+        without.substreams[k].payload->serialize(b);
+        CHECK(a == b);
+    }
+}
+
+TEST_CASE("an outside voxel_info survives serialization", "[operators][voxel]") {
+    auto info = std::make_shared<VoxelInfo>();
+    info->scan = makeScan("scan_7", 4, 6);
+    info->isOutside = true;
+    const double inf = std::numeric_limits<double>::infinity();
+    info->extendedBox = Box3{{-inf, -inf, -inf}, {inf, inf, inf}};
+    info->ownBox = info->extendedBox;
+    std::vector<std::byte> bytes;
+    info->serialize(bytes);
+    const auto back = VoxelInfo::decode(bytes);
+    CHECK(back->isOutside);
+    CHECK(back->scan->name == "scan_7");
+    CHECK(back->extendedBox.min[1] == -inf);
+    CHECK(back->ownBox.max[0] == inf);
+    CHECK(back->shardName() == "outside");
 }

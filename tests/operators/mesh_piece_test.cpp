@@ -99,13 +99,16 @@ TEST_CASE("a shard's voxel_info keeps its scan and own box through serialization
     checkSameInfo(*back, *info);
 }
 
-TEST_CASE("a voxel_info whose scan flag is neither 0 nor 1 is refused", "[operators][mesh_piece]") {
+TEST_CASE("a voxel_info whose flags are not 0, 1 or 3 is refused (outside needs a scan)",
+          "[operators][mesh_piece]") {
     auto bytes = bytesOf(*mergedVoxel());
-    const std::uint32_t flag = 2;
+    const std::uint32_t flag = GENERATE(2u, 4u, 7u);
     std::memcpy(bytes.data(), &flag, sizeof flag);
     CHECK_THROWS_MATCHES(VoxelInfo::decode(bytes), RuntimeError,
-                         Catch::Matchers::Message("malformed voxel_info payload: scan flag 2 must "
-                                                  "be 0 (merged voxel) or 1"));
+                         Catch::Matchers::Message("malformed voxel_info payload: flags " +
+                                                  std::to_string(flag) +
+                                                  " must be 0 (merged voxel), 1 (a scan's voxel) "
+                                                  "or 3 (a scan's points outside the grid)"));
 }
 
 TEST_CASE("a mesh_piece's seam vertices survive serialization, and it re-serializes to the same "
