@@ -263,6 +263,7 @@ std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTil
     }
     for (int r = 0; r < tile.rowCount(); ++r) {
         const float* row = tile.row(r);
+        const float* levels = tile.intensityRow(r);
         const auto j = static_cast<std::int32_t>(tile.firstRow() + r);
         for (std::size_t i = 0; i < width; ++i) {
             const float* p = row + 3 * i;
@@ -271,13 +272,14 @@ std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTil
             if (n == 0 && !outside) continue;
             const auto normal = packNormal(gridNormal(tile, r, static_cast<std::int64_t>(i),
                                                       normalReach));
+            const std::uint16_t level = levels ? packIntensity(levels[i]) : 0;
             if (n == 0)
                 outside->push_back(ShardPoint{static_cast<std::int32_t>(i), j, p[0], p[1], p[2],
-                                              normal[0], normal[1], normal[2], 0});
+                                              normal[0], normal[1], normal[2], level});
             for (int k = 0; k < n; ++k)
                 slots.find(keys[k])->second->push_back(ShardPoint{static_cast<std::int32_t>(i), j,
                                                                   p[0], p[1], p[2], normal[0],
-                                                                  normal[1], normal[2], 0});
+                                                                  normal[1], normal[2], level});
         }
     }
     return pieces;

@@ -272,7 +272,7 @@ std::size_t Filter::workingBytes(const Chunk& in) const {
     const std::int64_t stored = std::max<std::int64_t>(tile.storedRows(), storedWithHalo);
     // The output mirrors ImageTile::bytes() of the halo-free tile filterTile() builds.
     return sizeof(ImageTile) +
-           3 * sizeof(float) * static_cast<std::size_t>(tile.width()) *
+           floatsPerPixel(tile.scan()) * sizeof(float) * static_cast<std::size_t>(tile.width()) *
                static_cast<std::size_t>(tile.rowCount()) +
            filterScratchBytes(tile.width(), stored);
 }
@@ -317,8 +317,14 @@ std::shared_ptr<const ImageTile> filterTile(const ImageTile& withHalo,
     std::vector<float> own =
         filterRows(withHalo.xyz().data(), static_cast<std::size_t>(withHalo.width()),
                    withHalo.storedRows(), withHalo.haloAbove(), withHalo.rowCount(), settings);
+    // Intensity is the measurement's, and smoothing a point's position does not change it; a
+    // pixel the filter filled was never measured, so it gets 0.
+    std::vector<float> intensity = withHalo.ownIntensityRows(0, withHalo.rowCount());
+    for (std::size_t k = 0; k < intensity.size(); ++k)
+        if (!isReturn(own.data() + 3 * k) || !isReturn(withHalo.row(0) + 3 * k)) intensity[k] = 0;
     return std::make_shared<const ImageTile>(withHalo.scanPtr(), withHalo.firstRow(),
-                                             withHalo.rowCount(), 0, 0, std::move(own));
+                                             withHalo.rowCount(), 0, 0, std::move(own),
+                                             std::move(intensity));
 }
 
 std::size_t filterScratchBytes(std::int64_t width, std::int64_t storedRows) {

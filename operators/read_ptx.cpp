@@ -7,19 +7,19 @@
 #include "operators/read_pfm.h"
 
 #include <algorithm>
+#include <cmath>
 
 namespace rf {
 
 namespace {
 
-constexpr std::size_t kPixelBytes = 3 * sizeof(float);
-
 class PtxTileProducer final : public StreamProducer {
 public:
     PtxTileProducer(const PtxFileIndex& file, std::shared_ptr<const PtxScanIndex> scanIndex,
-                    std::shared_ptr<const ScanInfo> scan, bool applyTransform, int tileRows)
+                    std::shared_ptr<const ScanInfo> scan, bool applyTransform, int tileRows,
+                    PtxIntensityRange intensityRange)
         : mReader(file, std::move(scanIndex), applyTransform), mScan(std::move(scan)),
-          mTileRows(tileRows) {}
+          mTileRows(tileRows), mIntensityRange(intensityRange) {}
 
     bool produce(Emitter& out) override {
         const std::int64_t firstRow = mReader.nextRow();
@@ -29,12 +29,16 @@ public:
         const std::size_t pixels =
             static_cast<std::size_t>(mScan->width) * static_cast<std::size_t>(rows);
         std::vector<float> xyz(3 * pixels);
-        const std::uint64_t nonFinite = mReader.readRows(firstRow, rows, xyz.data());
+        std::vector<float> intensity(mScan->hasIntensity ? pixels : 0);
+        const std::uint64_t nonFinite =
+            mReader.readRows(firstRow, rows, xyz.data(),
+                             mScan->hasIntensity ? intensity.data() : nullptr, mIntensityRange);
         std::uint64_t noReturn = 0;
         for (std::size_t i = 0; i < pixels; ++i) noReturn += isReturn(&xyz[3 * i]) ? 0 : 1;
         out.count("nonfinite_pixels", nonFinite);
         out.count("no_return_pixels", noReturn);
-        out.emit(std::make_shared<ImageTile>(mScan, firstRow, rows, 0, 0, std::move(xyz)));
+        out.emit(std::make_shared<ImageTile>(mScan, firstRow, rows, 0, 0, std::move(xyz),
+                                             std::move(intensity)));
         return mReader.nextRow() < mScan->height;
     }
 
@@ -42,6 +46,7 @@ private:
     PtxBandReader mReader;
     std::shared_ptr<const ScanInfo> mScan;
     int mTileRows;
+    PtxIntensityRange mIntensityRange;
 };
 
 } // namespace
@@ -58,25 +63,47 @@ OperatorSpec ReadPtx::spec() {
     applyTransform.defaultValue = true;
     applyTransform.doc = "map points to the registered frame with each scan's header matrix; "
                          "false keeps the scanner frame and carries the matrix in the scan header";
+    ParamSpec intensity;
+    intensity.name = "intensity";
+    intensity.type = ParamType::Bool;
+    intensity.defaultValue = true;
+    intensity.doc = "carry each point's intensity in the tiles (normalized to 0..1), for "
+                    "triangulate's confidence: intensity; false reads none and saves a quarter "
+                    "of every tile";
+    ParamSpec intensityRange;
+    intensityRange.name = "intensity_range";
+    intensityRange.type = ParamType::DoubleList;
+    intensityRange.defaultValue = std::vector<double>{0, 1};
+    intensityRange.doc = "[low, high]: the intensities the file uses, mapped onto 0..1 (Cyclone: "
+                         "[0, 1]); a value outside is an error at its line";
     return OperatorSpec{
         .op = "read_ptx",
         .summary = "read Leica PTX scans (ASCII, column-major) as row-band tiles, top row "
                    "first; 0 0 0 points stay no return, so the grid is kept",
         .inputs = {},
         .outputs = {{"tiles", kImageTileKind}},
-        .params = {path, applyTransform},
+        .params = {path, applyTransform, intensity, intensityRange},
         .concurrency = Concurrency::Parallel,
     };
 }
 
 ReadPtx::ReadPtx(const Params& params)
-    : mPatterns(params.getStringList("path")), mApplyTransform(params.getBool("apply_transform")) {
+    : mPatterns(params.getStringList("path")), mApplyTransform(params.getBool("apply_transform")),
+      mCarriesIntensity(params.getBool("intensity")) {
     if (mPatterns.empty())
         throw ParamError("path", "needs at least one file or glob pattern, e.g. \"scans/*.ptx\"");
+    const std::vector<double>& range = params.getDoubleList("intensity_range");
+    if (range.size() != 2 || !std::isfinite(range[0]) || !std::isfinite(range[1]) ||
+        !(range[0] < range[1]))
+        throw ParamError("intensity_range", "expected two finite numbers [low, high] with "
+                                            "low < high, e.g. [0, 1]");
+    mIntensityRange = PtxIntensityRange{range[0], range[1]};
 }
 
-ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTransform) {
+ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTransform,
+                     bool carriesIntensity) {
     ScanInfo info;
+    info.hasIntensity = carriesIntensity;
     info.name = std::move(name);
     info.width = scan.columns;
     info.height = scan.rows;
@@ -121,7 +148,7 @@ std::vector<StreamInfo> ReadPtx::discover(Context& ctx) {
             stream.expectedPoints = static_cast<std::uint64_t>(scanIndex->columns) *
                                     static_cast<std::uint64_t>(scanIndex->rows);
             stream.header = std::make_shared<const ScanInfo>(
-                ptxScanInfo(*scanIndex, std::move(name), mApplyTransform));
+                ptxScanInfo(*scanIndex, std::move(name), mApplyTransform, mCarriesIntensity));
             stream.sourceIdentity = identityOf(path, scanIndex->scanInFile);
             streams.push_back(std::move(stream));
         }
@@ -138,8 +165,9 @@ std::string ReadPtx::currentIdentity(const StreamInfo& stream) const {
 std::size_t ReadPtx::chunkBytesBound(const StreamInfo& stream, Context& ctx) const {
     const ScanInfo& scan = scanInfoOf(stream);
     const int rows = pfmTileRows(scan.width, scan.height, ctx.tileRows(), ctx.tileBytesTarget());
-    return sizeof(ImageTile) +
-           static_cast<std::size_t>(scan.width) * static_cast<std::size_t>(rows) * kPixelBytes;
+    return sizeof(ImageTile) + static_cast<std::size_t>(scan.width) *
+                                   static_cast<std::size_t>(rows) * floatsPerPixel(scan) *
+                                   sizeof(float);
 }
 
 std::unique_ptr<StreamProducer> ReadPtx::openStream(const StreamInfo& stream, Context& ctx) {
@@ -151,7 +179,7 @@ std::unique_ptr<StreamProducer> ReadPtx::openStream(const StreamInfo& stream, Co
     const int rows = pfmTileRows(scan.width, scan.height, ctx.tileRows(), ctx.tileBytesTarget());
     return std::make_unique<PtxTileProducer>(
         *it->second.file, it->second.scan, std::static_pointer_cast<const ScanInfo>(stream.header),
-        mApplyTransform, rows);
+        mApplyTransform, rows, mIntensityRange);
 }
 
 } // namespace rf

@@ -23,8 +23,10 @@ namespace rf {
 /// sized as read_pfm does). Counters: `nonfinite_pixels` (points whose x, y or z is nan/inf or
 /// beyond float range, read as no return) and `no_return_pixels` (every (0,0,0) pixel emitted,
 /// those included).
-/// Intensity and colour are parsed and checked but not stored: ImageTile has no channel for
-/// them yet.
+/// Intensity (param `intensity`, default true) is carried as the tiles' intensity plane, mapped
+/// from `intensity_range` onto [0, 1] (ptx_format.h), so triangulate can use it as vertex
+/// confidence; a value outside the range is an error at its line. Colour is parsed and checked
+/// but not stored.
 ///
 /// Stream names: `<file stem>` for a file with one scan, `<file stem>_<k>` (k = 0, 1, ... in
 /// file order) for a file with several.
@@ -41,7 +43,8 @@ namespace rf {
 class ReadPtx final : public Source {
 public:
     static OperatorSpec spec();
-    /// @throw ParamError if `path` is an empty list.
+    /// @throw ParamError if `path` is an empty list, or intensity_range is not two finite
+    /// numbers low < high.
     explicit ReadPtx(const Params& params);
 
     /// Expands the patterns and indexes every file completely (one sequential pass each), so a
@@ -64,10 +67,13 @@ private:
     };
     std::vector<std::string> mPatterns;
     bool mApplyTransform;
+    bool mCarriesIntensity;
+    PtxIntensityRange mIntensityRange;
     std::map<std::string, ScanSource> mSourceOfStream; ///< filled by discover()
 };
 
 /// The stream header of one indexed scan, per the frame policy above.
-ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTransform);
+ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTransform,
+                     bool carriesIntensity = false);
 
 } // namespace rf

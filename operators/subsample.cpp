@@ -54,7 +54,7 @@ std::size_t Subsample::workingBytes(const Chunk& in) const {
     const KeptRows kept = keptRows(tile.firstRow(), tile.rowCount(), mStep);
     if (kept.count == 0) return 0;
     // Mirrors ImageTile::bytes() of the tile subsampleTile() builds.
-    return sizeof(ImageTile) + 3 * sizeof(float) *
+    return sizeof(ImageTile) + floatsPerPixel(tile.scan()) * sizeof(float) *
                                    static_cast<std::size_t>(subsampledSize(tile.width(), mStep)) *
                                    static_cast<std::size_t>(kept.count);
 }
@@ -89,19 +89,24 @@ std::shared_ptr<const ImageTile> subsampleTile(const ImageTile& tile, int step,
     const auto outWidth = static_cast<std::size_t>(outScan->width);
     const auto stride = 3 * static_cast<std::size_t>(step);
     std::vector<float> xyz(3 * outWidth * static_cast<std::size_t>(kept.count));
+    std::vector<float> intensity(tile.scan().hasIntensity ? outWidth * static_cast<std::size_t>(kept.count) : 0);
     float* dst = xyz.data();
+    float* level = intensity.data();
     for (int k = 0; k < kept.count; ++k) {
         const std::int64_t globalRow = (kept.firstOutRow + k) * step;
-        const float* src = tile.row(static_cast<int>(globalRow - tile.firstRow()));
+        const int r = static_cast<int>(globalRow - tile.firstRow());
+        const float* src = tile.row(r);
         for (std::size_t i = 0; i < outWidth; ++i, dst += 3) {
             const float* p = src + stride * i;
             dst[0] = p[0];
             dst[1] = p[1];
             dst[2] = p[2];
         }
+        if (const float* levels = tile.intensityRow(r))
+            for (std::size_t i = 0; i < outWidth; ++i) *level++ = levels[static_cast<std::size_t>(step) * i];
     }
     return std::make_shared<const ImageTile>(std::move(outScan), kept.firstOutRow, kept.count, 0, 0,
-                                             std::move(xyz));
+                                             std::move(xyz), std::move(intensity));
 }
 
 } // namespace rf

@@ -210,7 +210,8 @@ std::shared_ptr<ScanInfo> transformedScan(const ScanInfo& scan, const Matrix4& m
 
 std::size_t transformTileBytes(const ImageTile& tile) {
     // Mirrors ImageTile::bytes() of the halo-free tile transformTile() builds.
-    return sizeof(ImageTile) + 3 * sizeof(float) * static_cast<std::size_t>(tile.width()) *
+    return sizeof(ImageTile) + floatsPerPixel(tile.scan()) * sizeof(float) *
+                                   static_cast<std::size_t>(tile.width()) *
                                    static_cast<std::size_t>(tile.rowCount());
 }
 
@@ -231,8 +232,10 @@ std::shared_ptr<const ImageTile> transformTile(const ImageTile& tile, const Matr
             xyz[k + r] = static_cast<float>(m[4 * r] * x + m[4 * r + 1] * y + m[4 * r + 2] * z +
                                             m[4 * r + 3]);
     }
+    // Moving a point does not change how strongly it returned.
     return std::make_shared<const ImageTile>(std::move(outScan), tile.firstRow(), tile.rowCount(),
-                                             0, 0, std::move(xyz));
+                                             0, 0, std::move(xyz),
+                                             tile.ownIntensityRows(0, tile.rowCount()));
 }
 
 } // namespace rf

@@ -128,12 +128,16 @@ std::array<float, 3> vertexNormal(const ShardPoint& p) {
     return {static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2])};
 }
 
-float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner) {
+float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner,
+                       ConfidenceSource source) {
+    const double level = static_cast<double>(p.intensity) / 65535.0;
+    if (source == ConfidenceSource::Intensity) return static_cast<float>(level);
     const Vec3 n = unpackedNormal(p);
     const Vec3 view = minus(scanner, position(p));
     const double range = std::sqrt(dot(view, view));
     if (range == 0) return 0;  // also covers an unknown normal, whose dot product is 0 anyway
-    return static_cast<float>(std::clamp(dot(n, view) / range, 0.0, 1.0));
+    const double cosine = std::clamp(dot(n, view) / range, 0.0, 1.0);
+    return static_cast<float>(source == ConfidenceSource::ViewingAngle ? cosine : cosine * level);
 }
 
 bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
@@ -178,7 +182,7 @@ std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
     for (const ShardPoint& p : own) {
         vertices.push_back({p.x, p.y, p.z});
         normals.push_back(vertexNormal(p));
-        confidence.push_back(vertexConfidence(p, scanner));
+        confidence.push_back(vertexConfidence(p, scanner, settings.confidence));
     }
 
     std::vector<std::array<std::uint32_t, 3>> faces;
@@ -231,12 +235,24 @@ OperatorSpec Triangulate::spec() {
         .max = std::nullopt,
         .choices = {},
     };
+    ParamSpec confidence{
+        .name = "confidence",
+        .type = ParamType::String,
+        .defaultValue = std::string("angle"),
+        .unit = "",
+        .doc = "each vertex's confidence (write_ply confidence: true writes it): angle = cosine "
+               "of the viewing angle; intensity = the point's return intensity (PTX scans); "
+               "angle_intensity = their product",
+        .min = std::nullopt,
+        .max = std::nullopt,
+        .choices = {"angle", "intensity", "angle_intensity"},
+    };
     return OperatorSpec{
         .op = "triangulate",
         .summary = "mesh each voxel shard in the image plane, connecting only close neighbours",
         .inputs = {{"in", kVoxelShardKind}},
         .outputs = {{"out", kMeshPieceKind}},
-        .params = {maxEdge, maxEdgeRatio},
+        .params = {maxEdge, maxEdgeRatio, confidence},
         .concurrency = Concurrency::Parallel,
     };
 }
@@ -244,6 +260,17 @@ OperatorSpec Triangulate::spec() {
 Triangulate::Triangulate(const Params& params) {
     mSettings.maxEdgeMeters = checkedSetting(params, "max_edge");
     mSettings.maxEdgeRatio = checkedSetting(params, "max_edge_ratio");
+    // The graph loader always fills it in; Params built in code may leave it out.
+    const std::string source = params.has("confidence") ? params.getString("confidence") : "angle";
+    if (source == "angle")
+        mSettings.confidence = ConfidenceSource::ViewingAngle;
+    else if (source == "intensity")
+        mSettings.confidence = ConfidenceSource::Intensity;
+    else if (source == "angle_intensity")
+        mSettings.confidence = ConfidenceSource::ViewingAngleIntensity;
+    else
+        throw ParamError("confidence", "must be angle, intensity or angle_intensity, got '" +
+                                           source + "'");
 }
 
 StreamInfo Triangulate::open(const StreamInfo& in, Context& ctx) {
@@ -253,6 +280,16 @@ StreamInfo Triangulate::open(const StreamInfo& in, Context& ctx) {
                            (in.header ? "a '" + std::string(in.header->kind()) + "' header"
                                       : std::string("no header")) +
                            ", but triangulate needs a (scan, voxel) shard (voxel_info) header");
+    const auto& info = static_cast<const VoxelInfo&>(*in.header);
+    if (mSettings.confidence != ConfidenceSource::ViewingAngle && info.scan &&
+        !info.scan->hasIntensity)
+        throw RuntimeError("confidence: " +
+                           std::string(mSettings.confidence == ConfidenceSource::Intensity
+                                           ? "intensity"
+                                           : "angle_intensity") +
+                           " needs the scan's intensity, but scan '" + info.scan->name +
+                           "' carries none (PFM scans have no intensity; read_ptx carries it "
+                           "unless intensity: false); use confidence: angle");
     return in;
 }
 

@@ -14,12 +14,21 @@
 namespace rf {
 
 /// The `triangulate` parameters, validated.
+/// The `confidence` parameter's choices.
+enum class ConfidenceSource {
+    ViewingAngle,           ///< "angle": the cosine of the viewing angle
+    Intensity,              ///< "intensity": the point's intensity (scans that carry one)
+    ViewingAngleIntensity,  ///< "angle_intensity": their product
+};
+
 struct TriangulateSettings {
     /// Distance threshold (m, >= 0): an edge this long or shorter connects (seed eq. 4.1).
     double maxEdgeMeters = 0.03;
     /// Scaled distance threshold (>= 0): an edge connects when its length is at most this times
     /// the mean distance of its two ends to the scanner (seed eq. 4.2).
     double maxEdgeRatio = 0.0002;
+    /// What a vertex's confidence is (vertexConfidence).
+    ConfidenceSource confidence = ConfidenceSource::ViewingAngle;
 };
 
 /// The connectivity function (seed §4.3.3): true when |a − b| <= maxEdgeMeters, or
@@ -52,10 +61,13 @@ bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
 std::array<float, 3> vertexNormal(const ShardPoint& p);
 
 /// A vertex's confidence, the usual per-vertex quality of range scanning (PlyMC weighs samples by
-/// it): the cosine of the viewing angle, n · (s − p) / |s − p| with n = vertexNormal(p) (in
-/// double) and s the scanner position, clamped to [0, 1]. 0 when the normal is unknown or the
-/// point is at the scanner.
-float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner);
+/// it), in [0, 1]. ViewingAngle: the cosine of the viewing angle, n · (s − p) / |s − p| with
+/// n = vertexNormal(p) (in double) and s the scanner position, clamped to [0, 1]; 0 when the
+/// normal is unknown or the point is at the scanner. Intensity: unpackIntensity(p.intensity)
+/// (a weak return is a noisy one; a pixel the filter filled has 0). ViewingAngleIntensity: the
+/// product, in double, rounded to float once.
+float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner,
+                       ConfidenceSource source = ConfidenceSource::ViewingAngle);
 
 std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
                                                   const TriangulateSettings& settings);
@@ -69,7 +81,8 @@ public:
     explicit Triangulate(const Params& params);
 
     /// @return `in` unchanged (the stream stays one (scan, voxel) sub-stream).
-    /// @throw RuntimeError if the stream has no VoxelInfo header.
+    /// @throw RuntimeError if the stream has no VoxelInfo header, or if confidence uses the
+    /// intensity and the scan carries none.
     StreamInfo open(const StreamInfo& in, Context& ctx) override;
 
     /// 1: a quad whose top row is the piece's last own row needs the next row.

@@ -104,8 +104,9 @@ OperatorSpec WritePly::spec() {
         .type = ParamType::Bool,
         .defaultValue = false,
         .unit = "",
-        .doc = "also write each vertex's confidence (float confidence, the cosine of its viewing "
-               "angle, in [0, 1]); needs pieces that carry it (triangulate's, not merge's)",
+        .doc = "also write each vertex's confidence (float confidence in [0, 1], what "
+               "triangulate's confidence parameter says: by default the cosine of its viewing "
+               "angle); needs pieces that carry it (triangulate's, not merge's)",
         .min = std::nullopt,
         .max = std::nullopt,
         .choices = {},

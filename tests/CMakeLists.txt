@@ -93,3 +93,8 @@ set_tests_properties(cli.version_matches PROPERTIES
 add_test(NAME architecture.layering
     COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/architecture_check.cmake)
+
+add_test(NAME tests.names_have_no_semicolons
+         COMMAND ${CMAKE_COMMAND}
+                 "-DBINARIES=$<TARGET_FILE:rangeflow_engine_tests>|$<TARGET_FILE:rangeflow_operators_tests>|$<TARGET_FILE:rangeflow_cli_tests>"
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/test_names_check.cmake)

@@ -456,7 +456,8 @@ PtxBandReader::~PtxBandReader() {
     if (mFd >= 0) ::close(mFd);
 }
 
-std::uint64_t PtxBandReader::readRows(std::int64_t firstRow, int rows, float* xyz) {
+std::uint64_t PtxBandReader::readRows(std::int64_t firstRow, int rows, float* xyz,
+                                      float* intensity, PtxIntensityRange range) {
     const PtxScanIndex& scan = *mScan;
     if (firstRow != mNextRow || rows < 0 || firstRow + rows > scan.rows)
         throw std::logic_error(
@@ -501,8 +502,24 @@ std::uint64_t PtxBandReader::readRows(std::int64_t firstRow, int rows, float* xy
                 changed(static_cast<std::int64_t>(c), k, *error);
             pos = lineStart;
 
-            nonFinite += static_cast<std::uint64_t>(storePoint(
-                point.xyz, mTransform, xyz + 3 * (static_cast<std::size_t>(r) * width + c)));
+            const std::size_t pixel = static_cast<std::size_t>(r) * width + c;
+            nonFinite += static_cast<std::uint64_t>(storePoint(point.xyz, mTransform, xyz + 3 * pixel));
+            if (!intensity) continue;
+            intensity[pixel] = 0.0f;
+            if (!isReturn(xyz + 3 * pixel)) continue;
+            const double level = (point.intensity - range.low) / (range.high - range.low);
+            if (!(level >= 0 && level <= 1))
+                failAt(mFile, scan.pointLine(static_cast<std::int64_t>(c), k),
+                       start + lineStart,
+                       scanPrefix(scan.scanInFile) + "intensity " +
+                           formatParamValue(point.intensity) +
+                           (std::isfinite(point.intensity) ? " lies outside"
+                                                           : " is not a finite number within") +
+                           " read_ptx's intensity_range [" + formatParamValue(range.low) + ", " +
+                           formatParamValue(range.high) + "]; set intensity_range to the range "
+                           "this file uses (e.g. [-2048, 2047] for some older exports), or "
+                           "intensity: false to read no intensity");
+            intensity[pixel] = static_cast<float>(level);
         }
         mCursors[c] = start + pos;
     }

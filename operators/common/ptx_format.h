@@ -27,7 +27,11 @@
 ///
 /// Missing returns. A point `0 0 0` (intensity usually 0.5) is a missing return and stays the
 /// no-return pixel (0, 0, 0) in place, so the grid keeps its shape (PDAL drops these points and
-/// loses the grid).
+/// loses the grid). Its intensity, like that of a non-finite point, is read as 0.
+///
+/// Intensity. Cyclone writes it as a number in [0, 1]; other exporters use other ranges (e.g.
+/// -2048..2047). The reader maps a given range [low, high] linearly onto [0, 1] (range_image.h's
+/// convention); a value outside the range is an error at its line.
 ///
 /// Messages. Errors read "FILE:LINE: scan K: what is wrong; what is valid" with the 1-based
 /// line number in the file (past line INT_MAX, "FILE: offset N: ..." with the byte offset).
@@ -60,9 +64,14 @@ inline constexpr double kPtxRigidTolerance = 1e-4;
 /// One parsed point line.
 struct PtxPoint {
     std::array<double, 3> xyz{0, 0, 0}; ///< metres, scanner frame; may be non-finite
-    double intensity = 0;               ///< parsed and checked, not stored in tiles (no channel)
+    double intensity = 0;               ///< as written; PtxBandReader normalizes it
     bool hasColor = false;
     std::array<int, 3> rgb{0, 0, 0}; ///< 0..255 when hasColor
+};
+
+/// The intensity values a file uses, mapped onto [0, 1] when read.
+struct PtxIntensityRange {
+    double low = 0, high = 1;  ///< low < high, both finite
 };
 
 /// Parses one point line (without its terminator; a trailing '\r' is ignored).
@@ -128,12 +137,16 @@ public:
     PtxBandReader& operator=(const PtxBandReader&) = delete;
 
     /// Image rows [firstRow, firstRow + rows) into `xyz` (3 * columns * rows floats, top row
-    /// first). Bands must follow each other from row 0: firstRow == nextRow().
+    /// first) and, if not null, their intensities into `intensity` (columns * rows floats, same
+    /// order), mapped from `range` onto [0, 1], 0 for a pixel without a return. Bands must follow
+    /// each other from row 0: firstRow == nextRow().
     /// Missing (0,0,0) points stay (0,0,0) and are never transformed; points with a non-finite
     /// x, y or z (or one that becomes non-finite in float) are written as (0,0,0) and counted.
     /// @return the count of non-finite points. @throw std::logic_error for a band out of order
-    /// or range; InputError at the line if the text is no longer what was indexed.
-    std::uint64_t readRows(std::int64_t firstRow, int rows, float* xyz);
+    /// or range; InputError at the line if the text is no longer what was indexed, or if a
+    /// return's intensity lies outside `range` (or is not a number).
+    std::uint64_t readRows(std::int64_t firstRow, int rows, float* xyz, float* intensity = nullptr,
+                           PtxIntensityRange range = {});
 
     std::int64_t nextRow() const { return mNextRow; }
 

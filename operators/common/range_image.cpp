@@ -19,6 +19,7 @@ void writeScan(ByteWriter& w, const ScanInfo& scan) {
     w.u64(static_cast<std::uint64_t>(scan.height));
     for (double v : scan.scanner) w.f64(v);
     for (double v : scan.transform) w.f64(v);
+    w.u32(scan.hasIntensity ? 1 : 0);
 }
 
 std::int64_t readNonNegative(ByteReader& r, const char* what) {
@@ -35,6 +36,11 @@ std::shared_ptr<ScanInfo> readScan(ByteReader& r) {
     scan->height = readNonNegative(r, "height");
     for (double& v : scan->scanner) v = r.f64();
     for (double& v : scan->transform) v = r.f64();
+    const std::uint32_t hasIntensity = r.u32();
+    if (hasIntensity > 1)
+        throw RuntimeError("malformed scan_info payload: intensity flag " +
+                           std::to_string(hasIntensity) + " must be 0 or 1");
+    scan->hasIntensity = hasIntensity == 1;
     return scan;
 }
 
@@ -73,9 +79,10 @@ std::shared_ptr<const ScanInfo> ScanInfo::decode(std::span<const std::byte> byte
 }
 
 ImageTile::ImageTile(std::shared_ptr<const ScanInfo> scan, std::int64_t firstRow, int rows,
-                     int haloAbove, int haloBelow, std::vector<float> xyz)
+                     int haloAbove, int haloBelow, std::vector<float> xyz,
+                     std::vector<float> intensity)
     : mScan(std::move(scan)), mFirstRow(firstRow), mRows(rows), mHaloAbove(haloAbove),
-      mHaloBelow(haloBelow), mXyz(std::move(xyz)) {
+      mHaloBelow(haloBelow), mXyz(std::move(xyz)), mIntensity(std::move(intensity)) {
     if (!mScan) throw std::invalid_argument("ImageTile: no ScanInfo");
     if (rows < 0 || haloAbove < 0 || haloBelow < 0)
         throw std::invalid_argument("ImageTile: negative row count");
@@ -90,6 +97,19 @@ ImageTile::ImageTile(std::shared_ptr<const ScanInfo> scan, std::int64_t firstRow
         throw std::invalid_argument(
             "ImageTile: xyz holds " + std::to_string(mXyz.size()) +
             " floats, 3 * width * storedRows = " + std::to_string(expected));
+    const std::size_t expectedIntensity = mScan->hasIntensity ? expected / 3 : 0;
+    if (mIntensity.size() != expectedIntensity)
+        throw std::invalid_argument(
+            "ImageTile: intensity holds " + std::to_string(mIntensity.size()) + " floats, " +
+            (mScan->hasIntensity ? "width * storedRows = " : "and the scan carries none: ") +
+            std::to_string(expectedIntensity));
+}
+
+std::vector<float> ImageTile::ownIntensityRows(int first, int count) const {
+    if (mIntensity.empty()) return {};
+    const float* begin = intensityRow(first);
+    return std::vector<float>(begin, begin + static_cast<std::size_t>(width()) *
+                                                 static_cast<std::size_t>(count));
 }
 
 void ImageTile::serialize(std::vector<std::byte>& out) const {
@@ -100,6 +120,7 @@ void ImageTile::serialize(std::vector<std::byte>& out) const {
     w.u32(static_cast<std::uint32_t>(mHaloAbove));
     w.u32(static_cast<std::uint32_t>(mHaloBelow));
     w.raw(mXyz.data(), mXyz.size() * sizeof(float));
+    w.raw(mIntensity.data(), mIntensity.size() * sizeof(float));
 }
 
 PayloadPtr ImageTile::decode(std::span<const std::byte> bytes) {
@@ -116,7 +137,7 @@ PayloadPtr ImageTile::decode(std::span<const std::byte> bytes) {
                                  static_cast<std::uint64_t>(haloBelow);
     const auto width = static_cast<std::uint64_t>(scan->width);
     const std::uint64_t remaining = r.remaining();
-    const std::uint64_t pixelBytes = 3 * sizeof(float);
+    const std::uint64_t pixelBytes = (scan->hasIntensity ? 4 : 3) * sizeof(float);
     const bool sizeMatches = width == 0 || stored == 0
                                  ? remaining == 0
                                  : width <= remaining / pixelBytes &&
@@ -126,11 +147,14 @@ PayloadPtr ImageTile::decode(std::span<const std::byte> bytes) {
         throw RuntimeError("malformed image_tile payload: " + std::to_string(remaining) +
                            " pixel bytes for " + std::to_string(stored) + " rows of width " +
                            std::to_string(scan->width));
-    std::vector<float> xyz(remaining / sizeof(float));
-    r.raw(xyz.data(), remaining);
+    const std::size_t pixels = static_cast<std::size_t>(remaining / pixelBytes);
+    std::vector<float> xyz(3 * pixels);
+    r.raw(xyz.data(), xyz.size() * sizeof(float));
+    std::vector<float> intensity(scan->hasIntensity ? pixels : 0);
+    r.raw(intensity.data(), intensity.size() * sizeof(float));
     try {
         return std::make_shared<ImageTile>(std::move(scan), firstRow, rows, haloAbove, haloBelow,
-                                           std::move(xyz));
+                                           std::move(xyz), std::move(intensity));
     } catch (const std::invalid_argument& e) {
         throw RuntimeError(std::string("malformed image_tile payload: ") + e.what());
     }
@@ -145,16 +169,26 @@ PayloadPtr ImageTile::withHalo(const std::vector<const Payload*>& above,
     const int newBelow = static_cast<int>(std::min<std::int64_t>(halo, gridRows() - ownEnd));
     const std::size_t rowFloats = 3 * static_cast<std::size_t>(w);
 
-    std::vector<float> xyz;
-    xyz.reserve(rowFloats * static_cast<std::size_t>(newAbove + mRows + newBelow));
+    const bool hasIntensity = mScan->hasIntensity;
+    const std::size_t storedRows = static_cast<std::size_t>(newAbove + mRows + newBelow);
+    std::vector<float> xyz, intensity;
+    xyz.reserve(rowFloats * storedRows);
+    if (hasIntensity) intensity.reserve(static_cast<std::size_t>(w) * storedRows);
     // Looked up by global row rather than by position in the lists, so a list that holds more
     // bands (or longer ones) than needed is fine, and a gap is caught instead of copied over.
     auto appendNeighbourRow = [&](const std::vector<const Payload*>& bands, std::int64_t gridRow) {
         for (const Payload* p : bands) {
             const ImageTile& band = asNeighbour(p, w);
             if (gridRow >= band.firstRow() && gridRow < band.firstRow() + band.rowCount()) {
-                const float* src = band.row(static_cast<int>(gridRow - band.firstRow()));
+                const int r = static_cast<int>(gridRow - band.firstRow());
+                const float* src = band.row(r);
                 xyz.insert(xyz.end(), src, src + rowFloats);
+                if (hasIntensity) {
+                    const float* level = band.intensityRow(r);
+                    if (!level)
+                        throw std::logic_error("withHalo: a neighbour band carries no intensity");
+                    intensity.insert(intensity.end(), level, level + w);
+                }
                 return;
             }
         }
@@ -163,10 +197,14 @@ PayloadPtr ImageTile::withHalo(const std::vector<const Payload*>& above,
     for (std::int64_t gridRow = mFirstRow - newAbove; gridRow < mFirstRow; ++gridRow)
         appendNeighbourRow(above, gridRow);
     xyz.insert(xyz.end(), row(0), row(0) + rowFloats * static_cast<std::size_t>(mRows));
+    if (hasIntensity)
+        intensity.insert(intensity.end(), intensityRow(0),
+                         intensityRow(0) + static_cast<std::size_t>(w) * static_cast<std::size_t>(mRows));
     for (std::int64_t gridRow = ownEnd; gridRow < ownEnd + newBelow; ++gridRow)
         appendNeighbourRow(below, gridRow);
 
-    return std::make_shared<ImageTile>(mScan, mFirstRow, mRows, newAbove, newBelow, std::move(xyz));
+    return std::make_shared<ImageTile>(mScan, mFirstRow, mRows, newAbove, newBelow, std::move(xyz),
+                                       std::move(intensity));
 }
 
 const ScanInfo& scanInfoOf(const StreamInfo& stream) {

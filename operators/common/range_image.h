@@ -7,6 +7,10 @@
 ///   and writer flip, nobody else does).
 /// - A pixel is three float32 x, y, z in metres; (0, 0, 0) means "no return". NaN and ±inf never
 ///   enter a tile: the reader turns them into no-return pixels and counts them.
+/// - A scan may also carry one intensity per pixel (ScanInfo::hasIntensity; PTX does, PFM does
+///   not): the strength of the return, a float normalized to [0, 1], 0 for a no-return pixel. It
+///   belongs to the measurement: operators that move points keep it, and a pixel the filter
+///   fills gets 0 (nothing was measured there).
 #pragma once
 
 #include "engine/chunk.h"
@@ -33,6 +37,7 @@ struct ScanInfo final : Payload {
     std::int64_t width = 0, height = 0;     ///< pixels
     std::array<double, 3> scanner{0, 0, 0}; ///< scanner position in the current frame (m)
     Matrix4 transform = kIdentity4;         ///< applied so far: current = transform · original
+    bool hasIntensity = false;              ///< its tiles carry an intensity plane
 
     ChunkKind kind() const override { return kScanInfoKind; }
     std::size_t bytes() const override { return sizeof(ScanInfo) + name.size(); }
@@ -46,9 +51,12 @@ class ImageTile final : public Payload, public RowBand {
 public:
     /// @param firstRow global row of the first own row; @param rows own rows;
     /// @param haloAbove/haloBelow extra rows stored before/after them.
-    /// xyz holds 3 * width * (haloAbove + rows + haloBelow) floats, row-major, top row first.
+    /// xyz holds 3 * width * (haloAbove + rows + haloBelow) floats, row-major, top row first;
+    /// intensity one float per stored pixel, in the same order, exactly when
+    /// scan->hasIntensity (empty otherwise).
+    /// @throw std::invalid_argument if a size or the intensity's presence does not match.
     ImageTile(std::shared_ptr<const ScanInfo> scan, std::int64_t firstRow, int rows, int haloAbove,
-              int haloBelow, std::vector<float> xyz);
+              int haloBelow, std::vector<float> xyz, std::vector<float> intensity = {});
 
     const ScanInfo& scan() const { return *mScan; }
     const std::shared_ptr<const ScanInfo>& scanPtr() const { return mScan; }
@@ -62,6 +70,15 @@ public:
     /// Pointer to own row r (0 = firstRow()).
     const float* row(int r) const { return storedRow(mHaloAbove + r); }
     const std::vector<float>& xyz() const { return mXyz; }
+    /// Intensity of stored row r / own row r, or null when the scan carries none.
+    const float* storedIntensityRow(int r) const {
+        return mIntensity.empty() ? nullptr
+                                  : mIntensity.data() + static_cast<std::size_t>(width()) * r;
+    }
+    const float* intensityRow(int r) const { return storedIntensityRow(mHaloAbove + r); }
+    const std::vector<float>& intensity() const { return mIntensity; }
+    /// Own rows [first, first + count) of the intensity plane (empty when there is none).
+    std::vector<float> ownIntensityRows(int first, int count) const;
 
     // RowBand
     std::int64_t firstRow() const override { return mFirstRow; }
@@ -72,7 +89,9 @@ public:
 
     // Payload
     ChunkKind kind() const override { return kImageTileKind; }
-    std::size_t bytes() const override { return sizeof(ImageTile) + mXyz.size() * sizeof(float); }
+    std::size_t bytes() const override {
+        return sizeof(ImageTile) + (mXyz.size() + mIntensity.size()) * sizeof(float);
+    }
     /// Pixels in own rows (returns or not): the unit of throughput figures.
     std::uint64_t points() const override {
         return static_cast<std::uint64_t>(mRows) * static_cast<std::uint64_t>(width());
@@ -85,7 +104,11 @@ private:
     std::int64_t mFirstRow;
     int mRows, mHaloAbove, mHaloBelow;
     std::vector<float> mXyz;
+    std::vector<float> mIntensity;
 };
+
+/// Floats a tile of this scan stores per pixel: x, y, z and, if it has one, intensity.
+inline std::size_t floatsPerPixel(const ScanInfo& scan) { return scan.hasIntensity ? 4 : 3; }
 
 /// True when a pixel is a return (not 0,0,0).
 inline bool isReturn(const float* p) { return p[0] != 0.0f || p[1] != 0.0f || p[2] != 0.0f; }

@@ -55,15 +55,25 @@ struct VoxelInfo final : Payload {
     static std::shared_ptr<const VoxelInfo> decode(std::span<const std::byte> bytes);
 };
 
-/// A return pixel kept by a shard: its image position, coordinates and surface normal.
+/// A return pixel kept by a shard: its image position, coordinates, surface normal and intensity.
 struct ShardPoint {
     std::int32_t i = 0, j = 0;  ///< column and row in the scan's image
     float x = 0, y = 0, z = 0;
     /// Unit normal × 32767 (packNormal, grid_normals.h), towards the scanner, from the whole
     /// image's grid; (0, 0, 0) = unknown (no usable neighbours).
     std::int16_t nx = 0, ny = 0, nz = 0;
-    std::int16_t unused = 0;  ///< zero: keeps the wire bytes free of padding
+    /// The pixel's intensity (range_image.h) × 65535, rounded; 0 when the scan carries none.
+    /// Also keeps the wire bytes free of padding.
+    std::uint16_t intensity = 0;
 };
+
+/// A pixel's intensity in [0, 1] as ShardPoint::intensity (clamped, rounded to the nearest).
+inline std::uint16_t packIntensity(float level) {
+    const float clamped = level < 0.0f ? 0.0f : level > 1.0f ? 1.0f : level;
+    return static_cast<std::uint16_t>(clamped * 65535.0f + 0.5f);
+}
+/// The inverse of packIntensity, to within 1 / 131070.
+inline float unpackIntensity(std::uint16_t packed) { return static_cast<float>(packed) / 65535.0f; }
 
 /// The shard's points on image rows [firstRow, firstRow + rows), sorted by (j, i), plus optional
 /// halo points on the rows just above and below (at most `halo` rows each side).

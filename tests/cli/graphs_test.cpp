@@ -12,12 +12,14 @@
 #include "operators/subsample.h"
 #include "operators/transform.h"
 #include "operators/triangulate.h"
+#include "operators/common/voxel_shard.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
 
 #include <nlohmann/json.hpp>
 
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
@@ -233,7 +235,7 @@ TEST_CASE("front: the streamed graph writes exactly the in-core reference PLY fi
         }
 }
 
-TEST_CASE("terrain: one bin_to_voxel node feeds both its ports; the voxel files equal front's "
+TEST_CASE("terrain: one bin_to_voxel node feeds both its ports: the voxel files equal front's "
           "reference and <scan>_outside.ply the in-core mesh of the returns in no voxel, across "
           "threads {1,2} x budget {3MiB,1GiB}",
           "[cli][graphs][terrain]") {
@@ -272,6 +274,89 @@ TEST_CASE("terrain: one bin_to_voxel node feeds both its ports; the voxel files 
             CHECK(run["peak_accounted_bytes"].get<std::uint64_t>() <=
                   run["budget_bytes"].get<std::uint64_t>());
         }
+}
+
+namespace {
+
+/// The PFM scan (and its sidecar's scanner position) as a Leica PTX file: column by column, each
+/// column from the bottom row up, identity matrix, every return with intensity `level`.
+void writePtxOf(const std::string& pfm, const std::filesystem::path& ptx, float level) {
+    std::int64_t w = 0, h = 0;
+    const std::vector<float> xyz = readWhole(pfm, w, h);
+    const ScanInfo scan = readScanSidecar(pfm, w, h);
+    std::ofstream out(ptx);
+    char line[160];
+    out << w << "\n" << h << "\n";
+    std::snprintf(line, sizeof line, "%.17g %.17g %.17g\n", scan.scanner[0], scan.scanner[1],
+                  scan.scanner[2]);
+    out << line << "1 0 0\n0 1 0\n0 0 1\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n";
+    for (std::int64_t c = 0; c < w; ++c)
+        for (std::int64_t k = 0; k < h; ++k) {
+            const float* p = xyz.data() + 3 * ((h - 1 - k) * w + c);
+            if (p[0] == 0 && p[1] == 0 && p[2] == 0) {
+                out << "0 0 0 0.5\n";
+                continue;
+            }
+            std::snprintf(line, sizeof line, "%.9g %.9g %.9g %.9g\n", p[0], p[1], p[2], level);
+            out << line;
+        }
+}
+
+} // namespace
+
+TEST_CASE("front_ptx: a PTX scan meshes exactly like the same scan as PFM, its intensity reaches "
+          "the vertices' confidence, and angle_intensity is the product of the two",
+          "[cli][graphs][ptx]") {
+    TempDir dir("rfptx");
+    const std::string pfm = (dir / "a.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "600", "--height", "240", "--out", pfm, "--name",
+                          "a"}) == 0);
+    writePtxOf(pfm, dir / "a.ptx", 0.6f);
+    REQUIRE(runRangeflow({"run", graphPath("front.yaml"), "--var", "scans=" + pfm, "--var",
+                          "out=" + (dir / "pfm").string(), "--work", (dir / "w").string(),
+                          "--fresh", "-q"}) == 0);
+    auto runPtx = [&](const std::string& confidence, const std::string& threads,
+                      const std::string& memory) {
+        const auto out = dir / ("ptx_" + confidence + "_" + threads + "_" + memory);
+        REQUIRE(runRangeflow({"run", graphPath("front_ptx.yaml"), "--var",
+                              "scans=" + (dir / "a.ptx").string(), "--var", "out=" + out.string(),
+                              "--var", "confidence=" + confidence, "--threads", threads,
+                              "--memory", memory, "--tile-rows", "16", "--work",
+                              (dir / "w").string(), "--fresh", "-q"}) == 0);
+        return out;
+    };
+    const auto angle = runPtx("angle", "2", "1GiB");
+    const auto intensity = runPtx("intensity", "2", "1GiB");
+    const auto product = runPtx("angle_intensity", "2", "1GiB");
+    CHECK(plyFilesIn(runPtx("angle_intensity", "1", "3MiB")) == plyFilesIn(product));
+
+    const auto files = plyFilesIn(dir / "pfm");
+    REQUIRE(files.size() > 5);
+    const float level = static_cast<float>(packIntensity(0.6f)) / 65535.0f;
+    std::size_t vertices = 0, unmeasured = 0;
+    for (const auto& [name, bytes] : files) {
+        INFO(name);
+        const PlyMesh reference = readPly(dir / "pfm" / name);
+        const PlyMesh a = readPly(angle / name), i = readPly(intensity / name),
+                      p = readPly(product / name);
+        CHECK(a.vertices == reference.vertices);
+        CHECK(a.faces == reference.faces);
+        CHECK(i.vertices == reference.vertices);
+        CHECK(p.faces == reference.faces);
+        REQUIRE(a.confidence.size() == reference.vertices.size());
+        REQUIRE(i.confidence.size() == reference.vertices.size());
+        REQUIRE(p.confidence.size() == reference.vertices.size());
+        for (std::size_t k = 0; k < reference.vertices.size(); ++k) {
+            // Every return carries 0.6; a pixel the filter filled carries 0.
+            CHECK((i.confidence[k] == level || i.confidence[k] == 0.0f));
+            unmeasured += i.confidence[k] == 0.0f ? 1 : 0;
+            CHECK(p.confidence[k] ==
+                  Approx(double(a.confidence[k]) * double(i.confidence[k])).margin(1e-6));
+        }
+        vertices += reference.vertices.size();
+    }
+    CHECK(vertices > 10000);
+    CHECK(unmeasured < vertices / 10);
 }
 
 TEST_CASE("front: a scan with no point in the grid ends at bin_to_voxel and writes nothing",

@@ -113,7 +113,7 @@ TEST_CASE("reuse: a changed triangulate parameter reruns triangulate and write_p
     CHECK(outputFiles(dir / "out") == outputFiles(dir / "first"));
 }
 
-TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the voxels it feeds; "
+TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the voxels it feeds: "
           "the other scans are replayed, the other voxels are replayed or skipped",
           "[cli][resume][reuse][merge]") {
     TempDir dir("rfreusemerge");

@@ -521,7 +521,7 @@ TEST_CASE("every graph in tests/graphs/bad fails at its expected place with its 
     }
 }
 
-TEST_CASE("an input names an output port with node.port; the node alone means its first port",
+TEST_CASE("an input names an output port with node.port, and the node alone means its first port",
           "[engine][graph_yaml][ports]") {
     GraphSpec g = load(R"(nodes:
   - { id: read, op: src, params: { path: "${in}" } }

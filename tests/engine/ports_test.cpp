@@ -135,7 +135,7 @@ TEST_CASE("a node may take only a later port: the first port's streams then reac
     CHECK(report.find("taken")->chunksIn == 10);
 }
 
-TEST_CASE("a checkpointed node with two ports replays both; taking a port it did not send "
+TEST_CASE("a checkpointed node with two ports replays both, and taking a port it did not send "
           "before recomputes it instead of replaying a checkpoint without that port",
           "[engine][ports][resume]") {
     TempDir work("rfports");

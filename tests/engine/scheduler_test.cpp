@@ -285,7 +285,7 @@ TEST_CASE("an input whose identity changed while it was read fails the run, name
     CHECK(journal.records().empty());
 }
 
-TEST_CASE("a rerun with the same identities skips every unit; a changed parameter below reruns "
+TEST_CASE("a rerun with the same identities skips every unit, a changed parameter below reruns "
           "only that node, a changed identity reruns the stream",
           "[engine][scheduler][resume]") {
     TempDir work("rfrerun");

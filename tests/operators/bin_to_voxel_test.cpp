@@ -743,3 +743,28 @@ TEST_CASE("an outside voxel_info survives serialization", "[operators][voxel]") 
     CHECK(back->ownBox.max[0] == inf);
     CHECK(back->shardName() == "outside");
 }
+
+TEST_CASE("bin_to_voxel gives each shard point its pixel's intensity, packed, and 0 without one",
+          "[operators][bin_to_voxel][intensity]") {
+    auto withLevels = std::make_shared<ScanInfo>(*makeScan("lit", 12, 9));
+    withLevels->hasIntensity = true;
+    const std::shared_ptr<const ScanInfo> scan = withLevels;
+    const auto image = syntheticImage();
+    const auto levels = test::intensityOf(image);
+    const VoxelGrid grid = BinToVoxel(binParams({0, 0, 0}, 1.0, {2, 2, 1}, 0.1)).grid();
+    std::size_t seen = 0;
+    for (const auto& tile : test::tilesOf(scan, image, 4, levels)) {
+        std::vector<ShardPoint> outside;
+        for (const auto& [key, points] : binTile(*tile, grid, nullptr, kDefaultNormalReach, &outside))
+            for (const ShardPoint& p : points) {
+                CHECK(p.intensity == packIntensity(levels[static_cast<std::size_t>(12 * p.j + p.i)]));
+                ++seen;
+            }
+        for (const ShardPoint& p : outside)
+            CHECK(p.intensity == packIntensity(levels[static_cast<std::size_t>(12 * p.j + p.i)]));
+    }
+    CHECK(seen > 20);
+    for (const auto& tile : test::tilesOf(makeScan("dark", 12, 9), image, 4))
+        for (const auto& [key, points] : binTile(*tile, grid))
+            for (const ShardPoint& p : points) CHECK(p.intensity == 0);
+}

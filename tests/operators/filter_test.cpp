@@ -479,3 +479,54 @@ TEST_CASE("filter spec declares threshold, passes, fill_holes and fill_min_neigh
     CHECK(op.settings().fillHoles);
     CHECK(op.settings().fillMinNeighbours == 3);
 }
+
+TEST_CASE("filter keeps each return's intensity, gives filled pixels 0, and moves points exactly "
+          "as without intensity, streamed over tiles of {1, 3, 7} rows",
+          "[operators][filter][intensity]") {
+    const int tileRows = GENERATE(1, 3, 7);
+    INFO("tileRows " << tileRows);
+    const Image image = noisyRamp(23, 17);
+    auto levelsScan = std::make_shared<ScanInfo>(*makeScan(23, 17));
+    levelsScan->hasIntensity = true;
+    const std::shared_ptr<const ScanInfo> scan = levelsScan;
+    std::vector<float> levels(23 * 17);
+    for (std::size_t k = 0; k < levels.size(); ++k)
+        levels[k] = (image.xyz[3 * k] != 0 || image.xyz[3 * k + 1] != 0 || image.xyz[3 * k + 2] != 0)
+                        ? static_cast<float>(k % 97) / 96.0f
+                        : 0.0f;
+    std::vector<std::shared_ptr<const ImageTile>> tiles;
+    for (int first = 0; first < 17; first += tileRows) {
+        const int rows = std::min(tileRows, 17 - first);
+        std::vector<float> xyz(image.xyz.begin() + 3 * 23 * first,
+                               image.xyz.begin() + 3 * 23 * (first + rows));
+        std::vector<float> level(levels.begin() + 23 * first, levels.begin() + 23 * (first + rows));
+        tiles.push_back(
+            std::make_shared<ImageTile>(scan, first, rows, 0, 0, std::move(xyz), std::move(level)));
+    }
+    Filter op(paramsOf(0.05, 5, true, 3));
+    FakeContext ctx(HoldBuffers::Forbidden);
+    op.open(streamOf(scan), ctx);
+    CollectingEmitter out;
+    for (std::size_t k = 0; k < tiles.size(); ++k) {
+        const Chunk chunk{3, k, withHaloAsEngine(tiles, k, op.haloRows())};
+        const std::size_t bound = op.workingBytes(chunk);
+        op.process(chunk, out);
+        CHECK(out.emitted.back()->bytes() <= bound);
+    }
+    std::vector<float> xyz, got;
+    for (const auto& payload : out.emitted) {
+        const auto& tile = dynamic_cast<const ImageTile&>(*payload);
+        xyz.insert(xyz.end(), tile.xyz().begin(), tile.xyz().end());
+        got.insert(got.end(), tile.intensity().begin(), tile.intensity().end());
+    }
+    CHECK(xyz == filterImage(image.xyz, 23, 17, op.settings()));
+    REQUIRE(got.size() == levels.size());
+    std::size_t filled = 0;
+    for (std::size_t k = 0; k < levels.size(); ++k) {
+        const bool wasReturn = levels[k] != 0 || image.xyz[3 * k + 2] != 0;
+        const bool isReturnNow = xyz[3 * k] != 0 || xyz[3 * k + 1] != 0 || xyz[3 * k + 2] != 0;
+        if (!wasReturn && isReturnNow) ++filled;
+        CHECK(got[k] == (wasReturn && isReturnNow ? levels[k] : 0.0f));
+    }
+    CHECK(filled > 0);  // the test would not see the rule otherwise
+}

@@ -136,6 +136,51 @@ TEST_CASE("image tile rejects pixel data that does not match its rows, or rows o
     CHECK_NOTHROW(ImageTile(scan, 3, 2, 0, 0, std::vector<float>(12)));
 }
 
+TEST_CASE("an intensity plane is present exactly when the scan carries intensity, survives "
+          "serialize and decode, and withHalo gathers it with the rows",
+          "[operators][range_image][intensity]") {
+    auto withLevels = std::make_shared<ScanInfo>(*makeScan(2, 6));
+    withLevels->hasIntensity = true;
+    const std::shared_ptr<const ScanInfo> scan = withLevels;
+    const auto back = ScanInfo::decode(bytesOf(*scan));
+    CHECK(back->hasIntensity);
+    CHECK_FALSE(ScanInfo::decode(bytesOf(*makeScan(2, 6)))->hasIntensity);
+
+    auto levels = [](std::int64_t first, std::int64_t end) {
+        std::vector<float> out;
+        for (std::int64_t row = first; row < end; ++row)
+            for (int i = 0; i < 2; ++i) out.push_back(static_cast<float>(row) / 10 + 0.01f * i);
+        return out;
+    };
+    CHECK_THROWS_AS(ImageTile(scan, 0, 2, 0, 0, gridRows(2, 0, 2)), std::invalid_argument);
+    CHECK_THROWS_AS(ImageTile(scan, 0, 2, 0, 0, gridRows(2, 0, 2), levels(0, 1)),
+                    std::invalid_argument);
+    CHECK_THROWS_AS(ImageTile(makeScan(2, 6), 0, 2, 0, 0, gridRows(2, 0, 2), levels(0, 2)),
+                    std::invalid_argument);
+
+    const ImageTile tile(scan, 2, 2, 1, 1, gridRows(2, 1, 5), levels(1, 5));
+    CHECK(tile.bytes() == sizeof(ImageTile) + 16 * sizeof(float) * 2);
+    CHECK(tile.intensityRow(0)[1] == levels(2, 3)[1]);
+    CHECK(tile.storedIntensityRow(0)[0] == levels(1, 2)[0]);
+    CHECK(tile.ownIntensityRows(1, 1) == levels(3, 4));
+    const auto bytes = bytesOf(tile);
+    const PayloadPtr decodedPayload = ImageTile::decode(bytes);
+    const ImageTile& decoded = asTile(decodedPayload);
+    CHECK(decoded.intensity() == tile.intensity());
+    CHECK(decoded.xyz() == tile.xyz());
+    CHECK(bytesOf(decoded) == bytes);
+    for (std::size_t length = 0; length < bytes.size(); length += 5)
+        CHECK_THROWS_AS(ImageTile::decode(std::span(bytes.data(), length)), RuntimeError);
+
+    const ImageTile above(scan, 0, 2, 0, 0, gridRows(2, 0, 2), levels(0, 2));
+    const ImageTile middle(scan, 2, 2, 0, 0, gridRows(2, 2, 4), levels(2, 4));
+    const ImageTile below(scan, 4, 2, 0, 0, gridRows(2, 4, 6), levels(4, 6));
+    const PayloadPtr haloPayload = middle.withHalo({&above}, {&below}, 2);
+    const ImageTile& halo = asTile(haloPayload);
+    CHECK(halo.xyz() == gridRows(2, 0, 6));
+    CHECK(halo.intensity() == levels(0, 6));
+}
+
 TEST_CASE("withHalo in the middle gathers halo rows from bands shorter than the halo",
           "[operators][range_image][halo]") {
     const auto scan = makeScan(2, 20);

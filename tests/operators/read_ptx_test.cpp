@@ -48,10 +48,13 @@ std::string layoutPoint(int c, int k) {
     return std::to_string(c + 1) + " " + std::to_string(k + 1) + " 10 0.25";
 }
 
-Params ptxParams(std::vector<std::string> paths, bool applyTransform = true) {
+Params ptxParams(std::vector<std::string> paths, bool applyTransform = true,
+                 bool intensity = true, std::vector<double> intensityRange = {0, 1}) {
     Params params;
     params.set("path", std::move(paths));
     params.set("apply_transform", applyTransform);
+    params.set("intensity", intensity);
+    params.set("intensity_range", std::move(intensityRange));
     return params;
 }
 
@@ -104,14 +107,20 @@ TEST_CASE("read_ptx spec declares a tile source with a required path list and ap
     CHECK(spec.inputs.empty());
     REQUIRE(spec.outputs.size() == 1);
     CHECK(spec.outputs[0].kind == kImageTileKind);
-    REQUIRE(spec.params.size() == 2);
+    REQUIRE(spec.params.size() == 4);
     CHECK(spec.params[0].name == "path");
     CHECK(spec.params[0].type == ParamType::StringList);
     CHECK_FALSE(spec.params[0].defaultValue.has_value());
     CHECK(spec.params[1].name == "apply_transform");
     CHECK(spec.params[1].type == ParamType::Bool);
     CHECK(spec.params[1].defaultValue == ParamValue{true});
+    CHECK(spec.params[2].name == "intensity");
+    CHECK(spec.params[2].defaultValue == ParamValue{true});
+    CHECK(spec.params[3].name == "intensity_range");
+    CHECK(spec.params[3].defaultValue == ParamValue{std::vector<double>{0, 1}});
     CHECK_THROWS_AS(ReadPtx(ptxParams({})), ParamError);
+    CHECK_THROWS_AS(ReadPtx(ptxParams({"a.ptx"}, true, true, {1, 1})), ParamError);
+    CHECK_THROWS_AS(ReadPtx(ptxParams({"a.ptx"}, true, true, {0})), ParamError);
 }
 
 TEST_CASE("read_ptx puts file column c in image column c and a column's first point at the "
@@ -361,15 +370,22 @@ TEST_CASE("read_ptx reads nan, inf and float-overflowing points as no return and
     writeFileBytes(dir / "holes.ptx", ptxScan(2, 3, "0 0 0", kIdentityRows, [&](int c, int k) {
                        return points[std::size_t(3 * c + k)];
                    }));
-    ReadPtx source(ptxParams({(dir / "holes.ptx").string()}));
+    ReadPtx source(ptxParams({(dir / "holes.ptx").string()}, true, false));
     FakeContext ctx(1, 0, HoldBuffers::Forbidden);
     const auto streams = discoverOne(source, ctx);
     const Produced got = produceAll(source, streams[0], ctx);
     CHECK(got.counters.at("nonfinite_pixels") == 3);
     CHECK(got.counters.at("no_return_pixels") == 4);
-    // Intensity is not stored, so a nan intensity leaves its point a return.
+    // Without intensity, a nan intensity leaves its point a return.
     CHECK(pixel(got.image, 2, 1, 2) == std::array<float, 3>{1, 2, 3});
     CHECK(pixel(got.image, 2, 1, 0) == std::array<float, 3>{4, 5, 6});
+    // With intensity it is an error at its line (column 1, point 0: line 11 + 3).
+    ReadPtx withIntensity(ptxParams({(dir / "holes.ptx").string()}));
+    const auto again = discoverOne(withIntensity, ctx);
+    CHECK_THROWS_WITH(produceAll(withIntensity, again[0], ctx),
+                      Catch::StartsWith((dir / "holes.ptx").string() + ":14: scan 0: intensity "
+                                        "nan is not a finite number within read_ptx's "
+                                        "intensity_range [0, 1]"));
 }
 
 TEST_CASE("read_ptx rejects every malformed line at discover, naming its exact line",
@@ -559,4 +575,68 @@ TEST_CASE("read_ptx reports a file that changed between discover and reading",
                           file + ":15: scan 0: z 'x' is not a number; the file changed since it "
                                  "was indexed");
     }
+}
+
+TEST_CASE("read_ptx carries each point's intensity, mapped from intensity_range onto [0, 1], in "
+          "the tiles' intensity plane, 0 for missing points, whatever the tile rows",
+          "[operators][ptx]") {
+    TempDir dir("read_ptx");
+    // Point k of column c has intensity 100 c + 10 k + 5 on a -2048..2047 scale; two are missing.
+    writeFileBytes(dir / "levels.ptx", ptxScan(4, 3, "0 0 0", kIdentityRows, [](int c, int k) {
+        if ((c == 1 && k == 0) || (c == 2 && k == 2)) return std::string("0 0 0 0.5");
+        return std::to_string(c + 1) + " " + std::to_string(k + 1) + " 10 " +
+               std::to_string(100 * c + 10 * k + 5);
+    }));
+    const int tileRows = GENERATE(1, 2, 3);
+    ReadPtx source(ptxParams({(dir / "levels.ptx").string()}, true, true, {-2048, 2047}));
+    FakeContext ctx(tileRows, 0, HoldBuffers::Forbidden);
+    const auto streams = discoverOne(source, ctx);
+    CHECK(scanInfoOf(streams[0]).hasIntensity);
+    const Produced got = produceAll(source, streams[0], ctx);
+    std::vector<float> levels;
+    for (const PayloadPtr& payload : got.tiles) {
+        const auto& tile = dynamic_cast<const ImageTile&>(*payload);
+        REQUIRE(tile.intensity().size() == 4 * static_cast<std::size_t>(tile.rowCount()));
+        CHECK(tile.bytes() == sizeof(ImageTile) + 16 * tile.intensity().size());
+        levels.insert(levels.end(), tile.intensity().begin(), tile.intensity().end());
+    }
+    for (int c = 0; c < 4; ++c)
+        for (int k = 0; k < 3; ++k) {
+            INFO("column " << c << ", point " << k);
+            const bool isMissing = (c == 1 && k == 0) || (c == 2 && k == 2);
+            const float expected =
+                isMissing ? 0.0f : static_cast<float>((100.0 * c + 10.0 * k + 5 + 2048) / 4095.0);
+            CHECK(levels.at(static_cast<std::size_t>((2 - k) * 4 + c)) == expected);
+        }
+}
+
+TEST_CASE("read_ptx with intensity: false carries no intensity plane", "[operators][ptx]") {
+    TempDir dir("read_ptx");
+    writeFileBytes(dir / "grid.ptx", ptxScan(4, 3, "0 0 0", kIdentityRows, layoutPoint));
+    ReadPtx source(ptxParams({(dir / "grid.ptx").string()}, true, false));
+    FakeContext ctx(3, 0, HoldBuffers::Forbidden);
+    const auto streams = discoverOne(source, ctx);
+    CHECK_FALSE(scanInfoOf(streams[0]).hasIntensity);
+    const Produced got = produceAll(source, streams[0], ctx);
+    REQUIRE(got.tiles.size() == 1);
+    const auto& tile = dynamic_cast<const ImageTile&>(*got.tiles[0]);
+    CHECK(tile.intensity().empty());
+    CHECK(tile.intensityRow(0) == nullptr);
+}
+
+TEST_CASE("read_ptx names the file and line of an intensity outside intensity_range",
+          "[operators][ptx]") {
+    TempDir dir("read_ptx");
+    // Column 1, point 2 (file line 10 + 1 * 3 + 2 + 1 = 16) has intensity 1.5.
+    writeFileBytes(dir / "bright.ptx", ptxScan(3, 3, "0 0 0", kIdentityRows, [](int c, int k) {
+        return std::to_string(c + 1) + " " + std::to_string(k + 1) + " 10 " +
+               (c == 1 && k == 2 ? "1.5" : "0.5");
+    }));
+    ReadPtx source(ptxParams({(dir / "bright.ptx").string()}));
+    FakeContext ctx(3, 0, HoldBuffers::Forbidden);
+    const auto streams = discoverOne(source, ctx);
+    CHECK_THROWS_WITH(produceAll(source, streams[0], ctx),
+                      Catch::StartsWith((dir / "bright.ptx").string() + ":16: scan 0: intensity "
+                                        "1.5 lies outside read_ptx's intensity_range [0, 1]") &&
+                          Catch::Contains("intensity: false"));
 }

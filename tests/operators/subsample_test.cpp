@@ -279,3 +279,37 @@ TEST_CASE("subsample spec declares step as an integer 1..1000 defaulting to 2",
     CHECK(step.min == 1.0);
     CHECK(step.max == 1000.0);
 }
+
+TEST_CASE("subsample keeps the intensity of exactly the pixels it keeps, for tiles of 1, 3, 7 rows",
+          "[operators][subsample][intensity]") {
+    const int tileRows = GENERATE(1, 3, 7);
+    const int step = GENERATE(2, 3);
+    INFO("step " << step << " tileRows " << tileRows);
+    auto withLevels = std::make_shared<ScanInfo>(*makeScan(10, 9));
+    withLevels->hasIntensity = true;
+    const std::shared_ptr<const ScanInfo> scan = withLevels;
+    const auto image = rampImage(10, 9);
+    const auto levels = rf::test::intensityOf(image);
+    const auto tiles = tilesOf(scan, image, tileRows, levels);
+    Subsample op(stepParams(step));
+    FakeContext ctx(HoldBuffers::Forbidden);
+    const StreamInfo opened = op.open(streamOf(scan, tiles.size()), ctx);
+    CHECK(scanInfoOf(opened).hasIntensity);
+    CollectingEmitter out;
+    for (std::size_t k = 0; k < tiles.size(); ++k) {
+        const Chunk chunk{7, k, tiles[k]};
+        const std::size_t bound = op.workingBytes(chunk);
+        const std::size_t before = out.emitted.size();
+        op.process(chunk, out);
+        if (out.emitted.size() > before) CHECK(out.emitted.back()->bytes() == bound);
+    }
+    std::vector<float> joined;
+    for (const auto& payload : out.emitted) {
+        const auto& tile = dynamic_cast<const ImageTile&>(*payload);
+        joined.insert(joined.end(), tile.intensity().begin(), tile.intensity().end());
+    }
+    std::vector<float> expected;
+    for (int j = 0; j < 9; j += step)
+        for (int i = 0; i < 10; i += step) expected.push_back(levels[static_cast<std::size_t>(10 * j + i)]);
+    CHECK(joined == expected);
+}

@@ -530,3 +530,19 @@ TEST_CASE("transform accepts .aln rotations rounded to MeshLab's six decimals",
     op.open(streamOf(namedScan("scan_a")), ctx);
     CHECK(op.matrix() == toMatrix(rounded));
 }
+
+TEST_CASE("transform moves points and keeps each pixel's intensity unchanged",
+          "[operators][transform][intensity]") {
+    auto withLevels = std::make_shared<ScanInfo>(*makeScan(2, 3));
+    withLevels->hasIntensity = true;
+    const std::shared_ptr<const ScanInfo> scan = withLevels;
+    // Rows 0..2 stored, own rows 1..1: the halo rows' intensity is not carried.
+    const ImageTile tile(scan, 1, 1, 1, 1, {1, 2, 3, 0, 0, 0, 4, 5, 6, 7, 8, 9, 1, 1, 1, 2, 2, 2},
+                         {0.1f, 0.0f, 0.3f, 0.4f, 0.5f, 0.6f});
+    const auto out = transformTile(tile, toMatrix(kRz90Translate), scan);
+    CHECK(out->intensity() == std::vector<float>{0.3f, 0.4f});
+    CHECK(out->bytes() == transformTileBytes(tile));
+    CHECK(out->xyz() == transformTile(ImageTile(makeScan(2, 3), 1, 1, 0, 0, {4, 5, 6, 7, 8, 9}),
+                                      toMatrix(kRz90Translate), makeScan(2, 3))
+                            ->xyz());
+}

@@ -316,10 +316,12 @@ TEST_CASE("triangulate spec declares the seed's full-resolution thresholds",
     REQUIRE(spec.op == "triangulate");
     REQUIRE(spec.inputs[0].kind == kVoxelShardKind);
     REQUIRE(spec.outputs[0].kind == kMeshPieceKind);
-    std::map<std::string_view, double> defaults;
-    for (const ParamSpec& p : spec.params) defaults[p.name] = std::get<double>(*p.defaultValue);
-    REQUIRE(defaults == std::map<std::string_view, double>{{"max_edge", 0.03},
-                                                           {"max_edge_ratio", 0.0002}});
+    std::map<std::string_view, ParamValue> defaults;
+    for (const ParamSpec& p : spec.params) defaults[p.name] = *p.defaultValue;
+    REQUIRE(defaults == std::map<std::string_view, ParamValue>{
+                            {"max_edge", 0.03},
+                            {"max_edge_ratio", 0.0002},
+                            {"confidence", std::string("angle")}});
 }
 
 TEST_CASE("mesh piece survives serialize and decode, and every truncation is rejected",
@@ -430,4 +432,65 @@ TEST_CASE("triangulate's normals and confidence belong to the own points only, a
     CHECK(piece->confidence()[1] < piece->confidence()[0]);
     CHECK(unknown->normals() == std::vector<N>{{0, 0, 0}, {0, 0, 0}});
     CHECK(unknown->confidence() == std::vector<float>{0, 0});
+}
+
+TEST_CASE("triangulate's confidence is the viewing angle, the point's intensity or their product, "
+          "as its confidence parameter says",
+          "[operators][triangulate][intensity]") {
+    // The plane z = 0 seen from (2, 0, 2): every normal (0, 0, 1) sees the scanner at 45°.
+    const std::array<double, 3> scanner{0, 0, 2};
+    std::vector<ShardPoint> points = {pt(0, 0, 0, 0, 0), pt(1, 0, 2, 0, 0), pt(0, 1, 0, 2, 0),
+                                      pt(1, 1, 2, 2, 0)};
+    const std::uint16_t levels[] = {65535, packIntensity(0.5f), 0, packIntensity(0.25f)};
+    for (std::size_t k = 0; k < points.size(); ++k) {
+        points[k].nz = 32767;
+        points[k].intensity = levels[k];
+    }
+    CHECK(packIntensity(0.5f) == 32768);
+    CHECK(packIntensity(-1.0f) == 0);
+    CHECK(packIntensity(2.0f) == 65535);
+    CHECK(std::abs(unpackIntensity(packIntensity(0.3f)) - 0.3f) <= 1.0f / 131070);
+
+    auto confidenceWith = [&](ConfidenceSource source) {
+        TriangulateSettings settings;
+        settings.confidence = source;
+        return triangulateShard(quadShard(points, scanner), settings)->confidence();
+    };
+    const auto angle = confidenceWith(ConfidenceSource::ViewingAngle);
+    const auto intensity = confidenceWith(ConfidenceSource::Intensity);
+    const auto both = confidenceWith(ConfidenceSource::ViewingAngleIntensity);
+    REQUIRE(angle.size() == 4);
+    CHECK(angle[0] == 1.0f);
+    CHECK(angle[1] == static_cast<float>(std::sqrt(0.5)));
+    CHECK(intensity == std::vector<float>{1.0f, static_cast<float>(32768.0 / 65535), 0.0f,
+                                          static_cast<float>(packIntensity(0.25f) / 65535.0)});
+    for (std::size_t k = 0; k < 4; ++k) {
+        const double cosine = vertexConfidence(points[k], scanner, ConfidenceSource::ViewingAngle);
+        CHECK(both[k] == Approx(cosine * levels[k] / 65535.0).margin(1e-7));
+    }
+}
+
+TEST_CASE("triangulate with confidence from the intensity refuses a scan that carries none",
+          "[operators][triangulate][intensity]") {
+    Params params;
+    params.set("max_edge", 0.03);
+    params.set("max_edge_ratio", 0.0002);
+    params.set("confidence", std::string("angle_intensity"));
+    Triangulate op(params);
+    test::FakeContext ctx;
+    StreamInfo stream;
+    stream.name = "scan/voxel_1_2_3";
+    stream.header = makeInfo();
+    REQUIRE_THROWS_WITH(op.open(stream, ctx),
+                        Catch::Contains("confidence: angle_intensity needs the scan's intensity, "
+                                        "but scan 'scan' carries none") &&
+                            Catch::Contains("use confidence: angle"));
+    auto withLevels = std::make_shared<ScanInfo>(*makeInfo()->scan);
+    withLevels->hasIntensity = true;
+    auto info = std::make_shared<VoxelInfo>(*makeInfo());
+    info->scan = withLevels;
+    stream.header = info;
+    CHECK_NOTHROW(op.open(stream, ctx));
+    params.set("confidence", std::string("brightness"));
+    CHECK_THROWS_AS(Triangulate(params), ParamError);
 }

@@ -30,14 +30,30 @@ std::vector<float> rowsOf(const std::vector<float>& image, std::int64_t width, s
 
 std::vector<std::shared_ptr<const ImageTile>> tilesOf(const std::shared_ptr<const ScanInfo>& scan,
                                                       const std::vector<float>& image,
-                                                      int tileRows) {
+                                                      int tileRows,
+                                                      const std::vector<float>& intensity) {
     std::vector<std::shared_ptr<const ImageTile>> tiles;
     for (std::int64_t first = 0; first < scan->height; first += tileRows) {
         int rows = static_cast<int>(std::min<std::int64_t>(tileRows, scan->height - first));
+        std::vector<float> levels;
+        if (!intensity.empty()) {
+            const auto begin = intensity.begin() + first * scan->width;
+            levels.assign(begin, begin + rows * scan->width);
+        }
         tiles.push_back(std::make_shared<ImageTile>(scan, first, rows, 0, 0,
-                                                    rowsOf(image, scan->width, first, rows)));
+                                                    rowsOf(image, scan->width, first, rows),
+                                                    std::move(levels)));
     }
     return tiles;
+}
+
+std::vector<float> intensityOf(const std::vector<float>& image) {
+    std::vector<float> levels(image.size() / 3);
+    for (std::size_t k = 0; k < levels.size(); ++k)
+        levels[k] = isReturn(image.data() + 3 * k)
+                        ? static_cast<float>((k * 37) % 101) / 100.0f
+                        : 0.0f;
+    return levels;
 }
 
 } // namespace rf::test

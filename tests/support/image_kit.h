@@ -24,9 +24,14 @@ std::vector<float> rampImage(std::int64_t width, std::int64_t height);
 std::vector<float> rowsOf(const std::vector<float>& image, std::int64_t width, std::int64_t first,
                           std::int64_t count);
 
-/// The whole `image` of `scan` as tiles of `tileRows` own rows (the last one shorter), no halos.
+/// The whole `image` of `scan` as tiles of `tileRows` own rows (the last one shorter), no halos;
+/// with `intensity` (one float per pixel) for scans that carry it.
 std::vector<std::shared_ptr<const ImageTile>> tilesOf(const std::shared_ptr<const ScanInfo>& scan,
                                                       const std::vector<float>& image,
-                                                      int tileRows);
+                                                      int tileRows,
+                                                      const std::vector<float>& intensity = {});
+
+/// An intensity per pixel of `image`: distinct-ish levels in [0, 1] for returns, 0 elsewhere.
+std::vector<float> intensityOf(const std::vector<float>& image);
 
 } // namespace rf::test
