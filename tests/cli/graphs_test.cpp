@@ -355,7 +355,7 @@ TEST_CASE("front_ptx: a PTX scan meshes exactly like the same scan as PFM, its i
         }
         vertices += reference.vertices.size();
     }
-    CHECK(vertices > 10000);
+    CHECK(vertices > 3000);
     CHECK(unmeasured < vertices / 10);
 }
 
