@@ -204,6 +204,31 @@ std::string describePorts(const std::vector<PortSpec>& ports) {
     return s + ")";
 }
 
+// A checkpoint keeps what a node sends for its unit's own stream (a scan, or a gathered stream).
+// Below a node that splits that stream into sub-streams, or on a port other than the first, it
+// would see sub-streams only, which it cannot keep: refuse it, naming the node that splits.
+void checkCheckpointSeesWholeUnits(const GraphSpec& graph, const Registry& registry,
+                                   const NodeSpec& node) {
+    const NodeSpec* current = &node;
+    while (!current->inputs.empty()) {
+        if (registry.find(current->op)->spec.gather != Gather::PerStream) return;
+        const NodeSpec* up = graph.findNode(current->inputs[0]);
+        if (!up || !registry.find(up->op)) return;  // reported as a dangling input
+        const OperatorSpec& upSpec = registry.find(up->op)->spec;
+        const std::size_t port = outputPortIndex(upSpec, inputPortOf(*current, 0));
+        if (upSpec.makesSubstreams || (port > 0 && port < upSpec.outputs.size()))
+            throw GraphError(node.checkpointWhere.line > 0 ? node.checkpointWhere : node.where,
+                             nodeLabel(node) + ": checkpoint: true keeps what a node sends for a "
+                             "whole scan, but node '" + up->id + "' (" + up->op + ") above it "
+                             "sends " + (port > 0 ? "sub-streams on port '" +
+                                                        std::string(upSpec.outputs[port].name) + "'"
+                                                  : std::string("the scan as sub-streams")) +
+                             "; checkpoint '" + up->id + "' or a node above it (or a gathering "
+                             "node below it) instead");
+        current = up;
+    }
+}
+
 void checkEdges(const GraphSpec& graph, const Registry& registry) {
     std::vector<std::string> ids;
     for (const auto& n : graph.nodes) ids.push_back(n.id);
@@ -222,6 +247,7 @@ void checkEdges(const GraphSpec& graph, const Registry& registry) {
                              "has inputs, and op '" + node.op + "' is " +
                              (entry.makeSource ? "a source" : "parallel") +
                              " (checkpoint the serial node below it instead, e.g. bin_to_voxel)");
+        if (node.checkpoint) checkCheckpointSeesWholeUnits(graph, registry, node);
         if (entry.makeSource && !node.inputs.empty())
             throw GraphError(inputPlace(node, 0), nodeLabel(node) + ": op '" + node.op +
                                                       "' is a source and takes no inputs, got " +

@@ -237,6 +237,8 @@ private:
     std::unique_ptr<StreamProducer> openReplay(StreamState& st, std::size_t outputPorts);
     /// The stream ends at n: no node below it sees the stream.
     void endBelowLocked(NodeRuntime& n, std::uint32_t stream);
+    /// The same at one node: it and the nodes below it never see the stream.
+    void endAtLocked(std::size_t node, std::uint32_t stream);
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
     void formGroupsLocked(NodeRuntime& n);
     bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
@@ -558,7 +560,11 @@ void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream
     const std::uint32_t family = mFamilyOf[stream];
     const std::size_t port = mNodes[node].streams[stream].port;
     for (std::size_t c : mNodes[node].consumers) {
-        if (mNodes[c].upstreamPort != port) continue;  // it takes another port of this node
+        // A sub-stream reaches its port's consumers only. The family's own stream reaches every
+        // consumer, also those of other ports, without data (deliverLocked) and ending there when
+        // it closes: so that their units close even when no sub-stream comes on their port, and
+        // a checkpoint node below another port replays.
+        if (mNodes[c].upstreamPort != port && stream != family) continue;
         const UnitRole role = roleOf(c, family);
         if (role == UnitRole::None) {
             // Nodes above a replaying one have nothing to do, but it sits below them.
@@ -1220,6 +1226,10 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
         endBelowLocked(n, stream);
     } else {
         for (std::size_t c : n.consumers) {
+            if (mNodes[c].upstreamPort != st.port) {
+                endAtLocked(c, stream);  // it takes another port, which this stream is not on
+                continue;
+            }
             StreamState& cs = mNodes[c].streams[stream];
             if (!cs.isActive || cs.isReplay) continue;
             if (!cs.hasInInfo) {
@@ -1336,15 +1346,17 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
 }
 
 void Scheduler::Impl::endBelowLocked(NodeRuntime& n, std::uint32_t stream) {
-    for (std::size_t c : n.consumers) {
-        NodeRuntime& cn = mNodes[c];
-        StreamState& cs = cn.streams[stream];
-        if (!cs.isActive || cs.isClosed || cs.isReplay) continue;
-        cs.isClosed = true;
-        std::erase(cn.openStreams, stream);
-        pairClosedLocked(c, stream);
-        if (cn.gather == Gather::PerStream) endBelowLocked(cn, stream);
-    }
+    for (std::size_t c : n.consumers) endAtLocked(c, stream);
+}
+
+void Scheduler::Impl::endAtLocked(std::size_t node, std::uint32_t stream) {
+    NodeRuntime& cn = mNodes[node];
+    StreamState& cs = cn.streams[stream];
+    if (!cs.isActive || cs.isClosed || cs.isReplay) return;
+    cs.isClosed = true;
+    std::erase(cn.openStreams, stream);
+    pairClosedLocked(node, stream);
+    if (cn.gather == Gather::PerStream) endBelowLocked(cn, stream);
 }
 
 namespace {
@@ -1508,6 +1520,7 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
     for (std::size_t c : n.consumers) {
         StreamState& cs = mNodes[c].streams[stream];
         if (!cs.isActive || cs.isReplay || cs.isClosed) continue;
+        if (mNodes[c].upstreamPort != st.port) continue;  // it takes another port
         if (!cs.hasInInfo) {
             cs.inInfo = st.outInfo;
             cs.hasInInfo = true;
@@ -1555,8 +1568,13 @@ void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
 
 void Scheduler::Impl::emitDirect(std::size_t node, std::uint32_t stream, PayloadPtr payload,
                                  Reservation& pool) {
-    if (mNodes[node].spec->checkpoint && stream == mFamilyOf[stream])
+    if (mNodes[node].spec->checkpoint) {
+        if (stream != mFamilyOf[stream])
+            throw std::logic_error("checkpoint node '" + mNodes[node].spec->id + "' got a "
+                                   "sub-stream, which its checkpoint cannot keep (validateGraph "
+                                   "refuses checkpoints below nodes that declare makesSubstreams)");
         checkpointEmission(node, stream, 0, "", nullptr, *payload);
+    }
     deliverAndDispatch(node, stream, std::move(payload), pool);
 }
 

@@ -181,3 +181,42 @@ TEST_CASE("a checkpointed node with two ports replays both, and taking a port it
     CHECK(bytesOf(odds) == replayedOdds);
     blocksOf(evens);
 }
+
+TEST_CASE("a node on a port that got no sub-stream from a scan still finishes that scan's unit, so "
+          "an unchanged rerun reads nothing",
+          "[engine][ports][resume]") {
+    TempDir work("rfports");
+    const std::string evens = uniqueKey("evens"), odds = uniqueKey("odds");
+    // One chunk per stream: block 0 only, so nothing is ever sent on "odd".
+    auto graph = [&] {
+        return std::vector<NodeSpec>{source(2, 1), node("route", "test_route", {"src"}),
+                                     node("keep", "collect_sink", {"route"}, {{"key", evens}}),
+                                     node("taken", "collect_sink", {"route.odd"}, {{"key", odds}})};
+    };
+    const RunReport first = runIn(work.path(), graph());
+    CHECK(first.find("src")->chunksOut == 2);
+    CHECK(blocksOf(odds).empty());
+    CHECK(blocksOf(evens).size() == 2);
+    const RunReport again = runIn(work.path(), graph());
+    CHECK(again.summary.reusedStreams == 2);
+    CHECK(again.find("src")->chunksOut == 0);
+    blocksOf(evens);
+    blocksOf(odds);
+}
+
+TEST_CASE("a checkpoint below a later port, or below a node that splits scans into sub-streams, "
+          "is refused when the graph loads",
+          "[engine][ports][resume]") {
+    NodeSpec again = node("again", "test_route", {"route.odd"});
+    again.checkpoint = true;
+    GraphSpec graph;
+    graph.file = "test";
+    graph.nodes = {source(), node("route", "test_route", {"src"}), again};
+    CHECK_THROWS_WITH(validateGraph(graph, testRegistry()),
+                      Catch::Contains("node 'again': checkpoint: true keeps what a node sends for "
+                                      "a whole scan, but node 'route' (test_route) above it sends "
+                                      "sub-streams on port 'odd'"));
+    graph.nodes[2] = node("again", "test_route", {"route"});
+    graph.nodes[2].checkpoint = true;
+    CHECK_NOTHROW(validateGraph(graph, testRegistry()));
+}
