@@ -30,21 +30,23 @@ void writeU32(unsigned char* p, std::uint32_t v) {
     for (int k = 0; k < 4; ++k) p[k] = static_cast<unsigned char>(v >> (8 * k));
 }
 
-} // namespace
-
-Journal::Journal(std::filesystem::path path) : mPath(std::move(path)) {
-    mFd = ::open(mPath.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (mFd < 0)
-        throw RuntimeError(mPath.string() + ": cannot open the journal: " + std::strerror(errno));
+std::vector<unsigned char> readAll(int fd, const std::filesystem::path& path) {
     std::vector<unsigned char> bytes;
     unsigned char buffer[1 << 16];
     while (true) {
-        const ssize_t n = ::read(mFd, buffer, sizeof buffer);
-        if (n < 0) throw RuntimeError(mPath.string() + ": cannot read the journal: " +
-                                      std::strerror(errno));
+        const ssize_t n = ::read(fd, buffer, sizeof buffer);
+        if (n < 0) {
+            if (errno == EINTR) continue;
+            throw RuntimeError(path.string() + ": cannot read the journal: " + std::strerror(errno));
+        }
         if (n == 0) break;
         bytes.insert(bytes.end(), buffer, buffer + n);
     }
+    return bytes;
+}
+
+/// The records of `bytes` up to the first one that is not valid. @return the valid bytes.
+std::size_t parseRecords(const std::vector<unsigned char>& bytes, std::vector<std::string>& records) {
     std::size_t at = 0;
     while (bytes.size() - at >= kHeaderBytes) {
         const unsigned char* h = bytes.data() + at;
@@ -53,9 +55,37 @@ Journal::Journal(std::filesystem::path path) : mPath(std::move(path)) {
         if (length > kMaxRecordBytes || bytes.size() - at - kHeaderBytes < length) break;
         const unsigned char* payload = h + kHeaderBytes;
         if (crc32c(payload, length) != readU32(h + 8)) break;
-        mRecords.emplace_back(reinterpret_cast<const char*>(payload), length);
+        records.emplace_back(reinterpret_cast<const char*>(payload), length);
         at += kHeaderBytes + length;
     }
+    return at;
+}
+
+} // namespace
+
+std::vector<std::string> readJournalRecords(const std::filesystem::path& path) {
+    std::vector<std::string> records;
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) {
+        if (errno == ENOENT) return records;
+        throw RuntimeError(path.string() + ": cannot open the journal: " + std::strerror(errno));
+    }
+    try {
+        parseRecords(readAll(fd, path), records);
+    } catch (...) {
+        ::close(fd);
+        throw;
+    }
+    ::close(fd);
+    return records;
+}
+
+Journal::Journal(std::filesystem::path path) : mPath(std::move(path)) {
+    mFd = ::open(mPath.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (mFd < 0)
+        throw RuntimeError(mPath.string() + ": cannot open the journal: " + std::strerror(errno));
+    const std::vector<unsigned char> bytes = readAll(mFd, mPath);
+    const std::size_t at = parseRecords(bytes, mRecords);
     mEnd = at;
     mDiscarded = bytes.size() - at;
     if (mDiscarded > 0 && (::ftruncate(mFd, static_cast<off_t>(mEnd)) != 0 || ::fsync(mFd) != 0))

@@ -18,6 +18,11 @@
 
 namespace rf {
 
+/// The valid records of the journal at `path`, without creating, cutting or locking anything
+/// (for `rangeflow status`); none when it does not exist.
+/// @throw RuntimeError naming the path on an I/O error.
+std::vector<std::string> readJournalRecords(const std::filesystem::path& path);
+
 class Journal {
 public:
     /// Opens (creating if missing) and reads `path`.

@@ -225,6 +225,14 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
             const OperatorEntry* entry = mRegistry.find(mGraph.nodes[n].op);
             if (entry && entry->spec.makesSubstreams) return UnitRole::Run;
         }
+        // A later output port carries sub-streams only, whose names the top does not know.
+        std::vector<std::size_t> edges = between;
+        edges.push_back(gather);
+        for (std::size_t n : edges) {
+            const OperatorEntry* up = mRegistry.find(mGraph.nodes[std::size_t(mUpstream[n])].op);
+            if (up && outputPortIndex(up->spec, inputPortOf(mGraph.nodes[n], 0)) > 0)
+                return UnitRole::Run;
+        }
         const OperatorEntry* topEntry = mRegistry.find(mGraph.nodes[top].op);
         if (topEntry && topEntry->spec.makesSubstreams) return UnitRole::Run;
         std::string ownName;

@@ -474,11 +474,7 @@ void Scheduler::Impl::discoverSources() {
 void Scheduler::Impl::openJournal() {
     const auto path = mOptions.workDir / "journal";
     if (mOptions.fresh && std::filesystem::exists(path)) {
-        std::size_t finished = 0;
-        {
-            Journal old(path);
-            finished = old.records().size();
-        }
+        const std::size_t finished = readJournalRecords(path).size();
         std::filesystem::remove(path);
         std::error_code ec;
         std::filesystem::remove_all(mOptions.workDir / "checkpoints", ec);
@@ -1272,9 +1268,8 @@ void Scheduler::Impl::recordOutput(std::size_t node, std::uint32_t stream,
 std::vector<StreamStatus> Scheduler::Impl::status() {
     setUp();
     discoverSources();
-    std::vector<std::string> records;
-    if (const auto path = mOptions.workDir / "journal"; std::filesystem::exists(path))
-        records = Journal(path).records();
+    // Read-only: status changes nothing in the work directory, not even a torn tail.
+    const std::vector<std::string> records = readJournalRecords(mOptions.workDir / "journal");
     const RerunPlan plan(mGraph, mRegistry, mOptions.version, records);
     std::vector<StreamStatus> out;
     std::set<std::size_t> later;

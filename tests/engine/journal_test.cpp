@@ -101,3 +101,23 @@ TEST_CASE("a flipped byte anywhere invalidates its record and the rest, never a 
         CHECK(j.discardedBytes() == whole.size() - starts[hit]);
     }
 }
+
+TEST_CASE("readJournalRecords reads the valid records and changes nothing: a torn tail stays, a "
+          "missing journal is not created",
+          "[engine][journal]") {
+    test::TempDir dir("rfjournalread");
+    const auto path = dir / "journal";
+    CHECK(readJournalRecords(path).empty());
+    CHECK_FALSE(std::filesystem::exists(path));
+    {
+        Journal j(path);
+        j.append("first");
+        j.append("second record");
+    }
+    const std::string whole = fileBytes(path);
+    writeBytes(path, whole.substr(0, whole.size() - 3));
+    const std::vector<std::string> records = readJournalRecords(path);
+    REQUIRE(records.size() == 1);
+    CHECK(records[0] == "first");
+    CHECK(fileBytes(path) == whole.substr(0, whole.size() - 3));
+}
