@@ -3,14 +3,16 @@
 /// tasks on oneTBB, every growing buffer reserved in a MemoryBudget and spilled to disk when the
 /// budget is short, and every edge kept in sequence order so outputs are deterministic.
 ///
-/// Reruns: the work directory's `journal` records every source stream whose work finished (all
-/// streams made from it closed), keyed by a hash of the rangeflow version, the whole graph (ops,
-/// params, edges) and the stream's source identity (StreamInfo::sourceIdentity: for files their
-/// path, size and modification time), with the outputs it wrote (Emitter::recordOutput) and their
-/// size and CRC-32C. A rerun skips a stream whose key matches and whose outputs are unchanged;
-/// anything else (a changed parameter anywhere, a touched input, a missing or altered output)
-/// runs again. Graphs with a gathering node (merge) journal nothing yet: each gathered stream
-/// depends on every source stream, so this version reruns them whole.
+/// Reruns (rerun_plan.h): the work directory's `journal` records every unit of work that
+/// finished (one node's work for one scan, or for one gathered stream), keyed Bazel-style by the
+/// rangeflow version, the node and everything above it (ops, params, ports taken, input files)
+/// and the source's identity (for files: path, size and modification time), with the outputs it
+/// wrote (Emitter::recordOutput) and their size and CRC-32C, and for `checkpoint: true` nodes the
+/// checkpoint of what they sent. A rerun skips a unit whose key is journaled with its outputs
+/// intact, replays a checkpoint instead of recomputing what is above it, and runs the rest.
+///
+/// Ports: a node's first output port carries its streams; sub-streams made on a later port
+/// reach only the nodes that take that port (`inputs: [node.port]`).
 ///
 /// Scheduling policy, in one place:
 /// - A job is one produce() of a source stream, one process() of one chunk, one close(), or the

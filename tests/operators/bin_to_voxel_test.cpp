@@ -130,6 +130,37 @@ public:
     std::map<std::string, std::uint64_t> counters;
 };
 
+/// Opens `op` on `scan` (its outside port taken or not) and bins the whole image in tiles of
+/// `tileRows`, checking per tile that the pieces fit workingBytes() and come in order: voxel
+/// pieces by voxel name, then the outside piece.
+SubstreamRecorder binWhole(BinToVoxel& op, const std::shared_ptr<const ScanInfo>& scan,
+                           const std::vector<float>& image, int tileRows, bool takesOutside) {
+    test::FakeContext ctx(test::HoldBuffers::Forbidden);
+    ctx.setOutputConnected(BinToVoxel::kOutsidePort, takesOutside);
+    StreamInfo stream;
+    stream.name = scan->name;
+    stream.header = scan;
+    op.open(stream, ctx);
+    SubstreamRecorder out;
+    std::uint64_t seq = 0;
+    for (const auto& tile : test::tilesOf(scan, image, tileRows)) {
+        const Chunk chunk{0, seq++, tile};
+        const std::size_t before = out.substreams.size();
+        const std::size_t bound = op.workingBytes(chunk);
+        op.process(chunk, out);
+        std::size_t bytes = 0;
+        for (std::size_t k = before; k < out.substreams.size(); ++k)
+            bytes += out.substreams[k].payload->bytes();
+        CHECK(bytes <= bound);
+        for (std::size_t k = before + 1; k < out.substreams.size(); ++k) {
+            const Emission& a = out.substreams[k - 1];
+            const Emission& b = out.substreams[k];
+            CHECK((a.port < b.port || (a.port == b.port && a.name < b.name)));
+        }
+    }
+    return out;
+}
+
 Params binParams(std::vector<double> origin, double size, std::vector<double> counts,
                  double overlap) {
     Params params;
@@ -499,26 +530,7 @@ TEST_CASE("bin_to_voxel: pieces per voxel equal the in-core reference for tile r
 
     const int tileRows = GENERATE(1, 3, 7);
     INFO("tile rows " << tileRows);
-    test::FakeContext ctx(test::HoldBuffers::Forbidden);
-    StreamInfo stream;
-    stream.name = "scan_a";
-    stream.header = scan;
-    op.open(stream, ctx);
-    SubstreamRecorder out;
-    std::uint64_t seq = 0;
-    for (const auto& tile : test::tilesOf(scan, image, tileRows)) {
-        const Chunk chunk{0, seq++, tile};
-        const std::size_t emittedBefore = out.substreams.size();
-        const std::size_t bound = op.workingBytes(chunk);
-        op.process(chunk, out);
-        std::size_t bytes = 0;
-        for (std::size_t k = emittedBefore; k < out.substreams.size(); ++k)
-            bytes += out.substreams[k].payload->bytes();
-        CHECK(bytes <= bound);
-        // One piece per touched voxel, in voxel order.
-        for (std::size_t k = emittedBefore + 1; k < out.substreams.size(); ++k)
-            CHECK(out.substreams[k - 1].name < out.substreams[k].name);
-    }
+    const SubstreamRecorder out = binWhole(op, scan, image, tileRows, false);
     CHECK(out.mainStream.empty());
 
     std::map<std::string, std::vector<ShardPoint>> unions;
@@ -659,33 +671,9 @@ TEST_CASE("bin_to_voxel sends the returns in no voxel to its 'outside' port when
 
     const int tileRows = GENERATE(1, 3, 7);
     INFO("tile rows " << tileRows);
-    auto run = [&](bool takesOutside) {
-        BinToVoxel op(params);
-        test::FakeContext ctx(test::HoldBuffers::Forbidden);
-        ctx.setOutputConnected(BinToVoxel::kOutsidePort, takesOutside);
-        StreamInfo stream;
-        stream.name = "scan_a";
-        stream.header = scan;
-        op.open(stream, ctx);
-        SubstreamRecorder out;
-        std::uint64_t seq = 0;
-        for (const auto& tile : test::tilesOf(scan, image, tileRows)) {
-            const Chunk chunk{0, seq++, tile};
-            const std::size_t before = out.substreams.size();
-            const std::size_t bound = op.workingBytes(chunk);
-            op.process(chunk, out);
-            std::size_t bytes = 0;
-            for (std::size_t k = before; k < out.substreams.size(); ++k)
-                bytes += out.substreams[k].payload->bytes();
-            CHECK(bytes <= bound);
-            // The tile's outside piece, if any, comes after its voxel pieces.
-            for (std::size_t k = before + 1; k < out.substreams.size(); ++k)
-                CHECK(out.substreams[k - 1].port <= out.substreams[k].port);
-        }
-        return out;
-    };
-    const SubstreamRecorder without = run(false);
-    const SubstreamRecorder with = run(true);
+    BinToVoxel withoutOp(params), withOp(params);
+    const SubstreamRecorder without = binWhole(withoutOp, scan, image, tileRows, false);
+    const SubstreamRecorder with = binWhole(withOp, scan, image, tileRows, true);
 
     std::vector<ShardPoint> outside;
     std::vector<const Emission*> voxelPieces;
