@@ -129,7 +129,8 @@ std::vector<StreamInfo> ReadPtx::discover(Context& ctx) {
     std::vector<StreamInfo> streams;
     mSourceOfStream.clear();
     for (const std::filesystem::path& path : expandPathPatterns(mPatterns)) {
-        const auto file = std::make_shared<const PtxFileIndex>(indexPtxFile(path));
+        const auto file = std::make_shared<const PtxFileIndex>(
+            indexPtxFile(path, mCarriesIntensity ? &mIntensityRange : nullptr));
         const bool isMultiScan = file->scans.size() > 1;
         for (const auto& scanIndex : file->scans) {
             std::string name = path.stem().string();

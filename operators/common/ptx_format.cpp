@@ -184,11 +184,15 @@ private:
     std::int64_t mNumber = 0;
 };
 
+double normalizedIntensity(double value, const PtxIntensityRange& range) {
+    return (value - range.low) / (range.high - range.low);
+}
+
 class PtxIndexer {
 public:
-    explicit PtxIndexer(const std::filesystem::path& path)
+    PtxIndexer(const std::filesystem::path& path, const PtxIntensityRange* intensityRange)
         : mFile(path.string()), mFd(openRegularFile(mFile, mFileBytes)),
-          mLines(mFile, mFd, mFileBytes) {}
+          mLines(mFile, mFd, mFileBytes), mIntensityRange(intensityRange) {}
     ~PtxIndexer() { ::close(mFd); }
     PtxIndexer(const PtxIndexer&) = delete;
     PtxIndexer& operator=(const PtxIndexer&) = delete;
@@ -346,6 +350,14 @@ private:
             if (n % index.rows == 0) index.columnOffsets.push_back(mLines.offset());
             if (const auto error = parsePtxPoint(mLines.line(), point))
                 failHere(scanPrefix(scan) + *error);
+            // Checked here too, so a bad intensity fails before any work, at its line. The
+            // reader checks again (it is what decides), skipping points it reads as no return.
+            const bool isMissing = point.xyz[0] == 0 && point.xyz[1] == 0 && point.xyz[2] == 0;
+            const bool isFinite = std::isfinite(point.xyz[0]) && std::isfinite(point.xyz[1]) &&
+                                  std::isfinite(point.xyz[2]);
+            if (mIntensityRange && !isMissing && isFinite)
+                if (const auto problem = ptxIntensityProblem(point.intensity, *mIntensityRange))
+                    failHere(scanPrefix(scan) + *problem);
             index.maxPointLineBytes = std::max(index.maxPointLineBytes, mLines.bytes());
         }
         index.columnOffsets.push_back(mLines.endOffset());
@@ -363,6 +375,7 @@ private:
     std::uint64_t mFileBytes = 0;
     int mFd;
     LineReader mLines;
+    const PtxIntensityRange* mIntensityRange;
 };
 
 /// Largest float magnitude: a coordinate beyond it would become inf in the tile.
@@ -430,9 +443,20 @@ Matrix4 ptxToColumnVectorMatrix(const Matrix4& fileMatrix) {
     return t;
 }
 
-PtxFileIndex indexPtxFile(const std::filesystem::path& path) {
-    PtxIndexer indexer(path);
+PtxFileIndex indexPtxFile(const std::filesystem::path& path,
+                          const PtxIntensityRange* intensityRange) {
+    PtxIndexer indexer(path, intensityRange);
     return indexer.run(path);
+}
+
+std::optional<std::string> ptxIntensityProblem(double value, const PtxIntensityRange& range) {
+    const double level = normalizedIntensity(value, range);
+    if (level >= 0 && level <= 1) return std::nullopt;
+    return "intensity " + formatParamValue(value) +
+           (std::isfinite(value) ? " lies outside" : " is not a finite number within") +
+           " read_ptx's intensity_range [" + formatParamValue(range.low) + ", " +
+           formatParamValue(range.high) + "]; set intensity_range to the range this file uses "
+           "(e.g. [-2048, 2047] for some older exports), or intensity: false to read no intensity";
 }
 
 PtxBandReader::PtxBandReader(const PtxFileIndex& file, std::shared_ptr<const PtxScanIndex> scan,
@@ -507,19 +531,10 @@ std::uint64_t PtxBandReader::readRows(std::int64_t firstRow, int rows, float* xy
             if (!intensity) continue;
             intensity[pixel] = 0.0f;
             if (!isReturn(xyz + 3 * pixel)) continue;
-            const double level = (point.intensity - range.low) / (range.high - range.low);
-            if (!(level >= 0 && level <= 1))
-                failAt(mFile, scan.pointLine(static_cast<std::int64_t>(c), k),
-                       start + lineStart,
-                       scanPrefix(scan.scanInFile) + "intensity " +
-                           formatParamValue(point.intensity) +
-                           (std::isfinite(point.intensity) ? " lies outside"
-                                                           : " is not a finite number within") +
-                           " read_ptx's intensity_range [" + formatParamValue(range.low) + ", " +
-                           formatParamValue(range.high) + "]; set intensity_range to the range "
-                           "this file uses (e.g. [-2048, 2047] for some older exports), or "
-                           "intensity: false to read no intensity");
-            intensity[pixel] = static_cast<float>(level);
+            if (const auto problem = ptxIntensityProblem(point.intensity, range))
+                failAt(mFile, scan.pointLine(static_cast<std::int64_t>(c), k), start + lineStart,
+                       scanPrefix(scan.scanInFile) + *problem);
+            intensity[pixel] = static_cast<float>(normalizedIntensity(point.intensity, range));
         }
         mCursors[c] = start + pos;
     }

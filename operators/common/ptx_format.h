@@ -117,7 +117,14 @@ Matrix4 ptxToColumnVectorMatrix(const Matrix4& fileMatrix);
 /// line that parsePtxPoint() rejects; a line longer than kPtxMaxLineBytes; a file that ends
 /// inside a header or before columns × rows point lines (at the first missing line); a file
 /// with no scan. InputError at offset 0 if the file cannot be opened or is not a regular file.
-PtxFileIndex indexPtxFile(const std::filesystem::path& path);
+/// With `intensityRange`, also a return (not 0 0 0, finite x y z) whose intensity
+/// ptxIntensityProblem() rejects.
+PtxFileIndex indexPtxFile(const std::filesystem::path& path,
+                          const PtxIntensityRange* intensityRange = nullptr);
+
+/// Why `value` cannot be read with `range` (outside it, or not a finite number, with what to
+/// set), or nullopt when it maps into [0, 1].
+std::optional<std::string> ptxIntensityProblem(double value, const PtxIntensityRange& range);
 
 /// Reads one scan as consecutive row bands, top band first, with one byte cursor per column.
 /// Because each column is stored bottom first, the top rows are at the END of each column's

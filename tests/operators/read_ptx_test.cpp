@@ -379,10 +379,9 @@ TEST_CASE("read_ptx reads nan, inf and float-overflowing points as no return and
     // Without intensity, a nan intensity leaves its point a return.
     CHECK(pixel(got.image, 2, 1, 2) == std::array<float, 3>{1, 2, 3});
     CHECK(pixel(got.image, 2, 1, 0) == std::array<float, 3>{4, 5, 6});
-    // With intensity it is an error at its line (column 1, point 0: line 11 + 3).
+    // With intensity it is an error at its line (column 1, point 0: line 11 + 3), at discover.
     ReadPtx withIntensity(ptxParams({(dir / "holes.ptx").string()}));
-    const auto again = discoverOne(withIntensity, ctx);
-    CHECK_THROWS_WITH(produceAll(withIntensity, again[0], ctx),
+    CHECK_THROWS_WITH(withIntensity.discover(ctx),
                       Catch::StartsWith((dir / "holes.ptx").string() + ":14: scan 0: intensity "
                                         "nan is not a finite number within read_ptx's "
                                         "intensity_range [0, 1]"));
@@ -624,7 +623,7 @@ TEST_CASE("read_ptx with intensity: false carries no intensity plane", "[operato
     CHECK(tile.intensityRow(0) == nullptr);
 }
 
-TEST_CASE("read_ptx names the file and line of an intensity outside intensity_range",
+TEST_CASE("read_ptx names the file and line of an intensity outside intensity_range, at discover",
           "[operators][ptx]") {
     TempDir dir("read_ptx");
     // Column 1, point 2 (file line 10 + 1 * 3 + 2 + 1 = 16) has intensity 1.5.
@@ -634,9 +633,28 @@ TEST_CASE("read_ptx names the file and line of an intensity outside intensity_ra
     }));
     ReadPtx source(ptxParams({(dir / "bright.ptx").string()}));
     FakeContext ctx(3, 0, HoldBuffers::Forbidden);
-    const auto streams = discoverOne(source, ctx);
-    CHECK_THROWS_WITH(produceAll(source, streams[0], ctx),
+    CHECK_THROWS_WITH(source.discover(ctx),
                       Catch::StartsWith((dir / "bright.ptx").string() + ":16: scan 0: intensity "
                                         "1.5 lies outside read_ptx's intensity_range [0, 1]") &&
                           Catch::Contains("intensity: false"));
+}
+
+TEST_CASE("PtxBandReader checks intensities itself too, at their line, for files indexed without "
+          "a range",
+          "[operators][ptx]") {
+    TempDir dir("read_ptx");
+    writeFileBytes(dir / "bright.ptx", ptxScan(3, 3, "0 0 0", kIdentityRows, [](int c, int k) {
+        return std::to_string(c + 1) + " " + std::to_string(k + 1) + " 10 " +
+               (c == 2 && k == 1 ? "-0.5" : "0.5");
+    }));
+    const PtxFileIndex index = indexPtxFile(dir / "bright.ptx");
+    PtxBandReader reader(index, index.scans.at(0), true);
+    std::vector<float> xyz(27), levels(9);
+    // Column 2, point 1: line 11 + 2 * 3 + 1 = 18.
+    CHECK_THROWS_WITH(reader.readRows(0, 3, xyz.data(), levels.data(), PtxIntensityRange{0, 1}),
+                      Catch::StartsWith((dir / "bright.ptx").string() + ":18: scan 0: intensity "
+                                        "-0.5 lies outside read_ptx's intensity_range [0, 1]"));
+    PtxBandReader wide(index, index.scans.at(0), true);
+    CHECK(wide.readRows(0, 3, xyz.data(), levels.data(), PtxIntensityRange{-1, 1}) == 0);
+    CHECK(levels[0] == 0.75f);  // top-left pixel: column 0, point 2, intensity 0.5 on [-1, 1]
 }

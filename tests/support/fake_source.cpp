@@ -427,8 +427,8 @@ NodeSpec testNode(const std::string& id, const std::string& op, std::vector<std:
     n.id = id;
     n.op = op;
     for (const auto& ref : inputs) {
-        auto [id, port] = splitInputRef(ref);
-        n.inputs.push_back(std::move(id));
+        auto [upstream, port] = splitInputRef(ref);
+        n.inputs.push_back(std::move(upstream));
         n.inputPorts.push_back(std::move(port));
     }
     for (const auto& p : testRegistry().find(op)->spec.params)
