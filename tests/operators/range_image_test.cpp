@@ -149,7 +149,7 @@ TEST_CASE("an intensity plane is present exactly when the scan carries intensity
     auto levels = [](std::int64_t first, std::int64_t end) {
         std::vector<float> out;
         for (std::int64_t row = first; row < end; ++row)
-            for (int i = 0; i < 2; ++i) out.push_back(static_cast<float>(row) / 10 + 0.01f * i);
+            for (int i = 0; i < 2; ++i) out.push_back(static_cast<float>(row) / 10 + 0.01f * static_cast<float>(i));
         return out;
     };
     CHECK_THROWS_AS(ImageTile(scan, 0, 2, 0, 0, gridRows(2, 0, 2)), std::invalid_argument);
