@@ -113,6 +113,39 @@ TEST_CASE("reuse: a changed triangulate parameter reruns triangulate and write_p
     CHECK(outputFiles(dir / "out") == outputFiles(dir / "first"));
 }
 
+TEST_CASE("reuse: terrain.yaml reruns unchanged without reading, and a changed terrain parameter "
+          "replays bin and rewrites the terrain only, with the bytes of a fresh run",
+          "[cli][resume][reuse][terrain]") {
+    TempDir dir("rfreuseterrain");
+    for (int k = 0; k < 2; ++k)
+        synth(dir / ("s" + std::to_string(k) + ".pfm"), kScanners[static_cast<std::size_t>(k)], k, 900,
+              300);
+    const auto args = [&](const std::string& graph, const std::string& out, const std::string& work) {
+        return std::vector<std::string>{"run", graph, "--var", "scans=" + (dir / "s*.pfm").string(),
+                                        "--var", "out=" + (dir / out).string(), "--work",
+                                        (dir / work).string()};
+    };
+    const fs::path work = dir / "w";
+    REQUIRE(run(args(graphPath("terrain.yaml"), "out", "w")) == 0);
+    REQUIRE(run(args(graphPath("terrain.yaml"), "out", "w")) == 0);
+    CHECK(chunksIn(work, "smooth") == 0);
+    CHECK(chunksIn(work, "ground") == 0);
+    CHECK(counter(work, "bin", "units_replayed") == 0);
+
+    const auto edited = editedGraph(dir.path(), "terrain.yaml",
+                                    "inputs: [bin.outside], params: { max_edge: 0.06",
+                                    "inputs: [bin.outside], params: { max_edge: 0.09");
+    const auto voxelsBefore = outputFiles(dir / "out" / "voxels");
+    REQUIRE(run(args(edited.string(), "out", "w")) == 0);
+    CHECK(chunksIn(work, "smooth") == 0);
+    CHECK(counter(work, "bin", "units_replayed") == 2);
+    CHECK(chunksIn(work, "mesh") == 0);
+    CHECK(chunksIn(work, "ground") > 0);
+    CHECK(outputFiles(dir / "out" / "voxels") == voxelsBefore);
+    REQUIRE(run(args(edited.string(), "fresh", "wf")) == 0);
+    CHECK(outputFiles(dir / "out") == outputFiles(dir / "fresh"));
+}
+
 TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the voxels it feeds: "
           "the other scans are replayed, the other voxels are replayed or skipped",
           "[cli][resume][reuse][merge]") {
