@@ -286,3 +286,16 @@ TEST_CASE("killed at 30 seeded random instants (SIGKILL, then SIGINT) and resume
     CHECK(report.duplicateUnits == 0);
     CHECK(report.killedMidRun >= 10);
 }
+
+TEST_CASE("killed at 20 seeded random instants (SIGKILL) and resumed each time, the terrain graph "
+          "(both ports of a checkpointed bin) ends with exactly the bytes of an uninterrupted run",
+          "[cli][resume][kill][terrain]") {
+    TempDir dir("rfkillterrain");
+    for (int k = 0; k < 4; ++k)
+        synth(dir / ("t" + std::to_string(k) + ".pfm"), std::to_string(-24 + 12 * k) + ",-12,1.7",
+              k + 1, 1500, 500);
+    const KillReport report =
+        killAndResume(dir.path(), "terrain.yaml", (dir / "t*.pfm").string(), 4, SIGKILL, 20);
+    CHECK(report.duplicateUnits == 0);
+    CHECK(report.killedMidRun >= 6);
+}
