@@ -220,3 +220,32 @@ TEST_CASE("a checkpoint below a later port, or below a node that splits scans in
     graph.nodes[2].checkpoint = true;
     CHECK_NOTHROW(validateGraph(graph, testRegistry()));
 }
+
+TEST_CASE("a gathering node on a later port groups that port's sub-streams only",
+          "[engine][ports][gather]") {
+    const int threads = GENERATE(1, 2);
+    const std::string key = uniqueKey("gathered");
+    TempDir work("rfports");
+    runIn(work.path(),
+          {source(3, 6), node("route", "test_route", {"src"}),
+           node("gather", "test_gather", {"route.odd"}),
+           node("sink", "collect_sink", {"gather"}, {{"key", key}})},
+          threads);
+    const auto seen = bytesOf(key);
+    REQUIRE(seen.size() == 1);
+    REQUIRE(seen.count("odd") == 1);
+    const auto& chunks = seen.at("odd");
+    // 3 blocks per stream (1, 3, 5), member after member, then test_gather's summary.
+    REQUIRE(chunks.size() == 10);
+    std::vector<std::pair<std::uint32_t, std::uint64_t>> order;
+    for (std::size_t k = 0; k + 1 < chunks.size(); ++k) {
+        const auto payload = TestBlock::decode(chunks[k]);
+        const auto& block = static_cast<const TestBlock&>(*payload);
+        order.emplace_back(block.stream, block.index);
+    }
+    CHECK(order == std::vector<std::pair<std::uint32_t, std::uint64_t>>{
+                       {0, 1}, {0, 3}, {0, 5}, {1, 1}, {1, 3}, {1, 5}, {2, 1}, {2, 3}, {2, 5}});
+    const auto summary = TestBlock::decode(chunks.back());
+    const auto& names = static_cast<const TestBlock&>(*summary).data;
+    CHECK(std::string(names.begin(), names.end()) == "stream0/odd\nstream1/odd\nstream2/odd\n");
+}
