@@ -217,24 +217,17 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
     // unchanged (when nothing between makes sub-streams), so its own streams can be predicted.
     auto takes = [&](std::size_t gather) {
         if (siblings.empty()) return UnitRole::Run;
+        // On every edge from the top down: no node that makes sub-streams, and no later output
+        // port (which carries sub-streams only), since their names are unknown at the top.
         std::vector<std::size_t> between;
-        for (int up = mUpstream[gather]; up >= 0 && static_cast<std::size_t>(up) != top;
-             up = mUpstream[static_cast<std::size_t>(up)])
-            between.insert(between.begin(), static_cast<std::size_t>(up));
-        for (std::size_t n : between) {
-            const OperatorEntry* entry = mRegistry.find(mGraph.nodes[n].op);
-            if (entry && entry->spec.makesSubstreams) return UnitRole::Run;
-        }
-        // A later output port carries sub-streams only, whose names the top does not know.
-        std::vector<std::size_t> edges = between;
-        edges.push_back(gather);
-        for (std::size_t n : edges) {
-            const OperatorEntry* up = mRegistry.find(mGraph.nodes[std::size_t(mUpstream[n])].op);
-            if (up && outputPortIndex(up->spec, inputPortOf(mGraph.nodes[n], 0)) > 0)
+        for (std::size_t n = gather; n != top; n = static_cast<std::size_t>(mUpstream[n])) {
+            const std::size_t up = static_cast<std::size_t>(mUpstream[n]);
+            const OperatorEntry* entry = mRegistry.find(mGraph.nodes[up].op);
+            if (entry && (entry->spec.makesSubstreams ||
+                          outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[n], 0)) > 0))
                 return UnitRole::Run;
+            if (up != top) between.insert(between.begin(), up);
         }
-        const OperatorEntry* topEntry = mRegistry.find(mGraph.nodes[top].op);
-        if (topEntry && topEntry->spec.makesSubstreams) return UnitRole::Run;
         std::string ownName;
         std::map<std::string, std::vector<std::pair<std::string, std::string>>> groups;
         const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;

@@ -8,10 +8,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <iterator>
 #include <limits>
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -130,7 +132,7 @@ std::array<float, 3> vertexNormal(const ShardPoint& p) {
 
 float vertexConfidence(const ShardPoint& p, const std::array<double, 3>& scanner,
                        ConfidenceSource source) {
-    const double level = static_cast<double>(p.intensity) / 65535.0;
+    const double level = unpackIntensity(p.intensity);
     if (source == ConfidenceSource::Intensity) return static_cast<float>(level);
     const Vec3 n = unpackedNormal(p);
     const Vec3 view = minus(scanner, position(p));
@@ -212,6 +214,23 @@ std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
                                              std::move(confidence));
 }
 
+namespace {
+
+/// The `confidence` parameter's values.
+constexpr std::pair<std::string_view, ConfidenceSource> kConfidenceNames[] = {
+    {"angle", ConfidenceSource::ViewingAngle},
+    {"intensity", ConfidenceSource::Intensity},
+    {"angle_intensity", ConfidenceSource::ViewingAngleIntensity},
+};
+
+std::string_view confidenceName(ConfidenceSource source) {
+    for (const auto& [name, value] : kConfidenceNames)
+        if (value == source) return name;
+    return "?";
+}
+
+} // namespace
+
 OperatorSpec Triangulate::spec() {
     ParamSpec maxEdge{
         .name = "max_edge",
@@ -245,7 +264,8 @@ OperatorSpec Triangulate::spec() {
                "angle_intensity = their product",
         .min = std::nullopt,
         .max = std::nullopt,
-        .choices = {"angle", "intensity", "angle_intensity"},
+        .choices = {kConfidenceNames[0].first, kConfidenceNames[1].first,
+                    kConfidenceNames[2].first},
     };
     return OperatorSpec{
         .op = "triangulate",
@@ -262,15 +282,12 @@ Triangulate::Triangulate(const Params& params) {
     mSettings.maxEdgeRatio = checkedSetting(params, "max_edge_ratio");
     // The graph loader always fills it in; Params built in code may leave it out.
     const std::string source = params.has("confidence") ? params.getString("confidence") : "angle";
-    if (source == "angle")
-        mSettings.confidence = ConfidenceSource::ViewingAngle;
-    else if (source == "intensity")
-        mSettings.confidence = ConfidenceSource::Intensity;
-    else if (source == "angle_intensity")
-        mSettings.confidence = ConfidenceSource::ViewingAngleIntensity;
-    else
+    const auto named = std::find_if(std::begin(kConfidenceNames), std::end(kConfidenceNames),
+                                    [&](const auto& entry) { return entry.first == source; });
+    if (named == std::end(kConfidenceNames))
         throw ParamError("confidence", "must be angle, intensity or angle_intensity, got '" +
                                            source + "'");
+    mSettings.confidence = named->second;
 }
 
 StreamInfo Triangulate::open(const StreamInfo& in, Context& ctx) {
@@ -283,10 +300,7 @@ StreamInfo Triangulate::open(const StreamInfo& in, Context& ctx) {
     const auto& info = static_cast<const VoxelInfo&>(*in.header);
     if (mSettings.confidence != ConfidenceSource::ViewingAngle && info.scan &&
         !info.scan->hasIntensity)
-        throw RuntimeError("confidence: " +
-                           std::string(mSettings.confidence == ConfidenceSource::Intensity
-                                           ? "intensity"
-                                           : "angle_intensity") +
+        throw RuntimeError("confidence: " + std::string(confidenceName(mSettings.confidence)) +
                            " needs the scan's intensity, but scan '" + info.scan->name +
                            "' carries none (PFM scans have no intensity; read_ptx carries it "
                            "unless intensity: false); use confidence: angle");

@@ -72,8 +72,8 @@ inline std::uint16_t packIntensity(float level) {
     const float clamped = level < 0.0f ? 0.0f : level > 1.0f ? 1.0f : level;
     return static_cast<std::uint16_t>(clamped * 65535.0f + 0.5f);
 }
-/// The inverse of packIntensity, to within 1 / 131070.
-inline float unpackIntensity(std::uint16_t packed) { return static_cast<float>(packed) / 65535.0f; }
+/// The inverse of packIntensity, to within 1 / 131070 (in double, so products round once).
+inline double unpackIntensity(std::uint16_t packed) { return packed / 65535.0; }
 
 /// The shard's points on image rows [firstRow, firstRow + rows), sorted by (j, i), plus optional
 /// halo points on the rows just above and below (at most `halo` rows each side).
