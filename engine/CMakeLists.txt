@@ -13,6 +13,7 @@ add_library(rangeflow_engine STATIC
     registry.cpp
     rerun_plan.cpp
     scheduler.cpp
+    stream_table.cpp
     spill.cpp
     stream_checkpoint.cpp
     work_lock.cpp

@@ -6,12 +6,21 @@
 
 namespace rf {
 
-EdgeBuffer::EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters)
-    : mDir(std::move(spillDir)), mStem(std::move(stem)), mCounters(counters) {}
+EdgeBuffer::EdgeBuffer(std::shared_ptr<SpillFile> spill, SpillCounters& counters)
+    : mCounters(counters), mSpill(std::move(spill)) {}
 
-SpillFile& EdgeBuffer::spillFile() {
-    std::call_once(mSpillOnce, [this] { mSpill = std::make_unique<SpillFile>(mDir, mStem); });
-    return *mSpill;
+EdgeBuffer::EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters)
+    : EdgeBuffer(std::make_shared<SpillFile>(std::move(spillDir), std::move(stem)), counters) {}
+
+EdgeBuffer::~EdgeBuffer() {
+    for (const QueuedChunk& entry : mEntries) {
+        if (!entry.block) continue;
+        try {
+            mSpill->release(*entry.block);
+        } catch (const std::exception&) {
+            // Released already: nothing of it is left to give back.
+        }
+    }
 }
 
 QueuedChunk EdgeBuffer::popFront() {
@@ -54,7 +63,7 @@ SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t strea
     std::vector<std::byte> raw;
     raw.reserve(payload.bytes() + 256);
     payload.serialize(raw);
-    SpillBlockRef ref = spillFile().append(payload.kind(), stream, seq, raw);
+    SpillBlockRef ref = mSpill->append(payload.kind(), stream, seq, raw);
     mCounters.spilledBytes += ref.blockBytes;
     mCounters.spilledRawBytes += ref.rawBytes;
     mCounters.spilledChunks += 1;
@@ -62,19 +71,25 @@ SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t strea
 }
 
 PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs) {
-    SpillFile& file = spillFile();
-    SpillBlock block = file.read(ref);
+    SpillBlock block = mSpill->read(ref);
     mCounters.readBackBytes += ref.blockBytes;
-    file.release(ref);
+    mSpill->release(ref);
     return codecs.decode(block.kind, block.raw);
 }
 
 SpillingHoldBuffer::SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag,
-                                       const PayloadCodecs& codecs, std::filesystem::path spillDir,
-                                       std::string stem, SpillCounters& counters,
+                                       const PayloadCodecs& codecs, std::shared_ptr<SpillFile> spill,
+                                       SpillCounters& counters,
                                        std::function<void(SpillingHoldBuffer*)> onDestroy)
-    : mBudget(budget), mTag(tag), mCodecs(codecs),
-      mBuffer(std::move(spillDir), std::move(stem), counters), mOnDestroy(std::move(onDestroy)) {}
+    : mBudget(budget), mTag(tag), mCodecs(codecs), mBuffer(std::move(spill), counters),
+      mOnDestroy(std::move(onDestroy)) {}
+
+SpillingHoldBuffer::SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag,
+                                       const PayloadCodecs& codecs, std::filesystem::path spillDir,
+                                       std::string stem, SpillCounters& counters)
+    : SpillingHoldBuffer(budget, tag, codecs,
+                         std::make_shared<SpillFile>(std::move(spillDir), std::move(stem)),
+                         counters) {}
 
 SpillingHoldBuffer::~SpillingHoldBuffer() {
     if (mOnDestroy) mOnDestroy(this);

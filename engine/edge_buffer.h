@@ -49,11 +49,19 @@ struct QueuedChunk {
     bool isReady() const { return isInMemory() || isSpilled(); }
 };
 
-/// The FIFO itself. Not thread-safe: the scheduler guards it with its lock. The spill file is
-/// created lazily, so queues that never spill never touch the disk.
+/// The FIFO itself. Not thread-safe: the scheduler guards it with its lock. Its blocks go to a
+/// spill file that many buffers may share (the engine gives every node one, so open descriptors
+/// and segment files follow the bytes spilled, not the number of queues); a SpillFile writes
+/// nothing until its first block, so queues that never spill never touch the disk.
 class EdgeBuffer {
 public:
+    EdgeBuffer(std::shared_ptr<SpillFile> spill, SpillCounters& counters);
+    /// With a spill file of its own, `spillDir/stem.NNNNNN.spill`.
     EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters);
+    /// Gives back the blocks of entries still on disk, so a shared file can drop their segments.
+    ~EdgeBuffer();
+    EdgeBuffer(const EdgeBuffer&) = delete;
+    EdgeBuffer& operator=(const EdgeBuffer&) = delete;
 
     void push(QueuedChunk entry) { mEntries.push_back(std::move(entry)); }
     bool isEmpty() const { return mEntries.empty(); }
@@ -79,12 +87,8 @@ public:
     PayloadPtr readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs);
 
 private:
-    SpillFile& spillFile();
-    std::filesystem::path mDir;
-    std::string mStem;
     SpillCounters& mCounters;
-    std::once_flag mSpillOnce;
-    std::unique_ptr<SpillFile> mSpill;
+    std::shared_ptr<SpillFile> mSpill;
     std::deque<QueuedChunk> mEntries;
 };
 
@@ -96,8 +100,11 @@ class SpillingHoldBuffer final : public HoldBuffer {
 public:
     /// `onDestroy` runs first thing in the destructor (the engine forgets the buffer there).
     SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag, const PayloadCodecs& codecs,
-                       std::filesystem::path spillDir, std::string stem, SpillCounters& counters,
+                       std::shared_ptr<SpillFile> spill, SpillCounters& counters,
                        std::function<void(SpillingHoldBuffer*)> onDestroy = {});
+    /// With a spill file of its own, `spillDir/stem.NNNNNN.spill`.
+    SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag, const PayloadCodecs& codecs,
+                       std::filesystem::path spillDir, std::string stem, SpillCounters& counters);
     ~SpillingHoldBuffer() override;
 
     void push(PayloadPtr payload) override;

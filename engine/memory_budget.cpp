@@ -38,6 +38,12 @@ bool MemoryBudget::tryReserve(std::uint64_t bytes, ReservePriority priority, std
     return true;
 }
 
+void MemoryBudget::reserveOverdraft(std::uint64_t bytes, std::size_t tag) {
+    raisePeak(mPeak, mUsed.fetch_add(bytes, std::memory_order_relaxed) + bytes);
+    auto& t = mTags[tag % mTagCount];
+    raisePeak(t.peak, t.used.fetch_add(bytes, std::memory_order_relaxed) + bytes);
+}
+
 void MemoryBudget::release(std::uint64_t bytes, std::size_t tag) {
     assert(mUsed.load() >= bytes);
     mUsed.fetch_sub(bytes, std::memory_order_relaxed);
@@ -61,6 +67,11 @@ std::uint64_t MemoryBudget::usedBy(std::size_t tag) const {
 Reservation Reservation::tryMake(MemoryBudget& budget, std::uint64_t bytes,
                                  ReservePriority priority, std::size_t tag) {
     if (!budget.tryReserve(bytes, priority, tag)) return {};
+    return Reservation(budget, bytes, tag);
+}
+
+Reservation Reservation::overdraft(MemoryBudget& budget, std::uint64_t bytes, std::size_t tag) {
+    budget.reserveOverdraft(bytes, tag);
     return Reservation(budget, bytes, tag);
 }
 

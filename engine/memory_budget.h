@@ -33,6 +33,11 @@ public:
     /// @return false (and reserves nothing) otherwise. Thread-safe, lock-free.
     bool tryReserve(std::uint64_t bytes, ReservePriority priority, std::size_t tag);
     void release(std::uint64_t bytes, std::size_t tag);
+    /// Reserves `bytes` for `tag` even past the limit: for the engine's own bookkeeping (stream
+    /// states), which it cannot refuse. Going over stops every other reservation until enough is
+    /// released or spilled, so data makes room for bookkeeping instead of the process growing
+    /// unseen. Thread-safe, lock-free.
+    void reserveOverdraft(std::uint64_t bytes, std::size_t tag);
     /// Moves bytes already reserved from one tag to another (the total does not change).
     void retag(std::uint64_t bytes, std::size_t from, std::size_t to);
 
@@ -64,6 +69,8 @@ public:
     /// Tries to reserve; an empty (invalid) reservation when it does not fit.
     static Reservation tryMake(MemoryBudget& budget, std::uint64_t bytes, ReservePriority priority,
                                std::size_t tag);
+    /// Always reserves (MemoryBudget::reserveOverdraft): engine bookkeeping only.
+    static Reservation overdraft(MemoryBudget& budget, std::uint64_t bytes, std::size_t tag);
     ~Reservation() { reset(); }
     Reservation(Reservation&& other) noexcept { *this = std::move(other); }
     Reservation& operator=(Reservation&& other) noexcept;

@@ -11,6 +11,7 @@
 #include "engine/memory_budget.h"
 #include "engine/rerun_plan.h"
 #include "engine/stream_checkpoint.h"
+#include "engine/stream_table.h"
 
 #include <nlohmann/json.hpp>
 
@@ -70,47 +71,6 @@ struct PendingSpill {
     PayloadPtr payload;
 };
 
-struct ReleasedOutputs {
-    std::vector<PayloadPtr> payloads;
-    Reservation memory;
-};
-
-struct StreamState {
-    bool isActive = false;       ///< this node sees the stream
-    StreamInfo inInfo;           ///< what upstream sends (set before its first chunk arrives)
-    bool hasInInfo = false;
-    StreamInfo outInfo;          ///< what this node sends (set by open / discover)
-    bool isOpened = false;
-    std::unique_ptr<Operator> op;
-    std::unique_ptr<StreamProducer> producer;
-    std::uint64_t chunkBound = 0;  ///< sources: bytes one produce() may emit
-    bool isExhausted = false;      ///< sources
-    /// This node sends the stream from its checkpoint instead of processing it (like a source).
-    bool isReplay = false;
-    std::string replayPath;
-    bool isUpstreamClosed = false;
-    bool isCloseDispatched = false;
-    bool isClosed = false;
-    bool isLoading = false;        ///< a read-back of a queued chunk is running
-    int haloRows = -1;             ///< the operator's haloRows(), once it exists
-    /// Row bands already dispatched, kept as the context above the next ones (halo operators).
-    std::deque<QueuedChunk> above;
-    int inflight = 0;
-    std::unique_ptr<EdgeBuffer> queue;
-    std::uint64_t nextReleaseSeq = 0;
-    std::map<std::uint64_t, ReleasedOutputs> reorder;
-    std::uint64_t nextOutSeq = 0;
-    bool isSubstreamOrigin = false;       ///< made by this node's operator: nothing to process
-    std::size_t port = 0;                 ///< the output port it leaves this node on
-    std::vector<std::uint32_t> children;  ///< sub-streams this node made from this stream
-    /// Gathered streams: the member streams whose queues (at this node) feed it, in order, and
-    /// the first member not yet drained.
-    bool isGroup = false;
-    std::vector<std::uint32_t> members;
-    std::size_t memberCursor = 0;
-    std::uint64_t nextGroupSeq = 0;  ///< the operator sees one sequence across all members
-};
-
 struct NodeRuntime {
     const NodeSpec* spec = nullptr;
     const OperatorEntry* entry = nullptr;
@@ -126,10 +86,15 @@ struct NodeRuntime {
     std::vector<std::size_t> descendants;  ///< every node downstream
     std::unique_ptr<Source> source;
     std::vector<std::uint32_t> discovered;  ///< sources: their streams' ids
-    std::deque<StreamState> streams;  ///< by stream id; a deque so sub-streams can be added
+    std::unique_ptr<StreamTable> streams;  ///< live states by stream id
+    /// Where this node's queues and hold buffers spill: one file set per node, however many.
+    std::shared_ptr<SpillFile> spill;
     /// Ids of streams this node still has work for (active, not closed, not made here), in
     /// ascending order: what dispatch scans, so closed streams cost nothing.
     std::vector<std::uint32_t> openStreams;
+    /// Streams this node started producing (sources, replays) or groups it started (gathering
+    /// nodes) and has not finished: at most `threads` at once.
+    int started = 0;
     std::unique_ptr<NodeMetrics> metrics;
     std::unique_ptr<Context> context;
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
@@ -163,6 +128,7 @@ struct Unit {
     std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
     std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
     std::uint64_t maxChunkBytes = 0;
+    StreamInfo own;  ///< the family's stream as this node sends it, kept when the unit finishes
 };
 
 } // namespace
@@ -215,6 +181,10 @@ private:
     std::uint32_t newStreamLocked(std::size_t node, StreamInfo info, std::uint32_t family);
     void pairOpenedLocked(std::size_t node, std::uint32_t stream);
     void pairClosedLocked(std::size_t node, std::uint32_t stream);
+    /// Removes `stream` from n.openStreams (ascending): O(log n) to find.
+    static void forgetOpenStream(NodeRuntime& n, std::uint32_t stream);
+    /// "X for N live stream states", for messages about the budget.
+    std::string bookkeepingTextLocked() const;
     Unit* unitOf(std::size_t node, std::uint32_t stream);
     UnitRole roleOf(std::size_t node, std::uint32_t family) const;
     void openJournal();
@@ -260,9 +230,6 @@ private:
     std::vector<std::size_t> mServeOrder;  ///< deepest nodes first
     std::uint32_t mStreamCount = 0;
     std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
-    /// (node, parent stream, port, name) → the sub-stream's id.
-    std::map<std::tuple<std::size_t, std::uint32_t, std::size_t, std::string>, std::uint32_t>
-        mSubstreams;
 
     // Reruns (rerun_plan.h). A family is a source stream or a gathered stream with every stream
     // made from it; its id is that stream's.
@@ -436,6 +403,10 @@ void Scheduler::Impl::setUp() {
     std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
                      [&](std::size_t a, std::size_t b) { return mNodes[a].depth > mNodes[b].depth; });
     mBudget = std::make_unique<MemoryBudget>(accountedBudgetFor(mOptions.memoryBytes), mNodes.size());
+    for (auto& n : mNodes) {
+        n.streams = std::make_unique<StreamTable>(*mBudget, n.index);
+        n.spill = std::make_shared<SpillFile>(mSpillDir, "node-" + n.spec->id);
+    }
 }
 
 void Scheduler::Impl::discoverSources() {
@@ -454,13 +425,12 @@ void Scheduler::Impl::discoverSources() {
             n.discovered.push_back(info.id);
         }
     }
-    for (auto& n : mNodes) n.streams.resize(mStreamCount);
     mFamilyOf.resize(mStreamCount);
     for (std::uint32_t f = 0; f < mStreamCount; ++f) mFamilyOf[f] = f;
     for (std::size_t i = 0; i < mNodes.size(); ++i) {
         NodeRuntime& n = mNodes[i];
         for (auto& info : found[i]) {
-            StreamState& st = n.streams[info.id];
+            StreamState& st = n.streams->make(info.id);
             try {
                 st.chunkBound = n.source->chunkBytesBound(info, *n.context);
             } catch (const std::exception& e) {
@@ -493,7 +463,7 @@ void Scheduler::Impl::planScansLocked() {
         NodeRuntime& n = mNodes[i];
         if (!n.isSource) continue;
         for (std::uint32_t s : n.discovered) {
-            StreamState& st = n.streams[s];
+            StreamState& st = n.streams->at(s);
             const std::string key = mPlan->sourceKey(i, st.outInfo.name, st.outInfo.sourceIdentity);
             const UnitDecision decision = mPlan->decide(i, key);
             if (decision.roles.at(i) == UnitRole::Run) {
@@ -506,7 +476,10 @@ void Scheduler::Impl::planScansLocked() {
                 n.metrics->streamsDone += 1;
             }
             applyDecisionLocked(i, s, st.outInfo.name, decision);
-            if (st.isActive) pairOpenedLocked(i, s);
+            if (st.isActive)
+                pairOpenedLocked(i, s);
+            else
+                n.streams->erase(s);  // not read at all: nothing of it is needed
         }
     }
 }
@@ -531,7 +504,7 @@ void Scheduler::Impl::applyDecisionLocked(std::size_t top, std::uint32_t family,
 void Scheduler::Impl::replayFromCheckpointLocked(NodeRuntime& n, std::uint32_t family) {
     const Unit& unit = mUnits.at({n.index, family});
     const UnitRecord& checkpoint = mPlan->intactRecord(unit.key)->at("checkpoint");
-    StreamState& st = n.streams[family];
+    StreamState& st = n.streams->at(family);
     st.isReplay = true;
     st.isOpened = true;
     st.isUpstreamClosed = true;
@@ -554,7 +527,10 @@ Unit* Scheduler::Impl::unitOf(std::size_t node, std::uint32_t stream) {
 
 void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream) {
     const std::uint32_t family = mFamilyOf[stream];
-    const std::size_t port = mNodes[node].streams[stream].port;
+    // A stream that only passes a node (its state there ended, or it was never made) is on the
+    // first port: only sub-streams leave on later ones, and their origin keeps its state.
+    const StreamState* here = mNodes[node].streams->find(stream);
+    const std::size_t port = here ? here->port : 0;
     for (std::size_t c : mNodes[node].consumers) {
         // A sub-stream reaches its port's consumers only. The family's own stream reaches every
         // consumer, also those of other ports, without data (deliverLocked) and ending there when
@@ -569,15 +545,15 @@ void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream
             continue;
         }
         NodeRuntime& cn = mNodes[c];
-        StreamState& cs = cn.streams[stream];
         // A replaying node sends the family's streams itself: what is made above never reaches it.
-        if (cs.isActive || (role == UnitRole::Replay && stream != family)) continue;
+        if (role == UnitRole::Replay && stream != family) continue;
+        if (const StreamState* seen = cn.streams->find(stream); seen && seen->isActive) continue;
+        StreamState& cs = cn.streams->make(stream);
         cs.isActive = true;
         if (role == UnitRole::Replay) {
             replayFromCheckpointLocked(cn, stream);
         } else {
-            cs.queue = std::make_unique<EdgeBuffer>(
-                mSpillDir, "queue-" + cn.spec->id + "-" + std::to_string(stream), cn.metrics->spill);
+            cs.queue = std::make_unique<EdgeBuffer>(cn.spill, cn.metrics->spill);
         }
         // Ascending without sorting: families are planned in id order, and a stream made later
         // has a larger id than every stream planned before it.
@@ -627,7 +603,10 @@ RunReport Scheduler::Impl::run() {
         if (mError.empty()) throw;
     }
     // Every node instance and queue is gone before the spill directory goes.
-    for (auto& n : mNodes) n.streams.clear();
+    for (auto& n : mNodes) {
+        n.streams->clear();
+        n.spill.reset();
+    }
     std::error_code ec;
     std::filesystem::remove_all(mSpillDir, ec);
     if (mStopSignal != 0)
@@ -702,12 +681,15 @@ bool Scheduler::Impl::tryDispatchOneLocked() {
     for (std::size_t i : mServeOrder) {
         NodeRuntime& n = mNodes[i];
         if (n.gather != Gather::PerStream && !n.isGatherFormed) {
+            // Its input waits, queued, until the groups form: nothing to dispatch before.
             if (!isUpstreamFinishedLocked(n)) continue;
             formGroupsLocked(n);
         }
         for (std::size_t k = 0; k < n.openStreams.size(); ++k) {
             const std::uint32_t s = n.openStreams[k];
-            const StreamState& st = n.streams[s];
+            const StreamState& st = n.streams->at(s);
+            // Groups start in order, so once no more may start, none after this one can either.
+            if (st.isGroup && !st.op && n.started >= mThreads) break;
             if (n.isSource || st.isReplay ? trySourceJobLocked(n, s)
                 : st.isGroup              ? tryGroupJobLocked(n, s)
                                           : tryNodeJobLocked(n, s))
@@ -727,7 +709,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
     // Member order is by name, never by stream id: ids of sub-streams depend on timing.
     std::map<std::string, std::vector<std::pair<std::string, std::uint32_t>>> groups;
     for (std::uint32_t s : n.openStreams) {
-        const std::string& name = n.streams[s].inInfo.name;
+        const std::string& name = n.streams->at(s).inInfo.name;
         std::string key = "all";
         if (n.gather == Gather::BySubstreamName) key = name.substr(name.rfind('/') + 1);
         groups[key].emplace_back(name, s);
@@ -754,7 +736,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         StreamInfo info;
         info.name = name;
         for (const auto& [memberName, s] : members) {
-            const StreamInfo& in = n.streams[s].inInfo;
+            const StreamInfo& in = n.streams->at(s).inInfo;
             info.expectedChunks += in.expectedChunks;
             info.expectedPoints += in.expectedPoints;
             info.memberNames.push_back(memberName);
@@ -764,7 +746,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         const std::uint32_t id = newStreamLocked(n.index, info, kNoFamily);
         const UnitDecision decision = mPlan->decide(n.index, key, siblings);
         const UnitRole role = decision.roles.at(n.index);
-        StreamState& st = n.streams[id];
+        StreamState& st = n.streams->at(id);
         st.isSubstreamOrigin = false;
         st.inInfo = std::move(info);
         st.inInfo.id = id;
@@ -789,10 +771,10 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
 }
 
 void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
-    StreamState& ms = n.streams[member];
+    StreamState& ms = n.streams->at(member);
     ms.isClosed = true;
-    ms.queue.reset();
     pairClosedLocked(n.index, member);
+    n.streams->eraseIfDone(member);
     if (mOpenPairs == 0) {
         mIsDone = true;
         mProgressWake.notify_all();
@@ -800,16 +782,18 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
 }
 
 bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams[s];
+    StreamState& st = n.streams->at(s);
     if (st.inflight > 0) return false;  // gathering operators are serial
     while (st.memberCursor < st.members.size()) {
-        StreamState& ms = n.streams[st.members[st.memberCursor]];
+        StreamState& ms = n.streams->at(st.members[st.memberCursor]);
         if (ms.inflight > 0) return false;  // its head is being read back
         if (!ms.queue->isEmpty()) break;
         retireMemberLocked(n, st.members[st.memberCursor]);
         ++st.memberCursor;
     }
     if (!st.op) {
+        if (n.started >= mThreads) return false;
+        ++n.started;
         st.op = n.entry->makeOperator(n.spec->params);
         if (st.op->haloRows() > 0)
             throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
@@ -817,7 +801,7 @@ bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
     }
     if (st.memberCursor < st.members.size()) {
         const std::uint32_t member = st.members[st.memberCursor];
-        StreamState& ms = n.streams[member];
+        StreamState& ms = n.streams->at(member);
         QueuedChunk& head = ms.queue->front();
         if (!head.isReady()) return false;
         if (head.isSpilled()) return tryLoadLocked(n, member, head);
@@ -843,25 +827,24 @@ bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
 }
 
 bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams[s];
+    StreamState& st = n.streams->at(s);
     if (st.isExhausted || st.inflight > 0) return false;
-    if (!st.producer) {
-        // Only as many scans are open at once as there are threads: more would only add
-        // buffers and open files, not speed.
-        int producing = 0;
-        for (std::uint32_t other : n.openStreams)
-            if (n.streams[other].producer) ++producing;
-        if (producing >= mThreads) return false;
-    }
+    // Only as many scans are open at once as there are threads: more would only add buffers and
+    // open files, not speed.
+    if (!st.isStarted && n.started >= mThreads) return false;
     Reservation memory =
         Reservation::tryMake(*mBudget, st.chunkBound, ReservePriority::Source, n.index);
     if (!memory.isValid()) return false;
+    if (!st.isStarted) {
+        st.isStarted = true;
+        ++n.started;
+    }
     spawn(Job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}});
     return true;
 }
 
 bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams[s];
+    StreamState& st = n.streams->at(s);
     if (n.gather != Gather::PerStream) return false;  // members wait for their group
     if (!st.queue->isEmpty()) {
         QueuedChunk& head = st.queue->front();
@@ -919,7 +902,7 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
             for (const auto& a : st.above) rowsKept += a.rows;
             while (st.above.size() > 1 && rowsKept - st.above.front().rows >= st.haloRows) {
                 rowsKept -= st.above.front().rows;
-                st.above.pop_front();
+                st.above.erase(st.above.begin());
             }
         }
         job.entry = std::move(entry);
@@ -940,7 +923,7 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
 }
 
 bool Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
-    StreamState& st = n.streams[s];
+    StreamState& st = n.streams->at(s);
     if (st.isLoading) return false;
     Reservation memory = Reservation::tryMake(*mBudget, entry.bytes, ReservePriority::Work, n.index);
     if (!memory.isValid()) return false;
@@ -979,11 +962,11 @@ bool Scheduler::Impl::reliefSpillLocked() {
     };
     for (auto& n : mNodes)
         for (std::uint32_t s : n.openStreams) {
-            StreamState& st = n.streams[s];
+            StreamState& st = n.streams->at(s);
             if (st.isGroup) {
                 // Members past the current one are read later, whole: nothing of theirs is needed.
                 for (std::size_t k = st.memberCursor; k < st.members.size(); ++k)
-                    consider(n.streams[st.members[k]], k == st.memberCursor ? 1 : 0);
+                    consider(n.streams->at(st.members[k]), k == st.memberCursor ? 1 : 0);
             } else if (st.queue) {
                 const bool waitsForGroups = n.gather != Gather::PerStream;
                 consider(st, waitsForGroups ? 0 : neededFrontLocked(st));
@@ -998,36 +981,62 @@ bool Scheduler::Impl::reliefSpillLocked() {
         }
     }
     if (hold) return hold->spillNewest() > 0;
-    return queue && queue->spillNewest(keepFront) > 0;
+    if (queue) return queue->spillNewest(keepFront) > 0;
+    // Every queue holds only what its next job needs, and none of those jobs fits. The first
+    // stream dispatch tries keeps its share; the others give up theirs, to be read back later,
+    // so that one job at a time still runs in a budget too small for all of them at once.
+    const StreamState* preferred = nullptr;
+    for (std::size_t i : mServeOrder) {
+        NodeRuntime& n = mNodes[i];
+        for (std::uint32_t s : n.openStreams) {
+            StreamState& st = n.streams->at(s);
+            if (st.isGroup && st.memberCursor < st.members.size())
+                preferred = &n.streams->at(st.members[st.memberCursor]);
+            else if (st.queue && !st.queue->isEmpty() && n.gather == Gather::PerStream)
+                preferred = &st;
+            if (preferred) break;
+        }
+        if (preferred) break;
+    }
+    for (auto& n : mNodes)
+        for (std::uint32_t s : n.openStreams) {
+            StreamState& st = n.streams->at(s);
+            if (!st.isGroup && st.queue && &st != preferred) consider(st, 0);
+        }
+    return queue && queue->spillNewest(0) > 0;
 }
 
 std::string Scheduler::Impl::deadlockMessageLocked() const {
     for (std::size_t i : mServeOrder) {
         const NodeRuntime& n = mNodes[i];
-        for (const auto& st : n.streams) {
-            if (!st.isActive || st.isClosed) continue;
+        std::string message;
+        n.streams->forEach([&](std::uint32_t, const StreamState& st) {
+            if (!message.empty() || !st.isActive || st.isClosed) return;
             if (n.isSource && !st.isExhausted)
-                return nodeLabel(*n.spec) + ": memory budget too small: one chunk needs " +
-                       formatBytes(st.chunkBound) + " but sources may only fill " +
-                       formatBytes(mBudget->ceiling(ReservePriority::Source)) + " of the " +
-                       formatBytes(mBudget->limit()) +
-                       " accounted budget; raise --memory or lower tile_rows / tile_bytes";
-            if (!n.isSource && st.queue && !st.queue->isEmpty()) {
-                const QueuedChunk& head = st.queue->front();
-                return nodeLabel(*n.spec) + ": memory budget too small: a " +
-                       formatBytes(head.bytes) + " chunk and its working memory do not fit in the " +
-                       formatBytes(mBudget->limit()) + " accounted budget (" +
-                       formatBytes(mBudget->used()) +
-                       " in use); raise --memory or lower tile_rows / tile_bytes";
-            }
-        }
+                message = nodeLabel(*n.spec) + ": memory budget too small: one chunk needs " +
+                          formatBytes(st.chunkBound) + " but sources may only fill " +
+                          formatBytes(mBudget->ceiling(ReservePriority::Source)) + " of the " +
+                          formatBytes(mBudget->limit()) + " accounted budget (" +
+                          formatBytes(mBudget->used()) + " in use, of which " +
+                          bookkeepingTextLocked() +
+                          "); raise --memory or lower tile_rows / tile_bytes";
+            else if (!n.isSource && st.queue && !st.queue->isEmpty())
+                message = nodeLabel(*n.spec) + ": memory budget too small: a " +
+                          formatBytes(st.queue->front().bytes) +
+                          " chunk and its working memory do not fit in the " +
+                          formatBytes(mBudget->limit()) + " accounted budget (" +
+                          formatBytes(mBudget->used()) + " in use, of which " +
+                          bookkeepingTextLocked() +
+                          "); raise --memory or lower tile_rows / tile_bytes";
+        });
+        if (!message.empty()) return message;
     }
     return "internal error: no job can run but the graph has not finished";
 }
 
 void Scheduler::Impl::spawn(Job job) {
     ++mInflight;
-    job.state = &mNodes[job.node].streams[job.stream];
+    job.state = &mNodes[job.node].streams->at(job.stream);
     ++job.state->inflight;
     auto shared = std::make_shared<Job>(std::move(job));
     mGroup.run([this, shared] { execute(*shared); });
@@ -1073,6 +1082,7 @@ void Scheduler::Impl::execute(Job& job) {
         if (QueuedChunk* e = job.state->queue->find(seq)) e->pins -= 1;
     --mInflight;
     --job.state->inflight;
+    mNodes[job.node].streams->eraseIfDone(job.stream);
     dispatchLocked();
 }
 
@@ -1119,6 +1129,7 @@ void Scheduler::Impl::runProduce(Job& job) {
     std::lock_guard lock(mMutex);
     if (!more) {
         st.isExhausted = true;
+        --n.started;
         closeStreamLocked(job.node, job.stream);
     }
 }
@@ -1209,12 +1220,11 @@ void Scheduler::Impl::runClose(Job& job) {
 
 void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) {
     NodeRuntime& n = mNodes[node];
-    StreamState& st = n.streams[stream];
+    StreamState& st = n.streams->at(stream);
     st.isClosed = true;
+    if (st.isGroup) --n.started;
     n.metrics->streamsDone += 1;
-    if (auto it = std::find(n.openStreams.begin(), n.openStreams.end(), stream);
-        it != n.openStreams.end())
-        n.openStreams.erase(it);
+    forgetOpenStream(n, stream);
     for (std::uint32_t child : st.children) closeStreamLocked(node, child);
     if ((!st.children.empty() || (n.entry && n.entry->spec.makesSubstreams)) && st.nextOutSeq == 0) {
         // The stream only fed sub-streams: it ends here, and downstream never sees it (their
@@ -1226,8 +1236,9 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
                 endAtLocked(c, stream);  // it takes another port, which this stream is not on
                 continue;
             }
-            StreamState& cs = mNodes[c].streams[stream];
-            if (!cs.isActive || cs.isReplay) continue;
+            StreamState* consumer = mNodes[c].streams->find(stream);
+            if (!consumer || !consumer->isActive || consumer->isReplay) continue;
+            StreamState& cs = *consumer;
             if (!cs.hasInInfo) {
                 cs.inInfo = st.outInfo;
                 cs.hasInInfo = true;
@@ -1240,6 +1251,19 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
         mIsDone = true;
         mProgressWake.notify_all();
     }
+    n.streams->eraseIfDone(stream);
+}
+
+void Scheduler::Impl::forgetOpenStream(NodeRuntime& n, std::uint32_t stream) {
+    const auto it = std::lower_bound(n.openStreams.begin(), n.openStreams.end(), stream);
+    if (it != n.openStreams.end() && *it == stream) n.openStreams.erase(it);
+}
+
+std::string Scheduler::Impl::bookkeepingTextLocked() const {
+    std::uint64_t states = 0;
+    for (const auto& n : mNodes) states += n.streams->size();
+    return formatBytes(states * kStreamStateBytes) + " for " + std::to_string(states) +
+           " live stream states";
 }
 
 void Scheduler::Impl::pairOpenedLocked(std::size_t node, std::uint32_t stream) {
@@ -1254,7 +1278,10 @@ void Scheduler::Impl::pairClosedLocked(std::size_t node, std::uint32_t stream) {
     const bool isJournaled = unit->role == UnitRole::Run && !unit->isGatherInput &&
                              !unit->key.empty() &&
                              (mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint);
-    if (isJournaled && !mIsAborting) mFinishedUnits.emplace_back(node, mFamilyOf[stream]);
+    if (!isJournaled || mIsAborting) return;
+    // The family's state may end before the unit is journaled (outside the lock).
+    if (const StreamState* own = mNodes[node].streams->find(mFamilyOf[stream])) unit->own = own->outInfo;
+    mFinishedUnits.emplace_back(node, mFamilyOf[stream]);
 }
 
 void Scheduler::Impl::recordOutput(std::size_t node, std::uint32_t stream,
@@ -1276,7 +1303,7 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
     for (std::size_t i : mGraph.topologicalOrder()) {
         const NodeRuntime& n = mNodes[i];
         for (std::uint32_t s : n.discovered) {
-            const StreamInfo& info = n.streams[s].outInfo;
+            const StreamInfo& info = n.streams->at(s).outInfo;
             const std::string key = plan.sourceKey(i, info.name, info.sourceIdentity);
             const UnitDecision decision = plan.decide(i, key);
             std::vector<StreamStatus> units;
@@ -1346,11 +1373,12 @@ void Scheduler::Impl::endBelowLocked(NodeRuntime& n, std::uint32_t stream) {
 
 void Scheduler::Impl::endAtLocked(std::size_t node, std::uint32_t stream) {
     NodeRuntime& cn = mNodes[node];
-    StreamState& cs = cn.streams[stream];
-    if (!cs.isActive || cs.isClosed || cs.isReplay) return;
-    cs.isClosed = true;
-    std::erase(cn.openStreams, stream);
+    StreamState* state = cn.streams->find(stream);
+    if (!state || !state->isActive || state->isClosed || state->isReplay) return;
+    state->isClosed = true;
+    forgetOpenStream(cn, stream);
     pairClosedLocked(node, stream);
+    cn.streams->eraseIfDone(stream);
     if (cn.gather == Gather::PerStream) endBelowLocked(cn, stream);
 }
 
@@ -1384,7 +1412,7 @@ void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
         std::lock_guard lock(mMutex);
         unit = unitOf(node, stream);
         if (!unit || unit->role != UnitRole::Run || unit->key.empty()) return;
-        own = mNodes[node].streams[mFamilyOf[stream]].outInfo;
+        own = mNodes[node].streams->at(mFamilyOf[stream]).outInfo;
     }
     // Serial operators emit one call at a time per family, so the writer needs no lock.
     if (!unit->checkpoint) startCheckpoint(node, *unit, own);
@@ -1413,8 +1441,9 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
             record["node"] = mNodes[node].spec->id;
             record["unit"] = unit->name;
             record["key"] = unit->key;
-            outputs = unit->outputs;
-            own = mNodes[node].streams[family].outInfo;
+            outputs = std::move(unit->outputs);
+            unit->outputs.clear();
+            own = std::move(unit->own);
         }
         nlohmann::ordered_json list = nlohmann::ordered_json::array();
         for (const auto& path : outputs) {
@@ -1504,7 +1533,7 @@ std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(StreamState& st, std
 std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::uint32_t stream,
                                                          PayloadPtr payload, Reservation& pool) {
     NodeRuntime& n = mNodes[node];
-    StreamState& st = n.streams[stream];
+    StreamState& st = n.streams->at(stream);
     const std::uint64_t seq = st.nextOutSeq++;
     const std::uint64_t bytes = payload->bytes();
     const std::uint64_t points = payload->points();
@@ -1513,8 +1542,9 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
     n.metrics->bytesOut += bytes;
     std::vector<PendingSpill> pending;
     for (std::size_t c : n.consumers) {
-        StreamState& cs = mNodes[c].streams[stream];
-        if (!cs.isActive || cs.isReplay || cs.isClosed) continue;
+        StreamState* consumer = mNodes[c].streams->find(stream);
+        if (!consumer || !consumer->isActive || consumer->isReplay || consumer->isClosed) continue;
+        StreamState& cs = *consumer;
         if (mNodes[c].upstreamPort != st.port) continue;  // it takes another port
         if (!cs.hasInInfo) {
             cs.inInfo = st.outInfo;
@@ -1588,15 +1618,16 @@ void Scheduler::Impl::deliverAndDispatch(std::size_t node, std::uint32_t stream,
 std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t parent,
                                                std::size_t port, const std::string& name,
                                                PayloadPtr header) {
-    auto key = std::make_tuple(node, parent, port, name);
-    if (auto it = mSubstreams.find(key); it != mSubstreams.end()) return it->second;
+    StreamState& origin = mNodes[node].streams->at(parent);
+    auto key = std::make_pair(port, name);
+    if (auto it = origin.childByName.find(key); it != origin.childByName.end()) return it->second;
     StreamInfo info;
-    info.name = mNodes[node].streams[parent].outInfo.name + "/" + name;
+    info.name = origin.outInfo.name + "/" + name;
     info.header = std::move(header);
     const std::uint32_t id = newStreamLocked(node, std::move(info), mFamilyOf[parent]);
-    mNodes[node].streams[id].port = port;
-    mSubstreams.emplace(std::move(key), id);
-    mNodes[node].streams[parent].children.push_back(id);
+    mNodes[node].streams->at(id).port = port;
+    origin.childByName.emplace(std::move(key), id);
+    origin.children.push_back(id);
     pairOpenedLocked(node, id);
     activateBelowLocked(node, id);
     return id;
@@ -1605,9 +1636,8 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
 std::uint32_t Scheduler::Impl::newStreamLocked(std::size_t node, StreamInfo info,
                                                std::uint32_t family) {
     const std::uint32_t id = mStreamCount++;
-    for (auto& m : mNodes) m.streams.emplace_back();
     mFamilyOf.push_back(family == kNoFamily ? id : family);
-    StreamState& st = mNodes[node].streams[id];
+    StreamState& st = mNodes[node].streams->make(id);
     st.isActive = true;
     st.isOpened = true;
     st.isSubstreamOrigin = true;
@@ -1635,11 +1665,9 @@ void Scheduler::Impl::emitToSubstreamDirect(std::size_t node, std::uint32_t pare
 }
 
 std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {
-    static std::atomic<std::uint64_t> counter{0};
     NodeRuntime& n = mNodes[node];
     auto hold = std::make_unique<SpillingHoldBuffer>(
-        *mBudget, node, mRegistry.codecs(), mSpillDir,
-        "hold-" + n.spec->id + "-" + std::to_string(counter++), n.metrics->spill,
+        *mBudget, node, mRegistry.codecs(), n.spill, n.metrics->spill,
         [this](SpillingHoldBuffer* gone) {
             std::lock_guard lock(mMutex);
             std::erase(mHolds, gone);

@@ -27,7 +27,10 @@
 # that scan alone, merges the voxels it feeds and replays every other voxel from merge's
 # checkpoints into stitch; after a merge parameter change it replays bin's shards instead of
 # reading the scans. A rerun with nothing changed does nothing.
-variables: { voxels: all }
+#
+# The grid: --var voxel_size=1 --var nx=38 --var ny=21 --var nz=13 covers the same box with
+# 10,374 voxels of 1 m (bench/scale-bench.sh).
+variables: { voxels: all, voxel_size: 4.2, nx: 9, ny: 5, nz: 3 }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,     params: { path: "${scans}" } }
@@ -36,7 +39,7 @@ nodes:
   - { id: register, op: transform,    inputs: [half] }
   - { id: frame,    op: adjust_frame, inputs: [register], params: { anchor: [-18.9, -10.5, -0.5] } }
   - { id: bin,      op: bin_to_voxel, inputs: [frame], checkpoint: true,
-      params: { origin: [0, 0, 0], size: 4.2, counts: [9, 5, 3], overlap: 0.1 } }
+      params: { origin: [0, 0, 0], size: "${voxel_size}", counts: ["${nx}", "${ny}", "${nz}"], overlap: 0.1 } }
   - { id: merge,    op: merge,        inputs: [bin], checkpoint: true,
       params: { resolution: 0.012, truncation: 0.04, min_weight: 1.0, weighting: range, distance: point_to_plane,
                 voxels: "${voxels}" } }

@@ -48,7 +48,7 @@ Seen run(std::vector<NodeSpec> nodes, const std::string& key, int threads, std::
     TempDir work("rfgather");
     RunOptions options;
     options.threads = threads;
-    options.memoryBytes = memory;
+    options.memoryBytes = memoryWithBookkeeping(memory);
     options.workDir = work.path();
     Scheduler scheduler(graph, testRegistry(), options);
     Seen seen;

@@ -62,7 +62,7 @@ RunReport runIn(const std::filesystem::path& work, std::vector<NodeSpec> nodes, 
     validateGraph(graph, testRegistry());
     RunOptions options;
     options.threads = threads;
-    options.memoryBytes = memory;
+    options.memoryBytes = memoryWithBookkeeping(memory);
     options.workDir = work;
     Scheduler scheduler(graph, testRegistry(), options);
     return scheduler.run();

@@ -44,7 +44,7 @@ Outcome runGraph(std::vector<NodeSpec> nodes, const std::string& key, int thread
     TempDir work("rfsched");
     RunOptions options;
     options.threads = threads;
-    options.memoryBytes = memoryBytes;
+    options.memoryBytes = memoryWithBookkeeping(memoryBytes);
     options.workDir = work.path();
     Scheduler scheduler(graph, testRegistry(), options);
     Outcome out{{}, scheduler.run()};

@@ -4,6 +4,8 @@
 
 #include "tests/support/collect_sink.h"
 
+#include "engine/stream_table.h"
+
 #include <algorithm>
 #include <stdexcept>
 #include <string>
@@ -453,6 +455,11 @@ void registerTestOperators(Registry& registry) {
     registry.add<TestGatherAll>();
     registry.add<CollectSink>();
     registry.add<CollectBandSink>();
+}
+
+std::uint64_t memoryWithBookkeeping(std::uint64_t dataBytes, std::uint64_t liveStates) {
+    // The engine accounts 7/8 of --memory.
+    return dataBytes + liveStates * kStreamStateBytes * 8 / 7;
 }
 
 } // namespace rf::test

@@ -213,6 +213,11 @@ void registerTestOperators(Registry& registry);
 /// One registry with registerTestOperators, built once.
 Registry& testRegistry();
 
+/// --memory for a test that means `dataBytes` for chunks: the engine also accounts every live
+/// stream state (kStreamStateBytes), so a tiny budget gets room for `liveStates` of them on top
+/// and its data share stays as tiny as the test intends.
+std::uint64_t memoryWithBookkeeping(std::uint64_t dataBytes, std::uint64_t liveStates = 48);
+
 /// A node of the test registry with every declared param at its default, then `given` on top.
 NodeSpec testNode(const std::string& id, const std::string& op, std::vector<std::string> inputs,
                   std::map<std::string, ParamValue> given = {});

@@ -1,0 +1,102 @@
+#!/usr/bin/env bash
+# bench/scale-bench.sh — many scans on a fine grid: graphs/parthenon.yaml with N synthetic scans
+# on rings around the temple, under a hard memory cap and a small descriptor limit, then an
+# unchanged rerun of the same job.
+#
+#   bench/scale-bench.sh [--scans N] [--width W] [--height H] [--voxel SIZE] [--threads T]
+#                        [--memory SIZE] [--cap SIZE] [--nofile N] [--no-rerun]
+#                        [-- extra rangeflow run flags]
+#
+# Defaults: 30 scans of 1800 x 320, 1 m voxels (38 x 21 x 13 = 10,374 over the temple's box),
+# 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G and `ulimit -n 256`.
+# --voxel 4.2 gives the seed's 9 x 5 x 3 grid. Scans are cached in $BENCH_DIR (default
+# /tmp/rangeflow-bench); the work directory and output go there too and are removed first.
+# Prints rangeflow's per-node table, memcap's peak RSS, the peak number of open descriptors and
+# the peak disk use under --work (both sampled every 0.2 s), and the same for the rerun.
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/.." && pwd)
+scans=30; width=1800; height=320; voxel=1; threads=2; memory=1GiB; cap=1G; nofile=256; rerun=1
+extra=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --scans) scans=$2; shift 2 ;;
+    --width) width=$2; shift 2 ;;
+    --height) height=$2; shift 2 ;;
+    --voxel) voxel=$2; shift 2 ;;
+    --threads) threads=$2; shift 2 ;;
+    --memory) memory=$2; shift 2 ;;
+    --cap) cap=$2; shift 2 ;;
+    --nofile) nofile=$2; shift 2 ;;
+    --no-rerun) rerun=0; shift ;;
+    --) shift; extra=("$@"); break ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    *) echo "scale-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+build="$root/build/release"
+bin=${RANGEFLOW_BIN:-$build/engine/cli/rangeflow}
+if [ ! -x "$bin" ]; then
+  (cd "$root" && cmake --preset release >/dev/null &&
+   cmake --build --preset release --target rangeflow >/dev/null)
+fi
+
+# The temple's box is x -18..18, y -9..9, z 0..9.5 m (synthetic frame), moved by the graph's
+# anchor to 0..37.8 x 0..21 x 0..12.6: whole voxels of `voxel` metres over it.
+read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? x : int(x) + 1 }
+  BEGIN { printf "%d %d %d\n", up(37.8 / s - 1e-9), up(21 / s - 1e-9), up(12.6 / s - 1e-9) }')
+
+# Rings of scanners around the temple: 30 a ring, each ring wider and higher than the one before.
+dir=${BENCH_DIR:-/tmp/rangeflow-bench}/rings_${width}x${height}
+mkdir -p "$dir/scans"
+list="$dir/list_$scans"
+: >"$list"
+for ((k = 0; k < scans; k++)); do
+  ring=$((k / 30)); slot=$((k % 30))
+  pos=$(awk -v r="$ring" -v s="$slot" 'BEGIN {
+    a = 2 * 3.14159265358979 * (s + 0.5 * r) / 30
+    printf "%.3f,%.3f,%.3f", (23 + 3 * r) * cos(a), (14 + 3 * r) * sin(a), 1.7 + 0.8 * r }')
+  f="$dir/scans/r${ring}_s$(printf %02d "$slot").pfm"
+  [ -f "$f" ] || "$bin" synth --width "$width" --height "$height" --scanner "$pos" \
+      --seed $((k + 1)) --out "$f" >/dev/null
+  echo "$f" >>"$list"
+done
+# read_pfm takes a glob: link this run's scans into one folder.
+in="$dir/in_$scans"; rm -rf "$in"; mkdir -p "$in"
+while read -r f; do ln -s "$f" "$in/$(basename "$f")"; done <"$list"
+
+out="$dir/out"; work="$dir/work"
+rm -rf "$out" "$work"
+cmd=("$bin" run "$root/graphs/parthenon.yaml" --var "scans=$in/*.pfm" --var "out=$out"
+     --var "voxel_size=$voxel" --var "nx=$nx" --var "ny=$ny" --var "nz=$nz"
+     --threads "$threads" --memory "$memory" --work "$work" --progress never "${extra[@]}")
+
+# Runs the command under memcap and the descriptor limit, sampling descriptors and disk use.
+measured() {
+  local label=$1 peak_fd=0 peak_disk=0 pid fds disk
+  echo "== $label: ${cmd[*]}"
+  echo "== $scans scans of ${width}x${height}, ${voxel} m voxels ($nx x $ny x $nz = $((nx * ny * nz))), ulimit -n $nofile"
+  local start=$SECONDS
+  ( ulimit -n "$nofile" && exec "$root/../shared/tools/memcap" --limit "$cap" -- "${cmd[@]}" ) &
+  local runner=$!
+  while kill -0 "$runner" 2>/dev/null; do
+    for pid in $(pgrep -f -- "--work $work" || true); do
+      fds=$(ls "/proc/$pid/fd" 2>/dev/null | wc -l || true)
+      [ "$fds" -gt "$peak_fd" ] && peak_fd=$fds
+    done
+    disk=$(du -sk "$work" 2>/dev/null | tail -n 1 | cut -f1 || true)
+    [ "${disk:-0}" -gt "$peak_disk" ] && peak_disk=$disk
+    sleep 0.2
+  done
+  local rc=0
+  wait "$runner" || rc=$?
+  echo "== $label: exit $rc, $((SECONDS - start)) s, peak open descriptors $peak_fd," \
+       "peak disk under --work $((peak_disk / 1024)) MiB, output $(du -sh "$out" 2>/dev/null | cut -f1)"
+  return $rc
+}
+measured "run"
+if [ "$rerun" = 1 ]; then
+  measured "unchanged rerun"
+  grep -o '"read_back_bytes": [0-9]*\|"spilled_bytes": [0-9]*\|"reused_streams": [0-9]*' \
+      "$work/metrics.json" | sort | uniq -c | sed 's/^/== rerun metrics: /' || true
+fi
