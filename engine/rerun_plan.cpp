@@ -25,6 +25,34 @@ namespace {
 
 constexpr std::string_view kInputFileUnit = "input file";
 
+/// Units of parameters that name files or folders: their values enter keys absolute and normal,
+/// so `scans/a.pfm`, `./scans/a.pfm` and `/work/scans/a.pfm` are one unit of work.
+bool isPathUnit(std::string_view unit) {
+    return unit == kInputFileUnit || unit == "input files" || unit == "output file" ||
+           unit == "output folder";
+}
+
+std::string normalPath(const std::string& path) {
+    if (path.empty()) return path;
+    std::error_code ec;
+    auto normal = std::filesystem::absolute(path, ec).lexically_normal();
+    if (ec) return path;
+    if (!normal.has_filename() && normal.has_relative_path()) normal = normal.parent_path();
+    return normal.string();
+}
+
+/// The value as it enters a key: paths made absolute and normal, the rest as written.
+std::string keyText(const ParamSpec* spec, const ParamValue& value) {
+    if (!spec || !isPathUnit(spec->unit)) return formatParamValue(value);
+    if (const auto* one = std::get_if<std::string>(&value)) return formatParamValue(normalPath(*one));
+    if (const auto* many = std::get_if<std::vector<std::string>>(&value)) {
+        std::vector<std::string> normal;
+        for (const auto& v : *many) normal.push_back(normalPath(v));
+        return formatParamValue(normal);
+    }
+    return formatParamValue(value);
+}
+
 std::vector<std::string> inputFilesOf(const NodeSpec& node, const OperatorSpec& spec) {
     std::vector<std::string> files;
     for (const ParamSpec& p : spec.params) {
@@ -74,8 +102,13 @@ RerunPlan::RerunPlan(const GraphSpec& graph, const Registry& registry, std::stri
             text += " sends=";
             for (std::size_t port : connected) text += std::to_string(port) + ",";
         }
-        for (const auto& [name, value] : n.params.values())
-            text += " " + name + "=" + formatParamValue(value);
+        for (const auto& [name, value] : n.params.values()) {
+            const ParamSpec* spec = nullptr;
+            if (self)
+                for (const ParamSpec& candidate : self->spec.params)
+                    if (candidate.name == name) spec = &candidate;
+            text += " " + name + "=" + keyText(spec, value);
+        }
         if (self)
             for (const auto& file : inputFilesOf(n, self->spec)) text += " <" + fileIdentity(file);
         mNodeText.push_back(std::move(text));
@@ -203,8 +236,47 @@ bool RerunPlan::isDone(std::size_t node, const std::string& key) const {
     return !mGraph.nodes[node].checkpoint || record->contains("checkpoint");
 }
 
+RerunPlan::Predicted RerunPlan::predictBelow(std::size_t top, const Siblings& siblings) const {
+    Predicted predicted;
+    if (siblings.empty()) return predicted;
+    for (std::size_t gather : region(top)) {
+        if (gather == top || !isGathering(gather)) continue;
+        // On every edge from the top down: no node that makes sub-streams, and no later output
+        // port (which carries sub-streams only), since their names are unknown at the top.
+        std::vector<std::size_t> between;
+        bool isPredictable = true;
+        for (std::size_t n = gather; n != top && isPredictable;
+             n = static_cast<std::size_t>(mUpstream[n])) {
+            const std::size_t up = static_cast<std::size_t>(mUpstream[n]);
+            const OperatorEntry* entry = mRegistry.find(mGraph.nodes[up].op);
+            if (entry && (entry->spec.makesSubstreams ||
+                          outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[n], 0)) > 0))
+                isPredictable = false;
+            if (up != top) between.insert(between.begin(), up);
+        }
+        if (!isPredictable) continue;
+        const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
+        std::map<std::string, std::vector<std::pair<std::string, std::string>>> groups;
+        for (const auto& [name, key] : siblings) {
+            std::string memberKey = key;
+            for (std::size_t n : between) memberKey = chainKey(memberKey, n);
+            groups[groupOf(mode, name)].emplace_back(name, memberKey);
+        }
+        auto& keys = predicted[gather];
+        for (auto& [group, members] : groups) {
+            std::sort(members.begin(), members.end());
+            keys[group] = groupKey(gather, group, members);
+        }
+    }
+    return predicted;
+}
+
+std::string RerunPlan::groupOf(Gather mode, const std::string& memberName) {
+    return mode == Gather::All ? std::string("all") : memberName.substr(memberName.rfind('/') + 1);
+}
+
 UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
-                               const std::vector<std::pair<std::string, std::string>>& siblings) const {
+                               const std::string& topName, const Predicted* below) const {
     UnitDecision d;
     const auto nodes = region(top);
     auto isBoundary = [&](std::size_t n) { return n != top && isGathering(n); };
@@ -213,39 +285,18 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
         if (n != top && !isBoundary(n))
             d.keys[n] = chainKey(d.keys.at(static_cast<std::size_t>(mUpstream[n])), n);
 
-    // A gathering node below a gathering top sees, per stream formed at the top, that stream
-    // unchanged (when nothing between makes sub-streams), so its own streams can be predicted.
+    // A gathering node at the bottom of the region takes the family unless its streams were
+    // predicted: from the streams formed with this one (`below`), or, for scans, from the
+    // journal (predictFromJournal) when every stream it would form is done.
     auto takes = [&](std::size_t gather) {
-        if (siblings.empty()) return UnitRole::Run;
-        // On every edge from the top down: no node that makes sub-streams, and no later output
-        // port (which carries sub-streams only), since their names are unknown at the top.
-        std::vector<std::size_t> between;
-        for (std::size_t n = gather; n != top; n = static_cast<std::size_t>(mUpstream[n])) {
-            const std::size_t up = static_cast<std::size_t>(mUpstream[n]);
-            const OperatorEntry* entry = mRegistry.find(mGraph.nodes[up].op);
-            if (entry && (entry->spec.makesSubstreams ||
-                          outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[n], 0)) > 0))
-                return UnitRole::Run;
-            if (up != top) between.insert(between.begin(), up);
-        }
-        std::string ownName;
-        std::map<std::string, std::vector<std::pair<std::string, std::string>>> groups;
+        if (below == nullptr) return mDoneGathers.count(gather) ? UnitRole::None : UnitRole::Run;
+        const auto predicted = below->find(gather);
+        if (predicted == below->end()) return UnitRole::Run;
         const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
-        for (const auto& [name, key] : siblings) {
-            std::string memberKey = key;
-            for (std::size_t n : between) memberKey = chainKey(memberKey, n);
-            const std::string group =
-                mode == Gather::All ? std::string("all") : name.substr(name.rfind('/') + 1);
-            if (key == topKey) ownName = group;
-            groups[group].emplace_back(name, memberKey);
-        }
-        if (ownName.empty()) return UnitRole::Run;
-        for (auto& [group, members] : groups) {
-            std::sort(members.begin(), members.end());
-            d.predictedKeys[gather][group] = groupKey(gather, group, members);
-        }
-        const UnitDecision below = decide(gather, d.predictedKeys[gather][ownName]);
-        return below.roles.at(gather) == UnitRole::None ? UnitRole::None : UnitRole::Run;
+        const auto own = predicted->second.find(groupOf(mode, topName));
+        if (own == predicted->second.end()) return UnitRole::Run;
+        const UnitDecision next = decide(gather, own->second, own->first, nullptr);
+        return next.roles.at(gather) == UnitRole::None ? UnitRole::None : UnitRole::Run;
     };
 
     for (auto it = nodes.rbegin(); it != nodes.rend(); ++it) {
@@ -268,6 +319,79 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
         d.roles[n] = role;
     }
     return d;
+}
+
+void RerunPlan::predictFromJournal(const std::vector<SourceUnit>& scans) {
+    // Gathering node → its streams' members (name, upstream unit key), by stream name.
+    std::map<std::size_t, std::map<std::string, std::vector<std::pair<std::string, std::string>>>>
+        formed;
+    std::set<std::size_t> unknown;
+    for (const SourceUnit& scan : scans) {
+        const auto nodes = region(scan.node);
+        std::map<std::size_t, std::string> keys{{scan.node, scan.key}};
+        for (std::size_t n : nodes)
+            if (n != scan.node && !(isGathering(n)))
+                keys[n] = chainKey(keys.at(static_cast<std::size_t>(mUpstream[n])), n);
+        for (std::size_t gather : nodes) {
+            if (gather == scan.node || !isGathering(gather)) continue;
+            const std::size_t up = static_cast<std::size_t>(mUpstream[gather]);
+            const std::string& upKey = keys.at(up);
+            // The lowest node above that makes sub-streams names what reaches the gather.
+            std::size_t maker = gather;
+            std::size_t port = 0;
+            for (std::size_t n = gather; n != scan.node && maker == gather;
+                 n = static_cast<std::size_t>(mUpstream[n])) {
+                const std::size_t above = static_cast<std::size_t>(mUpstream[n]);
+                const OperatorEntry* entry = mRegistry.find(mGraph.nodes[above].op);
+                port = outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[n], 0));
+                if (entry->spec.makesSubstreams || port > 0) maker = above;
+            }
+            const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
+            auto& streams = formed[gather];
+            if (upKey.empty()) {
+                unknown.insert(gather);
+            } else if (maker == gather) {
+                streams[groupOf(mode, scan.name)].emplace_back(scan.name, upKey);
+            } else {
+                // Its journal record lists the sub-streams it made, by port; only a node that
+                // makes nothing but sub-streams is certain not to send the scan's own stream too.
+                const OperatorEntry* entry = mRegistry.find(mGraph.nodes[maker].op);
+                const auto record = mByKey.find(keys.at(maker));
+                if (!entry->spec.makesSubstreams || record == mByKey.end() ||
+                    record->second.value("node", std::string()) != mGraph.nodes[maker].id ||
+                    !record->second.contains("substreams") ||
+                    !record->second["substreams"].is_array() ||
+                    record->second["substreams"].size() <= port) {
+                    unknown.insert(gather);
+                    continue;
+                }
+                for (const auto& sub : record->second["substreams"][port]) {
+                    if (!sub.is_string()) {
+                        unknown.insert(gather);
+                        break;
+                    }
+                    const std::string member = scan.name + "/" + sub.get<std::string>();
+                    streams[groupOf(mode, member)].emplace_back(member, upKey);
+                }
+            }
+        }
+    }
+    for (auto& [gather, streams] : formed) {
+        if (unknown.count(gather)) continue;
+        Siblings siblings;
+        for (auto& [name, members] : streams) {
+            std::sort(members.begin(), members.end());
+            siblings.emplace_back(name, groupKey(gather, name, members));
+        }
+        const Predicted below = predictBelow(gather, siblings);
+        bool isDoneAll = true;
+        for (const auto& [name, key] : siblings) {
+            const UnitDecision d = decide(gather, key, name, &below);
+            for (const auto& [node, role] : d.roles) isDoneAll = isDoneAll && role == UnitRole::None;
+            if (!isDoneAll) break;
+        }
+        if (isDoneAll) mDoneGathers.insert(gather);
+    }
 }
 
 } // namespace rf

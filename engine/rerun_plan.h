@@ -32,6 +32,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -53,9 +54,6 @@ using UnitRecord = nlohmann::json;
 struct UnitDecision {
     std::map<std::size_t, UnitRole> roles;   ///< by node index; nodes of the region only
     std::map<std::size_t, std::string> keys; ///< by node index; "" = not journaled
-    /// Gathering nodes below the region's top whose streams were predicted: node → stream name
-    /// → key (use it when they form, so prediction and formation agree).
-    std::map<std::size_t, std::map<std::string, std::string>> predictedKeys;
 };
 
 class RerunPlan {
@@ -72,11 +70,34 @@ public:
     std::string groupKey(std::size_t node, const std::string& groupName,
                          const std::vector<std::pair<std::string, std::string>>& members) const;
 
-    /// Decides the region that starts at node `top` for a family whose unit key there is
-    /// `topKey`. `siblings`: every (name, key) of the streams `top` formed together with this one
-    /// (gathering tops only; empty for sources), used to predict gathers below.
-    UnitDecision decide(std::size_t top, const std::string& topKey,
-                        const std::vector<std::pair<std::string, std::string>>& siblings = {}) const;
+    using Siblings = std::vector<std::pair<std::string, std::string>>;  ///< (name, key)
+    /// Gathering node below a top → the key of every stream it will form, by name.
+    using Predicted = std::map<std::size_t, std::map<std::string, std::string>>;
+
+    /// The streams that the gathering nodes below `top` will form from `siblings`, every
+    /// (name, key) of the streams `top` formed together (empty for sources). Nodes whose streams
+    /// cannot be known at the top (a sub-stream maker or a later port between) are left out.
+    /// Computed once per set of siblings, so deciding each sibling costs O(1) groups, not O(n).
+    Predicted predictBelow(std::size_t top, const Siblings& siblings) const;
+
+    /// Decides the region that starts at node `top` for a family named `topName` whose unit key
+    /// there is `topKey`. `below`: predictBelow() of the streams `top` formed with this one
+    /// (gathering tops); null for sources, whose gathering nodes take every scan unless
+    /// predictFromJournal() found all their streams done.
+    UnitDecision decide(std::size_t top, const std::string& topKey, const std::string& topName = "",
+                        const Predicted* below = nullptr) const;
+
+    /// A scan's source unit, for predictFromJournal.
+    struct SourceUnit {
+        std::size_t node;
+        std::string name, key;
+    };
+    /// Predicts, before any scan is read, the streams every gathering node at the bottom of the
+    /// scans' regions will form: from the scans' keys, and for sub-streams from the journal
+    /// record of the node that made them (it lists their names by port). A gathering node all of
+    /// whose streams, and everything below them, are done then takes no scan, so an unchanged
+    /// rerun reads no scan and replays no checkpoint. Call once, with every scan, before decide().
+    void predictFromJournal(const std::vector<SourceUnit>& scans);
 
     /// The intact record for `key` (every output and the checkpoint unchanged), or null with
     /// `why` set when there is none.
@@ -98,6 +119,8 @@ private:
     std::string nodeText(std::size_t node) const;
     std::string chainKey(const std::string& upstreamKey, std::size_t node) const;
     bool isDone(std::size_t node, const std::string& key) const;
+    /// The stream a gathering node in `mode` puts a member stream named `memberName` in.
+    static std::string groupOf(Gather mode, const std::string& memberName);
 
     const GraphSpec& mGraph;
     const Registry& mRegistry;
@@ -109,6 +132,7 @@ private:
     std::map<std::pair<std::string, std::string>, std::vector<std::string>> mKeysByUnit;
     /// By key: "" = intact, else why not. A cache: checking reads every output.
     mutable std::map<std::string, std::string> mIntact;
+    std::set<std::size_t> mDoneGathers;  ///< predictFromJournal: gathering nodes with nothing to do
 };
 
 /// 96 bits of two independent hashes, hex: a journal key (not adversarial, only unique).

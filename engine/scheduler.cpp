@@ -129,6 +129,9 @@ struct Unit {
     std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
     std::uint64_t maxChunkBytes = 0;
     StreamInfo own;  ///< the family's stream as this node sends it, kept when the unit finishes
+    /// Journaled units: the names of the sub-streams made, by output port, so that a rerun can
+    /// predict what a gathering node below will form (RerunPlan::predictFromJournal).
+    std::vector<std::vector<std::string>> substreams;
 };
 
 } // namespace
@@ -459,13 +462,21 @@ void Scheduler::Impl::openJournal() {
 }
 
 void Scheduler::Impl::planScansLocked() {
+    std::vector<RerunPlan::SourceUnit> scans;
+    for (std::size_t i : mGraph.topologicalOrder())
+        for (std::uint32_t s : mNodes[i].discovered) {
+            const StreamInfo& info = mNodes[i].streams->at(s).outInfo;
+            scans.push_back({i, info.name, mPlan->sourceKey(i, info.name, info.sourceIdentity)});
+        }
+    mPlan->predictFromJournal(scans);
+    std::size_t next = 0;
     for (std::size_t i : mGraph.topologicalOrder()) {
         NodeRuntime& n = mNodes[i];
         if (!n.isSource) continue;
         for (std::uint32_t s : n.discovered) {
             StreamState& st = n.streams->at(s);
-            const std::string key = mPlan->sourceKey(i, st.outInfo.name, st.outInfo.sourceIdentity);
-            const UnitDecision decision = mPlan->decide(i, key);
+            const std::string& key = scans[next++].key;
+            const UnitDecision decision = mPlan->decide(i, key, st.outInfo.name);
             if (decision.roles.at(i) == UnitRole::Run) {
                 st.isActive = true;
                 st.isOpened = true;
@@ -495,8 +506,6 @@ void Scheduler::Impl::applyDecisionLocked(std::size_t top, std::uint32_t family,
         if (role == UnitRole::Replay) mReplayedUnits += 1;
         if (role == UnitRole::None && !unit.isGatherInput) mSkippedUnits += 1;
     }
-    for (const auto& [node, keys] : decision.predictedKeys)
-        for (const auto& [group, key] : keys) mPredictedKeys[node][group] = key;
     // Even when the top does not run, the nodes below it that replay a checkpoint start there.
     activateBelowLocked(top, family);
 }
@@ -730,6 +739,10 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
             if (const auto k = p->second.find(name); k != p->second.end()) key = k->second;
         siblings.emplace_back(name, key);
     }
+    mPredictedKeys.erase(n.index);
+    // What the gathering nodes below will form from these streams, once for all of them.
+    const RerunPlan::Predicted below = mPlan->predictBelow(n.index, siblings);
+    for (const auto& [node, keys] : below) mPredictedKeys[node] = keys;
     std::size_t index = 0;
     for (auto& [name, members] : groups) {
         const std::string key = siblings[index++].second;
@@ -744,7 +757,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         }
         info.header = info.memberHeaders.front();
         const std::uint32_t id = newStreamLocked(n.index, info, kNoFamily);
-        const UnitDecision decision = mPlan->decide(n.index, key, siblings);
+        const UnitDecision decision = mPlan->decide(n.index, key, name, &below);
         const UnitRole role = decision.roles.at(n.index);
         StreamState& st = n.streams->at(id);
         st.isSubstreamOrigin = false;
@@ -1297,7 +1310,14 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
     discoverSources();
     // Read-only: status changes nothing in the work directory, not even a torn tail.
     const std::vector<std::string> records = readJournalRecords(mOptions.workDir / "journal");
-    const RerunPlan plan(mGraph, mRegistry, mOptions.version, records);
+    RerunPlan plan(mGraph, mRegistry, mOptions.version, records);
+    std::vector<RerunPlan::SourceUnit> scans;
+    for (std::size_t i : mGraph.topologicalOrder())
+        for (std::uint32_t s : mNodes[i].discovered) {
+            const StreamInfo& info = mNodes[i].streams->at(s).outInfo;
+            scans.push_back({i, info.name, plan.sourceKey(i, info.name, info.sourceIdentity)});
+        }
+    plan.predictFromJournal(scans);
     std::vector<StreamStatus> out;
     std::set<std::size_t> later;
     for (std::size_t i : mGraph.topologicalOrder()) {
@@ -1305,7 +1325,7 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
         for (std::uint32_t s : n.discovered) {
             const StreamInfo& info = n.streams->at(s).outInfo;
             const std::string key = plan.sourceKey(i, info.name, info.sourceIdentity);
-            const UnitDecision decision = plan.decide(i, key);
+            const UnitDecision decision = plan.decide(i, key, info.name);
             std::vector<StreamStatus> units;
             bool isAnyStale = false;
             for (std::size_t node : plan.region(i)) {
@@ -1433,6 +1453,7 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
     for (const auto& [node, family] : units) {
         nlohmann::ordered_json record;
         std::vector<std::filesystem::path> outputs;
+        std::vector<std::vector<std::string>> substreams;
         Unit* unit = nullptr;
         StreamInfo own;
         {
@@ -1443,6 +1464,8 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
             record["key"] = unit->key;
             outputs = std::move(unit->outputs);
             unit->outputs.clear();
+            substreams = std::move(unit->substreams);
+            unit->substreams.clear();
             own = std::move(unit->own);
         }
         nlohmann::ordered_json list = nlohmann::ordered_json::array();
@@ -1451,6 +1474,7 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
             list.push_back({{"path", path.string()}, {"size", content.size}, {"crc32c", content.crc32c}});
         }
         record["outputs"] = std::move(list);
+        if (!substreams.empty()) record["substreams"] = std::move(substreams);
         if (mNodes[node].spec->checkpoint) {
             if (!unit->checkpoint) startCheckpoint(node, *unit, own);
             const auto path = unit->checkpoint->finalPath();
@@ -1628,6 +1652,11 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
     mNodes[node].streams->at(id).port = port;
     origin.childByName.emplace(std::move(key), id);
     origin.children.push_back(id);
+    if (mNodes[node].spec->checkpoint || mNodes[node].consumers.empty())
+        if (Unit* unit = unitOf(node, parent)) {
+            if (unit->substreams.size() <= port) unit->substreams.resize(port + 1);
+            unit->substreams[port].push_back(name);
+        }
     pairOpenedLocked(node, id);
     activateBelowLocked(node, id);
     return id;

@@ -24,7 +24,7 @@ OperatorSpec MeasureExtent::spec() {
                    "written as a grid file for bin_to_voxel's grid_file";
     spec.inputs = {{"in", kImageTileKind}};
     spec.params = {
-        paramSpec("file", ParamType::String, std::nullopt, "",
+        paramSpec("file", ParamType::String, std::nullopt, "output file",
               "grid file to write (JSON: origin, size, counts, extent, returns)", std::nullopt),
         paramSpec("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
               "most voxels along x, y, z when size is 0 (the seed's divisions per direction)",

@@ -84,6 +84,7 @@ OperatorSpec ReadPfm::spec() {
     ParamSpec path;
     path.name = "path";
     path.type = ParamType::StringList;
+    path.unit = "input files";
     path.doc = "PFM files or glob patterns (\"scans/*.pfm\"), one stream per file; a pattern's "
                "matches are read in sorted order; NaN/inf pixels become no return";
     OperatorSpec spec;

@@ -55,6 +55,7 @@ OperatorSpec ReadPtx::spec() {
     ParamSpec path;
     path.name = "path";
     path.type = ParamType::StringList;
+    path.unit = "input files";
     path.doc = "PTX files or glob patterns (\"scans/*.ptx\"), one stream per scan; a pattern's "
                "matches are read in sorted order";
     ParamSpec applyTransform;

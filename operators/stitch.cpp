@@ -50,6 +50,7 @@ OperatorSpec Stitch::spec() {
     ParamSpec file;
     file.name = "file";
     file.type = ParamType::String;
+    file.unit = "output file";
     file.doc = "output PLY path for the welded union of all merged voxel meshes; {scan} is not "
                "allowed (the union belongs to no scan); parent folders are created";
     ParamSpec ascii;

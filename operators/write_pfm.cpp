@@ -14,6 +14,7 @@ OperatorSpec WritePfm::spec() {
     ParamSpec path;
     path.name = "path";
     path.type = ParamType::String;
+    path.unit = "output file";
     path.doc = "output PFM file, relative to the current directory; {scan} is replaced by the "
                "scan name (required when several scans reach this node); parents are created";
     OperatorSpec spec;

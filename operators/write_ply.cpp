@@ -80,6 +80,7 @@ OperatorSpec WritePly::spec() {
     ParamSpec dir;
     dir.name = "dir";
     dir.type = ParamType::String;
+    dir.unit = "output folder";
     dir.doc = "output folder for <scan>_voxel_<x>_<y>_<z>.ply files (voxel_<x>_<y>_<z>.ply for "
               "merged voxels) and their manifest.json; {scan} is replaced by the scan name (not "
               "allowed for merged voxels); created if missing";

@@ -169,6 +169,17 @@ TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the 
     CHECK(chunksIn(work, "smooth") == 0);
     CHECK(chunksIn(work, "merge") == 0);
     CHECK(chunksIn(work, "stitch") == 0);
+    // merge's voxels are predicted from bin's journal records: no shard is replayed either.
+    CHECK(counter(work, "bin", "units_replayed") == 0);
+    CHECK(nodeMetrics(work, "bin")["chunks_out"].get<std::uint64_t>() == 0);
+    CHECK(nodeMetrics(work, "merge")["spilled_bytes"].get<std::uint64_t>() == 0);
+    CHECK(journalRecords(work).size() == first.size());
+    // The same paths written another way are the same units.
+    REQUIRE(run({"run", graphPath("parthenon.yaml"), "--var",
+                 "scans=" + (dir / "." / "p*.pfm").string(), "--var",
+                 "out=" + (dir / "w" / ".." / "out").string(), "--work", work.string()}) == 0);
+    CHECK(chunksIn(work, "smooth") == 0);
+    CHECK(nodeMetrics(work, "bin")["chunks_out"].get<std::uint64_t>() == 0);
     CHECK(journalRecords(work).size() == first.size());
 
     // The voxels scan p1 feeds: the sub-streams of its bin checkpoint.
