@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -150,6 +151,14 @@ public:
     /// for a graph, and part of the node's journal key, so checkpoints stay faithful.
     /// Contexts outside a graph (tests, `plan`) say the first port only.
     virtual bool isOutputConnected(std::size_t port) const { return port == 0; }
+    /// Has `finish` run once when the run ends, for work over all the streams of a node (e.g.
+    /// one index file that lists every file its streams wrote, written once instead of after
+    /// every stream): after the last stream closed, and also after a failure or a clean stop
+    /// (for what was completed); not after a kill, so what it writes must be recoverable from
+    /// what the streams left. A key already registered is ignored, so each stream may register
+    /// the same one. Finishers run one at a time, in key order, outside any job; one that throws
+    /// fails the run with its message.
+    virtual void atRunEnd(const std::string& key, std::function<void()> finish) = 0;
 };
 
 /// A transform or sink node (it has inputs).

@@ -155,6 +155,7 @@ public:
         return port < ports.size() && ports[port];
     }
     std::unique_ptr<HoldBuffer> makeHoldBuffer(std::size_t node);
+    void atRunEnd(std::size_t node, const std::string& key, std::function<void()> finish);
     const RunOptions& options() const { return mOptions; }
     double now() const { return std::chrono::duration<double>(Clock::now() - mStart).count(); }
 
@@ -220,6 +221,8 @@ private:
     void failLocked(const std::string& message);
     std::string deadlockMessageLocked() const;
     void progressLoop();
+    /// Runs the atRunEnd finishers once (no job is running any more).
+    void runFinishers();
     std::string progressText() const;
     RunReport makeReport(double wallSeconds);
 
@@ -245,6 +248,8 @@ private:
     std::uint32_t mReused = 0;  ///< source streams not read at all
     std::uint64_t mReplayedUnits = 0, mSkippedUnits = 0;
     std::string mJournalNote;
+    /// Context::atRunEnd: key → (node, finisher), run in key order when the run ends.
+    std::map<std::string, std::pair<std::size_t, std::function<void()>>> mRunEndFinishers;
 
     mutable std::mutex mMutex;
     std::condition_variable mProgressWake;
@@ -276,6 +281,9 @@ public:
     }
     bool isOutputConnected(std::size_t port) const override {
         return mImpl.isOutputConnected(mNode, port);
+    }
+    void atRunEnd(const std::string& key, std::function<void()> finish) override {
+        mImpl.atRunEnd(mNode, key, std::move(finish));
     }
 
 private:
@@ -602,6 +610,7 @@ RunReport Scheduler::Impl::run() {
     }
     mProgressWake.notify_all();
     if (progress.joinable()) progress.join();
+    runFinishers();
 
     const double wall = now();
     RunReport report = makeReport(wall);
@@ -1691,6 +1700,28 @@ void Scheduler::Impl::emitToSubstreamDirect(std::size_t node, std::uint32_t pare
     if (mNodes[node].spec->checkpoint)
         checkpointEmission(node, parent, port, name, header, *payload);
     deliverAndDispatch(node, id, std::move(payload), pool);
+}
+
+void Scheduler::Impl::atRunEnd(std::size_t node, const std::string& key,
+                               std::function<void()> finish) {
+    std::lock_guard lock(mMutex);
+    mRunEndFinishers.try_emplace(key, node, std::move(finish));
+}
+
+void Scheduler::Impl::runFinishers() {
+    std::map<std::string, std::pair<std::size_t, std::function<void()>>> finishers;
+    {
+        std::lock_guard lock(mMutex);
+        finishers.swap(mRunEndFinishers);
+    }
+    for (auto& [key, finisher] : finishers) {
+        try {
+            finisher.second();
+        } catch (const std::exception& e) {
+            std::lock_guard lock(mMutex);
+            if (mError.empty()) mError = nodeLabel(*mNodes[finisher.first].spec) + ": " + e.what();
+        }
+    }
 }
 
 std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {

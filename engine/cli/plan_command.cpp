@@ -58,6 +58,7 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
         const std::filesystem::path& workDir() const override { return run.workDir; }
         std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return nullptr; }
         std::uint64_t budgetBytes() const override { return accountedBudgetFor(run.memoryBytes); }
+        void atRunEnd(const std::string&, std::function<void()>) override {}  // plan runs nothing
     } ctx(run);
 
     out << "nodes (execution order):\n";

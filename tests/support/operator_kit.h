@@ -71,6 +71,17 @@ public:
     /// Counts over every hold buffer this context made (they stay valid after it is gone).
     const HoldCounts& holdCounts() const { return *mCounts; }
 
+    /// Keeps the finisher (the first under each key) until endRun().
+    void atRunEnd(const std::string& key, std::function<void()> finish) override {
+        mFinishers.try_emplace(key, std::move(finish));
+    }
+    /// What the engine does when a run ends: the finishers, in key order, once.
+    void endRun() {
+        auto finishers = std::move(mFinishers);
+        mFinishers.clear();
+        for (auto& [key, finish] : finishers) finish();
+    }
+
 private:
     HoldBuffers mHolds = HoldBuffers::InMemory;
     std::string mNodeId = "node";
@@ -82,6 +93,7 @@ private:
     PayloadDecoder mSpillDecode;  ///< empty: hold buffers keep the payloads themselves
     std::shared_ptr<HoldCounts> mCounts = std::make_shared<HoldCounts>();
     std::vector<bool> mConnected{true};
+    std::map<std::string, std::function<void()>> mFinishers;
 };
 
 /// An Emitter that records what an operator sends: payloads in emission order and the sum of
