@@ -11,13 +11,13 @@ MemoryBudget::MemoryBudget(std::uint64_t limitBytes, std::size_t tags)
     : mLimit(limitBytes), mTags(new TagCounters[std::max<std::size_t>(tags, 1)]),
       mTagCount(std::max<std::size_t>(tags, 1)) {}
 
-std::uint64_t MemoryBudget::ceiling(ReservePriority priority) const {
+std::uint64_t MemoryBudget::shareOf(std::uint64_t limitBytes, ReservePriority priority) {
     switch (priority) {
-    case ReservePriority::Source: return static_cast<std::uint64_t>(double(mLimit) * kSourceFraction);
-    case ReservePriority::Buffer: return static_cast<std::uint64_t>(double(mLimit) * kBufferFraction);
-    case ReservePriority::Work: return mLimit;
+    case ReservePriority::Source: return static_cast<std::uint64_t>(double(limitBytes) * kSourceFraction);
+    case ReservePriority::Buffer: return static_cast<std::uint64_t>(double(limitBytes) * kBufferFraction);
+    case ReservePriority::Work: return limitBytes;
     }
-    return mLimit;
+    return limitBytes;
 }
 
 static void raisePeak(std::atomic<std::uint64_t>& peak, std::uint64_t value) {

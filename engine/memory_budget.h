@@ -25,6 +25,19 @@ class MemoryBudget {
 public:
     static constexpr double kSourceFraction = 0.5;
     static constexpr double kBufferFraction = 0.8;
+    /// Input that waits for a gathering node (which starts only once everything above it has
+    /// finished) stays in memory up to this share of the limit per node, and goes to disk beyond
+    /// it, so that waiting data does not stall the sources.
+    static constexpr double kGatherWaitFraction = 0.25;
+
+    /// Bytes of --memory the engine accounts for data: 7/8 of it. The rest covers what is not
+    /// data (code, thread stacks, compression contexts, allocator slack), so that a process
+    /// given --memory M stays under a hard cap of M.
+    static constexpr std::uint64_t accountedFor(std::uint64_t memoryBytes) {
+        return memoryBytes - memoryBytes / 8;
+    }
+    /// Bytes a priority may fill up to in a budget of `limitBytes`.
+    static std::uint64_t shareOf(std::uint64_t limitBytes, ReservePriority priority);
 
     /// @param limitBytes accounted bytes allowed; @param tags number of per-node tags.
     MemoryBudget(std::uint64_t limitBytes, std::size_t tags);
@@ -47,7 +60,11 @@ public:
     std::uint64_t peakOf(std::size_t tag) const;
     std::uint64_t usedBy(std::size_t tag) const;
     /// Bytes a priority may fill up to.
-    std::uint64_t ceiling(ReservePriority priority) const;
+    std::uint64_t ceiling(ReservePriority priority) const { return shareOf(mLimit, priority); }
+    /// Bytes of gathering input one node may keep in memory (kGatherWaitFraction).
+    std::uint64_t gatherWaitCeiling() const {
+        return static_cast<std::uint64_t>(double(mLimit) * kGatherWaitFraction);
+    }
 
 private:
     struct TagCounters {

@@ -35,7 +35,6 @@
 
 namespace rf {
 
-std::uint64_t accountedBudgetFor(std::uint64_t memoryBytes) { return memoryBytes - memoryBytes / 8; }
 
 void configureAllocatorForStreaming() {
     // Tiles are a few MiB, allocated and freed at a high rate. Served by mmap, every one costs a
@@ -277,7 +276,7 @@ public:
     const std::filesystem::path& workDir() const override { return mImpl.options().workDir; }
     std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return mImpl.makeHoldBuffer(mNode); }
     std::uint64_t budgetBytes() const override {
-        return accountedBudgetFor(mImpl.options().memoryBytes);
+        return MemoryBudget::accountedFor(mImpl.options().memoryBytes);
     }
     bool isOutputConnected(std::size_t port) const override {
         return mImpl.isOutputConnected(mNode, port);
@@ -413,7 +412,8 @@ void Scheduler::Impl::setUp() {
     mServeOrder = order;
     std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
                      [&](std::size_t a, std::size_t b) { return mNodes[a].depth > mNodes[b].depth; });
-    mBudget = std::make_unique<MemoryBudget>(accountedBudgetFor(mOptions.memoryBytes), mNodes.size());
+    mBudget = std::make_unique<MemoryBudget>(MemoryBudget::accountedFor(mOptions.memoryBytes),
+                                             mNodes.size());
     for (auto& n : mNodes) {
         n.streams = std::make_unique<StreamTable>(*mBudget, n.index);
         n.spill = std::make_shared<SpillFile>(mSpillDir, "node-" + n.spec->id);
@@ -1594,11 +1594,9 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
             entry.rows = band->rowCount();
             entry.gridRows = band->gridRows();
         }
-        // Input of a gathering node waits until everything upstream has finished, so beyond a
-        // quarter of the budget it goes to disk at once instead of stalling the sources.
         const NodeRuntime& cn = mNodes[c];
         const bool mustWait = cn.gather != Gather::PerStream && !cn.isGatherFormed;
-        if (!mustWait || mBudget->usedBy(c) + bytes <= mBudget->limit() / 4)
+        if (!mustWait || mBudget->usedBy(c) + bytes <= mBudget->gatherWaitCeiling())
             entry.memory = pool.bytes() >= bytes
                                ? pool.split(bytes)
                                : Reservation::tryMake(*mBudget, bytes, ReservePriority::Buffer, c);

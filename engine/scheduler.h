@@ -68,11 +68,6 @@ private:
     int mSignal;
 };
 
-/// Bytes of --memory the engine accounts for chunks: 7/8 of it. The rest covers what is not
-/// data (code, thread stacks, compression contexts, allocator slack), so that a process given
-/// --memory M stays under a hard cap of M.
-std::uint64_t accountedBudgetFor(std::uint64_t memoryBytes);
-
 /// Tunes malloc for tile-sized buffers: reused from the heap instead of mapped and faulted in
 /// afresh each time. Call once per process before running.
 void configureAllocatorForStreaming();

@@ -28,15 +28,15 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
     GraphOptions options = parseGraphOptions(args, "plan");
     GraphSpec graph = loadGraphFile(options.graphPath, options.vars, registry());
     RunOptions run = resolveRunOptions(options, graph);
-    const std::uint64_t budget = accountedBudgetFor(run.memoryBytes);
+    const std::uint64_t budget = MemoryBudget::accountedFor(run.memoryBytes);
 
     out << "graph: " << graph.file << "\n";
     out << "settings:\n";
     out << "  memory:     " << formatBytes(run.memoryBytes) << " (accounted budget "
         << formatBytes(budget) << "; sources pause above "
-        << formatBytes(static_cast<std::uint64_t>(double(budget) * MemoryBudget::kSourceFraction))
+        << formatBytes(MemoryBudget::shareOf(budget, ReservePriority::Source))
         << ", queued data spills above "
-        << formatBytes(static_cast<std::uint64_t>(double(budget) * MemoryBudget::kBufferFraction))
+        << formatBytes(MemoryBudget::shareOf(budget, ReservePriority::Buffer))
         << ")\n";
     out << "  threads:    " << (run.threads > 0 ? std::to_string(run.threads) : "all cores") << "\n";
     out << "  work:       " << run.workDir.string() << "\n";
@@ -57,7 +57,9 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
         std::size_t tileBytesTarget() const override { return run.tileBytes; }
         const std::filesystem::path& workDir() const override { return run.workDir; }
         std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return nullptr; }
-        std::uint64_t budgetBytes() const override { return accountedBudgetFor(run.memoryBytes); }
+        std::uint64_t budgetBytes() const override {
+            return MemoryBudget::accountedFor(run.memoryBytes);
+        }
         void atRunEnd(const std::string&, std::function<void()>) override {}  // plan runs nothing
     } ctx(run);
 
