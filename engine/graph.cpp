@@ -241,10 +241,11 @@ void checkEdges(const GraphSpec& graph, const Registry& registry) {
                                      "': no node has that id " +
                                      suggestName(node.inputs[i], ids, "nodes"));
         const auto& ports = entry.spec.inputs;
-        if (node.checkpoint && (entry.makeSource || entry.spec.concurrency != Concurrency::Serial))
+        if (node.checkpoint &&
+            (entry.makeSource || entry.spec.concurrency == Concurrency::Parallel))
             throw GraphError(node.checkpointWhere.line > 0 ? node.checkpointWhere : node.where,
-                             nodeLabel(node) + ": checkpoint: true needs a serial operator that "
-                             "has inputs, and op '" + node.op + "' is " +
+                             nodeLabel(node) + ": checkpoint: true needs a serial (or ordered) "
+                             "operator that has inputs, and op '" + node.op + "' is " +
                              (entry.makeSource ? "a source" : "parallel") +
                              " (checkpoint the serial node below it instead, e.g. bin_to_voxel)");
         if (node.checkpoint) checkCheckpointSeesWholeUnits(graph, registry, node);

@@ -25,8 +25,18 @@ namespace rf {
 
 /// How the engine may call process(). Parallel: a pure function of (chunk, params), any order,
 /// concurrently on one instance (so process() must not mutate members). Serial: one call at a time,
-/// in sequence order (for operators that hold state or write files).
-enum class Concurrency { Parallel, Serial };
+/// in sequence order (for operators that hold state or write files). ParallelOrdered: process()
+/// runs as for Parallel, and every payload it emits then goes through release() on the same
+/// instance, one call at a time, in input order: the costly, pure part of the work runs on every
+/// core, and release() keeps what needs order (ranks running over a stream, sub-streams created
+/// in a deterministic order). Such an operator may create sub-streams and be a checkpoint node,
+/// from release() only.
+enum class Concurrency { Parallel, Serial, ParallelOrdered };
+
+/// "parallel", "serial" or "ordered" (as `rangeflow ops` and `plan` show it).
+inline std::string_view concurrencyName(Concurrency c) {
+    return c == Concurrency::Parallel ? "parallel" : c == Concurrency::Serial ? "serial" : "ordered";
+}
 
 /// How a node's input streams map to the streams its operator sees.
 /// - PerStream: one operator instance per input stream (the default).
@@ -193,6 +203,11 @@ public:
     /// One chunk in, zero or more out.
     virtual void process(const Chunk& in, Emitter& out) = 0;
 
+    /// ParallelOrdered operators: each payload process() emitted, one call at a time and in
+    /// input order (while process() may run on later chunks); what it emits goes downstream.
+    /// The payload's bytes stay reserved until release() returns, so it may turn them into
+    /// what it emits. Default: sends it on unchanged.
+    virtual void release(PayloadPtr partial, Emitter& out) { out.emit(std::move(partial)); }
     /// The stream has ended: emit what is still held, finish files.
     virtual void close(Emitter& out) { (void)out; }
 };

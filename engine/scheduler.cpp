@@ -172,6 +172,7 @@ private:
     void execute(Job& job);
     void runProduce(Job& job);
     void runLoad(Job& job);
+    /// Parallel and ordered operators' outputs leave in input order (their reorder buffer).
     void runProcess(Job& job, std::vector<PendingSpill>& pending);
     void runClose(Job& job);
     void ensureOpened(NodeRuntime& n, StreamState& st);
@@ -1210,8 +1211,29 @@ void Scheduler::Impl::runProcess(Job& job, std::vector<PendingSpill>& pending) {
     }
     chunk.payload.reset();
     job.entry.memory.reset();
-    std::lock_guard lock(mMutex);
+    std::unique_lock lock(mMutex);
     st.reorder.emplace(job.entry.seq, ReleasedOutputs{emitter.take(), std::move(job.memory)});
+    if (n.concurrency == Concurrency::ParallelOrdered) {
+        // One job at a time releases, in order; one that finds another releasing leaves its
+        // outputs to it. The releasing job is in flight, so close() waits for it.
+        if (st.isReleasing) return;
+        st.isReleasing = true;
+        while (!st.reorder.empty() && st.reorder.begin()->first == st.nextReleaseSeq) {
+            ReleasedOutputs out = std::move(st.reorder.begin()->second);
+            st.reorder.erase(st.reorder.begin());
+            ++st.nextReleaseSeq;
+            lock.unlock();
+            {
+                BusyTimer timer(*n.metrics);
+                DirectEmitter direct(*this, job.node, job.stream, out.memory, *n.metrics);
+                for (auto& payload : out.payloads) st.op->release(std::move(payload), direct);
+            }
+            out = ReleasedOutputs{};
+            lock.lock();
+        }
+        st.isReleasing = false;
+        return;
+    }
     while (!st.reorder.empty() && st.reorder.begin()->first == st.nextReleaseSeq) {
         ReleasedOutputs out = std::move(st.reorder.begin()->second);
         st.reorder.erase(st.reorder.begin());

@@ -57,6 +57,7 @@ struct StreamState {
     std::unique_ptr<EdgeBuffer> queue;
     std::uint64_t nextReleaseSeq = 0;
     std::map<std::uint64_t, ReleasedOutputs> reorder;
+    bool isReleasing = false;      ///< ParallelOrdered: a job is calling release() for it
     std::uint64_t nextOutSeq = 0;
     bool isSubstreamOrigin = false;       ///< made by this node's operator: nothing to process
     std::size_t port = 0;                 ///< the output port it leaves this node on

@@ -22,6 +22,7 @@ add_executable(rangeflow_engine_tests
     engine/graph_yaml_test.cpp
     engine/journal_test.cpp
     engine/memory_budget_test.cpp
+    engine/ordered_test.cpp
     engine/params_test.cpp
     engine/ports_test.cpp
     engine/scheduler_test.cpp

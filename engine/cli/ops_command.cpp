@@ -29,7 +29,7 @@ static void printOp(const OperatorEntry& e, std::ostream& out) {
     ports("inputs ", s.inputs);
     ports("outputs", s.outputs);
     out << "  runs:    "
-        << (e.makeSource ? "source" : s.concurrency == Concurrency::Parallel ? "parallel" : "serial")
+        << (e.makeSource ? std::string_view("source") : concurrencyName(s.concurrency))
         << (s.gather == Gather::BySubstreamName
                 ? ", after all upstream work: one stream per sub-stream name, gathered over all "
                   "input streams"

@@ -68,7 +68,7 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
         const NodeSpec& n = graph.nodes[i];
         const OperatorEntry& e = *registry().find(n.op);
         out << "  " << n.id << ": " << n.op << " ("
-            << (e.spec.concurrency == Concurrency::Parallel ? "parallel" : "serial") << ")";
+            << concurrencyName(e.spec.concurrency) << ")";
         if (!n.inputs.empty()) {
             out << " <- ";
             for (std::size_t k = 0; k < n.inputs.size(); ++k) out << (k ? ", " : "") << inputRefOf(n, k);

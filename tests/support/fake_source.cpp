@@ -7,6 +7,8 @@
 #include "engine/stream_table.h"
 
 #include <algorithm>
+#include <chrono>
+#include <thread>
 #include <stdexcept>
 #include <string>
 
@@ -354,6 +356,33 @@ void TestSplit::process(const Chunk& in, Emitter& out) {
                         nullptr, in.payload);
 }
 
+OperatorSpec TestOrderedSplit::spec() {
+    return {"test_ordered_split",
+            "block i becomes i % 3 copies (+1 + copy per byte), numbered over the stream and sent "
+            "to sub-stream part<rank % parts>",
+            {{"in", kTestBlockKind}},
+            {{"out", kTestBlockKind}},
+            {{"parts", ParamType::Int, ParamValue{std::int64_t{3}}, "", "sub-streams", 1, 1000, {}}},
+            Concurrency::ParallelOrdered};
+}
+TestOrderedSplit::TestOrderedSplit(const Params& params) : mParts(params.getInt("parts")) {}
+void TestOrderedSplit::process(const Chunk& in, Emitter& out) {
+    const auto& block = in.as<TestBlock>();
+    // Uneven, seeded durations: with several threads, chunks finish out of input order.
+    std::this_thread::sleep_for(std::chrono::microseconds((block.index * 7919u) % 300u));
+    for (std::uint64_t copy = 0; copy < block.index % 3; ++copy) {
+        auto c = copyOf(block);
+        for (auto& b : c->data) b = static_cast<std::uint8_t>(b + 1 + copy);
+        out.emit(std::move(c));
+    }
+}
+void TestOrderedSplit::release(PayloadPtr partial, Emitter& out) {
+    auto numbered = copyOf(dynamic_cast<const TestBlock&>(*partial));
+    numbered->index = mReleased++;
+    const std::uint64_t part = numbered->index % static_cast<std::uint64_t>(mParts);
+    out.emitToSubstream("part" + std::to_string(part), nullptr, std::move(numbered));
+}
+
 OperatorSpec TestRoute::spec() {
     return {"test_route",
             "even blocks stay, odd ones go to sub-stream 'odd' on port 'odd'",
@@ -451,6 +480,7 @@ void registerTestOperators(Registry& registry) {
     registry.add<TestFail>();
     registry.add<TestSplit>();
     registry.add<TestRoute>();
+    registry.add<TestOrderedSplit>();
     registry.add<TestGather>();
     registry.add<TestGatherAll>();
     registry.add<CollectSink>();

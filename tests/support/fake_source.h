@@ -163,6 +163,22 @@ private:
     std::int64_t mParts;
 };
 
+/// `test_ordered_split` (ParallelOrdered): process() turns block i into i % 3 copies with every
+/// byte + 1 + copy (concurrently); release() numbers the copies over the stream (index = running
+/// rank, from 0) and sends copy k to sub-stream part<k % parts>.
+class TestOrderedSplit final : public Operator {
+public:
+    static OperatorSpec spec();
+    explicit TestOrderedSplit(const Params& params);
+    std::size_t workingBytes(const Chunk& in) const override { return 3 * in.bytes(); }
+    void process(const Chunk& in, Emitter& out) override;
+    void release(PayloadPtr partial, Emitter& out) override;
+
+private:
+    std::int64_t mParts;
+    std::uint64_t mReleased = 0;
+};
+
 /// `test_route` (Serial, two output ports "out" and "odd"): blocks with an even index stay on the
 /// stream (port "out"); odd ones go to its sub-stream "odd" on port "odd" when a node takes that
 /// port, else they are dropped and counted ("dropped").
