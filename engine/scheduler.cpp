@@ -64,6 +64,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 struct PendingSpill {
+    std::size_t node;
     EdgeBuffer* queue;
     std::uint32_t stream;
     std::uint64_t seq;
@@ -94,6 +95,14 @@ struct NodeRuntime {
     /// Streams this node started producing (sources, replays) or groups it started (gathering
     /// nodes) and has not finished: at most `threads` at once.
     int started = 0;
+    /// Streams that may have a job to run now, ascending: what dispatch looks at. A stream
+    /// enters on an event that can make it runnable (a chunk queued, read back or written to
+    /// disk, a job of it ended, its upstream closed, it became active) and leaves when trying it
+    /// finds nothing to do; one that found no room stays, to be tried again. So dispatch costs
+    /// O(log n) per event, not a scan of every open stream.
+    std::set<std::uint32_t> ready;
+    /// Sources and replays that wait for one of the `threads` slots (NodeRuntime::started).
+    std::set<std::uint32_t> waitingStart;
     std::unique_ptr<NodeMetrics> metrics;
     std::unique_ptr<Context> context;
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
@@ -163,6 +172,18 @@ private:
     void discoverSources();
     void dispatchLocked();
     bool tryDispatchOneLocked();
+    /// An event may have made `stream` runnable at `node` (NodeRuntime::ready).
+    void markReadyLocked(std::size_t node, std::uint32_t stream);
+    /// Every open stream back into `ready`: when nothing runs, before concluding nothing can.
+    void resyncReadyLocked();
+    bool mFoundNoRoom = false;    ///< the last try*Locked failed for lack of memory
+    /// Reservation::tryMake for a job being dispatched; notes a failure in mFoundNoRoom.
+    Reservation tryReserveLocked(std::uint64_t bytes, ReservePriority priority, std::size_t node) {
+        Reservation r = Reservation::tryMake(*mBudget, bytes, priority, node);
+        if (!r.isValid()) mFoundNoRoom = true;
+        return r;
+    }
+    bool mMustWaitStart = false;  ///< the last trySourceJobLocked found every slot taken
     bool trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
     bool tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
     bool tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
@@ -491,6 +512,7 @@ void Scheduler::Impl::planScansLocked() {
                 st.isOpened = true;
                 n.metrics->expectedChunks += st.outInfo.expectedChunks;
                 n.openStreams.push_back(s);
+                markReadyLocked(i, s);
             } else {
                 ++mReused;
                 n.metrics->streamsDone += 1;
@@ -576,6 +598,7 @@ void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream
         // Ascending without sorting: families are planned in id order, and a stream made later
         // has a larger id than every stream planned before it.
         cn.openStreams.push_back(stream);
+        markReadyLocked(c, stream);
         pairOpenedLocked(c, stream);
         if (cn.gather == Gather::PerStream || role == UnitRole::Replay) activateBelowLocked(c, stream);
     }
@@ -680,7 +703,12 @@ void Scheduler::Impl::dispatchLocked() {
     try {
         while (mInflight < mThreads && tryDispatchOneLocked()) {
         }
+        bool isResynced = false;
         while (mInflight == 0 && !mIsAborting && mOpenPairs > 0) {
+            if (!isResynced) {
+                resyncReadyLocked();
+                isResynced = true;
+            }
             if (tryDispatchOneLocked()) {
                 while (mInflight < mThreads && tryDispatchOneLocked()) {
                 }
@@ -704,18 +732,41 @@ bool Scheduler::Impl::tryDispatchOneLocked() {
             if (!isUpstreamFinishedLocked(n)) continue;
             formGroupsLocked(n);
         }
-        for (std::size_t k = 0; k < n.openStreams.size(); ++k) {
-            const std::uint32_t s = n.openStreams[k];
-            const StreamState& st = n.streams->at(s);
+        for (auto it = n.ready.begin(); it != n.ready.end();) {
+            const std::uint32_t s = *it;
+            const StreamState* st = n.streams->find(s);
+            if (!st || !st->isActive || st->isClosed) {
+                it = n.ready.erase(it);
+                continue;
+            }
             // Groups start in order, so once no more may start, none after this one can either.
-            if (st.isGroup && !st.op && n.started >= mThreads) break;
-            if (n.isSource || st.isReplay ? trySourceJobLocked(n, s)
-                : st.isGroup              ? tryGroupJobLocked(n, s)
-                                          : tryNodeJobLocked(n, s))
+            if (st->isGroup && !st->op && n.started >= mThreads) break;
+            mFoundNoRoom = false;
+            mMustWaitStart = false;
+            if (n.isSource || st->isReplay ? trySourceJobLocked(n, s)
+                : st->isGroup              ? tryGroupJobLocked(n, s)
+                                           : tryNodeJobLocked(n, s))
                 return true;
+            if (mMustWaitStart) n.waitingStart.insert(s);
+            it = mFoundNoRoom ? std::next(it) : n.ready.erase(it);
         }
     }
     return false;
+}
+
+void Scheduler::Impl::markReadyLocked(std::size_t node, std::uint32_t stream) {
+    NodeRuntime& n = mNodes[node];
+    const StreamState* st = n.streams->find(stream);
+    if (!st || st->isClosed) return;
+    // A member of a group is dispatched through its group.
+    n.ready.insert(st->group != kNoGroup ? st->group : stream);
+}
+
+void Scheduler::Impl::resyncReadyLocked() {
+    for (auto& n : mNodes) {
+        for (std::uint32_t s : n.openStreams) n.ready.insert(s);
+        n.waitingStart.clear();
+    }
 }
 
 bool Scheduler::Impl::isUpstreamFinishedLocked(const NodeRuntime& n) const {
@@ -775,7 +826,10 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         st.inInfo.id = id;
         st.hasInInfo = true;
         st.isUpstreamClosed = true;
-        for (const auto& member : members) st.members.push_back(member.second);
+        for (const auto& member : members) {
+            st.members.push_back(member.second);
+            n.streams->at(member.second).group = id;
+        }
         if (role == UnitRole::Run) {
             st.isGroup = true;
             st.isOpened = false;
@@ -786,6 +840,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         }
         if (role == UnitRole::None) n.metrics->addCounter("units_skipped", 1);
         n.openStreams.push_back(id);
+        markReadyLocked(n.index, id);
         applyDecisionLocked(n.index, id, name, decision);
         if (role == UnitRole::Replay) replayFromCheckpointLocked(n, id);
         pairOpenedLocked(n.index, id);
@@ -829,7 +884,7 @@ bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
         if (!head.isReady()) return false;
         if (head.isSpilled()) return tryLoadLocked(n, member, head);
         Chunk probe{s, st.nextGroupSeq, head.payload};
-        Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe),
+        Reservation memory = tryReserveLocked(st.op->workingBytes(probe),
                                                   ReservePriority::Work, n.index);
         if (!memory.isValid()) return false;
         QueuedChunk entry = ms.queue->popFront();
@@ -841,7 +896,7 @@ bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
         return true;
     }
     if (st.isCloseDispatched) return false;
-    Reservation memory = Reservation::tryMake(*mBudget, st.op->closeWorkingBytes(),
+    Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(),
                                               ReservePriority::Work, n.index);
     if (!memory.isValid()) return false;
     st.isCloseDispatched = true;
@@ -854,9 +909,12 @@ bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
     if (st.isExhausted || st.inflight > 0) return false;
     // Only as many scans are open at once as there are threads: more would only add buffers and
     // open files, not speed.
-    if (!st.isStarted && n.started >= mThreads) return false;
+    if (!st.isStarted && n.started >= mThreads) {
+        mMustWaitStart = true;
+        return false;
+    }
     Reservation memory =
-        Reservation::tryMake(*mBudget, st.chunkBound, ReservePriority::Source, n.index);
+        tryReserveLocked(st.chunkBound, ReservePriority::Source, n.index);
     if (!memory.isValid()) return false;
     if (!st.isStarted) {
         st.isStarted = true;
@@ -906,7 +964,7 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
                                          static_cast<std::uint64_t>(st.haloRows);
         }
         Chunk probe{head.stream, head.seq, head.payload};
-        Reservation memory = Reservation::tryMake(*mBudget, st.op->workingBytes(probe) + haloBytes,
+        Reservation memory = tryReserveLocked(st.op->workingBytes(probe) + haloBytes,
                                                   ReservePriority::Work, n.index);
         if (!memory.isValid()) return false;
         job.memory = std::move(memory);
@@ -934,7 +992,7 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
     }
     if (st.isUpstreamClosed && st.inflight == 0 && st.reorder.empty() && !st.isCloseDispatched) {
         if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
-        Reservation memory = Reservation::tryMake(*mBudget, st.op->closeWorkingBytes(),
+        Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(),
                                                   ReservePriority::Work, n.index);
         if (!memory.isValid()) return false;
         st.above.clear();
@@ -948,7 +1006,7 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
 bool Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
     StreamState& st = n.streams->at(s);
     if (st.isLoading) return false;
-    Reservation memory = Reservation::tryMake(*mBudget, entry.bytes, ReservePriority::Work, n.index);
+    Reservation memory = tryReserveLocked(entry.bytes, ReservePriority::Work, n.index);
     if (!memory.isValid()) return false;
     st.isLoading = true;
     QueuedChunk which;
@@ -1105,6 +1163,7 @@ void Scheduler::Impl::execute(Job& job) {
         if (QueuedChunk* e = job.state->queue->find(seq)) e->pins -= 1;
     --mInflight;
     --job.state->inflight;
+    markReadyLocked(job.node, job.stream);
     mNodes[job.node].streams->eraseIfDone(job.stream);
     dispatchLocked();
 }
@@ -1153,6 +1212,10 @@ void Scheduler::Impl::runProduce(Job& job) {
     if (!more) {
         st.isExhausted = true;
         --n.started;
+        if (!n.waitingStart.empty()) {
+            n.ready.insert(*n.waitingStart.begin());
+            n.waitingStart.erase(n.waitingStart.begin());
+        }
         closeStreamLocked(job.node, job.stream);
     }
 }
@@ -1288,6 +1351,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
                 cs.hasInInfo = true;
             }
             cs.isUpstreamClosed = true;
+            markReadyLocked(c, stream);
         }
     }
     pairClosedLocked(node, stream);
@@ -1626,9 +1690,10 @@ std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::
             entry.memory.retag(c);
             entry.payload = payload;
         } else {
-            pending.push_back(PendingSpill{cs.queue.get(), stream, seq, payload});
+            pending.push_back(PendingSpill{c, cs.queue.get(), stream, seq, payload});
         }
         cs.queue->push(std::move(entry));
+        markReadyLocked(c, stream);
     }
     return pending;
 }
@@ -1640,6 +1705,7 @@ void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
         p.payload.reset();
         std::lock_guard lock(mMutex);
         if (QueuedChunk* entry = queue.find(p.seq)) entry->block = ref;
+        markReadyLocked(p.node, p.stream);
     }
     pending.clear();
 }

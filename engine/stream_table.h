@@ -24,6 +24,9 @@
 
 namespace rf {
 
+/// StreamState::group of a stream that is no group's member.
+inline constexpr std::uint32_t kNoGroup = 0xffffffffu;
+
 /// A parallel operator's outputs for one input chunk, kept until the chunks before it are out.
 struct ReleasedOutputs {
     std::vector<PayloadPtr> payloads;
@@ -70,6 +73,7 @@ struct StreamState {
     std::vector<std::uint32_t> members;
     std::size_t memberCursor = 0;
     std::uint64_t nextGroupSeq = 0;  ///< the operator sees one sequence across all members
+    std::uint32_t group = kNoGroup;  ///< members: the gathered stream they feed
     Reservation bookkeeping;         ///< kStreamStateBytes for as long as the state lives
 };
 
