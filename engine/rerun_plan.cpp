@@ -230,6 +230,21 @@ const UnitRecord* RerunPlan::earlierRecord(std::size_t node, const std::string& 
     return nullptr;
 }
 
+std::vector<std::filesystem::path> RerunPlan::checkpointsUnderOtherKeys(
+    std::size_t node, const std::string& unitName, const std::string& key) const {
+    std::vector<std::filesystem::path> paths;
+    const auto it = mKeysByUnit.find({mGraph.nodes[node].id, unitName});
+    if (it == mKeysByUnit.end()) return paths;
+    for (const auto& other : it->second) {
+        if (other == key) continue;
+        const UnitRecord& record = mByKey.at(other);
+        if (record.contains("checkpoint") && record["checkpoint"].contains("path") &&
+            record["checkpoint"]["path"].is_string())
+            paths.emplace_back(record["checkpoint"]["path"].get<std::string>());
+    }
+    return paths;
+}
+
 bool RerunPlan::isDone(std::size_t node, const std::string& key) const {
     const UnitRecord* record = intactRecord(key);
     if (!record || record->value("node", std::string()) != mGraph.nodes[node].id) return false;

@@ -106,6 +106,11 @@ public:
     const UnitRecord* earlierRecord(std::size_t node, const std::string& unitName,
                                     const std::string& key) const;
 
+    /// Checkpoint files named by journal records of `node`'s unit `unitName` under keys other
+    /// than `key`: they can never be replayed again once `key` is done. Thread-safe.
+    std::vector<std::filesystem::path> checkpointsUnderOtherKeys(std::size_t node,
+                                                                 const std::string& unitName,
+                                                                 const std::string& key) const;
     /// Journal records of `node`, under any key.
     std::size_t recordCount(std::size_t node) const;
     /// Nodes in the region below `top` (PerStream consumers, recursively, and the gathering

@@ -1575,14 +1575,12 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
             const auto path = unit->checkpoint->finalPath();
             const std::uint64_t size = unit->checkpoint->commit();
             unit->checkpoint.reset();
-            // Checkpoints of this unit under older keys can never be replayed again.
-            const std::string stem = checkpointStem(unit->name) + ".";
-            std::error_code ec;
-            for (const auto& entry : std::filesystem::directory_iterator(path.parent_path(), ec)) {
-                const std::string name = entry.path().filename().string();
-                if (name.rfind(stem, 0) == 0 && entry.path() != path &&
-                    entry.path().extension() == ".rfck")
-                    std::filesystem::remove(entry.path(), ec);
+            // Checkpoints of this unit under older keys can never be replayed again; the journal
+            // names them (listing the folder per unit would cost O(units) each).
+            const auto finalPath = std::filesystem::absolute(path).lexically_normal();
+            for (const auto& old : mPlan->checkpointsUnderOtherKeys(node, unit->name, unit->key)) {
+                std::error_code ec;
+                if (old != finalPath) std::filesystem::remove(old, ec);
             }
             record["checkpoint"] = {{"path", std::filesystem::absolute(path).lexically_normal().string()},
                                     {"size", size},

@@ -205,6 +205,14 @@ TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the 
     CHECK(recordsOf(after, "merge") - voxels == fedByP1);        // only p1's voxels merged
     // stitch needs every voxel: the others come from merge's checkpoints.
     CHECK(counter(work, "merge", "units_replayed") == voxels - fedByP1);
+    // p1's checkpoints under its old key are gone: one per scan and one per voxel are left.
+    auto filesUnder = [](const fs::path& folder) {
+        std::size_t n = 0;
+        for (const auto& e : fs::directory_iterator(folder)) n += e.is_regular_file();
+        return n;
+    };
+    CHECK(filesUnder(work / "checkpoints" / "bin") == 3);
+    CHECK(filesUnder(work / "checkpoints" / "merge") == voxels);
     REQUIRE(run(args(graphPath("parthenon.yaml"), "fresh", "wf")) == 0);
     CHECK(outputFiles(dir / "out") == outputFiles(dir / "fresh"));
 }
