@@ -76,6 +76,7 @@ add_executable(rangeflow_cli_tests
     cli/graphs_test.cpp
     cli/merge_graph_test.cpp
     cli/resume_test.cpp
+    cli/scale_test.cpp
 )
 target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
     rangeflow_mesh_accuracy
