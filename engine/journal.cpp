@@ -94,7 +94,23 @@ Journal::Journal(std::filesystem::path path) : mPath(std::move(path)) {
 }
 
 Journal::~Journal() {
-    if (mFd >= 0) ::close(mFd);
+    if (mFd < 0) return;
+    if (mIsDirty) (void)::fdatasync(mFd);  // best effort: a destructor cannot report
+    ::close(mFd);
+}
+
+void Journal::sync() {
+    const std::lock_guard lock(mMutex);
+    syncLocked();
+}
+
+void Journal::syncLocked() {
+    if (!mIsDirty) return;
+    if (::fdatasync(mFd) != 0)
+        throw RuntimeError(mPath.string() + ": cannot flush the journal to disk: " +
+                           std::strerror(errno));
+    mIsDirty = false;
+    mLastSync = std::chrono::steady_clock::now();
 }
 
 void Journal::append(const std::string& payload) {
@@ -121,10 +137,11 @@ void Journal::append(const std::string& payload) {
         }
         done += static_cast<std::size_t>(n);
     }
-    if (::fdatasync(mFd) != 0)
-        throw RuntimeError(mPath.string() + ": cannot flush the journal to disk: " +
-                           std::strerror(errno));
     mEnd += record.size();
+    mIsDirty = true;
+    if (std::chrono::duration<double>(std::chrono::steady_clock::now() - mLastSync).count() >=
+        kSyncInterval)
+        syncLocked();
 }
 
 } // namespace rf

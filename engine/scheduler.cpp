@@ -635,6 +635,11 @@ RunReport Scheduler::Impl::run() {
     mProgressWake.notify_all();
     if (progress.joinable()) progress.join();
     runFinishers();
+    try {
+        mJournal->sync();
+    } catch (const std::exception& e) {
+        if (mError.empty()) mError = e.what();
+    }
 
     const double wall = now();
     RunReport report = makeReport(wall);
