@@ -184,6 +184,11 @@ private:
         return r;
     }
     bool mMustWaitStart = false;  ///< the last trySourceJobLocked found every slot taken
+    /// Relief spilled others' chunks for this stream: only it is dispatched until a job of it
+    /// (other than a read-back) starts (reliefSpillLocked).
+    bool mIsExclusive = false;
+    std::size_t mExclusiveNode = 0;
+    std::uint32_t mExclusiveStream = 0;
     bool trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
     bool tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
     bool tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
@@ -730,6 +735,20 @@ void Scheduler::Impl::dispatchLocked() {
 }
 
 bool Scheduler::Impl::tryDispatchOneLocked() {
+    if (mIsExclusive) {
+        NodeRuntime& n = mNodes[mExclusiveNode];
+        const StreamState* st = n.streams->find(mExclusiveStream);
+        if (st && st->isActive && !st->isClosed) {
+            mFoundNoRoom = false;
+            mMustWaitStart = false;
+            if (n.isSource || st->isReplay ? trySourceJobLocked(n, mExclusiveStream)
+                : st->isGroup              ? tryGroupJobLocked(n, mExclusiveStream)
+                                           : tryNodeJobLocked(n, mExclusiveStream))
+                return true;
+            if (mFoundNoRoom) return false;
+        }
+        mIsExclusive = false;  // it waits for something else, or has ended
+    }
     for (std::size_t i : mServeOrder) {
         NodeRuntime& n = mNodes[i];
         if (n.gather != Gather::PerStream && !n.isGatherFormed) {
@@ -1072,6 +1091,8 @@ bool Scheduler::Impl::reliefSpillLocked() {
     // stream dispatch tries keeps its share; the others give up theirs, to be read back later,
     // so that one job at a time still runs in a budget too small for all of them at once.
     const StreamState* preferred = nullptr;
+    std::size_t preferredNode = 0;
+    std::uint32_t preferredStream = 0;
     for (std::size_t i : mServeOrder) {
         NodeRuntime& n = mNodes[i];
         for (std::uint32_t s : n.openStreams) {
@@ -1080,7 +1101,11 @@ bool Scheduler::Impl::reliefSpillLocked() {
                 preferred = &n.streams->at(st.members[st.memberCursor]);
             else if (st.queue && !st.queue->isEmpty() && n.gather == Gather::PerStream)
                 preferred = &st;
-            if (preferred) break;
+            if (preferred) {
+                preferredNode = i;
+                preferredStream = s;
+                break;
+            }
         }
         if (preferred) break;
     }
@@ -1089,7 +1114,13 @@ bool Scheduler::Impl::reliefSpillLocked() {
             StreamState& st = n.streams->at(s);
             if (!st.isGroup && st.queue && &st != preferred) consider(st, 0);
         }
-    return queue && queue->spillNewest(0) > 0;
+    if (!queue || queue->spillNewest(0) == 0) return false;
+    // Until the preferred stream's job starts, nothing else may read its chunks back: that
+    // would undo what was just spilled for it, again and again.
+    mIsExclusive = preferred != nullptr;
+    mExclusiveNode = preferredNode;
+    mExclusiveStream = preferredStream;
+    return true;
 }
 
 std::string Scheduler::Impl::deadlockMessageLocked() const {
@@ -1121,6 +1152,7 @@ std::string Scheduler::Impl::deadlockMessageLocked() const {
 }
 
 void Scheduler::Impl::spawn(Job job) {
+    if (job.kind != JobKind::Load) mIsExclusive = false;
     ++mInflight;
     job.state = &mNodes[job.node].streams->at(job.stream);
     ++job.state->inflight;
