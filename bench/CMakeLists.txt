@@ -6,3 +6,9 @@ target_link_libraries(rangeflow-accuracy PRIVATE rangeflow_mesh_accuracy rangefl
 add_executable(rangeflow-pfm2ptx pfm_to_ptx_main.cpp)
 target_link_libraries(rangeflow-pfm2ptx PRIVATE rangeflow::operators rangeflow_warnings)
 target_include_directories(rangeflow-pfm2ptx PRIVATE ${PROJECT_SOURCE_DIR})
+
+# rangeflow-bin-bench: binTile (bin_to_voxel's kernel) alone against the original kernel:
+# points/s of each and a check that their outputs are the same bytes.
+add_executable(rangeflow-bin-bench bin_tile_main.cpp bin_tile_reference.cpp)
+target_link_libraries(rangeflow-bin-bench PRIVATE rangeflow::operators rangeflow_warnings)
+target_include_directories(rangeflow-bin-bench PRIVATE ${PROJECT_SOURCE_DIR})

@@ -20,7 +20,8 @@ namespace rf {
 namespace {
 
 // Per piece, besides its points: the VoxelShard, a VoxelInfo if the voxel is new, their
-// shared_ptr control blocks, a map node in the kernel and one in the operator, the result pair.
+// shared_ptr control blocks, a map node in the operator, the result pair; and before those
+// exist, binTile()'s count, hash slots and target pointer of the voxel (see TileIndex).
 constexpr std::size_t kPieceOverheadBytes = sizeof(VoxelShard) + sizeof(VoxelInfo) + 256;
 // Per voxel entry held between calls: the map node, the VoxelInfo and its control block.
 constexpr std::size_t kVoxelEntryBytes = sizeof(VoxelInfo) + 128;
@@ -93,6 +94,177 @@ void readGridFile(const std::string& path, VoxelGrid& grid) {
         fail("more than " + std::to_string(BinToVoxel::kMaxVoxels) + " voxels");
     if (!doc.contains("size") || !doc["size"].is_number()) fail("no 'size' number");
     grid.sizeMeters = doc["size"].get<double>();
+}
+
+/// The voxels of one return, as VoxelGrid::voxelsContaining gives them: the first index along
+/// each axis, and per axis whether the next one holds it too (mask bits 0, 1, 2 for x, y, z);
+/// the voxels are the product, in (x, y, z) order. Neighbouring returns mostly share theirs.
+struct VoxelSet {
+    std::int32_t x = 0, y = 0, z = 0;
+    std::uint32_t mask = 0;
+    bool operator==(const VoxelSet&) const = default;
+};
+/// VoxelSet::mask of a return in no voxel (x, y, z are then 0).
+constexpr std::uint32_t kOutsideMask = 8;
+/// Matches no return's set.
+constexpr VoxelSet kNoSet{0, 0, 0, kOutsideMask + 1};
+
+/// The set of return p, in VoxelGrid::voxelsContaining's order of work: y only if x holds
+/// some voxel, z only if y does (so the same exceptions come from the same axes).
+[[gnu::always_inline]] inline VoxelSet setOf(const VoxelLocator& locator, const float* p) {
+    VoxelSet set;
+    const int nx = locator.axis(0, p[0], set.x);
+    const int ny = nx != 0 ? locator.axis(1, p[1], set.y) : 0;
+    const int nz = ny != 0 ? locator.axis(2, p[2], set.z) : 0;
+    if (nz == 0) return VoxelSet{0, 0, 0, kOutsideMask};
+    set.mask = static_cast<std::uint32_t>((nx - 1) | (ny - 1) << 1 | (nz - 1) << 2);
+    return set;
+}
+
+/// How many voxels hold the returns of `set` (0 for kOutsideMask).
+int voxelCount(const VoxelSet& set) {
+    if (set.mask == kOutsideMask) return 0;
+    return 1 << ((set.mask & 1u) + ((set.mask >> 1) & 1u) + ((set.mask >> 2) & 1u));
+}
+
+/// The voxels of `set` in (x, y, z) order. @return how many (0..8).
+int keysOf(const VoxelSet& set, VoxelKey out[8]) {
+    if (set.mask == kOutsideMask) return 0;
+    const std::int32_t nx = 1 + static_cast<std::int32_t>(set.mask & 1u);
+    const std::int32_t ny = 1 + static_cast<std::int32_t>((set.mask >> 1) & 1u);
+    const std::int32_t nz = 1 + static_cast<std::int32_t>((set.mask >> 2) & 1u);
+    int n = 0;
+    for (std::int32_t a = 0; a < nx; ++a)
+        for (std::int32_t b = 0; b < ny; ++b)
+            for (std::int32_t c = 0; c < nz; ++c)
+                out[n++] = VoxelKey{set.x + a, set.y + b, set.z + c};
+    return n;
+}
+
+/// Consecutive returns of the tile's own rows (in image order, across rows) with one set.
+struct Run {
+    VoxelSet set;
+    std::uint32_t length = 0;
+};
+
+/// A voxel the tile's returns touch and how many of them it holds.
+struct VoxelCount {
+    VoxelKey key;
+    std::size_t count = 0;
+};
+
+/// binTile's first pass. Counts every voxel's returns (per run of one set, not per return) and
+/// keeps the runs in image order for the second pass, so that it need not locate the returns
+/// again: a tile has few runs (about 1 per 100 returns on a 4.2 m grid at full resolution).
+///
+/// Memory, so that workingBytes() stays an upper bound without a term for it: the runs are
+/// kept only while they take at most half the room that the returns seen so far leave in
+/// workingBytes()'s 8 points per return (a return in n voxels leaves 8 - n points' room, about
+/// 7 in real scans; counted with the vector's growth, which may hold 3 runs' room per run while
+/// it moves); past that (only on inputs where nearly every return is in 8 voxels) the second
+/// pass locates the remaining returns again. The voxel counts and their hash table (while they
+/// grow, at most 3 x 24 bytes and 6 slots of 4 bytes per voxel; 16 slots at least) fit, with the
+/// result's pair and target pointer per piece, in the 256 bytes workingBytes() allows each
+/// piece besides its objects (which process() only makes after binTile() has freed all this).
+class TileIndex {
+public:
+    /// @param keepsOutside whether the returns in no voxel become points (one each).
+    explicit TileIndex(bool keepsOutside) : mOutsidePoints(keepsOutside ? 1 : 0) {}
+
+    /// One more return, in `set`.
+    [[gnu::always_inline]] void add(const VoxelSet& set) {
+        if (set == mRun.set && mRun.length != kMaxRun) {
+            ++mRun.length;
+            return;
+        }
+        closeRun();
+        mRun = Run{set, 1};
+    }
+
+    /// Closes the last run; then voxels() is sorted by key and runs() is final.
+    void finish() {
+        closeRun();
+        mRun = Run{kNoSet, 0};
+        std::sort(mVoxels.begin(), mVoxels.end(),
+                  [](const VoxelCount& a, const VoxelCount& b) { return a.key < b.key; });
+    }
+
+    /// Every voxel touched, with its count; ascending after finish().
+    const std::vector<VoxelCount>& voxels() const { return mVoxels; }
+    /// The first runs of the tile's returns (all of them, unless memory ran short).
+    const std::vector<Run>& runs() const { return mRuns; }
+
+private:
+    static constexpr std::uint32_t kMaxRun = std::numeric_limits<std::uint32_t>::max();
+
+    void closeRun() {
+        if (mRun.length == 0) return;
+        const int n = voxelCount(mRun.set);
+        mSparePoints += std::uint64_t{mRun.length} *
+                        static_cast<std::uint64_t>(8 - (n == 0 ? mOutsidePoints : n));
+        if (mKeepsRuns) {
+            // Room for the runs while the vector grows: its old and new blocks, 3 runs per run.
+            const std::uint64_t need = 3 * (std::uint64_t{mRuns.size()} + 1) * sizeof(Run);
+            if (2 * need <= mSparePoints * sizeof(ShardPoint)) mRuns.push_back(mRun);
+            else mKeepsRuns = false;
+        }
+        VoxelKey keys[8];
+        keysOf(mRun.set, keys);
+        for (int k = 0; k < n; ++k) countOf(keys[k]) += mRun.length;
+    }
+
+    static std::size_t hashOf(const VoxelKey& key) {
+        std::uint64_t h = static_cast<std::uint32_t>(key.x) * 0x9E3779B97F4A7C15ull;
+        h ^= static_cast<std::uint32_t>(key.y) * 0xC2B2AE3D27D4EB4Full;
+        h ^= static_cast<std::uint32_t>(key.z) * 0x165667B19E3779F9ull;
+        return static_cast<std::size_t>(h ^ (h >> 29));
+    }
+
+    /// The count of `key`, added at 0 if new (open addressing, linear probing, load <= 1/2).
+    std::size_t& countOf(const VoxelKey& key) {
+        if (mTable.empty()) mTable.assign(16, 0);
+        std::size_t mask = mTable.size() - 1;
+        std::size_t at = hashOf(key) & mask;
+        while (mTable[at] != 0) {
+            VoxelCount& v = mVoxels[mTable[at] - 1];
+            if (v.key == key) return v.count;
+            at = (at + 1) & mask;
+        }
+        mVoxels.push_back(VoxelCount{key, 0});
+        mTable[at] = static_cast<std::uint32_t>(mVoxels.size());
+        if (2 * mVoxels.size() > mTable.size()) {
+            std::vector<std::uint32_t> bigger(2 * mTable.size(), 0);
+            mask = bigger.size() - 1;
+            for (std::size_t k = 0; k < mVoxels.size(); ++k) {
+                at = hashOf(mVoxels[k].key) & mask;
+                while (bigger[at] != 0) at = (at + 1) & mask;
+                bigger[at] = static_cast<std::uint32_t>(k + 1);
+            }
+            mTable = std::move(bigger);
+        }
+        return mVoxels.back().count;
+    }
+
+    const int mOutsidePoints;
+    std::vector<VoxelCount> mVoxels;
+    std::vector<std::uint32_t> mTable;  ///< index into mVoxels + 1, 0 = empty
+    std::vector<Run> mRuns;
+    bool mKeepsRuns = true;
+    std::uint64_t mSparePoints = 0;     ///< workingBytes()'s point room the returns leave
+    Run mRun{kNoSet, 0};                ///< the open run (none while its length is 0)
+};
+
+/// Return pixels of the tile's own rows.
+std::size_t countReturns(const ImageTile& tile) {
+    const auto width = static_cast<std::size_t>(tile.width());
+    std::size_t returns = 0;
+    for (int r = 0; r < tile.rowCount(); ++r) {
+        const float* p = tile.row(r);
+        // isReturn() without its short circuit, so the loop has no branch.
+        for (std::size_t i = 0; i < width; ++i, p += 3)
+            returns += static_cast<std::size_t>((p[0] != 0.0f) | (p[1] != 0.0f) | (p[2] != 0.0f));
+    }
+    return returns;
 }
 
 } // namespace
@@ -170,16 +342,12 @@ std::size_t BinToVoxel::heldBytesBound(const StreamInfo& in) const {
 
 std::size_t BinToVoxel::workingBytes(const Chunk& in) const {
     const auto& tile = in.as<ImageTile>();
-    const auto width = static_cast<std::size_t>(tile.width());
-    std::size_t returns = 0;
-    for (int r = 0; r < tile.rowCount(); ++r) {
-        const float* p = tile.row(r);
-        for (std::size_t i = 0; i < width; ++i) returns += isReturn(p + 3 * i) ? 1 : 0;
-    }
+    const std::size_t returns = countReturns(tile);
     const std::size_t voxels = static_cast<std::size_t>(mGrid.counts[0]) *
                                static_cast<std::size_t>(mGrid.counts[1]) *
                                static_cast<std::size_t>(mGrid.counts[2]);
     const std::size_t pieces = std::min(8 * returns, voxels);
+    // binTile()'s own scratch fits in this (see TileIndex).
     return 8 * returns * sizeof(ShardPoint) + pieces * kPieceOverheadBytes;
 }
 
@@ -232,54 +400,88 @@ std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTil
                                                                   BinCounts* counts,
                                                                   double normalReach,
                                                                   std::vector<ShardPoint>* outside) {
+    const VoxelLocator locator(grid);
     const auto width = static_cast<std::size_t>(tile.width());
-    VoxelKey keys[8];
-    // Two passes, counting then filling, so each piece's vector is allocated once at its exact
-    // size: workingBytes() and the pieces' bytes() then tell the budget the truth.
-    std::map<VoxelKey, std::size_t> sizes;
+    const int rows = tile.rowCount();
+    // Two passes, so each piece's vector is allocated once at its exact size: workingBytes()
+    // and the pieces' bytes() then tell the budget the truth. The first locates every return
+    // and counts its voxels' points, keeping the voxel sets as runs; the second makes each
+    // point once, in image order, and appends it to the pieces of its set.
+    TileIndex index(outside != nullptr);
     BinCounts seen;
-    for (int r = 0; r < tile.rowCount(); ++r) {
+    for (int r = 0; r < rows; ++r) {
         const float* row = tile.row(r);
         for (std::size_t i = 0; i < width; ++i) {
             const float* p = row + 3 * i;
             if (!isReturn(p)) continue;
             ++seen.returns;
-            const int n = grid.voxelsContaining(p, keys);
+            const VoxelSet set = setOf(locator, p);
+            const int n = voxelCount(set);
             if (n == 0) ++seen.outside;
             seen.binned += static_cast<std::uint64_t>(n);
-            for (int k = 0; k < n; ++k) ++sizes[keys[k]];
+            index.add(set);
         }
     }
+    index.finish();
     if (counts) *counts = seen;
     if (outside) outside->reserve(static_cast<std::size_t>(seen.outside));
 
+    const std::vector<VoxelCount>& voxels = index.voxels();
     std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> pieces;
-    pieces.reserve(sizes.size());
-    std::map<VoxelKey, std::vector<ShardPoint>*> slots;
-    for (const auto& [key, size] : sizes) {
-        pieces.emplace_back(key, std::vector<ShardPoint>());
-        pieces.back().second.reserve(size);
-        slots.emplace_hint(slots.end(), key, &pieces.back().second);
+    pieces.reserve(voxels.size());
+    std::vector<std::vector<ShardPoint>*> targets;
+    targets.reserve(voxels.size());
+    for (const VoxelCount& v : voxels) {
+        pieces.emplace_back(v.key, std::vector<ShardPoint>());
+        pieces.back().second.reserve(v.count);
+        targets.push_back(&pieces.back().second);
     }
-    for (int r = 0; r < tile.rowCount(); ++r) {
+
+    // The returns again, in the same order: each takes the set of the run it falls in (or, past
+    // the kept runs, is located again); the pieces of a set are looked up when the set changes.
+    const Run* run = index.runs().data();
+    const Run* const runsEnd = run + index.runs().size();
+    std::uint32_t left = run != runsEnd ? run->length : 0;
+    VoxelSet current = kNoSet;
+    std::vector<ShardPoint>* currentTargets[8] = {};
+    int currentCount = 0;
+    for (int r = 0; r < rows; ++r) {
         const float* row = tile.row(r);
         const float* levels = tile.intensityRow(r);
         const auto j = static_cast<std::int32_t>(tile.firstRow() + r);
+        const RowNormals normals(tile, r, normalReach);
         for (std::size_t i = 0; i < width; ++i) {
             const float* p = row + 3 * i;
             if (!isReturn(p)) continue;
-            const int n = grid.voxelsContaining(p, keys);
-            if (n == 0 && !outside) continue;
-            const auto normal = packNormal(gridNormal(tile, r, static_cast<std::int64_t>(i),
-                                                      normalReach));
+            if (left == 0 && run != runsEnd) left = ++run != runsEnd ? run->length : 0;
+            VoxelSet set;
+            if (left != 0) {
+                --left;
+                set = run->set;
+            } else {
+                set = setOf(locator, p);
+            }
+            if (!(set == current)) {
+                current = set;
+                VoxelKey keys[8];
+                currentCount = keysOf(set, keys);
+                for (int k = 0; k < currentCount; ++k) {
+                    const auto at = std::lower_bound(
+                        voxels.begin(), voxels.end(), keys[k],
+                        [](const VoxelCount& v, const VoxelKey& key) { return v.key < key; });
+                    currentTargets[k] = targets[static_cast<std::size_t>(at - voxels.begin())];
+                }
+            }
+            if (currentCount == 0 && !outside) continue;
+            const auto normal = packNormalInline(normals.at(static_cast<std::int64_t>(i)));
             const std::uint16_t level = levels ? packIntensity(levels[i]) : 0;
-            if (n == 0)
-                outside->push_back(ShardPoint{static_cast<std::int32_t>(i), j, p[0], p[1], p[2],
-                                              normal[0], normal[1], normal[2], level});
-            for (int k = 0; k < n; ++k)
-                slots.find(keys[k])->second->push_back(ShardPoint{static_cast<std::int32_t>(i), j,
-                                                                  p[0], p[1], p[2], normal[0],
-                                                                  normal[1], normal[2], level});
+            const ShardPoint point{static_cast<std::int32_t>(i), j, p[0], p[1], p[2],
+                                   normal[0], normal[1], normal[2], level};
+            if (currentCount == 0) {
+                outside->push_back(point);
+                continue;
+            }
+            for (int k = 0; k < currentCount; ++k) currentTargets[k]->push_back(point);
         }
     }
     return pieces;

@@ -11,36 +11,13 @@ namespace {
 
 // Both box edges come from this one expression, so voxel k's max and voxel k+1's min are the
 // same double and a point on the shared face is judged identically from both sides.
+// VoxelLocator::face() is the same expression.
 double faceOf(const VoxelGrid& grid, int axis, double index) {
     return grid.origin[static_cast<std::size_t>(axis)] + index * grid.sizeMeters;
 }
 
-// The indices along one axis whose interval holds c: [lo - margin, hi + margin] closed when
-// margin > 0, [lo, hi) when margin == 0. Candidates come from floor(), then each is checked
-// against the exact box edges, so the answer agrees with ownBox()/extendedBox() bit for bit.
-int axisIndices(const VoxelGrid& grid, int axis, double c, double margin, std::int32_t out[2]) {
-    const double count = grid.counts[static_cast<std::size_t>(axis)];
-    const double rel = (c - grid.origin[static_cast<std::size_t>(axis)]) / grid.sizeMeters;
-    const double reach = margin / grid.sizeMeters;
-    double first = std::floor(rel - reach) - 1.0;
-    double last = std::floor(rel + reach) + 1.0;
-    // Written so that NaN fails too; clamping before the cast keeps huge or infinite c defined.
-    if (!(last >= 0.0 && first <= count - 1.0)) return 0;
-    first = std::fmax(first, 0.0);
-    last = std::fmin(last, count - 1.0);
-    int n = 0;
-    for (auto k = static_cast<std::int32_t>(first); k <= static_cast<std::int32_t>(last); ++k) {
-        const double lo = faceOf(grid, axis, k) - margin;
-        const double hi = faceOf(grid, axis, k + 1.0) + margin;
-        const bool holds = margin > 0.0 ? (lo <= c && c <= hi) : (lo <= c && c < hi);
-        if (!holds) continue;
-        if (n == 2) throw std::logic_error("VoxelGrid: a point in 3 voxels along one axis");
-        out[n++] = k;
-    }
-    return n;
-}
-
-// Checked on every query: it costs three comparisons and keeps out[] within its 2 or 8 slots.
+// Checked by every VoxelLocator (so on every voxelsContaining() query): it keeps out[] within
+// its 2 or 8 slots.
 void checkGrid(const VoxelGrid& grid) {
     if (!(grid.sizeMeters > 0.0) || !std::isfinite(grid.sizeMeters))
         throw std::invalid_argument("VoxelGrid: size " + std::to_string(grid.sizeMeters) +
@@ -61,28 +38,28 @@ std::string VoxelKey::name() const {
     return "voxel_" + std::to_string(x) + "_" + std::to_string(y) + "_" + std::to_string(z);
 }
 
+VoxelLocator::VoxelLocator(const VoxelGrid& grid) {
+    checkGrid(grid);
+    for (std::size_t a = 0; a < 3; ++a) mAxes[a] = Axis{grid.origin[a], double(grid.counts[a])};
+    mSize = grid.sizeMeters;
+    mMargin = grid.overlapMeters;
+    mReach = grid.overlapMeters / grid.sizeMeters;
+}
+
 int VoxelGrid::voxelsContaining(const float p[3], VoxelKey out[8]) const {
-    checkGrid(*this);
-    std::int32_t xs[2], ys[2], zs[2];
-    const int nx = axisIndices(*this, 0, p[0], overlapMeters, xs);
-    if (nx == 0) return 0;
-    const int ny = axisIndices(*this, 1, p[1], overlapMeters, ys);
-    if (ny == 0) return 0;
-    const int nz = axisIndices(*this, 2, p[2], overlapMeters, zs);
-    int n = 0;
-    for (int a = 0; a < nx; ++a)
-        for (int b = 0; b < ny; ++b)
-            for (int c = 0; c < nz; ++c) out[n++] = VoxelKey{xs[a], ys[b], zs[c]};
-    return n;
+    return VoxelLocator(*this).locate(p, out);
 }
 
 bool VoxelGrid::ownerOf(const float p[3], VoxelKey& out) const {
     checkGrid(*this);
-    std::int32_t xs[2], ys[2], zs[2];
-    if (axisIndices(*this, 0, p[0], 0.0, xs) == 0 || axisIndices(*this, 1, p[1], 0.0, ys) == 0 ||
-        axisIndices(*this, 2, p[2], 0.0, zs) == 0)
+    VoxelGrid own = *this;
+    own.overlapMeters = 0.0;  // half-open own boxes
+    const VoxelLocator locator(own);
+    std::int32_t x = 0, y = 0, z = 0;
+    if (locator.axis(0, p[0], x) == 0 || locator.axis(1, p[1], y) == 0 ||
+        locator.axis(2, p[2], z) == 0)
         return false;
-    out = VoxelKey{xs[0], ys[0], zs[0]};
+    out = VoxelKey{x, y, z};
     return true;
 }
 

@@ -8,7 +8,10 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <random>
@@ -755,4 +758,221 @@ TEST_CASE("bin_to_voxel gives each shard point its pixel's intensity, packed, an
     for (const auto& tile : test::tilesOf(makeScan("dark", 12, 9), image, 4))
         for (const auto& [key, points] : binTile(*tile, grid))
             for (const ShardPoint& p : points) CHECK(p.intensity == 0);
+}
+
+namespace {
+
+/// A random range image over `grid`: coordinates uniform over the grid and a little beyond,
+/// every third one exactly on a face or an extended face (the grids below have faces that are
+/// floats), neighbours close to each other so most normals exist, some depth jumps, 1 in 9
+/// pixels no-return.
+std::vector<float> randomImage(const VoxelGrid& grid, int width, int height, std::mt19937& rng) {
+    std::uniform_real_distribution<double> unit(-0.1, 1.1);
+    std::uniform_real_distribution<double> jitter(-0.004, 0.004);
+    std::vector<float> xyz;
+    std::array<double, 3> previous{};
+    for (int j = 0; j < height; ++j)
+        for (int i = 0; i < width; ++i) {
+            if (rng() % 9 == 0) {
+                xyz.insert(xyz.end(), {0.0f, 0.0f, 0.0f});
+                continue;
+            }
+            const bool jump = i == 0 || rng() % 6 == 0;
+            for (std::size_t a = 0; a < 3; ++a) {
+                const double extent = grid.sizeMeters * grid.counts[a];
+                double c = jump ? grid.origin[a] + unit(rng) * extent : previous[a] + jitter(rng);
+                if (rng() % 3 == 0) {
+                    const auto k = static_cast<std::int32_t>(rng() % static_cast<unsigned>(
+                                                                 grid.counts[a] + 1));
+                    const double shift = std::array<double, 3>{-grid.overlapMeters, 0.0,
+                                                               grid.overlapMeters}[rng() % 3];
+                    c = grid.ownBox({k, k, k}).min[a] + shift;
+                }
+                previous[a] = c;
+                xyz.push_back(static_cast<float>(c));
+            }
+        }
+    return xyz;
+}
+
+/// The voxels holding p, by testing every voxel's extended box (closed with an overlap, the
+/// half-open own box without), in (x, y, z) order.
+std::vector<VoxelKey> bruteForceVoxels(const VoxelGrid& grid, const float p[3]) {
+    std::vector<VoxelKey> keys;
+    for (std::int32_t x = 0; x < grid.counts[0]; ++x)
+        for (std::int32_t y = 0; y < grid.counts[1]; ++y)
+            for (std::int32_t z = 0; z < grid.counts[2]; ++z) {
+                const Box3 box = grid.extendedBox({x, y, z});
+                bool holds = true;
+                for (std::size_t a = 0; a < 3; ++a)
+                    holds = holds && box.min[a] <= p[a] &&
+                            (grid.overlapMeters > 0 ? p[a] <= box.max[a] : p[a] < box.max[a]);
+                if (holds) keys.push_back({x, y, z});
+            }
+    return keys;
+}
+
+bool isSameBytes(const ShardPoint& a, const ShardPoint& b) {
+    return std::memcmp(&a, &b, sizeof(ShardPoint)) == 0;
+}
+
+/// What checkAgainstReference() saw, for the callers' coverage checks.
+struct ReferenceFigures {
+    std::size_t onFaces = 0;     ///< coordinates exactly on a face or an extended face
+    std::size_t inSeveral = 0;   ///< returns in more than one voxel
+    std::size_t inEight = 0;     ///< returns in 8 voxels
+    std::size_t outside = 0;     ///< returns in none
+};
+
+/// binTile(tile) against the in-core reference: per own return (image order), its point with
+/// the normal and intensity the contract gives, in every voxel found by brute force, voxels
+/// ascending; the returns in none in `outside`; the counts; exact capacities; and the same
+/// pieces when the outside points are not asked for.
+ReferenceFigures checkAgainstReference(const ImageTile& tile, const VoxelGrid& grid,
+                                       double reach) {
+    ReferenceFigures figures;
+    std::map<VoxelKey, std::vector<ShardPoint>> expected;
+    std::vector<ShardPoint> expectedOutside;
+    BinCounts expectedCounts;
+    const auto width = static_cast<int>(tile.width());
+    for (int r = 0; r < tile.rowCount(); ++r)
+        for (int i = 0; i < width; ++i) {
+            const float* p = tile.row(r) + 3 * i;
+            if (!isReturn(p)) continue;
+            const auto n = packNormal(gridNormal(tile, r, i, reach));
+            const float* levels = tile.intensityRow(r);
+            const std::uint16_t intensity = levels ? packIntensity(levels[i]) : 0;
+            const ShardPoint point{i, static_cast<std::int32_t>(tile.firstRow() + r), p[0], p[1],
+                                   p[2], n[0], n[1], n[2], intensity};
+            const auto keys = bruteForceVoxels(grid, p);
+            ++expectedCounts.returns;
+            expectedCounts.binned += keys.size();
+            if (keys.empty()) {
+                ++expectedCounts.outside;
+                expectedOutside.push_back(point);
+            }
+            for (const VoxelKey& key : keys) expected[key].push_back(point);
+            figures.inSeveral += keys.size() > 1 ? 1 : 0;
+            figures.inEight += keys.size() == 8 ? 1 : 0;
+            for (std::size_t a = 0; a < 3; ++a)
+                for (std::int32_t k = 0; k <= grid.counts[a]; ++k) {
+                    const double face = grid.ownBox({k, k, k}).min[a];
+                    figures.onFaces += (p[a] == face - grid.overlapMeters || p[a] == face ||
+                                        p[a] == face + grid.overlapMeters)
+                                           ? 1
+                                           : 0;
+                }
+        }
+
+    BinCounts counts;
+    std::vector<ShardPoint> outside;
+    const auto pieces = binTile(tile, grid, &counts, reach, &outside);
+    CHECK(counts.returns == expectedCounts.returns);
+    CHECK(counts.binned == expectedCounts.binned);
+    CHECK(counts.outside == expectedCounts.outside);
+    REQUIRE(pieces.size() == expected.size());
+    auto want = expected.begin();
+    for (const auto& [key, points] : pieces) {
+        INFO("rows from " << tile.firstRow() << ", voxel " << key.name());
+        REQUIRE(key == want->first);
+        REQUIRE(points.size() == want->second.size());
+        CHECK(points.capacity() == points.size());
+        for (std::size_t k = 0; k < points.size(); ++k)
+            REQUIRE(isSameBytes(points[k], want->second[k]));
+        ++want;
+    }
+    REQUIRE(outside.size() == expectedOutside.size());
+    CHECK(outside.capacity() == outside.size());
+    for (std::size_t k = 0; k < outside.size(); ++k)
+        REQUIRE(isSameBytes(outside[k], expectedOutside[k]));
+    figures.outside = outside.size();
+
+    // Without the outside vector, the same pieces.
+    BinCounts again;
+    const auto without = binTile(tile, grid, &again, reach);
+    CHECK(again.binned == counts.binned);
+    REQUIRE(without.size() == pieces.size());
+    for (std::size_t k = 0; k < pieces.size(); ++k) {
+        REQUIRE(without[k].first == pieces[k].first);
+        REQUIRE(without[k].second.size() == pieces[k].second.size());
+        for (std::size_t m = 0; m < pieces[k].second.size(); ++m)
+            REQUIRE(isSameBytes(without[k].second[m], pieces[k].second[m]));
+    }
+    return figures;
+}
+} // namespace
+
+TEST_CASE("bin_to_voxel: binTile equals a brute-force in-core reference on random tiles with "
+          "halos, faces, overlaps, outside points and intensities",
+          "[operators][bin_to_voxel]") {
+    VoxelGrid grid;
+    // Faces and extended faces are floats here, so points land exactly on them.
+    grid.origin = {-1.5, 0.25, -0.75};
+    grid.sizeMeters = 0.5;
+    grid.counts = {4, 3, 2};
+    grid.overlapMeters = GENERATE(0.0, 0.0625, 0.125);
+    const bool withIntensity = GENERATE(false, true);
+    const int tileRows = GENERATE(1, 4, 7);
+    INFO("overlap " << grid.overlapMeters << ", intensity " << withIntensity << ", tile rows "
+                    << tileRows);
+    std::mt19937 rng(static_cast<unsigned>(1000 * grid.overlapMeters + tileRows));
+    const int width = 23, height = 17;
+    auto scanInfo = std::make_shared<ScanInfo>(*makeScan("r", width, height));
+    scanInfo->scanner = {0.0, 1.0, 2.5};
+    scanInfo->hasIntensity = withIntensity;
+    const std::shared_ptr<const ScanInfo> scan = scanInfo;
+    const auto image = randomImage(grid, width, height, rng);
+    const auto levels = withIntensity ? test::intensityOf(image) : std::vector<float>();
+    const double reach = 0.01;
+
+    ReferenceFigures seen;
+    for (int first = 0; first < height; first += tileRows) {
+        // Own rows [first, first + rows), one halo row each side where the image has one.
+        const int rows = std::min(tileRows, height - first);
+        const int above = first > 0 ? 1 : 0, below = first + rows < height ? 1 : 0;
+        const std::ptrdiff_t from = width * (first - above);
+        const std::ptrdiff_t to = width * (first + rows + below);
+        const std::vector<float> xyz(image.begin() + 3 * from, image.begin() + 3 * to);
+        const std::vector<float> level =
+            withIntensity ? std::vector<float>(levels.begin() + from, levels.begin() + to)
+                          : std::vector<float>();
+        const ImageTile tile(scan, first, rows, above, below, xyz, level);
+        const ReferenceFigures figures = checkAgainstReference(tile, grid, reach);
+        seen.onFaces += figures.onFaces;
+        seen.inSeveral += figures.inSeveral;
+        seen.outside += figures.outside;
+    }
+    // The image exercises what it is meant to.
+    CHECK(seen.onFaces > 50);
+    CHECK(seen.outside > 10);
+    if (grid.overlapMeters > 0) CHECK(seen.inSeveral > 20);
+}
+
+TEST_CASE("bin_to_voxel: binTile equals the reference when nearly every return is in 8 voxels "
+          "and the voxel sets keep changing (its second pass then locates returns again)",
+          "[operators][bin_to_voxel]") {
+    const VoxelGrid grid = unitGrid(0.25);
+    // Returns alternate between the corners (1, 1, 1) and (2, 1, 1), within the overlap of
+    // both: 8 voxels each and a new set at every return. The first `ordinary` pixels (in one
+    // voxel each) leave binTile room to keep runs of sets: for none (0), some (80: 20 own
+    // returns leave room for about 30 runs) or all (200) of the corner returns.
+    const int ordinary = GENERATE(0, 80, 200);
+    INFO(ordinary << " ordinary returns first");
+    const int width = 60, height = 5;
+    std::vector<float> xyz;
+    for (int j = 0; j < height; ++j)
+        for (int i = 0; i < width; ++i) {
+            const int k = j * width + i;
+            const float wiggle = 0.01f * static_cast<float>(k % 7);
+            if (k < ordinary) xyz.insert(xyz.end(), {0.5f + wiggle, 0.5f, 0.5f});
+            else if (k % 13 == 0) xyz.insert(xyz.end(), {0.0f, 0.0f, 0.0f});
+            else if (k % 17 == 0) xyz.insert(xyz.end(), {5.0f, 0.5f, 0.5f});  // outside
+            else xyz.insert(xyz.end(), {(k % 2 == 0 ? 1.0f : 2.0f) + wiggle - 0.03f,
+                                        1.0f - wiggle, 0.9f + wiggle});
+        }
+    const auto scan = makeScan("corners", width, height);
+    const ImageTile tile(scan, 1, height - 2, 1, 1, xyz);
+    const ReferenceFigures figures = checkAgainstReference(tile, grid, 0.05);
+    CHECK(figures.inEight > 30);
+    CHECK(figures.outside > 1);
 }

@@ -5,7 +5,12 @@
 
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <vector>
 
 using namespace rf;
 
@@ -29,6 +34,72 @@ std::shared_ptr<ScanInfo> scanOf(std::array<double, 3> scanner) {
     scan->height = 4;
     scan->scanner = scanner;
     return scan;
+}
+
+/// gridNormal() and packNormal() as first written (one function call per neighbour, library
+/// fmin, fmax and lround): the optimized ones must give the same bits.
+namespace original {
+
+using Vec = std::array<double, 3>;
+
+Vec at(const float* p) { return {p[0], p[1], p[2]}; }
+Vec minus(const Vec& a, const Vec& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+double dot(const Vec& a, const Vec& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+bool neighbour(const ImageTile& tile, int s, std::int64_t i, const Vec& centre, double reach,
+               Vec& out) {
+    if (s < 0 || s >= tile.storedRows() || i < 0 || i >= tile.width()) return false;
+    const float* p = tile.storedRow(s) + 3 * i;
+    if (!isReturn(p)) return false;
+    out = at(p);
+    const Vec d = minus(out, centre);
+    return dot(d, d) <= reach * reach;
+}
+
+bool difference(bool hasBefore, const Vec& before, bool hasAfter, const Vec& after,
+                const Vec& centre, Vec& out) {
+    if (hasBefore && hasAfter) out = minus(after, before);
+    else if (hasAfter) out = minus(after, centre);
+    else if (hasBefore) out = minus(centre, before);
+    else return false;
+    return true;
+}
+
+std::array<double, 3> gridNormal(const ImageTile& tile, int r, std::int64_t i, double reach) {
+    const int s = tile.haloAbove() + r;
+    const float* p = tile.storedRow(s) + 3 * i;
+    if (!isReturn(p)) return {0, 0, 0};
+    const Vec centre = at(p);
+    Vec left{}, right{}, up{}, down{}, du{}, dv{};
+    const bool hasLeft = neighbour(tile, s, i - 1, centre, reach, left);
+    const bool hasRight = neighbour(tile, s, i + 1, centre, reach, right);
+    const bool hasUp = neighbour(tile, s - 1, i, centre, reach, up);
+    const bool hasDown = neighbour(tile, s + 1, i, centre, reach, down);
+    if (!difference(hasLeft, left, hasRight, right, centre, du) ||
+        !difference(hasUp, up, hasDown, down, centre, dv))
+        return {0, 0, 0};
+    Vec n{du[1] * dv[2] - du[2] * dv[1], du[2] * dv[0] - du[0] * dv[2],
+          du[0] * dv[1] - du[1] * dv[0]};
+    const double length = std::sqrt(dot(n, n));
+    if (!(length > 0) || !std::isfinite(length)) return {0, 0, 0};
+    const double sign = dot(n, minus(tile.scan().scanner, centre)) < 0 ? -1.0 : 1.0;
+    for (double& c : n) c *= sign / length;
+    return n;
+}
+
+std::array<std::int16_t, 3> packNormal(const std::array<double, 3>& n) {
+    std::array<std::int16_t, 3> packed{};
+    for (std::size_t a = 0; a < 3; ++a)
+        packed[a] = static_cast<std::int16_t>(
+            std::lround(std::fmax(-1.0, std::fmin(1.0, n[a])) * 32767.0));
+    return packed;
+}
+
+} // namespace original
+
+template <class T>
+bool isSameBits(const T& a, const T& b) {
+    return std::memcmp(&a, &b, sizeof(T)) == 0;
 }
 
 } // namespace
@@ -81,5 +152,72 @@ TEST_CASE("gridNormal of a tile's edge row uses its halo row, as on the whole im
     for (std::int64_t i = 0; i < 5; ++i) {
         CHECK(gridNormal(tile, 0, i, 0.5) == gridNormal(whole, 1, i, 0.5));
         CHECK(gridNormal(bare, 0, i, 0.5) == std::array<double, 3>{0, 0, 0});
+    }
+}
+
+TEST_CASE("gridNormal and packNormal give the first implementation's bits on random images",
+          "[operators][normals]") {
+    std::mt19937 rng(20240611);
+    std::uniform_real_distribution<double> step(-0.003, 0.003);
+    std::uniform_real_distribution<double> anywhere(-50, 50);
+    const int width = 31, height = 12;
+    auto scan = std::make_shared<ScanInfo>();
+    scan->name = std::string(1, 'r');
+    scan->width = width;
+    scan->height = height;
+    scan->scanner = {0.5, -2, 1.7};
+    for (int image = 0; image < 20; ++image) {
+        // A rough surface with depth jumps, isolated points and holes; some points on the
+        // scanner's side, some beyond it, a few exactly repeated (zero differences).
+        std::vector<float> xyz;
+        for (int j = 0; j < height; ++j)
+            for (int i = 0; i < width; ++i) {
+                if (rng() % 7 == 0) {
+                    xyz.insert(xyz.end(), {0.0f, 0.0f, 0.0f});
+                    continue;
+                }
+                if (rng() % 11 == 0) {
+                    for (int a = 0; a < 3; ++a) xyz.push_back(static_cast<float>(anywhere(rng)));
+                    continue;
+                }
+                const double x = 0.01 * i + step(rng), y = 0.01 * j + step(rng);
+                const double z = (rng() % 13 == 0 ? 1.0 : 0.0) + 0.3 * x - 0.2 * y + step(rng);
+                xyz.insert(xyz.end(), {static_cast<float>(x), static_cast<float>(y),
+                                       static_cast<float>(rng() % 17 == 0 ? 0.0 : z)});
+            }
+        const double reach = std::array<double, 3>{0.015, 0.03, 0.1}[image % 3];
+        // The whole image, and a band of own rows 3..7 with one halo row each side.
+        const ImageTile whole(scan, 0, height, 0, 0, xyz);
+        const ImageTile band(scan, 3, 5, 1, 1,
+                             std::vector<float>(xyz.begin() + 3 * width * 2,
+                                                xyz.begin() + 3 * width * 9));
+        std::size_t nonZero = 0;
+        for (const ImageTile* tile : {&whole, &band})
+            for (int r = 0; r < tile->rowCount(); ++r)
+                for (std::int64_t i = 0; i < width; ++i) {
+                    const auto n = gridNormal(*tile, r, i, reach);
+                    REQUIRE(isSameBits(n, original::gridNormal(*tile, r, i, reach)));
+                    REQUIRE(isSameBits(packNormal(n), original::packNormal(n)));
+                    nonZero += n != std::array<double, 3>{0, 0, 0} ? 1 : 0;
+                }
+        CHECK(nonZero > 100);
+    }
+    // Rounding: halves go away from zero; beyond [-1, 1], infinities and NaN are clamped.
+    const double inf = std::numeric_limits<double>::infinity();
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    std::vector<double> values = {0.0, -0.0, 1.0, -1.0, 1.5, -1.5, inf, -inf, nan, 1e-300,
+                                  -1e-300, 0.5 / 32767, -0.5 / 32767, 1.0000000000000002,
+                                  std::nextafter(0.5, 0.0) / 32767, 0.49999999999999994};
+    for (std::int32_t k = -32767; k <= 32767; k += 7) {
+        const double half = (k + 0.5) / 32767.0;
+        values.insert(values.end(), {half, std::nextafter(half, 0.0), std::nextafter(half, 2.0),
+                                     k / 32767.0});
+    }
+    std::uniform_real_distribution<double> unit(-1.2, 1.2);
+    for (int k = 0; k < 20000; ++k) values.push_back(unit(rng));
+    for (std::size_t k = 0; k + 2 < values.size(); ++k) {
+        const std::array<double, 3> n{values[k], values[k + 1], values[k + 2]};
+        INFO(n[0] << ", " << n[1] << ", " << n[2]);
+        REQUIRE(isSameBits(packNormal(n), original::packNormal(n)));
     }
 }
