@@ -11,7 +11,10 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
+#include <set>
 #include <stdexcept>
+#include <string_view>
 #include <system_error>
 
 #include <fcntl.h>
@@ -27,17 +30,17 @@ std::filesystem::path directoryOf(const std::filesystem::path& path) {
 
 } // namespace
 
-void removeStaleTemporaries(const std::filesystem::path& finalPath) noexcept {
+void removeDeadTemporaries(const std::filesystem::path& dir) noexcept {
+    constexpr std::string_view marker = ".rf-tmp.";
     std::error_code ec;
-    const std::filesystem::path dir = finalPath.has_parent_path() ? finalPath.parent_path() : ".";
-    const std::string prefix = "." + finalPath.filename().string();
-    const std::string marker = ".rf-tmp.";
     for (std::filesystem::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string name = it->path().filename().string();
         const std::size_t at = name.rfind(marker);
-        if (name.rfind(prefix, 0) != 0 || at == std::string::npos) continue;
+        if (name.empty() || name[0] != '.' || at == std::string::npos) continue;
         const std::string pidText = name.substr(at + marker.size());
-        if (pidText.empty() || pidText.find_first_not_of("0123456789") != std::string::npos) continue;
+        if (pidText.empty() || pidText.size() > 9 ||
+            pidText.find_first_not_of("0123456789") != std::string::npos)
+            continue;
         const long pid = std::strtol(pidText.c_str(), nullptr, 10);
         if (pid <= 0 || (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
             std::error_code ignored;
@@ -46,10 +49,26 @@ void removeStaleTemporaries(const std::filesystem::path& finalPath) noexcept {
     }
 }
 
+void removeDeadTemporariesOnce(const std::filesystem::path& dir) noexcept {
+    static std::mutex mutex;
+    static std::set<std::filesystem::path> swept;
+    try {
+        std::error_code ec;
+        std::filesystem::path key = std::filesystem::absolute(dir, ec).lexically_normal();
+        if (ec) key = dir;
+        {
+            const std::lock_guard lock(mutex);
+            if (!swept.insert(std::move(key)).second) return;
+        }
+        removeDeadTemporaries(dir);
+    } catch (...) {  // allocation failure: a missed sweep only leaves a dead temporary behind
+    }
+}
+
 AtomicFile::AtomicFile(std::filesystem::path finalPath) : mFinal(std::move(finalPath)) {
     if (!mFinal.has_filename())
         throw RuntimeError(mFinal.string() + ": cannot write a file here: the path names no file");
-    removeStaleTemporaries(mFinal);
+    removeDeadTemporariesOnce(directoryOf(mFinal));
     // Same directory as the final file, so the rename never crosses file systems.
     mTemp = mFinal.parent_path() /
             ("." + mFinal.filename().string() + ".rf-tmp." + std::to_string(::getpid()));

@@ -10,10 +10,16 @@
 
 namespace rf {
 
-/// Removes the temporaries that processes no longer alive left for `finalPath` (a run killed
-/// outright cannot clean up): files in its directory named `.<name>` + anything + `.rf-tmp.<pid>`
-/// where no process <pid> exists. Temporaries of live processes are left alone. Never throws.
-void removeStaleTemporaries(const std::filesystem::path& finalPath) noexcept;
+/// Removes the temporaries that processes no longer alive left in `dir` (a run killed outright
+/// cannot clean up): files named `.` + anything + `.rf-tmp.<pid>` where no process <pid> exists.
+/// Temporaries of live processes are left alone. Lists the folder. Never throws.
+void removeDeadTemporaries(const std::filesystem::path& dir) noexcept;
+
+/// removeDeadTemporaries(dir) the first time this process asks for `dir` (as spelled, made
+/// absolute), nothing after: writers of many files into one folder (checkpoints, voxel PLYs) list
+/// it once per run instead of once per file. Remembers one path per folder, for the process's
+/// life (folders, not files: a run writes into few). Thread-safe. Never throws.
+void removeDeadTemporariesOnce(const std::filesystem::path& dir) noexcept;
 
 /// Writes a file atomically. Not thread-safe (one writer per file).
 /// Usage: AtomicFile f(path); f.write(...) / f.writeAt(...); f.commit();
@@ -21,7 +27,9 @@ void removeStaleTemporaries(const std::filesystem::path& finalPath) noexcept;
 /// destructor removes the temporary (a crash leaves only a `.rf-tmp` file, never a partial final).
 class AtomicFile {
 public:
-    /// Creates `<dir>/.<name>.rf-tmp.<pid>` (mode 0644), creating `<dir>` if missing.
+    /// Creates `<dir>/.<name>.rf-tmp.<pid>` (mode 0644), creating `<dir>` if missing; first
+    /// removes dead processes' temporaries in `<dir>` if this process has not yet
+    /// (removeDeadTemporariesOnce).
     /// @throw RuntimeError naming the path on failure.
     explicit AtomicFile(std::filesystem::path finalPath);
     ~AtomicFile();

@@ -69,6 +69,12 @@ struct OperatorSpec {
     /// Its outputs are sub-streams only (emitToSubstream), so every input stream ends at this
     /// node, also one that fed no sub-stream at all (a scan with no point in the grid).
     bool makesSubstreams = false;
+    /// If set, runs once at the end of every run whose graph has a node of this op, with the
+    /// run's work directory, among the Context::atRunEnd finishers (keyed "<op>: every run"), also
+    /// when no stream opened at any such node: e.g. a resumed run whose units were all journaled
+    /// finishes what the killed run left in the work directory. Not after a kill; one that throws
+    /// fails the run with its message.
+    std::function<void(const std::filesystem::path& workDir)> atEveryRunEnd = nullptr;
 };
 
 /// What a stream is: its engine-assigned id, a human name (scan name), and a domain header the

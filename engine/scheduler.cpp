@@ -417,6 +417,9 @@ void Scheduler::Impl::setUp() {
         n.metrics->id = n.spec->id;
         n.metrics->op = n.spec->op;
         n.context = std::make_unique<NodeContext>(*this, i, n.spec->id);
+        if (const auto& finish = n.entry->spec.atEveryRunEnd)
+            mRunEndFinishers.try_emplace(std::string(n.entry->spec.op) + ": every run", i,
+                                         [finish, work = mOptions.workDir] { finish(work); });
     }
     for (std::size_t i : order) {
         NodeRuntime& n = mNodes[i];

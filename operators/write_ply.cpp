@@ -1,78 +1,171 @@
 /// @file
 /// @brief write_ply (seed §3.4.3): file naming and claiming, in-order piece appends, commit, and
-/// the shared per-directory manifest.
+/// the per-directory manifest: one log line per file during the run, one manifest.json write at
+/// its end.
 #include "operators/write_ply.h"
 
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
+#include "engine/spill.h"
 #include "operators/common/output_claims.h"
 
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <fstream>
+#include <iterator>
 #include <map>
-#include <mutex>
 #include <span>
 #include <stdexcept>
+#include <system_error>
+#include <vector>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 namespace rf {
 
 namespace {
 
 constexpr std::string_view kManifestName = "manifest.json";
+/// The logs' folder in the work directory.
+constexpr std::string_view kLogFolder = "manifests";
 
-/// Manifest path → its entries by file name. Streams of one directory close on any thread and in
-/// any order; rewriting the whole sorted list under the lock makes the last write complete and
-/// the bytes independent of that order. A manifest already on disk is read first, keeping the
-/// entries whose files are still there: a rerun that skips finished scans (the journal) then
-/// lists their files too, and the folder's manifest always describes the folder.
-class Manifests {
-public:
-    static Manifests& instance() {
-        static Manifests manifests;
-        return manifests;
-    }
+using Json = nlohmann::ordered_json;
+/// A manifest's entries by file name: sorted, so the manifest's bytes do not depend on the order
+/// in which streams closed.
+using Entries = std::map<std::string, Json>;
 
-    void record(const std::filesystem::path& manifest, const std::string& file,
-                nlohmann::ordered_json entry) {
-        const std::lock_guard lock(mMutex);
-        if (!mEntries.count(manifest)) mEntries[manifest] = entriesOnDisk(manifest);
-        auto& entries = mEntries[manifest];
-        entries[file] = std::move(entry);
-        nlohmann::ordered_json meshes = nlohmann::ordered_json::array();
-        for (const auto& [name, listed] : entries) meshes.push_back(listed);
-        nlohmann::ordered_json doc;
-        doc["version"] = 1;
-        doc["meshes"] = std::move(meshes);
-        writeFileAtomically(manifest, doc.dump(2) + "\n");
-    }
-
-private:
-    using Entries = std::map<std::string, nlohmann::ordered_json>;
-
-    /// An unreadable or foreign manifest is replaced, not an error: it only lists files.
-    static Entries entriesOnDisk(const std::filesystem::path& manifest) {
-        Entries entries;
-        std::ifstream in(manifest);
-        if (!in) return entries;
-        const auto doc = nlohmann::ordered_json::parse(in, nullptr, false);
-        if (doc.is_discarded() || !doc.contains("meshes") || !doc["meshes"].is_array())
-            return entries;
-        for (const auto& e : doc["meshes"])
-            if (e.contains("file") && e["file"].is_string() &&
-                std::filesystem::exists(manifest.parent_path() / e["file"].get<std::string>()))
-                entries[e["file"].get<std::string>()] = e;
-        return entries;
-    }
-
-    std::mutex mMutex;
-    std::map<std::filesystem::path, Entries> mEntries;
-};
-
-nlohmann::ordered_json triple(const std::array<float, 3>& v) {
-    return nlohmann::ordered_json::array({v[0], v[1], v[2]});
+/// `<work>/manifests/<crc32c of the manifest's path, hex>.jsonl`. Two manifests whose paths share
+/// a CRC share a log; each line names its manifest, so they are told apart when read.
+std::filesystem::path logPathOf(const std::filesystem::path& logDir,
+                                const std::filesystem::path& manifest) {
+    const std::string text = manifest.string();
+    char name[16];
+    std::snprintf(name, sizeof name, "%08x", crc32c(text.data(), text.size()));
+    return logDir / (std::string(name) + ".jsonl");
 }
+
+/// Appends `line` (ending in "\n") to `log` with one write(), creating the log and its folder if
+/// missing. No fsync: a line lost or torn by a crash belongs to a file whose unit was not
+/// journaled yet (the line goes before the journal record), so the resumed run writes it again.
+/// If the log ends in a torn line (a write cut short), "\n" goes first, so that line stays the
+/// only one lost. @throw RuntimeError naming the log.
+void appendLine(const std::filesystem::path& log, std::string line) {
+    int fd = ::open(log.c_str(), O_RDWR | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0 && errno == ENOENT) {
+        std::error_code ec;
+        std::filesystem::create_directories(log.parent_path(), ec);
+        fd = ::open(log.c_str(), O_RDWR | O_APPEND | O_CREAT | O_CLOEXEC, 0644);
+    }
+    if (fd < 0)
+        throw RuntimeError(log.string() + ": cannot open the manifest log in the work directory: " +
+                           std::strerror(errno));
+    struct stat st {};
+    char last = '\n';
+    if (::fstat(fd, &st) == 0 && st.st_size > 0 &&
+        ::pread(fd, &last, 1, st.st_size - 1) == 1 && last != '\n')
+        line.insert(line.begin(), '\n');
+    ssize_t n = 0;
+    do {
+        n = ::write(fd, line.data(), line.size());
+    } while (n < 0 && errno == EINTR);
+    const int err = n < 0 ? errno : ENOSPC;
+    ::close(fd);
+    if (n != static_cast<ssize_t>(line.size()))
+        throw RuntimeError(log.string() + ": cannot append " + std::to_string(line.size()) +
+                           " bytes to the manifest log in the work directory: " +
+                           std::strerror(err));
+}
+
+/// What a manifest holds now, as bytes ("" if there is none) and as entries (those with a file
+/// name; an unreadable or foreign manifest has none: it only lists files, so it is replaced).
+Entries entriesOf(const std::string& bytes) {
+    Entries entries;
+    const Json doc = Json::parse(bytes, nullptr, false);
+    if (doc.is_discarded() || !doc.is_object() || !doc.contains("meshes") ||
+        !doc["meshes"].is_array())
+        return entries;
+    for (const auto& e : doc["meshes"])
+        if (e.is_object() && e.contains("file") && e["file"].is_string())
+            entries[e["file"].get<std::string>()] = e;
+    return entries;
+}
+
+std::string fileBytes(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+/// Writes `manifest` from what it lists now and `logged` (later entries win), keeping the entries
+/// whose files exist, sorted by file name. Writes nothing when the bytes would not change, or when
+/// there is no manifest and nothing to list.
+void writeManifest(const std::filesystem::path& manifest, Entries logged) {
+    const std::string before = fileBytes(manifest);
+    Entries entries = entriesOf(before);
+    for (auto& [file, entry] : logged) entries[file] = std::move(entry);
+    Json meshes = Json::array();
+    for (auto& [file, entry] : entries)
+        if (std::filesystem::exists(manifest.parent_path() / file))
+            meshes.push_back(std::move(entry));
+    std::error_code ec;
+    if (meshes.empty() && !std::filesystem::exists(manifest, ec)) return;
+    Json doc;
+    doc["version"] = 1;
+    doc["meshes"] = std::move(meshes);
+    const std::string after = doc.dump(2) + "\n";
+    if (after != before) writeFileAtomically(manifest, after);
+}
+
+/// Merges a log into the manifests its lines name, then removes it. A line that is not a whole
+/// entry (torn by a kill, or foreign) is skipped. Reads the log whole: this runs once per run.
+/// @throw RuntimeError if a manifest cannot be written (the log is kept for the next run).
+void mergeLog(const std::filesystem::path& log) {
+    std::ifstream in(log, std::ios::binary);
+    if (!in) return;
+    std::map<std::filesystem::path, Entries> logged;
+    for (std::string line; std::getline(in, line);) {
+        if (line.empty()) continue;
+        const Json doc = Json::parse(line, nullptr, false);
+        if (doc.is_discarded() || !doc.is_object() || !doc.contains("manifest") ||
+            !doc["manifest"].is_string() || !doc.contains("entry") || !doc["entry"].is_object())
+            continue;
+        const Json& entry = doc["entry"];
+        if (!entry.contains("file") || !entry["file"].is_string()) continue;
+        const std::string file = entry["file"].get<std::string>();
+        const std::filesystem::path manifest = doc["manifest"].get<std::string>();
+        // Only a file name in the manifest's own folder.
+        if (file.empty() || file.find('/') != std::string::npos || file == "." || file == ".." ||
+            !manifest.is_absolute() || manifest.filename() != kManifestName)
+            continue;
+        logged[manifest][file] = entry;
+    }
+    in.close();
+    for (auto& [manifest, entries] : logged) writeManifest(manifest, std::move(entries));
+    std::error_code ec;
+    std::filesystem::remove(log, ec);
+}
+
+/// Every log in `logDir`: those of folders no stream of this run wrote to, left by a run that was
+/// killed before its end (its files are journaled, so this run skips them). Removes the folder
+/// once empty.
+void mergeLogs(const std::filesystem::path& logDir) {
+    std::vector<std::filesystem::path> logs;
+    std::error_code ec;
+    for (std::filesystem::directory_iterator it(logDir, ec), end; !ec && it != end;
+         it.increment(ec))
+        if (it->path().extension() == ".jsonl") logs.push_back(it->path());
+    std::sort(logs.begin(), logs.end());
+    for (const auto& log : logs) mergeLog(log);
+    std::filesystem::remove(logDir, ec);  // fails, harmlessly, unless empty
+}
+
+Json triple(const std::array<float, 3>& v) { return Json::array({v[0], v[1], v[2]}); }
 
 } // namespace
 
@@ -120,6 +213,11 @@ OperatorSpec WritePly::spec() {
     spec.params = {dir, ascii, normals, confidence};
     // Serial: pieces append to one file in order, and the vertex count check needs that order.
     spec.concurrency = Concurrency::Serial;
+    // Every run merges the logs in the work directory: this run's, and those a killed run left
+    // (their files are journaled, so this run may open no write_ply stream at all).
+    spec.atEveryRunEnd = [](const std::filesystem::path& workDir) {
+        mergeLogs(std::filesystem::absolute(workDir / kLogFolder).lexically_normal());
+    };
     return spec;
 }
 
@@ -143,7 +241,6 @@ std::string WritePly::fileNameOf(const VoxelInfo& info) {
 }
 
 StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
-    (void)ctx;
     if (mWriter) throw std::logic_error("write_ply: open() called twice on one instance");
     mInfo = std::dynamic_pointer_cast<const VoxelInfo>(in.header);
     if (!mInfo)
@@ -168,6 +265,12 @@ StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
                                  : "to write several scans with one name, give each its own dir, "
                                    "e.g. \"out/{scan}\"");
     mWriter = std::make_unique<PlyWriter>(mPath, mEncoding, mExtras);
+
+    // The manifest is written once, when the run ends (WritePly::spec().atEveryRunEnd), from
+    // the lines the streams logged.
+    mManifest = std::filesystem::absolute(mDir / kManifestName).lexically_normal();
+    mLog = logPathOf(std::filesystem::absolute(ctx.workDir() / kLogFolder).lexically_normal(),
+                     mManifest);
     return in;
 }
 
@@ -216,7 +319,7 @@ void WritePly::close(Emitter& out) {
     mWriter->commit();
     out.recordOutput(mPath);
 
-    nlohmann::ordered_json entry;
+    Json entry;
     entry["file"] = mPath.filename().string();
     if (!mInfo->isMerged()) entry["scan"] = mInfo->scan->name;
     if (mInfo->isOutside)
@@ -227,9 +330,12 @@ void WritePly::close(Emitter& out) {
     entry["bounds"] = {{"min", triple(mMin)}, {"max", triple(mMax)}};
     entry["vertices"] = mWriter->vertexCount();
     entry["faces"] = mWriter->faceCount();
-    const std::filesystem::path manifest =
-        std::filesystem::absolute(mDir / kManifestName).lexically_normal();
-    Manifests::instance().record(manifest, mPath.filename().string(), std::move(entry));
+    // One line, O(1) whatever the number of files: the manifest itself is written at the run's
+    // end. Before the engine journals this stream's unit, so a journaled file is always logged.
+    Json line;
+    line["manifest"] = mManifest.string();
+    line["entry"] = std::move(entry);
+    appendLine(mLog, line.dump() + "\n");
 }
 
 std::size_t WritePly::workingBytes(const Chunk& in) const {

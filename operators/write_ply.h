@@ -27,13 +27,22 @@ namespace rf {
 /// one's vertices being the next shard-wide ranks, so face ranks are the file's vertex indices
 /// as they are. Serial: one writer per file.
 ///
-/// Manifest: every instance writing into one directory adds an entry
+/// Manifest: `<dir>/manifest.json` lists every file of the folder, one entry each
 /// {file, scan, voxel [x, y, z], bounds {min, max} of the written vertices, vertices, faces} (for a
-/// merged voxel {file, voxel, scans [names], bounds, vertices, faces}: no "scan") to a
-/// process-wide list kept for `<dir>/manifest.json`; each close rewrites that file atomically with
-/// all entries so far, sorted by file name, so the final manifest does not depend on the order
-/// (or threads) in which streams close. The list starts empty in each process: a manifest left by
-/// an earlier run is replaced, not merged. An entry for a file name already listed replaces it.
+/// merged voxel {file, voxel, scans [names], bounds, vertices, faces}: no "scan"), sorted by file
+/// name, so its bytes do not depend on the order (or threads) in which streams close. It is
+/// written once per run, atomically, when the run ends (OperatorSpec::atEveryRunEnd; also after a
+/// failure or a clean stop, for the files that were completed), not per file: per file, close()
+/// appends one JSON line {"manifest": <absolute manifest path>, "entry": {...}} to a log in the
+/// run's work directory, `<work>/manifests/<crc32c of the manifest path, hex>.jsonl` (one write(),
+/// no fsync), before the engine journals the stream. At the run's end every log there is merged
+/// into the manifests it names, later winning for a file name: the entries of the manifest
+/// already there (a rerun that skips finished units keeps listing their files), then the log's
+/// lines (a torn or malformed line is skipped); the entries whose files exist are kept, the
+/// manifest is written if its bytes change, and the log is removed. After a kill (no run end) the
+/// logs stay, and the next run with the same work directory merges them, even one that opens no
+/// write_ply stream because all its files were journaled. The merge holds one log's entries in
+/// memory (about 300 B per file), once, when no job runs.
 ///
 /// Empty shards (no vertices and no faces) write no PLY file and no manifest entry.
 ///
@@ -59,8 +68,9 @@ public:
     /// normals or confidence are asked for but the piece carries none (nothing is published), or
     /// on an I/O error.
     void process(const Chunk& in, Emitter& out) override;
-    /// Publishes the PLY, then rewrites the manifest. @throw RuntimeError if a face names a vertex
-    /// that never arrived (nothing is published then) or on an I/O error.
+    /// Publishes the PLY, then appends its manifest entry to the work directory's log (the
+    /// manifest itself is written when the run ends). @throw RuntimeError if a face names a
+    /// vertex that never arrived (nothing is published then) or on an I/O error (also the log's).
     void close(Emitter& out) override;
     /// Nothing is allocated per piece beyond a fixed batch buffer: data goes straight to disk.
     std::size_t workingBytes(const Chunk& in) const override;
@@ -75,6 +85,8 @@ private:
     PlyVertexExtras mExtras;
     std::filesystem::path mDir, mPath;
     std::filesystem::path mClaim;  ///< registry key; empty until claimed
+    std::filesystem::path mManifest;  ///< `<dir>/manifest.json`, absolute and normal
+    std::filesystem::path mLog;       ///< its log in the work directory
     std::shared_ptr<const VoxelInfo> mInfo;
     std::unique_ptr<PlyWriter> mWriter;
     /// Bounds of the vertices written so far (+inf / -inf before the first).

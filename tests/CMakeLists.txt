@@ -14,6 +14,10 @@ add_library(rangeflow_mesh_accuracy STATIC support/mesh_accuracy.cpp)
 target_link_libraries(rangeflow_mesh_accuracy PUBLIC rangeflow::operators PRIVATE rangeflow_warnings)
 target_include_directories(rangeflow_mesh_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
 
+# A test that cannot run here (no tmpfs, ...) says WARN("not run: <why>") and returns: ctest then
+# reports it as skipped, not passed.
+set(rangeflow_not_run "not run: ")
+
 add_executable(rangeflow_engine_tests
     engine/atomic_file_test.cpp
     engine/chunk_test.cpp
@@ -23,6 +27,7 @@ add_executable(rangeflow_engine_tests
     engine/journal_test.cpp
     engine/memory_budget_test.cpp
     engine/ordered_test.cpp
+    engine/run_end_test.cpp
     engine/params_test.cpp
     engine/ports_test.cpp
     engine/scheduler_test.cpp
@@ -35,7 +40,8 @@ target_link_libraries(rangeflow_engine_tests PRIVATE rangeflow::engine rangeflow
     Catch2::Catch2WithMain zstd::libzstd_shared rangeflow_warnings)
 target_compile_definitions(rangeflow_engine_tests PRIVATE
     RANGEFLOW_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}")
-catch_discover_tests(rangeflow_engine_tests TEST_PREFIX "engine.")
+catch_discover_tests(rangeflow_engine_tests TEST_PREFIX "engine."
+    PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
 add_executable(rangeflow_operators_tests
     operators/adjust_frame_test.cpp
@@ -68,7 +74,8 @@ target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
     rangeflow_mesh_accuracy rangeflow_test_support Catch2::Catch2WithMain rangeflow_warnings)
-catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators.")
+catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators."
+    PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
 add_executable(rangeflow_cli_tests
     cli/cli_test.cpp
@@ -85,7 +92,8 @@ target_compile_definitions(rangeflow_cli_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_compile_definitions(rangeflow_cli_tests PRIVATE RANGEFLOW_BINARY="$<TARGET_FILE:rangeflow>")
 add_dependencies(rangeflow_cli_tests rangeflow)
-catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli.")
+catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli."
+    PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
 add_test(NAME cli.has_help COMMAND rangeflow --help)
 set_tests_properties(cli.has_help PROPERTIES PASS_REGULAR_EXPRESSION "Usage: rangeflow")

@@ -348,7 +348,8 @@ PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertex
     if (ec)
         throw RuntimeError(mPath.string() + ": cannot create its directory " + dir.string() +
                            ": " + ec.message());
-    removeStaleTemporaries(mPath);
+    // Once per folder and process: listing the folder for every file would cost O(files²).
+    removeDeadTemporariesOnce(dir);
     const std::string stem = "." + mPath.filename().string();
     const std::string suffix = ".rf-tmp." + std::to_string(::getpid());
     mVertexPart.path = dir / (stem + ".vertices" + suffix);

@@ -58,7 +58,9 @@ std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uin
 /// temporaries in the output's directory (`.<name>.vertices.rf-tmp.<pid>` and
 /// `.<name>.faces.rf-tmp.<pid>`); commit() writes the header and both parts through AtomicFile.
 /// The temporaries are removed by commit() and by the destructor, so a writer destroyed without
-/// commit() (an exception) leaves nothing behind and no file under the final name.
+/// commit() (an exception) leaves nothing behind and no file under the final name. Those a killed
+/// process left (another pid) are removed by the first writer of this process in that folder
+/// (removeDeadTemporariesOnce), not by every writer, which would list the folder per file.
 /// Memory: a fixed copy buffer at commit(), nothing that grows with the mesh. Not thread-safe.
 class PlyWriter {
 public:

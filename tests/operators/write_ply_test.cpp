@@ -1,8 +1,9 @@
 /// @file
 /// @brief write_ply: spec, file naming, pieces appended in order equal one whole mesh, wrong ranks
 /// refused, normals and confidence written on request and refused when a piece lacks them, empty
-/// shards skipped, the shared manifest sorted whatever the close order or thread,
-/// nothing left behind on failure.
+/// shards skipped, the shared manifest sorted whatever the close order or thread, written once
+/// when the run ends from the log in the work directory (a killed run's log merged by the next
+/// run, a torn log line skipped), nothing left behind on failure.
 #include "operators/write_ply.h"
 
 #include "engine/errors.h"
@@ -16,11 +17,15 @@
 
 #include <algorithm>
 #include <array>
+#include <filesystem>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <unistd.h>
 
 namespace {
 
@@ -73,10 +78,28 @@ const Vertices kGrid = {{0.0f, 0.0f, 1.0f},  {0.5f, 0.0f, 1.25f}, {1.0f, 0.0f, 1
                         {0.0f, -2.0f, 1.5f}, {0.5f, -2.0f, 1.0f}, {1.0f, -2.0f, 3.0f}};
 const Faces kGridFaces = {{0, 3, 1}, {1, 3, 4}, {1, 4, 2}, {2, 4, 5}};
 
-/// Runs one write_ply stream over `pieces` and closes it.
-void writeStream(const Params& params, const std::shared_ptr<const VoxelInfo>& info,
-                 const std::vector<Chunk>& pieces) {
+std::vector<std::string> filesIn(const std::filesystem::path& dir) {
+    std::vector<std::string> names;
+    for (const auto& entry : std::filesystem::directory_iterator(dir))
+        names.push_back(entry.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+/// A run: a FakeContext whose work directory is a fresh folder of its own (outside the output
+/// folders, so that listing them shows only what write_ply writes there).
+struct Run {
+    std::optional<TempDir> ownWork;
     FakeContext ctx;
+    Run() : ownWork(std::in_place, "write_ply_work") { ctx.setWorkDir(ownWork->path()); }
+    /// A run in a work directory of the caller's (a resume after a kill, in the same one).
+    explicit Run(const std::filesystem::path& workDir) { ctx.setWorkDir(workDir); }
+    const std::filesystem::path& work() const { return ctx.workDir(); }
+};
+
+/// Runs one write_ply stream over `pieces` in `ctx`'s run and closes it; the run goes on.
+void writeStream(const Params& params, const std::shared_ptr<const VoxelInfo>& info,
+                 const std::vector<Chunk>& pieces, FakeContext& ctx) {
     CollectingEmitter out;
     WritePly op(params);
     op.open(streamOf(info), ctx);
@@ -85,12 +108,18 @@ void writeStream(const Params& params, const std::shared_ptr<const VoxelInfo>& i
     CHECK(out.emitted.empty());
 }
 
-std::vector<std::string> filesIn(const std::filesystem::path& dir) {
-    std::vector<std::string> names;
-    for (const auto& entry : std::filesystem::directory_iterator(dir))
-        names.push_back(entry.path().filename().string());
-    std::sort(names.begin(), names.end());
-    return names;
+/// A run of one write_ply stream over `pieces`, to its end (the manifest is written then).
+void writeStream(const Params& params, const std::shared_ptr<const VoxelInfo>& info,
+                 const std::vector<Chunk>& pieces) {
+    Run run;
+    writeStream(params, info, pieces, run.ctx);
+    run.ctx.endRun(WritePly::spec());
+}
+
+/// The manifest logs in a work directory (file names).
+std::vector<std::string> logsIn(const std::filesystem::path& work) {
+    if (!std::filesystem::exists(work / "manifests")) return {};
+    return filesIn(work / "manifests");
 }
 
 /// The manifest two voxel meshes of scan "s1" give: entries sorted by file name.
@@ -237,9 +266,11 @@ TEST_CASE("write_ply: two voxel streams give two files and a manifest listing bo
     const auto first = makeVoxel("s1", {0, 1, 2});
     const auto second = makeVoxel("s1", {3, 0, -1});
     const Params params = plyParams(dir.path().string());
+    Run run;
     // The later file name closes first: the manifest is sorted, not in close order.
-    writeStream(params, second, {pieceChunk(second, 0, 0, {{-0.5f, 0.25f, 7.0f}}, {})});
-    writeStream(params, first, {pieceChunk(first, 0, 0, kGrid, kGridFaces)});
+    writeStream(params, second, {pieceChunk(second, 0, 0, {{-0.5f, 0.25f, 7.0f}}, {})}, run.ctx);
+    writeStream(params, first, {pieceChunk(first, 0, 0, kGrid, kGridFaces)}, run.ctx);
+    run.ctx.endRun(WritePly::spec());
 
     CHECK(filesIn(dir.path()) == std::vector<std::string>{"manifest.json", "s1_voxel_0_1_2.ply",
                                                           "s1_voxel_3_0_-1.ply"});
@@ -256,14 +287,33 @@ TEST_CASE("write_ply: closing the streams in the other order or on two threads g
         pieceChunk(second, 0, 0, {{-0.5f, 0.25f, 7.0f}}, {})};
 
     TempDir inOrder("write_ply"), reversed("write_ply"), threaded("write_ply");
-    writeStream(plyParams(inOrder.path().string()), first, firstPieces);
-    writeStream(plyParams(inOrder.path().string()), second, secondPieces);
-    writeStream(plyParams(reversed.path().string()), second, secondPieces);
-    writeStream(plyParams(reversed.path().string()), first, firstPieces);
     {
-        std::jthread a([&] { writeStream(plyParams(threaded.path().string()), first, firstPieces); });
-        std::jthread b(
-            [&] { writeStream(plyParams(threaded.path().string()), second, secondPieces); });
+        Run run;
+        writeStream(plyParams(inOrder.path().string()), first, firstPieces, run.ctx);
+        writeStream(plyParams(inOrder.path().string()), second, secondPieces, run.ctx);
+        run.ctx.endRun(WritePly::spec());
+    }
+    {
+        Run run;
+        writeStream(plyParams(reversed.path().string()), second, secondPieces, run.ctx);
+        writeStream(plyParams(reversed.path().string()), first, firstPieces, run.ctx);
+        run.ctx.endRun(WritePly::spec());
+    }
+    {
+        // One run, two threads: each its own context (the fake one is not thread-safe), one work
+        // directory, so both lines go to one log; ending the run once writes both.
+        Run a;
+        Run b(a.work());
+        {
+            std::jthread one(
+                [&] { writeStream(plyParams(threaded.path().string()), first, firstPieces, a.ctx); });
+            std::jthread two([&] {
+                writeStream(plyParams(threaded.path().string()), second, secondPieces, b.ctx);
+            });
+        }
+        CHECK_FALSE(std::filesystem::exists(threaded / "manifest.json"));
+        a.ctx.endRun(WritePly::spec());
+        b.ctx.endRun(WritePly::spec());
     }
 
     const std::string manifest = readFileBytes(inOrder / "manifest.json");
@@ -283,10 +333,13 @@ TEST_CASE("write_ply writes no file and no manifest entry for an empty shard",
 
     const auto first = makeVoxel("s1", {0, 1, 2});
     const auto second = makeVoxel("s1", {3, 0, -1});
-    writeStream(plyParams(dir.path().string()), first, {pieceChunk(first, 0, 0, kGrid, kGridFaces)});
-    writeStream(plyParams(dir.path().string()), empty, {});
+    Run run;
+    writeStream(plyParams(dir.path().string()), first, {pieceChunk(first, 0, 0, kGrid, kGridFaces)},
+                run.ctx);
+    writeStream(plyParams(dir.path().string()), empty, {}, run.ctx);
     writeStream(plyParams(dir.path().string()), second,
-                {pieceChunk(second, 0, 0, {{-0.5f, 0.25f, 7.0f}}, {})});
+                {pieceChunk(second, 0, 0, {{-0.5f, 0.25f, 7.0f}}, {})}, run.ctx);
+    run.ctx.endRun(WritePly::spec());
     CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
 }
 
@@ -373,16 +426,17 @@ TEST_CASE("write_ply writes a merged voxel as voxel_<x>_<y>_<z>.ply, listed with
           "[operators][write_ply]") {
     TempDir dir("write_ply");
     const auto info = makeMergedVoxel({1, 2, 3});
-    FakeContext ctx;
+    Run run;
     CollectingEmitter out;
     {
         WritePly op(plyParams(dir.path().string(), true));
-        op.open(mergedStreamOf(info), ctx);
+        op.open(mergedStreamOf(info), run.ctx);
         op.process(
             pieceChunk(info, 0, 0, Vertices(kGrid.begin(), kGrid.begin() + 3), kGridFaces), out);
         op.process(pieceChunk(info, 1, 3, Vertices(kGrid.begin() + 3, kGrid.end()), {}), out);
         op.close(out);
     }
+    run.ctx.endRun(WritePly::spec());
     CHECK(filesIn(dir.path()) == std::vector<std::string>{"manifest.json", "voxel_1_2_3.ply"});
     CHECK(readFileBytes(dir / "voxel_1_2_3.ply") == "ply\n"
                                                     "format ascii 1.0\n"
@@ -532,4 +586,189 @@ TEST_CASE("write_ply refuses a piece without the normals or confidence it was as
                                      ": false for it"));
     }
     CHECK(filesIn(dir.path()).empty());
+}
+
+namespace {
+
+const Chunk& firstPiece() {
+    static const auto info = makeVoxel("s1", {0, 1, 2});
+    static const Chunk piece = pieceChunk(info, 0, 0, kGrid, kGridFaces);
+    return piece;
+}
+
+const Chunk& secondPiece() {
+    static const auto info = makeVoxel("s1", {3, 0, -1});
+    static const Chunk piece = pieceChunk(info, 0, 0, {{-0.5f, 0.25f, 7.0f}}, {});
+    return piece;
+}
+
+std::shared_ptr<const VoxelInfo> infoOf(const Chunk& piece) {
+    const VoxelInfo& info = static_cast<const MeshPiece&>(*piece.payload).info();
+    return makeVoxel(info.scan->name, info.voxel);
+}
+
+std::size_t entriesIn(const std::string& manifest) {
+    std::size_t n = 0;
+    for (std::size_t at = 0; (at = manifest.find("\"file\": ", at)) != std::string::npos; ++at) ++n;
+    return n;
+}
+
+} // namespace
+
+TEST_CASE("write_ply writes the manifest once, when the run ends: until then each closed stream "
+          "is one line of a log in the work directory",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply");
+    Run run;
+    const Params params = plyParams(dir.path().string());
+    writeStream(params, infoOf(secondPiece()), {secondPiece()}, run.ctx);
+    writeStream(params, infoOf(firstPiece()), {firstPiece()}, run.ctx);
+
+    CHECK(filesIn(dir.path()) ==
+          std::vector<std::string>{"s1_voxel_0_1_2.ply", "s1_voxel_3_0_-1.ply"});
+    const auto logs = logsIn(run.work());
+    REQUIRE(logs.size() == 1);
+    CHECK(logs[0].size() == 8 + 6);  // <crc32c, hex>.jsonl
+    const std::string log = readFileBytes(run.work() / "manifests" / logs[0]);
+    CHECK(std::count(log.begin(), log.end(), '\n') == 2);
+    const auto manifest = std::filesystem::absolute(dir / "manifest.json").lexically_normal();
+    CHECK(log.rfind("{\"manifest\":\"" + manifest.string() + "\",\"entry\":{\"file\":\"s1_voxel_3_0_-1.ply\"", 0) == 0);
+
+    run.ctx.endRun(WritePly::spec());
+    CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
+    CHECK(filesIn(dir.path()) == std::vector<std::string>{"manifest.json", "s1_voxel_0_1_2.ply",
+                                                          "s1_voxel_3_0_-1.ply"});
+    // The log is merged and gone, and its folder with it.
+    CHECK_FALSE(std::filesystem::exists(run.work() / "manifests"));
+
+    // A later run in the folder that writes nothing new leaves the manifest as it is.
+    const auto written = std::filesystem::last_write_time(dir / "manifest.json");
+    Run later(run.work());
+    writeStream(params, makeVoxel("s1", {5, 5, 5}), {}, later.ctx);  // an empty shard
+    later.ctx.endRun(WritePly::spec());
+    CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
+    CHECK(std::filesystem::last_write_time(dir / "manifest.json") == written);
+}
+
+TEST_CASE("write_ply: the log of a run killed before its end is merged by the next run in the "
+          "same work directory, also for a folder that run writes nothing to",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply"), other("write_ply");
+    TempDir work("write_ply_work");
+    const Params params = plyParams(dir.path().string());
+    {
+        // Killed: its streams closed (their units journaled), its run never ended.
+        Run killed(work.path());
+        writeStream(params, infoOf(firstPiece()), {firstPiece()}, killed.ctx);
+        writeStream(plyParams(other.path().string()), infoOf(firstPiece()), {firstPiece()},
+                    killed.ctx);
+    }
+    CHECK_FALSE(std::filesystem::exists(dir / "manifest.json"));
+    CHECK(logsIn(work.path()).size() == 2);
+
+    // The resumed run skips the first file (done) and writes the second, in `dir` only.
+    Run resumed(work.path());
+    writeStream(params, infoOf(secondPiece()), {secondPiece()}, resumed.ctx);
+    resumed.ctx.endRun(WritePly::spec());
+    CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
+    const std::string otherManifest = readFileBytes(other / "manifest.json");
+    CHECK(entriesIn(otherManifest) == 1);
+    CHECK(otherManifest.find("\"file\": \"s1_voxel_0_1_2.ply\"") != std::string::npos);
+    CHECK(logsIn(work.path()).empty());
+}
+
+TEST_CASE("write_ply: a resumed run that opens no write_ply stream (every file was journaled "
+          "before the kill) still merges the killed run's log into the manifest",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply");
+    TempDir work("write_ply_work");
+    const Params params = plyParams(dir.path().string());
+    {
+        Run killed(work.path());
+        writeStream(params, infoOf(secondPiece()), {secondPiece()}, killed.ctx);
+        writeStream(params, infoOf(firstPiece()), {firstPiece()}, killed.ctx);
+    }
+    CHECK_FALSE(std::filesystem::exists(dir / "manifest.json"));
+    REQUIRE(logsIn(work.path()).size() == 1);
+
+    // What the engine does at the end of a run whose graph has a write_ply node, with no stream.
+    Run resumed(work.path());
+    resumed.ctx.endRun(WritePly::spec());
+    CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
+    CHECK(logsIn(work.path()).empty());
+}
+
+TEST_CASE("write_ply skips a torn log line (a kill during its write), and the next line starts "
+          "on a line of its own",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply");
+    TempDir work("write_ply_work");
+    const Params params = plyParams(dir.path().string());
+    const bool isTornLast = GENERATE(false, true);
+    {
+        Run killed(work.path());
+        writeStream(params, infoOf(firstPiece()), {firstPiece()}, killed.ctx);
+        if (isTornLast) writeStream(params, infoOf(secondPiece()), {secondPiece()}, killed.ctx);
+    }
+    const auto logs = logsIn(work.path());
+    REQUIRE(logs.size() == 1);
+    const auto log = work / "manifests" / logs[0];
+    const std::string lines = readFileBytes(log);
+    // The start of another file's line, cut off: no "\n".
+    const std::string torn = lines.substr(0, lines.find('\n') / 2);
+    REQUIRE(torn.size() > 10);
+    rf::test::writeFileBytes(log, lines + torn);
+
+    Run resumed(work.path());
+    if (isTornLast) {
+        // The resumed run appends nothing to the log (an empty shard): the torn line stays last.
+        writeStream(params, makeVoxel("s1", {5, 5, 5}), {}, resumed.ctx);
+        CHECK(readFileBytes(log) == lines + torn);
+    } else {
+        writeStream(params, infoOf(secondPiece()), {secondPiece()}, resumed.ctx);
+        CHECK(readFileBytes(log).rfind(lines + torn + "\n{", 0) == 0);
+    }
+    resumed.ctx.endRun(WritePly::spec());
+    CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
+    CHECK(logsIn(work.path()).empty());
+}
+
+TEST_CASE("write_ply's manifest keeps the entries of an earlier run's manifest whose files are "
+          "still there, and a file written again replaces its entry",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply");
+    const Params params = plyParams(dir.path().string());
+    {
+        Run run;
+        writeStream(params, infoOf(firstPiece()), {firstPiece()}, run.ctx);
+        writeStream(params, makeVoxel("s1", {9, 9, 9}),
+                    {pieceChunk(makeVoxel("s1", {9, 9, 9}), 0, 0, kGrid, {})}, run.ctx);
+        run.ctx.endRun(WritePly::spec());
+    }
+    std::filesystem::remove(dir / "s1_voxel_9_9_9.ply");
+    {
+        // Another first file (different bounds) first, then the right one: the later line wins.
+        Run run;
+        writeStream(params, infoOf(firstPiece()),
+                    {pieceChunk(infoOf(firstPiece()), 0, 0, {{5, 5, 5}}, {})}, run.ctx);
+        writeStream(params, infoOf(firstPiece()), {firstPiece()}, run.ctx);
+        writeStream(params, infoOf(secondPiece()), {secondPiece()}, run.ctx);
+        run.ctx.endRun(WritePly::spec());
+    }
+    CHECK(readFileBytes(dir / "manifest.json") == kTwoEntryManifest);
+}
+
+TEST_CASE("write_ply removes the temporaries a dead process left in its folder when the run ends",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply");
+    // No process has pid 999999999: Linux's pid_max is at most 2^22.
+    const std::vector<std::string> stale = {".s1_voxel_5_5_5.ply.vertices.rf-tmp.999999999",
+                                            ".s1_voxel_5_5_5.ply.faces.rf-tmp.999999999",
+                                            ".manifest.json.rf-tmp.999999999"};
+    for (const auto& name : stale) rf::test::writeFileBytes(dir / name, "x");
+    const std::string live = ".other.ply.rf-tmp." + std::to_string(::getpid());
+    rf::test::writeFileBytes(dir / live, "x");
+    // The empty shard that was in flight, redone: nothing is committed, nothing would sweep them.
+    writeStream(plyParams(dir.path().string()), makeVoxel("s1", {5, 5, 5}), {});
+    CHECK(filesIn(dir.path()) == std::vector<std::string>{live});
 }

@@ -81,6 +81,14 @@ public:
         mFinishers.clear();
         for (auto& [key, finish] : finishers) finish();
     }
+    /// The same for a run whose graph has a node of `spec`'s op: its atEveryRunEnd too, keyed as
+    /// the engine keys it, with this context's work directory.
+    void endRun(const OperatorSpec& spec) {
+        if (spec.atEveryRunEnd)
+            atRunEnd(std::string(spec.op) + ": every run",
+                     [finish = spec.atEveryRunEnd, work = mWorkDir] { finish(work); });
+        endRun();
+    }
 
 private:
     HoldBuffers mHolds = HoldBuffers::InMemory;
