@@ -27,14 +27,18 @@ namespace rf {
 namespace {
 
 constexpr std::uint32_t kMagic = 0x4B434652; // the bytes "RFCK" read as a little-endian u32
-// 2: stream records carry their output port.
-constexpr std::uint32_t kFormatVersion = 2;
+// 2: stream records carry their output port. 3: an index record before the end record, whose
+// body gives its offset, so that one stream's chunks can be read without reading the others.
+constexpr std::uint32_t kFormatVersion = 3;
+constexpr std::uint32_t kOldestReadableVersion = 2;
 constexpr std::size_t kFileHeaderBytes = 8;
 constexpr std::size_t kRecordPrefixBytes = 5; // type, body length
 constexpr std::size_t kCrcBytes = 4;
-constexpr std::size_t kEndBodyBytes = 16;
+constexpr std::size_t kEndBodyBytesV2 = 16;
+constexpr std::size_t kEndBodyBytes = 24;
 constexpr unsigned char kStreamRecord = 'S';
 constexpr unsigned char kChunkRecord = 'C';
+constexpr unsigned char kIndexRecord = 'X';
 constexpr unsigned char kEndRecord = 'E';
 // Small records collect up to this much before one write; a big chunk record is written as soon
 // as it is complete, so the buffer never holds more than one compressed payload beyond this.
@@ -142,6 +146,9 @@ struct CheckpointWriter::Impl {
     Impl(const Impl&) = delete;
     Impl& operator=(const Impl&) = delete;
 
+    /// The file offset the next record starts at.
+    std::uint64_t nextOffset() const { return written + pending.size(); }
+
     /// Starts a record in `pending`; @return where it starts.
     std::size_t beginRecord(unsigned char type) {
         const std::size_t start = pending.size();
@@ -186,6 +193,7 @@ struct CheckpointWriter::Impl {
     std::vector<std::byte> raw;         ///< one payload's serialization
     /// (port, name) declared so far; their count is the next index.
     std::set<std::pair<std::uint32_t, std::string>> names;
+    CheckpointIndex index;  ///< by stream index: where its records went
     std::uint64_t written = 0;
     bool hasFailed = false;
     bool isCommitted = false;
@@ -218,6 +226,7 @@ std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
 
     std::vector<std::byte> header;
     if (info.header) info.header->serialize(header);
+    const std::uint64_t offset = impl.nextOffset();
     const std::size_t start = impl.beginRecord(kStreamRecord);
     put32(impl.pending, index);
     putStr(impl.pending, relativeName);
@@ -230,6 +239,7 @@ std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
     impl.pending.insert(impl.pending.end(), headerBytes, headerBytes + header.size());
     impl.endRecord(start);
     impl.names.insert({port, relativeName});
+    impl.index.push_back({port, relativeName, offset, {}});
     impl.flushIfFull();
     return index;
 }
@@ -244,6 +254,7 @@ void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload)
 
     impl.raw.clear();
     payload.serialize(impl.raw);
+    const std::uint64_t offset = impl.nextOffset();
     const std::size_t start = impl.beginRecord(kChunkRecord);
     try {
         put32(impl.pending, streamIndex);
@@ -274,8 +285,11 @@ void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload)
     }
     releaseIfLarge(impl.raw);
     ++mChunks;
+    impl.index[streamIndex].chunkRecords.push_back(offset);
     impl.flushIfFull();
 }
+
+const CheckpointIndex& CheckpointWriter::index() const { return mImpl->index; }
 
 std::uint64_t CheckpointWriter::commit() {
     Impl& impl = *mImpl;
@@ -284,9 +298,21 @@ std::uint64_t CheckpointWriter::commit() {
         throw std::logic_error(mFinalPath.string() +
                                ": commit after a failed write; the checkpoint is incomplete and "
                                "is not published");
+    const std::uint64_t indexOffset = impl.nextOffset();
+    const std::size_t indexStart = impl.beginRecord(kIndexRecord);
+    put64(impl.pending, impl.index.size());
+    for (const CheckpointStreamIndex& stream : impl.index) {
+        put32(impl.pending, stream.port);
+        putStr(impl.pending, stream.relativeName);
+        put64(impl.pending, stream.streamRecord);
+        put64(impl.pending, stream.chunkRecords.size());
+        for (std::uint64_t at : stream.chunkRecords) put64(impl.pending, at);
+    }
+    impl.endRecord(indexStart);
     const std::size_t start = impl.beginRecord(kEndRecord);
     put64(impl.pending, impl.names.size());
     put64(impl.pending, mChunks);
+    put64(impl.pending, indexOffset);
     impl.endRecord(start);
     impl.flush();
     impl.file.commit();
@@ -321,15 +347,20 @@ struct CheckpointReader::Impl {
         return done;
     }
 
-    StreamInfo readStream(std::uint64_t at, CheckpointItem& item) const {
+    /// @param expected the stream index the record must have; none: the next in sequence.
+    StreamInfo readStream(std::uint64_t at, CheckpointItem& item,
+                          std::optional<std::uint32_t> expected = std::nullopt) const {
         BodyReader in(body, path, at, "stream");
         item.streamIndex = in.u32("stream index");
-        if (item.streamIndex != names.size())
+        const std::uint32_t wanted = expected ? *expected : static_cast<std::uint32_t>(names.size());
+        if (item.streamIndex != wanted)
             throw in.fail("stream index " + std::to_string(item.streamIndex) + ", expected " +
-                          std::to_string(names.size()) + " (indices count up from 0)");
+                          std::to_string(wanted) +
+                          (expected ? " (the index record points here)"
+                                    : " (indices count up from 0)"));
         item.relativeName = in.str("name");
         item.port = in.u32("port");
-        if (names.count({item.port, item.relativeName}) != 0)
+        if (!expected && names.count({item.port, item.relativeName}) != 0)
             throw in.fail("stream '" + item.relativeName + "' is declared twice");
         StreamInfo info;
         info.name = item.relativeName;
@@ -347,10 +378,15 @@ struct CheckpointReader::Impl {
         return info;
     }
 
-    PayloadPtr readChunk(std::uint64_t at, std::uint32_t& streamIndex) {
+    /// @param expected the stream index the record must have; none: any declared so far.
+    PayloadPtr readChunk(std::uint64_t at, std::uint32_t& streamIndex,
+                         std::optional<std::uint32_t> expected = std::nullopt) {
         BodyReader in(body, path, at, "chunk");
         streamIndex = in.u32("stream index");
-        if (streamIndex >= names.size())
+        if (expected && streamIndex != *expected)
+            throw in.fail("stream index " + std::to_string(streamIndex) + ", but the index record "
+                          "lists this chunk under stream " + std::to_string(*expected));
+        if (!expected && streamIndex >= names.size())
             throw in.fail("stream index " + std::to_string(streamIndex) + " was not declared (" +
                           std::to_string(names.size()) + " streams so far)");
         const std::string kind = in.str("payload kind");
@@ -387,6 +423,80 @@ struct CheckpointReader::Impl {
         return payload;
     }
 
+    /// Reads the record at `at` into `body` (without its CRC), checking its type, its length
+    /// against the file and its CRC. @return its type.
+    unsigned char loadRecord(std::uint64_t at) {
+        if (at > fileBytes) throw badRecord(path, at, "offset past the end of the file");
+        const std::uint64_t left = fileBytes - at;
+        if (left == 0)
+            throw badRecord(path, at, "file ends without the end record (checkpoint incomplete)");
+        if (left < kRecordPrefixBytes + kCrcBytes)
+            throw badRecord(path, at,
+                            "file ends " + std::to_string(left) +
+                                " bytes into a record (a record takes at least " +
+                                std::to_string(kRecordPrefixBytes + kCrcBytes) + ")");
+        unsigned char prefix[kRecordPrefixBytes];
+        if (readAt(at, prefix, sizeof prefix) < sizeof prefix)
+            throw badRecord(path, at, "file shrank while it was read");
+        const unsigned char type = prefix[0];
+        const std::uint32_t bodyBytes = load32(prefix + 1);
+        const bool isKnown = type == kStreamRecord || type == kChunkRecord || type == kEndRecord ||
+                             (type == kIndexRecord && version >= 3);
+        if (!isKnown)
+            throw badRecord(path, at,
+                            "unknown record type " + std::to_string(type) +
+                                (version >= 3 ? " (expected 'S' stream, 'C' chunk, 'X' index or "
+                                                "'E' end)"
+                                              : " (expected 'S' stream, 'C' chunk or 'E' end)"));
+        const std::size_t endBytes = version >= 3 ? kEndBodyBytes : kEndBodyBytesV2;
+        if (type == kEndRecord && bodyBytes != endBytes)
+            throw badRecord(path, at,
+                            "end record body of " + std::to_string(bodyBytes) +
+                                " bytes, expected " + std::to_string(endBytes));
+        // Checked before allocating: a flipped length byte must not make us allocate gigabytes.
+        const std::uint64_t room = left - kRecordPrefixBytes - kCrcBytes;
+        if (bodyBytes > room)
+            throw badRecord(path, at,
+                            "record body of " + std::to_string(bodyBytes) +
+                                " bytes runs past the end of the file (" + std::to_string(room) +
+                                " bytes remain for it; truncated or corrupted)");
+        body.resize(bodyBytes + kCrcBytes);
+        if (readAt(at + kRecordPrefixBytes, body.data(), body.size()) < body.size())
+            throw badRecord(path, at, "file shrank while it was read");
+        const std::uint32_t storedCrc = load32(body.data() + bodyBytes);
+        const std::uint32_t crc = crc32c(body.data(), bodyBytes, crc32c(prefix, sizeof prefix));
+        if (crc != storedCrc)
+            throw badRecord(path, at,
+                            "record CRC-32C " + hex32(crc) + " does not match the stored " +
+                                hex32(storedCrc) + " (checkpoint corrupted)");
+        body.resize(bodyBytes);
+        return type;
+    }
+
+    CheckpointIndex parseIndex(std::uint64_t at) const {
+        BodyReader in(body, path, at, "index");
+        const std::uint64_t count = in.u64("stream count");
+        // Each entry takes at least 24 bytes: no count a corrupted file gives can allocate more
+        // than the body.
+        if (count > in.remaining() / 24)
+            throw in.fail(std::to_string(count) + " streams cannot fit in the " +
+                          std::to_string(in.remaining()) + " bytes left");
+        CheckpointIndex index(static_cast<std::size_t>(count));
+        for (CheckpointStreamIndex& stream : index) {
+            stream.port = in.u32("port");
+            stream.relativeName = in.str("name");
+            stream.streamRecord = in.u64("stream record offset");
+            const std::uint64_t chunkCount = in.u64("chunk count");
+            if (chunkCount > in.remaining() / 8)
+                throw in.fail(std::to_string(chunkCount) + " chunk offsets cannot fit in the " +
+                              std::to_string(in.remaining()) + " bytes left");
+            stream.chunkRecords.resize(static_cast<std::size_t>(chunkCount));
+            for (std::uint64_t& offset : stream.chunkRecords) offset = in.u64("chunk offset");
+        }
+        in.expectEnd();
+        return index;
+    }
+
     PayloadPtr decode(const BodyReader& in, const std::string& kind, const void* data,
                       std::size_t size, const char* what) const {
         PayloadPtr payload;
@@ -412,6 +522,8 @@ struct CheckpointReader::Impl {
     /// (port, name) declared so far; their count is the next index.
     std::set<std::pair<std::uint32_t, std::string>> names;
     std::uint64_t chunks = 0;
+    std::uint32_t version = 0;
+    std::uint64_t indexOffset = 0;  ///< sequential reads: where the index record was, 0 = none yet
     bool isAtEnd = false;
 };
 
@@ -438,10 +550,13 @@ CheckpointReader::CheckpointReader(std::filesystem::path path, const PayloadCode
     if (const std::uint32_t magic = load32(header); magic != kMagic)
         throw badRecord(mPath, 0,
                         "not a checkpoint: starts with " + hex32(magic) + ", expected \"RFCK\"");
-    if (const std::uint32_t version = load32(header + 4); version != kFormatVersion)
+    impl.version = load32(header + 4);
+    if (impl.version < kOldestReadableVersion || impl.version > kFormatVersion)
         throw badRecord(mPath, 4,
-                        "checkpoint format version " + std::to_string(version) +
-                            ", this build reads version " + std::to_string(kFormatVersion));
+                        "checkpoint format version " + std::to_string(impl.version) +
+                            ", this build reads versions " +
+                            std::to_string(kOldestReadableVersion) + " to " +
+                            std::to_string(kFormatVersion));
     impl.pos = kFileHeaderBytes;
 }
 
@@ -451,84 +566,141 @@ std::uint64_t CheckpointReader::bytesRead() const { return mImpl->pos; }
 
 std::optional<CheckpointItem> CheckpointReader::next() {
     Impl& impl = *mImpl;
-    if (impl.isAtEnd) return std::nullopt;
-    const std::uint64_t at = impl.pos;
-    const std::uint64_t left = impl.fileBytes - at;
-    if (left == 0)
-        throw badRecord(mPath, at, "file ends without the end record (checkpoint incomplete)");
-    if (left < kRecordPrefixBytes + kCrcBytes)
-        throw badRecord(mPath, at,
-                        "file ends " + std::to_string(left) +
-                            " bytes into a record (a record takes at least " +
-                            std::to_string(kRecordPrefixBytes + kCrcBytes) + ")");
-
-    unsigned char prefix[kRecordPrefixBytes];
-    if (impl.readAt(at, prefix, sizeof prefix) < sizeof prefix)
-        throw badRecord(mPath, at, "file shrank while it was read");
-    const unsigned char type = prefix[0];
-    const std::uint32_t bodyBytes = load32(prefix + 1);
-    if (type != kStreamRecord && type != kChunkRecord && type != kEndRecord)
-        throw badRecord(mPath, at,
-                        "unknown record type " + std::to_string(type) +
-                            " (expected 'S' stream, 'C' chunk or 'E' end)");
-    if (type == kEndRecord && bodyBytes != kEndBodyBytes)
-        throw badRecord(mPath, at,
-                        "end record body of " + std::to_string(bodyBytes) + " bytes, expected " +
-                            std::to_string(kEndBodyBytes));
-    // Checked before allocating: a flipped length byte must not make us allocate gigabytes.
-    const std::uint64_t room = left - kRecordPrefixBytes - kCrcBytes;
-    if (bodyBytes > room)
-        throw badRecord(mPath, at,
-                        "record body of " + std::to_string(bodyBytes) +
-                            " bytes runs past the end of the file (" + std::to_string(room) +
-                            " bytes remain for it; truncated or corrupted)");
-
-    impl.body.resize(bodyBytes + kCrcBytes);
-    if (impl.readAt(at + kRecordPrefixBytes, impl.body.data(), impl.body.size()) <
-        impl.body.size())
-        throw badRecord(mPath, at, "file shrank while it was read");
-    const std::uint32_t storedCrc = load32(impl.body.data() + bodyBytes);
-    const std::uint32_t crc =
-        crc32c(impl.body.data(), bodyBytes, crc32c(prefix, sizeof prefix));
-    if (crc != storedCrc)
-        throw badRecord(mPath, at,
-                        "record CRC-32C " + hex32(crc) + " does not match the stored " +
-                            hex32(storedCrc) + " (checkpoint corrupted)");
-    impl.body.resize(bodyBytes);
-    const std::uint64_t recordEnd = at + kRecordPrefixBytes + bodyBytes + kCrcBytes;
-
-    if (type == kEndRecord) {
-        const std::uint64_t streams = load64(impl.body.data());
-        const std::uint64_t chunks = load64(impl.body.data() + 8);
-        if (streams != impl.names.size() || chunks != impl.chunks)
-            throw badRecord(mPath, at,
-                            "end record counts " + std::to_string(streams) + " streams and " +
-                                std::to_string(chunks) + " chunks, but the file holds " +
-                                std::to_string(impl.names.size()) + " and " +
-                                std::to_string(impl.chunks));
-        if (recordEnd != impl.fileBytes)
-            throw badRecord(mPath, recordEnd,
-                            std::to_string(impl.fileBytes - recordEnd) +
-                                " bytes after the end record (nothing may follow it)");
-        impl.pos = recordEnd;
-        impl.isAtEnd = true;
+    while (!impl.isAtEnd) {
+        const std::uint64_t at = impl.pos;
+        const unsigned char type = impl.loadRecord(at);
+        const std::uint64_t recordEnd = at + kRecordPrefixBytes + impl.body.size() + kCrcBytes;
+        if (type == kEndRecord) {
+            const std::uint64_t streams = load64(impl.body.data());
+            const std::uint64_t chunks = load64(impl.body.data() + 8);
+            if (streams != impl.names.size() || chunks != impl.chunks)
+                throw badRecord(mPath, at,
+                                "end record counts " + std::to_string(streams) + " streams and " +
+                                    std::to_string(chunks) + " chunks, but the file holds " +
+                                    std::to_string(impl.names.size()) + " and " +
+                                    std::to_string(impl.chunks));
+            if (impl.version >= 3) {
+                const std::uint64_t indexAt = load64(impl.body.data() + 16);
+                if (impl.indexOffset == 0 || indexAt != impl.indexOffset)
+                    throw badRecord(mPath, at,
+                                    "end record places the index record at offset " +
+                                        std::to_string(indexAt) + ", but " +
+                                        (impl.indexOffset == 0
+                                             ? std::string("the file has none")
+                                             : "it is at " + std::to_string(impl.indexOffset)));
+            }
+            if (recordEnd != impl.fileBytes)
+                throw badRecord(mPath, recordEnd,
+                                std::to_string(impl.fileBytes - recordEnd) +
+                                    " bytes after the end record (nothing may follow it)");
+            impl.pos = recordEnd;
+            impl.isAtEnd = true;
+            releaseIfLarge(impl.body);
+            return std::nullopt;
+        }
+        if (impl.indexOffset != 0)
+            throw badRecord(mPath, at, "a record after the index record (only the end record may "
+                                       "follow it)");
+        if (type == kIndexRecord) {
+            const CheckpointIndex index = impl.parseIndex(at);
+            std::uint64_t chunks = 0;
+            for (const auto& stream : index) chunks += stream.chunkRecords.size();
+            if (index.size() != impl.names.size() || chunks != impl.chunks)
+                throw badRecord(mPath, at,
+                                "index record lists " + std::to_string(index.size()) +
+                                    " streams and " + std::to_string(chunks) +
+                                    " chunks, but the file holds " +
+                                    std::to_string(impl.names.size()) + " and " +
+                                    std::to_string(impl.chunks));
+            impl.indexOffset = at;
+            impl.pos = recordEnd;
+            releaseIfLarge(impl.body);
+            continue;
+        }
+        CheckpointItem item;
+        if (type == kStreamRecord) {
+            item.type = CheckpointItem::Type::Stream;
+            item.info = impl.readStream(at, item);
+            impl.names.insert({item.port, item.relativeName});
+        } else {
+            item.type = CheckpointItem::Type::Chunk;
+            item.payload = impl.readChunk(at, item.streamIndex);
+            ++impl.chunks;
+        }
         releaseIfLarge(impl.body);
-        return std::nullopt;
+        impl.pos = recordEnd;
+        return item;
     }
+    return std::nullopt;
+}
 
-    CheckpointItem item;
-    if (type == kStreamRecord) {
-        item.type = CheckpointItem::Type::Stream;
-        item.info = impl.readStream(at, item);
-        impl.names.insert({item.port, item.relativeName});
-    } else {
-        item.type = CheckpointItem::Type::Chunk;
-        item.payload = impl.readChunk(at, item.streamIndex);
-        ++impl.chunks;
+CheckpointIndex CheckpointReader::readIndex() {
+    Impl& impl = *mImpl;
+    if (impl.version < 3)
+        throw badRecord(mPath, 4,
+                        "checkpoint format version " + std::to_string(impl.version) +
+                            " has no index record (this build writes version " +
+                            std::to_string(kFormatVersion) + "); recompute the unit");
+    constexpr std::uint64_t endRecordBytes = kRecordPrefixBytes + kEndBodyBytes + kCrcBytes;
+    if (impl.fileBytes < kFileHeaderBytes + endRecordBytes)
+        throw badRecord(mPath, impl.fileBytes, "file too short for an end record (checkpoint "
+                                               "incomplete)");
+    const std::uint64_t endAt = impl.fileBytes - endRecordBytes;
+    if (impl.loadRecord(endAt) != kEndRecord)
+        throw badRecord(mPath, endAt, "the file does not end with the end record (checkpoint "
+                                      "incomplete or corrupted)");
+    const std::uint64_t indexAt = load64(impl.body.data() + 16);
+    const auto noIndex = [&](const std::string& why) {
+        return badRecord(mPath, endAt,
+                         "end record places the index record at offset " +
+                             std::to_string(indexAt) + ", where there is none" + why);
+    };
+    if (indexAt < kFileHeaderBytes || indexAt >= endAt) throw noIndex("");
+    unsigned char type = 0;
+    try {
+        type = impl.loadRecord(indexAt);
+    } catch (const RuntimeError& e) {
+        throw noIndex(std::string(" (") + e.what() + ")");
     }
+    if (type != kIndexRecord) throw noIndex("");
+    CheckpointIndex index = impl.parseIndex(indexAt);
     releaseIfLarge(impl.body);
-    impl.pos = recordEnd;
+    for (const auto& stream : index) {
+        if (stream.streamRecord < kFileHeaderBytes || stream.streamRecord >= indexAt)
+            throw badRecord(mPath, indexAt, "index record: stream '" + stream.relativeName +
+                                                "' at offset " +
+                                                std::to_string(stream.streamRecord) +
+                                                ", outside the records");
+        for (std::uint64_t at : stream.chunkRecords)
+            if (at <= stream.streamRecord || at >= indexAt)
+                throw badRecord(mPath, indexAt, "index record: a chunk of stream '" +
+                                                    stream.relativeName + "' at offset " +
+                                                    std::to_string(at) + ", outside its records");
+    }
+    return index;
+}
+
+CheckpointItem CheckpointReader::readStreamAt(std::uint64_t offset, std::uint32_t streamIndex) {
+    Impl& impl = *mImpl;
+    if (impl.loadRecord(offset) != kStreamRecord)
+        throw badRecord(mPath, offset, "no stream record here, but the index record points here "
+                                       "for stream " + std::to_string(streamIndex));
+    CheckpointItem item;
+    item.type = CheckpointItem::Type::Stream;
+    item.info = impl.readStream(offset, item, streamIndex);
+    releaseIfLarge(impl.body);
     return item;
+}
+
+PayloadPtr CheckpointReader::readChunkAt(std::uint64_t offset, std::uint32_t streamIndex) {
+    Impl& impl = *mImpl;
+    if (impl.loadRecord(offset) != kChunkRecord)
+        throw badRecord(mPath, offset, "no chunk record here, but the index record points here "
+                                       "for stream " + std::to_string(streamIndex));
+    std::uint32_t found = 0;
+    PayloadPtr payload = impl.readChunk(offset, found, streamIndex);
+    releaseIfLarge(impl.body);
+    return payload;
 }
 
 } // namespace rf

@@ -4,7 +4,7 @@
 /// to the nodes below instead of recomputing everything above.
 ///
 /// File layout (all integers little-endian), a sequence of records:
-///   file header   "RFCK" u32 format version (2)
+///   file header   "RFCK" u32 format version (3; version 2, without the index record, is read)
 ///   each record   u8 type, u32 body length L, L bytes body, u32 CRC-32C of type+length+body
 ///     type 'S' (a stream)  u32 stream index (0, 1, 2... in order of first appearance), str name
 ///                          (relative: "" = the unit's own stream, else the sub-stream's name),
@@ -12,8 +12,17 @@
 ///                          u64 header size H, H bytes header serialization
 ///     type 'C' (a chunk)   u32 stream index (declared by an earlier 'S'), str payload kind,
 ///                          u64 raw size, u64 compressed size Z, Z bytes zstd frame
-///     type 'E' (the end)   u64 stream count, u64 chunk count: the file is complete
-///   (str = u32 length + bytes.) Nothing may follow the 'E' record.
+///     type 'X' (the index) u64 stream count, then per stream in index order: u32 port, str name,
+///                          u64 offset of its 'S' record, u64 chunk count C, C × u64 offsets of
+///                          its 'C' records in order. Right before 'E'.
+///     type 'E' (the end)   u64 stream count, u64 chunk count, u64 offset of the 'X' record: the
+///                          file is complete
+///   (str = u32 length + bytes.) Nothing may follow the 'E' record, which has a fixed size, so
+///   the index is found from the file's end.
+///
+/// The index makes a checkpoint a shard store: a gathering node below reads one sub-stream (one
+/// (scan, voxel) shard) with a few preads, without reading the scan's other shards, and a later
+/// process that shares the work directory can do the same from the journal's record alone.
 /// The writer writes to a temporary name beside the final one, fsyncs, renames and fsyncs the
 /// directory (engine/atomic_file.h), so a checkpoint under its final name is always complete.
 #pragma once
@@ -26,8 +35,19 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace rf {
+
+/// Where one stream's records are in a checkpoint.
+struct CheckpointStreamIndex {
+    std::uint32_t port = 0;
+    std::string relativeName;                 ///< "" = the unit's own stream
+    std::uint64_t streamRecord = 0;           ///< offset of its 'S' record
+    std::vector<std::uint64_t> chunkRecords;  ///< offsets of its 'C' records, in order
+};
+/// A checkpoint's streams by stream index (the order they were declared in).
+using CheckpointIndex = std::vector<CheckpointStreamIndex>;
 
 /// Writes one checkpoint. Not thread-safe: one writer per unit, used by one job at a time.
 class CheckpointWriter {
@@ -62,6 +82,9 @@ public:
 
     const std::filesystem::path& finalPath() const { return mFinalPath; }
     std::uint64_t chunkCount() const { return mChunks; }
+    /// Where each stream's records are (what the index record holds): 8 bytes per chunk and a
+    /// name per stream, kept by the writer for as long as it lives.
+    const CheckpointIndex& index() const;
 
 private:
     struct Impl;
@@ -101,6 +124,18 @@ public:
     /// mismatch, a truncated file, an unknown record type, a chunk of an undeclared stream, a
     /// zstd or payload decoding error, counts that disagree with the end record, or bytes after it.
     std::optional<CheckpointItem> next();
+
+    /// Random access (version 3), independent of next(): the index record, found from the end
+    /// record, with every offset checked to lie within the file's records.
+    /// @throw RuntimeError "PATH: offset N: ..." for a version-2 file (no index), a missing or
+    /// corrupted end or index record.
+    CheckpointIndex readIndex();
+    /// The stream record at `offset`, which must declare stream `streamIndex`.
+    /// @throw RuntimeError "PATH: offset N: ..." if it is not such a record, or as next().
+    CheckpointItem readStreamAt(std::uint64_t offset, std::uint32_t streamIndex);
+    /// The chunk record at `offset`, which must belong to stream `streamIndex`, decoded.
+    /// @throw RuntimeError "PATH: offset N: ..." if it is not such a record, or as next().
+    PayloadPtr readChunkAt(std::uint64_t offset, std::uint32_t streamIndex);
 
     const std::filesystem::path& path() const { return mPath; }
     /// Bytes of the file consumed so far (for metrics).

@@ -362,7 +362,7 @@ TEST_CASE("checkpoint without its end record is rejected at the offset where it 
     const fs::path path = dir / "unit.ckpt";
     writeSample(path);
     std::string bytes = rf::test::readFileBytes(path);
-    bytes.resize(bytes.size() - 25);  // the end record: 5 prefix + 16 body + 4 CRC
+    bytes.resize(bytes.size() - 33);  // the end record: 5 prefix + 24 body + 4 CRC
     rf::test::writeFileBytes(path, bytes);
     const std::string message = requireRejected(path, "without the end record");
     CHECK_THAT(message, Catch::StartsWith(path.string() + ": offset " +
@@ -391,10 +391,10 @@ TEST_CASE("checkpoint reader rejects a missing file, another file type and anoth
     rf::test::writeFileBytes(path, "PF\n1 1\n-1\n");
     CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
                       Catch::StartsWith(path.string() + ": offset 0: not a checkpoint"));
-    rf::test::writeFileBytes(path, std::string("RFCK\x03\0\0\0", 8) + endRecord(0, 0));
+    rf::test::writeFileBytes(path, std::string("RFCK\x04\0\0\0", 8) + endRecord(0, 0));
     CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
                       Catch::StartsWith(path.string() + ": offset 4:") &&
-                          Catch::Contains("version 3, this build reads version 2"));
+                          Catch::Contains("version 4, this build reads versions 2 to 3"));
 }
 
 TEST_CASE("checkpoint records with a valid CRC but wrong contents are rejected at their offset",
@@ -536,4 +536,81 @@ TEST_CASE("checkpoint with any flipped byte or any truncation is rejected naming
         INFO("truncated to " << length << " bytes");
         CHECK(isRejected(bytes.substr(0, length)));
     }
+}
+
+TEST_CASE("checkpoint index: each stream's records read by offset give what a front-to-back read "
+          "gives, and an index that points elsewhere is rejected",
+          "[engine][checkpoint][index]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    writeSample(path);
+    const std::vector<std::string> sequential = readAll(path);
+
+    CheckpointReader reader(path, codecs());
+    const rf::CheckpointIndex index = reader.readIndex();
+    REQUIRE(index.size() == 4);
+    CHECK(index[0].relativeName.empty());
+    CHECK(index[1].relativeName == "voxel_0_0_0");
+    CHECK(index[2].relativeName == "voxel_1_0_0");
+    CHECK(index[3].relativeName == "voxel_2_0_0");
+    CHECK(index[0].chunkRecords.size() == 3);
+    CHECK(index[1].chunkRecords.size() == 2);
+    CHECK(index[2].chunkRecords.size() == 1);
+    CHECK(index[3].chunkRecords.empty());
+    // Stream by stream: its record, then its chunks in order, as the front-to-back read has them.
+    for (std::uint32_t i = 0; i < index.size(); ++i) {
+        INFO("stream " << i);
+        const CheckpointItem declared = reader.readStreamAt(index[i].streamRecord, i);
+        CHECK(std::find(sequential.begin(), sequential.end(), describe(declared)) !=
+              sequential.end());
+        std::vector<std::string> chunks;
+        for (std::uint64_t at : index[i].chunkRecords) {
+            CheckpointItem item;
+            item.type = CheckpointItem::Type::Chunk;
+            item.streamIndex = i;
+            item.payload = reader.readChunkAt(at, i);
+            chunks.push_back(describe(item));
+        }
+        std::vector<std::string> expected;
+        for (const auto& line : sequential)
+            if (line.rfind("C " + std::to_string(i) + " ", 0) == 0) expected.push_back(line);
+        CHECK(chunks == expected);
+    }
+    // A chunk read as another stream's, or a stream record where a chunk is expected.
+    CHECK_THROWS_WITH(reader.readChunkAt(index[1].chunkRecords[0], 0),
+                      Catch::StartsWith(path.string() + ": offset " +
+                                        std::to_string(index[1].chunkRecords[0]) + ":") &&
+                          Catch::Contains("lists this chunk under stream 0"));
+    CHECK_THROWS_WITH(reader.readChunkAt(index[1].streamRecord, 1),
+                      Catch::Contains("no chunk record here"));
+    CHECK_THROWS_WITH(reader.readStreamAt(index[2].streamRecord, 1),
+                      Catch::Contains("stream index 2, expected 1"));
+
+    // The writer hands out the same index it writes.
+    {
+        CheckpointWriter writer(dir / "again.ckpt");
+        const std::uint32_t a = writer.declareStream("a", streamInfo("", 0, 0));
+        writer.append(a, *note("x", 10, 1));
+        writer.append(a, *note("y", 10, 2));
+        const rf::CheckpointIndex written = writer.index();
+        writer.commit();
+        CheckpointReader again(dir / "again.ckpt", codecs());
+        const rf::CheckpointIndex read = again.readIndex();
+        REQUIRE(read.size() == 1);
+        CHECK(read[0].chunkRecords == written[0].chunkRecords);
+        CHECK(read[0].streamRecord == written[0].streamRecord);
+    }
+
+    // An end record that places the index elsewhere (a valid CRC, so only the offset is wrong).
+    std::string bytes = rf::test::readFileBytes(path);
+    const std::size_t endAt = bytes.size() - 33;
+    std::string body = bytes.substr(endAt + 5, 24);
+    body[16] = static_cast<char>(body[16] + 1);
+    std::string end = std::string(1, 'E') + bytes.substr(endAt + 1, 4) + body;
+    const std::uint32_t crc = rf::crc32c(end.data(), end.size());
+    for (int k = 0; k < 4; ++k) end += static_cast<char>(crc >> (8 * k));
+    rf::test::writeFileBytes(path, bytes.substr(0, endAt) + end);
+    CheckpointReader broken(path, codecs());
+    CHECK_THROWS_WITH(broken.readIndex(), Catch::StartsWith(path.string() + ": offset ") &&
+                                              Catch::Contains("where there is none"));
 }
