@@ -14,6 +14,7 @@ add_library(rangeflow_engine STATIC
     rerun_plan.cpp
     scheduler.cpp
     stream_table.cpp
+    checkpoint_shards.cpp
     spill.cpp
     stream_checkpoint.cpp
     work_lock.cpp

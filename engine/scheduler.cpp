@@ -79,6 +79,13 @@ struct NodeRuntime {
     Concurrency concurrency = Concurrency::Serial;
     Gather gather = Gather::PerStream;
     bool isGatherFormed = false;  ///< gather nodes: groups made, upstream has finished
+    /// Gathering nodes below a checkpointing node that makes sub-streams: their members are
+    /// shards in its checkpoints, never streams delivered here.
+    std::unique_ptr<CheckpointShards> shards;
+    /// Units above that run and whose checkpoints (shards) are not yet registered in `shards`:
+    /// groups form only after the last one.
+    std::size_t awaitedCheckpoints = 0;
+    bool feedsShards = false;  ///< a consumer keeps `shards` of this node's checkpoints
     int upstream = -1;
     std::size_t upstreamPort = 0;  ///< which output port of `upstream` this node takes
     std::vector<bool> connectedPorts;  ///< by output port: some node takes it
@@ -108,7 +115,7 @@ struct NodeRuntime {
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
 };
 
-enum class JobKind { Produce, Load, Process, Close };
+enum class JobKind { Produce, Load, LoadShard, Process, Close };
 
 struct Job {
     JobKind kind;
@@ -241,6 +248,15 @@ private:
     void endAtLocked(std::size_t node, std::uint32_t stream);
     bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
     void formGroupsLocked(NodeRuntime& n);
+    /// Adds a unit's checkpoint to the shards of every gathering node below `node` that keeps
+    /// them; `wasAwaited`: the unit ran in this run (NodeRuntime::awaitedCheckpoints).
+    void registerShardsLocked(std::size_t node, ShardSegment segment, const CheckpointIndex& index,
+                              bool wasAwaited);
+    bool tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s);
+    void runLoadShard(Job& job);
+    /// Stored groups: their members' headers, read from the checkpoints before the operator
+    /// opens (they are not kept while the group waits).
+    void readMemberHeaders(NodeRuntime& n, StreamState& st);
     bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
     void retireMemberLocked(NodeRuntime& n, std::uint32_t member);
     void failLocked(std::size_t node, const std::string& message);
@@ -448,6 +464,13 @@ void Scheduler::Impl::setUp() {
         n.streams = std::make_unique<StreamTable>(*mBudget, n.index);
         n.spill = std::make_shared<SpillFile>(mSpillDir, "node-" + n.spec->id);
     }
+    for (auto& n : mNodes) {
+        if (n.gather != Gather::BySubstreamName || n.upstream < 0) continue;
+        NodeRuntime& up = mNodes[static_cast<std::size_t>(n.upstream)];
+        if (!up.spec->checkpoint || !up.entry->spec.makesSubstreams) continue;
+        n.shards = std::make_unique<CheckpointShards>(*mBudget, n.index, n.upstreamPort);
+        up.feedsShards = true;
+    }
 }
 
 void Scheduler::Impl::discoverSources() {
@@ -536,7 +559,20 @@ void Scheduler::Impl::planScansLocked() {
 
 void Scheduler::Impl::applyDecisionLocked(std::size_t top, std::uint32_t family,
                                           const std::string& name, const UnitDecision& decision) {
-    for (const auto& [node, role] : decision.roles) {
+    // A unit replayed only for gathering nodes that read its shards from its checkpoint is not
+    // replayed at all: they read what they need there, voxel by voxel.
+    const auto isReplayNeeded = [&](std::size_t node) {
+        for (std::size_t c : mNodes[node].consumers) {
+            if (mNodes[c].shards) continue;
+            const auto r = decision.roles.find(c);
+            if (r != decision.roles.end() && r->second == UnitRole::Run) return true;
+        }
+        return false;
+    };
+    for (const auto& [node, decided] : decision.roles) {
+        const bool hasShardsBelow = decided == UnitRole::Replay && mNodes[node].feedsShards;
+        const UnitRole role =
+            hasShardsBelow && !isReplayNeeded(node) ? UnitRole::None : decided;
         Unit& unit = mUnits[{node, family}];
         unit.name = name;
         unit.role = role;
@@ -544,6 +580,28 @@ void Scheduler::Impl::applyDecisionLocked(std::size_t top, std::uint32_t family,
         if (const auto k = decision.keys.find(node); k != decision.keys.end()) unit.key = k->second;
         if (role == UnitRole::Replay) mReplayedUnits += 1;
         if (role == UnitRole::None && !unit.isGatherInput) mSkippedUnits += 1;
+        if (!mNodes[node].feedsShards) continue;
+        if (role == UnitRole::Run) {
+            for (std::size_t c : mNodes[node].consumers)
+                if (mNodes[c].shards) ++mNodes[c].awaitedCheckpoints;
+        } else if (hasShardsBelow) {
+            // Its shards are where the journal says: the gathering nodes below read them there.
+            const UnitRecord& checkpoint = mPlan->intactRecord(unit.key)->at("checkpoint");
+            const std::filesystem::path path = checkpoint.value("path", std::string());
+            CheckpointIndex index;
+            try {
+                CheckpointReader reader(path, mRegistry.codecs());
+                index = reader.readIndex();
+            } catch (const RuntimeError& e) {
+                std::error_code ec;
+                std::filesystem::remove(path, ec);
+                throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so "
+                                      "running again recomputes what it held)");
+            }
+            registerShardsLocked(node, {path, unit.name, unit.key,
+                                        checkpoint.value("max_chunk_bytes", std::uint64_t{0})},
+                                 index, false);
+        }
     }
     // Even when the top does not run, the nodes below it that replay a checkpoint start there.
     activateBelowLocked(top, family);
@@ -585,6 +643,8 @@ void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream
         // it closes: so that their units close even when no sub-stream comes on their port, and
         // a checkpoint node below another port replays.
         if (mNodes[c].upstreamPort != port && stream != family) continue;
+        // Its members are read from this node's checkpoints when its groups run.
+        if (mNodes[c].shards) continue;
         const UnitRole role = roleOf(c, family);
         if (role == UnitRole::None) {
             // Nodes above a replaying one have nothing to do, but it sits below them.
@@ -622,6 +682,10 @@ RunReport Scheduler::Impl::run() {
     openJournal();
     {
         std::lock_guard lock(mMutex);
+        // A node that reads its members from checkpoints holds no stream until its groups form:
+        // the run is not over before that.
+        for (const auto& n : mNodes)
+            if (n.shards) ++mOpenPairs;
         planScansLocked();
     }
 
@@ -756,7 +820,7 @@ bool Scheduler::Impl::tryDispatchOneLocked() {
         NodeRuntime& n = mNodes[i];
         if (n.gather != Gather::PerStream && !n.isGatherFormed) {
             // Its input waits, queued, until the groups form: nothing to dispatch before.
-            if (!isUpstreamFinishedLocked(n)) continue;
+            if (!isUpstreamFinishedLocked(n) || n.awaitedCheckpoints > 0) continue;
             formGroupsLocked(n);
         }
         for (auto it = n.ready.begin(); it != n.ready.end();) {
@@ -797,31 +861,62 @@ void Scheduler::Impl::resyncReadyLocked() {
 }
 
 bool Scheduler::Impl::isUpstreamFinishedLocked(const NodeRuntime& n) const {
-    for (int up = n.upstream; up >= 0; up = mNodes[static_cast<std::size_t>(up)].upstream)
-        if (!mNodes[static_cast<std::size_t>(up)].openStreams.empty()) return false;
+    for (int up = n.upstream; up >= 0; up = mNodes[static_cast<std::size_t>(up)].upstream) {
+        const NodeRuntime& above = mNodes[static_cast<std::size_t>(up)];
+        if (!above.openStreams.empty()) return false;
+        // A gathering node above whose members wait in checkpoints holds no stream until its
+        // groups form, but they are still to come.
+        if (above.shards && !above.isGatherFormed) return false;
+    }
     return true;
+}
+
+void Scheduler::Impl::registerShardsLocked(std::size_t node, ShardSegment segment,
+                                           const CheckpointIndex& index, bool wasAwaited) {
+    for (std::size_t c : mNodes[node].consumers) {
+        NodeRuntime& cn = mNodes[c];
+        if (!cn.shards) continue;
+        cn.shards->add(segment, index, [](const std::string& member) {
+            return member.substr(member.rfind('/') + 1);
+        });
+        if (wasAwaited && cn.awaitedCheckpoints > 0) --cn.awaitedCheckpoints;
+        if (!wasAwaited) cn.metrics->addCounter("shard_indexes_read", 1);
+    }
 }
 
 void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
     // Member order is by name, never by stream id: ids of sub-streams depend on timing.
-    std::map<std::string, std::vector<std::pair<std::string, std::uint32_t>>> groups;
+    struct Forming {
+        std::vector<std::pair<std::string, std::uint32_t>> live;  ///< (member name, stream)
+        StoredGroup stored;                                        ///< or: shards, sorted
+    };
+    std::map<std::string, Forming> groups;
     for (std::uint32_t s : n.openStreams) {
         const std::string& name = n.streams->at(s).inInfo.name;
         std::string key = "all";
         if (n.gather == Gather::BySubstreamName) key = name.substr(name.rfind('/') + 1);
-        groups[key].emplace_back(name, s);
+        groups[key].live.emplace_back(name, s);
+    }
+    if (n.shards) {
+        if (!groups.empty())
+            throw std::logic_error(nodeLabel(*n.spec) + ": streams reached a node whose members "
+                                   "are read from checkpoints");
+        for (auto& [name, stored] : n.shards->takeGroups()) groups[name].stored = std::move(stored);
     }
     n.openStreams.clear();
     n.isGatherFormed = true;
     const std::size_t up = static_cast<std::size_t>(n.upstream);
     std::vector<std::pair<std::string, std::string>> siblings;
-    for (auto& [name, members] : groups) {
-        std::sort(members.begin(), members.end());
+    for (auto& [name, forming] : groups) {
+        std::sort(forming.live.begin(), forming.live.end());
         std::vector<std::pair<std::string, std::string>> memberKeys;
-        for (const auto& [memberName, s] : members) {
+        for (const auto& [memberName, s] : forming.live) {
             const Unit* unit = unitOf(up, s);
             memberKeys.emplace_back(memberName, unit ? unit->key : std::string());
         }
+        for (const StoredShard& shard : forming.stored)
+            memberKeys.emplace_back(n.shards->memberName(shard),
+                                    n.shards->segment(shard.segment).unitKey);
         std::string key = mPlan->groupKey(n.index, name, memberKeys);
         if (const auto p = mPredictedKeys.find(n.index); p != mPredictedKeys.end())
             if (const auto k = p->second.find(name); k != p->second.end()) key = k->second;
@@ -832,18 +927,23 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
     const RerunPlan::Predicted below = mPlan->predictBelow(n.index, siblings);
     for (const auto& [node, keys] : below) mPredictedKeys[node] = keys;
     std::size_t index = 0;
-    for (auto& [name, members] : groups) {
+    for (auto& [name, forming] : groups) {
         const std::string key = siblings[index++].second;
         StreamInfo info;
         info.name = name;
-        for (const auto& [memberName, s] : members) {
+        for (const auto& [memberName, s] : forming.live) {
             const StreamInfo& in = n.streams->at(s).inInfo;
             info.expectedChunks += in.expectedChunks;
             info.expectedPoints += in.expectedPoints;
             info.memberNames.push_back(memberName);
             info.memberHeaders.push_back(in.header);
         }
-        info.header = info.memberHeaders.front();
+        for (const StoredShard& shard : forming.stored) {
+            // Headers are read when the group opens (readMemberHeaders): not kept while it waits.
+            info.expectedChunks += shard.chunkRecords.size();
+            info.memberNames.push_back(n.shards->memberName(shard));
+        }
+        if (!info.memberHeaders.empty()) info.header = info.memberHeaders.front();
         const std::uint32_t id = newStreamLocked(n.index, info, kNoFamily);
         const UnitDecision decision = mPlan->decide(n.index, key, name, &below);
         const UnitRole role = decision.roles.at(n.index);
@@ -853,13 +953,15 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         st.inInfo.id = id;
         st.hasInInfo = true;
         st.isUpstreamClosed = true;
-        for (const auto& member : members) {
+        for (const auto& member : forming.live) {
             st.members.push_back(member.second);
             n.streams->at(member.second).group = id;
         }
         if (role == UnitRole::Run) {
             st.isGroup = true;
             st.isOpened = false;
+            st.isStoredGroup = static_cast<bool>(n.shards);
+            st.storedMembers = std::move(forming.stored);
         } else {
             // Done before (or replayed from its checkpoint): its members are not needed.
             for (std::uint32_t member : st.members) retireMemberLocked(n, member);
@@ -872,6 +974,10 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         if (role == UnitRole::Replay) replayFromCheckpointLocked(n, id);
         pairOpenedLocked(n.index, id);
         if (role == UnitRole::None) closeStreamLocked(n.index, id);
+    }
+    if (n.shards && --mOpenPairs == 0) {
+        mIsDone = true;
+        mProgressWake.notify_all();
     }
 }
 
@@ -886,8 +992,115 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
     }
 }
 
+bool Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
+    StreamState& st = n.streams->at(s);
+    if (st.inflight > 0) return false;  // gathering operators are serial
+    if (!st.op) {
+        if (n.started >= mThreads) return false;
+        ++n.started;
+        st.op = n.entry->makeOperator(n.spec->params);
+        if (st.op->haloRows() > 0)
+            throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
+                               "ask for halo rows");
+    }
+    if (!st.storedHead.payload) {
+        while (st.memberCursor < st.storedMembers.size() &&
+               st.chunkCursor >= st.storedMembers[st.memberCursor].chunkRecords.size()) {
+            // Its entry is done with: the chunk offsets go, the (small) rest stays until the end.
+            std::vector<std::uint64_t>().swap(st.storedMembers[st.memberCursor].chunkRecords);
+            ++st.memberCursor;
+            st.chunkCursor = 0;
+        }
+        if (st.memberCursor < st.storedMembers.size()) {
+            const StoredShard& shard = st.storedMembers[st.memberCursor];
+            const std::uint64_t bound =
+                std::max<std::uint64_t>(1, n.shards->segment(shard.segment).maxChunkBytes);
+            Reservation memory = tryReserveLocked(bound, ReservePriority::Work, n.index);
+            if (!memory.isValid()) return false;
+            spawn(Job{JobKind::LoadShard, n.index, s, {}, std::move(memory), {}, {}, {}});
+            return true;
+        }
+    } else {
+        Chunk probe{s, st.nextGroupSeq, st.storedHead.payload};
+        Reservation memory =
+            tryReserveLocked(st.op->workingBytes(probe), ReservePriority::Work, n.index);
+        if (!memory.isValid()) return false;
+        QueuedChunk entry = std::move(st.storedHead);
+        st.storedHead = QueuedChunk{};
+        entry.seq = st.nextGroupSeq++;
+        entry.stream = s;
+        spawn(Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}});
+        return true;
+    }
+    if (st.isCloseDispatched) return false;
+    Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(), ReservePriority::Work, n.index);
+    if (!memory.isValid()) return false;
+    st.isCloseDispatched = true;
+    spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
+    return true;
+}
+
+void Scheduler::Impl::readMemberHeaders(NodeRuntime& n, StreamState& st) {
+    if (st.areMemberHeadersRead) return;
+    std::vector<PayloadPtr> headers;
+    headers.reserve(st.storedMembers.size());
+    for (const StoredShard& shard : st.storedMembers) {
+        const ShardSegment& segment = n.shards->segment(shard.segment);
+        try {
+            CheckpointReader reader(segment.path, mRegistry.codecs());
+            headers.push_back(reader.readStreamAt(shard.streamRecord, shard.stream).info.header);
+        } catch (const RuntimeError& e) {
+            std::error_code ec;
+            std::filesystem::remove(segment.path, ec);
+            throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so "
+                                  "running again recomputes what it held)");
+        }
+    }
+    st.inInfo.memberHeaders = std::move(headers);
+    if (!st.inInfo.memberHeaders.empty()) st.inInfo.header = st.inInfo.memberHeaders.front();
+    st.areMemberHeadersRead = true;
+}
+
+void Scheduler::Impl::runLoadShard(Job& job) {
+    NodeRuntime& n = mNodes[job.node];
+    StreamState& st = *job.state;
+    // Only this group's jobs touch its reader and cursors, one at a time.
+    readMemberHeaders(n, st);
+    const StoredShard& shard = st.storedMembers[st.memberCursor];
+    const ShardSegment& segment = n.shards->segment(shard.segment);
+    PayloadPtr payload;
+    try {
+        if (!st.shardReader || st.shardReaderSegment != shard.segment) {
+            st.shardReader.reset();
+            st.shardReader = std::make_unique<CheckpointReader>(segment.path, mRegistry.codecs());
+            st.shardReaderSegment = shard.segment;
+        }
+        payload = st.shardReader->readChunkAt(shard.chunkRecords[st.chunkCursor], shard.stream);
+    } catch (const RuntimeError& e) {
+        st.shardReader.reset();
+        std::error_code ec;
+        std::filesystem::remove(segment.path, ec);
+        throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so running "
+                              "again recomputes what it held)");
+    }
+    const bool isLastOfMember = st.chunkCursor + 1 == shard.chunkRecords.size();
+    if (isLastOfMember) st.shardReader.reset();  // no descriptor stays open per waiting group
+    n.metrics->addCounter("shard_chunks_read", 1);
+    std::lock_guard lock(mMutex);
+    QueuedChunk head;
+    head.bytes = payload->bytes();
+    head.points = payload->points();
+    head.enqueuedAt = now();
+    head.payload = std::move(payload);
+    job.memory.shrinkTo(std::min(job.memory.bytes(), head.bytes));
+    head.memory = std::move(job.memory);
+    st.storedHead = std::move(head);
+    ++st.chunkCursor;
+}
+
 bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams->at(s);
+    if (st.isStoredGroup) return tryStoredGroupJobLocked(n, s);
     if (st.inflight > 0) return false;  // gathering operators are serial
     while (st.memberCursor < st.members.size()) {
         StreamState& ms = n.streams->at(st.members[st.memberCursor]);
@@ -1169,6 +1382,7 @@ void Scheduler::Impl::execute(Job& job) {
         switch (job.kind) {
         case JobKind::Produce: runProduce(job); break;
         case JobKind::Load: runLoad(job); break;
+        case JobKind::LoadShard: runLoadShard(job); break;
         case JobKind::Process: runProcess(job, pending); break;
         case JobKind::Close: runClose(job); break;
         }
@@ -1210,6 +1424,7 @@ void Scheduler::Impl::execute(Job& job) {
 
 void Scheduler::Impl::ensureOpened(NodeRuntime& n, StreamState& st) {
     if (st.isOpened) return;
+    if (st.isStoredGroup) readMemberHeaders(n, st);
     st.outInfo = st.op->open(st.inInfo, *n.context);
     st.outInfo.id = st.inInfo.id;
     std::lock_guard lock(mMutex);
@@ -1423,10 +1638,12 @@ void Scheduler::Impl::pairClosedLocked(std::size_t node, std::uint32_t stream) {
     --mOpenPairs;
     Unit* unit = unitOf(node, stream);
     if (!unit || --unit->openPairs != 0) return;
-    const bool isJournaled = unit->role == UnitRole::Run && !unit->isGatherInput &&
-                             !unit->key.empty() &&
-                             (mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint);
-    if (!isJournaled || mIsAborting) return;
+    const bool isRun = unit->role == UnitRole::Run && !unit->isGatherInput;
+    const bool isJournaled =
+        isRun && !unit->key.empty() &&
+        (mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint);
+    const bool storesShards = isRun && mNodes[node].feedsShards;
+    if (!(isJournaled || storesShards) || mIsAborting) return;
     // The family's state may end before the unit is journaled (outside the lock).
     if (const StreamState* own = mNodes[node].streams->find(mFamilyOf[stream])) unit->own = own->outInfo;
     mFinishedUnits.emplace_back(node, mFamilyOf[stream]);
@@ -1552,8 +1769,12 @@ std::string checkpointStem(const std::string& unitName) {
 } // namespace
 
 void Scheduler::Impl::startCheckpoint(std::size_t node, Unit& unit, const StreamInfo& own) {
-    const auto path = mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
-                      (checkpointStem(unit.name) + "." + unit.key + ".rfck");
+    // Unjournaled units' checkpoints only hold shards for this run: they go with the spill.
+    const auto path = unit.key.empty()
+                          ? mSpillDir / "shards" / mNodes[node].spec->id /
+                                (checkpointStem(unit.name) + ".rfck")
+                          : mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
+                                (checkpointStem(unit.name) + "." + unit.key + ".rfck");
     unit.checkpoint = std::make_unique<CheckpointWriter>(path);
     unit.checkpointStreams[{0, ""}] = unit.checkpoint->declareStream("", own);
 }
@@ -1566,7 +1787,10 @@ void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
     {
         std::lock_guard lock(mMutex);
         unit = unitOf(node, stream);
-        if (!unit || unit->role != UnitRole::Run || unit->key.empty()) return;
+        // A unit that is never journaled still keeps its shards in a checkpoint when a gathering
+        // node below reads them there.
+        if (!unit || unit->role != UnitRole::Run || (unit->key.empty() && !mNodes[node].feedsShards))
+            return;
         own = mNodes[node].streams->at(mFamilyOf[stream]).outInfo;
     }
     // Serial operators emit one call at a time per family, so the writer needs no lock.
@@ -1591,9 +1815,11 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
         std::vector<std::vector<std::string>> substreams;
         Unit* unit = nullptr;
         StreamInfo own;
+        bool isJournaled = false;
         {
             std::lock_guard lock(mMutex);
             unit = &mUnits.at({node, family});
+            isJournaled = !unit->key.empty();
             record["node"] = mNodes[node].spec->id;
             record["unit"] = unit->name;
             record["key"] = unit->key;
@@ -1610,23 +1836,35 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
         }
         record["outputs"] = std::move(list);
         if (!substreams.empty()) record["substreams"] = std::move(substreams);
+        std::optional<ShardSegment> shards;
+        CheckpointIndex index;
         if (mNodes[node].spec->checkpoint) {
             if (!unit->checkpoint) startCheckpoint(node, *unit, own);
             const auto path = unit->checkpoint->finalPath();
             const std::uint64_t size = unit->checkpoint->commit();
-            unit->checkpoint.reset();
-            // Checkpoints of this unit under older keys can never be replayed again; the journal
-            // names them (listing the folder per unit would cost O(units) each).
             const auto finalPath = std::filesystem::absolute(path).lexically_normal();
-            for (const auto& old : mPlan->checkpointsUnderOtherKeys(node, unit->name, unit->key)) {
-                std::error_code ec;
-                if (old != finalPath) std::filesystem::remove(old, ec);
+            if (mNodes[node].feedsShards) {
+                index = unit->checkpoint->index();
+                shards = ShardSegment{finalPath, unit->name, unit->key, unit->maxChunkBytes};
             }
-            record["checkpoint"] = {{"path", std::filesystem::absolute(path).lexically_normal().string()},
-                                    {"size", size},
-                                    {"max_chunk_bytes", unit->maxChunkBytes}};
+            unit->checkpoint.reset();
+            if (isJournaled) {
+                // Checkpoints of this unit under older keys can never be replayed again; the
+                // journal names them (listing the folder per unit would cost O(units) each).
+                for (const auto& old : mPlan->checkpointsUnderOtherKeys(node, unit->name, unit->key)) {
+                    std::error_code ec;
+                    if (old != finalPath) std::filesystem::remove(old, ec);
+                }
+                record["checkpoint"] = {{"path", finalPath.string()},
+                                        {"size", size},
+                                        {"max_chunk_bytes", unit->maxChunkBytes}};
+            }
         }
-        mJournal->append(record.dump());
+        if (isJournaled) mJournal->append(record.dump());
+        if (shards) {
+            std::lock_guard lock(mMutex);
+            registerShardsLocked(node, std::move(*shards), index, true);
+        }
     }
 }
 

@@ -9,6 +9,7 @@
 /// gathering node) shrink the room left for data instead of going unaccounted.
 #pragma once
 
+#include "engine/checkpoint_shards.h"
 #include "engine/edge_buffer.h"
 #include "engine/memory_budget.h"
 #include "engine/operator.h"
@@ -74,6 +75,16 @@ struct StreamState {
     std::size_t memberCursor = 0;
     std::uint64_t nextGroupSeq = 0;  ///< the operator sees one sequence across all members
     std::uint32_t group = kNoGroup;  ///< members: the gathered stream they feed
+    /// Gathered streams whose members wait in the checkpoints above (CheckpointShards): read one
+    /// chunk at a time, member after member (memberCursor), into storedHead.
+    bool isStoredGroup = false;
+    StoredGroup storedMembers;
+    std::size_t chunkCursor = 0;  ///< the next chunk of storedMembers[memberCursor] to read
+    QueuedChunk storedHead;       ///< the chunk read and not yet processed (null payload: none)
+    bool isReadingShard = false;  ///< a job reads the next chunk
+    bool areMemberHeadersRead = false;
+    std::unique_ptr<CheckpointReader> shardReader;  ///< of storedMembers[memberCursor]'s file
+    std::uint32_t shardReaderSegment = 0;
     Reservation bookkeeping;         ///< kStreamStateBytes for as long as the state lives
 };
 

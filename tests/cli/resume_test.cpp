@@ -147,7 +147,8 @@ TEST_CASE("reuse: terrain.yaml reruns unchanged without reading, and a changed t
 }
 
 TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the voxels it feeds: "
-          "the other scans are replayed, the other voxels are replayed or skipped",
+          "the other scans' shards are read from their checkpoints, the other voxels are replayed "
+          "or skipped",
           "[cli][resume][reuse][merge]") {
     TempDir dir("rfreusemerge");
     for (std::size_t k = 0; k < kScanners.size(); ++k)
@@ -200,7 +201,10 @@ TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the 
     REQUIRE(run(args(graphPath("parthenon.yaml"), "out", "w")) == 0);
     const auto after = journalRecords(work);
     CHECK(nodeMetrics(work, "read")["chunks_out"].get<std::uint64_t>() > 0);
-    CHECK(counter(work, "bin", "units_replayed") == 2);          // p0 and p2: not read
+    // p0 and p2 are not read, nor replayed: merge reads their shards for the voxels it redoes
+    // from their checkpoints, found through the checkpoints' index records.
+    CHECK(counter(work, "bin", "units_replayed") == 0);
+    CHECK(counter(work, "merge", "shard_indexes_read") == 2);
     CHECK(recordsOf(after, "bin") - recordsOf(first, "bin") == 1);  // p1 binned again
     CHECK(recordsOf(after, "merge") - voxels == fedByP1);        // only p1's voxels merged
     // stitch needs every voxel: the others come from merge's checkpoints.

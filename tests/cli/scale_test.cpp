@@ -170,6 +170,12 @@ std::uint64_t nodeField(const fs::path& work, const std::string& node, const std
     return n[field].get<std::uint64_t>();
 }
 
+std::uint64_t nodeCounter(const fs::path& work, const std::string& node, const std::string& name) {
+    const auto n = nodeMetrics(work, node);
+    REQUIRE(n.contains("counters"));
+    return n["counters"].value(name, std::uint64_t{0});
+}
+
 /// Names of the files two runs' outputs do not share byte for byte (missing on one side or
 /// different): a short message where comparing the maps would print every file's bytes.
 std::vector<std::string> differingFiles(const std::map<std::string, std::string>& a,
@@ -221,8 +227,11 @@ TEST_CASE("a graph with more than 5,000 (scan, voxel) shards runs under a limit 
     CHECK(metrics["run"]["memory_bytes"].get<std::uint64_t>() == memoryBytes);
     // The old per-stream bookkeeping alone would have exceeded this --memory.
     CHECK(streams * kNodes * kOldBytesPerNodeStream > memoryBytes);
-    // The budget was short enough that merge's queues spilled, under the descriptor limit.
-    CHECK(nodeField(work, "merge", "spilled_bytes") > 0);
+    // merge's members waited in bin's checkpoints, not in queues: nothing of them was spilled
+    // (written a second time), and every shard was read back from the checkpoints, one chunk
+    // at a time, under the descriptor limit.
+    CHECK(nodeField(work, "merge", "spilled_bytes") == 0);
+    CHECK(nodeCounter(work, "merge", "shard_chunks_read") == shards);
     CHECK(metrics["run"]["peak_accounted_bytes"].get<std::uint64_t>() <=
           metrics["run"]["budget_bytes"].get<std::uint64_t>());
     CHECK(static_cast<std::uint64_t>(run.maxRssKiB) * 1024 <= memoryBytes);
@@ -271,13 +280,17 @@ TEST_CASE("120 scans through parthenon.yaml on a 1 m grid give byte-identical ou
 
     const std::vector<std::string> none;
     CHECK(differingFiles(reference, runWith("t1", "1", "1GiB")) == none);
-    // 256 MiB: merge's queues hold every shard until the last scan is binned, and spill.
+    // 256 MiB: every shard waits until the last scan is binned.
     CHECK(differingFiles(reference, runWith("small", "2", "256MiB")) == none);
 
     const auto shards = nodeField(dir / "work_t2", "bin", "chunks_out");
     INFO("(scan, voxel) shards: " << shards);
     CHECK(shards > 40000);
-    CHECK(nodeField(dir / "work_t2", "merge", "spilled_bytes") == 0);
-    CHECK(nodeField(dir / "work_t1", "merge", "spilled_bytes") == 0);
-    CHECK(nodeField(dir / "work_small", "merge", "spilled_bytes") > 0);
+    // The shards wait in bin's checkpoints, whatever the budget: merge spills none of them and
+    // reads each back once.
+    for (const char* run : {"work_t2", "work_t1", "work_small"}) {
+        INFO(run);
+        CHECK(nodeField(dir / run, "merge", "spilled_bytes") == 0);
+        CHECK(nodeCounter(dir / run, "merge", "shard_chunks_read") == shards);
+    }
 }
