@@ -12,6 +12,7 @@ add_library(rangeflow_operators STATIC
     subsample.cpp
     transform.cpp
     triangulate.cpp
+    write_grid.cpp
     write_pfm.cpp
     write_ply.cpp
     common/aln_format.cpp

@@ -17,6 +17,7 @@
 #include "operators/subsample.h"
 #include "operators/transform.h"
 #include "operators/triangulate.h"
+#include "operators/write_grid.h"
 #include "operators/write_pfm.h"
 #include "operators/write_ply.h"
 
@@ -29,6 +30,7 @@ void registerAllOperators(Registry& registry) {
     registry.codecs().add(kVoxelInfoKind, [](Bytes bytes) { return VoxelInfo::decode(bytes); });
     registry.codecs().add(kVoxelShardKind, [](Bytes bytes) { return VoxelShard::decode(bytes); });
     registry.codecs().add(kMeshPieceKind, [](Bytes bytes) { return MeshPiece::decode(bytes); });
+    registry.codecs().add(kExtentKind, [](Bytes bytes) { return ScanExtent::decode(bytes); });
 
     registry.add<ReadPfm>();
     registry.add<ReadPtx>();
@@ -43,6 +45,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<WritePly>();
     registry.add<Merge>();
     registry.add<MeasureExtent>();
+    registry.add<WriteGrid>();
     registry.add<Stitch>();
 }
 

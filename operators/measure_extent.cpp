@@ -1,59 +1,74 @@
 /// @file
-/// @brief measure_extent: min/max over every return, then the grid that covers them.
+/// @brief measure_extent: min/max and count over one scan's returns, as one ScanExtent.
 #include "operators/measure_extent.h"
 
-#include "engine/atomic_file.h"
 #include "engine/errors.h"
 #include "operators/common/range_image.h"
 
-#include <nlohmann/json.hpp>
-
+#include <algorithm>
 #include <cmath>
-#include <optional>
+#include <string>
 
 namespace rf {
 
-namespace {
+void ScanExtent::combine(const ScanExtent& other) {
+    for (std::size_t a = 0; a < 3; ++a) {
+        min[a] = std::min(min[a], other.min[a]);
+        max[a] = std::max(max[a], other.max[a]);
+    }
+    returns += other.returns;
+}
 
-} // namespace
+void ScanExtent::serialize(std::vector<std::byte>& out) const {
+    ByteWriter w(out);
+    w.str(scan);
+    for (double v : min) w.f64(v);
+    for (double v : max) w.f64(v);
+    w.u64(returns);
+}
+
+std::shared_ptr<const ScanExtent> ScanExtent::decode(std::span<const std::byte> bytes) {
+    ByteReader r(bytes);
+    auto extent = std::make_shared<ScanExtent>();
+    extent->scan = r.str();
+    for (double& v : extent->min) v = r.f64();
+    for (double& v : extent->max) v = r.f64();
+    extent->returns = r.u64();
+    if (r.remaining() != 0)
+        throw RuntimeError("malformed extent payload: " + std::to_string(r.remaining()) +
+                           " trailing bytes");
+    // write_grid trusts the bounds it combines, so bytes that cannot be an extent stop here.
+    for (std::size_t a = 0; a < 3; ++a) {
+        const double lo = extent->min[a], hi = extent->max[a];
+        const bool ok = extent->returns > 0
+                            ? std::isfinite(lo) && std::isfinite(hi) && lo <= hi
+                            : lo == kInf && hi == -kInf;
+        if (!ok)
+            throw RuntimeError("malformed extent payload for scan '" + extent->scan + "': axis " +
+                               std::to_string(a) + " has min " + std::to_string(lo) + ", max " +
+                               std::to_string(hi) + " with " +
+                               std::to_string(extent->returns) + " returns");
+    }
+    return extent;
+}
 
 OperatorSpec MeasureExtent::spec() {
     OperatorSpec spec;
     spec.op = "measure_extent";
-    spec.summary = "first pass of a dynamic voxel grid: the extent of every scan's returns, "
-                   "written as a grid file for bin_to_voxel's grid_file";
+    spec.summary = "first pass of a dynamic voxel grid, per scan: the extent of its returns, "
+                   "for write_grid to turn into a grid file";
     spec.inputs = {{"in", kImageTileKind}};
-    spec.params = {
-        paramSpec("file", ParamType::String, std::nullopt, "output file",
-              "grid file to write (JSON: origin, size, counts, extent, returns)", std::nullopt),
-        paramSpec("counts", ParamType::DoubleList, std::vector<double>{8, 5, 17}, "",
-              "most voxels along x, y, z when size is 0 (the seed's divisions per direction)",
-              std::nullopt),
-        paramSpec("size", ParamType::Double, 0.0, "m",
-              "voxel edge; 0 = the largest extent / counts over the axes", 0.0),
-        paramSpec("margin", ParamType::Double, 0.01, "m",
-              "added to the extent on every side, so no point lies on the grid's outer faces",
-              0.0),
-    };
+    spec.outputs = {{"out", kExtentKind}};
     spec.concurrency = Concurrency::Serial;
-    spec.gather = Gather::All;
     return spec;
 }
 
-MeasureExtent::MeasureExtent(const Params& params)
-    : mFile(params.getString("file")), mSize(params.getDouble("size")),
-      mMargin(params.getDouble("margin")) {
-    if (mFile.empty()) throw ParamError("file", "must name the grid file to write, e.g. grid.json");
-    const auto& counts = params.getDoubleList("counts");
-    if (counts.size() != 3)
-        throw ParamError("counts", "expected 3 whole numbers (x, y, z), got " +
-                                       std::to_string(counts.size()));
-    for (std::size_t a = 0; a < 3; ++a) {
-        if (!(counts[a] >= 1 && counts[a] <= 4096) || counts[a] != std::floor(counts[a]))
-            throw ParamError("counts", "value " + formatParamValue(counts[a]) +
-                                           " must be a whole number 1..4096");
-        mCounts[a] = counts[a];
-    }
+MeasureExtent::MeasureExtent(const Params& params) { (void)params; }
+
+StreamInfo MeasureExtent::open(const StreamInfo& in, Context& ctx) {
+    (void)ctx;
+    mExtent.scan = in.name;
+    return in;
 }
 
 std::size_t MeasureExtent::workingBytes(const Chunk& in) const {
@@ -70,43 +85,18 @@ void MeasureExtent::process(const Chunk& in, Emitter& out) {
         for (std::size_t i = 0; i < width; ++i) {
             const float* p = row + 3 * i;
             if (!isReturn(p)) continue;
-            ++mReturns;
+            ++mExtent.returns;
             for (std::size_t a = 0; a < 3; ++a) {
-                mMin[a] = std::min(mMin[a], static_cast<double>(p[a]));
-                mMax[a] = std::max(mMax[a], static_cast<double>(p[a]));
+                mExtent.min[a] = std::min(mExtent.min[a], static_cast<double>(p[a]));
+                mExtent.max[a] = std::max(mExtent.max[a], static_cast<double>(p[a]));
             }
         }
     }
 }
 
 void MeasureExtent::close(Emitter& out) {
-    if (mReturns == 0)
-        throw RuntimeError("measure_extent: no scan has a return, so there is no extent to grid");
-    std::array<double, 3> origin{}, extent{};
-    for (std::size_t a = 0; a < 3; ++a) {
-        origin[a] = mMin[a] - mMargin;
-        extent[a] = mMax[a] - mMin[a] + 2 * mMargin;
-    }
-    double size = mSize;
-    if (size == 0)
-        for (std::size_t a = 0; a < 3; ++a) size = std::max(size, extent[a] / mCounts[a]);
-    if (!(size > 0))
-        throw RuntimeError("measure_extent: every return lies at one point; give size or margin "
-                           "> 0");
-    nlohmann::ordered_json counts = nlohmann::ordered_json::array();
-    for (std::size_t a = 0; a < 3; ++a)
-        // The slack keeps extent / (extent / n) from rounding up to n + 1.
-        counts.push_back(std::max<std::int64_t>(
-            1, static_cast<std::int64_t>(std::ceil(extent[a] / size * (1 - 1e-12)))));
-    nlohmann::ordered_json doc;
-    doc["origin"] = origin;
-    doc["size"] = size;
-    doc["counts"] = counts;
-    doc["extent"] = {{"min", mMin}, {"max", mMax}};
-    doc["returns"] = mReturns;
-    writeFileAtomically(mFile, doc.dump(2) + "\n");
-    out.recordOutput(mFile);
-    out.count("returns", mReturns);
+    out.count("returns", mExtent.returns);
+    out.emit(std::make_shared<const ScanExtent>(mExtent));
 }
 
 } // namespace rf

@@ -52,6 +52,7 @@ add_executable(rangeflow_operators_tests
     operators/filter_test.cpp
     operators/grid_normals_test.cpp
     operators/iso_surface_test.cpp
+    operators/measure_extent_test.cpp
     operators/merge_test.cpp
     operators/mesh_accuracy_test.cpp
     operators/mesh_piece_test.cpp
@@ -65,6 +66,7 @@ add_executable(rangeflow_operators_tests
     operators/transform_test.cpp
     operators/tsdf_volume_test.cpp
     operators/triangulate_test.cpp
+    operators/write_grid_test.cpp
     operators/write_pfm_test.cpp
     operators/write_ply_test.cpp
     operators/ply_format_test.cpp

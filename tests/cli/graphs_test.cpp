@@ -407,6 +407,30 @@ TEST_CASE("dynamic grid: extent.yaml writes the grid of every scan's extent, and
                           "--work", (dir / "w1").string(), "-q"}) == 0);
     const auto doc = nlohmann::json::parse(readFileBytes(grid));
     CHECK(doc["returns"].get<std::uint64_t>() == returns);
+    // Tiles are reduced as they stream by: what the gathering node waits for is one small
+    // extent per scan, not the scans' tiles (before the split it held both whole scans).
+    {
+        const auto metrics = metricsOf(dir / "w1");
+        const auto extent = nodeMetrics(metrics, "extent");
+        const auto gather = nodeMetrics(metrics, "grid");
+        CHECK(extent["chunks_out"].get<std::uint64_t>() == 2);
+        CHECK(extent["counters"]["returns"].get<std::uint64_t>() == returns);
+        CHECK(gather["chunks_in"].get<std::uint64_t>() == 2);
+        CHECK(gather["bytes_in"].get<std::uint64_t>() < 1024);
+        CHECK(gather["peak_accounted_bytes"].get<std::uint64_t>() < 64 * 1024);
+        CHECK(gather["spilled_bytes"].get<std::uint64_t>() == 0);
+        CHECK(gather["counters"]["returns"].get<std::uint64_t>() == returns);
+    }
+    // The extents are checkpointed: a lost grid file is written again, the same bytes, from
+    // them alone.
+    const std::string written = readFileBytes(grid);
+    std::filesystem::remove(grid);
+    REQUIRE(runRangeflow({"run", graphPath("extent.yaml"), "--var",
+                          "scans=" + (dir / "e*.pfm").string(), "--var", "grid=" + grid.string(),
+                          "--work", (dir / "w1").string(), "-q"}) == 0);
+    CHECK(readFileBytes(grid) == written);
+    CHECK(nodeMetrics(metricsOf(dir / "w1"), "frame")["chunks_in"].get<std::uint64_t>() == 0);
+    CHECK(nodeMetrics(metricsOf(dir / "w1"), "grid")["chunks_in"].get<std::uint64_t>() == 2);
     for (std::size_t a = 0; a < 3; ++a) {
         CHECK(doc["extent"]["min"][a].get<double>() == Approx(lo[a]).margin(1e-5));
         CHECK(doc["extent"]["max"][a].get<double>() == Approx(hi[a]).margin(1e-5));
