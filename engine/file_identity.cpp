@@ -42,4 +42,15 @@ FileContent fileContent(const std::filesystem::path& path) {
     return out;
 }
 
+std::string fileStamp(const std::filesystem::path& path) {
+    struct stat st {};
+    if (::stat(path.c_str(), &st) != 0) return "";
+    const auto ns = [](const timespec& t) {
+        return std::to_string(static_cast<long long>(t.tv_sec) * 1000000000LL + t.tv_nsec);
+    };
+    return "size=" + std::to_string(st.st_size) + " mtime=" + ns(st.st_mtim) +
+           " ctime=" + ns(st.st_ctim) + " inode=" + std::to_string(st.st_ino) +
+           " device=" + std::to_string(st.st_dev);
+}
+
 } // namespace rf

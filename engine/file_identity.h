@@ -23,4 +23,11 @@ struct FileContent {
 /// Reads the whole file (in 1 MiB blocks). A missing or unreadable file gives exists = false.
 FileContent fileContent(const std::filesystem::path& path);
 
+/// "size=N mtime=NS ctime=NS inode=I device=D", or "" for a missing file: what a rerun compares
+/// before it reads an output back. Writing, truncating, renaming over or touching a file changes
+/// its ctime or inode (ctime cannot be set by a user), so an equal stamp means the file is as it
+/// was when journaled, and its CRC is not recomputed (git's index skips hashing the same way);
+/// only a different stamp costs a full read.
+std::string fileStamp(const std::filesystem::path& path);
+
 } // namespace rf

@@ -193,6 +193,10 @@ std::string damageOf(const UnitRecord& record) {
         expected.size = o.value("size", std::uint64_t{0});
         expected.crc32c = o.value("crc32c", std::uint32_t{0});
         const std::string path = o.value("path", std::string());
+        // Not written since it was journaled: no need to read it back.
+        if (const std::string stamp = o.value("stamp", std::string());
+            !stamp.empty() && stamp == fileStamp(path))
+            continue;
         const FileContent found = fileContent(path);
         if (!(found == expected)) return path + (found.exists ? " changed" : " is missing");
     }

@@ -16,7 +16,8 @@
 ///
 /// Roles, decided bottom-up when a family's streams appear (at discovery for scans, when a
 /// gathering node forms its streams for those): a sink runs a unit unless the journal holds its
-/// key with every output unchanged (size and CRC-32C); any other node runs it only if a node
+/// key with every output unchanged (the same stat stamp, or else the same size and CRC-32C on a
+/// full read: file_identity.h); any other node runs it only if a node
 /// below needs it, and replays it instead when it is a checkpoint node whose checkpoint for that
 /// key is intact. A gathering node at the bottom of a scan's region takes every scan (its streams
 /// are not known before they are formed); below a gathering node, one that gathers again predicts
@@ -46,7 +47,7 @@ enum class UnitRole : std::uint8_t {
 };
 
 /// A journal record (JSON) of a finished unit:
-///   {"node": id, "unit": name, "key": K, "outputs": [{"path","size","crc32c"}...],
+///   {"node": id, "unit": name, "key": K, "outputs": [{"path","size","crc32c","stamp"}...],
 ///    "checkpoint": {"path", "size", "max_chunk_bytes"}}   (checkpoint only at checkpoint nodes)
 using UnitRecord = nlohmann::json;
 

@@ -1832,7 +1832,10 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
         nlohmann::ordered_json list = nlohmann::ordered_json::array();
         for (const auto& path : outputs) {
             const FileContent content = fileContent(path);
-            list.push_back({{"path", path.string()}, {"size", content.size}, {"crc32c", content.crc32c}});
+            list.push_back({{"path", path.string()},
+                            {"size", content.size},
+                            {"crc32c", content.crc32c},
+                            {"stamp", fileStamp(path)}});
         }
         record["outputs"] = std::move(list);
         if (!substreams.empty()) record["substreams"] = std::move(substreams);

@@ -337,4 +337,22 @@ TEST_CASE("status shows per scan what a rerun reuses, and a rerun does exactly t
     CHECK_THAT(cli("run", {"-q", "--fresh"}),
                Catch::Contains("--fresh: discarded the journal of"));
     CHECK_THAT(cli("status"), Catch::Contains("ply (write_ply): 2 done ("));
+
+    // Outputs are compared by their stat stamp first: one touched (the same bytes) is still
+    // done, after one full read; one rewritten in place with the same size is not.
+    std::filesystem::path touched, rewritten;
+    for (const auto& e : std::filesystem::directory_iterator(dir / "out")) {
+        const std::string name = e.path().filename().string();
+        if (name.rfind("scan0_", 0) == 0) touched = e.path();
+        if (name.rfind("scan1_", 0) == 0) rewritten = e.path();
+    }
+    REQUIRE(!touched.empty());
+    REQUIRE(!rewritten.empty());
+    std::filesystem::last_write_time(touched, std::filesystem::file_time_type::clock::now());
+    std::string bytes = rf::test::readFileBytes(rewritten);
+    bytes.back() = static_cast<char>(bytes.back() ^ 1);
+    rf::test::writeFileBytes(rewritten, bytes);
+    const std::string after = cli("status");
+    CHECK_THAT(after, Catch::Contains("ply/scan1  stale  (" + rewritten.string() + " changed)"));
+    CHECK_THAT(after, Catch::Contains("ply/scan0  done"));
 }
