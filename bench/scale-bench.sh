@@ -12,7 +12,8 @@
 # --voxel 4.2 gives the seed's 9 x 5 x 3 grid. Scans are cached in $BENCH_DIR (default
 # /tmp/rangeflow-bench); the work directory and output go there too and are removed first.
 # Prints rangeflow's per-node table, memcap's peak RSS, the peak number of open descriptors and
-# the peak disk use under --work (both sampled every 0.2 s), and the same for the rerun.
+# the peak disk use under --work (both sampled every 0.2 s), CPU seconds and cores busy
+# (/usr/bin/time), and the same for the rerun.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -76,8 +77,10 @@ measured() {
   local label=$1 peak_fd=0 peak_disk=0 pid fds disk
   echo "== $label: ${cmd[*]}"
   echo "== $scans scans of ${width}x${height}, ${voxel} m voxels ($nx x $ny x $nz = $((nx * ny * nz))), ulimit -n $nofile"
-  local start=$SECONDS
-  ( ulimit -n "$nofile" && exec "$root/../shared/tools/memcap" --limit "$cap" -- "${cmd[@]}" ) &
+  local start=$SECONDS times="$dir/times"
+  # /usr/bin/time counts the CPU seconds of memcap's child (rangeflow): cores busy = CPU / wall.
+  ( ulimit -n "$nofile" && exec /usr/bin/time -f "%e %U %S" -o "$times" \
+      "$root/../shared/tools/memcap" --limit "$cap" -- "${cmd[@]}" ) &
   local runner=$!
   while kill -0 "$runner" 2>/dev/null; do
     for pid in $(pgrep -f -- "--work $work" || true); do
@@ -92,6 +95,8 @@ measured() {
   wait "$runner" || rc=$?
   echo "== $label: exit $rc, $((SECONDS - start)) s, peak open descriptors $peak_fd," \
        "peak disk under --work $((peak_disk / 1024)) MiB, output $(du -sh "$out" 2>/dev/null | cut -f1)"
+  awk '{ printf "== %s: %.1f s wall, %.1f CPU s (user %.1f + sys %.1f), %.2f cores busy\n",
+         l, $1, $2 + $3, $2, $3, ($1 > 0 ? ($2 + $3) / $1 : 0) }' l="$label" "$times" || true
   return $rc
 }
 measured "run"
