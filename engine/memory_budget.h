@@ -36,6 +36,12 @@ public:
     static constexpr std::uint64_t accountedFor(std::uint64_t memoryBytes) {
         return memoryBytes - memoryBytes / 8;
     }
+    /// What the process takes besides the accounted data, measured: peak RSS of an unchanged
+    /// rerun, which holds no data, is 36 MiB (code, libraries, thread stacks, allocator). Below
+    /// kSmallestHonestMemory the 1/8 reserve is smaller than that, so a process given --memory M
+    /// may exceed M (at --memory 64MiB a small merge peaked at 90 MiB); the CLI warns.
+    static constexpr std::uint64_t kProcessFootprintBytes = 40ull << 20;
+    static constexpr std::uint64_t kSmallestHonestMemory = 8 * kProcessFootprintBytes;
     /// Bytes a priority may fill up to in a budget of `limitBytes`.
     static std::uint64_t shareOf(std::uint64_t limitBytes, ReservePriority priority);
 

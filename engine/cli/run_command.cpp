@@ -2,6 +2,7 @@
 /// @brief `rangeflow run GRAPH`: load, validate, run, report.
 #include "engine/cli/cli.h"
 
+#include "engine/memory_budget.h"
 #include "engine/metrics.h"
 #include "engine/work_lock.h"
 
@@ -99,6 +100,15 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
     const bool showProgress =
         options.progress == "always" || (options.progress == "auto" && errIsTty && !options.isQuiet);
     if (showProgress) run.progress = &err;
+    if (run.memoryBytes < MemoryBudget::kSmallestHonestMemory && !options.isQuiet) {
+        const std::uint64_t kept = run.memoryBytes - MemoryBudget::accountedFor(run.memoryBytes);
+        err << "rangeflow run: warning: --memory " << formatBytes(run.memoryBytes)
+            << " keeps " << formatBytes(kept) << " (1/8) for the process itself, which takes about "
+            << formatBytes(MemoryBudget::kProcessFootprintBytes)
+            << ": if the data fills its budget, peak RSS may exceed --memory by up to "
+            << formatBytes(MemoryBudget::kProcessFootprintBytes - kept) << " (give at least "
+            << formatBytes(MemoryBudget::kSmallestHonestMemory) << " under a hard cap)\n";
+    }
     configureAllocatorForStreaming();
     // Handlers first: once the lock file names this process, a signal is a clean stop.
     StopOnSignals stopOnSignals;
