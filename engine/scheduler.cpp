@@ -253,6 +253,9 @@ private:
     void registerShardsLocked(std::size_t node, ShardSegment segment, const CheckpointIndex& index,
                               bool wasAwaited);
     bool tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s);
+    /// A group's operator, made when one of the `threads` group slots is free.
+    bool startGroupLocked(NodeRuntime& n, StreamState& st);
+    bool tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st);
     void runLoadShard(Job& job);
     /// Stored groups: their members' headers, read from the checkpoints before the operator
     /// opens (they are not kept while the group waits).
@@ -992,17 +995,30 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
     }
 }
 
+bool Scheduler::Impl::startGroupLocked(NodeRuntime& n, StreamState& st) {
+    if (st.op) return true;
+    if (n.started >= mThreads) return false;
+    ++n.started;
+    st.op = n.entry->makeOperator(n.spec->params);
+    if (st.op->haloRows() > 0)
+        throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
+                           "ask for halo rows");
+    return true;
+}
+
+bool Scheduler::Impl::tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st) {
+    if (st.isCloseDispatched) return false;
+    Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(), ReservePriority::Work, n.index);
+    if (!memory.isValid()) return false;
+    st.isCloseDispatched = true;
+    spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
+    return true;
+}
+
 bool Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams->at(s);
     if (st.inflight > 0) return false;  // gathering operators are serial
-    if (!st.op) {
-        if (n.started >= mThreads) return false;
-        ++n.started;
-        st.op = n.entry->makeOperator(n.spec->params);
-        if (st.op->haloRows() > 0)
-            throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
-                               "ask for halo rows");
-    }
+    if (!startGroupLocked(n, st)) return false;
     if (!st.storedHead.payload) {
         while (st.memberCursor < st.storedMembers.size() &&
                st.chunkCursor >= st.storedMembers[st.memberCursor].chunkRecords.size()) {
@@ -1032,12 +1048,7 @@ bool Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
         spawn(Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}});
         return true;
     }
-    if (st.isCloseDispatched) return false;
-    Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(), ReservePriority::Work, n.index);
-    if (!memory.isValid()) return false;
-    st.isCloseDispatched = true;
-    spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
-    return true;
+    return tryGroupCloseLocked(n, s, st);
 }
 
 void Scheduler::Impl::readMemberHeaders(NodeRuntime& n, StreamState& st) {
@@ -1109,14 +1120,7 @@ bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
         retireMemberLocked(n, st.members[st.memberCursor]);
         ++st.memberCursor;
     }
-    if (!st.op) {
-        if (n.started >= mThreads) return false;
-        ++n.started;
-        st.op = n.entry->makeOperator(n.spec->params);
-        if (st.op->haloRows() > 0)
-            throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
-                               "ask for halo rows");
-    }
+    if (!startGroupLocked(n, st)) return false;
     if (st.memberCursor < st.members.size()) {
         const std::uint32_t member = st.members[st.memberCursor];
         StreamState& ms = n.streams->at(member);
@@ -1135,13 +1139,7 @@ bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
         spawn(std::move(job));
         return true;
     }
-    if (st.isCloseDispatched) return false;
-    Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(),
-                                              ReservePriority::Work, n.index);
-    if (!memory.isValid()) return false;
-    st.isCloseDispatched = true;
-    spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
-    return true;
+    return tryGroupCloseLocked(n, s, st);
 }
 
 bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
