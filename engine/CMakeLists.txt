@@ -15,6 +15,7 @@ add_library(rangeflow_engine STATIC
     scheduler.cpp
     stream_table.cpp
     checkpoint_shards.cpp
+    progress_display.cpp
     spill.cpp
     stream_checkpoint.cpp
     work_lock.cpp

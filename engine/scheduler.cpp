@@ -9,6 +9,7 @@
 #include "engine/file_identity.h"
 #include "engine/journal.h"
 #include "engine/memory_budget.h"
+#include "engine/progress_display.h"
 #include "engine/rerun_plan.h"
 #include "engine/stream_checkpoint.h"
 #include "engine/stream_table.h"
@@ -265,10 +266,8 @@ private:
     void failLocked(std::size_t node, const std::string& message);
     void failLocked(const std::string& message);
     std::string deadlockMessageLocked() const;
-    void progressLoop();
     /// Runs the atRunEnd finishers once (no job is running any more).
     void runFinishers();
-    std::string progressText() const;
     RunReport makeReport(double wallSeconds);
 
     const GraphSpec& mGraph;
@@ -297,7 +296,6 @@ private:
     std::map<std::string, std::pair<std::size_t, std::function<void()>>> mRunEndFinishers;
 
     mutable std::mutex mMutex;
-    std::condition_variable mProgressWake;
     int mInflight = 0;
     std::size_t mOpenPairs = 0;  ///< (node, stream) pairs not yet closed
     bool mIsAborting = false;
@@ -692,8 +690,12 @@ RunReport Scheduler::Impl::run() {
         planScansLocked();
     }
 
-    std::thread progress;
-    if (mOptions.progress) progress = std::thread([this] { progressLoop(); });
+    ProgressDisplay progress;
+    if (mOptions.progress) {
+        std::vector<ProgressNode> nodes;
+        for (const auto& n : mNodes) nodes.push_back({n.metrics.get(), n.isSource});
+        progress.start(*mOptions.progress, *mBudget, std::move(nodes), mStart);
+    }
 
     mArena.execute([this] {
         {
@@ -707,8 +709,7 @@ RunReport Scheduler::Impl::run() {
         std::lock_guard lock(mMutex);
         mIsDone = true;
     }
-    mProgressWake.notify_all();
-    if (progress.joinable()) progress.join();
+    progress.stop();
     runFinishers();
     try {
         mJournal->sync();
@@ -978,10 +979,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         pairOpenedLocked(n.index, id);
         if (role == UnitRole::None) closeStreamLocked(n.index, id);
     }
-    if (n.shards && --mOpenPairs == 0) {
-        mIsDone = true;
-        mProgressWake.notify_all();
-    }
+    if (n.shards && --mOpenPairs == 0) mIsDone = true;
 }
 
 void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
@@ -989,10 +987,7 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
     ms.isClosed = true;
     pairClosedLocked(n.index, member);
     n.streams->eraseIfDone(member);
-    if (mOpenPairs == 0) {
-        mIsDone = true;
-        mProgressWake.notify_all();
-    }
+    if (mOpenPairs == 0) mIsDone = true;
 }
 
 bool Scheduler::Impl::startGroupLocked(NodeRuntime& n, StreamState& st) {
@@ -1608,10 +1603,7 @@ void Scheduler::Impl::closeStreamLocked(std::size_t node, std::uint32_t stream) 
         }
     }
     pairClosedLocked(node, stream);
-    if (mOpenPairs == 0) {
-        mIsDone = true;
-        mProgressWake.notify_all();
-    }
+    if (mOpenPairs == 0) mIsDone = true;
     n.streams->eraseIfDone(stream);
 }
 
@@ -2098,60 +2090,6 @@ std::unique_ptr<HoldBuffer> Scheduler::Impl::makeHoldBuffer(std::size_t node) {
     std::lock_guard lock(mMutex);
     mHolds.push_back(hold.get());
     return hold;
-}
-
-std::string Scheduler::Impl::progressText() const {
-    std::string text;
-    char line[256];
-    const double t = now();
-    double fraction = -1;
-    std::uint64_t expected = 0, produced = 0;
-    for (const auto& n : mNodes)
-        if (n.isSource && n.metrics->expectedChunks > 0) {
-            expected += n.metrics->expectedChunks;
-            produced += n.metrics->chunksOut;
-        }
-    if (expected > 0) fraction = std::min(1.0, double(produced) / double(expected));
-    std::string eta = "?";
-    if (fraction > 0.01) {
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%.0f s", t / fraction - t);
-        eta = buf;
-    }
-    std::snprintf(line, sizeof line, "rangeflow: %.1f s  memory %s / %s  read %s  ETA %s\x1b[K\n", t,
-                  formatBytes(mBudget->used()).c_str(), formatBytes(mBudget->limit()).c_str(),
-                  fraction >= 0 ? (std::to_string(int(fraction * 100)) + "%").c_str() : "?",
-                  eta.c_str());
-    text += line;
-    for (const auto& n : mNodes) {
-        const auto& m = *n.metrics;
-        double points = double(std::max(m.pointsIn.load(), m.pointsOut.load()));
-        std::snprintf(line, sizeof line,
-                      "  %-14.14s %-12.12s %7llu in %7llu out %9.1f Mpts %7.1f Mpt/s spilled %s\x1b[K\n",
-                      n.spec->id.c_str(), n.spec->op.c_str(),
-                      static_cast<unsigned long long>(m.chunksIn.load()),
-                      static_cast<unsigned long long>(m.chunksOut.load()), points / 1e6,
-                      t > 0 ? points / t / 1e6 : 0.0, formatBytes(m.spill.spilledBytes).c_str());
-        text += line;
-    }
-    return text;
-}
-
-void Scheduler::Impl::progressLoop() {
-    std::ostream& out = *mOptions.progress;
-    std::size_t lines = 0;
-    std::unique_lock lock(mMutex);
-    while (true) {
-        bool finished = mIsDone || (mIsAborting && mInflight == 0);
-        std::string text = progressText();
-        lock.unlock();
-        if (lines > 0) out << "\x1b[" << lines << "A";
-        out << text << std::flush;
-        lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
-        lock.lock();
-        if (finished) break;
-        mProgressWake.wait_for(lock, std::chrono::milliseconds(500));
-    }
 }
 
 Scheduler::Scheduler(const GraphSpec& graph, const Registry& registry, RunOptions options)

@@ -27,6 +27,7 @@ add_executable(rangeflow_engine_tests
     engine/journal_test.cpp
     engine/memory_budget_test.cpp
     engine/ordered_test.cpp
+    engine/progress_display_test.cpp
     engine/run_end_test.cpp
     engine/params_test.cpp
     engine/ports_test.cpp

@@ -1,0 +1,89 @@
+/// @file
+/// @brief progressText and the redraw thread.
+#include "engine/progress_display.h"
+
+#include "engine/params.h"
+
+#include <algorithm>
+#include <cstdio>
+
+namespace rf {
+
+std::string progressText(double seconds, const MemoryBudget& budget,
+                         const std::vector<ProgressNode>& nodes) {
+    std::string text;
+    char line[256];
+    double fraction = -1;
+    std::uint64_t expected = 0, produced = 0;
+    for (const ProgressNode& n : nodes)
+        if (n.isSource && n.metrics->expectedChunks > 0) {
+            expected += n.metrics->expectedChunks;
+            produced += n.metrics->chunksOut;
+        }
+    if (expected > 0) fraction = std::min(1.0, double(produced) / double(expected));
+    std::string eta = "?";
+    if (fraction > 0.01) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.0f s", seconds / fraction - seconds);
+        eta = buf;
+    }
+    std::snprintf(line, sizeof line, "rangeflow: %.1f s  memory %s / %s  read %s  ETA %s\x1b[K\n",
+                  seconds, formatBytes(budget.used()).c_str(), formatBytes(budget.limit()).c_str(),
+                  fraction >= 0 ? (std::to_string(int(fraction * 100)) + "%").c_str() : "?",
+                  eta.c_str());
+    text += line;
+    for (const ProgressNode& n : nodes) {
+        const NodeMetrics& m = *n.metrics;
+        const double points = double(std::max(m.pointsIn.load(), m.pointsOut.load()));
+        std::snprintf(line, sizeof line,
+                      "  %-14.14s %-12.12s %7llu in %7llu out %9.1f Mpts %7.1f Mpt/s spilled %s\x1b[K\n",
+                      m.id.c_str(), m.op.c_str(), static_cast<unsigned long long>(m.chunksIn.load()),
+                      static_cast<unsigned long long>(m.chunksOut.load()), points / 1e6,
+                      seconds > 0 ? points / seconds / 1e6 : 0.0,
+                      formatBytes(m.spill.spilledBytes).c_str());
+        text += line;
+    }
+    return text;
+}
+
+void ProgressDisplay::start(std::ostream& out, const MemoryBudget& budget,
+                            std::vector<ProgressNode> nodes,
+                            std::chrono::steady_clock::time_point runStart) {
+    stop();
+    mOut = &out;
+    mBudget = &budget;
+    mNodes = std::move(nodes);
+    mStart = runStart;
+    mIsStopping = false;
+    mThread = std::thread([this] { loop(); });
+}
+
+void ProgressDisplay::stop() {
+    if (!mThread.joinable()) return;
+    {
+        std::lock_guard lock(mMutex);
+        mIsStopping = true;
+    }
+    mWake.notify_all();
+    mThread.join();
+}
+
+void ProgressDisplay::loop() {
+    std::size_t lines = 0;
+    std::unique_lock lock(mMutex);
+    while (true) {
+        const bool isLast = mIsStopping;
+        lock.unlock();
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - mStart).count();
+        const std::string text = progressText(seconds, *mBudget, mNodes);
+        if (lines > 0) *mOut << "\x1b[" << lines << "A";
+        *mOut << text << std::flush;
+        lines = static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
+        lock.lock();
+        if (isLast) break;
+        mWake.wait_for(lock, std::chrono::milliseconds(500), [this] { return mIsStopping; });
+    }
+}
+
+} // namespace rf
