@@ -16,6 +16,8 @@ add_library(rangeflow_engine STATIC
     stream_table.cpp
     checkpoint_shards.cpp
     progress_display.cpp
+    checkpoint_replay.cpp
+    unit_ledger.cpp
     spill.cpp
     stream_checkpoint.cpp
     work_lock.cpp

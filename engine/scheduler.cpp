@@ -4,6 +4,7 @@
 #include "engine/scheduler.h"
 
 #include "engine/atomic_file.h"
+#include "engine/checkpoint_replay.h"
 #include "engine/edge_buffer.h"
 #include "engine/errors.h"
 #include "engine/file_identity.h"
@@ -13,6 +14,7 @@
 #include "engine/rerun_plan.h"
 #include "engine/stream_checkpoint.h"
 #include "engine/stream_table.h"
+#include "engine/unit_ledger.h"
 
 #include <nlohmann/json.hpp>
 
@@ -133,22 +135,6 @@ std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" 
 
 constexpr std::uint32_t kNoFamily = 0xffffffffu;
 
-/// One node's work for one family of streams (rerun_plan.h).
-struct Unit {
-    std::string name;  ///< the family's name: its scan, or its gathered stream
-    std::string key;   ///< "" = never journaled
-    UnitRole role = UnitRole::None;
-    bool isGatherInput = false;  ///< a gathering node taking a scan: its units are its groups
-    std::uint64_t openPairs = 0;
-    std::vector<std::filesystem::path> outputs;
-    std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
-    std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
-    std::uint64_t maxChunkBytes = 0;
-    StreamInfo own;  ///< the family's stream as this node sends it, kept when the unit finishes
-    /// Journaled units: the names of the sub-streams made, by output port, so that a rerun can
-    /// predict what a gathering node below will form (RerunPlan::predictFromJournal).
-    std::vector<std::vector<std::string>> substreams;
-};
 
 } // namespace
 
@@ -237,7 +223,6 @@ private:
     /// Node n sends family's streams from the checkpoint its unit's journal record names.
     void replayFromCheckpointLocked(NodeRuntime& n, std::uint32_t family);
     /// The unit's checkpoint writer, with the family's own stream declared first.
-    void startCheckpoint(std::size_t node, Unit& unit, const StreamInfo& own);
     void checkpointEmission(std::size_t node, std::uint32_t stream, std::size_t port,
                             const std::string& relative, const PayloadPtr& header,
                             const Payload& payload);
@@ -284,6 +269,7 @@ private:
     // Reruns (rerun_plan.h). A family is a source stream or a gathered stream with every stream
     // made from it; its id is that stream's.
     std::unique_ptr<Journal> mJournal;
+    std::unique_ptr<UnitLedger> mLedger;  ///< checkpoint files and journal records
     std::unique_ptr<RerunPlan> mPlan;
     std::vector<std::uint32_t> mFamilyOf;  ///< by stream id
     std::map<std::pair<std::size_t, std::uint32_t>, Unit> mUnits;  ///< by (node, family)
@@ -677,6 +663,7 @@ RunReport Scheduler::Impl::run() {
     mStart = Clock::now();
     std::filesystem::create_directories(mOptions.workDir);
     mSpillDir = mOptions.workDir / "spill";
+    mLedger = std::make_unique<UnitLedger>(mOptions.workDir, mSpillDir);
     std::filesystem::remove_all(mSpillDir);
     setUp();
     discoverSources();
@@ -1744,31 +1731,6 @@ void Scheduler::Impl::endAtLocked(std::size_t node, std::uint32_t stream) {
     if (cn.gather == Gather::PerStream) endBelowLocked(cn, stream);
 }
 
-namespace {
-
-/// A file name for a unit's checkpoint: readable, and distinct for distinct unit names.
-std::string checkpointStem(const std::string& unitName) {
-    std::string stem;
-    for (char c : unitName)
-        stem += std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' ? c : '_';
-    char tag[16];
-    std::snprintf(tag, sizeof tag, "~%08x", crc32c(unitName.data(), unitName.size()));
-    return stem + tag;
-}
-
-} // namespace
-
-void Scheduler::Impl::startCheckpoint(std::size_t node, Unit& unit, const StreamInfo& own) {
-    // Unjournaled units' checkpoints only hold shards for this run: they go with the spill.
-    const auto path = unit.key.empty()
-                          ? mSpillDir / "shards" / mNodes[node].spec->id /
-                                (checkpointStem(unit.name) + ".rfck")
-                          : mOptions.workDir / "checkpoints" / mNodes[node].spec->id /
-                                (checkpointStem(unit.name) + "." + unit.key + ".rfck");
-    unit.checkpoint = std::make_unique<CheckpointWriter>(path);
-    unit.checkpointStreams[{0, ""}] = unit.checkpoint->declareStream("", own);
-}
-
 void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
                                          std::size_t port, const std::string& relative,
                                          const PayloadPtr& header, const Payload& payload) {
@@ -1784,138 +1746,41 @@ void Scheduler::Impl::checkpointEmission(std::size_t node, std::uint32_t stream,
         own = mNodes[node].streams->at(mFamilyOf[stream]).outInfo;
     }
     // Serial operators emit one call at a time per family, so the writer needs no lock.
-    if (!unit->checkpoint) startCheckpoint(node, *unit, own);
-    auto it = unit->checkpointStreams.find({port, relative});
-    if (it == unit->checkpointStreams.end()) {
-        StreamInfo info;
-        info.name = relative;
-        info.header = header;
-        const std::uint32_t index =
-            unit->checkpoint->declareStream(relative, info, static_cast<std::uint32_t>(port));
-        it = unit->checkpointStreams.emplace(std::make_pair(port, relative), index).first;
-    }
-    unit->checkpoint->append(it->second, payload);
-    unit->maxChunkBytes = std::max<std::uint64_t>(unit->maxChunkBytes, payload.bytes());
+    mLedger->append(mNodes[node].spec->id, *unit, own, port, relative, header, payload);
 }
 
 void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::uint32_t>>& units) {
     for (const auto& [node, family] : units) {
-        nlohmann::ordered_json record;
         std::vector<std::filesystem::path> outputs;
         std::vector<std::vector<std::string>> substreams;
+        std::vector<std::filesystem::path> older;
         Unit* unit = nullptr;
         StreamInfo own;
-        bool isJournaled = false;
         {
             std::lock_guard lock(mMutex);
             unit = &mUnits.at({node, family});
-            isJournaled = !unit->key.empty();
-            record["node"] = mNodes[node].spec->id;
-            record["unit"] = unit->name;
-            record["key"] = unit->key;
             outputs = std::move(unit->outputs);
             unit->outputs.clear();
             substreams = std::move(unit->substreams);
             unit->substreams.clear();
             own = std::move(unit->own);
+            // The journal names them: listing the folder per unit would cost O(units) each.
+            if (!unit->key.empty() && mNodes[node].spec->checkpoint)
+                older = mPlan->checkpointsUnderOtherKeys(node, unit->name, unit->key);
         }
-        nlohmann::ordered_json list = nlohmann::ordered_json::array();
-        for (const auto& path : outputs) {
-            const FileContent content = fileContent(path);
-            list.push_back({{"path", path.string()},
-                            {"size", content.size},
-                            {"crc32c", content.crc32c},
-                            {"stamp", fileStamp(path)}});
-        }
-        record["outputs"] = std::move(list);
-        if (!substreams.empty()) record["substreams"] = std::move(substreams);
-        std::optional<ShardSegment> shards;
-        CheckpointIndex index;
-        if (mNodes[node].spec->checkpoint) {
-            if (!unit->checkpoint) startCheckpoint(node, *unit, own);
-            const auto path = unit->checkpoint->finalPath();
-            const std::uint64_t size = unit->checkpoint->commit();
-            const auto finalPath = std::filesystem::absolute(path).lexically_normal();
-            if (mNodes[node].feedsShards) {
-                index = unit->checkpoint->index();
-                shards = ShardSegment{finalPath, unit->name, unit->key, unit->maxChunkBytes};
-            }
-            unit->checkpoint.reset();
-            if (isJournaled) {
-                // Checkpoints of this unit under older keys can never be replayed again; the
-                // journal names them (listing the folder per unit would cost O(units) each).
-                for (const auto& old : mPlan->checkpointsUnderOtherKeys(node, unit->name, unit->key)) {
-                    std::error_code ec;
-                    if (old != finalPath) std::filesystem::remove(old, ec);
-                }
-                record["checkpoint"] = {{"path", finalPath.string()},
-                                        {"size", size},
-                                        {"max_chunk_bytes", unit->maxChunkBytes}};
-            }
-        }
-        if (isJournaled) mJournal->append(record.dump());
-        if (shards) {
+        FinishedUnit finished =
+            mLedger->finish(mNodes[node].spec->id, *unit, std::move(outputs), std::move(substreams),
+                            own, mNodes[node].spec->checkpoint, mNodes[node].feedsShards, older);
+        if (!finished.record.empty()) mJournal->append(finished.record);
+        if (finished.shards) {
             std::lock_guard lock(mMutex);
-            registerShardsLocked(node, std::move(*shards), index, true);
+            registerShardsLocked(node, std::move(*finished.shards), finished.index, true);
         }
     }
 }
 
-namespace {
-
-/// Sends a unit's checkpointed streams again, one chunk per produce(), each on its port.
-class CheckpointReplay final : public StreamProducer {
-public:
-    CheckpointReplay(const std::filesystem::path& path, const PayloadCodecs& codecs, StreamInfo& own,
-                     std::size_t outputPorts)
-        : mReader(path, codecs), mOutputPorts(outputPorts) {
-        std::optional<CheckpointItem> first = mReader.next();
-        if (!first || first->type != CheckpointItem::Type::Stream ||
-            !first->relativeName.empty() || first->port != 0)
-            throw RuntimeError(path.string() + ": offset 8: the unit's own stream is not declared first");
-        own.header = first->info.header;
-        own.expectedChunks = first->info.expectedChunks;
-        own.expectedPoints = first->info.expectedPoints;
-        mStreams.push_back({"", first->info.header, 0});
-    }
-    bool produce(Emitter& out) override {
-        while (std::optional<CheckpointItem> item = mReader.next()) {
-            if (item->type == CheckpointItem::Type::Stream) {
-                if (item->port >= mOutputPorts)
-                    throw RuntimeError(mReader.path().string() + ": stream '" + item->relativeName +
-                                       "' is on output port " + std::to_string(item->port) +
-                                       ", but the node has " + std::to_string(mOutputPorts));
-                mStreams.resize(std::max<std::size_t>(mStreams.size(), item->streamIndex + 1));
-                mStreams[item->streamIndex] = {item->relativeName, item->info.header, item->port};
-                continue;
-            }
-            const Declared& stream = mStreams.at(item->streamIndex);
-            if (stream.name.empty() && stream.port == 0)
-                out.emit(std::move(item->payload));
-            else
-                out.emitToSubstreamOn(stream.port, stream.name, stream.header,
-                                      std::move(item->payload));
-            return true;
-        }
-        return false;
-    }
-
-private:
-    struct Declared {
-        std::string name;
-        PayloadPtr header;
-        std::size_t port = 0;
-    };
-    CheckpointReader mReader;
-    std::size_t mOutputPorts;
-    std::vector<Declared> mStreams;
-};
-
-} // namespace
-
 std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(StreamState& st, std::size_t outputPorts) {
-    return std::make_unique<CheckpointReplay>(st.replayPath, mRegistry.codecs(), st.outInfo,
-                                              outputPorts);
+    return makeCheckpointReplay(st.replayPath, mRegistry.codecs(), st.outInfo, outputPorts);
 }
 
 std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::uint32_t stream,

@@ -1,0 +1,24 @@
+/// @file
+/// @brief Replaying a unit's checkpoint: the node sends what it sent then, stream by stream and
+/// chunk by chunk in the order it was written, each on its output port, as if it ran again.
+#pragma once
+
+#include "engine/chunk.h"
+#include "engine/operator.h"
+
+#include <cstddef>
+#include <filesystem>
+#include <memory>
+
+namespace rf {
+
+/// A producer that sends one chunk per produce(). Fills `own` (header, expected counts) from the
+/// checkpoint's first record, the unit's own stream.
+/// @throw RuntimeError "PATH: offset N: ..." for a checkpoint that is unreadable, corrupted, or
+/// whose first stream is not the unit's own; produce() throws the same for a later record, and
+/// for a stream on an output port the node does not have.
+std::unique_ptr<StreamProducer> makeCheckpointReplay(const std::filesystem::path& path,
+                                                     const PayloadCodecs& codecs, StreamInfo& own,
+                                                     std::size_t outputPorts);
+
+} // namespace rf

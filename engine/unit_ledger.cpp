@@ -1,0 +1,102 @@
+/// @file
+/// @brief UnitLedger: checkpoint file names, emissions into checkpoints, journal records.
+#include "engine/unit_ledger.h"
+
+#include "engine/file_identity.h"
+#include "engine/spill.h"
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <cctype>
+#include <cstdio>
+#include <system_error>
+
+namespace rf {
+
+namespace {
+
+/// A file name for a unit's checkpoint: readable, and distinct for distinct unit names.
+std::string checkpointStem(const std::string& unitName) {
+    std::string stem;
+    for (char c : unitName)
+        stem += std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' ? c : '_';
+    char tag[16];
+    std::snprintf(tag, sizeof tag, "~%08x", crc32c(unitName.data(), unitName.size()));
+    return stem + tag;
+}
+
+} // namespace
+
+void UnitLedger::start(const std::string& nodeId, Unit& unit, const StreamInfo& own) const {
+    const auto path = unit.key.empty()
+                          ? mSpillDir / "shards" / nodeId / (checkpointStem(unit.name) + ".rfck")
+                          : mWorkDir / "checkpoints" / nodeId /
+                                (checkpointStem(unit.name) + "." + unit.key + ".rfck");
+    unit.checkpoint = std::make_unique<CheckpointWriter>(path);
+    unit.checkpointStreams[{0, ""}] = unit.checkpoint->declareStream("", own);
+}
+
+void UnitLedger::append(const std::string& nodeId, Unit& unit, const StreamInfo& own,
+                        std::size_t port, const std::string& relative, const PayloadPtr& header,
+                        const Payload& payload) const {
+    if (!unit.checkpoint) start(nodeId, unit, own);
+    auto it = unit.checkpointStreams.find({port, relative});
+    if (it == unit.checkpointStreams.end()) {
+        StreamInfo info;
+        info.name = relative;
+        info.header = header;
+        const std::uint32_t index =
+            unit.checkpoint->declareStream(relative, info, static_cast<std::uint32_t>(port));
+        it = unit.checkpointStreams.emplace(std::make_pair(port, relative), index).first;
+    }
+    unit.checkpoint->append(it->second, payload);
+    unit.maxChunkBytes = std::max<std::uint64_t>(unit.maxChunkBytes, payload.bytes());
+}
+
+FinishedUnit UnitLedger::finish(const std::string& nodeId, Unit& unit,
+                                std::vector<std::filesystem::path> outputs,
+                                std::vector<std::vector<std::string>> substreams,
+                                const StreamInfo& own, bool isCheckpointNode, bool keepsShards,
+                                const std::vector<std::filesystem::path>& olderCheckpoints) const {
+    FinishedUnit finished;
+    const bool isJournaled = !unit.key.empty();
+    nlohmann::ordered_json record;
+    record["node"] = nodeId;
+    record["unit"] = unit.name;
+    record["key"] = unit.key;
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (const auto& path : outputs) {
+        const FileContent content = fileContent(path);
+        list.push_back({{"path", path.string()},
+                        {"size", content.size},
+                        {"crc32c", content.crc32c},
+                        {"stamp", fileStamp(path)}});
+    }
+    record["outputs"] = std::move(list);
+    if (!substreams.empty()) record["substreams"] = std::move(substreams);
+    if (isCheckpointNode) {
+        if (!unit.checkpoint) start(nodeId, unit, own);
+        const auto path = unit.checkpoint->finalPath();
+        const std::uint64_t size = unit.checkpoint->commit();
+        const auto finalPath = std::filesystem::absolute(path).lexically_normal();
+        if (keepsShards) {
+            finished.index = unit.checkpoint->index();
+            finished.shards = ShardSegment{finalPath, unit.name, unit.key, unit.maxChunkBytes};
+        }
+        unit.checkpoint.reset();
+        if (isJournaled) {
+            for (const auto& old : olderCheckpoints) {
+                std::error_code ec;
+                if (old != finalPath) std::filesystem::remove(old, ec);
+            }
+            record["checkpoint"] = {{"path", finalPath.string()},
+                                    {"size", size},
+                                    {"max_chunk_bytes", unit.maxChunkBytes}};
+        }
+    }
+    if (isJournaled) finished.record = record.dump();
+    return finished;
+}
+
+} // namespace rf

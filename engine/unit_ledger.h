@@ -1,0 +1,80 @@
+/// @file
+/// @brief What the engine keeps per unit of work (a node's work for one family of streams: a
+/// scan, or a gathered stream) and what it leaves when the unit finishes: the checkpoint of what
+/// a checkpoint node sent, committed, and the unit's journal record (rerun_plan.h reads both).
+/// The scheduler decides when; this file knows the file names and the record's fields.
+#pragma once
+
+#include "engine/checkpoint_shards.h"
+#include "engine/operator.h"
+#include "engine/rerun_plan.h"
+#include "engine/stream_checkpoint.h"
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace rf {
+
+/// One node's work for one family of streams (rerun_plan.h).
+struct Unit {
+    std::string name;  ///< the family's name: its scan, or its gathered stream
+    std::string key;   ///< "" = never journaled
+    UnitRole role = UnitRole::None;
+    bool isGatherInput = false;  ///< a gathering node taking a scan: its units are its groups
+    std::uint64_t openPairs = 0;
+    std::vector<std::filesystem::path> outputs;
+    std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
+    std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
+    std::uint64_t maxChunkBytes = 0;
+    StreamInfo own;  ///< the family's stream as this node sends it, kept when the unit finishes
+    /// Journaled units: the names of the sub-streams made, by output port, so that a rerun can
+    /// predict what a gathering node below will form (RerunPlan::predictFromJournal).
+    std::vector<std::vector<std::string>> substreams;
+};
+
+/// What finishing a unit left.
+struct FinishedUnit {
+    std::string record;                 ///< its journal record; "" = not journaled (no key)
+    std::optional<ShardSegment> shards;  ///< its checkpoint, when gathering nodes read shards
+    CheckpointIndex index;              ///< that checkpoint's index
+};
+
+/// Checkpoint files and journal records of one run's units.
+class UnitLedger {
+public:
+    /// Journaled units' checkpoints go to `<workDir>/checkpoints/<node>/`; those of units that
+    /// are never journaled (they only hold shards for this run) go to `<spillDir>/shards/<node>/`
+    /// and are removed with the spill.
+    UnitLedger(std::filesystem::path workDir, std::filesystem::path spillDir)
+        : mWorkDir(std::move(workDir)), mSpillDir(std::move(spillDir)) {}
+
+    /// Appends one payload the unit sent on (port, relative) to its checkpoint, which is made on
+    /// the first, declaring the family's own stream `own` first. Not thread-safe per unit (a
+    /// unit's emissions come one at a time). @throw RuntimeError on an I/O error.
+    void append(const std::string& nodeId, Unit& unit, const StreamInfo& own, std::size_t port,
+                const std::string& relative, const PayloadPtr& header, const Payload& payload) const;
+
+    /// Finishes a unit whose streams have all closed: lists its outputs (size, CRC-32C, stamp),
+    /// commits its checkpoint at checkpoint nodes (made empty if it sent nothing), removes
+    /// `olderCheckpoints` (the same unit's under other keys: never replayed again), and builds
+    /// its record. Takes the unit's outputs, sub-stream names and own stream, which the caller
+    /// moved out under its lock. @throw RuntimeError on an I/O error.
+    FinishedUnit finish(const std::string& nodeId, Unit& unit,
+                        std::vector<std::filesystem::path> outputs,
+                        std::vector<std::vector<std::string>> substreams, const StreamInfo& own,
+                        bool isCheckpointNode, bool keepsShards,
+                        const std::vector<std::filesystem::path>& olderCheckpoints) const;
+
+private:
+    void start(const std::string& nodeId, Unit& unit, const StreamInfo& own) const;
+
+    std::filesystem::path mWorkDir, mSpillDir;
+};
+
+} // namespace rf
