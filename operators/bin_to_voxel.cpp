@@ -13,6 +13,7 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 namespace rf {
@@ -25,6 +26,55 @@ namespace {
 constexpr std::size_t kPieceOverheadBytes = sizeof(VoxelShard) + sizeof(VoxelInfo) + 256;
 // Per voxel entry held between calls: the map node, the VoxelInfo and its control block.
 constexpr std::size_t kVoxelEntryBytes = sizeof(VoxelInfo) + 128;
+
+/// process()'s result for release(): binTile()'s pieces and outside points of one tile, where
+/// the tile's own rows are, and its counts. The engine keeps it in memory, under the tile's
+/// workingBytes() reservation, until release() has taken it: it is never queued, spilled or
+/// checkpointed, so it has no wire format.
+struct BinnedTile final : Payload {
+    using Pieces = std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>>;
+
+    BinnedTile(std::shared_ptr<const ScanInfo> tileScan, std::int64_t tileFirstRow,
+               int tileRowCount, Pieces tilePieces, std::vector<ShardPoint> tileOutside,
+               BinCounts tileCounts)
+        : scan(std::move(tileScan)), firstRow(tileFirstRow), rowCount(tileRowCount),
+          pieces(std::move(tilePieces)), outside(std::move(tileOutside)), counts(tileCounts),
+          mBytes(heapBytes()) {}
+    BinnedTile(const BinnedTile&) = default;
+
+    ChunkKind kind() const override { return BinToVoxel::kBinnedTileKind; }
+    /// As made by process(), also after release() has moved the points out (they then belong to
+    /// the shards, which the same reservation holds).
+    std::size_t bytes() const override { return mBytes; }
+    std::uint64_t points() const override { return counts.binned + outside.size(); }
+    /// @throw std::logic_error always: nothing ever needs the bytes of a binned tile.
+    void serialize(std::vector<std::byte>& out) const override {
+        (void)out;
+        throw std::logic_error("bin_to_voxel: a binned tile is internal to the operator and "
+                               "cannot be serialized");
+    }
+
+    std::shared_ptr<const ScanInfo> scan;
+    std::int64_t firstRow = 0;
+    int rowCount = 0;
+    Pieces pieces;
+    std::vector<ShardPoint> outside;
+    BinCounts counts;
+
+private:
+    std::size_t heapBytes() const {
+        std::size_t total = sizeof(BinnedTile) + pieces.capacity() * sizeof(Pieces::value_type) +
+                            outside.capacity() * sizeof(ShardPoint);
+        for (const auto& piece : pieces) total += piece.second.capacity() * sizeof(ShardPoint);
+        return total;
+    }
+
+    std::size_t mBytes;
+};
+
+// The binned tile itself and its control block, beyond its vectors (which the per-return and
+// per-piece terms cover); workingBytes() adds it once per tile, also for a tile without returns.
+constexpr std::size_t kBinnedTileBytes = sizeof(BinnedTile) + 64;
 
 std::array<double, 3> readOrigin(const Params& params) {
     const std::vector<double>& v = params.getDoubleList("origin");
@@ -56,15 +106,16 @@ std::array<std::int32_t, 3> readCounts(const Params& params) {
     return counts;
 }
 
-/// measure_extent's output: origin, size, counts.
+/// write_grid's output (graphs/extent.yaml): origin, size, counts.
 void readGridFile(const std::string& path, VoxelGrid& grid) {
     std::ifstream in(path);
     if (!in)
         throw ParamError("grid_file", "cannot open '" + path + "'; run the first pass " +
-                                          "(measure_extent, e.g. graphs/extent.yaml) to make it");
+                                          "(measure_extent then write_grid, e.g. "
+                                          "graphs/extent.yaml) to make it");
     auto fail = [&](const std::string& what) {
         throw ParamError("grid_file", "'" + path + "': " + what +
-                                          "; expected measure_extent's {\"origin\": [x, y, z], "
+                                          "; expected write_grid's {\"origin\": [x, y, z], "
                                           "\"size\": s, \"counts\": [nx, ny, nz], ...}");
     };
     nlohmann::json doc;
@@ -292,7 +343,7 @@ OperatorSpec BinToVoxel::spec() {
                       "goes to the neighbour (seed §3.4.1); must be < size / 2",
                       0.0),
                 paramSpec("grid_file", ParamType::String, std::string(), "input file",
-                      "a grid file from measure_extent (the dynamic grid's first pass): its "
+                      "a grid file from write_grid (the dynamic grid's first pass): its "
                       "origin, size and counts replace those given here; empty = none",
                       std::nullopt),
                 paramSpec("normal_reach", ParamType::Double, kDefaultNormalReach, "m",
@@ -300,7 +351,7 @@ OperatorSpec BinToVoxel::spec() {
                       "not shape its normal (normals weight and orient merge's distances)",
                       1e-6),
             },
-        .concurrency = Concurrency::Serial,
+        .concurrency = Concurrency::ParallelOrdered,
         .gather = Gather::PerStream,
         .makesSubstreams = true,
     };
@@ -347,8 +398,9 @@ std::size_t BinToVoxel::workingBytes(const Chunk& in) const {
                                static_cast<std::size_t>(mGrid.counts[1]) *
                                static_cast<std::size_t>(mGrid.counts[2]);
     const std::size_t pieces = std::min(8 * returns, voxels);
-    // binTile()'s own scratch fits in this (see TileIndex).
-    return 8 * returns * sizeof(ShardPoint) + pieces * kPieceOverheadBytes;
+    // binTile()'s own scratch fits in this (see TileIndex), and so do, as the scratch is freed
+    // by then, the binned tile's vectors and then the shards and headers release() makes.
+    return 8 * returns * sizeof(ShardPoint) + pieces * kPieceOverheadBytes + kBinnedTileBytes;
 }
 
 void BinToVoxel::process(const Chunk& in, Emitter& out) {
@@ -356,11 +408,32 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
     BinCounts counts;
     std::vector<ShardPoint> outside;
     auto pieces = binTile(tile, mGrid, &counts, mNormalReach, mSendsOutside ? &outside : nullptr);
-    for (auto& [key, points] : pieces) {
+    out.emit(std::make_shared<const BinnedTile>(tile.scanPtr(), tile.firstRow(), tile.rowCount(),
+                                                std::move(pieces), std::move(outside), counts));
+}
+
+void BinToVoxel::release(PayloadPtr partial, Emitter& out) {
+    const auto* seen = dynamic_cast<const BinnedTile*>(partial.get());
+    if (!seen)
+        throw std::logic_error("bin_to_voxel: release() got a '" +
+                               std::string(partial ? partial->kind() : "null") +
+                               "' payload instead of its binned tile");
+    // The engine hands over its only reference, so the points move into the shards: a copy
+    // would need bytes that the tile's reservation does not hold. (The object was made
+    // non-const, so writing through the cast is sound.) A caller that keeps a reference gets
+    // the points copied and its payload left as it was.
+    std::shared_ptr<BinnedTile> binned;
+    if (partial.use_count() == 1)
+        binned = std::const_pointer_cast<BinnedTile>(
+            std::static_pointer_cast<const BinnedTile>(std::move(partial)));
+    else
+        binned = std::make_shared<BinnedTile>(*seen);
+    partial.reset();
+    for (auto& [key, points] : binned->pieces) {
         VoxelState& state = mVoxels[key];
         if (!state.info) {
             auto info = std::make_shared<VoxelInfo>();
-            info->scan = tile.scanPtr();
+            info->scan = binned->scan;
             info->voxel = key;
             info->extendedBox = mGrid.extendedBox(key);
             info->ownBox = mGrid.ownBox(key);
@@ -369,14 +442,14 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
         const std::uint64_t firstRank = state.pointsSent;
         state.pointsSent += points.size();
         out.emitToSubstream(key.name(), state.info,
-                            std::make_shared<const VoxelShard>(state.info, tile.firstRow(),
-                                                               tile.rowCount(), firstRank,
+                            std::make_shared<const VoxelShard>(state.info, binned->firstRow,
+                                                               binned->rowCount, firstRank,
                                                                std::move(points), 0, 0));
     }
-    if (!outside.empty()) {
+    if (!binned->outside.empty()) {
         if (!mOutside.info) {
             auto info = std::make_shared<VoxelInfo>();
-            info->scan = tile.scanPtr();
+            info->scan = binned->scan;
             info->isOutside = true;
             const double inf = std::numeric_limits<double>::infinity();
             info->extendedBox = Box3{{-inf, -inf, -inf}, {inf, inf, inf}};
@@ -384,15 +457,15 @@ void BinToVoxel::process(const Chunk& in, Emitter& out) {
             mOutside.info = std::move(info);
         }
         const std::uint64_t firstRank = mOutside.pointsSent;
-        mOutside.pointsSent += outside.size();
+        mOutside.pointsSent += binned->outside.size();
         out.emitToSubstreamOn(kOutsidePort, std::string(VoxelInfo::kOutsideName), mOutside.info,
-                              std::make_shared<const VoxelShard>(mOutside.info, tile.firstRow(),
-                                                                 tile.rowCount(), firstRank,
-                                                                 std::move(outside), 0, 0));
+                              std::make_shared<const VoxelShard>(mOutside.info, binned->firstRow,
+                                                                 binned->rowCount, firstRank,
+                                                                 std::move(binned->outside), 0, 0));
     }
-    out.count("returns_in", counts.returns);
-    out.count("binned_points", counts.binned);
-    out.count("outside_points", counts.outside);
+    out.count("returns_in", binned->counts.returns);
+    out.count("binned_points", binned->counts.binned);
+    out.count("outside_points", binned->counts.outside);
 }
 
 std::vector<std::pair<VoxelKey, std::vector<ShardPoint>>> binTile(const ImageTile& tile,

@@ -24,11 +24,16 @@ namespace rf {
 /// port as one more shard per scan, the sub-stream "outside" (VoxelInfo::isOutside), when a node
 /// takes that port; otherwise they are dropped. Either way they are counted ("outside_points").
 /// Nothing flows on the main stream. The grid comes from the parameters, or from a grid file
-/// that measure_extent wrote in a first pass (the seed's dynamic variant).
+/// that write_grid wrote in a first pass (the seed's dynamic variant).
 ///
-/// Serial: pieces of one sub-stream must leave in row order, with ranks counted on from the
-/// previous piece. Per-stream state is one entry per voxel touched so far (its VoxelInfo and how
-/// many points it received), so it is bounded by the grid's voxel count, not by the image.
+/// Ordered (Concurrency::ParallelOrdered): process() bins tiles concurrently, which is the
+/// costly part, into one internal "binned tile" payload each; release() takes them in row order
+/// and sends their pieces, since the pieces of one sub-stream must leave in row order with ranks
+/// counted on from the previous piece and sub-streams must be created in a fixed order. The
+/// outputs are therefore the same, piece for piece, as binning the tiles one after the other.
+/// Per-stream state is one entry per voxel touched so far (its VoxelInfo and how many points it
+/// received), so it is bounded by the grid's voxel count, not by the image; only release()
+/// touches it.
 ///
 /// Counters: "returns_in" (return pixels of own rows), "binned_points" (points put in voxels, a
 /// point in k voxels counted k times), "outside_points" (returns in no voxel, sent or dropped).
@@ -42,6 +47,8 @@ public:
     explicit BinToVoxel(const Params& params);
 
     static constexpr std::size_t kOutsidePort = 1;  ///< index of `outside` in spec().outputs
+    /// Kind of what process() emits for release(): never leaves the operator, so it has no codec.
+    static constexpr ChunkKind kBinnedTileKind = "bin_to_voxel/binned_tile";
     static constexpr std::int32_t kMaxCount = 4096;
     static constexpr std::int64_t kMaxVoxels = std::int64_t{1} << 20;
 
@@ -53,15 +60,26 @@ public:
     /// The per-voxel entries of one stream: at most the grid's voxel count of them.
     std::size_t heldBytesBound(const StreamInfo& in) const override;
 
-    /// An upper bound: every return of the own rows in 8 voxels, plus per-piece overheads.
+    /// An upper bound: every return of the own rows in 8 voxels, plus per-piece overheads. It
+    /// covers both steps, as the engine keeps it reserved until release() returns: process()'s
+    /// binned tile (its points and vectors), then in release() the shards that take over those
+    /// points and the VoxelInfo headers and map entries of voxels new to the stream.
     std::size_t workingBytes(const Chunk& in) const override;
 
     /// One halo row, for the normals of the tile's first and last rows.
     int haloRows() const override { return 1; }
 
-    /// Bins the tile's own rows (halo rows only feed normals) and emits its pieces in VoxelKey
-    /// order, then its outside piece (if the port is taken and the tile has outside returns).
+    /// Bins the tile's own rows (halo rows only feed normals) and emits one binned tile
+    /// (kBinnedTileKind) with the tile's pieces in VoxelKey order, its outside points (if the
+    /// port is taken) and its counts. Reads only what the constructor and open() set, so it may
+    /// run on several tiles at once, also while release() runs.
     void process(const Chunk& in, Emitter& out) override;
+
+    /// Takes the binned tiles in row order: sends each piece to its voxel's sub-stream with the
+    /// voxel's running rank, in VoxelKey order, then the outside piece (if the port is taken and
+    /// the tile has outside returns), and adds the tile's counters.
+    /// @throw std::logic_error if `partial` is not a binned tile of this operator.
+    void release(PayloadPtr partial, Emitter& out) override;
 
     const VoxelGrid& grid() const { return mGrid; }
 
@@ -73,8 +91,9 @@ private:
 
     VoxelGrid mGrid;
     double mNormalReach = 0;
-    std::map<VoxelKey, VoxelState> mVoxels;  ///< of the one stream this instance serves
     bool mSendsOutside = false;
+    // release() only:
+    std::map<VoxelKey, VoxelState> mVoxels;  ///< of the one stream this instance serves
     VoxelState mOutside;
 };
 

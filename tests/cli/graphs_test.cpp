@@ -469,7 +469,7 @@ TEST_CASE("a grid_file that is missing or malformed is a clear error before any 
     };
     CHECK(run((dir / "none.json").string()) == 2);
     CHECK_THAT(err.str(), Catch::Contains("grid_file") && Catch::Contains("cannot open") &&
-                              Catch::Contains("measure_extent"));
+                              Catch::Contains("write_grid"));
     std::ofstream(dir / "bad.json") << "{\"origin\": [0, 0], \"size\": 1, \"counts\": [1, 1, 1]}";
     CHECK(run((dir / "bad.json").string()) == 2);
     CHECK_THAT(err.str(), Catch::Contains("no 'origin' list of 3 numbers"));

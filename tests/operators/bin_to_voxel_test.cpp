@@ -16,6 +16,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 using namespace rf;
@@ -133,24 +134,44 @@ public:
     std::map<std::string, std::uint64_t> counters;
 };
 
-/// Opens `op` on `scan` (its outside port taken or not) and bins the whole image in tiles of
-/// `tileRows`, checking per tile that the pieces fit workingBytes() and come in order: voxel
-/// pieces by voxel name, then the outside piece.
-SubstreamRecorder binWhole(BinToVoxel& op, const std::shared_ptr<const ScanInfo>& scan,
-                           const std::vector<float>& image, int tileRows, bool takesOutside) {
+/// Opens `op` on a stream of `scan`, its outside port taken or not.
+void openOn(BinToVoxel& op, const std::shared_ptr<const ScanInfo>& scan, bool takesOutside) {
     test::FakeContext ctx(test::HoldBuffers::Forbidden);
     ctx.setOutputConnected(BinToVoxel::kOutsidePort, takesOutside);
     StreamInfo stream;
     stream.name = scan->name;
     stream.header = scan;
     op.open(stream, ctx);
+}
+
+/// What the engine does with one chunk of an ordered operator, all at once: process(), then
+/// release() of each payload it emitted, which must be one binned tile. @return that payload's
+/// bytes().
+std::size_t processAndRelease(BinToVoxel& op, const Chunk& chunk, Emitter& out) {
+    test::CollectingEmitter partials;
+    op.process(chunk, partials);
+    REQUIRE(partials.emitted.size() == 1);
+    CHECK(partials.emitted[0]->kind() == BinToVoxel::kBinnedTileKind);
+    CHECK(partials.counters.empty());  // counted when released, with the pieces
+    const std::size_t bytes = partials.emitted[0]->bytes();
+    op.release(std::move(partials.emitted[0]), out);
+    return bytes;
+}
+
+/// Opens `op` on `scan` (its outside port taken or not) and bins the whole image in tiles of
+/// `tileRows`, one tile after the other, checking per tile that the binned tile and the pieces
+/// fit workingBytes() and that the pieces come in order: voxel pieces by voxel name, then the
+/// outside piece.
+SubstreamRecorder binWhole(BinToVoxel& op, const std::shared_ptr<const ScanInfo>& scan,
+                           const std::vector<float>& image, int tileRows, bool takesOutside) {
+    openOn(op, scan, takesOutside);
     SubstreamRecorder out;
     std::uint64_t seq = 0;
     for (const auto& tile : test::tilesOf(scan, image, tileRows)) {
         const Chunk chunk{0, seq++, tile};
         const std::size_t before = out.substreams.size();
         const std::size_t bound = op.workingBytes(chunk);
-        op.process(chunk, out);
+        CHECK(processAndRelease(op, chunk, out) <= bound);
         std::size_t bytes = 0;
         for (std::size_t k = before; k < out.substreams.size(); ++k)
             bytes += out.substreams[k].payload->bytes();
@@ -622,11 +643,12 @@ TEST_CASE("bin_to_voxel rejects grids it cannot bin into", "[operators][bin_to_v
     CHECK_THROWS_AS(BinToVoxel(binParams({0, 0, 0}, 0.0, {2, 2, 1}, 0.0)), ParamError);
 }
 
-TEST_CASE("bin_to_voxel declares a serial image_tile to voxel_shard node with the seed's grid",
+TEST_CASE("bin_to_voxel declares an ordered image_tile to voxel_shard node with the seed's grid",
           "[operators][bin_to_voxel]") {
     const OperatorSpec spec = BinToVoxel::spec();
     CHECK(spec.op == "bin_to_voxel");
-    CHECK(spec.concurrency == Concurrency::Serial);
+    CHECK(spec.concurrency == Concurrency::ParallelOrdered);
+    CHECK(spec.makesSubstreams);
     REQUIRE(spec.inputs.size() == 1);
     CHECK(spec.inputs[0].kind == kImageTileKind);
     REQUIRE(spec.outputs.size() == 2);
@@ -975,4 +997,214 @@ TEST_CASE("bin_to_voxel: binTile equals the reference when nearly every return i
     const ReferenceFigures figures = checkAgainstReference(tile, grid, 0.05);
     CHECK(figures.inEight > 30);
     CHECK(figures.outside > 1);
+}
+
+namespace {
+
+/// The whole `image` as tiles of `tileRows` own rows (the last one shorter) with one halo row on
+/// each side where the image has one, as the engine hands them to bin_to_voxel.
+std::vector<std::shared_ptr<const ImageTile>> haloTilesOf(
+    const std::shared_ptr<const ScanInfo>& scan, const std::vector<float>& image,
+    const std::vector<float>& levels, int tileRows) {
+    const auto width = static_cast<std::ptrdiff_t>(scan->width);
+    const auto height = static_cast<int>(scan->height);
+    std::vector<std::shared_ptr<const ImageTile>> tiles;
+    for (int first = 0; first < height; first += tileRows) {
+        const int rows = std::min(tileRows, height - first);
+        const int above = first > 0 ? 1 : 0, below = first + rows < height ? 1 : 0;
+        const std::ptrdiff_t from = width * (first - above), to = width * (first + rows + below);
+        tiles.push_back(std::make_shared<const ImageTile>(
+            scan, first, rows, above, below,
+            std::vector<float>(image.begin() + 3 * from, image.begin() + 3 * to),
+            levels.empty() ? std::vector<float>()
+                           : std::vector<float>(levels.begin() + from, levels.begin() + to)));
+    }
+    return tiles;
+}
+
+/// One sub-stream emission as bytes: its header's and its piece's wire format.
+struct PieceBytes {
+    std::size_t port = 0;
+    std::string name;
+    std::vector<std::byte> header, payload;
+};
+
+PieceBytes bytesOf(const Emission& e) {
+    PieceBytes piece{e.port, e.name, {}, {}};
+    e.header->serialize(piece.header);
+    e.payload->serialize(piece.payload);
+    return piece;
+}
+
+/// What bin_to_voxel sent when it was serial (process() binning and sending each tile, in row
+/// order), rebuilt from the kernel: per tile, binTile()'s pieces in VoxelKey order with ranks
+/// counted on per voxel, then the tile's outside piece if the port is taken and it has one.
+std::vector<PieceBytes> serialPieces(const VoxelGrid& grid, double reach,
+                                     const std::vector<std::shared_ptr<const ImageTile>>& tiles,
+                                     bool takesOutside, BinCounts& total) {
+    std::map<VoxelKey, std::shared_ptr<const VoxelInfo>> headers;
+    std::map<VoxelKey, std::uint64_t> sent;
+    std::shared_ptr<const VoxelInfo> outsideHeader;
+    std::uint64_t outsideSent = 0;
+    std::vector<PieceBytes> pieces;
+    const auto add = [&](std::size_t port, const std::string& name,
+                         const std::shared_ptr<const VoxelInfo>& header, const ImageTile& tile,
+                         std::uint64_t firstRank, std::vector<ShardPoint> points) {
+        PieceBytes piece{port, name, {}, {}};
+        header->serialize(piece.header);
+        VoxelShard(header, tile.firstRow(), tile.rowCount(), firstRank, std::move(points), 0, 0)
+            .serialize(piece.payload);
+        pieces.push_back(std::move(piece));
+    };
+    for (const auto& tile : tiles) {
+        BinCounts counts;
+        std::vector<ShardPoint> outside;
+        for (auto& [key, points] :
+             binTile(*tile, grid, &counts, reach, takesOutside ? &outside : nullptr)) {
+            auto& header = headers[key];
+            if (!header) {
+                auto info = std::make_shared<VoxelInfo>();
+                info->scan = tile->scanPtr();
+                info->voxel = key;
+                info->extendedBox = grid.extendedBox(key);
+                info->ownBox = grid.ownBox(key);
+                header = std::move(info);
+            }
+            const std::uint64_t firstRank = sent[key];
+            sent[key] += points.size();
+            add(0, key.name(), header, *tile, firstRank, std::move(points));
+        }
+        if (!outside.empty()) {
+            if (!outsideHeader) {
+                auto info = std::make_shared<VoxelInfo>();
+                info->scan = tile->scanPtr();
+                info->isOutside = true;
+                const double inf = std::numeric_limits<double>::infinity();
+                info->extendedBox = Box3{{-inf, -inf, -inf}, {inf, inf, inf}};
+                info->ownBox = info->extendedBox;
+                outsideHeader = std::move(info);
+            }
+            const std::uint64_t firstRank = outsideSent;
+            outsideSent += outside.size();
+            add(BinToVoxel::kOutsidePort, "outside", outsideHeader, *tile, firstRank,
+                std::move(outside));
+        }
+        total.returns += counts.returns;
+        total.binned += counts.binned;
+        total.outside += counts.outside;
+    }
+    return pieces;
+}
+
+} // namespace
+
+TEST_CASE("bin_to_voxel: tiles processed concurrently and out of order, then released in row "
+          "order, give byte for byte the pieces, headers and counts of binning them one after "
+          "another",
+          "[operators][bin_to_voxel][ordered]") {
+    VoxelGrid grid;
+    grid.origin = {-1.5, 0.25, -0.75};
+    grid.sizeMeters = 0.5;
+    grid.counts = {4, 3, 2};
+    grid.overlapMeters = GENERATE(0.0, 0.0625);
+    const bool takesOutside = GENERATE(false, true);
+    const int tileRows = GENERATE(1, 3, 8);
+    INFO("overlap " << grid.overlapMeters << ", outside taken " << takesOutside << ", tile rows "
+                    << tileRows);
+    std::mt19937 rng(static_cast<unsigned>(7 + tileRows + 100 * grid.overlapMeters));
+    const int width = 23, height = 40;
+    auto scanInfo = std::make_shared<ScanInfo>(*makeScan("ordered", width, height));
+    scanInfo->scanner = {0.0, 1.0, 2.5};
+    scanInfo->hasIntensity = true;
+    const std::shared_ptr<const ScanInfo> scan = scanInfo;
+    const auto image = randomImage(grid, width, height, rng);
+    const auto tiles = haloTilesOf(scan, image, test::intensityOf(image), tileRows);
+    const double reach = 0.01;
+
+    BinCounts expectedCounts;
+    const std::vector<PieceBytes> expected =
+        serialPieces(grid, reach, tiles, takesOutside, expectedCounts);
+    REQUIRE(expected.size() > tiles.size());
+    if (takesOutside)
+        CHECK(std::any_of(expected.begin(), expected.end(),
+                          [](const PieceBytes& p) { return p.port == BinToVoxel::kOutsidePort; }));
+
+    Params params = binParams({grid.origin[0], grid.origin[1], grid.origin[2]}, grid.sizeMeters,
+                              {4, 3, 2}, grid.overlapMeters);
+    params.set("normal_reach", reach);
+    BinToVoxel op(params);
+    openOn(op, scan, takesOutside);
+
+    // Two threads process the tiles of a shuffled order, alternately, on the one instance.
+    std::vector<std::size_t> order(tiles.size());
+    for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+    std::shuffle(order.begin(), order.end(), rng);
+    std::vector<std::vector<PayloadPtr>> partials(tiles.size());
+    std::vector<std::map<std::string, std::uint64_t>> processCounters(2);
+    const auto work = [&](std::size_t from) {
+        for (std::size_t k = from; k < order.size(); k += 2) {
+            test::CollectingEmitter out;
+            const std::size_t tile = order[k];
+            op.process(Chunk{0, tile, tiles[tile]}, out);
+            partials[tile] = std::move(out.emitted);
+            for (const auto& [name, n] : out.counters) processCounters[from][name] += n;
+        }
+    };
+    std::thread second(work, 1);
+    work(0);
+    second.join();
+    CHECK(processCounters[0].empty());
+    CHECK(processCounters[1].empty());
+
+    // Released in row order; every other tile's binned tile is still referenced elsewhere (so
+    // release() copies its points instead of moving them), which must not change the result.
+    SubstreamRecorder out;
+    std::vector<PayloadPtr> kept;
+    for (std::size_t tile = 0; tile < tiles.size(); ++tile) {
+        INFO("tile " << tile);
+        REQUIRE(partials[tile].size() == 1);
+        PayloadPtr binned = std::move(partials[tile][0]);
+        CHECK(binned->kind() == BinToVoxel::kBinnedTileKind);
+        const std::size_t bytes = binned->bytes();
+        CHECK(bytes <= op.workingBytes(Chunk{0, tile, tiles[tile]}));
+        if (tile % 2 == 1) kept.push_back(binned);
+        op.release(std::move(binned), out);
+        if (tile % 2 == 1) CHECK(kept.back()->bytes() == bytes);
+    }
+    CHECK(out.mainStream.empty());
+    REQUIRE(out.substreams.size() == expected.size());
+    std::map<std::pair<std::size_t, std::string>, PayloadPtr> headers;
+    for (std::size_t k = 0; k < expected.size(); ++k) {
+        INFO("piece " << k << " of " << expected.size());
+        const PieceBytes got = bytesOf(out.substreams[k]);
+        REQUIRE(got.port == expected[k].port);
+        REQUIRE(got.name == expected[k].name);
+        REQUIRE(got.header == expected[k].header);
+        REQUIRE(got.payload == expected[k].payload);
+        // One header object per sub-stream, as the serial operator shared it.
+        const auto& header =
+            headers.emplace(std::make_pair(got.port, got.name), out.substreams[k].header)
+                .first->second;
+        CHECK(header == out.substreams[k].header);
+    }
+    CHECK(out.counters.at("returns_in") == expectedCounts.returns);
+    CHECK(out.counters.at("binned_points") == expectedCounts.binned);
+    CHECK(out.counters.at("outside_points") == expectedCounts.outside);
+}
+
+TEST_CASE("bin_to_voxel's binned tile stays inside the operator: it has no wire format and "
+          "release() takes nothing else",
+          "[operators][bin_to_voxel][ordered]") {
+    const auto scan = makeScan("scan_a", 12, 9);
+    BinToVoxel op(binParams({0, 0, 0}, 1.0, {2, 2, 1}, 0.1));
+    openOn(op, scan, true);
+    test::CollectingEmitter partials;
+    op.process(Chunk{0, 0, test::tilesOf(scan, syntheticImage(), 9).at(0)}, partials);
+    REQUIRE(partials.emitted.size() == 1);
+    std::vector<std::byte> bytes;
+    CHECK_THROWS_AS(partials.emitted[0]->serialize(bytes), std::logic_error);
+    SubstreamRecorder out;
+    CHECK_THROWS_AS(op.release(test::tilesOf(scan, syntheticImage(), 9).at(0), out),
+                    std::logic_error);
+    CHECK(out.substreams.empty());
 }
