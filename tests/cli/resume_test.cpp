@@ -146,6 +146,42 @@ TEST_CASE("reuse: terrain.yaml reruns unchanged without reading, and a changed t
     CHECK(outputFiles(dir / "out") == outputFiles(dir / "fresh"));
 }
 
+TEST_CASE("reuse: a changed merge parameter merges every voxel again from the shards in bin's "
+          "checkpoints, reading no scan and replaying no bin unit, with the bytes of a fresh run",
+          "[cli][resume][reuse][merge]") {
+    TempDir dir("rfreusemergeparam");
+    for (std::size_t k = 0; k < kScanners.size(); ++k)
+        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 1800, 320);
+    const auto args = [&](const fs::path& graph, const std::string& out, const std::string& work) {
+        return std::vector<std::string>{"run", graph.string(), "--var",
+                                        "scans=" + (dir / "p*.pfm").string(), "--var",
+                                        "out=" + (dir / out).string(), "--work",
+                                        (dir / work).string()};
+    };
+    const fs::path work = dir / "w";
+    REQUIRE(run(args(graphPath("parthenon.yaml"), "out", "w")) == 0);
+    const fs::path edited =
+        editedGraph(dir.path(), "parthenon.yaml", "min_weight: 1.0", "min_weight: 0.5");
+    REQUIRE(run(args(edited, "out", "w")) == 0);
+    CHECK(chunksIn(work, "smooth") == 0);
+    CHECK(counter(work, "bin", "units_replayed") == 0);
+    CHECK(nodeMetrics(work, "bin")["chunks_out"].get<std::uint64_t>() == 0);
+    CHECK(counter(work, "merge", "shard_indexes_read") == 3);
+    const auto binShards = [&](const fs::path& w) {
+        std::uint64_t n = 0;
+        for (const auto& r : journalRecords(w))
+            if (r["node"] == "bin")
+                for (const auto& port : r.value("substreams", nlohmann::json::array()))
+                    n += port.size();
+        return n;
+    };
+    // Every shard of every voxel read back once, from the checkpoints, none spilled.
+    CHECK(counter(work, "merge", "shard_chunks_read") >= binShards(work));
+    CHECK(nodeMetrics(work, "merge")["spilled_bytes"].get<std::uint64_t>() == 0);
+    REQUIRE(run(args(edited, "fresh", "wf")) == 0);
+    CHECK(outputFiles(dir / "out") == outputFiles(dir / "fresh"));
+}
+
 TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the voxels it feeds: "
           "the other scans' shards are read from their checkpoints, the other voxels are replayed "
           "or skipped",
