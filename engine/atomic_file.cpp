@@ -20,6 +20,8 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <vector>
+
 namespace rf {
 
 namespace {
@@ -118,6 +120,49 @@ void AtomicFile::writeAt(std::uint64_t offset, const void* data, std::size_t siz
         done += static_cast<std::size_t>(n);
     }
     mEnd = std::max(mEnd, offset + size);
+}
+
+void AtomicFile::appendFrom(int fd, std::uint64_t size, const std::filesystem::path& source) {
+    if (mFd < 0) throw std::logic_error(mFinal.string() + ": write after commit");
+    loff_t from = 0;
+    loff_t to = static_cast<loff_t>(mEnd);
+    bool isKernelCopy = true;
+    while (static_cast<std::uint64_t>(from) < size) {
+        const std::uint64_t left = size - static_cast<std::uint64_t>(from);
+        ssize_t n = -1;
+        if (isKernelCopy) {
+            n = ::copy_file_range(fd, &from, mFd, &to, static_cast<std::size_t>(left), 0);
+            if (n < 0 && (errno == EXDEV || errno == EINVAL || errno == ENOSYS ||
+                          errno == EOPNOTSUPP)) {
+                isKernelCopy = false;  // not between these files: copy through a buffer
+                continue;
+            }
+            if (n < 0 && errno == EINTR) continue;
+            if (n < 0 && errno != ENOSPC && errno != EDQUOT)
+                throw RuntimeError(mFinal.string() + ": cannot copy " + formatBytes(left) +
+                                   " from " + source.string() + ": " + std::strerror(errno));
+            if (n < 0)
+                fail("cannot write " + formatBytes(left) + " at offset " + std::to_string(to),
+                     errno, static_cast<std::size_t>(left));
+        } else {
+            std::vector<char> buffer(static_cast<std::size_t>(std::min<std::uint64_t>(left, 1 << 20)));
+            n = ::pread(fd, buffer.data(), buffer.size(), from);
+            if (n < 0 && errno == EINTR) continue;
+            if (n < 0)
+                throw RuntimeError(mFinal.string() + ": cannot read " + source.string() + ": " +
+                                   std::strerror(errno));
+            if (n > 0) {
+                writeAt(static_cast<std::uint64_t>(to), buffer.data(), static_cast<std::size_t>(n));
+                from += n;
+                to += n;
+            }
+        }
+        if (n == 0)
+            throw RuntimeError(mFinal.string() + ": " + source.string() + " ends after " +
+                               std::to_string(from) + " of the " + std::to_string(size) +
+                               " bytes to copy");
+    }
+    mEnd = std::max(mEnd, static_cast<std::uint64_t>(to));
 }
 
 void AtomicFile::resize(std::uint64_t size) {

@@ -42,6 +42,11 @@ public:
     void write(const void* data, std::size_t size);
     /// Writes at an absolute offset (the file grows as needed). @throw RuntimeError as write().
     void writeAt(std::uint64_t offset, const void* data, std::size_t size);
+    /// Appends the first `size` bytes of the open file `fd` (read from offset 0, whatever its
+    /// position), copied inside the kernel (copy_file_range) where the file systems allow it,
+    /// else read and written in 1 MiB blocks. @param source names `fd` in messages.
+    /// @throw RuntimeError as write(), or naming `source` if it cannot be read or is shorter.
+    void appendFrom(int fd, std::uint64_t size, const std::filesystem::path& source);
     /// Sets the size (sparse until written). @throw RuntimeError.
     void resize(std::uint64_t size);
     /// fsync, rename over the final path, fsync the directory. @throw RuntimeError if any step

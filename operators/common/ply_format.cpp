@@ -18,6 +18,7 @@
 #include <string_view>
 #include <system_error>
 
+#include <sys/stat.h>
 #include <unistd.h>
 
 namespace rf {
@@ -477,19 +478,13 @@ void PlyWriter::commit() {
     AtomicFile out(mPath);
     const std::string header = plyHeaderText(mEncoding, mVertices, mFaces, mExtras);
     out.write(header.data(), header.size());
-    std::vector<char> buffer(kBatchBytes);
     for (Part* part : {&mVertexPart, &mFacePart}) {
-        if (std::fflush(part->file) != 0 || std::fseek(part->file, 0, SEEK_SET) != 0)
+        struct stat st {};
+        if (std::fflush(part->file) != 0 || ::fstat(::fileno(part->file), &st) != 0)
             throw RuntimeError(mPath.string() + ": cannot flush the temporary file " +
                                part->path.string() + ": " + std::strerror(errno));
-        for (;;) {
-            const std::size_t n = std::fread(buffer.data(), 1, buffer.size(), part->file);
-            if (n > 0) out.write(buffer.data(), n);
-            if (n < buffer.size()) break;
-        }
-        if (std::ferror(part->file))
-            throw RuntimeError(mPath.string() + ": cannot read back the temporary file " +
-                               part->path.string() + ": " + std::strerror(errno));
+        // Copied by the kernel: no pass through user memory.
+        out.appendFrom(::fileno(part->file), static_cast<std::uint64_t>(st.st_size), part->path);
     }
     out.commit();
     mCommitted = true;

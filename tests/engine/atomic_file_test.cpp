@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <random>
 
+#include <fcntl.h>
 #include <unistd.h>
 
 namespace {
@@ -164,4 +165,50 @@ TEST_CASE("atomic file on a full disk reports the path and the missing bytes, pu
     CHECK(fileNames(dir.path()) == std::vector<std::string>{"big.pfm"});
     rf::writeFileAtomically(path, "fits now");
     CHECK(rf::test::readFileBytes(path) == "fits now");
+}
+
+TEST_CASE("atomic file appends another file's bytes, copied by the kernel or, across file "
+          "systems, through a buffer, and names a source shorter than asked",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    std::string contents(3 << 20, '\0');
+    std::mt19937 rng(7);
+    for (auto& c : contents) c = static_cast<char>(rng() & 0xFF);
+    const auto appendAndRead = [&](const fs::path& source) {
+        rf::test::writeFileBytes(source, contents);
+        const int fd = ::open(source.c_str(), O_RDONLY | O_CLOEXEC);
+        REQUIRE(fd >= 0);
+        const fs::path path = dir / ("out-" + source.filename().string());
+        {
+            AtomicFile file(path);
+            write(file, "head:");
+            file.appendFrom(fd, contents.size(), source);
+            write(file, ":tail");
+            file.commit();
+        }
+        ::close(fd);
+        return rf::test::readFileBytes(path);
+    };
+    // The same file system: copy_file_range.
+    CHECK(appendAndRead(dir / "same.bin") == "head:" + contents + ":tail");
+    // Another file system (a tmpfs, when one can be mounted): EXDEV, then the buffered copy.
+    rf::test::TempDir other("atomic_src");
+    TmpfsMount mount(other.path(), "8m");
+    if (mount.isMounted())
+        CHECK(appendAndRead(other / "other.bin") == "head:" + contents + ":tail");
+    else
+        WARN("not run: the cross-file-system copy: cannot mount a tmpfs on " << other.path()
+                                                                               << ": " << mount.error());
+
+    const fs::path shortSource = dir / "short.bin";
+    rf::test::writeFileBytes(shortSource, "12345");
+    const int fd = ::open(shortSource.c_str(), O_RDONLY | O_CLOEXEC);
+    REQUIRE(fd >= 0);
+    {
+        AtomicFile file(dir / "short-out.bin");
+        CHECK_THROWS_WITH(file.appendFrom(fd, 10, shortSource),
+                          Catch::Contains(shortSource.string() + " ends after 5 of the 10 bytes"));
+    }
+    ::close(fd);
+    CHECK_FALSE(fs::exists(dir / "short-out.bin"));
 }
