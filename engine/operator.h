@@ -108,9 +108,10 @@ public:
     /// the first emission's counts). Downstream nodes see each sub-stream as a stream of its own,
     /// named "<parent>/<name>", opened and closed once; all sub-streams of a stream close when it
     /// closes. A stream that fed sub-streams but got no chunk of its own ends at this node:
-    /// downstream nodes never see it. Only Serial operators may create sub-streams, so creation
-    /// order is deterministic.
-    /// @throw std::logic_error from emitters that do not support it (Parallel operators).
+    /// downstream nodes never see it. Only Serial operators, and ParallelOrdered ones from
+    /// release(), may create sub-streams, so creation order is deterministic.
+    /// @throw std::logic_error from emitters that do not support it (Parallel operators, and
+    /// ParallelOrdered ones in process()).
     void emitToSubstream(const std::string& name, PayloadPtr header, PayloadPtr payload) {
         emitToSubstreamOn(0, name, std::move(header), std::move(payload));
     }
@@ -123,7 +124,8 @@ public:
     virtual void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
                                    PayloadPtr payload) {
         (void)port, (void)name, (void)header, (void)payload;
-        throw std::logic_error("this emitter cannot create sub-streams (only serial operators can)");
+        throw std::logic_error("this emitter cannot create sub-streams (only serial operators, and ordered ones "
+                               "from release(), can)");
     }
     /// Adds n to a named per-node counter shown in metrics (e.g. "nan_pixels").
     virtual void count(std::string_view counter, std::uint64_t n) = 0;
