@@ -13,8 +13,8 @@
 ///   rangeflow-bin-bench --height 3200 --first-row 1600 --rows 570 --kernel new
 #include "bench/bin_tile_reference.h"
 #include "operators/bin_to_voxel.h"
-#include "operators/common/pfm_format.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/pfm_format.h"
+#include "operators/formats/scan_sidecar.h"
 #include "operators/synth/scanner.h"
 #include "operators/synth/scene.h"
 

@@ -5,8 +5,8 @@
 /// the whole image in memory (PTX is column-major, PFM row-major): for bench inputs only.
 ///
 ///   rangeflow-pfm2ptx scan.pfm scan.ptx
-#include "operators/common/pfm_format.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/pfm_format.h"
+#include "operators/formats/scan_sidecar.h"
 
 #include <algorithm>
 #include <cmath>

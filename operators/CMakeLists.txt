@@ -15,22 +15,22 @@ add_library(rangeflow_operators STATIC
     write_grid.cpp
     write_pfm.cpp
     write_ply.cpp
-    common/aln_format.cpp
-    common/grid_normals.cpp
-    common/iso_surface.cpp
-    common/mesh_piece.cpp
-    common/output_claims.cpp
-    common/pfm_format.cpp
-    common/ply_format.cpp
-    common/ptx_format.cpp
-    common/quoted_text.cpp
-    common/range_image.cpp
-    common/scan_sidecar.cpp
-    common/tsdf_volume.cpp
-    common/voxel_grid.cpp
-    common/voxel_shard.cpp
+    formats/aln_format.cpp
+    formats/pfm_format.cpp
+    formats/ply_format.cpp
+    formats/ptx_format.cpp
+    formats/scan_sidecar.cpp
+    mesh/iso_surface.cpp
+    mesh/mesh_piece.cpp
+    mesh/tsdf_volume.cpp
+    range_image/grid_normals.cpp
+    range_image/range_image.cpp
+    support/output_claims.cpp
+    support/quoted_text.cpp
     synth/scanner.cpp
     synth/scene.cpp
+    voxels/voxel_grid.cpp
+    voxels/voxel_shard.cpp
 )
 add_library(rangeflow::operators ALIAS rangeflow_operators)
 target_compile_features(rangeflow_operators PUBLIC cxx_std_20)

@@ -15,7 +15,7 @@
 #pragma once
 
 #include "engine/operator.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <array>
 #include <memory>

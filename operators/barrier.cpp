@@ -2,7 +2,7 @@
 /// @brief `barrier`: gather a whole scan in an engine hold buffer, then emit it in order.
 #include "operators/barrier.h"
 
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <stdexcept>
 

@@ -4,10 +4,10 @@
 #pragma once
 
 #include "engine/operator.h"
-#include "operators/common/range_image.h"
-#include "operators/common/voxel_grid.h"
-#include "operators/common/grid_normals.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/range_image/range_image.h"
+#include "operators/voxels/voxel_grid.h"
+#include "operators/range_image/grid_normals.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include <cstdint>
 #include <map>

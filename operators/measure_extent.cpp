@@ -3,7 +3,7 @@
 #include "operators/measure_extent.h"
 
 #include "engine/errors.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <algorithm>
 #include <cmath>

@@ -4,9 +4,9 @@
 #include "operators/merge.h"
 
 #include "engine/errors.h"
-#include "operators/common/iso_surface.h"
-#include "operators/common/mesh_piece.h"
-#include "operators/common/tsdf_volume.h"
+#include "operators/mesh/iso_surface.h"
+#include "operators/mesh/mesh_piece.h"
+#include "operators/mesh/tsdf_volume.h"
 
 #include <algorithm>
 #include <cmath>

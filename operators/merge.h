@@ -36,7 +36,7 @@
 #pragma once
 
 #include "engine/operator.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include <cstddef>
 #include <cstdint>

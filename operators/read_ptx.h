@@ -5,8 +5,8 @@
 
 #include "engine/operator.h"
 #include "engine/params.h"
-#include "operators/common/ptx_format.h"
-#include "operators/common/range_image.h"
+#include "operators/formats/ptx_format.h"
+#include "operators/range_image/range_image.h"
 
 #include <cstddef>
 #include <map>

@@ -3,7 +3,7 @@
 #include "operators/stitch.h"
 
 #include "engine/errors.h"
-#include "operators/common/output_claims.h"
+#include "operators/support/output_claims.h"
 
 #include <algorithm>
 #include <bit>

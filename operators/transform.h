@@ -4,8 +4,8 @@
 #pragma once
 
 #include "engine/operator.h"
-#include "operators/common/aln_format.h"
-#include "operators/common/range_image.h"
+#include "operators/formats/aln_format.h"
+#include "operators/range_image/range_image.h"
 
 #include <map>
 #include <memory>
@@ -19,7 +19,7 @@ namespace rf {
 /// - `matrix`: one matrix for every scan (default the identity);
 /// - `aln`: a MeshAlign .aln file (seed §3.3.4, "apply the matrices in the corresponding ALN
 ///   files"), or `translations`: a pre-alignment translation file (seed §3.3.3); see
-///   operators/common/aln_format.h for both formats and how entries match ScanInfo::name. Each
+///   operators/formats/aln_format.h for both formats and how entries match ScanInfo::name. Each
 ///   stream takes its scan's entry; a scan without one is an error, or passes unchanged (M = I)
 ///   with `missing: identity`.
 /// Parallel: process() only reads members set by the constructor and open().

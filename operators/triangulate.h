@@ -5,8 +5,8 @@
 #pragma once
 
 #include "engine/operator.h"
-#include "operators/common/mesh_piece.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/mesh/mesh_piece.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include <array>
 #include <memory>

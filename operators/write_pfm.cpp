@@ -3,8 +3,8 @@
 #include "operators/write_pfm.h"
 
 #include "engine/errors.h"
-#include "operators/common/output_claims.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/support/output_claims.h"
+#include "operators/formats/scan_sidecar.h"
 
 #include <stdexcept>
 

@@ -5,9 +5,9 @@
 
 #include "engine/operator.h"
 #include "engine/params.h"
-#include "operators/common/output_claims.h"
-#include "operators/common/pfm_format.h"
-#include "operators/common/range_image.h"
+#include "operators/support/output_claims.h"
+#include "operators/formats/pfm_format.h"
+#include "operators/range_image/range_image.h"
 
 #include <cstdint>
 #include <filesystem>

@@ -7,7 +7,7 @@
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
 #include "engine/spill.h"
-#include "operators/common/output_claims.h"
+#include "operators/support/output_claims.h"
 
 #include <nlohmann/json.hpp>
 

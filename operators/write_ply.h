@@ -6,9 +6,9 @@
 
 #include "engine/operator.h"
 #include "engine/params.h"
-#include "operators/common/mesh_piece.h"
-#include "operators/common/ply_format.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/mesh/mesh_piece.h"
+#include "operators/formats/ply_format.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include <array>
 #include <cstdint>

@@ -3,9 +3,9 @@
 #include "engine/cli/synth_command.h"
 
 #include "engine/errors.h"
-#include "operators/common/pfm_format.h"
-#include "operators/common/range_image.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/pfm_format.h"
+#include "operators/range_image/range_image.h"
+#include "operators/formats/scan_sidecar.h"
 #include "operators/synth/scanner.h"
 #include "operators/synth/scene.h"
 

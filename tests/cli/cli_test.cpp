@@ -3,7 +3,7 @@
 /// words a user reads.
 #include "engine/cli/cli.h"
 #include "tests/cli/cli_kit.h"
-#include "operators/common/ply_format.h"
+#include "operators/formats/ply_format.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tmpfs_mount.h"
 

@@ -2,17 +2,17 @@
 /// @brief The shipped graphs on synthetic scans: exact outputs against an in-core reference and
 /// byte-identical results across threads and memory budgets.
 #include "engine/cli/cli.h"
-#include "operators/common/pfm_format.h"
+#include "operators/formats/pfm_format.h"
 #include "operators/adjust_frame.h"
 #include "operators/bin_to_voxel.h"
-#include "operators/common/ply_format.h"
-#include "operators/common/range_image.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/ply_format.h"
+#include "operators/range_image/range_image.h"
+#include "operators/formats/scan_sidecar.h"
 #include "operators/filter.h"
 #include "operators/subsample.h"
 #include "operators/transform.h"
 #include "operators/triangulate.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/voxels/voxel_shard.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>

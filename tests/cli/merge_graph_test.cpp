@@ -4,7 +4,7 @@
 /// covering them all, and it welds into a manifold without cracks), re-merging one voxel alone,
 /// determinism across threads and budgets, the shipped parthenon.yaml.
 #include "engine/cli/cli.h"
-#include "operators/common/ply_format.h"
+#include "operators/formats/ply_format.h"
 #include "tests/support/mesh_accuracy.h"
 #include "tests/support/temp_dir.h"
 

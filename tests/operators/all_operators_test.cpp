@@ -3,7 +3,7 @@
 /// codecs round-trip the payloads operators exchange.
 #include "engine/registry.h"
 #include "operators/all_operators.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <catch2/catch.hpp>
 

@@ -1,7 +1,7 @@
 /// @file
 /// @brief aln_format: MeshAlign .aln files and pre-alignment translation files parsed exactly,
 /// tolerated line-end variants, and every malformed case reported at its line.
-#include "operators/common/aln_format.h"
+#include "operators/formats/aln_format.h"
 
 #include "engine/errors.h"
 #include "tests/support/temp_dir.h"

@@ -3,7 +3,7 @@
 #include "operators/barrier.h"
 
 #include "engine/errors.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 #include "tests/support/image_kit.h"
 #include "tests/support/operator_kit.h"
 

@@ -1,7 +1,7 @@
 /// @file
 /// @brief gridNormal: a plane's normal from the image grid, oriented to the scanner, with
 /// one-sided differences at borders and depth edges, and halo rows used across tile borders.
-#include "operators/common/grid_normals.h"
+#include "operators/range_image/grid_normals.h"
 
 #include <catch2/catch.hpp>
 

@@ -3,7 +3,7 @@
 /// gives a closed, consistently oriented 2-manifold of genus 0; slab splits and piece limits do
 /// not change the output; adjacent owners weld along their seam keys into one closed surface;
 /// latticeEdgeKey round-trips and rejects what it cannot encode.
-#include "operators/common/iso_surface.h"
+#include "operators/mesh/iso_surface.h"
 
 #include <catch2/catch.hpp>
 

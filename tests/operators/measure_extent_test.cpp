@@ -6,7 +6,7 @@
 #include "engine/errors.h"
 #include "engine/registry.h"
 #include "operators/all_operators.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 #include "tests/support/image_kit.h"
 #include "tests/support/operator_kit.h"
 

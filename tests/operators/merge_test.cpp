@@ -4,8 +4,8 @@
 #include "operators/merge.h"
 
 #include "engine/errors.h"
-#include "operators/common/grid_normals.h"
-#include "operators/common/mesh_piece.h"
+#include "operators/range_image/grid_normals.h"
+#include "operators/mesh/mesh_piece.h"
 #include "tests/support/operator_kit.h"
 
 #include <catch2/catch.hpp>

@@ -4,7 +4,7 @@
 #include "tests/support/mesh_accuracy.h"
 
 #include "engine/errors.h"
-#include "operators/common/pfm_format.h"
+#include "operators/formats/pfm_format.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>

@@ -2,10 +2,10 @@
 /// @brief mesh_piece and voxel_info wire formats: seams, normals, confidence and merged-voxel
 /// headers round-trip, every truncation and a foreign format version are refused, bad seams and
 /// per-vertex arrays of the wrong size are refused at construction.
-#include "operators/common/mesh_piece.h"
+#include "operators/mesh/mesh_piece.h"
 
 #include "engine/errors.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include <catch2/catch.hpp>
 

@@ -1,7 +1,7 @@
 /// @file
 /// @brief PFM reader and writer: exact bytes, both byte orders, row flip, NaN handling, and a
 /// truncation sweep plus one case per malformed header.
-#include "operators/common/pfm_format.h"
+#include "operators/formats/pfm_format.h"
 
 #include "engine/errors.h"
 #include "tests/support/temp_dir.h"

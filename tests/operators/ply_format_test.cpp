@@ -3,7 +3,7 @@
 /// confidence), round trips, appends in pieces,
 /// nothing left behind on failure, header/size mismatches, malformed headers and a truncation
 /// sweep, all naming file and offset.
-#include "operators/common/ply_format.h"
+#include "operators/formats/ply_format.h"
 
 #include "engine/errors.h"
 #include "tests/support/temp_dir.h"

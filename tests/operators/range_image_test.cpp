@@ -1,10 +1,10 @@
 /// @file
 /// @brief Range-image types and the scan sidecar: serialization round trips and truncation,
 /// tile construction checks, halo assembly at borders and across short bands, stream headers.
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include "engine/errors.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/scan_sidecar.h"
 #include "tests/support/image_kit.h"
 #include "tests/support/temp_dir.h"
 

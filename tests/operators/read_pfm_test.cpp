@@ -4,9 +4,9 @@
 #include "operators/read_pfm.h"
 
 #include "engine/errors.h"
-#include "operators/common/pfm_format.h"
-#include "operators/common/range_image.h"
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/pfm_format.h"
+#include "operators/range_image/range_image.h"
+#include "operators/formats/scan_sidecar.h"
 #include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 

@@ -6,8 +6,8 @@
 
 #include "engine/errors.h"
 #include "engine/file_identity.h"
-#include "operators/common/ptx_format.h"
-#include "operators/common/range_image.h"
+#include "operators/formats/ptx_format.h"
+#include "operators/range_image/range_image.h"
 #include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 

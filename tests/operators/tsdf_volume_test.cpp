@@ -2,7 +2,7 @@
 /// @brief TsdfVolume: hand-computed samples on a head-on ray, the running weighted average, the
 /// DDA's visited cells against a brute-force segment–cube reference, bit-identical seams between
 /// volumes with different regions, memory growth, settings and ignored points.
-#include "operators/common/tsdf_volume.h"
+#include "operators/mesh/tsdf_volume.h"
 
 #include <catch2/catch.hpp>
 

@@ -5,7 +5,7 @@
 #include "operators/write_grid.h"
 
 #include "engine/errors.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 #include "operators/measure_extent.h"
 #include "tests/support/image_kit.h"
 #include "tests/support/operator_kit.h"

@@ -7,9 +7,9 @@
 #include "operators/write_ply.h"
 
 #include "engine/errors.h"
-#include "operators/common/mesh_piece.h"
-#include "operators/common/ply_format.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/mesh/mesh_piece.h"
+#include "operators/formats/ply_format.h"
+#include "operators/voxels/voxel_shard.h"
 #include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 

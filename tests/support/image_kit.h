@@ -5,7 +5,7 @@
 #pragma once
 
 #include "engine/chunk.h"
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <cstdint>
 #include <memory>

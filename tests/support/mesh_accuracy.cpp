@@ -3,7 +3,7 @@
 #include "tests/support/mesh_accuracy.h"
 
 #include "engine/errors.h"
-#include "operators/common/pfm_format.h"
+#include "operators/formats/pfm_format.h"
 
 #include <algorithm>
 #include <cmath>

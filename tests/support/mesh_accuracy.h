@@ -9,7 +9,7 @@
 /// Units are metres throughout.
 #pragma once
 
-#include "operators/common/ply_format.h"
+#include "operators/formats/ply_format.h"
 #include "operators/synth/scene.h"
 
 #include <Eigen/Dense>

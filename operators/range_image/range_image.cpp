@@ -1,6 +1,6 @@
 /// @file
 /// @brief ScanInfo and ImageTile: construction checks, serialization, halo assembly.
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include "engine/errors.h"
 

@@ -1,7 +1,7 @@
 /// @file
 /// @brief PTX point-line parsing, the one-pass file index, and column-cursor band reads.
-#include "operators/common/quoted_text.h"
-#include "operators/common/ptx_format.h"
+#include "operators/support/quoted_text.h"
+#include "operators/formats/ptx_format.h"
 
 #include "engine/errors.h"
 

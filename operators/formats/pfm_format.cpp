@@ -1,7 +1,7 @@
 /// @file
 /// @brief PFM header parsing, row-band reads with pread, and atomic row-band writes.
-#include "operators/common/quoted_text.h"
-#include "operators/common/pfm_format.h"
+#include "operators/support/quoted_text.h"
+#include "operators/formats/pfm_format.h"
 
 #include "engine/errors.h"
 

@@ -1,4 +1,4 @@
-#include "operators/common/tsdf_volume.h"
+#include "operators/mesh/tsdf_volume.h"
 
 #include <openvdb/openvdb.h>
 

@@ -1,6 +1,6 @@
 /// @file
 /// @brief gridNormal: differences between grid neighbours, crossed.
-#include "operators/common/grid_normals.h"
+#include "operators/range_image/grid_normals.h"
 
 #include <cmath>
 

@@ -1,4 +1,4 @@
-#include "operators/common/iso_surface.h"
+#include "operators/mesh/iso_surface.h"
 
 #include <algorithm>
 #include <cmath>

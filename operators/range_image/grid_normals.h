@@ -5,7 +5,7 @@
 /// point's normal is the same in every voxel that holds it: merge's seams depend on that.
 #pragma once
 
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <array>
 #include <cmath>

@@ -1,6 +1,6 @@
 /// @file
 /// @brief Readers for MeshAlign .aln files and pre-alignment translation files (seed §3.3.3).
-#include "operators/common/aln_format.h"
+#include "operators/formats/aln_format.h"
 
 #include "engine/errors.h"
 

@@ -1,6 +1,6 @@
 /// @file
 /// @brief The big-voxel grid (seed §4.3.2): which voxels' boxes hold a point.
-#include "operators/common/voxel_grid.h"
+#include "operators/voxels/voxel_grid.h"
 
 #include <cmath>
 #include <stdexcept>

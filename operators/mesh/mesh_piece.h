@@ -13,8 +13,8 @@
 #pragma once
 
 #include "engine/chunk.h"
-#include "operators/common/seam_vertex.h"
-#include "operators/common/voxel_shard.h"
+#include "operators/mesh/seam_vertex.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include <array>
 #include <cstdint>

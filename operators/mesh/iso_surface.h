@@ -8,8 +8,8 @@
 /// computes the vertex of an edge computes the same bits.
 #pragma once
 
-#include "operators/common/seam_vertex.h"
-#include "operators/common/tsdf_volume.h"
+#include "operators/mesh/seam_vertex.h"
+#include "operators/mesh/tsdf_volume.h"
 
 #include <array>
 #include <cstddef>

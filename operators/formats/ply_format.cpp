@@ -1,8 +1,8 @@
 /// @file
 /// @brief PLY writing through two append-only temporaries and AtomicFile, and a strict reader for
 /// what we write.
-#include "operators/common/quoted_text.h"
-#include "operators/common/ply_format.h"
+#include "operators/support/quoted_text.h"
+#include "operators/formats/ply_format.h"
 
 #include "engine/atomic_file.h"
 #include "engine/errors.h"

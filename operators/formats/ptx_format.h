@@ -38,7 +38,7 @@
 /// Scans are numbered from 0 in their order in the file, as in read_ptx's stream names.
 #pragma once
 
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <array>
 #include <cstddef>

@@ -1,6 +1,6 @@
 /// @file
 /// @brief The process-wide claim table.
-#include "operators/common/output_claims.h"
+#include "operators/support/output_claims.h"
 
 #include "engine/errors.h"
 

@@ -10,7 +10,7 @@
 /// and the transform is the identity (the scanner's own frame, as a raw scan export would be).
 #pragma once
 
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <filesystem>
 

@@ -43,7 +43,7 @@
 /// written.
 #pragma once
 
-#include "operators/common/range_image.h"
+#include "operators/range_image/range_image.h"
 
 #include <filesystem>
 #include <string>

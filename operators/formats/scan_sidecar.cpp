@@ -1,6 +1,6 @@
 /// @file
 /// @brief Reading and writing `<image>.json` scan sidecars.
-#include "operators/common/scan_sidecar.h"
+#include "operators/formats/scan_sidecar.h"
 
 #include "engine/atomic_file.h"
 #include "engine/errors.h"

@@ -1,6 +1,6 @@
 /// @file
 /// @brief VoxelInfo and VoxelShard: construction checks, serialization, halo assembly.
-#include "operators/common/voxel_shard.h"
+#include "operators/voxels/voxel_shard.h"
 
 #include "engine/errors.h"
 

@@ -10,8 +10,8 @@
 
 #include "engine/chunk.h"
 #include "engine/operator.h"
-#include "operators/common/range_image.h"
-#include "operators/common/voxel_grid.h"
+#include "operators/range_image/range_image.h"
+#include "operators/voxels/voxel_grid.h"
 
 #include <cstdint>
 #include <memory>

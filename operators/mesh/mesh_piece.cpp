@@ -1,6 +1,6 @@
 /// @file
 /// @brief MeshPiece: construction checks and serialization.
-#include "operators/common/mesh_piece.h"
+#include "operators/mesh/mesh_piece.h"
 
 #include "engine/errors.h"
 

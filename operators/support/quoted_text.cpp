@@ -1,6 +1,6 @@
 /// @file
 /// @brief Quoting for error messages.
-#include "operators/common/quoted_text.h"
+#include "operators/support/quoted_text.h"
 
 namespace rf {
 
