@@ -36,4 +36,4 @@ add_library(rangeflow::operators ALIAS rangeflow_operators)
 target_compile_features(rangeflow_operators PUBLIC cxx_std_20)
 target_link_libraries(rangeflow_operators
     PUBLIC rangeflow::engine Eigen3::Eigen
-    PRIVATE OpenVDB::openvdb nlohmann_json::nlohmann_json rangeflow_warnings)
+    PRIVATE OpenVDB::openvdb nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer rangeflow_warnings)
