@@ -26,15 +26,11 @@
 
 #include <algorithm>
 #include <chrono>
-#include <condition_variable>
 #include <cstdio>
-#include <deque>
 #include <map>
 #include <mutex>
-#include <ostream>
-#include <thread>
+#include <optional>
 #include <set>
-#include <tuple>
 
 namespace rf {
 
@@ -165,7 +161,10 @@ private:
     void setUp();
     void discoverSources();
     void dispatchLocked();
-    bool tryDispatchOneLocked();
+    void spawnWhileRoomLocked();
+    /// The dispatch policy: the next job to run, with its memory reserved and its input taken
+    /// from the queues; the caller spawns it. nullopt when nothing can run now.
+    std::optional<Job> nextJobLocked();
     /// An event may have made `stream` runnable at `node` (NodeRuntime::ready).
     void markReadyLocked(std::size_t node, std::uint32_t stream);
     /// Every open stream back into `ready`: when nothing runs, before concluding nothing can.
@@ -183,9 +182,9 @@ private:
     bool mIsExclusive = false;
     std::size_t mExclusiveNode = 0;
     std::uint32_t mExclusiveStream = 0;
-    bool trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
-    bool tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
-    bool tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
+    std::optional<Job> trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
+    std::optional<Job> tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
+    std::optional<Job> tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
     bool reliefSpillLocked();
     std::size_t neededFrontLocked(const StreamState& st) const;
     void spawn(Job job);
@@ -238,15 +237,15 @@ private:
     /// them; `wasAwaited`: the unit ran in this run (NodeRuntime::awaitedCheckpoints).
     void registerShardsLocked(std::size_t node, ShardSegment segment, const CheckpointIndex& index,
                               bool wasAwaited);
-    bool tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s);
+    std::optional<Job> tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s);
     /// A group's operator, made when one of the `threads` group slots is free.
     bool startGroupLocked(NodeRuntime& n, StreamState& st);
-    bool tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st);
+    std::optional<Job> tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st);
     void runLoadShard(Job& job);
     /// Stored groups: their members' headers, read from the checkpoints before the operator
     /// opens (they are not kept while the group waits).
     void readMemberHeaders(NodeRuntime& n, StreamState& st);
-    bool tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
+    std::optional<Job> tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
     void retireMemberLocked(NodeRuntime& n, std::uint32_t member);
     void failLocked(std::size_t node, const std::string& message);
     void failLocked(const std::string& message);
@@ -761,6 +760,14 @@ void Scheduler::Impl::failLocked(const std::string& message) {
     mIsAborting = true;
 }
 
+void Scheduler::Impl::spawnWhileRoomLocked() {
+    while (mInflight < mThreads) {
+        std::optional<Job> job = nextJobLocked();
+        if (!job) return;
+        spawn(std::move(*job));
+    }
+}
+
 void Scheduler::Impl::dispatchLocked() {
     if (mIsAborting || mIsDone) return;
     if (mOptions.stopSignal && mOptions.stopSignal->load() != 0 && mStopSignal == 0) {
@@ -769,17 +776,16 @@ void Scheduler::Impl::dispatchLocked() {
         return;
     }
     try {
-        while (mInflight < mThreads && tryDispatchOneLocked()) {
-        }
+        spawnWhileRoomLocked();
         bool isResynced = false;
         while (mInflight == 0 && !mIsAborting && mOpenPairs > 0) {
             if (!isResynced) {
                 resyncReadyLocked();
                 isResynced = true;
             }
-            if (tryDispatchOneLocked()) {
-                while (mInflight < mThreads && tryDispatchOneLocked()) {
-                }
+            if (std::optional<Job> job = nextJobLocked()) {
+                spawn(std::move(*job));
+                spawnWhileRoomLocked();
                 break;
             }
             if (!reliefSpillLocked()) {
@@ -792,18 +798,18 @@ void Scheduler::Impl::dispatchLocked() {
     }
 }
 
-bool Scheduler::Impl::tryDispatchOneLocked() {
+std::optional<Job> Scheduler::Impl::nextJobLocked() {
     if (mIsExclusive) {
         NodeRuntime& n = mNodes[mExclusiveNode];
         const StreamState* st = n.streams->find(mExclusiveStream);
         if (st && st->isActive && !st->isClosed) {
             mFoundNoRoom = false;
             mMustWaitStart = false;
-            if (n.isSource || st->isReplay ? trySourceJobLocked(n, mExclusiveStream)
-                : st->isGroup              ? tryGroupJobLocked(n, mExclusiveStream)
-                                           : tryNodeJobLocked(n, mExclusiveStream))
-                return true;
-            if (mFoundNoRoom) return false;
+            std::optional<Job> job = n.isSource || st->isReplay ? trySourceJobLocked(n, mExclusiveStream)
+                                     : st->isGroup              ? tryGroupJobLocked(n, mExclusiveStream)
+                                                                : tryNodeJobLocked(n, mExclusiveStream);
+            if (job) return job;
+            if (mFoundNoRoom) return std::nullopt;
         }
         mIsExclusive = false;  // it waits for something else, or has ended
     }
@@ -825,15 +831,15 @@ bool Scheduler::Impl::tryDispatchOneLocked() {
             if (st->isGroup && !st->op && n.started >= mThreads) break;
             mFoundNoRoom = false;
             mMustWaitStart = false;
-            if (n.isSource || st->isReplay ? trySourceJobLocked(n, s)
-                : st->isGroup              ? tryGroupJobLocked(n, s)
-                                           : tryNodeJobLocked(n, s))
-                return true;
+            std::optional<Job> job = n.isSource || st->isReplay ? trySourceJobLocked(n, s)
+                                     : st->isGroup              ? tryGroupJobLocked(n, s)
+                                                                : tryNodeJobLocked(n, s);
+            if (job) return job;
             if (mMustWaitStart) n.waitingStart.insert(s);
             it = mFoundNoRoom ? std::next(it) : n.ready.erase(it);
         }
     }
-    return false;
+    return std::nullopt;
 }
 
 void Scheduler::Impl::markReadyLocked(std::size_t node, std::uint32_t stream) {
@@ -988,19 +994,18 @@ bool Scheduler::Impl::startGroupLocked(NodeRuntime& n, StreamState& st) {
     return true;
 }
 
-bool Scheduler::Impl::tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st) {
-    if (st.isCloseDispatched) return false;
+std::optional<Job> Scheduler::Impl::tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st) {
+    if (st.isCloseDispatched) return std::nullopt;
     Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(), ReservePriority::Work, n.index);
-    if (!memory.isValid()) return false;
+    if (!memory.isValid()) return std::nullopt;
     st.isCloseDispatched = true;
-    spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
-    return true;
+    return Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}};
 }
 
-bool Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
+std::optional<Job> Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams->at(s);
-    if (st.inflight > 0) return false;  // gathering operators are serial
-    if (!startGroupLocked(n, st)) return false;
+    if (st.inflight > 0) return std::nullopt;  // gathering operators are serial
+    if (!startGroupLocked(n, st)) return std::nullopt;
     if (!st.storedHead.payload) {
         while (st.memberCursor < st.storedMembers.size() &&
                st.chunkCursor >= st.storedMembers[st.memberCursor].chunkRecords.size()) {
@@ -1014,21 +1019,19 @@ bool Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
             const std::uint64_t bound =
                 std::max<std::uint64_t>(1, n.shards->segment(shard.segment).maxChunkBytes);
             Reservation memory = tryReserveLocked(bound, ReservePriority::Work, n.index);
-            if (!memory.isValid()) return false;
-            spawn(Job{JobKind::LoadShard, n.index, s, {}, std::move(memory), {}, {}, {}});
-            return true;
+            if (!memory.isValid()) return std::nullopt;
+            return Job{JobKind::LoadShard, n.index, s, {}, std::move(memory), {}, {}, {}};
         }
     } else {
         Chunk probe{s, st.nextGroupSeq, st.storedHead.payload};
         Reservation memory =
             tryReserveLocked(st.op->workingBytes(probe), ReservePriority::Work, n.index);
-        if (!memory.isValid()) return false;
+        if (!memory.isValid()) return std::nullopt;
         QueuedChunk entry = std::move(st.storedHead);
         st.storedHead = QueuedChunk{};
         entry.seq = st.nextGroupSeq++;
         entry.stream = s;
-        spawn(Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}});
-        return true;
+        return Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
     }
     return tryGroupCloseLocked(n, s, st);
 }
@@ -1091,69 +1094,67 @@ void Scheduler::Impl::runLoadShard(Job& job) {
     ++st.chunkCursor;
 }
 
-bool Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
+std::optional<Job> Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams->at(s);
     if (st.isStoredGroup) return tryStoredGroupJobLocked(n, s);
-    if (st.inflight > 0) return false;  // gathering operators are serial
+    if (st.inflight > 0) return std::nullopt;  // gathering operators are serial
     while (st.memberCursor < st.members.size()) {
         StreamState& ms = n.streams->at(st.members[st.memberCursor]);
-        if (ms.inflight > 0) return false;  // its head is being read back
+        if (ms.inflight > 0) return std::nullopt;  // its head is being read back
         if (!ms.queue->isEmpty()) break;
         retireMemberLocked(n, st.members[st.memberCursor]);
         ++st.memberCursor;
     }
-    if (!startGroupLocked(n, st)) return false;
+    if (!startGroupLocked(n, st)) return std::nullopt;
     if (st.memberCursor < st.members.size()) {
         const std::uint32_t member = st.members[st.memberCursor];
         StreamState& ms = n.streams->at(member);
         QueuedChunk& head = ms.queue->front();
-        if (!head.isReady()) return false;
+        if (!head.isReady()) return std::nullopt;
         if (head.isSpilled()) return tryLoadLocked(n, member, head);
         Chunk probe{s, st.nextGroupSeq, head.payload};
         Reservation memory = tryReserveLocked(st.op->workingBytes(probe),
                                                   ReservePriority::Work, n.index);
-        if (!memory.isValid()) return false;
+        if (!memory.isValid()) return std::nullopt;
         QueuedChunk entry = ms.queue->popFront();
         n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
         entry.seq = st.nextGroupSeq++;
         entry.stream = s;
         Job job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
-        spawn(std::move(job));
-        return true;
+        return job;
     }
     return tryGroupCloseLocked(n, s, st);
 }
 
-bool Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
+std::optional<Job> Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams->at(s);
-    if (st.isExhausted || st.inflight > 0) return false;
+    if (st.isExhausted || st.inflight > 0) return std::nullopt;
     // Only as many scans are open at once as there are threads: more would only add buffers and
     // open files, not speed.
     if (!st.isStarted && n.started >= mThreads) {
         mMustWaitStart = true;
-        return false;
+        return std::nullopt;
     }
     Reservation memory =
         tryReserveLocked(st.chunkBound, ReservePriority::Source, n.index);
-    if (!memory.isValid()) return false;
+    if (!memory.isValid()) return std::nullopt;
     if (!st.isStarted) {
         st.isStarted = true;
         ++n.started;
     }
-    spawn(Job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}});
-    return true;
+    return Job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}};
 }
 
-bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
+std::optional<Job> Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
     StreamState& st = n.streams->at(s);
-    if (n.gather != Gather::PerStream) return false;  // members wait for their group
+    if (n.gather != Gather::PerStream) return std::nullopt;  // members wait for their group
     if (!st.queue->isEmpty()) {
         QueuedChunk& head = st.queue->front();
-        if (!head.isReady()) return false;
+        if (!head.isReady()) return std::nullopt;
         if (head.isSpilled()) return tryLoadLocked(n, s, head);
         const bool mayRun = n.concurrency == Concurrency::Serial ? st.inflight == 0
                                                                  : (st.isOpened || st.inflight == 0);
-        if (!mayRun) return false;
+        if (!mayRun) return std::nullopt;
         if (!st.op) {
             st.op = n.entry->makeOperator(n.spec->params);
             st.haloRows = st.op->haloRows();
@@ -1170,14 +1171,14 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
             bool hasEnough = head.firstRow + head.rows >= head.gridRows;
             for (std::size_t i = 1; i < st.queue->size() && !hasEnough; ++i) {
                 QueuedChunk& next = st.queue->at(i);
-                if (!next.isReady()) return false;
+                if (!next.isReady()) return std::nullopt;
                 if (next.isSpilled()) return tryLoadLocked(n, s, next);
                 job.below.push_back(next.payload);
                 job.pinned.push_back(next.seq);
                 rowsBelow += next.rows;
                 hasEnough = rowsBelow >= st.haloRows || next.firstRow + next.rows >= next.gridRows;
             }
-            if (!hasEnough && !st.isUpstreamClosed) return false;
+            if (!hasEnough && !st.isUpstreamClosed) return std::nullopt;
             for (const auto& a : st.above) job.above.push_back(a.payload);
             // withHalo copies the band and up to haloRows rows on each side.
             haloBytes = head.bytes + head.bytes / static_cast<std::uint64_t>(head.rows) * 2 *
@@ -1186,7 +1187,7 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
         Chunk probe{head.stream, head.seq, head.payload};
         Reservation memory = tryReserveLocked(st.op->workingBytes(probe) + haloBytes,
                                                   ReservePriority::Work, n.index);
-        if (!memory.isValid()) return false;
+        if (!memory.isValid()) return std::nullopt;
         job.memory = std::move(memory);
         QueuedChunk entry = st.queue->popFront();
         n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
@@ -1207,32 +1208,29 @@ bool Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
             }
         }
         job.entry = std::move(entry);
-        spawn(std::move(job));
-        return true;
+        return job;
     }
     if (st.isUpstreamClosed && st.inflight == 0 && st.reorder.empty() && !st.isCloseDispatched) {
         if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
         Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(),
                                                   ReservePriority::Work, n.index);
-        if (!memory.isValid()) return false;
+        if (!memory.isValid()) return std::nullopt;
         st.above.clear();
         st.isCloseDispatched = true;
-        spawn(Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}});
-        return true;
+        return Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}};
     }
-    return false;
+    return std::nullopt;
 }
 
-bool Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
+std::optional<Job> Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
     StreamState& st = n.streams->at(s);
-    if (st.isLoading) return false;
+    if (st.isLoading) return std::nullopt;
     Reservation memory = tryReserveLocked(entry.bytes, ReservePriority::Work, n.index);
-    if (!memory.isValid()) return false;
+    if (!memory.isValid()) return std::nullopt;
     st.isLoading = true;
     QueuedChunk which;
     which.seq = entry.seq;
-    spawn(Job{JobKind::Load, n.index, s, std::move(which), std::move(memory), {}, {}, {}});
-    return true;
+    return Job{JobKind::Load, n.index, s, std::move(which), std::move(memory), {}, {}, {}};
 }
 
 std::size_t Scheduler::Impl::neededFrontLocked(const StreamState& st) const {
