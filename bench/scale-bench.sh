@@ -4,12 +4,15 @@
 # unchanged rerun of the same job.
 #
 #   bench/scale-bench.sh [--scans N] [--width W] [--height H] [--voxel SIZE] [--threads T]
-#                        [--memory SIZE] [--cap SIZE] [--nofile N] [--no-rerun]
+#                        [--memory SIZE] [--cap SIZE] [--nofile N] [--no-rerun] [--cold]
 #                        [-- extra rangeflow run flags]
 #
 # Defaults: 30 scans of 1800 x 320, 1 m voxels (38 x 21 x 13 = 10,374 over the temple's box),
 # 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G and `ulimit -n 256`.
-# --voxel 4.2 gives the seed's 9 x 5 x 3 grid. Scans are cached in $BENCH_DIR (default
+# --voxel 4.2 gives the seed's 9 x 5 x 3 grid. Up to 30 scans share the first ring, evenly
+# spread around it (so 4 scans see the temple from four sides, as 24 do on average); each further
+# 30 make a ring of their own. --cold drops the page cache before the run (needs root), so the
+# scans are read from disk whatever their number. Scans are cached in $BENCH_DIR (default
 # /tmp/rangeflow-bench); the work directory and output go there too and are removed first.
 # Prints rangeflow's per-node table, memcap's peak RSS, the peak number of open descriptors and
 # the peak disk use under --work (both sampled every 0.2 s), CPU seconds and cores busy
@@ -18,6 +21,7 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
 scans=30; width=1800; height=320; voxel=1; threads=2; memory=1GiB; cap=1G; nofile=256; rerun=1
+cold=0
 extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -30,8 +34,9 @@ while [ $# -gt 0 ]; do
     --cap) cap=$2; shift 2 ;;
     --nofile) nofile=$2; shift 2 ;;
     --no-rerun) rerun=0; shift ;;
+    --cold) cold=1; shift ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "scale-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -47,17 +52,19 @@ fi
 read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? x : int(x) + 1 }
   BEGIN { printf "%d %d %d\n", up(37.8 / s - 1e-9), up(21 / s - 1e-9), up(12.6 / s - 1e-9) }')
 
-# Rings of scanners around the temple: 30 a ring, each ring wider and higher than the one before.
+# Rings of scanners around the temple: 30 a ring, each ring wider and higher than the one before;
+# fewer than 30 scans spread evenly over the first ring.
 dir=${BENCH_DIR:-/tmp/rangeflow-bench}/rings_${width}x${height}
+per_ring=$((scans < 30 ? scans : 30))
 mkdir -p "$dir/scans"
 list="$dir/list_$scans"
 : >"$list"
 for ((k = 0; k < scans; k++)); do
   ring=$((k / 30)); slot=$((k % 30))
-  pos=$(awk -v r="$ring" -v s="$slot" 'BEGIN {
-    a = 2 * 3.14159265358979 * (s + 0.5 * r) / 30
+  pos=$(awk -v r="$ring" -v s="$slot" -v n="$per_ring" 'BEGIN {
+    a = 2 * 3.14159265358979 * (s + 0.5 * r) / n
     printf "%.3f,%.3f,%.3f", (23 + 3 * r) * cos(a), (14 + 3 * r) * sin(a), 1.7 + 0.8 * r }')
-  f="$dir/scans/r${ring}_s$(printf %02d "$slot").pfm"
+  f="$dir/scans/r${ring}_s$(printf %02d "$slot")_of${per_ring}.pfm"
   [ -f "$f" ] || "$bin" synth --width "$width" --height "$height" --scanner "$pos" \
       --seed $((k + 1)) --out "$f" >/dev/null
   echo "$f" >>"$list"
@@ -99,6 +106,11 @@ measured() {
          l, $1, $2 + $3, $2, $3, ($1 > 0 ? ($2 + $3) / $1 : 0) }' l="$label" "$times" || true
   return $rc
 }
+if [ "$cold" = 1 ]; then
+  sync && echo 1 >/proc/sys/vm/drop_caches ||
+    { echo "scale-bench.sh: --cold needs root (writes /proc/sys/vm/drop_caches)" >&2; exit 2; }
+  echo "== page cache dropped: scans are read from disk"
+fi
 measured "run"
 if [ "$rerun" = 1 ]; then
   measured "unchanged rerun"

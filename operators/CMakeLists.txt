@@ -20,6 +20,7 @@ add_library(rangeflow_operators STATIC
     formats/ply_format.cpp
     formats/ptx_format.cpp
     formats/scan_sidecar.cpp
+    mesh/hole_filling.cpp
     mesh/iso_surface.cpp
     mesh/mesh_piece.cpp
     mesh/tsdf_volume.cpp

@@ -52,6 +52,7 @@ add_executable(rangeflow_operators_tests
     operators/bin_to_voxel_test.cpp
     operators/filter_test.cpp
     operators/grid_normals_test.cpp
+    operators/hole_filling_test.cpp
     operators/iso_surface_test.cpp
     operators/measure_extent_test.cpp
     operators/merge_test.cpp

@@ -1,0 +1,489 @@
+#include "operators/mesh/hole_filling.h"
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/SparseCore>
+#include <Eigen/SparseLU>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numbers>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+namespace rf {
+
+namespace {
+
+using Vec = Eigen::Vector3d;
+using Face = std::array<std::uint32_t, 3>;
+
+Vec toVec(const std::array<float, 3>& p) { return {p[0], p[1], p[2]}; }
+Vec toVec(const std::array<double, 3>& p) { return {p[0], p[1], p[2]}; }
+
+/// Unit normal of (a, b, c), or zero for a degenerate triangle.
+Vec unitNormal(const Vec& a, const Vec& b, const Vec& c) {
+    const Vec n = (b - a).cross(c - a);
+    const double length = n.norm();
+    return length > 0 ? Vec(n / length) : Vec::Zero();
+}
+
+/// The angle between two unit normals; a missing (zero) neighbour adds nothing, a degenerate
+/// triangle counts as folded flat onto its neighbour.
+double dihedral(const Vec& n, const Vec& neighbour) {
+    if (neighbour.isZero()) return 0.0;
+    if (n.isZero()) return std::numbers::pi;
+    return std::acos(std::clamp(n.dot(neighbour), -1.0, 1.0));
+}
+
+std::uint64_t edgeKey(std::uint32_t from, std::uint32_t to) {
+    return (static_cast<std::uint64_t>(from) << 32) | to;
+}
+
+std::pair<std::uint32_t, std::uint32_t> undirected(std::uint32_t a, std::uint32_t b) {
+    return a < b ? std::pair{a, b} : std::pair{b, a};
+}
+
+/// A boundary loop: vertices[i] → vertices[i + 1] is a boundary half-edge of face faces[i].
+struct Loop {
+    std::vector<std::uint32_t> vertices;
+    std::vector<std::uint32_t> faces;
+    bool isAmbiguous = false;
+};
+
+/// Boundary half-edges (an edge used by one face only), grouped into loops in order of their
+/// smallest directed edge.
+std::vector<Loop> findLoops(const TriangleMesh& mesh) {
+    struct HalfEdge {
+        std::uint64_t key;
+        std::uint32_t face;
+    };
+    std::vector<HalfEdge> halfEdges;
+    halfEdges.reserve(mesh.faces.size() * 3);
+    for (std::uint32_t f = 0; f < mesh.faces.size(); ++f) {
+        const Face& face = mesh.faces[f];
+        for (int e = 0; e < 3; ++e) halfEdges.push_back({edgeKey(face[e], face[(e + 1) % 3]), f});
+    }
+    std::sort(halfEdges.begin(), halfEdges.end(),
+              [](const HalfEdge& a, const HalfEdge& b) { return a.key < b.key || (a.key == b.key && a.face < b.face); });
+    const auto count = [&](std::uint64_t key) {
+        const auto range = std::equal_range(
+            halfEdges.begin(), halfEdges.end(), HalfEdge{key, 0},
+            [](const HalfEdge& a, const HalfEdge& b) { return a.key < b.key; });
+        return static_cast<std::size_t>(range.second - range.first);
+    };
+    // Boundary half-edges, sorted by (from, to): those leaving a vertex are contiguous.
+    std::vector<HalfEdge> boundary;
+    for (std::size_t i = 0; i < halfEdges.size(); ++i) {
+        const std::uint64_t key = halfEdges[i].key;
+        const bool isSingle = (i == 0 || halfEdges[i - 1].key != key) &&
+                              (i + 1 == halfEdges.size() || halfEdges[i + 1].key != key);
+        const auto from = static_cast<std::uint32_t>(key >> 32);
+        const auto to = static_cast<std::uint32_t>(key);
+        if (isSingle && count(edgeKey(to, from)) == 0) boundary.push_back(halfEdges[i]);
+    }
+    const auto leaving = [&](std::uint32_t vertex) {
+        return std::equal_range(boundary.begin(), boundary.end(),
+                                HalfEdge{edgeKey(vertex, 0), 0},
+                                [](const HalfEdge& a, const HalfEdge& b) { return (a.key >> 32) < (b.key >> 32); });
+    };
+    std::vector<bool> isVisited(boundary.size(), false);
+    std::vector<Loop> loops;
+    for (std::size_t start = 0; start < boundary.size(); ++start) {
+        if (isVisited[start]) continue;
+        Loop loop;
+        std::size_t at = start;
+        while (true) {
+            isVisited[at] = true;
+            const auto from = static_cast<std::uint32_t>(boundary[at].key >> 32);
+            const auto to = static_cast<std::uint32_t>(boundary[at].key);
+            loop.vertices.push_back(from);
+            loop.faces.push_back(boundary[at].face);
+            const auto [first, last] = leaving(to);
+            if (last - first != 1) loop.isAmbiguous = true;
+            if (first == last) break;  // an open chain: only at non-manifold spots
+            // Of several exits, the unvisited one with the smallest key, so tracing terminates.
+            std::size_t next = boundary.size();
+            for (auto it = first; it != last; ++it) {
+                const auto index = static_cast<std::size_t>(it - boundary.begin());
+                if (index == start || !isVisited[index]) {
+                    next = index;
+                    break;
+                }
+            }
+            if (next == start || next == boundary.size()) {
+                if (next != start) loop.isAmbiguous = true;
+                break;
+            }
+            at = next;
+        }
+        loops.push_back(std::move(loop));
+    }
+    return loops;
+}
+
+/// The patch of one hole while it is refined: local triangles over global vertex ids.
+struct Patch {
+    std::vector<Face> faces;
+};
+
+/// Per vertex of the loops being filled: neighbours and mean edge length in the original mesh.
+struct RingInfo {
+    std::vector<std::uint32_t> neighbours;
+    double edgeLengthSum = 0;
+    std::uint32_t edgeCount = 0;
+};
+
+double angleAt(const Vec& apex, const Vec& a, const Vec& b) {
+    const Vec u = a - apex, v = b - apex;
+    const double nu = u.norm(), nv = v.norm();
+    if (nu == 0 || nv == 0) return std::numbers::pi;
+    return std::acos(std::clamp(u.dot(v) / (nu * nv), -1.0, 1.0));
+}
+
+class HoleFiller {
+public:
+    HoleFiller(TriangleMesh& mesh, const HoleFillingSettings& settings)
+        : mMesh(mesh), mSettings(settings) {}
+
+    void fill(const Loop& loop, std::map<std::uint32_t, RingInfo>& rings, HoleFillingReport& report);
+
+private:
+    Vec position(std::uint32_t v) const { return toVec(mMesh.vertices[v]); }
+    std::uint32_t addVertex(const Vec& p) {
+        mMesh.vertices.push_back({static_cast<float>(p.x()), static_cast<float>(p.y()),
+                                  static_cast<float>(p.z())});
+        return static_cast<std::uint32_t>(mMesh.vertices.size() - 1);
+    }
+    void refine(Patch& patch, std::map<std::uint32_t, double>& scale,
+                const std::set<std::pair<std::uint32_t, std::uint32_t>>& meshEdges,
+                const std::set<std::pair<std::uint32_t, std::uint32_t>>& loopEdges);
+    bool relax(Patch& patch, const std::set<std::pair<std::uint32_t, std::uint32_t>>& meshEdges,
+               const std::set<std::pair<std::uint32_t, std::uint32_t>>& loopEdges);
+    void fair(const Patch& patch, std::uint32_t firstNew,
+              const std::map<std::uint32_t, RingInfo>& rings);
+
+    TriangleMesh& mMesh;
+    const HoleFillingSettings& mSettings;
+};
+
+void HoleFiller::fill(const Loop& loop, std::map<std::uint32_t, RingInfo>& rings,
+                      HoleFillingReport& report) {
+    const std::size_t k = loop.vertices.size();
+    // The patch runs against the mesh: polygon w_0 = v_0, w_i = v_{k-i}, so its edge
+    // w_i → w_{i+1} is the mesh's half-edge v_{k-1-i} → v_{k-i} reversed.
+    std::vector<std::array<double, 3>> polygon(k);
+    std::vector<std::array<double, 3>> outside(k);
+    std::vector<std::uint32_t> ids(k);
+    for (std::size_t i = 0; i < k; ++i) {
+        ids[i] = loop.vertices[(k - i) % k];
+        const Vec p = position(ids[i]);
+        polygon[i] = {p.x(), p.y(), p.z()};
+        const Face& f = mMesh.faces[loop.faces[k - 1 - i]];
+        const Vec n = unitNormal(position(f[0]), position(f[1]), position(f[2]));
+        outside[i] = {n.x(), n.y(), n.z()};
+    }
+    Patch patch;
+    for (const auto& t : minimumWeightTriangulation(polygon, outside))
+        patch.faces.push_back({ids[t[0]], ids[t[1]], ids[t[2]]});
+
+    const std::uint32_t firstNew = static_cast<std::uint32_t>(mMesh.vertices.size());
+    if (mSettings.refine && k > 3) {
+        std::set<std::pair<std::uint32_t, std::uint32_t>> meshEdges, loopEdges;
+        std::map<std::uint32_t, double> scale;
+        for (std::size_t i = 0; i < k; ++i) {
+            const std::uint32_t v = loop.vertices[i];
+            const RingInfo& ring = rings.at(v);
+            scale[v] = ring.edgeCount > 0 ? ring.edgeLengthSum / ring.edgeCount : 0.0;
+            for (std::uint32_t u : ring.neighbours) meshEdges.insert(undirected(v, u));
+            loopEdges.insert(undirected(v, loop.vertices[(i + 1) % k]));
+        }
+        refine(patch, scale, meshEdges, loopEdges);
+        if (mSettings.fair) fair(patch, firstNew, rings);
+    }
+    for (const Face& f : patch.faces) mMesh.faces.push_back(f);
+    report.filled += 1;
+    report.addedFaces += patch.faces.size();
+    report.addedVertices += mMesh.vertices.size() - firstNew;
+}
+
+void HoleFiller::refine(Patch& patch, std::map<std::uint32_t, double>& scale,
+                        const std::set<std::pair<std::uint32_t, std::uint32_t>>& meshEdges,
+                        const std::set<std::pair<std::uint32_t, std::uint32_t>>& loopEdges) {
+    // Liepa's density rule: split a triangle at its centroid when the centroid is farther (× √2)
+    // from each corner than both the local edge scale there and at the centroid.
+    constexpr double kAlpha = std::numbers::sqrt2;
+    const std::size_t maxFaces = 64 * std::max<std::size_t>(patch.faces.size(), 1);
+    relax(patch, meshEdges, loopEdges);
+    for (int pass = 0; pass < 64; ++pass) {
+        bool isSplit = false;
+        const std::size_t count = patch.faces.size();
+        for (std::size_t t = 0; t < count && patch.faces.size() + 2 <= maxFaces; ++t) {
+            const Face f = patch.faces[t];
+            const Vec a = position(f[0]), b = position(f[1]), c = position(f[2]);
+            const Vec centroid = (a + b + c) / 3.0;
+            const double sigma = (scale[f[0]] + scale[f[1]] + scale[f[2]]) / 3.0;
+            bool shouldSplit = sigma > 0;
+            for (int m = 0; m < 3 && shouldSplit; ++m) {
+                const double reach = kAlpha * (centroid - position(f[m])).norm();
+                shouldSplit = reach > sigma && reach > scale[f[m]];
+            }
+            if (!shouldSplit) continue;
+            const std::uint32_t mid = addVertex(centroid);
+            scale[mid] = sigma;
+            patch.faces[t] = {f[0], f[1], mid};
+            patch.faces.push_back({f[1], f[2], mid});
+            patch.faces.push_back({f[2], f[0], mid});
+            isSplit = true;
+        }
+        if (!isSplit) break;
+        relax(patch, meshEdges, loopEdges);
+    }
+}
+
+bool HoleFiller::relax(Patch& patch,
+                       const std::set<std::pair<std::uint32_t, std::uint32_t>>& meshEdges,
+                       const std::set<std::pair<std::uint32_t, std::uint32_t>>& loopEdges) {
+    // Edge swaps towards a Delaunay patch: an interior edge whose two opposite angles sum to more
+    // than π is replaced by the other diagonal, unless that edge exists already.
+    bool isChanged = false;
+    for (int pass = 0; pass < 32; ++pass) {
+        std::map<std::uint64_t, std::uint32_t> faceOf;  // directed edge → patch face
+        std::set<std::pair<std::uint32_t, std::uint32_t>> edges;
+        for (std::uint32_t t = 0; t < patch.faces.size(); ++t)
+            for (int e = 0; e < 3; ++e) {
+                const std::uint32_t p = patch.faces[t][e], q = patch.faces[t][(e + 1) % 3];
+                faceOf[edgeKey(p, q)] = t;
+                edges.insert(undirected(p, q));
+            }
+        bool isSwapped = false;
+        std::set<std::uint32_t> touched;
+        for (const auto& [key, t1] : faceOf) {
+            const auto p = static_cast<std::uint32_t>(key >> 32);
+            const auto q = static_cast<std::uint32_t>(key);
+            if (p > q || loopEdges.count(undirected(p, q))) continue;
+            const auto twin = faceOf.find(edgeKey(q, p));
+            if (twin == faceOf.end()) continue;
+            const std::uint32_t t2 = twin->second;
+            if (touched.count(t1) || touched.count(t2)) continue;
+            const auto opposite = [&](std::uint32_t t) {
+                for (std::uint32_t v : patch.faces[t])
+                    if (v != p && v != q) return v;
+                return p;
+            };
+            const std::uint32_t r = opposite(t1), s = opposite(t2);
+            if (r == s || edges.count(undirected(r, s)) || meshEdges.count(undirected(r, s))) continue;
+            const double sum = angleAt(position(r), position(p), position(q)) +
+                               angleAt(position(s), position(p), position(q));
+            if (sum <= std::numbers::pi + 1e-12) continue;
+            // Not across a reflex corner: both new triangles must face the way the old pair did.
+            const Vec before = unitNormal(position(p), position(q), position(r)) +
+                               unitNormal(position(q), position(p), position(s));
+            if (unitNormal(position(s), position(q), position(r)).dot(before) <= 0 ||
+                unitNormal(position(r), position(p), position(s)).dot(before) <= 0)
+                continue;
+            // t1 = (p, q, r) and t2 = (q, p, s), rotated; the new ones keep their orientation.
+            patch.faces[t1] = {s, q, r};
+            patch.faces[t2] = {r, p, s};
+            edges.insert(undirected(r, s));
+            touched.insert(t1);
+            touched.insert(t2);
+            isSwapped = true;
+        }
+        if (!isSwapped) break;
+        isChanged = true;
+    }
+    return isChanged;
+}
+
+void HoleFiller::fair(const Patch& patch, std::uint32_t firstNew,
+                      const std::map<std::uint32_t, RingInfo>& rings) {
+    const std::uint32_t total = static_cast<std::uint32_t>(mMesh.vertices.size());
+    const std::uint32_t unknowns = total - firstNew;
+    if (unknowns == 0) return;
+    // Neighbours over the patch and, for the loop's vertices, their ring in the mesh, which stays
+    // fixed: bi-Laplacian fairing then continues the surrounding surface's curvature.
+    std::map<std::uint32_t, std::set<std::uint32_t>> neighbours;
+    for (const Face& f : patch.faces)
+        for (int e = 0; e < 3; ++e) {
+            neighbours[f[e]].insert(f[(e + 1) % 3]);
+            neighbours[f[(e + 1) % 3]].insert(f[e]);
+        }
+    for (auto& [v, set] : neighbours)
+        if (v < firstNew)
+            for (std::uint32_t u : rings.at(v).neighbours) set.insert(u);
+    // (L x)_j = mean of the neighbours − x_j, as coefficients over vertex ids.
+    const auto laplacian = [&](std::uint32_t j) {
+        std::map<std::uint32_t, double> row;
+        const auto it = neighbours.find(j);
+        if (it == neighbours.end() || it->second.empty()) return row;
+        const double w = 1.0 / static_cast<double>(it->second.size());
+        for (std::uint32_t u : it->second) row[u] += w;
+        row[j] -= 1.0;
+        return row;
+    };
+    std::vector<Eigen::Triplet<double>> triplets;
+    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(unknowns, 3);
+    for (std::uint32_t i = firstNew; i < total; ++i) {
+        std::map<std::uint32_t, double> row;
+        const std::map<std::uint32_t, double> li = laplacian(i);
+        for (const auto& [j, cij] : li)
+            for (const auto& [k, cjk] : laplacian(j)) row[k] += cij * cjk;
+        for (const auto& [k, c] : row) {
+            if (k >= firstNew)
+                triplets.emplace_back(static_cast<int>(i - firstNew), static_cast<int>(k - firstNew), c);
+            else
+                rhs.row(i - firstNew) -= c * position(k).transpose();
+        }
+    }
+    Eigen::SparseMatrix<double> a(unknowns, unknowns);
+    a.setFromTriplets(triplets.begin(), triplets.end());
+    Eigen::SparseLU<Eigen::SparseMatrix<double>> solver;
+    solver.compute(a);
+    if (solver.info() != Eigen::Success) return;  // keep the refined, unfaired positions
+    const Eigen::MatrixXd x = solver.solve(rhs);
+    if (solver.info() != Eigen::Success || !x.allFinite()) return;
+    for (std::uint32_t i = 0; i < unknowns; ++i)
+        mMesh.vertices[firstNew + i] = {static_cast<float>(x(i, 0)), static_cast<float>(x(i, 1)),
+                                        static_cast<float>(x(i, 2))};
+}
+
+} // namespace
+
+std::vector<std::array<std::uint32_t, 3>>
+minimumWeightTriangulation(const std::vector<std::array<double, 3>>& polygon,
+                           const std::vector<std::array<double, 3>>& outsideNormals) {
+    const std::size_t n = polygon.size();
+    if (n < 3) throw std::invalid_argument("a polygon needs at least 3 points");
+    const auto outside = [&](std::size_t edge) {
+        return edge < outsideNormals.size() ? toVec(outsideNormals[edge]) : Vec::Zero();
+    };
+    std::vector<Vec> p(n);
+    for (std::size_t i = 0; i < n; ++i) p[i] = toVec(polygon[i]);
+    // Per sub-polygon (i, j): the best worst angle, area, apex and that triangle's normal.
+    std::vector<double> angle(n * n, 0.0), area(n * n, 0.0);
+    std::vector<std::uint32_t> apex(n * n, 0);
+    std::vector<Vec> normal(n * n, Vec::Zero());
+    const auto at = [n](std::size_t i, std::size_t j) { return i * n + j; };
+    for (std::size_t span = 2; span < n; ++span) {
+        for (std::size_t i = 0; i + span < n; ++i) {
+            const std::size_t j = i + span;
+            double bestAngle = std::numeric_limits<double>::infinity();
+            double bestArea = std::numeric_limits<double>::infinity();
+            std::size_t bestM = i + 1;
+            Vec bestNormal = Vec::Zero();
+            for (std::size_t m = i + 1; m < j; ++m) {
+                const Vec cross = (p[m] - p[i]).cross(p[j] - p[i]);
+                const double triangleArea = 0.5 * cross.norm();
+                const Vec nrm = triangleArea > 0 ? Vec(cross.normalized()) : Vec::Zero();
+                double worst = std::max(angle[at(i, m)], angle[at(m, j)]);
+                worst = std::max(worst, dihedral(nrm, m == i + 1 ? outside(i) : normal[at(i, m)]));
+                worst = std::max(worst, dihedral(nrm, j == m + 1 ? outside(m) : normal[at(m, j)]));
+                if (i == 0 && j == n - 1) worst = std::max(worst, dihedral(nrm, outside(n - 1)));
+                const double total = area[at(i, m)] + area[at(m, j)] + triangleArea;
+                // Angles within 1e-9 rad tie, and then the smaller area wins.
+                if (worst < bestAngle - 1e-9 || (worst <= bestAngle + 1e-9 && total < bestArea)) {
+                    bestAngle = worst;
+                    bestArea = total;
+                    bestM = m;
+                    bestNormal = nrm;
+                }
+            }
+            angle[at(i, j)] = bestAngle;
+            area[at(i, j)] = bestArea;
+            apex[at(i, j)] = static_cast<std::uint32_t>(bestM);
+            normal[at(i, j)] = bestNormal;
+        }
+    }
+    std::vector<std::array<std::uint32_t, 3>> triangles;
+    triangles.reserve(n - 2);
+    std::vector<std::pair<std::size_t, std::size_t>> todo{{0, n - 1}};
+    while (!todo.empty()) {
+        const auto [i, j] = todo.back();
+        todo.pop_back();
+        if (j - i < 2) continue;
+        const std::size_t m = apex[at(i, j)];
+        triangles.push_back({static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(m),
+                             static_cast<std::uint32_t>(j)});
+        todo.push_back({m, j});
+        todo.push_back({i, m});
+    }
+    return triangles;
+}
+
+HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
+                            const HoleFillingSettings& settings) {
+    if (!locked.empty() && locked.size() != mesh.vertices.size())
+        throw std::invalid_argument("fillHoles: " + std::to_string(locked.size()) +
+                                    " lock flags for " + std::to_string(mesh.vertices.size()) +
+                                    " vertices");
+    for (const Face& f : mesh.faces)
+        for (std::uint32_t v : f)
+            if (v >= mesh.vertices.size())
+                throw std::invalid_argument("fillHoles: a face names vertex " + std::to_string(v) +
+                                            " of " + std::to_string(mesh.vertices.size()));
+    HoleFillingReport report;
+    const std::vector<Loop> loops = findLoops(mesh);
+    report.loops = loops.size();
+    std::vector<const Loop*> fillable;
+    for (const Loop& loop : loops) {
+        if (loop.isAmbiguous || loop.vertices.size() < 3) {
+            ++report.ambiguous;
+            continue;
+        }
+        if (loop.vertices.size() > settings.maxEdges) {
+            ++report.tooLarge;
+            continue;
+        }
+        Vec lo = Vec::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+        bool isLocked = false;
+        for (std::uint32_t v : loop.vertices) {
+            const Vec p = toVec(mesh.vertices[v]);
+            lo = lo.cwiseMin(p);
+            hi = hi.cwiseMax(p);
+            isLocked = isLocked || (!locked.empty() && locked[v]);
+        }
+        if (isLocked) {
+            ++report.locked;
+            continue;
+        }
+        if ((hi - lo).norm() > settings.maxDiameter) {
+            ++report.tooLarge;
+            continue;
+        }
+        fillable.push_back(&loop);
+    }
+    if (fillable.empty()) return report;
+    // One pass over the faces gathers what refinement and fairing need around every hole.
+    std::map<std::uint32_t, RingInfo> rings;
+    for (const Loop* loop : fillable)
+        for (std::uint32_t v : loop->vertices) rings[v];
+    const std::size_t originalFaces = mesh.faces.size();
+    for (std::size_t f = 0; f < originalFaces; ++f) {
+        const Face& face = mesh.faces[f];
+        for (int e = 0; e < 3; ++e) {
+            const auto it = rings.find(face[e]);
+            if (it == rings.end()) continue;
+            for (int o = 1; o < 3; ++o) {
+                const std::uint32_t u = face[(e + o) % 3];
+                it->second.neighbours.push_back(u);
+                it->second.edgeLengthSum += (toVec(mesh.vertices[u]) - toVec(mesh.vertices[face[e]])).norm();
+                it->second.edgeCount += 1;
+            }
+        }
+    }
+    for (auto& [v, ring] : rings) {
+        std::sort(ring.neighbours.begin(), ring.neighbours.end());
+        ring.neighbours.erase(std::unique(ring.neighbours.begin(), ring.neighbours.end()),
+                              ring.neighbours.end());
+    }
+    HoleFiller filler(mesh, settings);
+    for (const Loop* loop : fillable) filler.fill(*loop, rings, report);
+    return report;
+}
+
+} // namespace rf

@@ -1,0 +1,75 @@
+/// @file
+/// @brief Filling the small holes of a triangle mesh with patches that follow the surface
+/// (Liepa, "Filling holes in meshes", SGP 2003): each boundary loop small enough to be a hole is
+/// triangulated with the minimum-weight triangulation of its polygon (smallest worst dihedral
+/// angle, then smallest area), refined until its triangles are about as large as the edges
+/// around the hole, and faired (bi-Laplacian, with the ring of triangles around the hole held
+/// fixed) so a patch on a curved surface is curved like it.
+///
+/// Why these choices: merged range scans leave holes where no scanner saw the surface (occluded
+/// corners, dark or shiny spots); the patch must continue the surface, not span it flat, and must
+/// not change anything outside the hole, so the mesh's existing vertices never move.
+///
+/// What is a hole and what is left alone:
+///   - a loop of boundary edges with at most maxEdges edges and a bounding-box diagonal of at most
+///     maxDiameter; larger loops are the outer border of the scanned surface;
+///   - a loop through a locked vertex is left alone (the caller locks the vertices it shares
+///     with other meshes, e.g. the seams on a big voxel's faces, whose holes it fills elsewhere);
+///   - a loop through a vertex with more than one boundary edge leaving it (two holes touching at a
+///     vertex, or a non-manifold spot) is left alone: its traversal would be ambiguous.
+///
+/// Deterministic: loops are found in order of their smallest directed edge, and every step
+/// (triangulation ties, refinement order, the solve) depends only on the mesh's arrays.
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace rf {
+
+/// What fillHoles may fill and how.
+struct HoleFillingSettings {
+    std::size_t maxEdges = 200;  ///< loops with more edges are borders, not holes
+    double maxDiameter = 0.5;    ///< m: loops with a larger bounding-box diagonal are left alone
+    bool refine = true;          ///< add vertices so patch triangles match the surrounding density
+    bool fair = true;            ///< move the added vertices to a smooth (bi-Laplacian) surface
+};
+
+/// Counts of one fillHoles call.
+struct HoleFillingReport {
+    std::uint64_t loops = 0;           ///< boundary loops found
+    std::uint64_t filled = 0;          ///< loops patched
+    std::uint64_t tooLarge = 0;        ///< left alone: more than maxEdges edges or too wide
+    std::uint64_t locked = 0;          ///< left alone: through a locked vertex
+    std::uint64_t ambiguous = 0;       ///< left alone: through a vertex with two boundary exits
+    std::uint64_t addedFaces = 0;
+    std::uint64_t addedVertices = 0;
+};
+
+/// A triangle mesh as flat arrays; faces are counter-clockwise seen from outside.
+struct TriangleMesh {
+    std::vector<std::array<float, 3>> vertices;
+    std::vector<std::array<std::uint32_t, 3>> faces;
+};
+
+/// Fills the holes of `mesh` in place: new vertices are appended after the existing ones and new
+/// faces after the existing faces; nothing existing changes.
+/// @param locked empty (none locked) or one flag per vertex of mesh.
+/// @throw std::invalid_argument if locked is neither empty nor one per vertex, or a face names a
+/// vertex that does not exist.
+HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
+                            const HoleFillingSettings& settings);
+
+/// The minimum-weight triangulation of a closed polygon (Liepa's weight: the largest dihedral
+/// angle between adjacent triangles first, then the total area), as triangles (a, b, c) of
+/// polygon indices with a < b < c, oriented like the polygon's order. `outsideNormals[i]`, when
+/// given (one per polygon edge i → i+1), is the normal of the mesh face across that edge, so
+/// the patch's angle with its surroundings counts too; a zero vector means none. Exposed for
+/// tests. @throw std::invalid_argument for fewer than 3 points.
+std::vector<std::array<std::uint32_t, 3>>
+minimumWeightTriangulation(const std::vector<std::array<double, 3>>& polygon,
+                           const std::vector<std::array<double, 3>>& outsideNormals);
+
+} // namespace rf
