@@ -3,6 +3,7 @@ add_library(rangeflow_operators STATIC
     all_operators.cpp
     barrier.cpp
     bin_to_voxel.cpp
+    fill_holes.cpp
     filter.cpp
     measure_extent.cpp
     merge.cpp

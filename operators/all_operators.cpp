@@ -8,6 +8,7 @@
 #include "operators/mesh/mesh_piece.h"
 #include "operators/range_image/range_image.h"
 #include "operators/voxels/voxel_shard.h"
+#include "operators/fill_holes.h"
 #include "operators/filter.h"
 #include "operators/measure_extent.h"
 #include "operators/merge.h"
@@ -47,6 +48,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<MeasureExtent>();
     registry.add<WriteGrid>();
     registry.add<Stitch>();
+    registry.add<FillHoles>();
 }
 
 } // namespace rf

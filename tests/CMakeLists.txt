@@ -50,6 +50,7 @@ add_executable(rangeflow_operators_tests
     operators/aln_format_test.cpp
     operators/barrier_test.cpp
     operators/bin_to_voxel_test.cpp
+    operators/fill_holes_test.cpp
     operators/filter_test.cpp
     operators/grid_normals_test.cpp
     operators/hole_filling_test.cpp
