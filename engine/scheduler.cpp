@@ -882,6 +882,11 @@ void Scheduler::Impl::registerShardsLocked(std::size_t node, ShardSegment segmen
 }
 
 void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
+    // Held while the groups form: retiring the members of a group that is done or replayed
+    // closes their pairs before the group's own pair opens, and the count must not reach 0 (which
+    // ends the run) in between, e.g. when a checkpointed gathering node replays below a node
+    // whose streams were all done.
+    ++mOpenPairs;
     // Member order is by name, never by stream id: ids of sub-streams depend on timing.
     struct Forming {
         std::vector<std::pair<std::string, std::uint32_t>> live;  ///< (member name, stream)
@@ -972,7 +977,8 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         pairOpenedLocked(n.index, id);
         if (role == UnitRole::None) closeStreamLocked(n.index, id);
     }
-    if (n.shards && --mOpenPairs == 0) mIsDone = true;
+    if (n.shards) --mOpenPairs;  // the pair held since the run started
+    if (--mOpenPairs == 0) mIsDone = true;
 }
 
 void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {

@@ -3,6 +3,7 @@ add_library(rangeflow_operators STATIC
     all_operators.cpp
     barrier.cpp
     bin_to_voxel.cpp
+    clean.cpp
     fill_holes.cpp
     filter.cpp
     measure_extent.cpp
@@ -23,6 +24,7 @@ add_library(rangeflow_operators STATIC
     formats/scan_sidecar.cpp
     mesh/hole_filling.cpp
     mesh/iso_surface.cpp
+    mesh/mesh_components.cpp
     mesh/mesh_piece.cpp
     mesh/tsdf_volume.cpp
     range_image/grid_normals.cpp

@@ -5,9 +5,7 @@
 #include "operators/adjust_frame.h"
 #include "operators/barrier.h"
 #include "operators/bin_to_voxel.h"
-#include "operators/mesh/mesh_piece.h"
-#include "operators/range_image/range_image.h"
-#include "operators/voxels/voxel_shard.h"
+#include "operators/clean.h"
 #include "operators/fill_holes.h"
 #include "operators/filter.h"
 #include "operators/measure_extent.h"
@@ -21,6 +19,9 @@
 #include "operators/write_grid.h"
 #include "operators/write_pfm.h"
 #include "operators/write_ply.h"
+#include "operators/mesh/mesh_piece.h"
+#include "operators/range_image/range_image.h"
+#include "operators/voxels/voxel_shard.h"
 
 namespace rf {
 
@@ -49,6 +50,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<WriteGrid>();
     registry.add<Stitch>();
     registry.add<FillHoles>();
+    registry.add<Clean>();
 }
 
 } // namespace rf

@@ -50,12 +50,14 @@ add_executable(rangeflow_operators_tests
     operators/aln_format_test.cpp
     operators/barrier_test.cpp
     operators/bin_to_voxel_test.cpp
+    operators/clean_test.cpp
     operators/fill_holes_test.cpp
     operators/filter_test.cpp
     operators/grid_normals_test.cpp
     operators/hole_filling_test.cpp
     operators/iso_surface_test.cpp
     operators/measure_extent_test.cpp
+    operators/mesh_components_test.cpp
     operators/merge_test.cpp
     operators/mesh_accuracy_test.cpp
     operators/mesh_piece_test.cpp
@@ -83,6 +85,7 @@ catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators."
     PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
 add_executable(rangeflow_cli_tests
+    cli/clean_graph_test.cpp
     cli/cli_test.cpp
     cli/fault_test.cpp
     cli/graphs_test.cpp
