@@ -1,6 +1,8 @@
-# rangeflow-accuracy: distances from merged meshes to the synthetic scene (bench/README.md).
+# rangeflow-accuracy: distances from merged meshes to the synthetic scene and the topology of
+# their union (bench/README.md).
 add_executable(rangeflow-accuracy mesh_accuracy_main.cpp)
-target_link_libraries(rangeflow-accuracy PRIVATE rangeflow_mesh_accuracy rangeflow_warnings)
+target_link_libraries(rangeflow-accuracy PRIVATE rangeflow_mesh_accuracy rangeflow_mesh_topology
+    rangeflow_warnings)
 
 # rangeflow-pfm2ptx: a synthetic PFM scan as Leica PTX, for benchmarking read_ptx (RESULTS.md).
 add_executable(rangeflow-pfm2ptx pfm_to_ptx_main.cpp)
@@ -12,3 +14,8 @@ target_include_directories(rangeflow-pfm2ptx PRIVATE ${PROJECT_SOURCE_DIR})
 add_executable(rangeflow-bin-bench bin_tile_main.cpp bin_tile_reference.cpp)
 target_link_libraries(rangeflow-bin-bench PRIVATE rangeflow::operators rangeflow_warnings)
 target_include_directories(rangeflow-bin-bench PRIVATE ${PROJECT_SOURCE_DIR})
+
+add_test(NAME bench.accuracy_topology_report
+    COMMAND ${CMAKE_COMMAND} -DACCURACY=$<TARGET_FILE:rangeflow-accuracy>
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/accuracy_topology_check
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/accuracy_topology_check.cmake)

@@ -14,6 +14,11 @@ add_library(rangeflow_mesh_accuracy STATIC support/mesh_accuracy.cpp)
 target_link_libraries(rangeflow_mesh_accuracy PUBLIC rangeflow::operators PRIVATE rangeflow_warnings)
 target_include_directories(rangeflow_mesh_accuracy PUBLIC ${PROJECT_SOURCE_DIR})
 
+# Welding, edges, components and boundary loops of a union of meshes: for tests and bench/.
+add_library(rangeflow_mesh_topology STATIC support/mesh_topology.cpp)
+target_link_libraries(rangeflow_mesh_topology PUBLIC rangeflow::operators PRIVATE rangeflow_warnings)
+target_include_directories(rangeflow_mesh_topology PUBLIC ${PROJECT_SOURCE_DIR})
+
 # A test that cannot run here (no tmpfs, ...) says WARN("not run: <why>") and returns: ctest then
 # reports it as skipped, not passed.
 set(rangeflow_not_run "not run: ")
@@ -61,6 +66,7 @@ add_executable(rangeflow_operators_tests
     operators/merge_test.cpp
     operators/mesh_accuracy_test.cpp
     operators/mesh_piece_test.cpp
+    operators/mesh_topology_test.cpp
     operators/pfm_format_test.cpp
     operators/range_image_test.cpp
     operators/read_pfm_test.cpp
@@ -80,7 +86,8 @@ add_executable(rangeflow_operators_tests
 target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
-    rangeflow_mesh_accuracy rangeflow_test_support Catch2::Catch2WithMain rangeflow_warnings)
+    rangeflow_mesh_accuracy rangeflow_mesh_topology rangeflow_test_support Catch2::Catch2WithMain
+    rangeflow_warnings)
 catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators."
     PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
