@@ -13,6 +13,12 @@ add_library(rangeflow_engine STATIC
     registry.cpp
     rerun_plan.cpp
     scheduler.cpp
+    node_runtime.cpp
+    dispatch_policy.cpp
+    group_formation.cpp
+    delivery.cpp
+    memory_relief.cpp
+    journal_status.cpp
     stream_table.cpp
     checkpoint_shards.cpp
     progress_display.cpp

@@ -1,10 +1,26 @@
 /// @file
-/// @brief CheckpointShards: groups sorted by member name when they are taken.
+/// @brief CheckpointShards: groups sorted by member name when they are taken; members read back
+/// from their checkpoints, which are deleted when they cannot be.
 #include "engine/checkpoint_shards.h"
 
+#include "engine/errors.h"
+
 #include <algorithm>
+#include <system_error>
 
 namespace rf {
+
+namespace {
+
+/// Never trusted again: without the file the rerun recomputes the unit.
+[[noreturn]] void dropCorrupt(const std::filesystem::path& path, const RuntimeError& e) {
+    std::error_code ec;
+    std::filesystem::remove(path, ec);
+    throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so running "
+                          "again recomputes what it held)");
+}
+
+} // namespace
 
 std::map<std::string, StoredGroup> CheckpointShards::takeGroups() {
     std::map<std::string, StoredGroup> groups;
@@ -14,6 +30,40 @@ std::map<std::string, StoredGroup> CheckpointShards::takeGroups() {
             return memberName(a) < memberName(b);
         });
     return groups;
+}
+
+std::vector<PayloadPtr> CheckpointShards::readHeaders(const StoredGroup& members,
+                                                      const PayloadCodecs& codecs) const {
+    std::vector<PayloadPtr> headers;
+    headers.reserve(members.size());
+    for (const StoredShard& shard : members) {
+        const ShardSegment& seg = segment(shard.segment);
+        try {
+            CheckpointReader reader(seg.path, codecs);
+            headers.push_back(reader.readStreamAt(shard.streamRecord, shard.stream).info.header);
+        } catch (const RuntimeError& e) {
+            dropCorrupt(seg.path, e);
+        }
+    }
+    return headers;
+}
+
+PayloadPtr CheckpointShards::readChunk(const StoredShard& shard, std::size_t chunk,
+                                       std::unique_ptr<CheckpointReader>& reader,
+                                       std::uint32_t& readerSegment,
+                                       const PayloadCodecs& codecs) const {
+    const ShardSegment& seg = segment(shard.segment);
+    try {
+        if (!reader || readerSegment != shard.segment) {
+            reader.reset();
+            reader = std::make_unique<CheckpointReader>(seg.path, codecs);
+            readerSegment = shard.segment;
+        }
+        return reader->readChunkAt(shard.chunkRecords[chunk], shard.stream);
+    } catch (const RuntimeError& e) {
+        reader.reset();
+        dropCorrupt(seg.path, e);
+    }
 }
 
 } // namespace rf

@@ -17,6 +17,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -83,6 +84,19 @@ public:
         return mSegments.at(shard.segment).unitName + "/" + shard.relativeName;
     }
     std::size_t segmentCount() const { return mSegments.size(); }
+
+    /// The headers of a stored group's members, in order, each read from its checkpoint (a
+    /// group's are read when it opens: not kept while it waits).
+    /// @throw SpillCorruption, having deleted the checkpoint (so running again recomputes what it
+    /// held), if one cannot be read.
+    std::vector<PayloadPtr> readHeaders(const StoredGroup& members,
+                                        const PayloadCodecs& codecs) const;
+    /// Chunk `chunk` of `shard`, read through `reader`: kept open from one chunk of a member to
+    /// the next, opened again when `readerSegment` (the segment it reads) is another.
+    /// @throw SpillCorruption as readHeaders(); `reader` is closed then.
+    PayloadPtr readChunk(const StoredShard& shard, std::size_t chunk,
+                         std::unique_ptr<CheckpointReader>& reader, std::uint32_t& readerSegment,
+                         const PayloadCodecs& codecs) const;
 
 private:
     MemoryBudget* mBudget;

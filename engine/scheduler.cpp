@@ -1,15 +1,24 @@
 /// @file
-/// @brief The scheduler: one lock guards the bookkeeping (queues, stream states, reorder
-/// buffers); operators, compression and disk I/O run outside it, as TBB tasks.
+/// @brief The scheduler's event loop: one lock guards the bookkeeping (queues, stream states,
+/// reorder buffers); operators, compression and disk I/O run outside it, as TBB tasks. On every
+/// event the loop asks the dispatch policy (dispatch_policy.h) for jobs and spawns them, applies
+/// what the search left (drained members closed, groups formed: group_formation.h), spills for
+/// room when nothing fits (memory_relief.h), and keeps the streams, pairs and units as jobs end.
 #include "engine/scheduler.h"
 
 #include "engine/atomic_file.h"
 #include "engine/checkpoint_replay.h"
+#include "engine/delivery.h"
+#include "engine/dispatch_policy.h"
 #include "engine/edge_buffer.h"
 #include "engine/errors.h"
 #include "engine/file_identity.h"
+#include "engine/group_formation.h"
 #include "engine/journal.h"
+#include "engine/journal_status.h"
 #include "engine/memory_budget.h"
+#include "engine/memory_relief.h"
+#include "engine/node_runtime.h"
 #include "engine/progress_display.h"
 #include "engine/rerun_plan.h"
 #include "engine/stream_checkpoint.h"
@@ -30,7 +39,6 @@
 #include <map>
 #include <mutex>
 #include <optional>
-#include <set>
 
 namespace rf {
 
@@ -62,75 +70,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-struct PendingSpill {
-    std::size_t node;
-    EdgeBuffer* queue;
-    std::uint32_t stream;
-    std::uint64_t seq;
-    PayloadPtr payload;
-};
-
-struct NodeRuntime {
-    const NodeSpec* spec = nullptr;
-    const OperatorEntry* entry = nullptr;
-    std::size_t index = 0;
-    bool isSource = false;
-    Concurrency concurrency = Concurrency::Serial;
-    Gather gather = Gather::PerStream;
-    bool isGatherFormed = false;  ///< gather nodes: groups made, upstream has finished
-    /// Gathering nodes below a checkpointing node that makes sub-streams: their members are
-    /// shards in its checkpoints, never streams delivered here.
-    std::unique_ptr<CheckpointShards> shards;
-    /// Units above that run and whose checkpoints (shards) are not yet registered in `shards`:
-    /// groups form only after the last one.
-    std::size_t awaitedCheckpoints = 0;
-    bool feedsShards = false;  ///< a consumer keeps `shards` of this node's checkpoints
-    int upstream = -1;
-    std::size_t upstreamPort = 0;  ///< which output port of `upstream` this node takes
-    std::vector<bool> connectedPorts;  ///< by output port: some node takes it
-    std::vector<std::size_t> consumers;
-    std::vector<std::size_t> descendants;  ///< every node downstream
-    std::unique_ptr<Source> source;
-    std::vector<std::uint32_t> discovered;  ///< sources: their streams' ids
-    std::unique_ptr<StreamTable> streams;  ///< live states by stream id
-    /// Where this node's queues and hold buffers spill: one file set per node, however many.
-    std::shared_ptr<SpillFile> spill;
-    /// Ids of streams this node still has work for (active, not closed, not made here), in
-    /// ascending order: what dispatch scans, so closed streams cost nothing.
-    std::vector<std::uint32_t> openStreams;
-    /// Streams this node started producing (sources, replays) or groups it started (gathering
-    /// nodes) and has not finished: at most `threads` at once.
-    int started = 0;
-    /// Streams that may have a job to run now, ascending: what dispatch looks at. A stream
-    /// enters on an event that can make it runnable (a chunk queued, read back or written to
-    /// disk, a job of it ended, its upstream closed, it became active) and leaves when trying it
-    /// finds nothing to do; one that found no room stays, to be tried again. So dispatch costs
-    /// O(log n) per event, not a scan of every open stream.
-    std::set<std::uint32_t> ready;
-    /// Sources and replays that wait for one of the `threads` slots (NodeRuntime::started).
-    std::set<std::uint32_t> waitingStart;
-    std::unique_ptr<NodeMetrics> metrics;
-    std::unique_ptr<Context> context;
-    int depth = 0;  ///< distance from a source, for serving the deepest nodes first
-};
-
-enum class JobKind { Produce, Load, LoadShard, Process, Close };
-
-struct Job {
-    JobKind kind;
-    std::size_t node;
-    std::uint32_t stream;
-    QueuedChunk entry;   ///< Process: the input; Load: only its seq
-    Reservation memory;  ///< Produce/Process: room for what it emits; Load: room for the chunk
-    std::vector<PayloadPtr> above, below;  ///< Process with halo: neighbouring row bands
-    std::vector<std::uint64_t> pinned;     ///< seqs of queued entries read as `below`
-    StreamState* state = nullptr;          ///< set by spawn(), under the lock
-};
-
-std::string nodeLabel(const NodeSpec& spec) { return "node '" + spec.id + "' (" + spec.op + ")"; }
-
 constexpr std::uint32_t kNoFamily = 0xffffffffu;
-
 
 } // namespace
 
@@ -162,31 +102,12 @@ private:
     void discoverSources();
     void dispatchLocked();
     void spawnWhileRoomLocked();
-    /// The dispatch policy: the next job to run, with its memory reserved and its input taken
-    /// from the queues; the caller spawns it. nullopt when nothing can run now.
+    /// The next job the dispatch policy returns (memory reserved, input taken from the queues),
+    /// with what its search left applied: drained members closed, groups formed; the caller
+    /// spawns it. nullopt when nothing can run now.
     std::optional<Job> nextJobLocked();
     /// An event may have made `stream` runnable at `node` (NodeRuntime::ready).
-    void markReadyLocked(std::size_t node, std::uint32_t stream);
-    /// Every open stream back into `ready`: when nothing runs, before concluding nothing can.
-    void resyncReadyLocked();
-    bool mFoundNoRoom = false;    ///< the last try*Locked failed for lack of memory
-    /// Reservation::tryMake for a job being dispatched; notes a failure in mFoundNoRoom.
-    Reservation tryReserveLocked(std::uint64_t bytes, ReservePriority priority, std::size_t node) {
-        Reservation r = Reservation::tryMake(*mBudget, bytes, priority, node);
-        if (!r.isValid()) mFoundNoRoom = true;
-        return r;
-    }
-    bool mMustWaitStart = false;  ///< the last trySourceJobLocked found every slot taken
-    /// Relief spilled others' chunks for this stream: only it is dispatched until a job of it
-    /// (other than a read-back) starts (reliefSpillLocked).
-    bool mIsExclusive = false;
-    std::size_t mExclusiveNode = 0;
-    std::uint32_t mExclusiveStream = 0;
-    std::optional<Job> trySourceJobLocked(NodeRuntime& n, std::uint32_t s);
-    std::optional<Job> tryNodeJobLocked(NodeRuntime& n, std::uint32_t s);
-    std::optional<Job> tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry);
-    bool reliefSpillLocked();
-    std::size_t neededFrontLocked(const StreamState& st) const;
+    void markReadyLocked(std::size_t node, std::uint32_t stream) { mNodes[node].markReady(stream); }
     void spawn(Job job);
     void execute(Job& job);
     void runProduce(Job& job);
@@ -195,8 +116,6 @@ private:
     void runProcess(Job& job, std::vector<PendingSpill>& pending);
     void runClose(Job& job);
     void ensureOpened(NodeRuntime& n, StreamState& st);
-    std::vector<PendingSpill> deliverLocked(std::size_t node, std::uint32_t stream,
-                                            PayloadPtr payload, Reservation& pool);
     void writePendingSpills(std::vector<PendingSpill>& pending);
     void closeStreamLocked(std::size_t node, std::uint32_t stream);
     std::uint32_t substreamLocked(std::size_t node, std::uint32_t parent, std::size_t port,
@@ -206,8 +125,6 @@ private:
     void pairClosedLocked(std::size_t node, std::uint32_t stream);
     /// Removes `stream` from n.openStreams (ascending): O(log n) to find.
     static void forgetOpenStream(NodeRuntime& n, std::uint32_t stream);
-    /// "X for N live stream states", for messages about the budget.
-    std::string bookkeepingTextLocked() const;
     Unit* unitOf(std::size_t node, std::uint32_t stream);
     UnitRole roleOf(std::size_t node, std::uint32_t family) const;
     void openJournal();
@@ -231,25 +148,20 @@ private:
     void endBelowLocked(NodeRuntime& n, std::uint32_t stream);
     /// The same at one node: it and the nodes below it never see the stream.
     void endAtLocked(std::size_t node, std::uint32_t stream);
-    bool isUpstreamFinishedLocked(const NodeRuntime& n) const;
+    /// Makes the gathered streams GroupFormation forms at n and decides their units.
     void formGroupsLocked(NodeRuntime& n);
     /// Adds a unit's checkpoint to the shards of every gathering node below `node` that keeps
     /// them; `wasAwaited`: the unit ran in this run (NodeRuntime::awaitedCheckpoints).
     void registerShardsLocked(std::size_t node, ShardSegment segment, const CheckpointIndex& index,
                               bool wasAwaited);
-    std::optional<Job> tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s);
-    /// A group's operator, made when one of the `threads` group slots is free.
-    bool startGroupLocked(NodeRuntime& n, StreamState& st);
-    std::optional<Job> tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st);
     void runLoadShard(Job& job);
     /// Stored groups: their members' headers, read from the checkpoints before the operator
     /// opens (they are not kept while the group waits).
     void readMemberHeaders(NodeRuntime& n, StreamState& st);
-    std::optional<Job> tryGroupJobLocked(NodeRuntime& n, std::uint32_t s);
+    /// A member its group has read to the end, or does not need: it closes at n.
     void retireMemberLocked(NodeRuntime& n, std::uint32_t member);
     void failLocked(std::size_t node, const std::string& message);
     void failLocked(const std::string& message);
-    std::string deadlockMessageLocked() const;
     /// Runs the atRunEnd finishers once (no job is running any more).
     void runFinishers();
     RunReport makeReport(double wallSeconds);
@@ -262,6 +174,10 @@ private:
     std::unique_ptr<MemoryBudget> mBudget;
     std::vector<NodeRuntime> mNodes;
     std::vector<std::size_t> mServeOrder;  ///< deepest nodes first
+    std::unique_ptr<DispatchPolicy> mDispatch;  ///< made by run(), once the nodes are set up
+    DispatchEffects mDispatchEffects;  ///< reused by every search (nextJobLocked)
+    GroupFormation mFormation;
+    std::unique_ptr<Delivery> mDelivery;  ///< made by run(), once the nodes are set up
     std::uint32_t mStreamCount = 0;
     std::vector<SpillingHoldBuffer*> mHolds;  ///< live hold buffers, for relief spilling
 
@@ -271,9 +187,8 @@ private:
     std::unique_ptr<UnitLedger> mLedger;  ///< checkpoint files and journal records
     std::unique_ptr<RerunPlan> mPlan;
     std::vector<std::uint32_t> mFamilyOf;  ///< by stream id
-    std::map<std::pair<std::size_t, std::uint32_t>, Unit> mUnits;  ///< by (node, family)
+    UnitMap mUnits;
     std::vector<std::pair<std::size_t, std::uint32_t>> mFinishedUnits;  ///< to journal, unlocked
-    std::map<std::size_t, std::map<std::string, std::string>> mPredictedKeys;
     std::uint32_t mReused = 0;  ///< source streams not read at all
     std::uint64_t mReplayedUnits = 0, mSkippedUnits = 0;
     std::string mJournalNote;
@@ -391,59 +306,14 @@ Scheduler::Impl::Impl(const GraphSpec& graph, const Registry& registry, RunOptio
 
 void Scheduler::Impl::setUp() {
     const auto order = mGraph.topologicalOrder();
-    mNodes.resize(mGraph.nodes.size());
-    std::map<std::string, std::size_t> indexOf;
-    for (std::size_t i = 0; i < mGraph.nodes.size(); ++i) indexOf[mGraph.nodes[i].id] = i;
-    for (std::size_t i = 0; i < mGraph.nodes.size(); ++i) {
-        NodeRuntime& n = mNodes[i];
-        n.spec = &mGraph.nodes[i];
-        n.entry = mRegistry.find(n.spec->op);
-        if (!n.entry) throw RuntimeError(nodeLabel(*n.spec) + ": unknown op");
-        n.index = i;
-        n.isSource = static_cast<bool>(n.entry->makeSource);
-        n.concurrency = n.entry->spec.concurrency;
-        n.gather = n.entry->spec.gather;
-        if (n.gather != Gather::PerStream && n.concurrency != Concurrency::Serial)
-            throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator must be "
-                               "serial");
-        if (n.spec->inputs.size() > 1)
-            throw RuntimeError(nodeLabel(*n.spec) + ": nodes with several inputs are not supported "
-                               "by this version of the scheduler");
-        if (!n.spec->inputs.empty()) {
-            n.upstream = static_cast<int>(indexOf.at(n.spec->inputs[0]));
-            const OperatorEntry* up = mRegistry.find(mGraph.nodes[std::size_t(n.upstream)].op);
-            n.upstreamPort = outputPortIndex(up->spec, inputPortOf(*n.spec, 0));
-        }
-        n.connectedPorts.assign(n.entry->spec.outputs.size(), false);
-        n.metrics = std::make_unique<NodeMetrics>();
-        n.metrics->id = n.spec->id;
-        n.metrics->op = n.spec->op;
-        n.context = std::make_unique<NodeContext>(*this, i, n.spec->id);
+    mNodes = makeNodeRuntimes(mGraph, mRegistry, order);
+    for (auto& n : mNodes) {
+        n.context = std::make_unique<NodeContext>(*this, n.index, n.spec->id);
         if (const auto& finish = n.entry->spec.atEveryRunEnd)
-            mRunEndFinishers.try_emplace(std::string(n.entry->spec.op) + ": every run", i,
+            mRunEndFinishers.try_emplace(std::string(n.entry->spec.op) + ": every run", n.index,
                                          [finish, work = mOptions.workDir] { finish(work); });
     }
-    for (std::size_t i : order) {
-        NodeRuntime& n = mNodes[i];
-        if (n.upstream >= 0) {
-            mNodes[static_cast<std::size_t>(n.upstream)].consumers.push_back(i);
-            mNodes[static_cast<std::size_t>(n.upstream)].connectedPorts.at(n.upstreamPort) = true;
-            n.depth = mNodes[static_cast<std::size_t>(n.upstream)].depth + 1;
-        }
-    }
-    for (auto it = order.rbegin(); it != order.rend(); ++it) {
-        NodeRuntime& n = mNodes[*it];
-        for (std::size_t c : n.consumers) {
-            n.descendants.push_back(c);
-            for (std::size_t d : mNodes[c].descendants) n.descendants.push_back(d);
-        }
-        std::sort(n.descendants.begin(), n.descendants.end());
-        n.descendants.erase(std::unique(n.descendants.begin(), n.descendants.end()),
-                            n.descendants.end());
-    }
-    mServeOrder = order;
-    std::stable_sort(mServeOrder.begin(), mServeOrder.end(),
-                     [&](std::size_t a, std::size_t b) { return mNodes[a].depth > mNodes[b].depth; });
+    mServeOrder = deepestFirst(mNodes, order);
     mBudget = std::make_unique<MemoryBudget>(MemoryBudget::accountedFor(mOptions.memoryBytes),
                                              mNodes.size());
     for (auto& n : mNodes) {
@@ -625,7 +495,7 @@ void Scheduler::Impl::activateBelowLocked(std::size_t node, std::uint32_t stream
     const std::size_t port = here ? here->port : 0;
     for (std::size_t c : mNodes[node].consumers) {
         // A sub-stream reaches its port's consumers only. The family's own stream reaches every
-        // consumer, also those of other ports, without data (deliverLocked) and ending there when
+        // consumer, also those of other ports, without data (Delivery) and ending there when
         // it closes: so that their units close even when no sub-stream comes on their port, and
         // a checkpoint node below another port replays.
         if (mNodes[c].upstreamPort != port && stream != family) continue;
@@ -665,6 +535,8 @@ RunReport Scheduler::Impl::run() {
     mLedger = std::make_unique<UnitLedger>(mOptions.workDir, mSpillDir);
     std::filesystem::remove_all(mSpillDir);
     setUp();
+    mDispatch = std::make_unique<DispatchPolicy>(mNodes, mServeOrder, *mBudget, mThreads, mStart);
+    mDelivery = std::make_unique<Delivery>(mNodes, *mBudget, mStart);
     discoverSources();
     openJournal();
     {
@@ -780,7 +652,7 @@ void Scheduler::Impl::dispatchLocked() {
         bool isResynced = false;
         while (mInflight == 0 && !mIsAborting && mOpenPairs > 0) {
             if (!isResynced) {
-                resyncReadyLocked();
+                mDispatch->resync();
                 isResynced = true;
             }
             if (std::optional<Job> job = nextJobLocked()) {
@@ -788,8 +660,10 @@ void Scheduler::Impl::dispatchLocked() {
                 spawnWhileRoomLocked();
                 break;
             }
-            if (!reliefSpillLocked()) {
-                failLocked(deadlockMessageLocked());
+            const ReliefSpill relief = reliefSpill(mNodes, mServeOrder, mHolds);
+            if (relief.isForOneStream) mDispatch->serveAlone(relief.servedAlone);
+            if (!relief.hasSpilled) {
+                failLocked(deadlockMessage(mNodes, mServeOrder, *mBudget));
                 break;
             }
         }
@@ -799,73 +673,17 @@ void Scheduler::Impl::dispatchLocked() {
 }
 
 std::optional<Job> Scheduler::Impl::nextJobLocked() {
-    if (mIsExclusive) {
-        NodeRuntime& n = mNodes[mExclusiveNode];
-        const StreamState* st = n.streams->find(mExclusiveStream);
-        if (st && st->isActive && !st->isClosed) {
-            mFoundNoRoom = false;
-            mMustWaitStart = false;
-            std::optional<Job> job = n.isSource || st->isReplay ? trySourceJobLocked(n, mExclusiveStream)
-                                     : st->isGroup              ? tryGroupJobLocked(n, mExclusiveStream)
-                                                                : tryNodeJobLocked(n, mExclusiveStream);
-            if (job) return job;
-            if (mFoundNoRoom) return std::nullopt;
-        }
-        mIsExclusive = false;  // it waits for something else, or has ended
+    for (;;) {
+        std::optional<Job> job = mDispatch->next(mDispatchEffects);
+        for (const StreamAt& member : mDispatchEffects.retiredMembers)
+            retireMemberLocked(mNodes[member.node], member.stream);
+        mDispatchEffects.retiredMembers.clear();
+        if (!mDispatchEffects.formGroupsAt) return job;
+        // The search stopped at a gathering node whose upstream has finished; it goes on there.
+        const std::size_t node = *mDispatchEffects.formGroupsAt;
+        mDispatchEffects.formGroupsAt.reset();
+        formGroupsLocked(mNodes[node]);
     }
-    for (std::size_t i : mServeOrder) {
-        NodeRuntime& n = mNodes[i];
-        if (n.gather != Gather::PerStream && !n.isGatherFormed) {
-            // Its input waits, queued, until the groups form: nothing to dispatch before.
-            if (!isUpstreamFinishedLocked(n) || n.awaitedCheckpoints > 0) continue;
-            formGroupsLocked(n);
-        }
-        for (auto it = n.ready.begin(); it != n.ready.end();) {
-            const std::uint32_t s = *it;
-            const StreamState* st = n.streams->find(s);
-            if (!st || !st->isActive || st->isClosed) {
-                it = n.ready.erase(it);
-                continue;
-            }
-            // Groups start in order, so once no more may start, none after this one can either.
-            if (st->isGroup && !st->op && n.started >= mThreads) break;
-            mFoundNoRoom = false;
-            mMustWaitStart = false;
-            std::optional<Job> job = n.isSource || st->isReplay ? trySourceJobLocked(n, s)
-                                     : st->isGroup              ? tryGroupJobLocked(n, s)
-                                                                : tryNodeJobLocked(n, s);
-            if (job) return job;
-            if (mMustWaitStart) n.waitingStart.insert(s);
-            it = mFoundNoRoom ? std::next(it) : n.ready.erase(it);
-        }
-    }
-    return std::nullopt;
-}
-
-void Scheduler::Impl::markReadyLocked(std::size_t node, std::uint32_t stream) {
-    NodeRuntime& n = mNodes[node];
-    const StreamState* st = n.streams->find(stream);
-    if (!st || st->isClosed) return;
-    // A member of a group is dispatched through its group.
-    n.ready.insert(st->group != kNoGroup ? st->group : stream);
-}
-
-void Scheduler::Impl::resyncReadyLocked() {
-    for (auto& n : mNodes) {
-        for (std::uint32_t s : n.openStreams) n.ready.insert(s);
-        n.waitingStart.clear();
-    }
-}
-
-bool Scheduler::Impl::isUpstreamFinishedLocked(const NodeRuntime& n) const {
-    for (int up = n.upstream; up >= 0; up = mNodes[static_cast<std::size_t>(up)].upstream) {
-        const NodeRuntime& above = mNodes[static_cast<std::size_t>(up)];
-        if (!above.openStreams.empty()) return false;
-        // A gathering node above whose members wait in checkpoints holds no stream until its
-        // groups form, but they are still to come.
-        if (above.shards && !above.isGatherFormed) return false;
-    }
-    return true;
 }
 
 void Scheduler::Impl::registerShardsLocked(std::size_t node, ShardSegment segment,
@@ -887,83 +705,24 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
     // ends the run) in between, e.g. when a checkpointed gathering node replays below a node
     // whose streams were all done.
     ++mOpenPairs;
-    // Member order is by name, never by stream id: ids of sub-streams depend on timing.
-    struct Forming {
-        std::vector<std::pair<std::string, std::uint32_t>> live;  ///< (member name, stream)
-        StoredGroup stored;                                        ///< or: shards, sorted
-    };
-    std::map<std::string, Forming> groups;
-    for (std::uint32_t s : n.openStreams) {
-        const std::string& name = n.streams->at(s).inInfo.name;
-        std::string key = "all";
-        if (n.gather == Gather::BySubstreamName) key = name.substr(name.rfind('/') + 1);
-        groups[key].live.emplace_back(name, s);
-    }
-    if (n.shards) {
-        if (!groups.empty())
-            throw std::logic_error(nodeLabel(*n.spec) + ": streams reached a node whose members "
-                                   "are read from checkpoints");
-        for (auto& [name, stored] : n.shards->takeGroups()) groups[name].stored = std::move(stored);
-    }
-    n.openStreams.clear();
-    n.isGatherFormed = true;
-    const std::size_t up = static_cast<std::size_t>(n.upstream);
-    std::vector<std::pair<std::string, std::string>> siblings;
-    for (auto& [name, forming] : groups) {
-        std::sort(forming.live.begin(), forming.live.end());
-        std::vector<std::pair<std::string, std::string>> memberKeys;
-        for (const auto& [memberName, s] : forming.live) {
-            const Unit* unit = unitOf(up, s);
-            memberKeys.emplace_back(memberName, unit ? unit->key : std::string());
-        }
-        for (const StoredShard& shard : forming.stored)
-            memberKeys.emplace_back(n.shards->memberName(shard),
-                                    n.shards->segment(shard.segment).unitKey);
-        std::string key = mPlan->groupKey(n.index, name, memberKeys);
-        if (const auto p = mPredictedKeys.find(n.index); p != mPredictedKeys.end())
-            if (const auto k = p->second.find(name); k != p->second.end()) key = k->second;
-        siblings.emplace_back(name, key);
-    }
-    mPredictedKeys.erase(n.index);
-    // What the gathering nodes below will form from these streams, once for all of them.
-    const RerunPlan::Predicted below = mPlan->predictBelow(n.index, siblings);
-    for (const auto& [node, keys] : below) mPredictedKeys[node] = keys;
-    std::size_t index = 0;
-    for (auto& [name, forming] : groups) {
-        const std::string key = siblings[index++].second;
-        StreamInfo info;
-        info.name = name;
-        for (const auto& [memberName, s] : forming.live) {
-            const StreamInfo& in = n.streams->at(s).inInfo;
-            info.expectedChunks += in.expectedChunks;
-            info.expectedPoints += in.expectedPoints;
-            info.memberNames.push_back(memberName);
-            info.memberHeaders.push_back(in.header);
-        }
-        for (const StoredShard& shard : forming.stored) {
-            // Headers are read when the group opens (readMemberHeaders): not kept while it waits.
-            info.expectedChunks += shard.chunkRecords.size();
-            info.memberNames.push_back(n.shards->memberName(shard));
-        }
-        if (!info.memberHeaders.empty()) info.header = info.memberHeaders.front();
-        const std::uint32_t id = newStreamLocked(n.index, info, kNoFamily);
-        const UnitDecision decision = mPlan->decide(n.index, key, name, &below);
+    FormedGroups formed = mFormation.form(n, *mPlan, mUnits, mFamilyOf);
+    for (FormedGroup& group : formed.groups) {
+        const std::uint32_t id = newStreamLocked(n.index, group.info, kNoFamily);
+        const UnitDecision decision = mPlan->decide(n.index, group.key, group.name, &formed.below);
         const UnitRole role = decision.roles.at(n.index);
         StreamState& st = n.streams->at(id);
         st.isSubstreamOrigin = false;
-        st.inInfo = std::move(info);
+        st.inInfo = std::move(group.info);
         st.inInfo.id = id;
         st.hasInInfo = true;
         st.isUpstreamClosed = true;
-        for (const auto& member : forming.live) {
-            st.members.push_back(member.second);
-            n.streams->at(member.second).group = id;
-        }
+        st.members = std::move(group.liveMembers);
+        for (std::uint32_t member : st.members) n.streams->at(member).group = id;
         if (role == UnitRole::Run) {
             st.isGroup = true;
             st.isOpened = false;
             st.isStoredGroup = static_cast<bool>(n.shards);
-            st.storedMembers = std::move(forming.stored);
+            st.storedMembers = std::move(group.storedMembers);
         } else {
             // Done before (or replayed from its checkpoint): its members are not needed.
             for (std::uint32_t member : st.members) retireMemberLocked(n, member);
@@ -972,7 +731,7 @@ void Scheduler::Impl::formGroupsLocked(NodeRuntime& n) {
         if (role == UnitRole::None) n.metrics->addCounter("units_skipped", 1);
         n.openStreams.push_back(id);
         markReadyLocked(n.index, id);
-        applyDecisionLocked(n.index, id, name, decision);
+        applyDecisionLocked(n.index, id, group.name, decision);
         if (role == UnitRole::Replay) replayFromCheckpointLocked(n, id);
         pairOpenedLocked(n.index, id);
         if (role == UnitRole::None) closeStreamLocked(n.index, id);
@@ -989,76 +748,9 @@ void Scheduler::Impl::retireMemberLocked(NodeRuntime& n, std::uint32_t member) {
     if (mOpenPairs == 0) mIsDone = true;
 }
 
-bool Scheduler::Impl::startGroupLocked(NodeRuntime& n, StreamState& st) {
-    if (st.op) return true;
-    if (n.started >= mThreads) return false;
-    ++n.started;
-    st.op = n.entry->makeOperator(n.spec->params);
-    if (st.op->haloRows() > 0)
-        throw RuntimeError(nodeLabel(*n.spec) + ": internal error: a gathering operator cannot "
-                           "ask for halo rows");
-    return true;
-}
-
-std::optional<Job> Scheduler::Impl::tryGroupCloseLocked(NodeRuntime& n, std::uint32_t s, StreamState& st) {
-    if (st.isCloseDispatched) return std::nullopt;
-    Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(), ReservePriority::Work, n.index);
-    if (!memory.isValid()) return std::nullopt;
-    st.isCloseDispatched = true;
-    return Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}};
-}
-
-std::optional<Job> Scheduler::Impl::tryStoredGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams->at(s);
-    if (st.inflight > 0) return std::nullopt;  // gathering operators are serial
-    if (!startGroupLocked(n, st)) return std::nullopt;
-    if (!st.storedHead.payload) {
-        while (st.memberCursor < st.storedMembers.size() &&
-               st.chunkCursor >= st.storedMembers[st.memberCursor].chunkRecords.size()) {
-            // Its entry is done with: the chunk offsets go, the (small) rest stays until the end.
-            std::vector<std::uint64_t>().swap(st.storedMembers[st.memberCursor].chunkRecords);
-            ++st.memberCursor;
-            st.chunkCursor = 0;
-        }
-        if (st.memberCursor < st.storedMembers.size()) {
-            const StoredShard& shard = st.storedMembers[st.memberCursor];
-            const std::uint64_t bound =
-                std::max<std::uint64_t>(1, n.shards->segment(shard.segment).maxChunkBytes);
-            Reservation memory = tryReserveLocked(bound, ReservePriority::Work, n.index);
-            if (!memory.isValid()) return std::nullopt;
-            return Job{JobKind::LoadShard, n.index, s, {}, std::move(memory), {}, {}, {}};
-        }
-    } else {
-        Chunk probe{s, st.nextGroupSeq, st.storedHead.payload};
-        Reservation memory =
-            tryReserveLocked(st.op->workingBytes(probe), ReservePriority::Work, n.index);
-        if (!memory.isValid()) return std::nullopt;
-        QueuedChunk entry = std::move(st.storedHead);
-        st.storedHead = QueuedChunk{};
-        entry.seq = st.nextGroupSeq++;
-        entry.stream = s;
-        return Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
-    }
-    return tryGroupCloseLocked(n, s, st);
-}
-
 void Scheduler::Impl::readMemberHeaders(NodeRuntime& n, StreamState& st) {
     if (st.areMemberHeadersRead) return;
-    std::vector<PayloadPtr> headers;
-    headers.reserve(st.storedMembers.size());
-    for (const StoredShard& shard : st.storedMembers) {
-        const ShardSegment& segment = n.shards->segment(shard.segment);
-        try {
-            CheckpointReader reader(segment.path, mRegistry.codecs());
-            headers.push_back(reader.readStreamAt(shard.streamRecord, shard.stream).info.header);
-        } catch (const RuntimeError& e) {
-            std::error_code ec;
-            std::filesystem::remove(segment.path, ec);
-            throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so "
-                                  "running again recomputes what it held)");
-        }
-    }
-    st.inInfo.memberHeaders = std::move(headers);
+    st.inInfo.memberHeaders = n.shards->readHeaders(st.storedMembers, mRegistry.codecs());
     if (!st.inInfo.memberHeaders.empty()) st.inInfo.header = st.inInfo.memberHeaders.front();
     st.areMemberHeadersRead = true;
 }
@@ -1069,22 +761,8 @@ void Scheduler::Impl::runLoadShard(Job& job) {
     // Only this group's jobs touch its reader and cursors, one at a time.
     readMemberHeaders(n, st);
     const StoredShard& shard = st.storedMembers[st.memberCursor];
-    const ShardSegment& segment = n.shards->segment(shard.segment);
-    PayloadPtr payload;
-    try {
-        if (!st.shardReader || st.shardReaderSegment != shard.segment) {
-            st.shardReader.reset();
-            st.shardReader = std::make_unique<CheckpointReader>(segment.path, mRegistry.codecs());
-            st.shardReaderSegment = shard.segment;
-        }
-        payload = st.shardReader->readChunkAt(shard.chunkRecords[st.chunkCursor], shard.stream);
-    } catch (const RuntimeError& e) {
-        st.shardReader.reset();
-        std::error_code ec;
-        std::filesystem::remove(segment.path, ec);
-        throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so running "
-                              "again recomputes what it held)");
-    }
+    PayloadPtr payload = n.shards->readChunk(shard, st.chunkCursor, st.shardReader,
+                                             st.shardReaderSegment, mRegistry.codecs());
     const bool isLastOfMember = st.chunkCursor + 1 == shard.chunkRecords.size();
     if (isLastOfMember) st.shardReader.reset();  // no descriptor stays open per waiting group
     n.metrics->addCounter("shard_chunks_read", 1);
@@ -1100,259 +778,7 @@ void Scheduler::Impl::runLoadShard(Job& job) {
     ++st.chunkCursor;
 }
 
-std::optional<Job> Scheduler::Impl::tryGroupJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams->at(s);
-    if (st.isStoredGroup) return tryStoredGroupJobLocked(n, s);
-    if (st.inflight > 0) return std::nullopt;  // gathering operators are serial
-    while (st.memberCursor < st.members.size()) {
-        StreamState& ms = n.streams->at(st.members[st.memberCursor]);
-        if (ms.inflight > 0) return std::nullopt;  // its head is being read back
-        if (!ms.queue->isEmpty()) break;
-        retireMemberLocked(n, st.members[st.memberCursor]);
-        ++st.memberCursor;
-    }
-    if (!startGroupLocked(n, st)) return std::nullopt;
-    if (st.memberCursor < st.members.size()) {
-        const std::uint32_t member = st.members[st.memberCursor];
-        StreamState& ms = n.streams->at(member);
-        QueuedChunk& head = ms.queue->front();
-        if (!head.isReady()) return std::nullopt;
-        if (head.isSpilled()) return tryLoadLocked(n, member, head);
-        Chunk probe{s, st.nextGroupSeq, head.payload};
-        Reservation memory = tryReserveLocked(st.op->workingBytes(probe),
-                                                  ReservePriority::Work, n.index);
-        if (!memory.isValid()) return std::nullopt;
-        QueuedChunk entry = ms.queue->popFront();
-        n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
-        entry.seq = st.nextGroupSeq++;
-        entry.stream = s;
-        Job job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
-        return job;
-    }
-    return tryGroupCloseLocked(n, s, st);
-}
-
-std::optional<Job> Scheduler::Impl::trySourceJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams->at(s);
-    if (st.isExhausted || st.inflight > 0) return std::nullopt;
-    // Only as many scans are open at once as there are threads: more would only add buffers and
-    // open files, not speed.
-    if (!st.isStarted && n.started >= mThreads) {
-        mMustWaitStart = true;
-        return std::nullopt;
-    }
-    Reservation memory =
-        tryReserveLocked(st.chunkBound, ReservePriority::Source, n.index);
-    if (!memory.isValid()) return std::nullopt;
-    if (!st.isStarted) {
-        st.isStarted = true;
-        ++n.started;
-    }
-    return Job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}};
-}
-
-std::optional<Job> Scheduler::Impl::tryNodeJobLocked(NodeRuntime& n, std::uint32_t s) {
-    StreamState& st = n.streams->at(s);
-    if (n.gather != Gather::PerStream) return std::nullopt;  // members wait for their group
-    if (!st.queue->isEmpty()) {
-        QueuedChunk& head = st.queue->front();
-        if (!head.isReady()) return std::nullopt;
-        if (head.isSpilled()) return tryLoadLocked(n, s, head);
-        const bool mayRun = n.concurrency == Concurrency::Serial ? st.inflight == 0
-                                                                 : (st.isOpened || st.inflight == 0);
-        if (!mayRun) return std::nullopt;
-        if (!st.op) {
-            st.op = n.entry->makeOperator(n.spec->params);
-            st.haloRows = st.op->haloRows();
-        }
-        Job job{JobKind::Process, n.index, s, {}, {}, {}, {}, {}};
-        std::uint64_t haloBytes = 0;
-        if (st.haloRows > 0) {
-            if (head.rows == 0)
-                throw RuntimeError(nodeLabel(*n.spec) + ": needs " + std::to_string(st.haloRows) +
-                                   " halo rows but its input chunks are not row bands");
-            // Below: enough following bands to cover the halo, or the grid's last row, or the
-            // end of the stream.
-            int rowsBelow = 0;
-            bool hasEnough = head.firstRow + head.rows >= head.gridRows;
-            for (std::size_t i = 1; i < st.queue->size() && !hasEnough; ++i) {
-                QueuedChunk& next = st.queue->at(i);
-                if (!next.isReady()) return std::nullopt;
-                if (next.isSpilled()) return tryLoadLocked(n, s, next);
-                job.below.push_back(next.payload);
-                job.pinned.push_back(next.seq);
-                rowsBelow += next.rows;
-                hasEnough = rowsBelow >= st.haloRows || next.firstRow + next.rows >= next.gridRows;
-            }
-            if (!hasEnough && !st.isUpstreamClosed) return std::nullopt;
-            for (const auto& a : st.above) job.above.push_back(a.payload);
-            // withHalo copies the band and up to haloRows rows on each side.
-            haloBytes = head.bytes + head.bytes / static_cast<std::uint64_t>(head.rows) * 2 *
-                                         static_cast<std::uint64_t>(st.haloRows);
-        }
-        Chunk probe{head.stream, head.seq, head.payload};
-        Reservation memory = tryReserveLocked(st.op->workingBytes(probe) + haloBytes,
-                                                  ReservePriority::Work, n.index);
-        if (!memory.isValid()) return std::nullopt;
-        job.memory = std::move(memory);
-        QueuedChunk entry = st.queue->popFront();
-        n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
-        for (std::uint64_t seq : job.pinned) st.queue->find(seq)->pins += 1;
-        if (st.haloRows > 0) {
-            // The band stays, accounted, as context for the bands after it.
-            QueuedChunk kept;
-            kept.payload = entry.payload;
-            kept.bytes = entry.bytes;
-            kept.rows = entry.rows;
-            kept.memory = std::move(entry.memory);
-            st.above.push_back(std::move(kept));
-            int rowsKept = 0;
-            for (const auto& a : st.above) rowsKept += a.rows;
-            while (st.above.size() > 1 && rowsKept - st.above.front().rows >= st.haloRows) {
-                rowsKept -= st.above.front().rows;
-                st.above.erase(st.above.begin());
-            }
-        }
-        job.entry = std::move(entry);
-        return job;
-    }
-    if (st.isUpstreamClosed && st.inflight == 0 && st.reorder.empty() && !st.isCloseDispatched) {
-        if (!st.op) st.op = n.entry->makeOperator(n.spec->params);
-        Reservation memory = tryReserveLocked(st.op->closeWorkingBytes(),
-                                                  ReservePriority::Work, n.index);
-        if (!memory.isValid()) return std::nullopt;
-        st.above.clear();
-        st.isCloseDispatched = true;
-        return Job{JobKind::Close, n.index, s, {}, std::move(memory), {}, {}, {}};
-    }
-    return std::nullopt;
-}
-
-std::optional<Job> Scheduler::Impl::tryLoadLocked(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
-    StreamState& st = n.streams->at(s);
-    if (st.isLoading) return std::nullopt;
-    Reservation memory = tryReserveLocked(entry.bytes, ReservePriority::Work, n.index);
-    if (!memory.isValid()) return std::nullopt;
-    st.isLoading = true;
-    QueuedChunk which;
-    which.seq = entry.seq;
-    return Job{JobKind::Load, n.index, s, std::move(which), std::move(memory), {}, {}, {}};
-}
-
-std::size_t Scheduler::Impl::neededFrontLocked(const StreamState& st) const {
-    // The head, and for halo operators the bands below it that its halo reads.
-    if (st.queue->isEmpty()) return 0;
-    std::size_t needed = 1;
-    if (st.haloRows > 0) {
-        int rows = 0;
-        for (std::size_t i = 1; i < st.queue->size() && rows < st.haloRows; ++i, ++needed)
-            rows += st.queue->at(i).rows;
-    }
-    return needed;
-}
-
-bool Scheduler::Impl::reliefSpillLocked() {
-    // The buffer with the most spillable bytes gives up its newest chunk: it is needed last.
-    EdgeBuffer* queue = nullptr;
-    std::size_t keepFront = 0;
-    SpillingHoldBuffer* hold = nullptr;
-    std::uint64_t most = 0;
-    auto consider = [&](StreamState& st, std::size_t keep) {
-        const std::uint64_t bytes = st.queue->spillableBytes(keep);
-        if (bytes > most) {
-            most = bytes;
-            queue = st.queue.get();
-            keepFront = keep;
-        }
-    };
-    for (auto& n : mNodes)
-        for (std::uint32_t s : n.openStreams) {
-            StreamState& st = n.streams->at(s);
-            if (st.isGroup) {
-                // Members past the current one are read later, whole: nothing of theirs is needed.
-                for (std::size_t k = st.memberCursor; k < st.members.size(); ++k)
-                    consider(n.streams->at(st.members[k]), k == st.memberCursor ? 1 : 0);
-            } else if (st.queue) {
-                const bool waitsForGroups = n.gather != Gather::PerStream;
-                consider(st, waitsForGroups ? 0 : neededFrontLocked(st));
-            }
-        }
-    for (SpillingHoldBuffer* h : mHolds) {
-        std::uint64_t bytes = h->inMemoryBytes();
-        if (bytes > most) {
-            most = bytes;
-            hold = h;
-            queue = nullptr;
-        }
-    }
-    if (hold) return hold->spillNewest() > 0;
-    if (queue) return queue->spillNewest(keepFront) > 0;
-    // Every queue holds only what its next job needs, and none of those jobs fits. The first
-    // stream dispatch tries keeps its share; the others give up theirs, to be read back later,
-    // so that one job at a time still runs in a budget too small for all of them at once.
-    const StreamState* preferred = nullptr;
-    std::size_t preferredNode = 0;
-    std::uint32_t preferredStream = 0;
-    for (std::size_t i : mServeOrder) {
-        NodeRuntime& n = mNodes[i];
-        for (std::uint32_t s : n.openStreams) {
-            StreamState& st = n.streams->at(s);
-            if (st.isGroup && st.memberCursor < st.members.size())
-                preferred = &n.streams->at(st.members[st.memberCursor]);
-            else if (st.queue && !st.queue->isEmpty() && n.gather == Gather::PerStream)
-                preferred = &st;
-            if (preferred) {
-                preferredNode = i;
-                preferredStream = s;
-                break;
-            }
-        }
-        if (preferred) break;
-    }
-    for (auto& n : mNodes)
-        for (std::uint32_t s : n.openStreams) {
-            StreamState& st = n.streams->at(s);
-            if (!st.isGroup && st.queue && &st != preferred) consider(st, 0);
-        }
-    if (!queue || queue->spillNewest(0) == 0) return false;
-    // Until the preferred stream's job starts, nothing else may read its chunks back: that
-    // would undo what was just spilled for it, again and again.
-    mIsExclusive = preferred != nullptr;
-    mExclusiveNode = preferredNode;
-    mExclusiveStream = preferredStream;
-    return true;
-}
-
-std::string Scheduler::Impl::deadlockMessageLocked() const {
-    for (std::size_t i : mServeOrder) {
-        const NodeRuntime& n = mNodes[i];
-        std::string message;
-        n.streams->forEach([&](std::uint32_t, const StreamState& st) {
-            if (!message.empty() || !st.isActive || st.isClosed) return;
-            if (n.isSource && !st.isExhausted)
-                message = nodeLabel(*n.spec) + ": memory budget too small: one chunk needs " +
-                          formatBytes(st.chunkBound) + " but sources may only fill " +
-                          formatBytes(mBudget->ceiling(ReservePriority::Source)) + " of the " +
-                          formatBytes(mBudget->limit()) + " accounted budget (" +
-                          formatBytes(mBudget->used()) + " in use, of which " +
-                          bookkeepingTextLocked() +
-                          "); raise --memory or lower tile_rows / tile_bytes";
-            else if (!n.isSource && st.queue && !st.queue->isEmpty())
-                message = nodeLabel(*n.spec) + ": memory budget too small: a " +
-                          formatBytes(st.queue->front().bytes) +
-                          " chunk and its working memory do not fit in the " +
-                          formatBytes(mBudget->limit()) + " accounted budget (" +
-                          formatBytes(mBudget->used()) + " in use, of which " +
-                          bookkeepingTextLocked() +
-                          "); raise --memory or lower tile_rows / tile_bytes";
-        });
-        if (!message.empty()) return message;
-    }
-    return "internal error: no job can run but the graph has not finished";
-}
-
 void Scheduler::Impl::spawn(Job job) {
-    if (job.kind != JobKind::Load) mIsExclusive = false;
     ++mInflight;
     job.state = &mNodes[job.node].streams->at(job.stream);
     ++job.state->inflight;
@@ -1540,7 +966,7 @@ void Scheduler::Impl::runProcess(Job& job, std::vector<PendingSpill>& pending) {
         ReleasedOutputs out = std::move(st.reorder.begin()->second);
         st.reorder.erase(st.reorder.begin());
         for (auto& payload : out.payloads) {
-            auto spills = deliverLocked(job.node, job.stream, std::move(payload), out.memory);
+            auto spills = mDelivery->deliver(job.node, job.stream, std::move(payload), out.memory);
             pending.insert(pending.end(), spills.begin(), spills.end());
         }
         ++st.nextReleaseSeq;
@@ -1603,13 +1029,6 @@ void Scheduler::Impl::forgetOpenStream(NodeRuntime& n, std::uint32_t stream) {
     if (it != n.openStreams.end() && *it == stream) n.openStreams.erase(it);
 }
 
-std::string Scheduler::Impl::bookkeepingTextLocked() const {
-    std::uint64_t states = 0;
-    for (const auto& n : mNodes) states += n.streams->size();
-    return formatBytes(states * kStreamStateBytes) + " for " + std::to_string(states) +
-           " live stream states";
-}
-
 void Scheduler::Impl::pairOpenedLocked(std::size_t node, std::uint32_t stream) {
     ++mOpenPairs;
     if (Unit* unit = unitOf(node, stream)) ++unit->openPairs;
@@ -1644,80 +1063,7 @@ std::vector<StreamStatus> Scheduler::Impl::status() {
     // Read-only: status changes nothing in the work directory, not even a torn tail.
     const std::vector<std::string> records = readJournalRecords(mOptions.workDir / "journal");
     RerunPlan plan(mGraph, mRegistry, mOptions.version, records);
-    std::vector<RerunPlan::SourceUnit> scans;
-    for (std::size_t i : mGraph.topologicalOrder())
-        for (std::uint32_t s : mNodes[i].discovered) {
-            const StreamInfo& info = mNodes[i].streams->at(s).outInfo;
-            scans.push_back({i, info.name, plan.sourceKey(i, info.name, info.sourceIdentity)});
-        }
-    plan.predictFromJournal(scans);
-    std::vector<StreamStatus> out;
-    std::set<std::size_t> later;
-    for (std::size_t i : mGraph.topologicalOrder()) {
-        const NodeRuntime& n = mNodes[i];
-        for (std::uint32_t s : n.discovered) {
-            const StreamInfo& info = n.streams->at(s).outInfo;
-            const std::string key = plan.sourceKey(i, info.name, info.sourceIdentity);
-            const UnitDecision decision = plan.decide(i, key, info.name);
-            std::vector<StreamStatus> units;
-            bool isAnyStale = false;
-            for (std::size_t node : plan.region(i)) {
-                if (node != i && plan.isGathering(node)) {
-                    for (std::size_t d : mNodes[node].descendants) later.insert(d);
-                    later.insert(node);
-                    continue;
-                }
-                StreamStatus status;
-                status.node = mNodes[node].spec->id;
-                status.stream = info.name;
-                const std::string& unitKey = decision.keys.at(node);
-                const UnitRole role = decision.roles.at(node);
-                const bool isJournaled = plan.isSink(node) || mNodes[node].spec->checkpoint;
-                std::string why;
-                const UnitRecord* record = plan.intactRecord(unitKey, &why);
-                if (key.empty()) {
-                    status.state = StreamStatus::State::NotJournaled;
-                    status.reason = "its source gives no input identity";
-                } else if (role != UnitRole::Run) {
-                    status.state = StreamStatus::State::Done;
-                    if (role == UnitRole::Replay) status.reason = "replayed from its checkpoint";
-                } else if (isJournaled && record == nullptr && why != "not journaled") {
-                    status.state = StreamStatus::State::Stale;
-                    status.reason = why;
-                } else if (isJournaled && plan.earlierRecord(node, info.name, unitKey)) {
-                    status.state = StreamStatus::State::Stale;
-                    status.reason = "the graph, a parameter, the rangeflow version or an input "
-                                    "file changed since it was done";
-                }
-                if (status.state == StreamStatus::State::Done && record && isJournaled) {
-                    for (const auto& o : record->value("outputs", nlohmann::json::array())) {
-                        status.outputs += 1;
-                        status.outputBytes += o.value("size", std::uint64_t{0});
-                    }
-                    if (record->contains("checkpoint"))
-                        status.outputBytes += record->at("checkpoint").value("size", std::uint64_t{0});
-                }
-                isAnyStale = isAnyStale || status.state == StreamStatus::State::Stale;
-                units.push_back(std::move(status));
-            }
-            for (auto& u : units)
-                if (isAnyStale && u.state == StreamStatus::State::Pending) {
-                    u.state = StreamStatus::State::Stale;
-                    u.reason = "feeds a stale unit below";
-                }
-            out.insert(out.end(), units.begin(), units.end());
-        }
-    }
-    for (std::size_t node : later) {
-        StreamStatus status;
-        status.node = mNodes[node].spec->id;
-        status.stream = "*";
-        status.state = StreamStatus::State::Later;
-        status.reason = "its units are gathered streams, decided when they form after the scans; " +
-                        std::to_string(plan.recordCount(node)) + " journaled";
-        out.push_back(std::move(status));
-    }
-    return out;
+    return journalStatus(mGraph, mNodes, plan);
 }
 
 void Scheduler::Impl::endBelowLocked(NodeRuntime& n, std::uint32_t stream) {
@@ -1787,55 +1133,6 @@ std::unique_ptr<StreamProducer> Scheduler::Impl::openReplay(StreamState& st, std
     return makeCheckpointReplay(st.replayPath, mRegistry.codecs(), st.outInfo, outputPorts);
 }
 
-std::vector<PendingSpill> Scheduler::Impl::deliverLocked(std::size_t node, std::uint32_t stream,
-                                                         PayloadPtr payload, Reservation& pool) {
-    NodeRuntime& n = mNodes[node];
-    StreamState& st = n.streams->at(stream);
-    const std::uint64_t seq = st.nextOutSeq++;
-    const std::uint64_t bytes = payload->bytes();
-    const std::uint64_t points = payload->points();
-    n.metrics->chunksOut += 1;
-    n.metrics->pointsOut += points;
-    n.metrics->bytesOut += bytes;
-    std::vector<PendingSpill> pending;
-    for (std::size_t c : n.consumers) {
-        StreamState* consumer = mNodes[c].streams->find(stream);
-        if (!consumer || !consumer->isActive || consumer->isReplay || consumer->isClosed) continue;
-        StreamState& cs = *consumer;
-        if (mNodes[c].upstreamPort != st.port) continue;  // it takes another port
-        if (!cs.hasInInfo) {
-            cs.inInfo = st.outInfo;
-            cs.hasInInfo = true;
-        }
-        QueuedChunk entry;
-        entry.stream = stream;
-        entry.seq = seq;
-        entry.bytes = bytes;
-        entry.points = points;
-        entry.enqueuedAt = now();
-        if (const auto* band = dynamic_cast<const RowBand*>(payload.get())) {
-            entry.firstRow = band->firstRow();
-            entry.rows = band->rowCount();
-            entry.gridRows = band->gridRows();
-        }
-        const NodeRuntime& cn = mNodes[c];
-        const bool mustWait = cn.gather != Gather::PerStream && !cn.isGatherFormed;
-        if (!mustWait || mBudget->usedBy(c) + bytes <= mBudget->gatherWaitCeiling())
-            entry.memory = pool.bytes() >= bytes
-                               ? pool.split(bytes)
-                               : Reservation::tryMake(*mBudget, bytes, ReservePriority::Buffer, c);
-        if (entry.memory.isValid()) {
-            entry.memory.retag(c);
-            entry.payload = payload;
-        } else {
-            pending.push_back(PendingSpill{c, cs.queue.get(), stream, seq, payload});
-        }
-        cs.queue->push(std::move(entry));
-        markReadyLocked(c, stream);
-    }
-    return pending;
-}
-
 void Scheduler::Impl::writePendingSpills(std::vector<PendingSpill>& pending) {
     for (auto& p : pending) {
         EdgeBuffer& queue = *p.queue;
@@ -1865,7 +1162,7 @@ void Scheduler::Impl::deliverAndDispatch(std::size_t node, std::uint32_t stream,
     std::vector<PendingSpill> pending;
     {
         std::lock_guard lock(mMutex);
-        pending = deliverLocked(node, stream, std::move(payload), pool);
+        pending = mDelivery->deliver(node, stream, std::move(payload), pool);
     }
     writePendingSpills(pending);
     std::lock_guard lock(mMutex);

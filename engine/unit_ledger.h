@@ -38,6 +38,9 @@ struct Unit {
     std::vector<std::vector<std::string>> substreams;
 };
 
+/// A run's units by (node, family): the family is its source stream's or gathered stream's id.
+using UnitMap = std::map<std::pair<std::size_t, std::uint32_t>, Unit>;
+
 /// What finishing a unit left.
 struct FinishedUnit {
     std::string record;                 ///< its journal record; "" = not journaled (no key)
