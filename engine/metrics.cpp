@@ -6,6 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <sys/resource.h>
 
@@ -14,6 +15,12 @@ namespace rf {
 void NodeMetrics::addCounter(std::string_view name, std::uint64_t n) {
     std::lock_guard lock(mCounterMutex);
     mCounters[std::string(name)] += n;
+}
+
+void NodeMetrics::raiseCounter(std::string_view name, std::uint64_t n) {
+    std::lock_guard lock(mCounterMutex);
+    std::uint64_t& counter = mCounters[std::string(name)];
+    counter = std::max(counter, n);
 }
 
 std::map<std::string, std::uint64_t> NodeMetrics::counters() const {

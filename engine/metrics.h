@@ -28,6 +28,8 @@ struct NodeMetrics {
     std::uint64_t peakAccountedBytes = 0;      ///< filled in from the budget at the end
 
     void addCounter(std::string_view name, std::uint64_t n);
+    /// Sets the counter to n if n is larger (a maximum, Emitter::countMax).
+    void raiseCounter(std::string_view name, std::uint64_t n);
     std::map<std::string, std::uint64_t> counters() const;
 
 private:

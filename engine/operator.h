@@ -129,6 +129,14 @@ public:
     }
     /// Adds n to a named per-node counter shown in metrics (e.g. "nan_pixels").
     virtual void count(std::string_view counter, std::uint64_t n) = 0;
+    /// Raises a named per-node counter to at least n: a maximum over the node's streams (e.g. the
+    /// largest error of any voxel), shown in metrics with the counters. A name is either counted
+    /// or raised, never both.
+    /// @throw std::logic_error from emitters that keep no counters of their own.
+    virtual void countMax(std::string_view counter, std::uint64_t n) {
+        (void)counter, (void)n;
+        throw std::logic_error("this emitter keeps no maxima");
+    }
     /// Tells the engine that a final output file of this stream is complete and durable (after
     /// its atomic rename), so a rerun can check it and skip the work that made it.
     virtual void recordOutput(const std::filesystem::path& path) { (void)path; }

@@ -252,6 +252,9 @@ public:
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
     }
+    void countMax(std::string_view counter, std::uint64_t n) override {
+        mMetrics.raiseCounter(counter, n);
+    }
     void recordOutput(const std::filesystem::path& path) override {
         mImpl.recordOutput(mNode, mStream, path);
     }
@@ -271,6 +274,9 @@ public:
     void emit(PayloadPtr payload) override { mPayloads.push_back(std::move(payload)); }
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
+    }
+    void countMax(std::string_view counter, std::uint64_t n) override {
+        mMetrics.raiseCounter(counter, n);
     }
     void recordOutput(const std::filesystem::path& path) override {
         throw std::logic_error("a parallel operator wrote '" + path.string() +

@@ -4,6 +4,7 @@ add_library(rangeflow_operators STATIC
     barrier.cpp
     bin_to_voxel.cpp
     clean.cpp
+    decimate.cpp
     fill_holes.cpp
     filter.cpp
     measure_extent.cpp
@@ -26,6 +27,7 @@ add_library(rangeflow_operators STATIC
     mesh/iso_surface.cpp
     mesh/mesh_components.cpp
     mesh/mesh_piece.cpp
+    mesh/simplify_voxel_mesh.cpp
     mesh/tsdf_volume.cpp
     range_image/grid_normals.cpp
     range_image/range_image.cpp

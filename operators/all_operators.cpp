@@ -6,7 +6,11 @@
 #include "operators/barrier.h"
 #include "operators/bin_to_voxel.h"
 #include "operators/clean.h"
+#include "operators/decimate.h"
 #include "operators/fill_holes.h"
+#include "operators/mesh/mesh_piece.h"
+#include "operators/range_image/range_image.h"
+#include "operators/voxels/voxel_shard.h"
 #include "operators/filter.h"
 #include "operators/measure_extent.h"
 #include "operators/merge.h"
@@ -51,6 +55,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<Stitch>();
     registry.add<FillHoles>();
     registry.add<Clean>();
+    registry.add<Decimate>();
 }
 
 } // namespace rf

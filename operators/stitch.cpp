@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstdio>
+#include <set>
 #include <stdexcept>
 #include <string_view>
 
@@ -58,11 +59,18 @@ OperatorSpec Stitch::spec() {
     ascii.type = ParamType::Bool;
     ascii.defaultValue = false;
     ascii.doc = "write ASCII PLY (for debugging) instead of binary little-endian";
+    ParamSpec level;
+    level.name = "level";
+    level.type = ParamType::String;
+    level.defaultValue = std::string();
+    level.doc = "behind decimate: the level of detail to weld (\"full\", \"20pct\", ...; the "
+                "others are passed over); empty for merge's output, which has no levels";
     OperatorSpec spec;
     spec.op = "stitch";
-    spec.summary = "weld all merged voxel meshes along their seams into one PLY file, atomically";
+    spec.summary = "weld all merged voxel meshes (or one level of detail of them) along their "
+                   "seams into one PLY file, atomically";
     spec.inputs = {{"mesh", kMeshPieceKind}};
-    spec.params = {file, ascii};
+    spec.params = {file, ascii, level};
     // Serial: output indices are assigned in arrival order, which must be the gathered order.
     spec.concurrency = Concurrency::Serial;
     spec.gather = Gather::All;
@@ -71,7 +79,11 @@ OperatorSpec Stitch::spec() {
 
 Stitch::Stitch(const Params& params)
     : mPath(params.getString("file")),
-      mEncoding(params.getBool("ascii") ? PlyEncoding::Ascii : PlyEncoding::BinaryLittleEndian) {
+      mEncoding(params.getBool("ascii") ? PlyEncoding::Ascii : PlyEncoding::BinaryLittleEndian),
+      mLevel(params.getString("level")) {
+    if (mLevel.find('/') != std::string::npos || mLevel == "." || mLevel == "..")
+        throw ParamError("level", "'" + mLevel + "' is not a level name; levels are named "
+                                  "like \"full\" or \"20pct\" (rangeflow ops decimate)");
     const std::string file = mPath.string();
     if (file.empty())
         throw ParamError("file", "must name the output PLY file, e.g. \"out/model.ply\"");
@@ -92,9 +104,28 @@ StreamInfo Stitch::open(const StreamInfo& in, Context& ctx) {
     if (mWriter) throw std::logic_error("stitch: open() called twice on one instance");
     // An input with no voxels at all is an empty union, not an error.
     if (in.header || !in.memberHeaders.empty()) mergedInfoOf(in.header, in.name);
-    for (std::size_t m = 0; m < in.memberHeaders.size(); ++m)
-        mergedInfoOf(in.memberHeaders[m],
-                     m < in.memberNames.size() ? in.memberNames[m] : in.name);
+    std::set<std::string> levels;
+    bool isLevelFound = false;
+    for (std::size_t m = 0; m < in.memberHeaders.size(); ++m) {
+        const std::string& name = m < in.memberNames.size() ? in.memberNames[m] : in.name;
+        const VoxelInfo& info = mergedInfoOf(in.memberHeaders[m], name);
+        if (mLevel.empty() && info.hasLevel())
+            throw RuntimeError("stream '" + name + "' is level '" + info.level + "' of " +
+                               info.voxel.name() + " (decimate's output), where every voxel "
+                               "comes once per level; give stitch a level to weld");
+        if (!mLevel.empty() && !info.hasLevel())
+            throw RuntimeError("stitch was given level '" + mLevel + "' but stream '" + name +
+                               "' carries no level (merge's output); take decimate's output, "
+                               "or leave level empty");
+        levels.insert(info.level);
+        isLevelFound = isLevelFound || info.level == mLevel;
+    }
+    if (!in.memberHeaders.empty() && !isLevelFound) {
+        std::string known;
+        for (const auto& name : levels) known += (known.empty() ? "" : ", ") + name;
+        throw RuntimeError("stitch was given level '" + mLevel + "' but no stream carries it; "
+                           "the levels here are " + known);
+    }
     mClaim = claimOutputPath(mPath, in.name, "file", "stream",
                              "give each stitch node its own file");
     mWriter = std::make_unique<PlyWriter>(mPath, mEncoding);
@@ -116,6 +147,7 @@ void Stitch::process(const Chunk& in, Emitter& out) {
     if (!mWriter) throw std::logic_error("stitch: process() before open()");
     const MeshPiece& piece = in.as<MeshPiece>();
     const VoxelInfo& info = mergedInfoOf(piece.infoPtr(), "piece " + std::to_string(in.seq));
+    if (info.level != mLevel) return;
     const bool isNewVoxel = mVoxelOrdinal == 0 || info.voxel != mVoxel ||
                             (piece.firstVertex() == 0 && !mRankToOutput.empty());
     if (isNewVoxel) startVoxel(info, in.seq);

@@ -24,6 +24,10 @@ namespace rf {
 /// `ascii: true`) through PlyWriter, so nothing appears under the final name unless close()
 /// succeeds.
 ///
+/// Levels: behind decimate every voxel comes once per level (VoxelInfo::level); `level` names
+/// the one to weld, and the other levels' streams are passed over. Without `level` the input must
+/// carry no levels (merge's own output).
+///
 /// Welding: vertices are written as they arrive, except a seam vertex whose lattice-edge key an
 /// earlier voxel already wrote: it becomes that earlier output vertex, and must have bit-identical
 /// coordinates (merge computes both from the same lattice samples). Faces are remapped from the
@@ -47,7 +51,8 @@ public:
     static constexpr std::size_t kVoxelEntryBytes = 64;
 
     static OperatorSpec spec();
-    /// @throw ParamError if `file` is empty or contains `{scan}` (the union belongs to no scan).
+    /// @throw ParamError if `file` is empty or contains `{scan}` (the union belongs to no scan), or
+    /// `level` is not a plain name.
     explicit Stitch(const Params& params);
     ~Stitch() override;
     Stitch(const Stitch&) = delete;
@@ -55,10 +60,11 @@ public:
 
     /// Claims `file` and creates the PLY writer's temporaries.
     /// @throw RuntimeError if the stream header or a member header is not a merged voxel's
-    /// VoxelInfo, or the temporaries cannot be created; ParamError if another stream is writing
-    /// the same file.
+    /// VoxelInfo, if members carry levels but `level` is not given, or `level` is given and a
+    /// member carries none or no member carries it (naming the levels there), or the temporaries
+    /// cannot be created; ParamError if another stream is writing the same file.
     StreamInfo open(const StreamInfo& in, Context& ctx) override;
-    /// Welds and appends the piece.
+    /// Welds and appends the piece; passes over a piece of another level than `level`.
     /// @throw RuntimeError if the piece is not a merged voxel's, a seam key was written before with
     /// other coordinates or twice in one voxel, a voxel comes back after another one, or a face
     /// names a rank this voxel has not sent yet; std::logic_error if firstVertex does not continue
@@ -86,6 +92,7 @@ private:
 
     std::filesystem::path mPath;
     PlyEncoding mEncoding;
+    std::string mLevel;  ///< "" = the input carries no levels
     std::filesystem::path mClaim;  ///< registry key; empty until claimed
     std::unique_ptr<PlyWriter> mWriter;
     std::unordered_map<std::uint64_t, SeamEntry> mSeams;

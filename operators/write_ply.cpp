@@ -51,6 +51,20 @@ std::filesystem::path logPathOf(const std::filesystem::path& logDir,
     return logDir / (std::string(name) + ".jsonl");
 }
 
+/// A name that is one file or folder: not empty, no '/', not "." or "..".
+bool isPlainName(std::string_view name) {
+    return !name.empty() && name.find('/') == std::string_view::npos && name != "." &&
+           name != "..";
+}
+
+/// What a manifest may list: a file in its own folder, or in a level's folder in it
+/// ("20pct/voxel_1_2_3.ply"), never anything outside.
+bool isManifestFileName(std::string_view file) {
+    const std::size_t slash = file.find('/');
+    if (slash == std::string_view::npos) return isPlainName(file);
+    return isPlainName(file.substr(0, slash)) && isPlainName(file.substr(slash + 1));
+}
+
 /// Appends `line` (ending in "\n") to `log` with one write(), creating the log and its folder if
 /// missing. No fsync: a line lost or torn by a crash belongs to a file whose unit was not
 /// journaled yet (the line goes before the journal record), so the resumed run writes it again.
@@ -110,13 +124,32 @@ void writeManifest(const std::filesystem::path& manifest, Entries logged) {
     Entries entries = entriesOf(before);
     for (auto& [file, entry] : logged) entries[file] = std::move(entry);
     Json meshes = Json::array();
-    for (auto& [file, entry] : entries)
-        if (std::filesystem::exists(manifest.parent_path() / file))
-            meshes.push_back(std::move(entry));
+    // Levels of detail (decimate's): their totals, by level name, so sorted like the meshes.
+    std::map<std::string, Json> levels;
+    for (auto& [file, entry] : entries) {
+        if (!std::filesystem::exists(manifest.parent_path() / file)) continue;
+        if (entry.contains("level") && entry["level"].is_string()) {
+            Json& level = levels[entry["level"].get<std::string>()];
+            if (level.is_null())
+                level = {{"files", 0}, {"vertices", 0}, {"faces", 0}, {"max_error", 0.0}};
+            level["files"] = level["files"].get<std::uint64_t>() + 1;
+            level["vertices"] = level["vertices"].get<std::uint64_t>() +
+                                entry.value("vertices", std::uint64_t{0});
+            level["faces"] =
+                level["faces"].get<std::uint64_t>() + entry.value("faces", std::uint64_t{0});
+            level["max_error"] =
+                std::max(level["max_error"].get<double>(), entry.value("error", 0.0));
+        }
+        meshes.push_back(std::move(entry));
+    }
     std::error_code ec;
     if (meshes.empty() && !std::filesystem::exists(manifest, ec)) return;
     Json doc;
     doc["version"] = 1;
+    if (!levels.empty()) {
+        doc["levels"] = Json::object();
+        for (auto& [name, totals] : levels) doc["levels"][name] = std::move(totals);
+    }
     doc["meshes"] = std::move(meshes);
     const std::string after = doc.dump(2) + "\n";
     if (after != before) writeFileAtomically(manifest, after);
@@ -139,9 +172,8 @@ void mergeLog(const std::filesystem::path& log) {
         if (!entry.contains("file") || !entry["file"].is_string()) continue;
         const std::string file = entry["file"].get<std::string>();
         const std::filesystem::path manifest = doc["manifest"].get<std::string>();
-        // Only a file name in the manifest's own folder.
-        if (file.empty() || file.find('/') != std::string::npos || file == "." || file == ".." ||
-            !manifest.is_absolute() || manifest.filename() != kManifestName)
+        if (!isManifestFileName(file) || !manifest.is_absolute() ||
+            manifest.filename() != kManifestName)
             continue;
         logged[manifest][file] = entry;
     }
@@ -175,8 +207,9 @@ OperatorSpec WritePly::spec() {
     dir.type = ParamType::String;
     dir.unit = "output folder";
     dir.doc = "output folder for <scan>_voxel_<x>_<y>_<z>.ply files (voxel_<x>_<y>_<z>.ply for "
-              "merged voxels) and their manifest.json; {scan} is replaced by the scan name (not "
-              "allowed for merged voxels); created if missing";
+              "merged voxels, <level>/voxel_<x>_<y>_<z>.ply for decimate's levels) and their "
+              "manifest.json; {scan} is replaced by the scan name (not allowed for merged "
+              "voxels); created if missing";
     ParamSpec ascii;
     ascii.name = "ascii";
     ascii.type = ParamType::Bool;
@@ -257,7 +290,15 @@ StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
                                     "folder, e.g. \"out/merged\"");
     mDir = mInfo->isMerged() ? std::filesystem::path(mDirPattern)
                              : resolveOutputPath(mDirPattern, mInfo->scan->name);
-    mPath = mDir / fileNameOf(*mInfo);
+    if (mInfo->hasLevel()) {
+        // The level names a folder below dir: it must stay one.
+        if (!isPlainName(mInfo->level))
+            throw RuntimeError("stream '" + in.name + "' is level '" + mInfo->level +
+                               "', which is not a plain folder name (no '/', not '.' or '..')");
+        mPath = mDir / mInfo->level / fileNameOf(*mInfo);
+    } else {
+        mPath = mDir / fileNameOf(*mInfo);
+    }
 
     mClaim = claimOutputPath(mPath, in.name, "dir", "stream",
                              mInfo->isMerged()
@@ -320,7 +361,12 @@ void WritePly::close(Emitter& out) {
     out.recordOutput(mPath);
 
     Json entry;
-    entry["file"] = mPath.filename().string();
+    entry["file"] = mInfo->hasLevel() ? mInfo->level + "/" + mPath.filename().string()
+                                      : mPath.filename().string();
+    if (mInfo->hasLevel()) {
+        entry["level"] = mInfo->level;
+        entry["error"] = mInfo->levelErrorM;
+    }
     if (!mInfo->isMerged()) entry["scan"] = mInfo->scan->name;
     if (mInfo->isOutside)
         entry["voxel"] = std::string(VoxelInfo::kOutsideName);

@@ -1,7 +1,8 @@
 /// @file
 /// @brief The `write_ply` sink (seed §3.4.3): each (scan, voxel) mesh becomes
-/// `<dir>/<scan>_voxel_<x>_<y>_<z>.ply`, and each merged voxel mesh `<dir>/voxel_<x>_<y>_<z>.ply`,
-/// listed in `<dir>/manifest.json`.
+/// `<dir>/<scan>_voxel_<x>_<y>_<z>.ply`, each merged voxel mesh `<dir>/voxel_<x>_<y>_<z>.ply`
+/// and each level of one (decimate's) `<dir>/<level>/voxel_<x>_<y>_<z>.ply`, listed in
+/// `<dir>/manifest.json`.
 #pragma once
 
 #include "engine/operator.h"
@@ -29,8 +30,11 @@ namespace rf {
 ///
 /// Manifest: `<dir>/manifest.json` lists every file of the folder, one entry each
 /// {file, scan, voxel [x, y, z], bounds {min, max} of the written vertices, vertices, faces} (for a
-/// merged voxel {file, voxel, scans [names], bounds, vertices, faces}: no "scan"), sorted by file
-/// name, so its bytes do not depend on the order (or threads) in which streams close. It is
+/// merged voxel {file, voxel, scans [names], bounds, vertices, faces}: no "scan"; for a level of
+/// one {file "<level>/voxel_...ply", level, error (m, VoxelInfo::levelErrorM), voxel, scans,
+/// bounds, vertices, faces}), sorted by file name, so its bytes do not depend on the order (or
+/// threads) in which streams close. With levels, a "levels" object before "meshes" gives per
+/// level name {files, vertices, faces, max_error} over the entries listed. It is
 /// written once per run, atomically, when the run ends (OperatorSpec::atEveryRunEnd; also after a
 /// failure or a clean stop, for the files that were completed), not per file: per file, close()
 /// appends one JSON line {"manifest": <absolute manifest path>, "entry": {...}} to a log in the
@@ -58,8 +62,8 @@ public:
     WritePly& operator=(const WritePly&) = delete;
 
     /// Resolves `{scan}` in `dir`, claims the file and creates the PLY writer's temporaries.
-    /// @throw RuntimeError if the stream header is not a VoxelInfo or the temporaries cannot be
-    /// created; ParamError if another stream is writing the same file, or if `dir` holds `{scan}`
+    /// @throw RuntimeError if the stream header is not a VoxelInfo, its level is not a plain
+    /// folder name, or the temporaries cannot be created; ParamError if another stream is writing the same file, or if `dir` holds `{scan}`
     /// and the stream is a merged voxel (it belongs to no scan).
     StreamInfo open(const StreamInfo& in, Context& ctx) override;
     /// Appends the piece's vertices (with the normals and confidence asked for) and faces.
@@ -75,7 +79,8 @@ public:
     /// Nothing is allocated per piece beyond a fixed batch buffer: data goes straight to disk.
     std::size_t workingBytes(const Chunk& in) const override;
 
-    /// "<scan>_voxel_<x>_<y>_<z>.ply", or "voxel_<x>_<y>_<z>.ply" for a merged voxel.
+    /// "<scan>_voxel_<x>_<y>_<z>.ply", or "voxel_<x>_<y>_<z>.ply" for a merged voxel (also at a
+    /// level, whose folder holds it).
     static std::string fileNameOf(const VoxelInfo& info);
 
 private:

@@ -56,6 +56,7 @@ add_executable(rangeflow_operators_tests
     operators/barrier_test.cpp
     operators/bin_to_voxel_test.cpp
     operators/clean_test.cpp
+    operators/decimate_test.cpp
     operators/fill_holes_test.cpp
     operators/filter_test.cpp
     operators/grid_normals_test.cpp
@@ -72,6 +73,7 @@ add_executable(rangeflow_operators_tests
     operators/read_pfm_test.cpp
     operators/read_ptx_test.cpp
     operators/scene_test.cpp
+    operators/simplify_voxel_mesh_test.cpp
     operators/stitch_test.cpp
     operators/subsample_test.cpp
     operators/transform_test.cpp
@@ -87,13 +89,14 @@ target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(rangeflow_operators_tests PRIVATE rangeflow::operators
     rangeflow_mesh_accuracy rangeflow_mesh_topology rangeflow_test_support Catch2::Catch2WithMain
-    rangeflow_warnings)
+    rangeflow_warnings meshoptimizer::meshoptimizer)
 catch_discover_tests(rangeflow_operators_tests TEST_PREFIX "operators."
     PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
 add_executable(rangeflow_cli_tests
     cli/clean_graph_test.cpp
     cli/cli_test.cpp
+    cli/decimate_graph_test.cpp
     cli/fault_test.cpp
     cli/graphs_test.cpp
     cli/merge_graph_test.cpp

@@ -29,7 +29,7 @@ void readBox(ByteReader& r, Box3& box) {
 }
 
 void writeInfo(ByteWriter& w, const VoxelInfo& info) {
-    w.u32((info.scan ? 1u : 0u) | (info.isOutside ? 2u : 0u));
+    w.u32((info.scan ? 1u : 0u) | (info.isOutside ? 2u : 0u) | (info.hasLevel() ? 4u : 0u));
     if (info.scan) {
         std::vector<std::byte> scan;
         info.scan->serialize(scan);
@@ -43,15 +43,20 @@ void writeInfo(ByteWriter& w, const VoxelInfo& info) {
     writeBox(w, info.ownBox);
     w.u64(info.scans.size());
     for (const auto& name : info.scans) w.str(name);
+    if (info.hasLevel()) {
+        w.str(info.level);
+        w.f64(info.levelErrorM);
+    }
 }
 
 std::shared_ptr<VoxelInfo> readInfo(ByteReader& r, const char* kind) {
     auto info = std::make_shared<VoxelInfo>();
     const std::uint32_t flags = r.u32();
-    if (flags != 0 && flags != 1 && flags != 3)
+    if (flags != 0 && flags != 1 && flags != 3 && flags != 4)
         throw RuntimeError(std::string("malformed ") + kind + " payload: flags " +
                            std::to_string(flags) + " must be 0 (merged voxel), 1 (a scan's "
-                           "voxel) or 3 (a scan's points outside the grid)");
+                           "voxel), 3 (a scan's points outside the grid) or 4 (a level of a "
+                           "merged voxel)");
     info->isOutside = (flags & 2u) != 0;
     if ((flags & 1u) != 0) {
         const std::uint64_t scanBytes = r.u64();
@@ -77,6 +82,14 @@ std::shared_ptr<VoxelInfo> readInfo(ByteReader& r, const char* kind) {
                            std::to_string(r.remaining()) + " bytes left");
     info->scans.reserve(static_cast<std::size_t>(names));
     for (std::uint64_t k = 0; k < names; ++k) info->scans.push_back(r.str());
+    if ((flags & 4u) != 0) {
+        info->level = r.str();
+        info->levelErrorM = r.f64();
+        if (info->level.empty() || !(info->levelErrorM >= 0))
+            throw RuntimeError(std::string("malformed ") + kind + " payload: level '" +
+                               info->level + "' with error " + std::to_string(info->levelErrorM) +
+                               " m; a level needs a name and an error >= 0");
+    }
     return info;
 }
 

@@ -29,6 +29,7 @@ inline constexpr ChunkKind kVoxelShardKind = "voxel_shard";
 /// merged into one mesh): then `scan` is null and `scans` names the scans merged. Or of a scan's
 /// points outside the grid (bin_to_voxel's `outside` port, the seed's surrounding terrain, §4.7):
 /// then `isOutside`, `voxel` is unused (0, 0, 0) and both boxes are all of space (±infinity).
+/// A merged voxel's mesh at one level of detail (decimate's output) also names its `level`.
 struct VoxelInfo final : Payload {
     std::shared_ptr<const ScanInfo> scan;  ///< null for a merged voxel
     VoxelKey voxel;
@@ -36,8 +37,14 @@ struct VoxelInfo final : Payload {
     Box3 extendedBox;  ///< the box whose points this shard holds (own box + overlap)
     Box3 ownBox;       ///< the voxel's half-open own box (VoxelGrid::ownBox)
     std::vector<std::string> scans;  ///< scans merged into this voxel; empty for a shard
+    /// Level of detail of a merged voxel's mesh ("full", "20pct", ...: a plain folder name);
+    /// empty for merge's own mesh and for shards.
+    std::string level;
+    /// With a level: the level's error estimate (m) against merge's mesh, >= 0.
+    double levelErrorM = 0;
 
     bool isMerged() const { return scan == nullptr; }
+    bool hasLevel() const { return !level.empty(); }
     /// "voxel_3_0_12", or "outside".
     std::string shardName() const { return isOutside ? std::string(kOutsideName) : voxel.name(); }
     static constexpr std::string_view kOutsideName = "outside";
@@ -46,12 +53,17 @@ struct VoxelInfo final : Payload {
     std::size_t bytes() const override {
         std::size_t names = 0;
         for (const auto& name : scans) names += sizeof(name) + name.size();
-        return sizeof(VoxelInfo) + names;
+        return sizeof(VoxelInfo) + names + level.size();
     }
-    /// Wire format: u32 flags (bit 0: has a scan; bit 1: outside, which needs a scan), [u64
-    /// length, ScanInfo bytes when it has a scan], voxel (3 × u32),
-    /// extendedBox and ownBox (6 × f64 each), u64 scan-name count, names (u32 length + bytes).
+    /// Wire format: u32 flags (bit 0: has a scan; bit 1: outside, which needs a scan; bit 2: has
+    /// a level, which needs no scan), [u64 length, ScanInfo bytes when it has a scan], voxel
+    /// (3 × u32), extendedBox and ownBox (6 × f64 each), u64 scan-name count, names (u32 length +
+    /// bytes), [level (u32 length + bytes), levelErrorM (f64) when it has a level]. Bit 2 came
+    /// with decimate: bytes written before it still decode, and a build without it refuses the
+    /// new bytes by their flags.
     void serialize(std::vector<std::byte>& out) const override;
+    /// @throw RuntimeError "malformed <kind> payload: ..." for unknown flags, a level on a shard,
+    /// an empty level name or a negative or NaN level error, or bytes that do not add up.
     static std::shared_ptr<const VoxelInfo> decode(std::span<const std::byte> bytes);
 };
 

@@ -506,6 +506,7 @@ TEST_CASE("clean's voxel sub-streams are what write_ply writes per voxel and sti
     Params stitchParams;
     stitchParams.set("file", (dir / "model.ply").string());
     stitchParams.set("ascii", false);
+    stitchParams.set("level", std::string());
     Stitch stitch(stitchParams);
     StreamInfo all;
     all.name = "all";

@@ -99,16 +99,56 @@ TEST_CASE("a shard's voxel_info keeps its scan and own box through serialization
     checkSameInfo(*back, *info);
 }
 
-TEST_CASE("a voxel_info whose flags are not 0, 1 or 3 is refused (outside needs a scan)",
+TEST_CASE("a voxel_info whose flags are not 0, 1, 3 or 4 is refused (outside needs a scan, a "
+          "level needs a merged voxel)",
           "[operators][mesh_piece]") {
     auto bytes = bytesOf(*mergedVoxel());
-    const std::uint32_t flag = GENERATE(2u, 4u, 7u);
+    const std::uint32_t flag = GENERATE(2u, 5u, 7u, 8u);
     std::memcpy(bytes.data(), &flag, sizeof flag);
     CHECK_THROWS_MATCHES(VoxelInfo::decode(bytes), RuntimeError,
                          Catch::Matchers::Message("malformed voxel_info payload: flags " +
                                                   std::to_string(flag) +
-                                                  " must be 0 (merged voxel), 1 (a scan's voxel) "
-                                                  "or 3 (a scan's points outside the grid)"));
+                                                  " must be 0 (merged voxel), 1 (a scan's voxel), "
+                                                  "3 (a scan's points outside the grid) or 4 (a "
+                                                  "level of a merged voxel)"));
+}
+
+TEST_CASE("a merged voxel_info with a level keeps its name and error through serialization, and "
+          "every prefix is refused",
+          "[operators][mesh_piece]") {
+    auto info = std::make_shared<VoxelInfo>(*mergedVoxel());
+    const std::size_t withoutLevel = bytesOf(*info).size();
+    info->level = "20pct";
+    info->levelErrorM = 0.00125;
+    const auto bytes = bytesOf(*info);
+    // The level adds its name and error at the end, so bytes written before levels existed are
+    // the same bytes a merged voxel without a level has now.
+    CHECK(bytes.size() == withoutLevel + 4 + 5 + 8);
+    const auto back = VoxelInfo::decode(bytes);
+    checkSameInfo(*back, *info);
+    CHECK(back->level == "20pct");
+    CHECK(back->levelErrorM == 0.00125);
+    CHECK(bytesOf(*back) == bytes);
+    for (std::size_t n = 0; n < bytes.size(); ++n) {
+        INFO("prefix of " << n << " bytes");
+        CHECK_THROWS_AS(VoxelInfo::decode(std::span(bytes).first(n)), RuntimeError);
+    }
+}
+
+TEST_CASE("a voxel_info level with an empty name or a negative error is refused",
+          "[operators][mesh_piece]") {
+    auto info = std::make_shared<VoxelInfo>(*mergedVoxel());
+    info->level = "full";
+    info->levelErrorM = -0.5;
+    CHECK_THROWS_WITH(VoxelInfo::decode(bytesOf(*info)),
+                      Catch::Contains("malformed voxel_info payload: level 'full' with error "
+                                      "-0.500000 m; a level needs a name and an error >= 0"));
+    // An empty name is written as no level at all, so forge one: flags 4 and an empty string.
+    auto bytes = bytesOf(*mergedVoxel());
+    const std::uint32_t flag = 4;
+    std::memcpy(bytes.data(), &flag, sizeof flag);
+    bytes.resize(bytes.size() + 4 + 8, std::byte{0});
+    CHECK_THROWS_WITH(VoxelInfo::decode(bytes), Catch::Contains("a level needs a name"));
 }
 
 TEST_CASE("a mesh_piece's seam vertices survive serialization, and it re-serializes to the same "

@@ -68,10 +68,11 @@ StreamInfo gathered(const std::vector<std::shared_ptr<const VoxelInfo>>& members
     return stream;
 }
 
-Params stitchParams(const std::string& file, bool ascii = false) {
+Params stitchParams(const std::string& file, bool ascii = false, const std::string& level = "") {
     Params params;
     params.set("file", file);
     params.set("ascii", ascii);
+    params.set("level", level);
     return params;
 }
 
@@ -152,8 +153,8 @@ std::string weldedPairBytes() {
 
 } // namespace
 
-TEST_CASE("stitch spec: one serial mesh_piece input gathered whole, a required file and ascii "
-          "off by default",
+TEST_CASE("stitch spec: one serial mesh_piece input gathered whole, a required file, ascii off "
+          "and no level by default",
           "[operators][stitch]") {
     const OperatorSpec spec = Stitch::spec();
     CHECK(spec.op == "stitch");
@@ -163,11 +164,13 @@ TEST_CASE("stitch spec: one serial mesh_piece input gathered whole, a required f
     CHECK(spec.outputs.empty());
     CHECK(spec.concurrency == Concurrency::Serial);
     CHECK(spec.gather == Gather::All);
-    REQUIRE(spec.params.size() == 2);
+    REQUIRE(spec.params.size() == 3);
     CHECK(spec.params[0].name == "file");
     CHECK_FALSE(spec.params[0].defaultValue.has_value());
     CHECK(spec.params[1].name == "ascii");
     CHECK(spec.params[1].defaultValue == ParamValue{false});
+    CHECK(spec.params[2].name == "level");
+    CHECK(spec.params[2].defaultValue == ParamValue{std::string()});
 }
 
 TEST_CASE("stitch refuses an empty file or one containing {scan}", "[operators][stitch]") {
@@ -328,4 +331,77 @@ TEST_CASE("stitch's memory bounds grow with seam vertices and the voxel's vertic
     op.process(left, out);
     // The rank table now holds 4 entries that a next piece of the voxel may reallocate.
     CHECK(op.workingBytes(left) == before + 4 * Stitch::kRankEntryBytes);
+}
+
+namespace {
+
+std::shared_ptr<const VoxelInfo> atLevel(const std::shared_ptr<const VoxelInfo>& voxel,
+                                         const std::string& level) {
+    auto info = std::make_shared<VoxelInfo>(*voxel);
+    info->level = level;
+    info->levelErrorM = 0.001;
+    return info;
+}
+
+/// `square`'s piece again, as the voxel's mesh at another level.
+Chunk withInfo(const Chunk& square, const std::shared_ptr<const VoxelInfo>& info,
+               std::uint64_t seq) {
+    const auto& piece = square.as<MeshPiece>();
+    return Chunk{0, seq,
+                 std::make_shared<MeshPiece>(info, piece.firstVertex(), piece.vertices(),
+                                             piece.faces(), piece.seams())};
+}
+
+} // namespace
+
+TEST_CASE("stitch with a level welds that level's streams and passes over the other levels",
+          "[operators][stitch]") {
+    TempDir dir("stitch");
+    const auto leftFull = atLevel(kLeft, "full"), left5 = atLevel(kLeft, "5pct");
+    const auto rightFull = atLevel(kRight, "full"), right5 = atLevel(kRight, "5pct");
+    // Gathered in member-name order: voxel_0_0_0/5pct, voxel_0_0_0/full, voxel_1_0_0/5pct, ...
+    // The other level's pieces are a unit square elsewhere, so welding them would show.
+    const Chunk elsewhere = pieceChunk(kLeft, 0, 0, {{5, 5, 5}, {6, 5, 5}, {6, 6, 5}}, {{0, 1, 2}});
+    FakeContext ctx(rf::test::HoldBuffers::Forbidden);
+    CollectingEmitter out;
+    Stitch op(stitchParams((dir / "model.ply").string(), false, "full"));
+    op.open(gathered({left5, leftFull, right5, rightFull}), ctx);
+    op.process(withInfo(elsewhere, left5, 0), out);
+    op.process(withInfo(leftSquare(0), leftFull, 1), out);
+    op.process(withInfo(elsewhere, right5, 2), out);
+    op.process(withInfo(rightSquare(0), rightFull, 3), out);
+    op.close(out);
+    CHECK(readFileBytes(dir / "model.ply") == weldedPairBytes());
+    CHECK(out.counters.at("faces") == 4);
+}
+
+TEST_CASE("stitch refuses levels it was not told to pick, a level on merge's output and a level "
+          "no stream carries",
+          "[operators][stitch]") {
+    TempDir dir("stitch");
+    const std::string file = (dir / "model.ply").string();
+    FakeContext ctx(rf::test::HoldBuffers::Forbidden);
+    const auto leftFull = atLevel(kLeft, "full"), left5 = atLevel(kLeft, "5pct");
+    {
+        Stitch op(stitchParams(file));
+        CHECK_THROWS_MATCHES(
+            op.open(gathered({left5, leftFull}), ctx), RuntimeError,
+            Catch::Matchers::Message("stream 'voxel_0_0_0' is level '5pct' of voxel_0_0_0 "
+                                     "(decimate's output), where every voxel comes once per "
+                                     "level; give stitch a level to weld"));
+    }
+    {
+        Stitch op(stitchParams(file, false, "full"));
+        CHECK_THROWS_WITH(op.open(gathered({kLeft}), ctx),
+                          Catch::Contains("stitch was given level 'full' but stream "
+                                          "'voxel_0_0_0' carries no level (merge's output)"));
+    }
+    {
+        Stitch op(stitchParams(file, false, "10pct"));
+        CHECK_THROWS_WITH(op.open(gathered({left5, leftFull}), ctx),
+                          Catch::Contains("stitch was given level '10pct' but no stream carries "
+                                          "it; the levels here are 5pct, full"));
+    }
+    CHECK_THROWS_AS(Stitch(stitchParams(file, false, "../full")), ParamError);
+    CHECK(filesIn(dir.path()).empty());
 }

@@ -14,6 +14,7 @@
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <array>
@@ -771,4 +772,68 @@ TEST_CASE("write_ply removes the temporaries a dead process left in its folder w
     // The empty shard that was in flight, redone: nothing is committed, nothing would sweep them.
     writeStream(plyParams(dir.path().string()), makeVoxel("s1", {5, 5, 5}), {});
     CHECK(filesIn(dir.path()) == std::vector<std::string>{live});
+}
+
+namespace {
+
+std::shared_ptr<const VoxelInfo> makeLevel(VoxelKey key, const std::string& level, double error) {
+    auto info = std::make_shared<VoxelInfo>(*makeMergedVoxel(key));
+    info->level = level;
+    info->levelErrorM = error;
+    return info;
+}
+
+} // namespace
+
+TEST_CASE("write_ply writes each level of a merged voxel into the level's folder, and one "
+          "manifest lists every level's files with their errors and totals per level",
+          "[operators][write_ply][manifest]") {
+    TempDir dir("write_ply");
+    Run run;
+    const Params params = plyParams(dir.path().string());
+    const auto full = makeLevel({1, 2, 3}, "full", 0.0025);
+    const auto low = makeLevel({1, 2, 3}, "5pct", 0.0075);
+    const auto lowOther = makeLevel({0, 0, 0}, "5pct", 0.005);
+    const auto write = [&](const std::shared_ptr<const VoxelInfo>& info, Vertices vertices,
+                           Faces faces) {
+        CollectingEmitter out;
+        WritePly op(params);
+        op.open(mergedStreamOf(info), run.ctx);
+        op.process(pieceChunk(info, 0, 0, std::move(vertices), std::move(faces)), out);
+        op.close(out);
+    };
+    write(full, kGrid, kGridFaces);
+    write(low, Vertices(kGrid.begin(), kGrid.begin() + 3), {{0, 1, 2}});
+    write(lowOther, Vertices(kGrid.begin() + 3, kGrid.end()), {{0, 1, 2}});
+    run.ctx.endRun(WritePly::spec());
+
+    CHECK(filesIn(dir.path()) == std::vector<std::string>{"5pct", "full", "manifest.json"});
+    CHECK(filesIn(dir / "5pct") == std::vector<std::string>{"voxel_0_0_0.ply", "voxel_1_2_3.ply"});
+    CHECK(filesIn(dir / "full") == std::vector<std::string>{"voxel_1_2_3.ply"});
+    CHECK(readPly(dir / "full" / "voxel_1_2_3.ply").faces == kGridFaces);
+
+    const auto manifest = nlohmann::json::parse(readFileBytes(dir / "manifest.json"));
+    CHECK(manifest["levels"] == nlohmann::json::parse(R"({
+        "5pct": {"files": 2, "vertices": 6, "faces": 2, "max_error": 0.0075},
+        "full": {"files": 1, "vertices": 6, "faces": 4, "max_error": 0.0025}})"));
+    std::vector<std::string> files, levels;
+    for (const auto& m : manifest["meshes"]) {
+        files.push_back(m["file"]);
+        levels.push_back(m["level"]);
+        CHECK(m["scans"] == nlohmann::json::array({"s1", "s2"}));
+    }
+    CHECK(files == std::vector<std::string>{"5pct/voxel_0_0_0.ply", "5pct/voxel_1_2_3.ply",
+                                            "full/voxel_1_2_3.ply"});
+    CHECK(levels == std::vector<std::string>{"5pct", "5pct", "full"});
+    CHECK(manifest["meshes"][1]["error"] == 0.0075);
+    CHECK(manifest["meshes"][2]["voxel"] == nlohmann::json::array({1, 2, 3}));
+}
+
+TEST_CASE("write_ply refuses a level that is not a plain folder name", "[operators][write_ply]") {
+    TempDir dir("write_ply");
+    FakeContext ctx;
+    WritePly op(plyParams(dir.path().string()));
+    CHECK_THROWS_WITH(op.open(mergedStreamOf(makeLevel({1, 2, 3}, "../up", 0)), ctx),
+                      Catch::Contains("is level '../up', which is not a plain folder name"));
+    CHECK(filesIn(dir.path()).empty());
 }

@@ -7,6 +7,7 @@
 #include "engine/chunk.h"
 #include "engine/operator.h"
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -112,8 +113,42 @@ public:
     void count(std::string_view counter, std::uint64_t n) override {
         counters[std::string(counter)] += n;
     }
+    void countMax(std::string_view counter, std::uint64_t n) override {
+        std::uint64_t& value = counters[std::string(counter)];
+        value = std::max(value, n);
+    }
 
     std::vector<PayloadPtr> emitted;
+    std::map<std::string, std::uint64_t> counters;
+};
+
+/// One sub-stream emission, as the operator made it.
+struct SubstreamEmission {
+    std::size_t port = 0;
+    std::string name;
+    PayloadPtr header;
+    PayloadPtr payload;
+};
+
+/// An Emitter for operators that make sub-streams (serial ones): records every sub-stream
+/// emission in order, besides what CollectingEmitter records.
+class SubstreamCollectingEmitter final : public Emitter {
+public:
+    void emit(PayloadPtr payload) override { emitted.push_back(std::move(payload)); }
+    void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
+                           PayloadPtr payload) override {
+        substreams.push_back({port, name, std::move(header), std::move(payload)});
+    }
+    void count(std::string_view counter, std::uint64_t n) override {
+        counters[std::string(counter)] += n;
+    }
+    void countMax(std::string_view counter, std::uint64_t n) override {
+        std::uint64_t& value = counters[std::string(counter)];
+        value = std::max(value, n);
+    }
+
+    std::vector<PayloadPtr> emitted;
+    std::vector<SubstreamEmission> substreams;
     std::map<std::string, std::uint64_t> counters;
 };
 

@@ -1,0 +1,561 @@
+/// @file
+/// @brief simplifyVoxelMesh: median splits into blocks, meshopt_simplify per block with locked
+/// borders, compaction in order of first use.
+#include "operators/mesh/simplify_voxel_mesh.h"
+
+#include "engine/errors.h"
+
+#include <meshoptimizer.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <utility>
+
+namespace rf {
+
+namespace {
+
+constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+/// A block's face target when the error limit alone decides (the full level).
+constexpr std::size_t kNoTarget = std::numeric_limits<std::size_t>::max();
+
+// Measured peaks of meshopt_simplify 0.18 are below these (simplify_voxel_mesh_test checks).
+constexpr std::uint64_t kMeshoptBytesPerVertex = 96;
+constexpr std::uint64_t kMeshoptBytesPerFace = 80;
+
+/// Faces [starts[b], starts[b + 1]) of a level form block b.
+using BlockStarts = std::vector<std::size_t>;
+
+/// Reorders `mesh.faces` into blocks of at most `blockFaces` faces and vertices; within a block
+/// faces keep their input order, so a mesh of one block is left as it is.
+BlockStarts splitIntoBlocks(VoxelMesh& mesh, std::size_t blockFaces) {
+    const std::size_t faceCount = mesh.faces.size();
+    if (faceCount <= blockFaces && mesh.vertices.size() <= blockFaces) return {0, faceCount};
+
+    std::vector<std::uint32_t> order(faceCount);
+    for (std::size_t f = 0; f < faceCount; ++f) order[f] = static_cast<std::uint32_t>(f);
+    // A vertex counts once per range: stamped with the range's number instead of cleared.
+    std::vector<std::uint32_t> stamp(mesh.vertices.size(), 0);
+    std::uint32_t ranges = 0;
+    const auto distinctVertices = [&](std::size_t begin, std::size_t end) {
+        ++ranges;
+        std::size_t count = 0;
+        for (std::size_t k = begin; k < end; ++k)
+            for (std::uint32_t v : mesh.faces[order[k]])
+                if (stamp[v] != ranges) {
+                    stamp[v] = ranges;
+                    ++count;
+                }
+        return count;
+    };
+    const auto centroidSum = [&](std::uint32_t face, std::size_t axis) {
+        const auto& [a, b, c] = mesh.faces[face];
+        return mesh.vertices[a][axis] + mesh.vertices[b][axis] + mesh.vertices[c][axis];
+    };
+
+    std::vector<std::pair<std::size_t, std::size_t>> blocks;
+    std::vector<std::pair<float, std::uint32_t>> keys;
+    const auto split = [&](auto& self, std::size_t begin, std::size_t end) -> void {
+        if (end - begin <= 1 ||
+            (end - begin <= blockFaces && distinctVertices(begin, end) <= blockFaces)) {
+            blocks.emplace_back(begin, end);
+            return;
+        }
+        // The median by count, not the middle of the box: a wall that fills one side of the
+        // voxel still splits into equal halves.
+        std::array<float, 3> lo{}, hi{};
+        lo.fill(std::numeric_limits<float>::infinity());
+        hi.fill(-std::numeric_limits<float>::infinity());
+        for (std::size_t k = begin; k < end; ++k)
+            for (std::size_t axis = 0; axis < 3; ++axis) {
+                const float s = centroidSum(order[k], axis);
+                lo[axis] = std::min(lo[axis], s);
+                hi[axis] = std::max(hi[axis], s);
+            }
+        std::size_t axis = 0;
+        for (std::size_t a = 1; a < 3; ++a)
+            if (hi[a] - lo[a] > hi[axis] - lo[axis]) axis = a;
+        keys.clear();
+        for (std::size_t k = begin; k < end; ++k)
+            keys.emplace_back(centroidSum(order[k], axis), order[k]);
+        // (key, face) is a total order, so which faces fall below the median does not depend on
+        // how nth_element orders the rest.
+        const std::size_t half = (end - begin) / 2;
+        std::nth_element(keys.begin(), keys.begin() + static_cast<std::ptrdiff_t>(half),
+                         keys.end());
+        for (std::size_t k = 0; k < keys.size(); ++k) order[begin + k] = keys[k].second;
+        std::sort(order.begin() + static_cast<std::ptrdiff_t>(begin),
+                  order.begin() + static_cast<std::ptrdiff_t>(begin + half));
+        std::sort(order.begin() + static_cast<std::ptrdiff_t>(begin + half),
+                  order.begin() + static_cast<std::ptrdiff_t>(end));
+        self(self, begin, begin + half);
+        self(self, begin + half, end);
+    };
+    split(split, 0, faceCount);
+    std::vector<std::pair<float, std::uint32_t>>().swap(keys);
+    std::vector<std::uint32_t>().swap(stamp);
+
+    std::vector<std::array<std::uint32_t, 3>> faces;
+    faces.reserve(faceCount);
+    BlockStarts starts{0};
+    for (const auto& [begin, end] : blocks) {
+        for (std::size_t k = begin; k < end; ++k) faces.push_back(mesh.faces[order[k]]);
+        starts.push_back(faces.size());
+    }
+    mesh.faces = std::move(faces);
+    return starts;
+}
+
+/// Half-edge (from, to) of local vertex numbers as one sortable key.
+std::uint64_t halfEdge(std::uint32_t from, std::uint32_t to) {
+    return std::uint64_t{from} << 32 | to;
+}
+
+/// One level made from another, block by block, with the scratch reused across blocks and
+/// levels.
+class LevelBuilder {
+public:
+    /// `lowerPlanes`: the voxel mesh's smallest coordinate on each axis, where the vertices on
+    /// the voxel's lower faces lie.
+    LevelBuilder(std::size_t maxVertices, const std::array<float, 3>& lowerPlanes)
+        : mLocalOf(maxVertices, kNone), mShares(maxVertices, 0), mLowerPlanes(lowerPlanes) {}
+
+    /// Simplifies each block of `from` (faces [starts[b], starts[b + 1])) to targetFaces[b]
+    /// faces or as far as errorLimitM[b] more error allows (kNoTarget: the error alone decides;
+    /// a negative limit: no pass, the block as it is), adds each block's error to errorM[b], and
+    /// returns the level with its faces in block order, `starts` updated to them.
+    VoxelMesh build(const VoxelMesh& from, BlockStarts& starts,
+                    const std::vector<std::size_t>& targetFaces,
+                    const std::vector<double>& errorLimitM, std::vector<double>& errorM,
+                    SimplifyReport& report) {
+        markShared(from, starts);
+        std::vector<std::array<std::uint32_t, 3>> faces;
+        BlockStarts newStarts{0};
+        for (std::size_t b = 0; b + 1 < starts.size(); ++b) {
+            gatherBlock(from, starts[b], starts[b + 1]);
+            if (errorLimitM[b] >= 0 && !mIndices.empty())
+                errorM[b] += simplifyBlock(targetFaces[b], errorLimitM[b], report);
+            else
+                mSimplified = mIndices;
+            for (std::size_t k = 0; k + 2 < mSimplified.size(); k += 3)
+                faces.push_back({mGlobalOf[mSimplified[k]], mGlobalOf[mSimplified[k + 1]],
+                                 mGlobalOf[mSimplified[k + 2]]});
+            newStarts.push_back(faces.size());
+            releaseBlock();
+        }
+        clearShares(from.vertices.size());
+        starts = std::move(newStarts);
+        return compact(from, std::move(faces));
+    }
+
+    /// Checks, on the input, that every seam vertex and every vertex two blocks share lies on
+    /// the border of each block that uses it, which is what LockBorder keeps in place.
+    void checkLockable(const VoxelMesh& mesh, const BlockStarts& starts) {
+        markShared(mesh, starts);
+        for (std::size_t b = 0; b + 1 < starts.size(); ++b) {
+            gatherBlock(mesh, starts[b], starts[b + 1]);
+            for (std::size_t local = 0; local < mGlobalOf.size(); ++local) {
+                const std::uint32_t v = mGlobalOf[local];
+                if (mIsBorder[local] || mShares[v] == 0) continue;
+                const auto seam = std::lower_bound(
+                    mesh.seams.begin(), mesh.seams.end(), v,
+                    [](const SeamVertex& s, std::uint32_t vertex) { return s.vertex < vertex; });
+                const bool isSeam = seam != mesh.seams.end() && seam->vertex == v;
+                const std::string what =
+                    isSeam ? "seam vertex " + std::to_string(v) + " (lattice edge key " +
+                                 std::to_string(seam->key) + ")"
+                           : "vertex " + std::to_string(v) + ", which two blocks share,";
+                throw RuntimeError(what + " is not on the border of its mesh" +
+                                   (starts.size() > 2 ? " block " + std::to_string(b) : "") +
+                                   "; meshoptimizer 0.18 keeps only border vertices in place, "
+                                   "so simplifying would move it and crack the seam");
+            }
+            releaseBlock();
+        }
+        clearShares(mesh.vertices.size());
+    }
+
+private:
+    /// Marks what a level's vertices share with other meshes: seam vertices (with neighbouring
+    /// voxels), and among them those on a lower face of the voxel, and the vertices on block cuts
+    /// (with the other blocks).
+    void markShared(const VoxelMesh& mesh, const BlockStarts& starts) {
+        for (const SeamVertex& s : mesh.seams) {
+            std::uint8_t share = kSeam;
+            for (std::size_t axis = 0; axis < 3; ++axis)
+                if (mesh.vertices[s.vertex][axis] == mLowerPlanes[axis])
+                    share |= static_cast<std::uint8_t>(kLowerFaceX << axis);
+            mShares[s.vertex] = share;
+        }
+        if (starts.size() <= 2) return;
+        std::vector<std::uint32_t> lastBlock(mesh.vertices.size(), kNone);
+        for (std::size_t b = 0; b + 1 < starts.size(); ++b)
+            for (std::size_t f = starts[b]; f < starts[b + 1]; ++f)
+                for (std::uint32_t v : mesh.faces[f]) {
+                    if (lastBlock[v] != kNone && lastBlock[v] != b) mShares[v] |= kCut;
+                    lastBlock[v] = static_cast<std::uint32_t>(b);
+                }
+    }
+
+    void clearShares(std::size_t vertices) {
+        std::fill(mShares.begin(), mShares.begin() + static_cast<std::ptrdiff_t>(vertices), 0);
+    }
+
+    /// Whether a new edge between these two vertices could also appear in the mesh on the other
+    /// side of what they share, which would give the edge four faces in the union: two vertices
+    /// of one block cut, or two seam vertices on one lower face. On an upper face the voxel may
+    /// add such an edge, since its neighbour, for whom that face is a lower one, never does.
+    bool isRiskyNewEdge(std::uint32_t a, std::uint32_t b) const {
+        return (mShares[a] & mShares[b] & (kCut | kLowerFaces)) != 0;
+    }
+
+    /// The block's vertices, numbered in order of first use, its faces in those numbers, its
+    /// half-edges (sorted) and which of its vertices lie on its border.
+    void gatherBlock(const VoxelMesh& mesh, std::size_t begin, std::size_t end) {
+        for (std::size_t f = begin; f < end; ++f)
+            for (std::uint32_t v : mesh.faces[f]) {
+                if (mLocalOf[v] == kNone) {
+                    mLocalOf[v] = static_cast<std::uint32_t>(mGlobalOf.size());
+                    mGlobalOf.push_back(v);
+                    mPositions.push_back(mesh.vertices[v]);
+                }
+                mIndices.push_back(mLocalOf[v]);
+            }
+        for (std::size_t k = 0; k < mIndices.size(); k += 3)
+            for (std::size_t e = 0; e < 3; ++e)
+                mInputEdges.push_back(halfEdge(mIndices[k + e], mIndices[k + (e + 1) % 3]));
+        std::sort(mInputEdges.begin(), mInputEdges.end());
+        mIsBorder.assign(mGlobalOf.size(), false);
+        for (std::uint64_t edge : mInputEdges)
+            if (!hasInputEdge(static_cast<std::uint32_t>(edge & 0xffffffffu),
+                              static_cast<std::uint32_t>(edge >> 32))) {
+                mIsBorder[edge >> 32] = true;
+                mIsBorder[edge & 0xffffffffu] = true;
+            }
+    }
+
+    bool hasInputEdge(std::uint32_t from, std::uint32_t to) const {
+        return std::binary_search(mInputEdges.begin(), mInputEdges.end(), halfEdge(from, to));
+    }
+
+    void releaseBlock() {
+        for (std::uint32_t v : mGlobalOf) mLocalOf[v] = kNone;
+        mGlobalOf.clear();
+        mPositions.clear();
+        mIndices.clear();
+        mSimplified.clear();
+        mInputEdges.clear();
+    }
+
+    /// Simplifies the gathered block into mSimplified, guarded as simplifyVoxelMesh says: flips,
+    /// then rounds with more vertices locked, else the block as it was.
+    /// @return the pass's error (m).
+    double simplifyBlock(std::size_t targetFaces, double errorLimitM, SimplifyReport& report) {
+        const std::size_t vertexCount = mPositions.size();
+        const float scale =
+            meshopt_simplifyScale(mPositions[0].data(), vertexCount, sizeof(mPositions[0]));
+        if (!(scale > 0)) {
+            mSimplified = mIndices;
+            return 0;
+        }
+        const std::size_t targetIndices = targetFaces == kNoTarget ? 0 : 3 * targetFaces;
+        std::vector<bool> isLocked(mIsBorder);
+        std::size_t locked = 0;
+        for (std::size_t round = 0; round < kMaxRounds; ++round) {
+            mSimplified.resize(mIndices.size());
+            float relativeError = 0;
+            const std::size_t count = meshopt_simplify(
+                mSimplified.data(), mIndices.data(), mIndices.size(), mPositions[0].data(),
+                mPositions.size(), sizeof(mPositions[0]), targetIndices,
+                static_cast<float>(errorLimitM / scale), meshopt_SimplifyLockBorder,
+                &relativeError);
+            mSimplified.resize(count);
+            const std::uint64_t flips = flipRiskyEdges();
+            std::vector<std::uint32_t> defects = defectVertices();
+            if (defects.empty()) {
+                mPositions.resize(vertexCount);
+                report.lockedVertices += locked;
+                report.flippedEdges += flips;
+                const double error = static_cast<double>(relativeError) * scale;
+                // meshoptimizer compares in float: its error may pass the limit by a rounding
+                // step.
+                return std::min(error, std::max(errorLimitM, 0.0));
+            }
+            // The defect's vertices and their neighbours in the input stay in place next time.
+            // meshoptimizer 0.18 has no per-vertex lock, but it keeps a vertex that shares its
+            // position with another one it cannot pair it with: an unused copy locks it.
+            std::size_t added = 0;
+            const auto lock = [&](std::uint32_t v) {
+                if (isLocked[v]) return;
+                isLocked[v] = true;
+                mPositions.push_back(mPositions[v]);
+                ++added;
+            };
+            for (std::uint32_t v : defects) {
+                lock(v);
+                const auto first = std::lower_bound(mInputEdges.begin(), mInputEdges.end(),
+                                                    halfEdge(v, 0));
+                for (auto e = first; e != mInputEdges.end() && (*e >> 32) == v; ++e)
+                    lock(static_cast<std::uint32_t>(*e & 0xffffffffu));
+            }
+            locked += added;
+            if (added == 0 || 4 * locked > vertexCount) break;
+        }
+        mPositions.resize(vertexCount);
+        mSimplified = mIndices;
+        report.unsimplifiedBlocks += 1;
+        return 0;
+    }
+
+    /// Flips each new edge between two shared vertices that isRiskyNewEdge refuses, where the
+    /// flip is valid: the quad of its two faces (a, c, y) and (c, a, x) becomes (x, c, y) and
+    /// (y, a, x), if edge (x, y) is new, not risky itself, and both new faces turn the way the
+    /// old ones did. Most such edges are slivers (a, b, c) of three seam vertices, whose flip
+    /// gives the natural faces (a, b, y) and (b, c, y). Faces keep their places in the order.
+    /// In passes over a sorted half-edge table (not a hash map: 48 B per face, not ~150), each
+    /// pass flipping quads that share no vertex, so that no two flips make one edge.
+    /// @return flips made.
+    std::uint64_t flipRiskyEdges() {
+        auto& idx = mSimplified;
+        const std::size_t faceCount = idx.size() / 3;
+        const auto isRisky = [&](std::uint32_t a, std::uint32_t b) {
+            return isRiskyNewEdge(mGlobalOf[a], mGlobalOf[b]) && !hasInputEdge(a, b) &&
+                   !hasInputEdge(b, a);
+        };
+        const auto normal = [&](std::uint32_t p, std::uint32_t q, std::uint32_t r) {
+            const auto& a = mPositions[p];
+            const auto& b = mPositions[q];
+            const auto& c = mPositions[r];
+            const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+            const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+            return std::array<double, 3>{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2],
+                                         u[0] * v[1] - u[1] * v[0]};
+        };
+        const auto dot = [](const std::array<double, 3>& p, const std::array<double, 3>& q) {
+            return p[0] * q[0] + p[1] * q[1] + p[2] * q[2];
+        };
+        const auto thirdOf = [&](std::uint32_t f, std::uint32_t a, std::uint32_t b) {
+            for (std::size_t c = 0; c < 3; ++c)
+                if (idx[3 * f + c] != a && idx[3 * f + c] != b) return idx[3 * f + c];
+            return kNone;
+        };
+        bool isAnyRisky = false;
+        for (std::size_t k = 0; k < idx.size() && !isAnyRisky; ++k)
+            isAnyRisky = isRisky(idx[k], idx[k - k % 3 + (k + 1) % 3]);
+        if (!isAnyRisky) return 0;
+        std::uint64_t flips = 0;
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> faceOf;  // (half-edge, face)
+        std::vector<bool> isTouched(mPositions.size());
+        for (bool isFlipped = true; isFlipped;) {
+            isFlipped = false;
+            faceOf.clear();
+            for (std::uint32_t f = 0; f < faceCount; ++f)
+                for (std::size_t e = 0; e < 3; ++e)
+                    faceOf.emplace_back(halfEdge(idx[3 * f + e], idx[3 * f + (e + 1) % 3]), f);
+            std::sort(faceOf.begin(), faceOf.end());
+            const auto find = [&](std::uint32_t a, std::uint32_t b) {
+                const auto it = std::lower_bound(faceOf.begin(), faceOf.end(),
+                                                 std::pair{halfEdge(a, b), std::uint32_t{0}});
+                return it != faceOf.end() && it->first == halfEdge(a, b) ? it->second : kNone;
+            };
+            isTouched.assign(mPositions.size(), false);
+            for (std::uint32_t f1 = 0; f1 < faceCount; ++f1)
+                for (std::size_t e = 0; e < 3; ++e) {
+                    const std::uint32_t a = idx[3 * f1 + e], c = idx[3 * f1 + (e + 1) % 3];
+                    if (!isRisky(a, c)) continue;
+                    const std::uint32_t f2 = find(c, a);
+                    if (f2 == kNone) continue;
+                    const std::uint32_t y = thirdOf(f1, a, c), x = thirdOf(f2, a, c);
+                    if (x == kNone || y == kNone || x == y || isTouched[a] || isTouched[c] ||
+                        isTouched[x] || isTouched[y] || find(x, y) != kNone ||
+                        find(y, x) != kNone || isRisky(x, y))
+                        continue;
+                    const auto n1 = normal(a, c, y), n2 = normal(c, a, x);
+                    const std::array<double, 3> before{n1[0] + n2[0], n1[1] + n2[1],
+                                                       n1[2] + n2[2]};
+                    if (!(dot(normal(x, c, y), before) > 0) || !(dot(normal(y, a, x), before) > 0))
+                        continue;
+                    idx[3 * f1] = x, idx[3 * f1 + 1] = c, idx[3 * f1 + 2] = y;
+                    idx[3 * f2] = y, idx[3 * f2 + 1] = a, idx[3 * f2 + 2] = x;
+                    for (const std::uint32_t v : {a, c, x, y}) isTouched[v] = true;
+                    ++flips;
+                    isFlipped = true;
+                    break;  // f1 changed: its other edges wait for the next pass
+                }
+        }
+        return flips;
+    }
+
+    /// The vertices of every face of mSimplified that folds onto another (a half-edge used
+    /// twice, or two faces on the same three vertices) or that has a new edge between two
+    /// shared vertices.
+    std::vector<std::uint32_t> defectVertices() {
+        const std::size_t faceCount = mSimplified.size() / 3;
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> edges;  // (half-edge, face)
+        edges.reserve(3 * faceCount);
+        std::vector<std::pair<std::array<std::uint32_t, 3>, std::uint32_t>> corners;
+        corners.reserve(faceCount);
+        std::vector<bool> isDefect(faceCount, false);
+        for (std::uint32_t f = 0; f < faceCount; ++f) {
+            std::array<std::uint32_t, 3> face{mSimplified[3 * f], mSimplified[3 * f + 1],
+                                              mSimplified[3 * f + 2]};
+            for (std::size_t e = 0; e < 3; ++e) {
+                const std::uint32_t a = face[e], b = face[(e + 1) % 3];
+                edges.emplace_back(halfEdge(a, b), f);
+                if (isRiskyNewEdge(mGlobalOf[a], mGlobalOf[b]) && !hasInputEdge(a, b) &&
+                    !hasInputEdge(b, a))
+                    isDefect[f] = true;
+            }
+            std::sort(face.begin(), face.end());
+            corners.emplace_back(face, f);
+        }
+        std::sort(edges.begin(), edges.end());
+        for (std::size_t k = 1; k < edges.size(); ++k)
+            if (edges[k].first == edges[k - 1].first)
+                isDefect[edges[k].second] = isDefect[edges[k - 1].second] = true;
+        std::sort(corners.begin(), corners.end());
+        for (std::size_t k = 1; k < corners.size(); ++k)
+            if (corners[k].first == corners[k - 1].first)
+                isDefect[corners[k].second] = isDefect[corners[k - 1].second] = true;
+        std::vector<std::uint32_t> vertices;
+        for (std::uint32_t f = 0; f < faceCount; ++f)
+            if (isDefect[f])
+                for (std::size_t c = 0; c < 3; ++c) vertices.push_back(mSimplified[3 * f + c]);
+        std::sort(vertices.begin(), vertices.end());
+        vertices.erase(std::unique(vertices.begin(), vertices.end()), vertices.end());
+        return vertices;
+    }
+
+    /// The mesh of `faces` (indices into from.vertices): the vertices they use in order of first
+    /// use, the faces renumbered, the seam vertices that remain.
+    VoxelMesh compact(const VoxelMesh& from, std::vector<std::array<std::uint32_t, 3>> faces) {
+        VoxelMesh out;
+        std::vector<std::uint32_t>& newIndex = mLocalOf;
+        std::vector<std::uint32_t> used;
+        for (auto& face : faces)
+            for (std::uint32_t& v : face) {
+                if (newIndex[v] == kNone) {
+                    newIndex[v] = static_cast<std::uint32_t>(used.size());
+                    used.push_back(v);
+                }
+                v = newIndex[v];
+            }
+        out.vertices.reserve(used.size());
+        for (std::uint32_t v : used) out.vertices.push_back(from.vertices[v]);
+        for (const SeamVertex& s : from.seams)
+            if (newIndex[s.vertex] != kNone) out.seams.push_back({newIndex[s.vertex], s.key});
+        std::sort(out.seams.begin(), out.seams.end(),
+                  [](const SeamVertex& a, const SeamVertex& b) { return a.vertex < b.vertex; });
+        for (std::uint32_t v : used) newIndex[v] = kNone;
+        out.faces = std::move(faces);
+        return out;
+    }
+
+    static constexpr std::size_t kMaxRounds = 8;
+
+    std::vector<std::uint32_t> mLocalOf;  ///< level vertex → block vertex; kNone between blocks
+    static constexpr std::uint8_t kSeam = 1, kCut = 2, kLowerFaceX = 4;
+    static constexpr std::uint8_t kLowerFaces = kLowerFaceX * 7;
+    std::vector<std::uint8_t> mShares;    ///< by level vertex: k* bits; 0 between levels
+    std::array<float, 3> mLowerPlanes;
+    std::vector<std::uint32_t> mGlobalOf;
+    std::vector<std::array<float, 3>> mPositions;
+    std::vector<std::uint32_t> mIndices, mSimplified;
+    std::vector<std::uint64_t> mInputEdges;
+    std::vector<bool> mIsBorder;
+};
+
+} // namespace
+
+std::uint64_t VoxelMesh::bytesFor(std::uint64_t vertices, std::uint64_t faces,
+                                  std::uint64_t seams) {
+    return vertices * sizeof(std::array<float, 3>) +
+           faces * sizeof(std::array<std::uint32_t, 3>) + seams * sizeof(SeamVertex);
+}
+
+std::uint64_t meshoptSimplifyBytes(std::uint64_t vertices, std::uint64_t faces) {
+    return vertices * kMeshoptBytesPerVertex + faces * kMeshoptBytesPerFace;
+}
+
+std::uint64_t simplifyWorkingBytes(std::uint64_t vertices, std::uint64_t faces,
+                                   std::uint64_t seams, std::size_t blockFaces) {
+    const std::uint64_t blockV =
+        std::min<std::uint64_t>(vertices, std::max<std::size_t>(blockFaces, 3));
+    const std::uint64_t blockF = std::min<std::uint64_t>(faces, blockFaces);
+    // Splitting: face order, sort keys, the reordered faces and a stamp per vertex.
+    const std::uint64_t split = faces * (4 + 8 + 12) + vertices * 4;
+    // A block: its positions (and the locked copies, at most a quarter more), vertex map and
+    // flags, indices before and after, sorted half-edges; then either meshoptimizer's state or
+    // the defect check's half-edges and corners.
+    const std::uint64_t block =
+        blockV * (15 + 4 + 1) + blockF * (12 + 12 + 24) +
+        std::max(meshoptSimplifyBytes(blockV + blockV / 4, blockF), blockF * 64 + blockV * 4);
+    // Levels: the one being made; the one it is made from is the input (which the caller
+    // counts) for the full level, and takes the input's place, freed by then, for the others.
+    // Then the vertex map, the first-use list, the cut marks and flags.
+    const std::uint64_t levels =
+        VoxelMesh::bytesFor(vertices, faces, seams) + vertices * (4 + 4 + 4 + 1) + block;
+    return std::max(split, levels);
+}
+
+SimplifyReport simplifyVoxelMesh(VoxelMesh input, const SimplifySettings& settings,
+                                 const std::function<void(const MeshLevel&)>& sink) {
+    const std::size_t vertexCount = input.vertices.size();
+    for (std::size_t f = 0; f < input.faces.size(); ++f)
+        for (std::uint32_t v : input.faces[f])
+            if (v >= vertexCount)
+                throw RuntimeError("face " + std::to_string(f) + " names vertex " +
+                                   std::to_string(v) + " but the mesh has " +
+                                   std::to_string(vertexCount) + " vertices");
+    BlockStarts starts = splitIntoBlocks(input, settings.blockFaces);
+    const std::size_t blocks = starts.size() - 1;
+    SimplifyReport report;
+    report.blocks = blocks;
+    // Vertices on a lower face of the voxel lie on its lowest lattice plane, which no vertex
+    // passes: the smallest coordinate. Where no vertex lies on a lower face, that marks a few
+    // vertices of an inner plane instead, which only refuses more.
+    std::array<float, 3> lowerPlanes{};
+    lowerPlanes.fill(std::numeric_limits<float>::infinity());
+    for (const auto& v : input.vertices)
+        for (std::size_t axis = 0; axis < 3; ++axis)
+            lowerPlanes[axis] = std::min(lowerPlanes[axis], v[axis]);
+    LevelBuilder builder(vertexCount, lowerPlanes);
+    builder.checkLockable(input, starts);
+
+    std::vector<double> errorM(blocks, 0.0);
+    MeshLevel level;
+    level.inputFaces = input.faces.size();
+    level.mesh = builder.build(input, starts,
+                               std::vector<std::size_t>(blocks, kNoTarget),
+                               std::vector<double>(blocks, settings.fullErrorM > 0
+                                                               ? settings.fullErrorM
+                                                               : -1.0),
+                               errorM, report);
+    input = VoxelMesh{};
+    level.errorM = *std::max_element(errorM.begin(), errorM.end());
+    sink(level);
+
+    std::vector<std::size_t> fullBlockFaces(blocks);
+    for (std::size_t b = 0; b < blocks; ++b) fullBlockFaces[b] = starts[b + 1] - starts[b];
+    for (std::size_t k = 0; k < settings.ratios.size(); ++k) {
+        std::vector<std::size_t> targets(blocks);
+        std::vector<double> limits(blocks);
+        for (std::size_t b = 0; b < blocks; ++b) {
+            targets[b] = static_cast<std::size_t>(
+                std::floor(settings.ratios[k] * static_cast<double>(fullBlockFaces[b])));
+            limits[b] = std::max(0.0, settings.maxErrorM - errorM[b]);
+        }
+        MeshLevel next;
+        next.index = k + 1;
+        next.inputFaces = level.mesh.faces.size();
+        next.mesh = builder.build(level.mesh, starts, targets, limits, errorM, report);
+        next.errorM = *std::max_element(errorM.begin(), errorM.end());
+        level = std::move(next);
+        sink(level);
+    }
+    return report;
+}
+
+} // namespace rf
