@@ -40,7 +40,8 @@ std::vector<Chunk> plateWithHoles(const std::shared_ptr<const VoxelInfo>& info, 
     std::vector<std::array<float, 3>> vertices;
     for (int j = 0; j <= n; ++j)
         for (int i = 0; i <= n; ++i)
-            vertices.push_back({static_cast<float>(i) / n, static_cast<float>(j) / n, 0.0f});
+            vertices.push_back({static_cast<float>(i) / static_cast<float>(n),
+                                static_cast<float>(j) / static_cast<float>(n), 0.0f});
     const auto id = [n](int i, int j) { return static_cast<std::uint32_t>(j * (n + 1) + i); };
     std::vector<std::vector<std::array<std::uint32_t, 3>>> faces(2);
     for (int j = 0; j < n; ++j)
