@@ -236,7 +236,7 @@ int parity(const VoxelInfo& info) { return (info.voxel.x + info.voxel.y + info.v
 
 } // namespace
 
-TEST_CASE("decimate spec: serial, sub-streams only, levels [0.2, 0.1, 0.05], max_error, "
+TEST_CASE("decimate spec: serial, sub-streams only, levels 0.2, 0.1, 0.05, max_error, "
           "full_error a quarter of the lattice, block_faces",
           "[operators][decimate]") {
     const OperatorSpec spec = Decimate::spec();
@@ -257,7 +257,7 @@ TEST_CASE("decimate spec: serial, sub-streams only, levels [0.2, 0.1, 0.05], max
     CHECK(decimateLevelName(1.0) == "100pct");
 }
 
-TEST_CASE("decimate refuses ratios outside (0, 1], levels that do not decrease or share a name, "
+TEST_CASE("decimate refuses ratios outside 0 < ratio <= 1, levels that do not decrease or share a name, "
           "and a full_error above max_error, naming the parameter",
           "[operators][decimate]") {
     const auto refuses = [](std::map<std::string, ParamValue> given, const std::string& param,

@@ -245,7 +245,7 @@ TEST_CASE("every truncation of a mesh_piece with normals and confidence is refus
 }
 
 TEST_CASE("a mesh_piece refuses normals or confidence that are not one per vertex, and "
-          "confidence outside [0, 1]",
+          "confidence outside 0..1",
           "[operators][mesh_piece]") {
     const std::vector<std::array<float, 3>> two = {{0, 0, 0}, {1, 0, 0}};
     CHECK_THROWS_MATCHES(MeshPiece(shardVoxel(), 0, two, {}, {}, {{0, 0, 1}}),

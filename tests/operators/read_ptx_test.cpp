@@ -576,7 +576,7 @@ TEST_CASE("read_ptx reports a file that changed between discover and reading",
     }
 }
 
-TEST_CASE("read_ptx carries each point's intensity, mapped from intensity_range onto [0, 1], in "
+TEST_CASE("read_ptx carries each point's intensity, mapped from intensity_range onto 0..1, in "
           "the tiles' intensity plane, 0 for missing points, whatever the tile rows",
           "[operators][ptx]") {
     TempDir dir("read_ptx");
