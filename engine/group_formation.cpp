@@ -46,14 +46,14 @@ FormedGroups GroupFormation::form(NodeRuntime& n, const RerunPlan& plan, const U
                                     n.shards->segment(shard.segment).unitKey);
         std::string key = plan.groupKey(n.index, name, memberKeys);
         if (const auto p = mPredictedKeys.find(n.index); p != mPredictedKeys.end())
-            if (const auto k = p->second.find(name); k != p->second.end()) key = k->second;
+            if (const auto k = p->second.keys.find(name); k != p->second.keys.end()) key = k->second;
         siblings.emplace_back(name, key);
     }
     mPredictedKeys.erase(n.index);
     FormedGroups formed;
     // What the gathering nodes below will form from these streams, once for all of them.
     formed.below = plan.predictBelow(n.index, siblings);
-    for (const auto& [node, keys] : formed.below) mPredictedKeys[node] = keys;
+    for (const auto& [node, prediction] : formed.below) mPredictedKeys[node] = prediction;
     formed.groups.reserve(groups.size());
     std::size_t index = 0;
     for (auto& [name, forming] : groups) {

@@ -255,37 +255,76 @@ bool RerunPlan::isDone(std::size_t node, const std::string& key) const {
     return !mGraph.nodes[node].checkpoint || record->contains("checkpoint");
 }
 
+std::optional<RerunPlan::Members> RerunPlan::membersAt(std::size_t top, std::size_t gather,
+                                                      const std::string& name,
+                                                      const std::string& topKey) const {
+    std::vector<std::size_t> path;  // top .. the node above gather
+    for (std::size_t n = gather; n != top;) {
+        n = static_cast<std::size_t>(mUpstream[n]);
+        path.insert(path.begin(), n);
+    }
+    std::map<std::size_t, std::string> keys{{top, topKey}};
+    for (std::size_t i = 1; i < path.size(); ++i)
+        keys[path[i]] = chainKey(keys.at(path[i - 1]), path[i]);
+    const std::string& upKey = keys.at(path.back());
+    if (upKey.empty()) return std::nullopt;
+    // The lowest node on the way that makes sub-streams names what reaches the gather.
+    std::optional<std::size_t> maker;
+    std::size_t port = 0;
+    for (std::size_t i = 0; i < path.size(); ++i) {
+        const std::size_t below = i + 1 < path.size() ? path[i + 1] : gather;
+        const OperatorEntry* entry = mRegistry.find(mGraph.nodes[path[i]].op);
+        const std::size_t edgePort = outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[below], 0));
+        if (entry->spec.makesSubstreams || edgePort > 0) {
+            maker = path[i];
+            port = edgePort;
+        }
+    }
+    if (!maker) return Members{{name, upKey}};
+    // Its journal record lists the sub-streams it made by port, named from the family's stream;
+    // only a node that makes nothing but sub-streams is certain not to send that stream too.
+    const OperatorEntry* entry = mRegistry.find(mGraph.nodes[*maker].op);
+    const auto record = mByKey.find(keys.at(*maker));
+    if (!entry->spec.makesSubstreams || record == mByKey.end() ||
+        record->second.value("node", std::string()) != mGraph.nodes[*maker].id ||
+        !record->second.contains("substreams") || !record->second["substreams"].is_array() ||
+        record->second["substreams"].size() <= port ||
+        !record->second["substreams"][port].is_array())
+        return std::nullopt;
+    Members members;
+    for (const auto& sub : record->second["substreams"][port]) {
+        if (!sub.is_string()) return std::nullopt;
+        members.emplace_back(name + "/" + sub.get<std::string>(), upKey);
+    }
+    return members;
+}
+
 RerunPlan::Predicted RerunPlan::predictBelow(std::size_t top, const Siblings& siblings) const {
     Predicted predicted;
     if (siblings.empty()) return predicted;
     for (std::size_t gather : region(top)) {
         if (gather == top || !isGathering(gather)) continue;
-        // On every edge from the top down: no node that makes sub-streams, and no later output
-        // port (which carries sub-streams only), since their names are unknown at the top.
-        std::vector<std::size_t> between;
+        const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
+        std::map<std::string, Members> groups;
         bool isPredictable = true;
-        for (std::size_t n = gather; n != top && isPredictable;
-             n = static_cast<std::size_t>(mUpstream[n])) {
-            const std::size_t up = static_cast<std::size_t>(mUpstream[n]);
-            const OperatorEntry* entry = mRegistry.find(mGraph.nodes[up].op);
-            if (entry && (entry->spec.makesSubstreams ||
-                          outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[n], 0)) > 0))
+        for (const auto& [name, key] : siblings) {
+            const auto members = membersAt(top, gather, name, key);
+            if (!members) {
                 isPredictable = false;
-            if (up != top) between.insert(between.begin(), up);
+                break;
+            }
+            for (const auto& member : *members) groups[groupOf(mode, member.first)].push_back(member);
         }
         if (!isPredictable) continue;
-        const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
-        std::map<std::string, std::vector<std::pair<std::string, std::string>>> groups;
-        for (const auto& [name, key] : siblings) {
-            std::string memberKey = key;
-            for (std::size_t n : between) memberKey = chainKey(memberKey, n);
-            groups[groupOf(mode, name)].emplace_back(name, memberKey);
-        }
-        auto& keys = predicted[gather];
+        Prediction& prediction = predicted[gather];
+        Siblings formed;
         for (auto& [group, members] : groups) {
             std::sort(members.begin(), members.end());
-            keys[group] = groupKey(gather, group, members);
+            const std::string key = groupKey(gather, group, members);
+            prediction.keys[group] = key;
+            formed.emplace_back(group, key);
         }
+        prediction.below = std::make_shared<const Predicted>(predictBelow(gather, formed));
     }
     return predicted;
 }
@@ -312,9 +351,9 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
         const auto predicted = below->find(gather);
         if (predicted == below->end()) return UnitRole::Run;
         const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
-        const auto own = predicted->second.find(groupOf(mode, topName));
-        if (own == predicted->second.end()) return UnitRole::Run;
-        const UnitDecision next = decide(gather, own->second, own->first, nullptr);
+        const auto own = predicted->second.keys.find(groupOf(mode, topName));
+        if (own == predicted->second.keys.end()) return UnitRole::Run;
+        const UnitDecision next = decide(gather, own->second, own->first, predicted->second.below.get());
         return next.roles.at(gather) == UnitRole::None ? UnitRole::None : UnitRole::Run;
     };
 
@@ -342,57 +381,19 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
 
 void RerunPlan::predictFromJournal(const std::vector<SourceUnit>& scans) {
     // Gathering node → its streams' members (name, upstream unit key), by stream name.
-    std::map<std::size_t, std::map<std::string, std::vector<std::pair<std::string, std::string>>>>
-        formed;
+    std::map<std::size_t, std::map<std::string, Members>> formed;
     std::set<std::size_t> unknown;
     for (const SourceUnit& scan : scans) {
-        const auto nodes = region(scan.node);
-        std::map<std::size_t, std::string> keys{{scan.node, scan.key}};
-        for (std::size_t n : nodes)
-            if (n != scan.node && !(isGathering(n)))
-                keys[n] = chainKey(keys.at(static_cast<std::size_t>(mUpstream[n])), n);
-        for (std::size_t gather : nodes) {
-            if (gather == scan.node || !isGathering(gather)) continue;
-            const std::size_t up = static_cast<std::size_t>(mUpstream[gather]);
-            const std::string& upKey = keys.at(up);
-            // The lowest node above that makes sub-streams names what reaches the gather.
-            std::size_t maker = gather;
-            std::size_t port = 0;
-            for (std::size_t n = gather; n != scan.node && maker == gather;
-                 n = static_cast<std::size_t>(mUpstream[n])) {
-                const std::size_t above = static_cast<std::size_t>(mUpstream[n]);
-                const OperatorEntry* entry = mRegistry.find(mGraph.nodes[above].op);
-                port = outputPortIndex(entry->spec, inputPortOf(mGraph.nodes[n], 0));
-                if (entry->spec.makesSubstreams || port > 0) maker = above;
+        for (std::size_t gather : region(scan.node)) {
+            if (gather == scan.node || !isGathering(gather) || unknown.count(gather)) continue;
+            const auto members = membersAt(scan.node, gather, scan.name, scan.key);
+            if (!members) {
+                unknown.insert(gather);
+                continue;
             }
             const Gather mode = mRegistry.find(mGraph.nodes[gather].op)->spec.gather;
             auto& streams = formed[gather];
-            if (upKey.empty()) {
-                unknown.insert(gather);
-            } else if (maker == gather) {
-                streams[groupOf(mode, scan.name)].emplace_back(scan.name, upKey);
-            } else {
-                // Its journal record lists the sub-streams it made, by port; only a node that
-                // makes nothing but sub-streams is certain not to send the scan's own stream too.
-                const OperatorEntry* entry = mRegistry.find(mGraph.nodes[maker].op);
-                const auto record = mByKey.find(keys.at(maker));
-                if (!entry->spec.makesSubstreams || record == mByKey.end() ||
-                    record->second.value("node", std::string()) != mGraph.nodes[maker].id ||
-                    !record->second.contains("substreams") ||
-                    !record->second["substreams"].is_array() ||
-                    record->second["substreams"].size() <= port) {
-                    unknown.insert(gather);
-                    continue;
-                }
-                for (const auto& sub : record->second["substreams"][port]) {
-                    if (!sub.is_string()) {
-                        unknown.insert(gather);
-                        break;
-                    }
-                    const std::string member = scan.name + "/" + sub.get<std::string>();
-                    streams[groupOf(mode, member)].emplace_back(member, upKey);
-                }
-            }
+            for (const auto& member : *members) streams[groupOf(mode, member.first)].push_back(member);
         }
     }
     for (auto& [gather, streams] : formed) {

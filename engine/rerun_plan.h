@@ -32,6 +32,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <string>
@@ -72,12 +73,20 @@ public:
                          const std::vector<std::pair<std::string, std::string>>& members) const;
 
     using Siblings = std::vector<std::pair<std::string, std::string>>;  ///< (name, key)
-    /// Gathering node below a top → the key of every stream it will form, by name.
-    using Predicted = std::map<std::size_t, std::map<std::string, std::string>>;
+    struct Prediction;
+    /// Gathering node below a top → what it will form.
+    using Predicted = std::map<std::size_t, Prediction>;
+    struct Prediction {
+        std::map<std::string, std::string> keys;  ///< the key of every stream it forms, by name
+        /// What the gathering nodes below it will form from those (never null).
+        std::shared_ptr<const Predicted> below;
+    };
 
     /// The streams that the gathering nodes below `top` will form from `siblings`, every
-    /// (name, key) of the streams `top` formed together (empty for sources). Nodes whose streams
-    /// cannot be known at the top (a sub-stream maker or a later port between) are left out.
+    /// (name, key) of the streams `top` formed together (empty for sources), and recursively
+    /// below those. Sub-streams made between are named by their maker's journal record, under
+    /// the unit key the maker has for that sibling; a gathering node whose members cannot be
+    /// known so (no record, or sub-streams of a node that also sends its input) is left out.
     /// Computed once per set of siblings, so deciding each sibling costs O(1) groups, not O(n).
     Predicted predictBelow(std::size_t top, const Siblings& siblings) const;
 
@@ -127,6 +136,12 @@ private:
     bool isDone(std::size_t node, const std::string& key) const;
     /// The stream a gathering node in `mode` puts a member stream named `memberName` in.
     static std::string groupOf(Gather mode, const std::string& memberName);
+    using Members = std::vector<std::pair<std::string, std::string>>;  ///< (name, upstream key)
+    /// The streams of the family whose stream at `top` is `name` under `topKey` that reach the
+    /// gathering node `gather` of top's region, or nullopt when they cannot be known before
+    /// they are made (see predictBelow).
+    std::optional<Members> membersAt(std::size_t top, std::size_t gather, const std::string& name,
+                                     const std::string& topKey) const;
 
     const GraphSpec& mGraph;
     const Registry& mRegistry;

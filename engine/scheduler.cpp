@@ -126,6 +126,13 @@ private:
     /// Removes `stream` from n.openStreams (ascending): O(log n) to find.
     static void forgetOpenStream(NodeRuntime& n, std::uint32_t stream);
     Unit* unitOf(std::size_t node, std::uint32_t stream);
+    /// Whose units enter the journal: sinks and checkpoint nodes (a rerun skips or replays
+    /// them) and sub-stream makers (their records name what they made, so that a rerun predicts
+    /// the gathering nodes below them).
+    bool isJournaledNode(std::size_t node) const {
+        return mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint ||
+               mNodes[node].entry->spec.makesSubstreams;
+    }
     UnitRole roleOf(std::size_t node, std::uint32_t family) const;
     void openJournal();
     void planScansLocked();
@@ -1045,9 +1052,7 @@ void Scheduler::Impl::pairClosedLocked(std::size_t node, std::uint32_t stream) {
     Unit* unit = unitOf(node, stream);
     if (!unit || --unit->openPairs != 0) return;
     const bool isRun = unit->role == UnitRole::Run && !unit->isGatherInput;
-    const bool isJournaled =
-        isRun && !unit->key.empty() &&
-        (mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint);
+    const bool isJournaled = isRun && !unit->key.empty() && isJournaledNode(node);
     const bool storesShards = isRun && mNodes[node].feedsShards;
     if (!(isJournaled || storesShards) || mIsAborting) return;
     // The family's state may end before the unit is journaled (outside the lock).
@@ -1119,6 +1124,11 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
             unit->outputs.clear();
             substreams = std::move(unit->substreams);
             unit->substreams.clear();
+            // A maker's record names its sub-streams on every port, none made included, so that
+            // a rerun predicts the gathering nodes below it (RerunPlan::membersAt).
+            if (mNodes[node].entry->spec.makesSubstreams)
+                substreams.resize(std::max(substreams.size(), mNodes[node].entry->spec.outputs.size()));
+            if (!unit->areSubstreamsNamed) substreams.clear();
             own = std::move(unit->own);
             // The journal names them: listing the folder per unit would cost O(units) each.
             if (!unit->key.empty() && mNodes[node].spec->checkpoint)
@@ -1184,14 +1194,19 @@ std::uint32_t Scheduler::Impl::substreamLocked(std::size_t node, std::uint32_t p
     StreamInfo info;
     info.name = origin.outInfo.name + "/" + name;
     info.header = std::move(header);
+    const std::string fullName = info.name;
     const std::uint32_t id = newStreamLocked(node, std::move(info), mFamilyOf[parent]);
     mNodes[node].streams->at(id).port = port;
     origin.childByName.emplace(std::move(key), id);
     origin.children.push_back(id);
-    if (mNodes[node].spec->checkpoint || mNodes[node].consumers.empty())
+    if (isJournaledNode(node))
         if (Unit* unit = unitOf(node, parent)) {
+            // Named from the family's stream, so a maker below another maker lists full names.
+            const std::string prefix = unit->name + "/";
+            if (fullName.compare(0, prefix.size(), prefix) != 0)
+                unit->areSubstreamsNamed = false;
             if (unit->substreams.size() <= port) unit->substreams.resize(port + 1);
-            unit->substreams[port].push_back(name);
+            unit->substreams[port].push_back(fullName.substr(prefix.size()));
         }
     pairOpenedLocked(node, id);
     activateBelowLocked(node, id);

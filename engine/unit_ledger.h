@@ -36,6 +36,7 @@ struct Unit {
     /// Journaled units: the names of the sub-streams made, by output port, so that a rerun can
     /// predict what a gathering node below will form (RerunPlan::predictFromJournal).
     std::vector<std::vector<std::string>> substreams;
+    bool areSubstreamsNamed = true;  ///< false: one did not start with the family's name
 };
 
 /// A run's units by (node, family): the family is its source stream's or gathered stream's id.

@@ -186,18 +186,28 @@ TEST_CASE("clean: identical bytes with 1 and 2 threads and with a budget that ma
     CHECK(metricsOf(dir / "work_small", "clean")["spilled_bytes"].get<std::uint64_t>() > 0);
 }
 
-TEST_CASE("clean: a checkpointed clean replays into stitch on an unchanged rerun, to the same "
-          "bytes",
+TEST_CASE("clean: an unchanged rerun predicts stitch below clean from clean's journal record "
+          "and does nothing; a changed stitch replays clean's checkpoint, to the same bytes",
           "[cli][clean][rerun]") {
     TempDir dir("rfcleanrerun");
     const auto out = runClean(dir.path(), "kept", "2", "1GiB", true);
     const auto first = filesIn(out / "clean");
     CHECK(first == filesIn(referenceRun() / "clean"));
-    // Stitch below clean cannot be predicted from the journal (clean makes sub-streams), so it
-    // takes clean's streams and finds its unit done; clean replays its checkpoint for it.
+    // Clean's record names the sub-streams it made, so the rerun knows stitch's stream and its
+    // key before reading anything, finds it done, and neither merge nor clean replays.
     runClean(dir.path(), "kept", "2", "1GiB", true);
     CHECK(filesIn(out / "clean") == first);
-    const auto metrics = metricsOf(dir / "work_kept", "clean");
-    CHECK(metrics["counters"]["units_replayed"] == 1);
-    CHECK(metrics["chunks_in"] == 0);
+    for (const char* id : {"merge", "clean", "union"}) {
+        const auto metrics = metricsOf(dir / "work_kept", id);
+        INFO(id);
+        CHECK(metrics["chunks_in"] == 0);
+        CHECK(metrics["counters"].value("units_replayed", 0) == 0);
+    }
+    // With the union gone, stitch runs again from clean's checkpoint, and clean needs nothing.
+    std::filesystem::remove(out / "clean" / "merged.ply");
+    runClean(dir.path(), "kept", "2", "1GiB", true);
+    CHECK(filesIn(out / "clean") == first);
+    CHECK(metricsOf(dir / "work_kept", "clean")["counters"]["units_replayed"] == 1);
+    CHECK(metricsOf(dir / "work_kept", "clean")["chunks_in"] == 0);
+    CHECK(metricsOf(dir / "work_kept", "merge")["chunks_in"] == 0);
 }

@@ -241,7 +241,15 @@ TEST_CASE("decimate behind merge: identical bytes with 1 and 2 threads, with a s
     REQUIRE(reference.size() > 4 * 6 + 3);
     CHECK(filesBelow(runLevels(dir.path(), "t1", "1")) == reference);
     CHECK(filesBelow(runLevels(dir.path(), "small", "2", "48MiB")) == reference);
+    // The unchanged rerun: bin's and decimate's journal records name the sub-streams they made,
+    // so the streams of merge and both stitches are predicted and found done; nothing is read.
     CHECK(filesBelow(runLevels(dir.path(), "t2")) == reference);
+    const auto metrics = nlohmann::json::parse(readFileBytes(dir / "work_t2" / "metrics.json"));
+    for (const auto& n : metrics["nodes"]) {
+        INFO(n["id"]);
+        CHECK(n["chunks_in"] == 0);
+        CHECK(n["chunks_out"] == 0);
+    }
 }
 
 TEST_CASE("decimate's bad parameters are refused when the graph loads, naming the parameter",
