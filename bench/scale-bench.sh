@@ -16,7 +16,9 @@
 # /tmp/rangeflow-bench); the work directory and output go there too and are removed first.
 # Prints rangeflow's per-node table, memcap's peak RSS, the peak number of open descriptors and
 # the peak disk use under --work (both sampled every 0.2 s), CPU seconds and cores busy
-# (/usr/bin/time), and the same for the rerun.
+# (/usr/bin/time), and the same for the rerun. Scans of 1800 x 320 are much coarser than the
+# 1.2 cm lattice and merge into pieces smaller than parthenon.yaml's clean drops (100 triangles):
+# give `-- --var min_triangles=0` to keep them.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -36,7 +38,7 @@ while [ $# -gt 0 ]; do
     --no-rerun) rerun=0; shift ;;
     --cold) cold=1; shift ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) echo "scale-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

@@ -218,6 +218,11 @@ const UnitRecord* RerunPlan::intactRecord(const std::string& key, std::string* w
     return nullptr;
 }
 
+const UnitRecord* RerunPlan::recordOf(const std::string& key) const {
+    const auto it = mByKey.find(key);
+    return it == mByKey.end() ? nullptr : &it->second;
+}
+
 std::size_t RerunPlan::recordCount(std::size_t node) const {
     std::size_t count = 0;
     for (const auto& [unit, keys] : mKeysByUnit)

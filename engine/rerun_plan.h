@@ -112,6 +112,8 @@ public:
     /// The intact record for `key` (every output and the checkpoint unchanged), or null with
     /// `why` set when there is none.
     const UnitRecord* intactRecord(const std::string& key, std::string* why = nullptr) const;
+    /// The journal's record for `key`, intact or not, or null.
+    const UnitRecord* recordOf(const std::string& key) const;
     /// A record for the same node and unit name under another key (for "stale"), or null.
     const UnitRecord* earlierRecord(std::size_t node, const std::string& unitName,
                                     const std::string& key) const;

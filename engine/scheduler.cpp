@@ -129,6 +129,17 @@ private:
     /// Whose units enter the journal: sinks and checkpoint nodes (a rerun skips or replays
     /// them) and sub-stream makers (their records name what they made, so that a rerun predicts
     /// the gathering nodes below them).
+    /// A maker that is neither sink nor checkpoint runs again whenever a node below needs its
+    /// output; its record is not written again when the journal holds the same one (so each
+    /// key is journaled once, and resumed runs do not grow the journal).
+    bool isKnownMakerRecord(std::size_t node, const Unit& unit, const std::string& record) const {
+        if (mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint) return false;
+        const UnitRecord* known = mPlan->recordOf(unit.key);
+        if (!known) return false;
+        const auto fresh = nlohmann::json::parse(record, nullptr, false);
+        return fresh.is_object() && known->value("node", std::string()) == fresh.value("node", std::string()) &&
+               known->value("substreams", nlohmann::json()) == fresh.value("substreams", nlohmann::json());
+    }
     bool isJournaledNode(std::size_t node) const {
         return mNodes[node].consumers.empty() || mNodes[node].spec->checkpoint ||
                mNodes[node].entry->spec.makesSubstreams;
@@ -1137,7 +1148,8 @@ void Scheduler::Impl::finishUnits(const std::vector<std::pair<std::size_t, std::
         FinishedUnit finished =
             mLedger->finish(mNodes[node].spec->id, *unit, std::move(outputs), std::move(substreams),
                             own, mNodes[node].spec->checkpoint, mNodes[node].feedsShards, older);
-        if (!finished.record.empty()) mJournal->append(finished.record);
+        if (!finished.record.empty() && !isKnownMakerRecord(node, *unit, finished.record))
+            mJournal->append(finished.record);
         if (finished.shards) {
             std::lock_guard lock(mMutex);
             registerShardsLocked(node, std::move(*finished.shards), finished.index, true);

@@ -187,7 +187,7 @@ TEST_CASE("clean: identical bytes with 1 and 2 threads and with a budget that ma
 }
 
 TEST_CASE("clean: an unchanged rerun predicts stitch below clean from clean's journal record "
-          "and does nothing; a changed stitch replays clean's checkpoint, to the same bytes",
+          "and does nothing, and a changed stitch replays clean's checkpoint, to the same bytes",
           "[cli][clean][rerun]") {
     TempDir dir("rfcleanrerun");
     const auto out = runClean(dir.path(), "kept", "2", "1GiB", true);

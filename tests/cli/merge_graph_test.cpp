@@ -332,8 +332,8 @@ TEST_CASE("merge: the merged mesh is closer to the true surface than the best si
     CHECK(merged.completeness.fraction > 0.9);
 }
 
-TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files, their manifest and the welded "
-          "union, whose faces are the voxels' faces",
+TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files of every level, their manifest "
+          "and the welded union of each level, whose faces are that level's voxel faces",
           "[cli][merge][graphs]") {
     TempDir dir("rfparthenon");
     for (const std::string k : {"0", "1"})
@@ -343,16 +343,22 @@ TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files, their manifest a
     const auto out = dir / "out";
     REQUIRE(runRangeflow({"run", std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/parthenon.yaml",
                           "--var", "scans=" + (dir / "p*.pfm").string(), "--var",
-                          "out=" + out.string(), "--work", (dir / "w").string(), "-q"}) == 0);
+                          "out=" + out.string(), "--work", (dir / "w").string(), "--var",
+                          "min_triangles=0", "-q"}) == 0);
     const auto manifest = nlohmann::json::parse(readFileBytes(out / "voxels" / "manifest.json"));
-    // Scans this coarse (0.4 degrees after subsampling) touch all 8 corners of few 1.2 cm cubes:
-    // a smoke test of the graph, not of coverage (the [seams] and [accuracy] tests are).
-    REQUIRE(manifest["meshes"].size() >= 1);
-    std::uint64_t faces = 0;
+    // Scans this coarse (0.4 degrees after subsampling) touch all 8 corners of few 1.2 cm cubes,
+    // in pieces smaller than clean drops by default (so min_triangles=0): a smoke test of the
+    // graph, not of coverage (the [seams] and [accuracy] tests are).
+    REQUIRE(manifest["meshes"].size() >= 4);
+    std::map<std::string, std::uint64_t> faces;
     for (const auto& m : manifest["meshes"]) {
-        CHECK(std::filesystem::exists(out / "voxels" / m["file"].get<std::string>()));
-        faces += m["faces"].get<std::uint64_t>();
+        const std::string file = m["file"].get<std::string>();
+        CHECK(std::filesystem::exists(out / "voxels" / file));
+        faces[file.substr(0, file.find('/'))] += m["faces"].get<std::uint64_t>();
     }
-    CHECK(faces > 0);
-    CHECK(readPly(out / "merged.ply").faces.size() == faces);
+    REQUIRE(faces.size() == 4);
+    CHECK(faces["full"] > 0);
+    CHECK(readPly(out / "merged.ply").faces.size() == faces["full"]);
+    for (const std::string level : {"20pct", "10pct", "5pct"})
+        CHECK(readPly(out / ("merged_" + level + ".ply")).faces.size() == faces[level]);
 }

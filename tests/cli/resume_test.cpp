@@ -78,6 +78,9 @@ fs::path editedGraph(const fs::path& dir, const std::string& graph, const std::s
 }
 
 const std::vector<std::string> kScanners = {"-20,-12,1.7", "20,12,1.7", "0,-15,1.7"};
+/// parthenon.yaml's clean keeps every piece: scans this coarse merge into pieces of fewer than
+/// the 100 triangles it drops by default.
+const std::string kKeepPieces = "min_triangles=0";
 
 } // namespace
 
@@ -153,7 +156,7 @@ TEST_CASE("reuse: a changed merge parameter merges every voxel again from the sh
     for (std::size_t k = 0; k < kScanners.size(); ++k)
         synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 1800, 320);
     const auto args = [&](const fs::path& graph, const std::string& out, const std::string& work) {
-        return std::vector<std::string>{"run", graph.string(), "--var",
+        return std::vector<std::string>{"run", graph.string(), "--var", kKeepPieces, "--var",
                                         "scans=" + (dir / "p*.pfm").string(), "--var",
                                         "out=" + (dir / out).string(), "--work",
                                         (dir / work).string()};
@@ -190,7 +193,8 @@ TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the 
     for (std::size_t k = 0; k < kScanners.size(); ++k)
         synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 1800, 320);
     const auto args = [&](const std::string& graph, const std::string& out, const std::string& work) {
-        return std::vector<std::string>{"run", graph, "--var", "scans=" + (dir / "p*.pfm").string(),
+        return std::vector<std::string>{"run", graph, "--var", kKeepPieces, "--var",
+                                        "scans=" + (dir / "p*.pfm").string(),
                                         "--var", "out=" + (dir / out).string(), "--work",
                                         (dir / work).string()};
     };
@@ -212,7 +216,7 @@ TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the 
     CHECK(nodeMetrics(work, "merge")["spilled_bytes"].get<std::uint64_t>() == 0);
     CHECK(journalRecords(work).size() == first.size());
     // The same paths written another way are the same units.
-    REQUIRE(run({"run", graphPath("parthenon.yaml"), "--var",
+    REQUIRE(run({"run", graphPath("parthenon.yaml"), "--var", kKeepPieces, "--var",
                  "scans=" + (dir / "." / "p*.pfm").string(), "--var",
                  "out=" + (dir / "w" / ".." / "out").string(), "--work", work.string()}) == 0);
     CHECK(chunksIn(work, "smooth") == 0);
@@ -267,9 +271,11 @@ struct KillReport {
 KillReport killAndResume(const fs::path& dir, const std::string& graph, const std::string& scans,
                          std::size_t scanCount, int signal, int trials) {
     const auto args = [&](const fs::path& outDir, const fs::path& work) {
-        return std::vector<std::string>{"run", graphPath(graph), "--var", "scans=" + scans,
-                                        "--var", "out=" + outDir.string(), "--work", work.string(),
-                                        "--threads", "2", "-q", "--progress", "never"};
+        std::vector<std::string> a{"run", graphPath(graph), "--var", "scans=" + scans,
+                                   "--var", "out=" + outDir.string(), "--work", work.string(),
+                                   "--threads", "2", "-q", "--progress", "never"};
+        if (graph == "parthenon.yaml") a.insert(a.end(), {"--var", kKeepPieces});
+        return a;
     };
     // The uninterrupted run, and how long it takes (only to spread the kill instants over it).
     const auto started = std::chrono::steady_clock::now();

@@ -35,10 +35,14 @@ namespace {
 
 constexpr double kPi = 3.14159265358979;
 /// The 1 m grid over the temple's box (bench/scale-bench.sh): 38 x 21 x 13 = 10,374 voxels.
+/// With clean keeping every piece: these coarse scans merge into pieces of fewer than the 100
+/// triangles it drops by default.
 const std::vector<std::string> kFineGrid = {"--var", "voxel_size=1", "--var", "nx=38",
-                                            "--var", "ny=21",        "--var", "nz=13"};
-/// Nodes of parthenon.yaml: read, smooth, half, register, frame, bin, merge, voxels, stitch.
-constexpr std::uint64_t kNodes = 9;
+                                            "--var", "ny=21",        "--var", "nz=13",
+                                            "--var", "min_triangles=0"};
+/// Nodes of parthenon.yaml: read, smooth, half, register, frame, bin, merge, clean, holes,
+/// levels, voxels and the four stitches.
+constexpr std::uint64_t kNodes = 15;
 /// What the engine kept per node for every stream ever made, before it freed and accounted it.
 constexpr std::uint64_t kOldBytesPerNodeStream = 1300;
 
@@ -200,7 +204,7 @@ TEST_CASE("a graph with more than 5,000 (scan, voxel) shards runs under a limit 
     TempDir dir("rfscalefd");
     const auto out = dir / "out";
     const auto work = dir / "work";
-    // The streams of this run (~15,600) times 9 nodes times 1.3 KB is ~180 MB: the bookkeeping
+    // The streams of this run (~15,600) times 15 nodes times 1.3 KB is ~300 MB: the bookkeeping
     // kept before would not fit in 96 MiB (that engine peaked at ~240 MiB here).
     const std::uint64_t memoryBytes = 96ull << 20;
     std::vector<std::string> args = {"run", graphPath("parthenon.yaml"), "--var",
@@ -240,15 +244,16 @@ TEST_CASE("a graph with more than 5,000 (scan, voxel) shards runs under a limit 
     REQUIRE(fs::exists(manifestPath));
     const auto manifest = nlohmann::json::parse(readFileBytes(manifestPath));
     REQUIRE(manifest["meshes"].size() >= 1);
-    std::size_t plyFiles = 0;
-    for (const auto& e : fs::directory_iterator(out / "voxels"))
+    std::size_t plyFiles = 0;  // one folder per level
+    for (const auto& e : fs::recursive_directory_iterator(out / "voxels"))
         plyFiles += e.path().extension() == ".ply";
     CHECK(plyFiles == manifest["meshes"].size());
     for (const auto& m : manifest["meshes"]) {
         INFO(m["file"]);
         CHECK(fs::exists(out / "voxels" / m["file"].get<std::string>()));
     }
-    CHECK(fs::exists(out / "merged.ply"));
+    for (const char* level : {"", "_20pct", "_10pct", "_5pct"})
+        CHECK(fs::exists(out / ("merged" + std::string(level) + ".ply")));
 }
 
 TEST_CASE("120 scans through parthenon.yaml on a 1 m grid give byte-identical outputs with 1 and "
@@ -276,7 +281,8 @@ TEST_CASE("120 scans through parthenon.yaml on a 1 m grid give byte-identical ou
     REQUIRE(reference.count("voxels/manifest.json") == 1);
     const auto manifest = nlohmann::json::parse(reference.at("voxels/manifest.json"));
     REQUIRE(manifest["meshes"].size() >= 1);
-    CHECK(reference.size() == manifest["meshes"].size() + 2);
+    // the voxel files of every level, the manifest and the union of each level
+    CHECK(reference.size() == manifest["meshes"].size() + 5);
 
     const std::vector<std::string> none;
     CHECK(differingFiles(reference, runWith("t1", "1", "1GiB")) == none);
