@@ -54,6 +54,6 @@ echo "== ${cmd[*]}"
 du -sh "$out" | sed 's/^/== output: /'
 if [ "$accuracy" = 1 ]; then
   # adjust_frame in parthenon.yaml subtracts the anchor (-18.9, -10.5, -0.5).
-  "$build/bench/rangeflow-accuracy" --mesh-dir "$out/voxels" --reference "$dir"/truth/t*.pfm \
+  "$build/bench/rangeflow-accuracy" --mesh-dir "$out/voxels/full" --reference "$dir"/truth/t*.pfm \
       --translate 18.9,10.5,0.5 --stride 16 --box -18.9,-10.5,-0.5,18.9,10.5,12.1
 fi

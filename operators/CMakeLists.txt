@@ -37,6 +37,7 @@ add_library(rangeflow_operators STATIC
     synth/scene.cpp
     voxels/voxel_grid.cpp
     voxels/voxel_shard.cpp
+    voxels/merged_voxel_header.cpp
 )
 add_library(rangeflow::operators ALIAS rangeflow_operators)
 target_compile_features(rangeflow_operators PUBLIC cxx_std_20)

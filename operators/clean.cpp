@@ -6,6 +6,7 @@
 #include "engine/errors.h"
 #include "engine/params.h"
 #include "operators/mesh/mesh_piece.h"
+#include "operators/voxels/merged_voxel_header.h"
 #include "operators/voxels/voxel_shard.h"
 
 #include <algorithm>
@@ -21,19 +22,9 @@ constexpr std::uint32_t kKeep = std::numeric_limits<std::uint32_t>::max();
 constexpr std::uint32_t kDrop = kKeep - 1;
 
 const VoxelInfo& mergedInfoOf(const PayloadPtr& header, const std::string& what) {
-    const auto* info = dynamic_cast<const VoxelInfo*>(header.get());
-    if (!info)
-        throw RuntimeError(what + " carries " +
-                           (header ? "a '" + std::string(header->kind()) + "' header"
-                                   : std::string("no header")) +
-                           ", but clean needs merged voxel meshes with a '" +
-                           std::string(kVoxelInfoKind) + "' header (the mesh pieces of merge)");
-    if (!info->isMerged())
-        throw RuntimeError(what + " is the mesh of scan '" + info->scan->name + "' in " +
-                           info->voxel.name() +
-                           "; clean takes merge output, whose components span the scans, not "
-                           "per-scan meshes");
-    return *info;
+    return requireMergedVoxel(header, what, "clean",
+                              "takes merge output, whose components span the scans, not "
+                              "per-scan meshes");
 }
 
 } // namespace

@@ -5,6 +5,7 @@
 
 #include "engine/errors.h"
 #include "operators/mesh/mesh_piece.h"
+#include "operators/voxels/merged_voxel_header.h"
 
 #include <algorithm>
 #include <cmath>
@@ -35,23 +36,14 @@ std::string listText(const std::vector<double>& values) {
 }
 
 const VoxelInfo& mergedInfoOf(const PayloadPtr& header, const std::string& streamName) {
-    const auto* info = dynamic_cast<const VoxelInfo*>(header.get());
-    if (!info)
-        throw RuntimeError("stream '" + streamName + "' carries " +
-                           (header ? "a '" + std::string(header->kind()) + "' header"
-                                   : std::string("no header")) +
-                           ", but decimate needs merged voxel streams with a '" +
-                           std::string(kVoxelInfoKind) + "' header (the mesh pieces of merge)");
-    if (!info->isMerged())
-        throw RuntimeError("stream '" + streamName + "' is the mesh of scan '" + info->scan->name +
-                           "' in " + info->voxel.name() +
-                           "; decimate takes merge output, one mesh per voxel, not per-scan "
-                           "meshes");
-    if (info->hasLevel())
-        throw RuntimeError("stream '" + streamName + "' is already level '" + info->level +
-                           "' of " + info->voxel.name() +
+    const VoxelInfo& info =
+        requireMergedVoxel(header, "stream '" + streamName + "'", "decimate",
+                           "takes merge output, one mesh per voxel, not per-scan meshes");
+    if (info.hasLevel())
+        throw RuntimeError("stream '" + streamName + "' is already level '" + info.level +
+                           "' of " + info.voxel.name() +
                            " (decimate's output); decimate takes merge output");
-    return *info;
+    return info;
 }
 
 } // namespace

@@ -3,6 +3,7 @@
 #include "engine/errors.h"
 #include "engine/params.h"
 #include "operators/mesh/mesh_piece.h"
+#include "operators/voxels/merged_voxel_header.h"
 #include "operators/voxels/voxel_shard.h"
 
 #include <string>
@@ -57,13 +58,9 @@ FillHoles::FillHoles(const Params& params) : mState(std::make_unique<State>()) {
 FillHoles::~FillHoles() = default;
 
 StreamInfo FillHoles::open(const StreamInfo& in, Context& ctx) {
-    auto info = std::dynamic_pointer_cast<const VoxelInfo>(in.header);
-    if (!info || !info->isMerged())
-        throw RuntimeError("stream '" + in.name + "' is not a merged voxel mesh (its header is " +
-                           (in.header ? "'" + std::string(in.header->kind()) + "'" : "missing") +
-                           (info ? " of one scan" : "") +
-                           "); fill_holes takes merge's output, whose seam vertices it keeps");
-    mState->info = info;
+    requireMergedVoxel(in.header, "stream '" + in.name + "'", "fill_holes",
+                       "takes merge output, whose seam vertices it keeps, not per-scan meshes");
+    mState->info = std::static_pointer_cast<const VoxelInfo>(in.header);
     mState->streamName = in.name;
     mState->hold = ctx.makeHoldBuffer();
     return in;

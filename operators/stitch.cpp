@@ -4,6 +4,7 @@
 
 #include "engine/errors.h"
 #include "operators/support/output_claims.h"
+#include "operators/voxels/merged_voxel_header.h"
 
 #include <algorithm>
 #include <bit>
@@ -17,19 +18,9 @@ namespace rf {
 namespace {
 
 const VoxelInfo& mergedInfoOf(const PayloadPtr& header, const std::string& streamName) {
-    const auto* info = dynamic_cast<const VoxelInfo*>(header.get());
-    if (!info)
-        throw RuntimeError("stream '" + streamName + "' carries " +
-                           (header ? "a '" + std::string(header->kind()) + "' header"
-                                   : std::string("no header")) +
-                           ", but stitch needs merged voxel streams with a '" +
-                           std::string(kVoxelInfoKind) + "' header (the mesh pieces of merge)");
-    if (!info->isMerged())
-        throw RuntimeError("stream '" + streamName + "' is the mesh of scan '" + info->scan->name +
-                           "' in " + info->voxel.name() +
-                           "; stitch takes merge output, not per-scan meshes (write those with "
-                           "write_ply)");
-    return *info;
+    return requireMergedVoxel(header, "stream '" + streamName + "'", "stitch",
+                              "takes merge output, not per-scan meshes (write those with "
+                              "write_ply)");
 }
 
 bool isSameBits(const std::array<float, 3>& a, const std::array<float, 3>& b) {

@@ -263,6 +263,9 @@ private:
         const std::size_t targetIndices = targetFaces == kNoTarget ? 0 : 3 * targetFaces;
         std::vector<bool> isLocked(mIsBorder);
         std::size_t locked = 0;
+        // Merged meshes can fold already (non-manifold spots where surfaces touch): only what
+        // the simplification adds is a defect, else no round would ever be clean.
+        const Folds inherited = foldsOf(mIndices);
         for (std::size_t round = 0; round < kMaxRounds; ++round) {
             mSimplified.resize(mIndices.size());
             float relativeError = 0;
@@ -273,7 +276,7 @@ private:
                 &relativeError);
             mSimplified.resize(count);
             const std::uint64_t flips = flipRiskyEdges();
-            std::vector<std::uint32_t> defects = defectVertices();
+            std::vector<std::uint32_t> defects = defectVertices(inherited);
             if (defects.empty()) {
                 mPositions.resize(vertexCount);
                 report.lockedVertices += locked;
@@ -388,10 +391,42 @@ private:
         return flips;
     }
 
+    /// Where faces fold onto each other: half-edges used more than once and vertex triples used
+    /// by more than one face, each sorted and listed once.
+    struct Folds {
+        std::vector<std::uint64_t> halfEdges;
+        std::vector<std::array<std::uint32_t, 3>> triples;
+    };
+
+    static Folds foldsOf(const std::vector<std::uint32_t>& indices) {
+        Folds folds;
+        std::vector<std::uint64_t> edges;
+        std::vector<std::array<std::uint32_t, 3>> triples;
+        edges.reserve(indices.size());
+        triples.reserve(indices.size() / 3);
+        for (std::size_t k = 0; k + 2 < indices.size(); k += 3) {
+            std::array<std::uint32_t, 3> face{indices[k], indices[k + 1], indices[k + 2]};
+            for (std::size_t e = 0; e < 3; ++e) edges.push_back(halfEdge(face[e], face[(e + 1) % 3]));
+            std::sort(face.begin(), face.end());
+            triples.push_back(face);
+        }
+        std::sort(edges.begin(), edges.end());
+        for (std::size_t k = 1; k < edges.size(); ++k)
+            if (edges[k] == edges[k - 1] &&
+                (folds.halfEdges.empty() || folds.halfEdges.back() != edges[k]))
+                folds.halfEdges.push_back(edges[k]);
+        std::sort(triples.begin(), triples.end());
+        for (std::size_t k = 1; k < triples.size(); ++k)
+            if (triples[k] == triples[k - 1] &&
+                (folds.triples.empty() || folds.triples.back() != triples[k]))
+                folds.triples.push_back(triples[k]);
+        return folds;
+    }
+
     /// The vertices of every face of mSimplified that folds onto another (a half-edge used
-    /// twice, or two faces on the same three vertices) or that has a new edge between two
-    /// shared vertices.
-    std::vector<std::uint32_t> defectVertices() {
+    /// twice, or two faces on the same three vertices) where the input did not already, or that
+    /// has a new edge between two shared vertices.
+    std::vector<std::uint32_t> defectVertices(const Folds& inherited) {
         const std::size_t faceCount = mSimplified.size() / 3;
         std::vector<std::pair<std::uint64_t, std::uint32_t>> edges;  // (half-edge, face)
         edges.reserve(3 * faceCount);
@@ -413,11 +448,15 @@ private:
         }
         std::sort(edges.begin(), edges.end());
         for (std::size_t k = 1; k < edges.size(); ++k)
-            if (edges[k].first == edges[k - 1].first)
+            if (edges[k].first == edges[k - 1].first &&
+                !std::binary_search(inherited.halfEdges.begin(), inherited.halfEdges.end(),
+                                    edges[k].first))
                 isDefect[edges[k].second] = isDefect[edges[k - 1].second] = true;
         std::sort(corners.begin(), corners.end());
         for (std::size_t k = 1; k < corners.size(); ++k)
-            if (corners[k].first == corners[k - 1].first)
+            if (corners[k].first == corners[k - 1].first &&
+                !std::binary_search(inherited.triples.begin(), inherited.triples.end(),
+                                    corners[k].first))
                 isDefect[corners[k].second] = isDefect[corners[k - 1].second] = true;
         std::vector<std::uint32_t> vertices;
         for (std::uint32_t f = 0; f < faceCount; ++f)

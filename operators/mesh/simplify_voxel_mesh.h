@@ -91,7 +91,9 @@ struct SimplifyReport {
 /// block cut, or two seam vertices on one of the voxel's lower faces (its neighbour across an
 /// upper face refuses them there, so one of the two voxels may keep a sliver, which leaves the
 /// union manifold). A refused edge is flipped where its quad allows; what is left, and every
-/// fold, makes the block's pass run again from its input with the vertices around the defect
+/// fold the input did not have already (merged meshes have a few non-manifold spots where
+/// surfaces touch; counting those, no pass of a large voxel was ever clean), makes the block's
+/// pass run again from its input with the vertices around the defect
 /// locked too (by an unused copy of each: 0.18 cannot pair it, so it stays). A block that is not
 /// clean after 8 passes, or would need more than a quarter of its vertices locked, keeps the
 /// level before (SimplifyReport counts all three). So every level is as manifold as its input,

@@ -156,7 +156,14 @@ TEST_CASE("fill_holes refuses per-scan meshes and bad parameters", "[operators][
     StreamInfo stream;
     stream.name = "s1/voxel_0_0_0";
     stream.header = shard;
-    CHECK_THROWS_WITH(op.open(stream, ctx), Catch::Contains("not a merged voxel mesh"));
+    CHECK_THROWS_WITH(op.open(stream, ctx),
+                      "stream 's1/voxel_0_0_0' is the mesh of scan 's1' in voxel_0_0_0; "
+                      "fill_holes takes merge output, whose seam vertices it keeps, not per-scan "
+                      "meshes");
+    stream.header = scan;
+    CHECK_THROWS_WITH(op.open(stream, ctx),
+                      Catch::Contains("stream 's1/voxel_0_0_0' carries a '") &&
+                          Catch::Contains("but fill_holes needs merged voxel meshes"));
     CHECK_THROWS_AS(FillHoles(fillParams({{"refine", false}})), ParamError);
     CHECK_NOTHROW(FillHoles(fillParams({{"refine", false}, {"fair", false}})));
 }

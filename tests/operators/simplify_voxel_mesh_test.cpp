@@ -146,6 +146,38 @@ TEST_CASE("simplifyVoxelMesh: each level has at most its share of the full level
     }
 }
 
+TEST_CASE("simplifyVoxelMesh simplifies a mesh that folds already, as merged meshes do where "
+          "surfaces touch, and adds no fold of its own",
+          "[operators][simplify_voxel_mesh]") {
+    VoxelMesh mesh = wavyGrid(120, 0.01);
+    // Two faces on one triangle, and so two half-edges used twice, in the middle of the waves.
+    const std::size_t doubled = 2 * (60 * 120 + 60);
+    mesh.faces.push_back(mesh.faces[doubled]);
+    SimplifySettings settings;
+    settings.fullErrorM = 0.00002;
+    settings.maxErrorM = 0.01;
+    SimplifyReport report;
+    const auto levels = levelsOf(mesh, settings, &report);
+    REQUIRE(levels.size() == 4);
+    CHECK(report.unsimplifiedBlocks == 0);
+    const std::size_t fullFaces = levels[0].mesh.faces.size();
+    CHECK(double(fullFaces) < 0.9 * double(mesh.faces.size()));
+    for (std::size_t k = 1; k < levels.size(); ++k) {
+        INFO("level " << k);
+        CHECK(double(levels[k].mesh.faces.size()) <= settings.ratios[k - 1] * double(fullFaces));
+        // No half-edge is used more than twice: at most the one fold the input had.
+        std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+        for (const auto& f : levels[k].mesh.faces)
+            for (int e = 0; e < 3; ++e) ++uses[{f[e], f[(e + 1) % 3]}];
+        std::size_t folded = 0;
+        for (const auto& [edge, count] : uses) {
+            CHECK(count <= 2);
+            folded += count > 1 ? 1 : 0;
+        }
+        CHECK(folded <= 3);
+    }
+}
+
 TEST_CASE("simplifyVoxelMesh stops a level short of its share where max_error would be passed",
           "[operators][simplify_voxel_mesh]") {
     const VoxelMesh mesh = wavyGrid(120, 0.01);
