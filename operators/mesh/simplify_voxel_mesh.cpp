@@ -11,6 +11,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <unordered_map>
 #include <utility>
 
 namespace rf {
@@ -317,7 +318,8 @@ private:
     /// (y, a, x), if edge (x, y) is new, not risky itself, and both new faces turn the way the
     /// old ones did. Most such edges are slivers (a, b, c) of three seam vertices, whose flip
     /// gives the natural faces (a, b, y) and (b, c, y). Faces keep their places in the order.
-    /// In passes over a sorted half-edge table (not a hash map: 48 B per face, not ~150), each
+    /// In passes over the faces with such an edge, with a sorted half-edge table built once
+    /// (not a hash map: 48 B per face, not ~150) and a small map of what flips changed, each
     /// pass flipping quads that share no vertex, so that no two flips make one edge.
     /// @return flips made.
     std::uint64_t flipRiskyEdges() {
@@ -344,27 +346,55 @@ private:
                 if (idx[3 * f + c] != a && idx[3 * f + c] != b) return idx[3 * f + c];
             return kNone;
         };
-        bool isAnyRisky = false;
-        for (std::size_t k = 0; k < idx.size() && !isAnyRisky; ++k)
-            isAnyRisky = isRisky(idx[k], idx[k - k % 3 + (k + 1) % 3]);
-        if (!isAnyRisky) return 0;
+        // Faces with a refused edge: a flip makes no new one (x–y is checked, its other edges
+        // were there), so later passes look at these faces only.
+        std::vector<std::uint32_t> candidates;
+        for (std::uint32_t f = 0; f < faceCount; ++f)
+            for (std::size_t e = 0; e < 3; ++e)
+                if (isRisky(idx[3 * f + e], idx[3 * f + (e + 1) % 3])) {
+                    candidates.push_back(f);
+                    break;
+                }
+        if (candidates.empty()) return 0;
         std::uint64_t flips = 0;
+        // The half-edge table is sorted once; what flips change goes to a small overlay.
         std::vector<std::pair<std::uint64_t, std::uint32_t>> faceOf;  // (half-edge, face)
+        faceOf.reserve(idx.size());
+        for (std::uint32_t f = 0; f < faceCount; ++f)
+            for (std::size_t e = 0; e < 3; ++e)
+                faceOf.emplace_back(halfEdge(idx[3 * f + e], idx[3 * f + (e + 1) % 3]), f);
+        std::sort(faceOf.begin(), faceOf.end());
+        std::unordered_map<std::uint64_t, std::uint32_t> changed;  // kNone: no longer used
+        const auto find = [&](std::uint32_t a, std::uint32_t b) {
+            const std::uint64_t edge = halfEdge(a, b);
+            if (const auto c = changed.find(edge); c != changed.end()) return c->second;
+            const auto it =
+                std::lower_bound(faceOf.begin(), faceOf.end(), std::pair{edge, std::uint32_t{0}});
+            return it != faceOf.end() && it->first == edge ? it->second : kNone;
+        };
+        const auto setFace = [&](std::uint32_t f, std::uint32_t p, std::uint32_t q,
+                                 std::uint32_t r) {
+            for (std::size_t e = 0; e < 3; ++e)
+                changed[halfEdge(idx[3 * f + e], idx[3 * f + (e + 1) % 3])] = kNone;
+            idx[3 * f] = p, idx[3 * f + 1] = q, idx[3 * f + 2] = r;
+        };
+        const auto addEdges = [&](std::uint32_t f) {
+            for (std::size_t e = 0; e < 3; ++e)
+                changed[halfEdge(idx[3 * f + e], idx[3 * f + (e + 1) % 3])] = f;
+        };
         std::vector<bool> isTouched(mPositions.size());
+        std::vector<std::uint32_t> gained;  // faces a flip gave one of f1's other edges
         for (bool isFlipped = true; isFlipped;) {
             isFlipped = false;
-            faceOf.clear();
-            for (std::uint32_t f = 0; f < faceCount; ++f)
-                for (std::size_t e = 0; e < 3; ++e)
-                    faceOf.emplace_back(halfEdge(idx[3 * f + e], idx[3 * f + (e + 1) % 3]), f);
-            std::sort(faceOf.begin(), faceOf.end());
-            const auto find = [&](std::uint32_t a, std::uint32_t b) {
-                const auto it = std::lower_bound(faceOf.begin(), faceOf.end(),
-                                                 std::pair{halfEdge(a, b), std::uint32_t{0}});
-                return it != faceOf.end() && it->first == halfEdge(a, b) ? it->second : kNone;
-            };
             isTouched.assign(mPositions.size(), false);
-            for (std::uint32_t f1 = 0; f1 < faceCount; ++f1)
+            if (!gained.empty()) {
+                candidates.insert(candidates.end(), gained.begin(), gained.end());
+                std::sort(candidates.begin(), candidates.end());
+                candidates.erase(std::unique(candidates.begin(), candidates.end()),
+                                 candidates.end());
+                gained.clear();
+            }
+            for (const std::uint32_t f1 : candidates)
                 for (std::size_t e = 0; e < 3; ++e) {
                     const std::uint32_t a = idx[3 * f1 + e], c = idx[3 * f1 + (e + 1) % 3];
                     if (!isRisky(a, c)) continue;
@@ -380,8 +410,11 @@ private:
                                                        n1[2] + n2[2]};
                     if (!(dot(normal(x, c, y), before) > 0) || !(dot(normal(y, a, x), before) > 0))
                         continue;
-                    idx[3 * f1] = x, idx[3 * f1 + 1] = c, idx[3 * f1 + 2] = y;
-                    idx[3 * f2] = y, idx[3 * f2 + 1] = a, idx[3 * f2 + 2] = x;
+                    setFace(f1, x, c, y);
+                    setFace(f2, y, a, x);
+                    addEdges(f1);
+                    addEdges(f2);
+                    gained.push_back(f2);
                     for (const std::uint32_t v : {a, c, x, y}) isTouched[v] = true;
                     ++flips;
                     isFlipped = true;
