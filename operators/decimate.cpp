@@ -260,6 +260,7 @@ void Decimate::close(Emitter& out) {
     if (report.blocks > 1) out.count("voxels_in_blocks", 1);
     out.count("locked_vertices", report.lockedVertices);
     out.count("flipped_edges", report.flippedEdges);
+    out.count("simplify_passes", report.passes);
     if (report.unsimplifiedBlocks > 0) out.count("unsimplified_blocks", report.unsimplifiedBlocks);
 }
 

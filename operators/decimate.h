@@ -23,7 +23,8 @@
 /// the level before. meshoptimizer 0.18 can fold faces or lay slivers along a locked border that
 /// the neighbouring voxel could lay too; simplifyVoxelMesh refuses those where they could meet
 /// their twin (flipping, or locking the vertices around them and simplifying the block again),
-/// counted as flipped_edges, locked_vertices and unsimplified_blocks.
+/// counted as flipped_edges, locked_vertices and unsimplified_blocks; simplify_passes counts the
+/// meshoptimizer calls, passes run again included.
 ///
 /// Memory: process() only holds the pieces (an accounted, spillable hold buffer); close() builds
 /// the voxel's mesh and at most two levels at a time, and closeWorkingBytes() declares that

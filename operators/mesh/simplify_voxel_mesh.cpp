@@ -276,6 +276,7 @@ private:
                 static_cast<float>(errorLimitM / scale), meshopt_SimplifyLockBorder,
                 &relativeError);
             mSimplified.resize(count);
+            ++report.passes;
             const std::uint64_t flips = flipRiskyEdges();
             std::vector<std::uint32_t> defects = defectVertices(inherited);
             if (defects.empty()) {

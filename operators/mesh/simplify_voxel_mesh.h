@@ -68,6 +68,8 @@ struct SimplifyReport {
     std::uint64_t unsimplifiedBlocks = 0;
     /// New edges between shared vertices turned into edges between their faces' other vertices.
     std::uint64_t flippedEdges = 0;
+    /// meshopt_simplify calls: one per block and level, and one more per pass run again.
+    std::uint64_t passes = 0;
 };
 
 /// Builds every level of `input` and calls `sink` with each, full first, then one per ratio.
