@@ -11,7 +11,8 @@
 #
 # Output: ${out}/voxels/<level>/voxel_<x>_<y>_<z>.ply for every non-empty big voxel and every level
 # (full, 20pct, 10pct, 5pct: the full level is merge's mesh simplified within a quarter of the
-# lattice, the others 20, 10 and 5 % of its faces), ${out}/voxels/manifest.json listing them (voxel,
+# lattice, the others 20, 10 and 5 % of its faces, each stopping short where its error would pass
+# 5 cm; the manifest has every file's error), ${out}/voxels/manifest.json listing them (voxel,
 # level, bounds, counts, achieved error, scans used), and the welded union of each level:
 # ${out}/merged.ply (full), merged_20pct.ply, merged_10pct.ply, merged_5pct.ply. Every voxel's
 # seams are locked in every level, so any mix of levels across voxels welds without cracks.
@@ -57,7 +58,7 @@ nodes:
                 voxels: "${voxels}" } }
   - { id: clean,    op: clean,        inputs: [merge],    params: { min_triangles: "${min_triangles}" } }
   - { id: holes,    op: fill_holes,   inputs: [clean],    params: { max_edges: 200, max_diameter: 0.5 } }
-  - { id: levels,   op: decimate,     inputs: [holes],    params: { levels: [0.2, 0.1, 0.05] } }
+  - { id: levels,   op: decimate,     inputs: [holes],    params: { levels: [0.2, 0.1, 0.05], max_error: 0.05 } }
   - { id: voxels,   op: write_ply,    inputs: [levels],   params: { dir: "${out}/voxels" } }
   - { id: stitch,   op: stitch,       inputs: [levels],   params: { file: "${out}/merged.ply", level: full } }
   - { id: stitch_20pct, op: stitch,   inputs: [levels],   params: { file: "${out}/merged_20pct.ply", level: 20pct } }

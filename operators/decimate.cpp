@@ -215,10 +215,18 @@ void Decimate::close(Emitter& out) {
             fullFacesIn = level.inputFaces;
             fullFacesOut = faces.size();
         }
-        if (faces.empty()) return;
         auto info = std::make_shared<VoxelInfo>(*st.info);
         info->level = name;
         info->levelErrorM = level.errorM;
+        // A level can lose every face (small pieces with no seam simplify away): its stream
+        // still comes, empty, so stitch finds the level (write_ply writes no file for it).
+        if (faces.empty()) {
+            out.emitToSubstream(name, info,
+                                std::make_shared<MeshPiece>(info, 0,
+                                                            std::vector<std::array<float, 3>>{},
+                                                            std::vector<std::array<std::uint32_t, 3>>{}));
+            return;
+        }
         // Vertices are numbered in order of first use, so each run of faces adds a contiguous
         // run of vertices and never names a later one.
         const auto& vertices = level.mesh.vertices;
@@ -261,6 +269,7 @@ void Decimate::close(Emitter& out) {
     out.count("locked_vertices", report.lockedVertices);
     out.count("flipped_edges", report.flippedEdges);
     out.count("simplify_passes", report.passes);
+    out.count("border_locked_blocks", report.borderLockedBlocks);
     if (report.unsimplifiedBlocks > 0) out.count("unsimplified_blocks", report.unsimplifiedBlocks);
 }
 

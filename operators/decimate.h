@@ -10,11 +10,14 @@
 /// `<dir>/<level>/voxel_x_y_z.ply` and stitch welds any one level.
 ///
 /// Method (simplifyVoxelMesh): quadric edge collapses with meshoptimizer 0.18 on the voxel's
-/// welded mesh, every vertex on its topological border locked. Why that is enough: a seam vertex
-/// lies on a voxel face, and a voxel's mesh ends at its faces (merge extracts only the voxel's own
-/// cells), so every seam vertex is a border vertex and every seam edge a border edge; a level keeps
-/// them all, bit for bit, and two neighbouring voxels at any two levels still meet on the same
-/// polyline. The first level, `full`, simplifies only as far as `full_error` allows: marching
+/// welded mesh, its seam vertices and the border vertices next to them locked. Why that is
+/// enough: a seam vertex lies on a voxel face, and a voxel's mesh ends at its faces (merge
+/// extracts only the voxel's own cells), so every seam vertex is a border vertex and every seam
+/// edge a border edge; a level keeps them all, bit for bit, and two neighbouring voxels at any two
+/// levels still meet on the same polyline. The rest of the border (holes, the scanned surface's
+/// edge: on merged scans a third of all edges) simplifies along itself, so that a level can reach
+/// its share; a block that this leaves folded is simplified again with its whole border locked
+/// (counted as border_locked_blocks). The first level, `full`, simplifies only as far as `full_error` allows: marching
 /// tetrahedra make many thin triangles on flat parts, which a quarter of the lattice spacing
 /// removes without a visible change (counted as full_removed_faces). Each further level is made
 /// from the one before, with target ratio × the full level's faces, and stops short of it where

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <utility>
@@ -250,68 +251,99 @@ private:
         mInputEdges.clear();
     }
 
-    /// Simplifies the gathered block into mSimplified, guarded as simplifyVoxelMesh says: flips,
-    /// then rounds with more vertices locked, else the block as it was.
+    struct Folds;
+
+    /// Simplifies the gathered block into mSimplified, guarded as simplifyVoxelMesh says: with
+    /// only what it shares locked, else with its whole border locked, each with flips and rounds
+    /// with more vertices locked, else the block as it was.
     /// @return the pass's error (m).
     double simplifyBlock(std::size_t targetFaces, double errorLimitM, SimplifyReport& report) {
-        const std::size_t vertexCount = mPositions.size();
         const float scale =
-            meshopt_simplifyScale(mPositions[0].data(), vertexCount, sizeof(mPositions[0]));
+            meshopt_simplifyScale(mPositions[0].data(), mPositions.size(), sizeof(mPositions[0]));
         if (!(scale > 0)) {
             mSimplified = mIndices;
             return 0;
         }
-        const std::size_t targetIndices = targetFaces == kNoTarget ? 0 : 3 * targetFaces;
-        std::vector<bool> isLocked(mIsBorder);
-        std::size_t locked = 0;
         // Merged meshes can fold already (non-manifold spots where surfaces touch): only what
         // the simplification adds is a defect, else no round would ever be clean.
         const Folds inherited = foldsOf(mIndices);
+        for (const bool isBorderLocked : {false, true})
+            if (const auto error =
+                    simplifyRounds(isBorderLocked, targetFaces, errorLimitM, scale, inherited, report))
+                return *error;
+        mSimplified = mIndices;
+        report.unsimplifiedBlocks += 1;
+        return 0;
+    }
+
+    /// One way of simplifying the block, in rounds until no defect is left.
+    /// isBorderLocked = false: what the voxel shares with others stays in place (seam vertices,
+    /// block cuts) and the border vertices next to them (collapsing one would join two shared
+    /// vertices by a new edge along the border); the rest of the border (holes, the scanned
+    /// surface's edge) simplifies along itself like any border, so levels reach their shares.
+    /// meshoptimizer 0.18 has no per-vertex lock, but it keeps a vertex that shares its position
+    /// with another one it cannot pair it with: an unused copy locks it.
+    /// isBorderLocked = true: every border vertex stays (meshopt_SimplifyLockBorder); fewer
+    /// collapses are possible, so fewer go wrong.
+    /// @return the error (m), or nullopt if the rounds did not end clean.
+    std::optional<double> simplifyRounds(bool isBorderLocked, std::size_t targetFaces,
+                                         double errorLimitM, float scale, const Folds& inherited,
+                                         SimplifyReport& report) {
+        const std::size_t vertexCount = mPositions.size();
+        const std::size_t targetIndices = targetFaces == kNoTarget ? 0 : 3 * targetFaces;
+        std::vector<bool> isLocked(isBorderLocked ? mIsBorder : std::vector<bool>(vertexCount));
+        const auto lock = [&](std::uint32_t v) {
+            if (isLocked[v]) return false;
+            isLocked[v] = true;
+            mPositions.push_back(mPositions[v]);
+            return true;
+        };
+        if (!isBorderLocked)
+            for (std::uint64_t edge : mInputEdges) {
+                const auto from = static_cast<std::uint32_t>(edge >> 32);
+                const auto to = static_cast<std::uint32_t>(edge & 0xffffffffu);
+                if (mShares[mGlobalOf[from]] == 0) continue;
+                lock(from);
+                if (mIsBorder[to]) lock(to);
+            }
+        std::size_t locked = 0;
         for (std::size_t round = 0; round < kMaxRounds; ++round) {
             mSimplified.resize(mIndices.size());
             float relativeError = 0;
             const std::size_t count = meshopt_simplify(
                 mSimplified.data(), mIndices.data(), mIndices.size(), mPositions[0].data(),
                 mPositions.size(), sizeof(mPositions[0]), targetIndices,
-                static_cast<float>(errorLimitM / scale), meshopt_SimplifyLockBorder,
+                static_cast<float>(errorLimitM / scale),
+                isBorderLocked ? static_cast<unsigned>(meshopt_SimplifyLockBorder) : 0u,
                 &relativeError);
             mSimplified.resize(count);
             ++report.passes;
             const std::uint64_t flips = flipRiskyEdges();
-            std::vector<std::uint32_t> defects = defectVertices(inherited);
+            const std::vector<std::uint32_t> defects = defectVertices(inherited);
             if (defects.empty()) {
                 mPositions.resize(vertexCount);
                 report.lockedVertices += locked;
                 report.flippedEdges += flips;
+                if (isBorderLocked) report.borderLockedBlocks += 1;
                 const double error = static_cast<double>(relativeError) * scale;
                 // meshoptimizer compares in float: its error may pass the limit by a rounding
                 // step.
                 return std::min(error, std::max(errorLimitM, 0.0));
             }
             // The defect's vertices and their neighbours in the input stay in place next time.
-            // meshoptimizer 0.18 has no per-vertex lock, but it keeps a vertex that shares its
-            // position with another one it cannot pair it with: an unused copy locks it.
             std::size_t added = 0;
-            const auto lock = [&](std::uint32_t v) {
-                if (isLocked[v]) return;
-                isLocked[v] = true;
-                mPositions.push_back(mPositions[v]);
-                ++added;
-            };
             for (std::uint32_t v : defects) {
-                lock(v);
+                added += lock(v) ? 1 : 0;
                 const auto first = std::lower_bound(mInputEdges.begin(), mInputEdges.end(),
                                                     halfEdge(v, 0));
                 for (auto e = first; e != mInputEdges.end() && (*e >> 32) == v; ++e)
-                    lock(static_cast<std::uint32_t>(*e & 0xffffffffu));
+                    added += lock(static_cast<std::uint32_t>(*e & 0xffffffffu)) ? 1 : 0;
             }
             locked += added;
             if (added == 0 || 4 * locked > vertexCount) break;
         }
         mPositions.resize(vertexCount);
-        mSimplified = mIndices;
-        report.unsimplifiedBlocks += 1;
-        return 0;
+        return std::nullopt;
     }
 
     /// Flips each new edge between two shared vertices that isRiskyNewEdge refuses, where the

@@ -1,8 +1,10 @@
 /// @file
 /// @brief Levels of detail of one voxel's welded mesh (seed §2.5.2, §3.6.3: quadric-error edge
-/// collapses, Garland & Heckbert 1997) with meshoptimizer 0.18, every border vertex locked, so
-/// that neighbouring voxels at any mix of levels still weld along their seams; in sub-blocks when
-/// one meshoptimizer call would need too much memory.
+/// collapses, Garland & Heckbert 1997) with meshoptimizer 0.18, the seam vertices (and the border
+/// vertices next to them) locked, so that neighbouring voxels at any mix of levels still weld
+/// along their seams, while the rest of the border (holes, the scanned surface's edge) simplifies
+/// along itself; a block that this leaves folded is simplified again with its whole border
+/// locked; in sub-blocks when one meshoptimizer call would need too much memory.
 #pragma once
 
 #include "operators/mesh/seam_vertex.h"
@@ -70,15 +72,22 @@ struct SimplifyReport {
     std::uint64_t flippedEdges = 0;
     /// meshopt_simplify calls: one per block and level, and one more per pass run again.
     std::uint64_t passes = 0;
+    /// Block passes that were clean only with their whole border locked (see simplifyVoxelMesh).
+    std::uint64_t borderLockedBlocks = 0;
 };
 
 /// Builds every level of `input` and calls `sink` with each, full first, then one per ratio.
 /// A level is freed once the next one is made from it, so at most two are held at a time (the
 /// sink must copy what it keeps).
 ///
-/// Method: meshopt_simplify with meshopt_SimplifyLockBorder, which keeps every vertex on the
-/// topological border (an edge with one face) in place; merge's seam vertices are such vertices
-/// (a voxel's own cells end at its faces), so every level keeps the seams exactly. Blocks: the
+/// Method: meshopt_simplify with the vertices each block shares locked, by an unused copy of
+/// each (0.18 has no per-vertex lock, but cannot pair a vertex with a copy it does not use, so
+/// keeps it): merge's seam vertices, the block's cut vertices, and the border vertices next to
+/// either; so every level keeps the seams exactly, while the rest of the border moves along
+/// itself. A block pass that stays folded after the rounds below runs again with
+/// meshopt_SimplifyLockBorder (every vertex on the topological border, an edge with one face,
+/// in place: fewer collapses, fewer that go wrong), then, if still folded, keeps the level
+/// before. Seam vertices are border vertices (a voxel's own cells end at its faces). Blocks: the
 /// mesh's faces are split in halves by the median of their centroids along the longest side of
 /// their bounds, until each half has at most blockFaces faces and vertices; each block is
 /// simplified alone (its cut is a border of its own, so also locked) and the blocks' faces are

@@ -349,14 +349,15 @@ TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files of every level, t
     // Scans this coarse (0.4 degrees after subsampling) touch all 8 corners of few 1.2 cm cubes,
     // in pieces smaller than clean drops by default (so min_triangles=0): a smoke test of the
     // graph, not of coverage (the [seams] and [accuracy] tests are).
-    REQUIRE(manifest["meshes"].size() >= 4);
+    // Coarser levels of pieces this small can lose every face (a level with no faces writes no
+    // voxel file, but its union is still written, empty).
+    REQUIRE(manifest["meshes"].size() >= 1);
     std::map<std::string, std::uint64_t> faces;
     for (const auto& m : manifest["meshes"]) {
         const std::string file = m["file"].get<std::string>();
         CHECK(std::filesystem::exists(out / "voxels" / file));
         faces[file.substr(0, file.find('/'))] += m["faces"].get<std::uint64_t>();
     }
-    REQUIRE(faces.size() == 4);
     CHECK(faces["full"] > 0);
     CHECK(readPly(out / "merged.ply").faces.size() == faces["full"]);
     for (const std::string level : {"20pct", "10pct", "5pct"})

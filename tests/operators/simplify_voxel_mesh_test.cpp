@@ -84,6 +84,28 @@ std::set<std::pair<std::array<float, 3>, std::array<float, 3>>> borderEdges(cons
     return border;
 }
 
+/// The border edges with an end at a seam vertex: what a neighbour welds to, kept in every level.
+std::set<std::pair<std::array<float, 3>, std::array<float, 3>>> seamBorder(const VoxelMesh& m) {
+    std::set<std::array<float, 3>> seams;
+    for (const SeamVertex& s : m.seams) seams.insert(m.vertices[s.vertex]);
+    std::set<std::pair<std::array<float, 3>, std::array<float, 3>>> out;
+    for (const auto& edge : borderEdges(m))
+        if (seams.count(edge.first) || seams.count(edge.second)) out.insert(edge);
+    return out;
+}
+
+/// Whether every border edge of `m` lies on the outline of wavyGrid(n, step): the open terrain
+/// border may simplify along itself, but no hole opens inside.
+bool isBorderOnOutline(const VoxelMesh& m, int n, double step) {
+    const float far = static_cast<float>(n * step);
+    const auto onOutline = [&](const std::array<float, 3>& p) {
+        return p[0] == 0 || p[1] == 0 || std::abs(p[0] - far) < 1e-6f || std::abs(p[1] - far) < 1e-6f;
+    };
+    for (const auto& [a, b] : borderEdges(m))
+        if (!onOutline(a) || !onOutline(b)) return false;
+    return true;
+}
+
 std::map<std::uint64_t, std::array<float, 3>> seamPositions(const VoxelMesh& m) {
     std::map<std::uint64_t, std::array<float, 3>> out;
     for (const SeamVertex& s : m.seams) out[s.key] = m.vertices[s.vertex];
@@ -114,7 +136,8 @@ void defaultDeallocate(void* pointer) { ::operator delete(pointer); }
 } // namespace
 
 TEST_CASE("simplifyVoxelMesh: each level has at most its share of the full level's faces, made "
-          "from the one before, within max_error, with every border edge and seam kept",
+          "from the one before, within max_error, with every seam vertex and its border edges "
+          "kept and no hole opened",
           "[operators][simplify_voxel_mesh]") {
     const VoxelMesh mesh = wavyGrid(120, 0.01);
     SimplifySettings settings;
@@ -129,13 +152,14 @@ TEST_CASE("simplifyVoxelMesh: each level has at most its share of the full level
     CHECK(double(fullFaces) < 0.9 * double(mesh.faces.size()));  // the flat part
     CHECK(double(fullFaces) > 0.5 * double(mesh.faces.size()));  // the waves
     CHECK(levels[0].errorM <= settings.fullErrorM);
-    const auto border = borderEdges(mesh);
+    const auto border = seamBorder(mesh);
     for (std::size_t k = 0; k < levels.size(); ++k) {
         INFO("level " << k << ": " << levels[k].mesh.faces.size() << " faces, error "
                       << levels[k].errorM);
         CHECK(levels[k].index == k);
         CHECK(levels[k].errorM <= settings.maxErrorM);
-        CHECK(borderEdges(levels[k].mesh) == border);
+        CHECK(seamBorder(levels[k].mesh) == border);
+        CHECK(isBorderOnOutline(levels[k].mesh, 120, 0.01));
         CHECK(seamPositions(levels[k].mesh) == seamPositions(mesh));
         if (k == 0) continue;
         CHECK(levels[k].inputFaces == levels[k - 1].mesh.faces.size());
@@ -216,11 +240,12 @@ TEST_CASE("simplifyVoxelMesh in blocks: the blocks share their cut vertices, so 
     SimplifyReport report;
     const auto levels = levelsOf(mesh, settings, &report);
     CHECK(report.blocks == 8);  // 28,800 faces halved three times
-    const auto border = borderEdges(mesh);
+    const auto border = seamBorder(mesh);
     REQUIRE(levels.size() == 4);
     for (const auto& level : levels) {
         INFO("level " << level.index << ": " << level.mesh.faces.size() << " faces");
-        CHECK(borderEdges(level.mesh) == border);
+        CHECK(seamBorder(level.mesh) == border);
+        CHECK(isBorderOnOutline(level.mesh, 120, 0.01));
         CHECK(seamPositions(level.mesh) == seamPositions(mesh));
         std::set<std::array<float, 3>> positions(level.mesh.vertices.begin(),
                                                  level.mesh.vertices.end());
