@@ -4,6 +4,14 @@ add_executable(rangeflow-accuracy mesh_accuracy_main.cpp)
 target_link_libraries(rangeflow-accuracy PRIVATE rangeflow_mesh_accuracy rangeflow_mesh_topology
     rangeflow_warnings)
 
+# rangeflow-simplify: decimate's per-voxel levels against one simplification of the whole welded
+# mesh: `whole` makes the latter, `distance` measures either against the full mesh
+# (bench/README.md, bench/decimate-compare.sh).
+add_executable(rangeflow-simplify simplify_compare_main.cpp area_samples.cpp
+    nearest_triangle_grid.cpp whole_mesh_simplify.cpp)
+target_link_libraries(rangeflow-simplify PRIVATE rangeflow_mesh_accuracy rangeflow_mesh_topology
+    meshoptimizer::meshoptimizer rangeflow_warnings)
+
 # rangeflow-pfm2ptx: a synthetic PFM scan as Leica PTX, for benchmarking read_ptx (RESULTS.md).
 add_executable(rangeflow-pfm2ptx pfm_to_ptx_main.cpp)
 target_link_libraries(rangeflow-pfm2ptx PRIVATE rangeflow::operators rangeflow_warnings)
@@ -19,3 +27,8 @@ add_test(NAME bench.accuracy_topology_report
     COMMAND ${CMAKE_COMMAND} -DACCURACY=$<TARGET_FILE:rangeflow-accuracy>
             -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/accuracy_topology_check
             -P ${CMAKE_CURRENT_SOURCE_DIR}/accuracy_topology_check.cmake)
+
+add_test(NAME bench.simplify_whole_and_distance
+    COMMAND ${CMAKE_COMMAND} -DSIMPLIFY=$<TARGET_FILE:rangeflow-simplify>
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/simplify_compare_check
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/simplify_compare_check.cmake)
