@@ -4,6 +4,7 @@ add_library(rangeflow_operators STATIC
     barrier.cpp
     bin_to_voxel.cpp
     clean.cpp
+    crop_box.cpp
     decimate.cpp
     fill_holes.cpp
     filter.cpp

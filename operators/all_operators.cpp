@@ -6,6 +6,7 @@
 #include "operators/barrier.h"
 #include "operators/bin_to_voxel.h"
 #include "operators/clean.h"
+#include "operators/crop_box.h"
 #include "operators/decimate.h"
 #include "operators/fill_holes.h"
 #include "operators/mesh/mesh_piece.h"
@@ -56,6 +57,7 @@ void registerAllOperators(Registry& registry) {
     registry.add<FillHoles>();
     registry.add<Clean>();
     registry.add<Decimate>();
+    registry.add<CropBox>();
 }
 
 } // namespace rf

@@ -12,6 +12,8 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <utility>
+#include <vector>
 
 namespace rf {
 
@@ -41,7 +43,55 @@ std::int32_t firstCubeAtOrAbove(double coordinate, double resolution, const std:
     return static_cast<std::int32_t>(index);
 }
 
+/// coordinate / resolution, snapped to the nearest whole step when within a billionth of it,
+/// and kept within ±2^20 steps (beyond the lattice's range, so still outside every voxel).
+double stepsOf(double coordinate, double resolution) {
+    const double steps = coordinate / resolution;
+    const double nearest = std::round(steps);
+    const double snapped =
+        std::abs(steps - nearest) <= 1e-9 * std::max(1.0, std::abs(steps)) ? nearest : steps;
+    return std::clamp(snapped, -double(1 << 20), double(1 << 20));
+}
+
+Box3 readExcludedBox(const Params& params, bool& given) {
+    const std::vector<double>& lo = params.getDoubleList("exclude_min");
+    const std::vector<double>& hi = params.getDoubleList("exclude_max");
+    given = !lo.empty() || !hi.empty();
+    Box3 box;
+    if (!given) return box;
+    for (const auto& [name, values] :
+         {std::pair{"exclude_min", &lo}, std::pair{"exclude_max", &hi}}) {
+        if (values->size() != 3)
+            throw ParamError(name, "expected 3 numbers (x, y, z), got " +
+                                       std::to_string(values->size()) +
+                                       " (exclude_min and exclude_max go together)");
+        for (double v : *values)
+            if (!std::isfinite(v)) throw ParamError(name, "every number must be finite");
+    }
+    static constexpr const char* kAxes[3] = {"x", "y", "z"};
+    for (std::size_t a = 0; a < 3; ++a) {
+        box.min[a] = lo[a];
+        box.max[a] = hi[a];
+        if (!(lo[a] < hi[a]))
+            throw ParamError("exclude_max", std::string(kAxes[a]) + " = " +
+                                                formatParamValue(hi[a]) +
+                                                " must be above exclude_min's " + kAxes[a] +
+                                                " = " + formatParamValue(lo[a]));
+    }
+    return box;
+}
+
 } // namespace
+
+LatticeBox cubesMeetingBox(const Box3& box, double resolution) {
+    LatticeBox cubes;
+    for (std::size_t a = 0; a < 3; ++a) {
+        // Cube i spans [i, i + 1] steps: it meets (min, max) iff i + 1 > min and i < max.
+        cubes.lo[a] = static_cast<std::int32_t>(std::floor(stepsOf(box.min[a], resolution)));
+        cubes.hi[a] = static_cast<std::int32_t>(std::ceil(stepsOf(box.max[a], resolution))) - 1;
+    }
+    return cubes;
+}
 
 double mergeOverlapNeeded(const MergeSettings& s) {
     return s.truncation + s.resolution * (1.0 + std::sqrt(3.0) / 2.0) + 1e-6;
@@ -97,6 +147,13 @@ OperatorSpec Merge::spec() {
               "voxel_4_1_0\"; all = every voxel (a voxel re-merged alone gives the same bytes as "
               "in the full run)",
               std::nullopt, std::nullopt),
+        paramSpec("exclude_min", ParamType::DoubleList, std::vector<double>{}, "m",
+              "with exclude_max: the minimum corner [x, y, z] of a box left without surface "
+              "(the lattice cubes meeting it are not extracted, so the mesh ends on its faces "
+              "when they are multiples of resolution), e.g. a structure's grid box around its "
+              "terrain; [] = none"),
+        paramSpec("exclude_max", ParamType::DoubleList, std::vector<double>{}, "m",
+              "the excluded box's maximum corner, above exclude_min on every axis; [] = none"),
     };
     spec.concurrency = Concurrency::Serial;
     spec.gather = Gather::BySubstreamName;
@@ -127,6 +184,7 @@ Merge::Merge(const Params& params) : mState(std::make_unique<State>()) {
         }
     }
     if (mMergesAll) mSettings.onlyVoxels.clear();
+    mSettings.excluded = readExcludedBox(params, mSettings.hasExcluded);
     if (mSettings.truncation < mSettings.resolution)
         throw ParamError("truncation", "must be at least resolution (" +
                                            metres(mSettings.resolution) + "), got " +
@@ -252,6 +310,8 @@ void Merge::close(Emitter& out) {
     tsdf.truncation = mSettings.truncation;
     IsoSurfaceExtractor extractor(mSettings.resolution, static_cast<float>(mSettings.minWeight),
                                   st.ownedCubes, kFacesPerPiece);
+    if (mSettings.hasExcluded)
+        extractor.skipCubes(cubesMeetingBox(mSettings.excluded, mSettings.resolution));
     // The extractor also cuts a piece where a slab ends; joining those parts again makes the
     // chunks, not only the file bytes, independent of how the voxel was split.
     std::optional<SurfacePiece> pending;

@@ -24,6 +24,8 @@
 ///   image neighbours: depth edges, isolated returns) are left out and counted.
 /// - The voxel owns the fine cubes whose min corner lies in its half-open own box; it extracts
 ///   only those (marching tetrahedra, IsoSurfaceExtractor), from samples of weight ≥ min_weight.
+/// - Excluded box (optional): the cubes that meet it are not extracted, so the mesh leaves the box
+///   empty and ends on its faces: the terrain around a structure that its own merge covers.
 /// - Exact seams: a sample's value depends only on the points near it and their order (scan name,
 ///   then image order), and the overlap holds every point that can reach a sample the voxel's
 ///   cubes read; so both neighbours compute the same bits at shared samples and the same vertex
@@ -36,6 +38,7 @@
 #pragma once
 
 #include "engine/operator.h"
+#include "operators/mesh/tsdf_volume.h"
 #include "operators/voxels/voxel_shard.h"
 
 #include <cstddef>
@@ -57,7 +60,18 @@ struct MergeSettings {
     double referenceRange = 10.0;   ///< m: range below which a point has weight 1
     std::uint64_t blockMemory = 256ull << 20;  ///< most bytes one slab's TSDF may hold
     std::vector<std::string> onlyVoxels;       ///< voxel names; empty with mergesAll
+    /// `exclude_min`/`exclude_max`: a box (m) in which no surface is made, e.g. a structure's
+    /// grid box that another merge covers; empty (min == max == 0) when not given.
+    Box3 excluded;
+    bool hasExcluded = false;
 };
+
+/// The cubes (min corner indices) of the lattice of spacing `resolution` that meet the open box
+/// (min, max): those merge does not extract when `box` is excluded. A face within a billionth
+/// of its steps of a lattice plane counts as on it, so a face on a lattice plane (a multiple
+/// of resolution, up to rounding) keeps the cubes beside it and the mesh ends exactly there;
+/// a face between planes ends it on the next plane outside the box.
+LatticeBox cubesMeetingBox(const Box3& box, double resolution);
 
 /// Overlap bin_to_voxel must give so that seams are exact: every point whose line of sight can
 /// reach a sample read by the voxel's own cubes (one lattice step beyond the own box) must be

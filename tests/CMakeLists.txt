@@ -56,6 +56,7 @@ add_executable(rangeflow_operators_tests
     operators/barrier_test.cpp
     operators/bin_to_voxel_test.cpp
     operators/clean_test.cpp
+    operators/crop_box_test.cpp
     operators/decimate_test.cpp
     operators/fill_holes_test.cpp
     operators/filter_test.cpp
@@ -102,6 +103,7 @@ add_executable(rangeflow_cli_tests
     cli/merge_graph_test.cpp
     cli/resume_test.cpp
     cli/scale_test.cpp
+    cli/site_graph_test.cpp
 )
 target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
     rangeflow_mesh_accuracy

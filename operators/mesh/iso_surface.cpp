@@ -183,7 +183,7 @@ void IsoSurfaceExtractor::extract(const TsdfVolume& volume, std::int32_t zFirst,
     std::vector<SurfaceCube> cubes;
     const LatticeBox slab{{mOwned.lo[0], mOwned.lo[1], zLow}, {mOwned.hi[0], mOwned.hi[1], zHigh}};
     volume.forEachTouched([&](const LatticeIndex& minCorner) {
-        if (!slab.contains(minCorner)) {
+        if (!slab.contains(minCorner) || mSkipped.contains(minCorner)) {
             return;
         }
         SurfaceCube candidate{minCorner, {}};

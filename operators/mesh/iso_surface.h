@@ -64,6 +64,12 @@ public:
     IsoSurfaceExtractor(double resolution, float minWeight, const LatticeBox& ownedCubes,
                         std::size_t maxFacesPerPiece = std::size_t{1} << 16);
 
+    /// Cubes in `cubes` are not extracted even where owned (merge's `exclude_min`/`exclude_max`):
+    /// the surface ends on the box's faces, with border edges there, and an edge those cubes
+    /// share with extracted ones is no seam unless the seam rule says so anyway. Empty (the
+    /// default) skips none. Call before the first extract().
+    void skipCubes(const LatticeBox& cubes) { mSkipped = cubes; }
+
     /// Extracts the owned cubes with z index in [zFirst, zLast] (clipped to the owned box) in
     /// (k, j, i) ascending order, numbering vertices in order of first use, continuing across
     /// calls. Only touched samples are visited (not the dense box). Calls `sink` with non-empty
@@ -102,6 +108,7 @@ private:
     double mResolution;
     float mMinWeight;
     LatticeBox mOwned;
+    LatticeBox mSkipped;  ///< empty: none
     std::size_t mMaxFaces;
     std::uint64_t mVertexCount = 0;
     std::uint64_t mFaceCount = 0;

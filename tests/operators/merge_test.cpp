@@ -1,6 +1,7 @@
 /// @file
 /// @brief merge, called directly: a plane seen by two scanners becomes a mesh on the plane facing
-/// them; slabs give the same pieces as one pass; the overlap check; voxel selection; headers.
+/// them; slabs give the same pieces as one pass; the overlap check; voxel selection; headers; an
+/// excluded box.
 #include "operators/merge.h"
 
 #include "engine/errors.h"
@@ -10,7 +11,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <set>
 
 using namespace rf;
 using rf::test::CollectingEmitter;
@@ -191,4 +194,77 @@ TEST_CASE("merge skips voxels not listed and merges listed ones, given as a list
     const Merged listed =
         runMerge(mergeParams({{"voxels", std::vector<std::string>{"voxel_2_0_0,voxel_0_0_0"}}}), {a});
     CHECK(listed.faces == runMerge(mergeParams(), {a}).faces);
+}
+
+TEST_CASE("merge with an excluded box leaves it without surface and ends the mesh on its faces",
+          "[operators][merge][exclude]") {
+    auto a = voxelInfo("a", {0.2, 0.3, 3.0});
+    const Merged whole = runMerge(mergeParams(), {a});
+    // Faces on lattice planes of the 5 cm lattice, crossing the plane's whole extent in z.
+    const std::vector<double> lo = {0.3, 0.25, -1.0}, hi = {0.7, 0.6, 2.0};
+    const Merged holed =
+        runMerge(mergeParams({{"exclude_min", lo}, {"exclude_max", hi}}), {a});
+    // A float vertex on a face can read up to a float step (6e-8 m here) inside it.
+    constexpr double kOnFace = 1e-6;
+    const auto strictlyInside = [&](const std::array<float, 3>& v) {
+        for (std::size_t k = 0; k < 3; ++k)
+            if (!(v[k] > lo[k] + kOnFace && v[k] < hi[k] - kOnFace)) return false;
+        return true;
+    };
+    const auto count = [](const Merged& m, const auto& predicate) {
+        return std::count_if(m.vertices.begin(), m.vertices.end(), predicate);
+    };
+    CHECK(count(whole, strictlyInside) > 50);
+    CHECK(count(holed, strictlyInside) == 0);
+    // Outside the box the samples are the same, so the vertices are the whole mesh's, bit for bit.
+    const std::set<std::array<float, 3>> wholeVertices(whole.vertices.begin(),
+                                                       whole.vertices.end());
+    for (const auto& v : holed.vertices) CHECK(wholeVertices.count(v) == 1);
+    CHECK(holed.faces.size() < whole.faces.size());
+    // And the mesh reaches the box: vertices on each of its four side faces.
+    const auto onFace = [&](std::size_t axis, double at) {
+        return [&, axis, at](const std::array<float, 3>& v) {
+            const std::size_t other = 1 - axis;
+            return std::abs(v[axis] - at) < kOnFace && v[other] > lo[other] && v[other] < hi[other];
+        };
+    };
+    CHECK(count(holed, onFace(0, lo[0])) > 3);
+    CHECK(count(holed, onFace(0, hi[0])) > 3);
+    CHECK(count(holed, onFace(1, lo[1])) > 3);
+    CHECK(count(holed, onFace(1, hi[1])) > 3);
+}
+
+TEST_CASE("the excluded cubes are those meeting the open box, faces on lattice planes up to "
+          "rounding", "[operators][merge][exclude]") {
+    // The structure's grid box on the terrain's 5 cm lattice: 37.8 / 0.05 is 755.99999999999989
+    // in double, and 37.8 is a lattice plane.
+    const LatticeBox grid = cubesMeetingBox(Box3{{0, 0, 0}, {37.8, 21.0, 12.6}}, 0.05);
+    CHECK(grid.lo == LatticeIndex{0, 0, 0});
+    CHECK(grid.hi == LatticeIndex{755, 419, 251});
+    const LatticeBox beyond = cubesMeetingBox(Box3{{-37.8, 0.3, 0.1}, {0.3, 0.7, 0.45}}, 0.05);
+    CHECK(beyond.lo == LatticeIndex{-756, 6, 2});
+    CHECK(beyond.hi == LatticeIndex{5, 13, 8});
+    // A face between planes: the cube across it meets the box.
+    const LatticeBox between = cubesMeetingBox(Box3{{0.32, 0.32, 0.32}, {0.68, 0.68, 0.68}}, 0.05);
+    CHECK(between.lo == LatticeIndex{6, 6, 6});
+    CHECK(between.hi == LatticeIndex{13, 13, 13});
+}
+
+TEST_CASE("merge's excluded box needs both corners, three numbers each, min below max",
+          "[operators][merge][exclude]") {
+    const auto paramOf = [](std::vector<double> lo, std::vector<double> hi) {
+        try {
+            Merge op(mergeParams({{"exclude_min", lo}, {"exclude_max", hi}}));
+        } catch (const ParamError& e) {
+            return e.param() + ": " + e.what();
+        }
+        return std::string("accepted");
+    };
+    using Catch::Contains;
+    CHECK_THAT(paramOf({0, 0, 0}, {}), Contains("exclude_max: ") && Contains("got 0"));
+    CHECK_THAT(paramOf({}, {1, 1, 1}), Contains("exclude_min: ") && Contains("got 0"));
+    CHECK_THAT(paramOf({0, 0, 0}, {1, 1, 0}),
+               Contains("exclude_max: ") && Contains("z = 0 must be above exclude_min's z = 0"));
+    CHECK(paramOf({}, {}) == "accepted");
+    CHECK(paramOf({0, 0, 0}, {1, 1, 1}) == "accepted");
 }
