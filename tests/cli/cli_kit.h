@@ -1,8 +1,9 @@
 /// @file
-/// @brief What the CLI tests share: running the real rangeflow binary as a child process (so it
-/// can be killed), and reading what a run left behind.
+/// @brief What the CLI tests share: running rangeflow in the test process, or the real binary as a
+/// child process (so it can be killed), and reading what a run left behind.
 #pragma once
 
+#include "engine/cli/cli.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -15,10 +16,23 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <sstream>
 #include <string>
 #include <vector>
 
 namespace rf::test {
+
+/// The exit code and standard error of one rangeflow command run in the test process.
+struct CliResult {
+    int code = 0;
+    std::string err;
+};
+
+inline CliResult runCliInProcess(const std::vector<std::string>& args) {
+    std::ostringstream out, err;
+    const int code = rf::cli::runCli(args, out, err);
+    return {code, err.str()};
+}
 
 /// Starts RANGEFLOW_BINARY with `args`, its stderr (and stdout, if `outFile` is given) to files.
 inline pid_t spawnRangeflow(const std::vector<std::string>& args,

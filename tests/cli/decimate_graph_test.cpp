@@ -5,6 +5,7 @@
 /// 1 and 2 threads and a small budget, and bad levels refused when the graph loads.
 #include "engine/cli/cli.h"
 #include "operators/formats/ply_format.h"
+#include "tests/cli/cli_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -26,16 +27,9 @@ using rf::test::TempDir;
 
 namespace {
 
-struct Result {
-    int code = 0;
-    std::string err;
-};
+using Result = rf::test::CliResult;
 
-Result runRangeflow(std::vector<std::string> args) {
-    std::ostringstream out, err;
-    const int code = rf::cli::runCli(args, out, err);
-    return {code, err.str()};
-}
+Result runRangeflow(const std::vector<std::string>& args) { return rf::test::runCliInProcess(args); }
 
 /// A 2 × 2 × 2 grid of 2 m voxels at the platform's south-west corner (merge_graph_test's
 /// region), seen by three scanners.

@@ -6,6 +6,7 @@
 /// crop_box's and merge's bad boxes refused when the graph loads.
 #include "engine/cli/cli.h"
 #include "operators/formats/ply_format.h"
+#include "tests/cli/cli_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -24,20 +25,11 @@ using rf::test::TempDir;
 
 namespace {
 
-struct Result {
-    int code = 0;
-    std::string err;
-};
+using Result = rf::test::CliResult;
 
-Result runRangeflow(std::vector<std::string> args) {
-    std::ostringstream out, err;
-    const int code = rf::cli::runCli(args, out, err);
-    return {code, err.str()};
-}
+Result runRangeflow(const std::vector<std::string>& args) { return rf::test::runCliInProcess(args); }
 
-std::string graphPath(const std::string& name) {
-    return std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/" + name;
-}
+using rf::test::graphPath;
 
 /// The structure's grid box, in the frame after adjust_frame: 9 × 5 × 3 voxels of 4.2 m.
 constexpr std::array<double, 3> kBoxMin = {0, 0, 0};
