@@ -22,6 +22,7 @@
 #include <sstream>
 
 using namespace rf;
+using rf::test::outputFiles;
 using rf::test::readFileBytes;
 using rf::test::TempDir;
 
@@ -90,14 +91,6 @@ std::filesystem::path runLevels(const std::filesystem::path& dir, const std::str
     return out;
 }
 
-/// Relative path → bytes of every file below `dir`.
-std::map<std::string, std::string> filesBelow(const std::filesystem::path& dir) {
-    std::map<std::string, std::string> files;
-    for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
-        if (e.is_regular_file())
-            files[std::filesystem::relative(e.path(), dir).string()] = readFileBytes(e.path());
-    return files;
-}
 
 bool onInnerFace(const std::array<float, 3>& v) {
     for (int a = 0; a < 3; ++a)
@@ -231,13 +224,13 @@ TEST_CASE("decimate behind merge: identical bytes with 1 and 2 threads, with a s
           "in a rerun with nothing changed",
           "[cli][decimate][determinism]") {
     TempDir dir("rflevelsdet");
-    const auto reference = filesBelow(runLevels(dir.path(), "t2"));
+    const auto reference = outputFiles(runLevels(dir.path(), "t2"));
     REQUIRE(reference.size() > 4 * 6 + 3);
-    CHECK(filesBelow(runLevels(dir.path(), "t1", "1")) == reference);
-    CHECK(filesBelow(runLevels(dir.path(), "small", "2", "48MiB")) == reference);
+    CHECK(outputFiles(runLevels(dir.path(), "t1", "1")) == reference);
+    CHECK(outputFiles(runLevels(dir.path(), "small", "2", "48MiB")) == reference);
     // The unchanged rerun: bin's and decimate's journal records name the sub-streams they made,
     // so the streams of merge and both stitches are predicted and found done; nothing is read.
-    CHECK(filesBelow(runLevels(dir.path(), "t2")) == reference);
+    CHECK(outputFiles(runLevels(dir.path(), "t2")) == reference);
     const auto metrics = nlohmann::json::parse(readFileBytes(dir / "work_t2" / "metrics.json"));
     for (const auto& n : metrics["nodes"]) {
         INFO(n["id"]);

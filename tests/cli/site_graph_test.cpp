@@ -20,6 +20,7 @@
 #include <sstream>
 
 using namespace rf;
+using rf::test::outputFiles;
 using rf::test::readFileBytes;
 using rf::test::TempDir;
 
@@ -53,14 +54,6 @@ double distanceOutside(const std::array<float, 3>& p) {
     return distance;
 }
 
-/// Relative path → bytes of every file below `dir`.
-std::map<std::string, std::string> filesBelow(const std::filesystem::path& dir) {
-    std::map<std::string, std::string> files;
-    for (const auto& e : std::filesystem::recursive_directory_iterator(dir))
-        if (e.is_regular_file())
-            files[std::filesystem::relative(e.path(), dir).string()] = readFileBytes(e.path());
-    return files;
-}
 
 /// Two coarse scans from opposite corners of the temple, as parthenon.yaml's CLI test takes.
 struct Scans {
@@ -111,7 +104,7 @@ TEST_CASE("parthenon_site.yaml writes parthenon.yaml's structure outputs byte fo
     const auto site = siteRun();
     // parthenon.yaml takes no terrain_min_triangles: a variable no node uses is ignored.
     const auto structure = runGraph(graphPath("parthenon.yaml"), "structure", "2");
-    CHECK(filesBelow(site / "voxels") == filesBelow(structure / "voxels"));
+    CHECK(outputFiles(site / "voxels") == outputFiles(structure / "voxels"));
     for (const std::string file :
          {"merged.ply", "merged_20pct.ply", "merged_10pct.ply", "merged_5pct.ply"})
         CHECK(readFileBytes(site / file) == readFileBytes(structure / file));
@@ -166,15 +159,15 @@ TEST_CASE("parthenon_site.yaml's crop leaves the terrain byte for byte as mergin
     std::ofstream(file) << graph;
     const auto uncropped = runGraph(file.string(), "uncropped", "2");
     CHECK(readFileBytes(uncropped / "terrain.ply") == readFileBytes(site / "terrain.ply"));
-    CHECK(filesBelow(uncropped / "terrain") == filesBelow(site / "terrain"));
+    CHECK(outputFiles(uncropped / "terrain") == outputFiles(site / "terrain"));
 }
 
 TEST_CASE("parthenon_site.yaml gives the same bytes with 1 and 2 threads",
           "[cli][graphs][terrain]") {
     const auto two = siteRun();
     const auto one = runGraph(graphPath("parthenon_site.yaml"), "site1", "1");
-    const auto a = filesBelow(one);
-    const auto b = filesBelow(two);
+    const auto a = outputFiles(one);
+    const auto b = outputFiles(two);
     CHECK(a.size() == b.size());
     CHECK(a.count("terrain.ply") == 1);
     for (const auto& [file, bytes] : b) {
