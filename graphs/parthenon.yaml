@@ -4,7 +4,7 @@
 #
 #   read ─► smooth (filter ×5) ─► half (subsample 2) ─► register (transform) ─► frame (adjust_frame)
 #        ─► bin (bin_to_voxel) ─► merge (TSDF per voxel, all scans) ─► clean (floating pieces, whole
-#           model) ─► holes (fill_holes per voxel) ─► levels (decimate per voxel) ─┬► voxels (write_ply)
+#           model) ─► holes (fill_holes, whole model) ─► levels (decimate per voxel) ─┬► voxels (write_ply)
 #                                                                                └► stitch ×4 (one PLY a level)
 #
 #   rangeflow run graphs/parthenon.yaml --var scans='scans/*.pfm' --var out=merged/
@@ -20,8 +20,8 @@
 # clean drops connected components of fewer than ${min_triangles} triangles (100 by default:
 # about 6 cm across at 1.2 cm), joined across voxel faces, so a piece is judged whole; scans much
 # coarser than the lattice merge into small pieces only: pass --var min_triangles=0 to keep them.
-# fill_holes fills holes of at most 200 edges and 0.5 m inside a voxel (holes across a voxel face
-# stay open for now).
+# fill_holes fills holes of at most 200 edges and 0.5 m, also those across voxel faces (joined
+# from the voxels they reach, each patch in one voxel, welded in by shared keys).
 #
 # Merging waits until every scan has been binned (a voxel needs all scans), so the binned points
 # of all scans go to the work directory's spill files first: plan for about 20 bytes per point,

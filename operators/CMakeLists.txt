@@ -25,6 +25,8 @@ add_library(rangeflow_operators STATIC
     formats/ptx_format.cpp
     formats/scan_sidecar.cpp
     mesh/hole_filling.cpp
+    mesh/seam_holes.cpp
+    mesh/seam_runs_payload.cpp
     mesh/iso_surface.cpp
     mesh/mesh_components.cpp
     mesh/mesh_piece.cpp

@@ -10,6 +10,7 @@
 #include "operators/decimate.h"
 #include "operators/fill_holes.h"
 #include "operators/mesh/mesh_piece.h"
+#include "operators/mesh/seam_runs_payload.h"
 #include "operators/range_image/range_image.h"
 #include "operators/voxels/voxel_shard.h"
 #include "operators/filter.h"
@@ -25,6 +26,7 @@
 #include "operators/write_pfm.h"
 #include "operators/write_ply.h"
 #include "operators/mesh/mesh_piece.h"
+#include "operators/mesh/seam_runs_payload.h"
 #include "operators/range_image/range_image.h"
 #include "operators/voxels/voxel_shard.h"
 
@@ -38,6 +40,7 @@ void registerAllOperators(Registry& registry) {
     registry.codecs().add(kVoxelShardKind, [](Bytes bytes) { return VoxelShard::decode(bytes); });
     registry.codecs().add(kMeshPieceKind, [](Bytes bytes) { return MeshPiece::decode(bytes); });
     registry.codecs().add(kExtentKind, [](Bytes bytes) { return ScanExtent::decode(bytes); });
+    registry.codecs().add(kSeamRunsKind, [](Bytes bytes) { return SeamRunsPayload::decode(bytes); });
 
     registry.add<ReadPfm>();
     registry.add<ReadPtx>();

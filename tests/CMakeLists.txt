@@ -84,7 +84,9 @@ add_executable(rangeflow_operators_tests
     operators/write_pfm_test.cpp
     operators/write_ply_test.cpp
     operators/ply_format_test.cpp
+    operators/seam_holes_test.cpp
     support/image_kit.cpp
+    support/split_surface.cpp
 )
 target_compile_definitions(rangeflow_operators_tests PRIVATE
     RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

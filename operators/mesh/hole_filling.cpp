@@ -55,41 +55,14 @@ struct Loop {
     bool isAmbiguous = false;
 };
 
-/// Boundary half-edges (an edge used by one face only), grouped into loops in order of their
-/// smallest directed edge.
+/// Boundary half-edges grouped into loops in order of their smallest directed edge.
 std::vector<Loop> findLoops(const TriangleMesh& mesh) {
-    struct HalfEdge {
-        std::uint64_t key;
-        std::uint32_t face;
-    };
-    std::vector<HalfEdge> halfEdges;
-    halfEdges.reserve(mesh.faces.size() * 3);
-    for (std::uint32_t f = 0; f < mesh.faces.size(); ++f) {
-        const Face& face = mesh.faces[f];
-        for (int e = 0; e < 3; ++e) halfEdges.push_back({edgeKey(face[e], face[(e + 1) % 3]), f});
-    }
-    std::sort(halfEdges.begin(), halfEdges.end(),
-              [](const HalfEdge& a, const HalfEdge& b) { return a.key < b.key || (a.key == b.key && a.face < b.face); });
-    const auto count = [&](std::uint64_t key) {
-        const auto range = std::equal_range(
-            halfEdges.begin(), halfEdges.end(), HalfEdge{key, 0},
-            [](const HalfEdge& a, const HalfEdge& b) { return a.key < b.key; });
-        return static_cast<std::size_t>(range.second - range.first);
-    };
-    // Boundary half-edges, sorted by (from, to): those leaving a vertex are contiguous.
-    std::vector<HalfEdge> boundary;
-    for (std::size_t i = 0; i < halfEdges.size(); ++i) {
-        const std::uint64_t key = halfEdges[i].key;
-        const bool isSingle = (i == 0 || halfEdges[i - 1].key != key) &&
-                              (i + 1 == halfEdges.size() || halfEdges[i + 1].key != key);
-        const auto from = static_cast<std::uint32_t>(key >> 32);
-        const auto to = static_cast<std::uint32_t>(key);
-        if (isSingle && count(edgeKey(to, from)) == 0) boundary.push_back(halfEdges[i]);
-    }
+    const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
     const auto leaving = [&](std::uint32_t vertex) {
-        return std::equal_range(boundary.begin(), boundary.end(),
-                                HalfEdge{edgeKey(vertex, 0), 0},
-                                [](const HalfEdge& a, const HalfEdge& b) { return (a.key >> 32) < (b.key >> 32); });
+        return std::equal_range(boundary.begin(), boundary.end(), BoundaryHalfEdge{vertex, 0, 0},
+                                [](const BoundaryHalfEdge& a, const BoundaryHalfEdge& b) {
+                                    return a.from < b.from;
+                                });
     };
     std::vector<bool> isVisited(boundary.size(), false);
     std::vector<Loop> loops;
@@ -99,11 +72,9 @@ std::vector<Loop> findLoops(const TriangleMesh& mesh) {
         std::size_t at = start;
         while (true) {
             isVisited[at] = true;
-            const auto from = static_cast<std::uint32_t>(boundary[at].key >> 32);
-            const auto to = static_cast<std::uint32_t>(boundary[at].key);
-            loop.vertices.push_back(from);
+            loop.vertices.push_back(boundary[at].from);
             loop.faces.push_back(boundary[at].face);
-            const auto [first, last] = leaving(to);
+            const auto [first, last] = leaving(boundary[at].to);
             if (last - first != 1) loop.isAmbiguous = true;
             if (first == last) break;  // an open chain: only at non-manifold spots
             // Of several exits, the unvisited one with the smallest key, so tracing terminates.
@@ -131,13 +102,6 @@ struct Patch {
     std::vector<Face> faces;
 };
 
-/// Per vertex of the loops being filled: neighbours and mean edge length in the original mesh.
-struct RingInfo {
-    std::vector<std::uint32_t> neighbours;
-    double edgeLengthSum = 0;
-    std::uint32_t edgeCount = 0;
-};
-
 double angleAt(const Vec& apex, const Vec& a, const Vec& b) {
     const Vec u = a - apex, v = b - apex;
     const double nu = u.norm(), nv = v.norm();
@@ -150,7 +114,8 @@ public:
     HoleFiller(TriangleMesh& mesh, const HoleFillingSettings& settings)
         : mMesh(mesh), mSettings(settings) {}
 
-    void fill(const Loop& loop, std::map<std::uint32_t, RingInfo>& rings, HoleFillingReport& report);
+    void fill(const HoleBoundary& hole, const std::map<std::uint32_t, HoleRing>& rings,
+              HoleFillingReport& report);
 
 private:
     Vec position(std::uint32_t v) const { return toVec(mMesh.vertices[v]); }
@@ -165,27 +130,26 @@ private:
     bool relax(Patch& patch, const std::set<std::pair<std::uint32_t, std::uint32_t>>& meshEdges,
                const std::set<std::pair<std::uint32_t, std::uint32_t>>& loopEdges);
     void fair(const Patch& patch, std::uint32_t firstNew,
-              const std::map<std::uint32_t, RingInfo>& rings);
+              const std::map<std::uint32_t, HoleRing>& rings);
 
     TriangleMesh& mMesh;
     const HoleFillingSettings& mSettings;
 };
 
-void HoleFiller::fill(const Loop& loop, std::map<std::uint32_t, RingInfo>& rings,
+void HoleFiller::fill(const HoleBoundary& hole, const std::map<std::uint32_t, HoleRing>& rings,
                       HoleFillingReport& report) {
-    const std::size_t k = loop.vertices.size();
+    const std::vector<std::uint32_t>& loop = hole.vertices;
+    const std::size_t k = loop.size();
     // The patch runs against the mesh: polygon w_0 = v_0, w_i = v_{k-i}, so its edge
     // w_i → w_{i+1} is the mesh's half-edge v_{k-1-i} → v_{k-i} reversed.
     std::vector<std::array<double, 3>> polygon(k);
     std::vector<std::array<double, 3>> outside(k);
     std::vector<std::uint32_t> ids(k);
     for (std::size_t i = 0; i < k; ++i) {
-        ids[i] = loop.vertices[(k - i) % k];
+        ids[i] = loop[(k - i) % k];
         const Vec p = position(ids[i]);
         polygon[i] = {p.x(), p.y(), p.z()};
-        const Face& f = mMesh.faces[loop.faces[k - 1 - i]];
-        const Vec n = unitNormal(position(f[0]), position(f[1]), position(f[2]));
-        outside[i] = {n.x(), n.y(), n.z()};
+        outside[i] = hole.outsideNormals[k - 1 - i];
     }
     Patch patch;
     for (const auto& t : minimumWeightTriangulation(polygon, outside))
@@ -196,11 +160,17 @@ void HoleFiller::fill(const Loop& loop, std::map<std::uint32_t, RingInfo>& rings
         std::set<std::pair<std::uint32_t, std::uint32_t>> meshEdges, loopEdges;
         std::map<std::uint32_t, double> scale;
         for (std::size_t i = 0; i < k; ++i) {
-            const std::uint32_t v = loop.vertices[i];
-            const RingInfo& ring = rings.at(v);
-            scale[v] = ring.edgeCount > 0 ? ring.edgeLengthSum / ring.edgeCount : 0.0;
-            for (std::uint32_t u : ring.neighbours) meshEdges.insert(undirected(v, u));
-            loopEdges.insert(undirected(v, loop.vertices[(i + 1) % k]));
+            const std::uint32_t v = loop[i];
+            loopEdges.insert(undirected(v, loop[(i + 1) % k]));
+            const auto ring = rings.find(v);
+            if (ring == rings.end()) {
+                scale[v] = 0.0;
+                continue;
+            }
+            scale[v] = ring->second.edgeCount > 0
+                           ? ring->second.edgeLengthSum / ring->second.edgeCount
+                           : 0.0;
+            for (std::uint32_t u : ring->second.neighbours) meshEdges.insert(undirected(v, u));
         }
         refine(patch, scale, meshEdges, loopEdges);
         if (mSettings.fair) fair(patch, firstNew, rings);
@@ -301,7 +271,7 @@ bool HoleFiller::relax(Patch& patch,
 }
 
 void HoleFiller::fair(const Patch& patch, std::uint32_t firstNew,
-                      const std::map<std::uint32_t, RingInfo>& rings) {
+                      const std::map<std::uint32_t, HoleRing>& rings) {
     const std::uint32_t total = static_cast<std::uint32_t>(mMesh.vertices.size());
     const std::uint32_t unknowns = total - firstNew;
     if (unknowns == 0) return;
@@ -315,7 +285,8 @@ void HoleFiller::fair(const Patch& patch, std::uint32_t firstNew,
         }
     for (auto& [v, set] : neighbours)
         if (v < firstNew)
-            for (std::uint32_t u : rings.at(v).neighbours) set.insert(u);
+            if (const auto ring = rings.find(v); ring != rings.end())
+                for (std::uint32_t u : ring->second.neighbours) set.insert(u);
     // (L x)_j = mean of the neighbours − x_j, as coefficients over vertex ids.
     const auto laplacian = [&](std::uint32_t j) {
         std::map<std::uint32_t, double> row;
@@ -415,6 +386,89 @@ minimumWeightTriangulation(const std::vector<std::array<double, 3>>& polygon,
     return triangles;
 }
 
+std::vector<BoundaryHalfEdge> boundaryHalfEdges(const TriangleMesh& mesh) {
+    struct HalfEdge {
+        std::uint64_t key;
+        std::uint32_t face;
+    };
+    std::vector<HalfEdge> halfEdges;
+    halfEdges.reserve(mesh.faces.size() * 3);
+    for (std::uint32_t f = 0; f < mesh.faces.size(); ++f) {
+        const Face& face = mesh.faces[f];
+        for (int e = 0; e < 3; ++e) halfEdges.push_back({edgeKey(face[e], face[(e + 1) % 3]), f});
+    }
+    std::sort(halfEdges.begin(), halfEdges.end(), [](const HalfEdge& a, const HalfEdge& b) {
+        return a.key < b.key || (a.key == b.key && a.face < b.face);
+    });
+    const auto count = [&](std::uint64_t key) {
+        const auto range = std::equal_range(
+            halfEdges.begin(), halfEdges.end(), HalfEdge{key, 0},
+            [](const HalfEdge& a, const HalfEdge& b) { return a.key < b.key; });
+        return static_cast<std::size_t>(range.second - range.first);
+    };
+    std::vector<BoundaryHalfEdge> boundary;
+    for (std::size_t i = 0; i < halfEdges.size(); ++i) {
+        const std::uint64_t key = halfEdges[i].key;
+        const bool isSingle = (i == 0 || halfEdges[i - 1].key != key) &&
+                              (i + 1 == halfEdges.size() || halfEdges[i + 1].key != key);
+        const auto from = static_cast<std::uint32_t>(key >> 32);
+        const auto to = static_cast<std::uint32_t>(key);
+        if (isSingle && count(edgeKey(to, from)) == 0)
+            boundary.push_back({from, to, halfEdges[i].face});
+    }
+    return boundary;
+}
+
+std::map<std::uint32_t, HoleRing> holeRings(const TriangleMesh& mesh,
+                                            const std::vector<std::uint32_t>& vertices,
+                                            std::size_t faces) {
+    std::map<std::uint32_t, HoleRing> rings;
+    for (std::uint32_t v : vertices) rings[v];
+    const std::size_t count = std::min(faces, mesh.faces.size());
+    for (std::size_t f = 0; f < count; ++f) {
+        const Face& face = mesh.faces[f];
+        for (int e = 0; e < 3; ++e) {
+            const auto it = rings.find(face[e]);
+            if (it == rings.end()) continue;
+            for (int o = 1; o < 3; ++o) {
+                const std::uint32_t u = face[(e + o) % 3];
+                it->second.neighbours.push_back(u);
+                it->second.edgeLengthSum +=
+                    (toVec(mesh.vertices[u]) - toVec(mesh.vertices[face[e]])).norm();
+                it->second.edgeCount += 1;
+            }
+        }
+    }
+    for (auto& [v, ring] : rings) {
+        std::sort(ring.neighbours.begin(), ring.neighbours.end());
+        ring.neighbours.erase(std::unique(ring.neighbours.begin(), ring.neighbours.end()),
+                              ring.neighbours.end());
+    }
+    return rings;
+}
+
+void fillHole(TriangleMesh& mesh, const HoleBoundary& hole,
+              const std::map<std::uint32_t, HoleRing>& rings, const HoleFillingSettings& settings,
+              HoleFillingReport& report) {
+    const std::size_t k = hole.vertices.size();
+    if (k < 3)
+        throw std::invalid_argument("fillHole: a loop of " + std::to_string(k) +
+                                    " vertices; a hole needs at least 3");
+    if (hole.outsideNormals.size() != k)
+        throw std::invalid_argument("fillHole: " + std::to_string(hole.outsideNormals.size()) +
+                                    " outside normals for a loop of " + std::to_string(k));
+    std::vector<std::uint32_t> sorted = hole.vertices;
+    std::sort(sorted.begin(), sorted.end());
+    if (std::adjacent_find(sorted.begin(), sorted.end()) != sorted.end())
+        throw std::invalid_argument("fillHole: the loop passes a vertex twice");
+    if (sorted.back() >= mesh.vertices.size())
+        throw std::invalid_argument("fillHole: the loop names vertex " +
+                                    std::to_string(sorted.back()) + " of " +
+                                    std::to_string(mesh.vertices.size()));
+    HoleFiller filler(mesh, settings);
+    filler.fill(hole, rings, report);
+}
+
 HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
                             const HoleFillingSettings& settings) {
     if (!locked.empty() && locked.size() != mesh.vertices.size())
@@ -459,30 +513,23 @@ HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
     }
     if (fillable.empty()) return report;
     // One pass over the faces gathers what refinement and fairing need around every hole.
-    std::map<std::uint32_t, RingInfo> rings;
+    std::vector<std::uint32_t> ringVertices;
     for (const Loop* loop : fillable)
-        for (std::uint32_t v : loop->vertices) rings[v];
-    const std::size_t originalFaces = mesh.faces.size();
-    for (std::size_t f = 0; f < originalFaces; ++f) {
-        const Face& face = mesh.faces[f];
-        for (int e = 0; e < 3; ++e) {
-            const auto it = rings.find(face[e]);
-            if (it == rings.end()) continue;
-            for (int o = 1; o < 3; ++o) {
-                const std::uint32_t u = face[(e + o) % 3];
-                it->second.neighbours.push_back(u);
-                it->second.edgeLengthSum += (toVec(mesh.vertices[u]) - toVec(mesh.vertices[face[e]])).norm();
-                it->second.edgeCount += 1;
-            }
-        }
-    }
-    for (auto& [v, ring] : rings) {
-        std::sort(ring.neighbours.begin(), ring.neighbours.end());
-        ring.neighbours.erase(std::unique(ring.neighbours.begin(), ring.neighbours.end()),
-                              ring.neighbours.end());
-    }
+        ringVertices.insert(ringVertices.end(), loop->vertices.begin(), loop->vertices.end());
+    const std::map<std::uint32_t, HoleRing> rings = holeRings(mesh, ringVertices);
     HoleFiller filler(mesh, settings);
-    for (const Loop* loop : fillable) filler.fill(*loop, rings, report);
+    for (const Loop* loop : fillable) {
+        // The loop's outside normals, taken before any patch adds faces.
+        HoleBoundary hole{loop->vertices, {}};
+        hole.outsideNormals.reserve(loop->faces.size());
+        for (std::uint32_t f : loop->faces) {
+            const Face& face = mesh.faces[f];
+            const Vec n = unitNormal(toVec(mesh.vertices[face[0]]), toVec(mesh.vertices[face[1]]),
+                                     toVec(mesh.vertices[face[2]]));
+            hole.outsideNormals.push_back({n.x(), n.y(), n.z()});
+        }
+        filler.fill(hole, rings, report);
+    }
     return report;
 }
 

@@ -25,6 +25,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <vector>
 
 namespace rf {
@@ -61,6 +62,51 @@ struct TriangleMesh {
 /// vertex that does not exist.
 HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
                             const HoleFillingSettings& settings);
+
+/// A half-edge that no other face has, in either direction: the mesh's border there.
+struct BoundaryHalfEdge {
+    std::uint32_t from = 0, to = 0;
+    std::uint32_t face = 0;  ///< the one face that has it
+    bool operator==(const BoundaryHalfEdge&) const = default;
+};
+
+/// Every boundary half-edge of `mesh`, sorted by (from, to, face): those leaving a vertex are
+/// contiguous.
+std::vector<BoundaryHalfEdge> boundaryHalfEdges(const TriangleMesh& mesh);
+
+/// One hole given explicitly, for a hole whose surroundings are not all in one mesh (a hole that
+/// crosses voxel faces is gathered from several voxels).
+struct HoleBoundary {
+    /// The loop: vertices[i] → vertices[i + 1], and the last → the first, are boundary
+    /// half-edges in their faces' orientation. Indices into the mesh's vertices, all distinct.
+    std::vector<std::uint32_t> vertices;
+    /// Per half-edge i, the unit normal of the face that has it (zero when unknown).
+    std::vector<std::array<double, 3>> outsideNormals;
+};
+
+/// Around one vertex of a loop: its neighbours in the mesh (held fixed when fairing, and edges a
+/// patch must not repeat) and the sum and count of its edge lengths (the density a patch
+/// matches).
+struct HoleRing {
+    std::vector<std::uint32_t> neighbours;  ///< sorted, distinct
+    double edgeLengthSum = 0;
+    std::uint32_t edgeCount = 0;
+};
+
+/// The rings of `vertices` over the first `faces` faces of `mesh` (all of them by default).
+std::map<std::uint32_t, HoleRing> holeRings(const TriangleMesh& mesh,
+                                            const std::vector<std::uint32_t>& vertices,
+                                            std::size_t faces = SIZE_MAX);
+
+/// Fills one hole: triangulates, refines and fairs it as fillHoles does, appending the new
+/// vertices to mesh.vertices and the patch's faces to mesh.faces (the mesh's faces are not read:
+/// the hole and its rings say all it needs). A loop vertex without a ring is taken as having no
+/// neighbours. Counts into `report` (filled, addedFaces, addedVertices).
+/// @throw std::invalid_argument for fewer than 3 vertices, a repeated vertex, outsideNormals not
+/// one per vertex, or an index outside mesh.vertices.
+void fillHole(TriangleMesh& mesh, const HoleBoundary& hole,
+              const std::map<std::uint32_t, HoleRing>& rings, const HoleFillingSettings& settings,
+              HoleFillingReport& report);
 
 /// The minimum-weight triangulation of a closed polygon (Liepa's weight: the largest dihedral
 /// angle between adjacent triangles first, then the total area), as triangles (a, b, c) of

@@ -5,6 +5,7 @@
 #include <catch2/catch.hpp>
 
 #include <deque>
+#include <map>
 #include <stdexcept>
 #include <utility>
 
@@ -37,18 +38,20 @@ private:
 /// Keeps only serialized bytes, as the engine's buffer does under memory pressure.
 class SpillingHoldBuffer final : public HoldBuffer {
 public:
-    SpillingHoldBuffer(std::shared_ptr<HoldCounts> counts, std::string kind, PayloadDecoder decode)
-        : mCounts(std::move(counts)), mKind(std::move(kind)), mDecode(std::move(decode)) {}
+    SpillingHoldBuffer(std::shared_ptr<HoldCounts> counts,
+                       std::map<std::string, PayloadDecoder> decoders)
+        : mCounts(std::move(counts)), mDecoders(std::move(decoders)) {}
     void push(PayloadPtr payload) override {
         ++mCounts->pushes;
-        REQUIRE(payload->kind() == mKind);
-        mHeld.emplace_back();
-        payload->serialize(mHeld.back());
+        const std::string kind(payload->kind());
+        REQUIRE(mDecoders.count(kind) == 1);
+        mHeld.push_back({kind, {}});
+        payload->serialize(mHeld.back().second);
     }
     PayloadPtr pop() override {
         ++mCounts->pops;
         if (mHeld.empty()) return nullptr;
-        PayloadPtr front = mDecode(mHeld.front());
+        PayloadPtr front = mDecoders.at(mHeld.front().first)(mHeld.front().second);
         mHeld.pop_front();
         return front;
     }
@@ -56,9 +59,8 @@ public:
 
 private:
     std::shared_ptr<HoldCounts> mCounts;
-    std::string mKind;
-    PayloadDecoder mDecode;
-    std::deque<std::vector<std::byte>> mHeld;
+    std::map<std::string, PayloadDecoder> mDecoders;
+    std::deque<std::pair<std::string, std::vector<std::byte>>> mHeld;
 };
 
 } // namespace
@@ -70,14 +72,13 @@ std::unique_ptr<HoldBuffer> FakeContext::makeHoldBuffer() {
     if (mHolds == HoldBuffers::Forbidden)
         throw std::logic_error("node '" + mNodeId + "' must not ask for a hold buffer");
     ++mCounts->buffers;
-    if (mSpillDecode)
-        return std::make_unique<SpillingHoldBuffer>(mCounts, mSpillKind, mSpillDecode);
+    if (!mSpillDecoders.empty())
+        return std::make_unique<SpillingHoldBuffer>(mCounts, mSpillDecoders);
     return std::make_unique<InMemoryHoldBuffer>(mCounts);
 }
 
 void FakeContext::spillHeldPayloads(ChunkKind kind, PayloadDecoder decode) {
-    mSpillKind = std::string(kind);
-    mSpillDecode = std::move(decode);
+    mSpillDecoders[std::string(kind)] = std::move(decode);
 }
 
 } // namespace rf::test

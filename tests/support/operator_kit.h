@@ -66,7 +66,8 @@ public:
 
     /// Hold buffers made from now on keep only the serialized bytes of what is pushed, as the
     /// engine's do once they spill, and decode on pop(); so a payload outlives push() only if its
-    /// caller keeps it. Every payload pushed must be of `kind` (a failed REQUIRE otherwise).
+    /// caller keeps it. Call once per kind held; every payload pushed must be of a kind given
+    /// (a failed REQUIRE otherwise).
     void spillHeldPayloads(ChunkKind kind, PayloadDecoder decode);
 
     /// Counts over every hold buffer this context made (they stay valid after it is gone).
@@ -98,8 +99,8 @@ private:
     std::size_t mTileBytesTarget = 4096;
     std::filesystem::path mWorkDir = "/nonexistent";
     std::uint64_t mBudgetBytes = 1ull << 30;
-    std::string mSpillKind;
-    PayloadDecoder mSpillDecode;  ///< empty: hold buffers keep the payloads themselves
+    /// By kind; empty: hold buffers keep the payloads themselves.
+    std::map<std::string, PayloadDecoder> mSpillDecoders;
     std::shared_ptr<HoldCounts> mCounts = std::make_shared<HoldCounts>();
     std::vector<bool> mConnected{true};
     std::map<std::string, std::function<void()>> mFinishers;
