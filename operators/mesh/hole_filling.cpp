@@ -58,12 +58,7 @@ struct Loop {
 /// Boundary half-edges grouped into loops in order of their smallest directed edge.
 std::vector<Loop> findLoops(const TriangleMesh& mesh) {
     const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
-    const auto leaving = [&](std::uint32_t vertex) {
-        return std::equal_range(boundary.begin(), boundary.end(), BoundaryHalfEdge{vertex, 0, 0},
-                                [](const BoundaryHalfEdge& a, const BoundaryHalfEdge& b) {
-                                    return a.from < b.from;
-                                });
-    };
+    const BoundaryExits exits(mesh, boundary);
     std::vector<bool> isVisited(boundary.size(), false);
     std::vector<Loop> loops;
     for (std::size_t start = 0; start < boundary.size(); ++start) {
@@ -74,20 +69,10 @@ std::vector<Loop> findLoops(const TriangleMesh& mesh) {
             isVisited[at] = true;
             loop.vertices.push_back(boundary[at].from);
             loop.faces.push_back(boundary[at].face);
-            const auto [first, last] = leaving(boundary[at].to);
-            if (last - first != 1) loop.isAmbiguous = true;
-            if (first == last) break;  // an open chain: only at non-manifold spots
-            // Of several exits, the unvisited one with the smallest key, so tracing terminates.
-            std::size_t next = boundary.size();
-            for (auto it = first; it != last; ++it) {
-                const auto index = static_cast<std::size_t>(it - boundary.begin());
-                if (index == start || !isVisited[index]) {
-                    next = index;
-                    break;
-                }
-            }
-            if (next == start || next == boundary.size()) {
-                if (next != start) loop.isAmbiguous = true;
+            const std::size_t next = exits.next(at);
+            if (next == start) break;
+            if (next == BoundaryExits::kNone || isVisited[next]) {
+                loop.isAmbiguous = true;  // an open chain or an undecided way on
                 break;
             }
             at = next;
@@ -417,6 +402,67 @@ std::vector<BoundaryHalfEdge> boundaryHalfEdges(const TriangleMesh& mesh) {
             boundary.push_back({from, to, halfEdges[i].face});
     }
     return boundary;
+}
+
+BoundaryExits::BoundaryExits(const TriangleMesh& mesh,
+                             const std::vector<BoundaryHalfEdge>& boundary)
+    : mBoundary(boundary) {
+    for (std::size_t i = 0; i + 1 < boundary.size(); ++i)
+        if (boundary[i].from == boundary[i + 1].from) mFans[boundary[i].from] = 0;
+    if (mFans.empty()) return;
+    // The faces around each such vertex, with the neighbours they go out to and come in from.
+    struct Corner {
+        std::uint32_t face, out, in;
+    };
+    std::map<std::uint32_t, std::vector<Corner>> corners;
+    for (std::uint32_t f = 0; f < mesh.faces.size(); ++f) {
+        const Face& face = mesh.faces[f];
+        for (int c = 0; c < 3; ++c)
+            if (mFans.count(face[c]))
+                corners[face[c]].push_back({f, face[(c + 1) % 3], face[(c + 2) % 3]});
+    }
+    for (auto& [vertex, around] : corners) {
+        // Faces that share an edge at the vertex (one goes out where the other comes in) are in
+        // one fan: a small union-find over the vertex's faces.
+        std::vector<std::uint32_t> root(around.size());
+        for (std::uint32_t k = 0; k < root.size(); ++k) root[k] = k;
+        const auto find = [&](std::uint32_t k) {
+            while (root[k] != k) k = root[k] = root[root[k]];
+            return k;
+        };
+        for (std::uint32_t a = 0; a < around.size(); ++a)
+            for (std::uint32_t b = 0; b < around.size(); ++b)
+                if (around[a].out == around[b].in) {
+                    const std::uint32_t ra = find(a), rb = find(b);
+                    if (ra != rb) root[std::max(ra, rb)] = std::min(ra, rb);
+                }
+        std::map<std::uint32_t, std::uint32_t> fanOfRoot;
+        for (std::uint32_t k = 0; k < around.size(); ++k) {
+            const auto [it, isNew] =
+                fanOfRoot.try_emplace(find(k), static_cast<std::uint32_t>(fanOfRoot.size()));
+            mFanOf[{vertex, around[k].face}] = it->second;
+        }
+        mFans[vertex] = static_cast<std::uint32_t>(fanOfRoot.size());
+    }
+}
+
+std::size_t BoundaryExits::next(std::size_t in) const {
+    const std::uint32_t vertex = mBoundary[in].to;
+    const auto [first, last] = std::equal_range(
+        mBoundary.begin(), mBoundary.end(), BoundaryHalfEdge{vertex, 0, 0},
+        [](const BoundaryHalfEdge& a, const BoundaryHalfEdge& b) { return a.from < b.from; });
+    if (first == last) return kNone;
+    if (last - first == 1) return static_cast<std::size_t>(first - mBoundary.begin());
+    const auto fans = mFans.find(vertex);
+    if (fans == mFans.end() || fans->second != 2) return kNone;
+    const std::uint32_t fanIn = mFanOf.at({vertex, mBoundary[in].face});
+    std::size_t found = kNone;
+    for (auto it = first; it != last; ++it)
+        if (mFanOf.at({vertex, it->face}) != fanIn) {
+            if (found != kNone) return kNone;
+            found = static_cast<std::size_t>(it - mBoundary.begin());
+        }
+    return found;
 }
 
 std::map<std::uint32_t, HoleRing> holeRings(const TriangleMesh& mesh,

@@ -15,8 +15,9 @@
 ///     maxDiameter; larger loops are the outer border of the scanned surface;
 ///   - a loop through a locked vertex is left alone (the caller locks the vertices it shares
 ///     with other meshes, e.g. the seams on a big voxel's faces, whose holes it fills elsewhere);
-///   - a loop through a vertex with more than one boundary edge leaving it (two holes touching at a
-///     vertex, or a non-manifold spot) is left alone: its traversal would be ambiguous.
+///   - at a vertex with two boundary edges leaving it (two holes touching at a vertex), each hole
+///     goes on along the other fan of faces (BoundaryExits); a loop through a vertex where that
+///     does not decide (three fans or more, a non-manifold spot) is left alone.
 ///
 /// Deterministic: loops are found in order of their smallest directed edge, and every step
 /// (triangulation ties, refinement order, the solve) depends only on the mesh's arrays.
@@ -73,6 +74,28 @@ struct BoundaryHalfEdge {
 /// Every boundary half-edge of `mesh`, sorted by (from, to, face): those leaving a vertex are
 /// contiguous.
 std::vector<BoundaryHalfEdge> boundaryHalfEdges(const TriangleMesh& mesh);
+
+
+/// Where the border goes on at each vertex. At a vertex with one boundary exit, that exit. At a
+/// vertex with several (two holes touching at a vertex), the faces around the vertex fall into
+/// fans, faces joined by the edges they share; with two fans, the border that comes in along one
+/// fan goes on along the other (the gap between them is one hole). With more fans the way on is
+/// ambiguous.
+class BoundaryExits {
+public:
+    static constexpr std::size_t kNone = SIZE_MAX;
+    /// `boundary` as boundaryHalfEdges(mesh) gives it; both must outlive this.
+    BoundaryExits(const TriangleMesh& mesh, const std::vector<BoundaryHalfEdge>& boundary);
+    /// The index in `boundary` of the half-edge after boundary[in] on its loop, or kNone when the
+    /// border ends there or its way on is ambiguous.
+    std::size_t next(std::size_t in) const;
+
+private:
+    const std::vector<BoundaryHalfEdge>& mBoundary;
+    /// (vertex, face) → the face's fan at the vertex, for vertices with several exits.
+    std::map<std::pair<std::uint32_t, std::uint32_t>, std::uint32_t> mFanOf;
+    std::map<std::uint32_t, std::uint32_t> mFans;  ///< vertex → its number of fans
+};
 
 /// One hole given explicitly, for a hole whose surroundings are not all in one mesh (a hole that
 /// crosses voxel faces is gathered from several voxels).

@@ -79,12 +79,7 @@ VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::u
     const auto keyOf = [&](std::uint32_t v) {
         return seamKeys[v] != 0 ? seamKeys[v] : aliasKey(voxelOrdinal, v);
     };
-    const auto leaving = [&](std::uint32_t vertex) {
-        return std::equal_range(boundary.begin(), boundary.end(), BoundaryHalfEdge{vertex, 0, 0},
-                                [](const BoundaryHalfEdge& a, const BoundaryHalfEdge& b) {
-                                    return a.from < b.from;
-                                });
-    };
+    const BoundaryExits exits(mesh, boundary);
     std::vector<bool> isVisited(boundary.size(), false);
     // Vertices (ranks) of the runs with geometry of two edges or more, for their rings.
     std::vector<std::uint32_t> ringVertices;
@@ -108,9 +103,8 @@ VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::u
                 run.to = seamKeys[to];
                 break;
             }
-            const auto [first, last] = leaving(to);
-            const auto next = static_cast<std::size_t>(first - boundary.begin());
-            if (last - first != 1 || isVisited[next]) {
+            const std::size_t next = exits.next(at);
+            if (next == BoundaryExits::kNone || isVisited[next]) {
                 run.isAmbiguous = true;
                 break;
             }

@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <numbers>
@@ -211,12 +212,34 @@ TEST_CASE("holes through a locked vertex, too long or too wide are left alone",
     CHECK_THROWS_AS(fillHoles(bad, std::vector<bool>(3, false), {}), std::invalid_argument);
 }
 
-TEST_CASE("two holes touching at a vertex are ambiguous and left alone",
+TEST_CASE("two holes touching at a vertex are filled apart, each along the other fan",
           "[operators][hole_filling]") {
-    // Two missing quads meeting diagonally at one vertex: a loop through it has two exits.
+    // Two missing quads meeting diagonally at one vertex: a loop through it has two exits, one
+    // into each fan of faces around it; each hole goes on along the other fan.
     TriangleMesh mesh = gridMesh(
         6, [](int i, int j) { return Eigen::Vector3d(i, j, 0.0); },
         [](int i, int j) { return (i == 2 && j == 2) || (i == 3 && j == 3); });
+    const HoleFillingReport report = fillHoles(mesh, {}, {.maxEdges = 16, .maxDiameter = 100});
+    CHECK(report.loops == 3);  // the two holes and the border
+    CHECK(report.filled == 2);
+    CHECK(report.ambiguous == 0);
+    CHECK(boundaryEdges(mesh) == 24);  // the border only
+    CHECK(isConsistentlyOriented(mesh));
+}
+
+TEST_CASE("three holes touching at a vertex are ambiguous and left alone",
+          "[operators][hole_filling]") {
+    // Of the six triangles around vertex (3, 3), every other one is missing: three triangular
+    // holes meet there between three fans, and which gap is which is not decided.
+    TriangleMesh mesh = gridMesh(
+        6, [](int i, int j) { return Eigen::Vector3d(i, j, 0.0); }, [](int, int) { return false; });
+    const auto id = [](int i, int j) { return static_cast<std::uint32_t>(j * 7 + i); };
+    const std::vector<std::array<std::uint32_t, 3>> missing = {
+        {id(3, 3), id(4, 4), id(3, 4)}, {id(2, 2), id(3, 3), id(2, 3)}, {id(3, 2), id(4, 3), id(3, 3)}};
+    std::erase_if(mesh.faces, [&](const std::array<std::uint32_t, 3>& f) {
+        return std::find(missing.begin(), missing.end(), f) != missing.end();
+    });
+    REQUIRE(mesh.faces.size() == 72 - 3);
     const TriangleMesh original = mesh;
     const HoleFillingReport report = fillHoles(mesh, {}, {.maxEdges = 16, .maxDiameter = 100});
     CHECK(report.filled == 0);
