@@ -24,6 +24,11 @@ add_library(rangeflow_engine STATIC
     progress_display.cpp
     checkpoint_replay.cpp
     unit_ledger.cpp
+    stream_lifecycle.cpp
+    rerun_activation.cpp
+    unit_recorder.cpp
+    job_runner.cpp
+    run_services.cpp
     spill.cpp
     stream_checkpoint.cpp
     work_lock.cpp

@@ -2,8 +2,9 @@
 /// @brief Group formation: once everything above a gathering node has finished, its input
 /// streams (or the shards that wait for it in the checkpoints above) go into groups by name, one
 /// gathered stream each, and every group gets its unit's key. Member order is by name, never by
-/// stream id: ids of sub-streams depend on timing. The scheduler then makes the gathered streams
-/// and decides their units (it owns streams, units and pairs); this part says what the groups are.
+/// stream id: ids of sub-streams depend on timing. RerunActivation then makes the gathered
+/// streams and decides their units (through StreamLifecycle, which owns streams, units and
+/// pairs); this part says what the groups are.
 #pragma once
 
 #include "engine/checkpoint_shards.h"

@@ -20,6 +20,15 @@ std::uint64_t MemoryBudget::shareOf(std::uint64_t limitBytes, ReservePriority pr
     return limitBytes;
 }
 
+ProcessMemory MemoryBudget::forProcess(std::uint64_t memoryBytes) {
+    ProcessMemory memory;
+    memory.accountedBytes = accountedFor(memoryBytes);
+    memory.sourcePauseBytes = shareOf(memory.accountedBytes, ReservePriority::Source);
+    memory.bufferSpillBytes = shareOf(memory.accountedBytes, ReservePriority::Buffer);
+    memory.keptBytes = memoryBytes - memory.accountedBytes;
+    return memory;
+}
+
 static void raisePeak(std::atomic<std::uint64_t>& peak, std::uint64_t value) {
     std::uint64_t old = peak.load(std::memory_order_relaxed);
     while (value > old && !peak.compare_exchange_weak(old, value, std::memory_order_relaxed)) {

@@ -21,6 +21,15 @@ enum class ReservePriority {
     Work,    ///< a job's input and output while it runs: up to the whole limit
 };
 
+/// What a process given --memory M works within, as `plan` and `run` tell the user: every figure
+/// from MemoryBudget's rules, so nothing outside it computes a share.
+struct ProcessMemory {
+    std::uint64_t accountedBytes = 0;  ///< the budget for data (MemoryBudget::accountedFor)
+    std::uint64_t sourcePauseBytes = 0;  ///< sources pause while more than this is accounted
+    std::uint64_t bufferSpillBytes = 0;  ///< queued and held data beyond this goes to disk
+    std::uint64_t keptBytes = 0;  ///< kept for the process itself: --memory minus accountedBytes
+};
+
 class MemoryBudget {
 public:
     static constexpr double kSourceFraction = 0.5;
@@ -44,6 +53,8 @@ public:
     static constexpr std::uint64_t kSmallestHonestMemory = 8 * kProcessFootprintBytes;
     /// Bytes a priority may fill up to in a budget of `limitBytes`.
     static std::uint64_t shareOf(std::uint64_t limitBytes, ReservePriority priority);
+    /// The budget and its shares for a process given `memoryBytes` (--memory).
+    static ProcessMemory forProcess(std::uint64_t memoryBytes);
 
     /// @param limitBytes accounted bytes allowed; @param tags number of per-node tags.
     MemoryBudget(std::uint64_t limitBytes, std::size_t tags);

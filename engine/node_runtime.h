@@ -1,7 +1,7 @@
 /// @file
 /// @brief What the scheduler keeps per node while a graph runs (NodeRuntime), and the unit of work
-/// its dispatch hands out (Job). Internal to the engine: the scheduler, its dispatch policy, group
-/// formation and relief share these, all under the scheduler's lock.
+/// its dispatch hands out (Job). Internal to the engine: the scheduler's loop and its parts
+/// (engine/README.md) share these, all under the scheduler's lock.
 #pragma once
 
 #include "engine/checkpoint_shards.h"

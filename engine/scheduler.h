@@ -24,6 +24,9 @@
 ///   may fill 80%; a job's input and working bytes may use the rest. A chunk that finds no room
 ///   goes to disk instead. When nothing can run, queued chunks are spilled until something can;
 ///   if nothing is left to spill, the run fails with what it needed (the budget is too small).
+///
+/// Inside, scheduler.cpp is an event loop; streams, reruns, units, jobs and dispatch are parts of
+/// their own that never call back into it (engine/README.md lists them).
 #pragma once
 
 #include "engine/graph.h"
@@ -105,9 +108,8 @@ public:
     /// or changing the journal. Call instead of run().
     std::vector<StreamStatus> status();
 
-    class Impl;  ///< the implementation; public so that its helpers in scheduler.cpp can name it
-
 private:
+    class Impl;
     std::unique_ptr<Impl> mImpl;
 };
 

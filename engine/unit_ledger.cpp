@@ -54,6 +54,20 @@ void UnitLedger::append(const std::string& nodeId, Unit& unit, const StreamInfo&
     unit.maxChunkBytes = std::max<std::uint64_t>(unit.maxChunkBytes, payload.bytes());
 }
 
+void UnitLedger::noteSubstream(Unit& unit, std::size_t port, const std::string& fullName) {
+    const std::string prefix = unit.name + "/";
+    if (fullName.compare(0, prefix.size(), prefix) != 0) unit.areSubstreamsNamed = false;
+    if (unit.substreams.size() <= port) unit.substreams.resize(port + 1);
+    unit.substreams[port].push_back(fullName.substr(prefix.size()));
+}
+
+bool UnitLedger::isSameMakerRecord(const UnitRecord& known, const std::string& fresh) {
+    const auto parsed = nlohmann::json::parse(fresh, nullptr, false);
+    return parsed.is_object() &&
+           known.value("node", std::string()) == parsed.value("node", std::string()) &&
+           known.value("substreams", nlohmann::json()) == parsed.value("substreams", nlohmann::json());
+}
+
 FinishedUnit UnitLedger::finish(const std::string& nodeId, Unit& unit,
                                 std::vector<std::filesystem::path> outputs,
                                 std::vector<std::vector<std::string>> substreams,

@@ -75,6 +75,18 @@ public:
                         bool isCheckpointNode, bool keepsShards,
                         const std::vector<std::filesystem::path>& olderCheckpoints) const;
 
+    /// A journaled maker's unit made the sub-stream `fullName` ("<family>/<name>") on `port`:
+    /// its record lists it, named from the family's stream, so that a maker below another maker
+    /// lists full names. One not named from the family's stream leaves the record without names.
+    static void noteSubstream(Unit& unit, std::size_t port, const std::string& fullName);
+
+    /// Whether the journal's record `known` for a unit already says what `fresh` (the record
+    /// finish() built for the same key) would: the same node and sub-streams. A maker that is
+    /// neither sink nor checkpoint runs again whenever a node below needs its output; its record
+    /// is then not appended again, so each key is journaled once and resumed runs do not grow
+    /// the journal.
+    static bool isSameMakerRecord(const UnitRecord& known, const std::string& fresh);
+
 private:
     void start(const std::string& nodeId, Unit& unit, const StreamInfo& own) const;
 

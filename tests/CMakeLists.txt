@@ -33,13 +33,18 @@ add_executable(rangeflow_engine_tests
     engine/memory_budget_test.cpp
     engine/ordered_test.cpp
     engine/progress_display_test.cpp
+    engine/rerun_activation_test.cpp
     engine/run_end_test.cpp
+    engine/run_failure_test.cpp
+    engine/run_services_test.cpp
     engine/params_test.cpp
     engine/ports_test.cpp
     engine/scheduler_test.cpp
     engine/spill_test.cpp
     engine/spill_fuzz_test.cpp
     engine/stream_checkpoint_test.cpp
+    engine/stream_lifecycle_test.cpp
+    engine/unit_ledger_test.cpp
     engine/work_lock_test.cpp
 )
 target_link_libraries(rangeflow_engine_tests PRIVATE rangeflow::engine rangeflow_test_support
@@ -106,6 +111,7 @@ add_executable(rangeflow_cli_tests
     cli/resume_test.cpp
     cli/scale_test.cpp
     cli/site_graph_test.cpp
+    cli/wrap_graph_test.cpp
 )
 target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_support
     rangeflow_mesh_accuracy

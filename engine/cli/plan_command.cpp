@@ -28,16 +28,14 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
     GraphOptions options = parseGraphOptions(args, "plan");
     GraphSpec graph = loadGraphFile(options.graphPath, options.vars, registry());
     RunOptions run = resolveRunOptions(options, graph);
-    const std::uint64_t budget = MemoryBudget::accountedFor(run.memoryBytes);
+    const ProcessMemory memory = MemoryBudget::forProcess(run.memoryBytes);
 
     out << "graph: " << graph.file << "\n";
     out << "settings:\n";
     out << "  memory:     " << formatBytes(run.memoryBytes) << " (accounted budget "
-        << formatBytes(budget) << "; sources pause above "
-        << formatBytes(MemoryBudget::shareOf(budget, ReservePriority::Source))
-        << ", queued data spills above "
-        << formatBytes(MemoryBudget::shareOf(budget, ReservePriority::Buffer))
-        << ")\n";
+        << formatBytes(memory.accountedBytes) << "; sources pause above "
+        << formatBytes(memory.sourcePauseBytes) << ", queued data spills above "
+        << formatBytes(memory.bufferSpillBytes) << ")\n";
     out << "  threads:    " << (run.threads > 0 ? std::to_string(run.threads) : "all cores") << "\n";
     out << "  work:       " << run.workDir.string() << "\n";
     out << "  tile rows:  "
@@ -50,18 +48,17 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
     std::vector<StreamInfo> streams;
     struct PlanContext final : Context {
         const RunOptions& run;
+        std::uint64_t accountedBytes;
         std::string id;
-        explicit PlanContext(const RunOptions& r) : run(r) {}
+        PlanContext(const RunOptions& r, std::uint64_t accounted) : run(r), accountedBytes(accounted) {}
         const std::string& nodeId() const override { return id; }
         int tileRows() const override { return run.tileRows; }
         std::size_t tileBytesTarget() const override { return run.tileBytes; }
         const std::filesystem::path& workDir() const override { return run.workDir; }
         std::unique_ptr<HoldBuffer> makeHoldBuffer() override { return nullptr; }
-        std::uint64_t budgetBytes() const override {
-            return MemoryBudget::accountedFor(run.memoryBytes);
-        }
+        std::uint64_t budgetBytes() const override { return accountedBytes; }
         void atRunEnd(const std::string&, std::function<void()>) override {}  // plan runs nothing
-    } ctx(run);
+    } ctx(run, memory.accountedBytes);
 
     out << "nodes (execution order):\n";
     for (std::size_t i : graph.topologicalOrder()) {

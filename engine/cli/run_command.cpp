@@ -101,7 +101,7 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
         options.progress == "always" || (options.progress == "auto" && errIsTty && !options.isQuiet);
     if (showProgress) run.progress = &err;
     if (run.memoryBytes < MemoryBudget::kSmallestHonestMemory && !options.isQuiet) {
-        const std::uint64_t kept = run.memoryBytes - MemoryBudget::accountedFor(run.memoryBytes);
+        const std::uint64_t kept = MemoryBudget::forProcess(run.memoryBytes).keptBytes;
         err << "rangeflow run: warning: --memory " << formatBytes(run.memoryBytes)
             << " keeps " << formatBytes(kept) << " (1/8) for the process itself, which takes about "
             << formatBytes(MemoryBudget::kProcessFootprintBytes)

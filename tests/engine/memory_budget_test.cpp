@@ -71,3 +71,17 @@ TEST_CASE("concurrent reservations never push the total over the limit", "[engin
     CHECK(budget.used() == 0);
     CHECK(budget.peak() <= 10'000);
 }
+
+TEST_CASE("a process's memory: 7/8 accounted for data, sources pausing at half of that, buffers "
+          "spilling above 80 %, and the rest kept for the process",
+          "[engine][budget]") {
+    const std::uint64_t memory = (std::uint64_t{1} << 30) + 5;  // not a multiple of 8
+    const ProcessMemory shares = MemoryBudget::forProcess(memory);
+    CHECK(shares.accountedBytes == MemoryBudget::accountedFor(memory));
+    CHECK(shares.accountedBytes + shares.keptBytes == memory);
+    CHECK(shares.keptBytes == memory / 8);
+    MemoryBudget budget(shares.accountedBytes, 1);
+    CHECK(shares.sourcePauseBytes == budget.ceiling(ReservePriority::Source));
+    CHECK(shares.bufferSpillBytes == budget.ceiling(ReservePriority::Buffer));
+    CHECK(shares.sourcePauseBytes == shares.accountedBytes / 2);
+}
