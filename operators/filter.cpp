@@ -40,12 +40,14 @@ void checkSettings(const FilterSettings& s) {
 }
 
 // The image with one pixel of zeros all around, so a border pixel needs no special case: its
-// outside neighbours are no-return pixels. Two copies, read and written alternately by passes;
-// the return masks spare each neighbour three comparisons.
+// outside neighbours are no-return pixels. Around a panorama the left and right border columns
+// hold copies of the last and first columns instead, so the wrap needs no special case either.
+// Two copies, read and written alternately by passes; the return masks spare each neighbour
+// three comparisons.
 class PassBuffers {
 public:
-    PassBuffers(const float* xyz, std::size_t width, int rows)
-        : mWidth(width), mPaddedWidth(width + 2) {
+    PassBuffers(const float* xyz, std::size_t width, int rows, bool wrapsAround)
+        : mWidth(width), mPaddedWidth(width + 2), mRows(rows), mWrapsAround(wrapsAround) {
         const std::size_t pixels = mPaddedWidth * (static_cast<std::size_t>(rows) + 2);
         for (std::size_t b = 0; b < 2; ++b) {
             mValues[b].assign(3 * pixels, 0.0f);
@@ -63,6 +65,7 @@ public:
     /// Filters rows [firstRow, endRow) of the current copy into the other, which becomes current.
     void runPass(int firstRow, int endRow, const FilterSettings& s) {
         const Neighbourhood hood = neighbourhoodOf(mPaddedWidth);
+        if (mWrapsAround) wrapBorderColumns(std::max(0, firstRow - 1), std::min(mRows, endRow + 1));
         for (int r = firstRow; r < endRow; ++r)
             filterRow(firstPixelOf(r), hood, s);
         mCurrent ^= 1;
@@ -76,6 +79,20 @@ public:
     }
 
 private:
+    // Rows [firstRow, endRow) of the current copy: the left border takes the last column, the
+    // right border the first, as the pass about to run reads them.
+    void wrapBorderColumns(int firstRow, int endRow) {
+        float* values = mValues[mCurrent].data();
+        std::uint8_t* returns = mReturns[mCurrent].data();
+        for (int r = firstRow; r < endRow; ++r) {
+            const std::size_t first = firstPixelOf(r), last = first + mWidth - 1;
+            std::copy(values + 3 * last, values + 3 * last + 3, values + 3 * (first - 1));
+            std::copy(values + 3 * first, values + 3 * first + 3, values + 3 * (last + 1));
+            returns[first - 1] = returns[last];
+            returns[last + 1] = returns[first];
+        }
+    }
+
     std::size_t firstPixelOf(int row) const {
         return (static_cast<std::size_t>(row) + 1) * mPaddedWidth + 1;
     }
@@ -160,6 +177,8 @@ private:
     }
 
     std::size_t mWidth, mPaddedWidth;
+    int mRows;
+    bool mWrapsAround;
     std::array<std::vector<float>, 2> mValues;
     std::array<std::vector<std::uint8_t>, 2> mReturns;
     std::size_t mCurrent = 0;  ///< which copy holds the latest pass
@@ -168,9 +187,9 @@ private:
 // Pass k (1-based) only computes the rows within passes − k of the own rows: those are all the
 // later passes read, so the own rows come out as if every pass had covered every stored row.
 std::vector<float> filterRows(const float* xyz, std::size_t width, int storedRows, int ownFirst,
-                              int ownCount, const FilterSettings& s) {
+                              int ownCount, const FilterSettings& s, bool wrapsAround) {
     checkSettings(s);
-    PassBuffers buffers(xyz, width, storedRows);
+    PassBuffers buffers(xyz, width, storedRows, wrapsAround && width > 0);
     for (int k = 1; k <= s.passes; ++k) {
         const int reach = s.passes - k;
         buffers.runPass(std::max(0, ownFirst - reach),
@@ -301,7 +320,7 @@ void Filter::process(const Chunk& in, Emitter& out) {
 }
 
 std::vector<float> filterImage(const std::vector<float>& xyz, int width, int rows,
-                               const FilterSettings& settings) {
+                               const FilterSettings& settings, bool wrapsAround) {
     if (width < 0 || rows < 0)
         throw std::invalid_argument("filterImage: width and rows must be >= 0");
     if (xyz.size() != 3 * static_cast<std::size_t>(width) * static_cast<std::size_t>(rows))
@@ -309,14 +328,16 @@ std::vector<float> filterImage(const std::vector<float>& xyz, int width, int row
                                     " floats, 3 * width * rows = " +
                                     std::to_string(3 * static_cast<std::size_t>(width) *
                                                    static_cast<std::size_t>(rows)));
-    return filterRows(xyz.data(), static_cast<std::size_t>(width), rows, 0, rows, settings);
+    return filterRows(xyz.data(), static_cast<std::size_t>(width), rows, 0, rows, settings,
+                      wrapsAround);
 }
 
 std::shared_ptr<const ImageTile> filterTile(const ImageTile& withHalo,
                                             const FilterSettings& settings) {
     std::vector<float> own =
         filterRows(withHalo.xyz().data(), static_cast<std::size_t>(withHalo.width()),
-                   withHalo.storedRows(), withHalo.haloAbove(), withHalo.rowCount(), settings);
+                   withHalo.storedRows(), withHalo.haloAbove(), withHalo.rowCount(), settings,
+                   withHalo.scan().wrapsAround());
     // Intensity is the measurement's, and smoothing a point's position does not change it; a
     // pixel the filter filled was never measured, so it gets 0.
     std::vector<float> intensity = withHalo.ownIntensityRows(0, withHalo.rowCount());

@@ -1,6 +1,7 @@
 /// @file
 /// @brief `filter`: the seed's edge-preserving Gaussian blur (§3.2, equation 3.1), applied
-/// `passes` times, streamed over row bands with `passes` halo rows (§4.1's out-of-core split).
+/// `passes` times, streamed over row bands with `passes` halo rows (§4.1's out-of-core split);
+/// around a full panorama, across its wrap too.
 #pragma once
 
 #include "engine/operator.h"
@@ -26,9 +27,11 @@ struct FilterSettings {
 /// One pass, pixel by pixel; every pass reads only the previous pass's result:
 /// - A return centre c becomes Σ w·p / Σ w over its 3×3 neighbourhood with the kernel
 ///   [1 2 1; 2 4 2; 1 2 1]. The centre always has weight 4. A neighbour has weight 0 when it is a
-///   no-return pixel, lies outside the image (no wrap-around at the left and right edges: the
-///   scan is panoramic, so a `wrap` option may come later), or differs from c by more than the
-///   threshold on any axis. Sums and differences are taken in double, the result rounded to
+///   no-return pixel, lies outside the image, or differs from c by more than the threshold on
+///   any axis. Around a full panorama (ScanInfo::wrapsAround) column 0's left neighbours are in
+///   column width − 1 and column width − 1's right neighbours in column 0, in every pass; else
+///   the left and right edges are borders like the top and bottom (tiles are bands of whole
+///   rows, so the wrap never crosses a tile). Sums and differences are taken in double, the result rounded to
 ///   float once per pass.
 /// - A no-return centre stays (0, 0, 0) unless fillHoles is set, at least fillMinNeighbours of
 ///   its 8 in-image neighbours are returns, and each of those returns lies within the threshold
@@ -72,15 +75,16 @@ private:
 };
 
 /// The in-core kernel on a whole image or band: `rows` rows of `width` pixels, row-major, 3 floats
-/// each; rows above the first and below the last are treated as outside the image.
+/// each; rows above the first and below the last are treated as outside the image, and columns
+/// wrap around when `wrapsAround` (a full panorama).
 /// @return the filtered pixels, same layout.
 /// @throw std::invalid_argument if xyz.size() != 3 · width · rows, width or rows < 0, or the
 /// settings are outside their ranges.
 std::vector<float> filterImage(const std::vector<float>& xyz, int width, int rows,
-                               const FilterSettings& settings);
+                               const FilterSettings& settings, bool wrapsAround = false);
 
 /// The streaming kernel: runs the passes over all stored rows of `withHalo` (halo included; rows
-/// beyond them are treated as outside), and returns its own rows as a tile without halo that
+/// beyond them are treated as outside; columns wrap when its scan wrapsAround()), and returns its own rows as a tile without halo that
 /// shares its ScanInfo. Those rows equal filterImage() of the stored rows, and therefore of the
 /// whole image when the tile has min(passes, available) halo rows on each side, as the engine
 /// supplies. Rows no own row depends on are skipped, so halo rows cost less each pass.

@@ -39,6 +39,11 @@ StreamInfo Subsample::open(const StreamInfo& in, Context& ctx) {
     auto outScan = std::make_shared<ScanInfo>(scanInfoOf(in));
     outScan->width = subsampledSize(outScan->width, mStep);
     outScan->height = subsampledSize(outScan->height, mStep);
+    // Kept columns 0, step, 2·step, ... end width mod step columns short of a whole turn when
+    // step does not divide the width: the wrap's columns would sit closer than any other two,
+    // so the result is no longer an evenly spaced panorama and says no field of view.
+    mDropsWrap = scanInfoOf(in).wrapsAround() && scanInfoOf(in).width % mStep != 0;
+    if (mDropsWrap) outScan->horizontalFovDeg = 0;
     mOutScan = outScan;
 
     StreamInfo out = in;
@@ -60,7 +65,11 @@ std::size_t Subsample::workingBytes(const Chunk& in) const {
 }
 
 void Subsample::process(const Chunk& in, Emitter& out) {
-    if (auto tile = subsampleTile(in.as<ImageTile>(), mStep, mOutScan)) out.emit(std::move(tile));
+    auto tile = subsampleTile(in.as<ImageTile>(), mStep, mOutScan);
+    if (!tile) return;
+    // Counted by the tile holding the scan's first row, so once per scan whatever the tiling.
+    if (mDropsWrap && tile->firstRow() == 0) out.count("panoramas_unwrapped", 1);
+    out.emit(std::move(tile));
 }
 
 KeptRows keptRows(std::int64_t firstRow, int rows, int step) {

@@ -190,22 +190,40 @@ std::shared_ptr<const MeshPiece> triangulateShard(const VoxelShard& shard,
     std::vector<std::array<std::uint32_t, 3>> faces;
     faces.reserve(2 * own.size());
     FaceBuilder builder(shard, settings, faces);
+    const ScanInfo& scan = *shard.info().scan;
+    const bool wraps = scan.wrapsAround();
+    const std::int64_t lastColumn = scan.width - 1;
+    // A row [begin, end) is sorted by column: its first point is column 0 if any is, its last
+    // the last column.
+    const auto firstColumnOf = [&](std::size_t begin, std::size_t end) {
+        return begin < end && points[begin].i == 0 ? begin : kAbsent;
+    };
+    const auto lastColumnOf = [&](std::size_t begin, std::size_t end) {
+        return begin < end && points[end - 1].i == lastColumn ? end - 1 : kAbsent;
+    };
     for (std::size_t r = 0; r < static_cast<std::size_t>(rows); ++r) {
         const std::size_t topEnd = rowStart[r + 1], bottomEnd = rowStart[r + 2];
         std::size_t top = rowStart[r], bottom = rowStart[r + 1];
         // A quad with three corners has one on the top row, so the quads worth visiting are the
         // two that each top point is a corner of, in increasing column.
-        std::int64_t lastColumn = std::numeric_limits<std::int64_t>::min();
+        std::int64_t visited = std::numeric_limits<std::int64_t>::min();
         for (std::size_t t = rowStart[r]; t < topEnd; ++t) {
             for (std::int64_t c = std::int64_t{points[t].i} - 1; c <= points[t].i; ++c) {
-                if (c <= lastColumn) continue;
-                lastColumn = c;
+                if (c <= visited) continue;
+                visited = c;
                 const std::size_t p1 = findColumn(points, top, topEnd, c);
                 const std::size_t p3 = findColumn(points, bottom, bottomEnd, c);
                 const std::size_t p2 = findColumn(points, top, topEnd, c + 1);
                 const std::size_t p4 = findColumn(points, bottom, bottomEnd, c + 1);
                 builder.addQuad({p1, p2, p3, p4});
             }
+        }
+        // The wrap's quad, last column to column 0: the walk above saw its corners only as
+        // halves of quads that leave the image.
+        if (wraps && rowStart[r] < topEnd) {
+            builder.addQuad({lastColumnOf(rowStart[r], topEnd), firstColumnOf(rowStart[r], topEnd),
+                             lastColumnOf(rowStart[r + 1], bottomEnd),
+                             firstColumnOf(rowStart[r + 1], bottomEnd)});
         }
     }
     return std::make_shared<const MeshPiece>(shard.infoPtr(), shard.firstRank(),

@@ -46,8 +46,12 @@ bool connects(const std::array<double, 3>& a, const std::array<double, 3>& b,
 /// - fewer: nothing.
 /// Every triangle is wound counter-clockwise seen from the scanner: with normal
 /// n = (b − a) × (c − a), it is flipped when n · (scanner − centroid) < 0 (a triangle seen exactly
-/// edge-on keeps the quad's order). Columns do not wrap around at the panorama seam (i = width−1
-/// and i = 0 are not neighbours). Faces come out by quad row, then quad column, then as listed:
+/// edge-on keeps the quad's order). Around a full panorama (ScanInfo::wrapsAround) there is one
+/// more quad per row, the wrap's: p1 = (width − 1, j), p2 = (0, j), p3 = (width − 1, j + 1),
+/// p4 = (0, j + 1), split and kept by the same rules and thresholds, so the scan's mesh has no
+/// crack at the wrap (also in a voxel that holds both sides of it); it is the row's last quad.
+/// Otherwise columns width − 1 and 0 are not neighbours. Faces come out by quad row, then quad
+/// column, then as listed:
 /// (p1, p2, p4), (p1, p4, p3) for the p1–p4 split, (p1, p2, p3), (p2, p4, p3) for the p2–p3 split,
 /// the three present corners in the cycle p1 → p2 → p4 → p3 otherwise (before the flip); they
 /// name vertices by shard-wide rank.

@@ -40,7 +40,9 @@ Writes a synthetic panoramic range scan of a built-in scene with known geometry:
 (a 36 x 18 m platform of three steps, 46 columns, two cella walls) and a block on open ground,
 in metres, z up. The scanner imitates the seed's (section 3.1): 360 x 74.5 degrees, 40 m range,
 range noise growing from 0.5 cm at 0 m to 3 cm at 40 m, 0.3% dropouts. Points are in the world
-frame, as if pre-aligned; FILE.pfm.json records the scan name, size and scanner position.
+frame, as if pre-aligned; FILE.pfm.json records the scan name, size, scanner position and
+horizontal field of view (360: a full panorama, whose last and first columns are neighbours,
+so filter, the grid normals and triangulate join them).
 Pixels without a return are (0, 0, 0). Row 0 (the top of the image) looks 37.25 degrees up.
 The same arguments give the same bytes, whatever --threads.
 
@@ -55,6 +57,8 @@ Options:
   --noise MIN,MAX    range noise sigma in metres at 0 m and at 40 m, 0 <= MIN <= MAX <= 1
                      (default 0.005,0.03)
   --dropout F        fraction of pixels that lose their return, 0..1 (default 0.003)
+  --horizontal-fov D degrees the columns cover, from +x towards +y, more than 0 and at most
+                     360 (default 360, a full panorama)
   -h, --help         show this text
 
 Example:
@@ -87,6 +91,7 @@ constexpr std::array kFlags = {
     Flag{"--threads", "an integer 1..1024"},
     Flag{"--noise", "two numbers MIN,MAX with 0 <= MIN <= MAX <= 1 (metres)"},
     Flag{"--dropout", "a number 0..1"},
+    Flag{"--horizontal-fov", "a number of degrees more than 0 and at most 360"},
 };
 
 [[noreturn]] void badValue(const Flag& flag, const std::string& value) {
@@ -166,6 +171,10 @@ void applyFlag(const Flag& flag, const std::string& value, const synth::Scene& s
         const double f = parseNumbers(flag, value, 1)[0];
         if (f < 0 || f > 1) badValue(flag, value);
         setup.dropoutFraction = f;
+    } else if (name == "--horizontal-fov") {
+        const double degrees = parseNumbers(flag, value, 1)[0];
+        if (!(degrees > 0 && degrees <= 360)) badValue(flag, value);
+        setup.horizontalFovDeg = degrees;
     }
 }
 
@@ -279,6 +288,7 @@ std::int64_t writeScan(const synth::Scene& scene, const SynthOptions& options, s
     scan.height = setup.height;
     scan.scanner = {setup.position.x(), setup.position.y(), setup.position.z()};
     scan.transform = kIdentity4;
+    scan.horizontalFovDeg = setup.horizontalFovDeg;
     writeScanSidecar(outPath, scan);
     return returns;
 }

@@ -38,8 +38,9 @@ TextPosition lineAndColumn(const std::string& text, std::size_t offset) {
 
 constexpr std::string_view kFormat = "rangeflow-scan";
 constexpr int kVersion = 1;
-constexpr std::string_view kKnownKeys[] = {"format", "version", "name",     "width",
-                                           "height", "scanner", "transform"};
+constexpr std::string_view kKnownKeys[] = {"format",  "version",   "name",
+                                           "width",   "height",    "scanner",
+                                           "transform", "horizontal_fov_deg"};
 
 std::string knownKeysText() {
     std::string s;
@@ -71,6 +72,12 @@ public:
                 static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
             fail(key, "\"" + std::string(key) + "\" is too large: " + value.dump());
         return value.get<std::int64_t>();
+    }
+
+    double number(const nlohmann::json& value, std::string_view key) const {
+        if (!value.is_number())
+            fail(key, "\"" + std::string(key) + "\" must be a number, found " + value.dump());
+        return value.get<double>();
     }
 
     template <std::size_t N>
@@ -178,6 +185,16 @@ ScanInfo readScanSidecar(const std::filesystem::path& imagePath, std::int64_t wi
     if (doc.contains("scanner")) scan.scanner = check.numbers<3>(doc["scanner"], "scanner");
     if (doc.contains("transform"))
         scan.transform = check.numbers<16>(doc["transform"], "transform");
+    if (doc.contains("horizontal_fov_deg")) {
+        const double fov = check.number(doc["horizontal_fov_deg"], "horizontal_fov_deg");
+        if (!(fov > 0 && fov <= 360))
+            check.fail("horizontal_fov_deg",
+                       "\"horizontal_fov_deg\" must be more than 0 and at most 360 degrees (360 "
+                       "for a full panorama, whose first and last columns are neighbours), "
+                       "found " +
+                           doc["horizontal_fov_deg"].dump());
+        scan.horizontalFovDeg = fov;
+    }
     return scan;
 }
 
@@ -190,6 +207,10 @@ void writeScanSidecar(const std::filesystem::path& imagePath, const ScanInfo& sc
     if (!finite)
         throw RuntimeError(path.string() + ": scan '" + scan.name +
                            "' has a non-finite scanner position or transform; JSON cannot hold it");
+    if (scan.horizontalFovDeg != 0 && !(scan.horizontalFovDeg > 0 && scan.horizontalFovDeg <= 360))
+        throw RuntimeError(path.string() + ": scan '" + scan.name + "' has a horizontal field of "
+                           "view of " + number(scan.horizontalFovDeg) +
+                           " degrees; a sidecar holds one in (0, 360]");
     // Written by hand rather than dump(2) so the transform reads as a 4x4 matrix; each value still
     // goes through nlohmann, which escapes strings and prints doubles round-trip exact.
     std::string text = "{\n";
@@ -205,7 +226,11 @@ void writeScanSidecar(const std::filesystem::path& imagePath, const ScanInfo& sc
         if (i > 0) text += i % 4 == 0 ? ",\n                " : ", ";
         text += number(scan.transform[i]);
     }
-    text += "]\n}\n";
+    text += "]";
+    // Only when stated, so the sidecar of a scan without one keeps its bytes.
+    if (scan.horizontalFovDeg != 0)
+        text += ",\n  \"horizontal_fov_deg\": " + number(scan.horizontalFovDeg);
+    text += "\n}\n";
     writeFileAtomically(path, text);
 }
 

@@ -12,6 +12,9 @@ RowNormals::RowNormals(const ImageTile& tile, int r, double reach)
     mRow = tile.storedRow(s);
     mAbove = s - 1 >= 0 ? tile.storedRow(s - 1) : nullptr;
     mBelow = s + 1 < tile.storedRows() ? tile.storedRow(s + 1) : nullptr;
+    const bool wraps = tile.scan().wrapsAround();
+    mLeftOfFirst = wraps ? mRow + 3 * (mWidth - 1) : nullptr;
+    mRightOfLast = wraps ? mRow : nullptr;
 }
 
 std::array<double, 3> gridNormal(const ImageTile& tile, int r, std::int64_t i, double reach) {

@@ -20,7 +20,9 @@ inline constexpr double kDefaultNormalReach = 0.1;
 /// The unit normal at own pixel (i, r) of `tile` (r in [0, rowCount()); rows r - 1 and r + 1 are
 /// read when the tile stores them, as halo or own rows), or (0, 0, 0) when it has no return or
 /// lacks a usable neighbour along a row or a column. Along each axis the difference is central
-/// where both neighbours are returns within `reach` of the centre, else one-sided. Oriented so
+/// where both neighbours are returns within `reach` of the centre, else one-sided. Around a full
+/// panorama (ScanInfo::wrapsAround) column 0's left neighbour is column width − 1 and the other
+/// way round; else those columns have a neighbour on one side only. Oriented so
 /// that n · (scanner − p) > 0. Computed in double, in a fixed order.
 std::array<double, 3> gridNormal(const ImageTile& tile, int r, std::int64_t i, double reach);
 
@@ -41,6 +43,8 @@ private:
     const float* mRow;    ///< the stored row
     const float* mAbove;  ///< the stored row above, or null
     const float* mBelow;  ///< the stored row below, or null
+    const float* mLeftOfFirst;   ///< column 0's left neighbour: the last column, or null
+    const float* mRightOfLast;   ///< the last column's right neighbour: column 0, or null
     std::int64_t mWidth;
     double mReachSquared;
     std::array<double, 3> mScanner;
@@ -66,8 +70,10 @@ inline std::array<double, 3> RowNormals::at(std::int64_t i) const {
     };
     double lx = 0, ly = 0, lz = 0, rx = 0, ry = 0, rz = 0;
     double ux = 0, uy = 0, uz = 0, bx = 0, by = 0, bz = 0;
-    const bool hasLeft = i > 0 && near(p - 3, lx, ly, lz);
-    const bool hasRight = i + 1 < mWidth && near(p + 3, rx, ry, rz);
+    const float* left = i > 0 ? p - 3 : mLeftOfFirst;
+    const float* right = i + 1 < mWidth ? p + 3 : mRightOfLast;
+    const bool hasLeft = left && near(left, lx, ly, lz);
+    const bool hasRight = right && near(right, rx, ry, rz);
     const bool hasUp = mAbove && near(mAbove + 3 * i, ux, uy, uz);
     const bool hasDown = mBelow && near(mBelow + 3 * i, bx, by, bz);
     // Central difference if both sides exist, else one-sided.

@@ -13,13 +13,18 @@ namespace rf {
 
 namespace {
 
+constexpr std::uint32_t kIntensityFlag = 1;
+constexpr std::uint32_t kFovFlag = 2;
+
 void writeScan(ByteWriter& w, const ScanInfo& scan) {
     w.str(scan.name);
     w.u64(static_cast<std::uint64_t>(scan.width));
     w.u64(static_cast<std::uint64_t>(scan.height));
     for (double v : scan.scanner) w.f64(v);
     for (double v : scan.transform) w.f64(v);
-    w.u32(scan.hasIntensity ? 1 : 0);
+    const bool hasFov = scan.horizontalFovDeg != 0;
+    w.u32((scan.hasIntensity ? kIntensityFlag : 0u) | (hasFov ? kFovFlag : 0u));
+    if (hasFov) w.f64(scan.horizontalFovDeg);
 }
 
 std::int64_t readNonNegative(ByteReader& r, const char* what) {
@@ -36,11 +41,18 @@ std::shared_ptr<ScanInfo> readScan(ByteReader& r) {
     scan->height = readNonNegative(r, "height");
     for (double& v : scan->scanner) v = r.f64();
     for (double& v : scan->transform) v = r.f64();
-    const std::uint32_t hasIntensity = r.u32();
-    if (hasIntensity > 1)
-        throw RuntimeError("malformed scan_info payload: intensity flag " +
-                           std::to_string(hasIntensity) + " must be 0 or 1");
-    scan->hasIntensity = hasIntensity == 1;
+    const std::uint32_t flags = r.u32();
+    if ((flags & ~(kIntensityFlag | kFovFlag)) != 0)
+        throw RuntimeError("malformed scan_info payload: flags " + std::to_string(flags) +
+                           " has bits other than 1 (intensity) and 2 (field of view)");
+    scan->hasIntensity = (flags & kIntensityFlag) != 0;
+    if ((flags & kFovFlag) != 0) {
+        scan->horizontalFovDeg = r.f64();
+        if (!(scan->horizontalFovDeg > 0 && scan->horizontalFovDeg <= 360))
+            throw RuntimeError("malformed scan_info payload: horizontal field of view " +
+                               std::to_string(scan->horizontalFovDeg) +
+                               " degrees is outside (0, 360]");
+    }
     return scan;
 }
 

@@ -11,6 +11,10 @@
 ///   not): the strength of the return, a float normalized to [0, 1], 0 for a no-return pixel. It
 ///   belongs to the measurement: operators that move points keep it, and a pixel the filter
 ///   fills gets 0 (nothing was measured there).
+/// - A scan that is a full panorama (ScanInfo::wrapsAround(): its columns spread evenly over a
+///   whole turn, as the seed's scanner takes them) has columns width − 1 and 0 as neighbours,
+///   one column apart like any other two: the filter, the grid normals and triangulate treat
+///   them so. Any other scan's left and right edges are borders.
 #pragma once
 
 #include "engine/chunk.h"
@@ -38,9 +42,20 @@ struct ScanInfo final : Payload {
     std::array<double, 3> scanner{0, 0, 0}; ///< scanner position in the current frame (m)
     Matrix4 transform = kIdentity4;         ///< applied so far: current = transform · original
     bool hasIntensity = false;              ///< its tiles carry an intensity plane
+    /// The horizontal field of view (degrees, (0, 360]) the columns cover, from the sidecar's
+    /// `horizontal_fov_deg`; 0 when nobody said.
+    double horizontalFovDeg = 0;
+
+    /// A full panorama: horizontalFovDeg is 360 and there are at least 3 columns (with fewer,
+    /// the columns across the wrap would be the ones already next to each other).
+    bool wrapsAround() const { return horizontalFovDeg == 360.0 && width >= 3; }
 
     ChunkKind kind() const override { return kScanInfoKind; }
     std::size_t bytes() const override { return sizeof(ScanInfo) + name.size(); }
+    /// Wire format: name, width, height, scanner, transform, then u32 flags (bit 0: intensity;
+    /// bit 1: a horizontal field of view follows, as f64). A scan that states no field of view
+    /// has the bytes it had before the field existed, so older spills and checkpoints still
+    /// decode, and a build without the field refuses the new bytes by their flags.
     void serialize(std::vector<std::byte>& out) const override;
     static std::shared_ptr<const ScanInfo> decode(std::span<const std::byte> bytes);
 };

@@ -127,7 +127,8 @@ TEST_CASE("preprocess: streamed filter x5 + subsample equals the in-core referen
     std::int64_t w = 0, h = 0;
     const std::vector<float> whole = readWhole(scan, w, h);
     const std::vector<float> filtered =
-        filterImage(whole, static_cast<int>(w), static_cast<int>(h), FilterSettings{});
+        filterImage(whole, static_cast<int>(w), static_cast<int>(h), FilterSettings{},
+                    readScanSidecar(scan, w, h).wrapsAround());
     std::vector<float> expected;
     for (std::int64_t j = 0; j < h; j += 2)
         for (std::int64_t i = 0; i < w; i += 2)
@@ -158,10 +159,12 @@ void frontReference(const std::string& scanPath, const std::filesystem::path& ou
     auto scan = std::make_shared<ScanInfo>(readScanSidecar(scanPath, w, h));
     auto filtered = std::make_shared<ImageTile>(
         scan, 0, static_cast<int>(h), 0, 0,
-        filterImage(whole, static_cast<int>(w), static_cast<int>(h), FilterSettings{}));
+        filterImage(whole, static_cast<int>(w), static_cast<int>(h), FilterSettings{},
+                    scan->wrapsAround()));
     auto halfScan = std::make_shared<ScanInfo>(*scan);
     halfScan->width = (w + 1) / 2;
     halfScan->height = (h + 1) / 2;
+    if (w % 2 != 0) halfScan->horizontalFovDeg = 0;  // subsample drops an odd panorama's wrap
     auto half = subsampleTile(*filtered, 2, halfScan);
     const Matrix4 frame =
         adjustFrameMatrix({1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {-18.9, -10.5, -0.5});

@@ -4,6 +4,7 @@
 #include "operators/filter.h"
 
 #include "engine/errors.h"
+#include "tests/support/image_kit.h"
 #include "tests/support/operator_kit.h"
 
 #include <catch2/catch.hpp>
@@ -529,4 +530,163 @@ TEST_CASE("filter keeps each return's intensity, gives filled pixels 0, and move
         CHECK(got[k] == (wasReturn && isReturnNow ? levels[k] : 0.0f));
     }
     CHECK(filled > 0);  // the test would not see the rule otherwise
+}
+
+namespace {
+
+// The filter as Filter's class comment states it, one pixel at a time with (i, j) arithmetic
+// rather than a padded buffer: around a panorama a neighbour's column is taken modulo the width.
+// A neighbour that does not count is skipped (the kernel adds it with weight 0, the same sums).
+std::vector<float> referenceFilter(const std::vector<float>& xyz, int width, int rows,
+                                   const FilterSettings& s, bool wrapsAround) {
+    static constexpr std::array<int, 8> kDi = {-1, 0, 1, -1, 1, -1, 0, 1};
+    static constexpr std::array<int, 8> kDj = {-1, -1, -1, 0, 0, 1, 1, 1};
+    static constexpr std::array<double, 8> kWeight = {1, 2, 1, 2, 2, 1, 2, 1};
+    std::vector<float> current = xyz;
+    for (int pass = 0; pass < s.passes; ++pass) {
+        std::vector<float> next(current.size(), 0.0f);
+        // The return at (i, j), or null for a no-return pixel or one outside the image.
+        auto returnAt = [&](int i, int j) -> const float* {
+            if (j < 0 || j >= rows) return nullptr;
+            if (i < 0 || i >= width) {
+                if (!wrapsAround) return nullptr;
+                i = (i + width) % width;
+            }
+            const float* p = &current[Image::indexOf(width, i, j)];
+            return isReturn(p) ? p : nullptr;
+        };
+        for (int j = 0; j < rows; ++j)
+            for (int i = 0; i < width; ++i) {
+                const float* c = &current[Image::indexOf(width, i, j)];
+                double sx = 0, sy = 0, sz = 0, sw = 0;
+                bool becomesReturn = false;
+                if (isReturn(c)) {
+                    const double cx = c[0], cy = c[1], cz = c[2];
+                    sx = 4 * cx, sy = 4 * cy, sz = 4 * cz, sw = 4;
+                    for (std::size_t k = 0; k < 8; ++k) {
+                        const float* n = returnAt(i + kDi[k], j + kDj[k]);
+                        if (!n || std::abs(n[0] - cx) > s.thresholdMeters ||
+                            std::abs(n[1] - cy) > s.thresholdMeters ||
+                            std::abs(n[2] - cz) > s.thresholdMeters)
+                            continue;
+                        sx += kWeight[k] * n[0], sy += kWeight[k] * n[1], sz += kWeight[k] * n[2];
+                        sw += kWeight[k];
+                    }
+                    becomesReturn = true;
+                } else if (s.fillHoles) {
+                    int returns = 0;
+                    for (std::size_t k = 0; k < 8; ++k)
+                        if (const float* n = returnAt(i + kDi[k], j + kDj[k])) {
+                            sx += kWeight[k] * n[0], sy += kWeight[k] * n[1];
+                            sz += kWeight[k] * n[2], sw += kWeight[k];
+                            ++returns;
+                        }
+                    becomesReturn = returns >= s.fillMinNeighbours;
+                    const double mx = sx / sw, my = sy / sw, mz = sz / sw;
+                    for (std::size_t k = 0; k < 8 && becomesReturn; ++k)
+                        if (const float* n = returnAt(i + kDi[k], j + kDj[k]))
+                            becomesReturn = std::abs(n[0] - mx) <= s.thresholdMeters &&
+                                            std::abs(n[1] - my) <= s.thresholdMeters &&
+                                            std::abs(n[2] - mz) <= s.thresholdMeters;
+                }
+                if (!becomesReturn) continue;
+                float* o = &next[Image::indexOf(width, i, j)];
+                o[0] = static_cast<float>(sx / sw);
+                o[1] = static_cast<float>(sy / sw);
+                o[2] = static_cast<float>(sz / sw);
+            }
+        current = std::move(next);
+    }
+    return current;
+}
+
+bool sameBits(const std::vector<float>& a, const std::vector<float>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
+}
+
+// Columns of a row-major image moved `shift` places to the right, the last ones coming round
+// to the front: the same panorama, its wrap elsewhere.
+std::vector<float> rotatedColumns(const std::vector<float>& xyz, int width, int rows, int shift) {
+    std::vector<float> out(xyz.size());
+    for (int j = 0; j < rows; ++j)
+        for (int i = 0; i < width; ++i)
+            std::copy_n(&xyz[Image::indexOf(width, i, j)], 3,
+                        &out[Image::indexOf(width, (i + shift) % width, j)]);
+    return out;
+}
+
+constexpr int kPanoramaWidth = 24, kPanoramaRows = 13;
+
+// A cylinder of 8 cm radius: neighbouring columns 2.1 cm apart, so with 1.5 cm of noise some
+// neighbours count and some do not, on both sides of the wrap.
+std::vector<float> smallPanorama() {
+    return rf::test::cylinderPanorama(kPanoramaWidth, kPanoramaRows, 0.08, 0.02, 0.015);
+}
+
+} // namespace
+
+TEST_CASE("filter around a full panorama equals an in-core reference that wraps the columns, "
+          "over 1, 2 and 5 passes, and only the columns within reach of the wrap change",
+          "[operators][filter][wrap]") {
+    const int passes = GENERATE(1, 2, 5);
+    const bool fillHoles = GENERATE(true, false);
+    INFO("passes " << passes << ", fill_holes " << fillHoles);
+    const std::vector<float> image = smallPanorama();
+    const FilterSettings s = settingsOf(0.05, passes, fillHoles);
+    const auto wrapped = filterImage(image, kPanoramaWidth, kPanoramaRows, s, true);
+    const auto bordered = filterImage(image, kPanoramaWidth, kPanoramaRows, s, false);
+    CHECK(sameBits(wrapped, referenceFilter(image, kPanoramaWidth, kPanoramaRows, s, true)));
+    CHECK(sameBits(bordered, referenceFilter(image, kPanoramaWidth, kPanoramaRows, s, false)));
+    CHECK(sameBits(bordered, filterImage(image, kPanoramaWidth, kPanoramaRows, s)));
+    int changedEdgeColumns = 0;
+    for (int i = 0; i < kPanoramaWidth; ++i) {
+        bool same = true;
+        for (int j = 0; j < kPanoramaRows; ++j)
+            same = same && pixelOf(wrapped, kPanoramaWidth, i, j) ==
+                               pixelOf(bordered, kPanoramaWidth, i, j);
+        const bool withinReach = i < passes || i >= kPanoramaWidth - passes;
+        if (!withinReach) CHECK(same);
+        if (!same && (i == 0 || i == kPanoramaWidth - 1)) ++changedEdgeColumns;
+    }
+    CHECK(changedEdgeColumns == 2);
+}
+
+TEST_CASE("filter around a full panorama gives the same pixels wherever its wrap falls",
+          "[operators][filter][wrap]") {
+    const int shift = GENERATE(1, 5, 23);
+    const std::vector<float> image = smallPanorama();
+    const FilterSettings s = settingsOf(0.05, 5, true);
+    const auto filtered = filterImage(image, kPanoramaWidth, kPanoramaRows, s, true);
+    const auto rotated = rotatedColumns(image, kPanoramaWidth, kPanoramaRows, shift);
+    CHECK(sameBits(filterImage(rotated, kPanoramaWidth, kPanoramaRows, s, true),
+                   rotatedColumns(filtered, kPanoramaWidth, kPanoramaRows, shift)));
+}
+
+TEST_CASE("filter streamed over tiles of {1, 4, 13} rows with halos wraps a scan whose sidecar "
+          "says 360 degrees, and only that one, like the in-core reference",
+          "[operators][filter][wrap]") {
+    const int tileRows = GENERATE(1, 4, 13);
+    const std::int64_t passes = GENERATE(1, 5);
+    const double fov = GENERATE(0.0, 180.0, 360.0);
+    INFO("tile rows " << tileRows << ", passes " << passes << ", field of view " << fov);
+    const std::vector<float> pixels = smallPanorama();
+    Image image(kPanoramaWidth, kPanoramaRows);
+    image.xyz = pixels;
+    auto scan = std::make_shared<ScanInfo>(*makeScan(kPanoramaWidth, kPanoramaRows));
+    scan->horizontalFovDeg = fov;
+    auto tiles = tilesOf(scan, image, tileRows);
+
+    Filter op(paramsOf(0.05, passes, true, 3));
+    FakeContext ctx(HoldBuffers::Forbidden);
+    op.open(streamOf(scan), ctx);
+    CollectingEmitter out;
+    for (std::size_t k = 0; k < tiles.size(); ++k)
+        op.process(Chunk{3, k, withHaloAsEngine(tiles, k, op.haloRows())}, out);
+    std::vector<float> joined;
+    for (const auto& payload : out.emitted) {
+        const auto& tile = dynamic_cast<const ImageTile&>(*payload);
+        joined.insert(joined.end(), tile.xyz().begin(), tile.xyz().end());
+    }
+    CHECK(sameBits(joined, referenceFilter(pixels, kPanoramaWidth, kPanoramaRows, op.settings(),
+                                           fov == 360.0)));
 }

@@ -3,6 +3,8 @@
 /// one-sided differences at borders and depth edges, and halo rows used across tile borders.
 #include "operators/range_image/grid_normals.h"
 
+#include "tests/support/image_kit.h"
+
 #include <catch2/catch.hpp>
 
 #include <array>
@@ -48,6 +50,7 @@ double dot(const Vec& a, const Vec& b) { return a[0] * b[0] + a[1] * b[1] + a[2]
 
 bool neighbour(const ImageTile& tile, int s, std::int64_t i, const Vec& centre, double reach,
                Vec& out) {
+    if (tile.scan().wrapsAround()) i = (i + tile.width()) % tile.width();
     if (s < 0 || s >= tile.storedRows() || i < 0 || i >= tile.width()) return false;
     const float* p = tile.storedRow(s) + 3 * i;
     if (!isReturn(p)) return false;
@@ -167,6 +170,8 @@ TEST_CASE("gridNormal and packNormal give the first implementation's bits on ran
     scan->height = height;
     scan->scanner = {0.5, -2, 1.7};
     for (int image = 0; image < 20; ++image) {
+        // Every other image a full panorama, whose columns 0 and width - 1 are neighbours.
+        scan->horizontalFovDeg = image % 2 == 0 ? 0.0 : 360.0;
         // A rough surface with depth jumps, isolated points and holes; some points on the
         // scanner's side, some beyond it, a few exactly repeated (zero differences).
         std::vector<float> xyz;
@@ -220,4 +225,38 @@ TEST_CASE("gridNormal and packNormal give the first implementation's bits on ran
         INFO(n[0] << ", " << n[1] << ", " << n[2]);
         REQUIRE(isSameBits(packNormal(n), original::packNormal(n)));
     }
+}
+
+TEST_CASE("gridNormal around a full panorama takes column 0 and the last column as neighbours, "
+          "so each normal is the same wherever the wrap falls",
+          "[operators][normals][wrap]") {
+    const int width = 40, height = 6;
+    const std::vector<float> xyz = rf::test::cylinderPanorama(width, height, 2.0, 0.3, 0.002);
+    auto panorama = std::make_shared<ScanInfo>();
+    panorama->name = std::string(1, 'p');
+    panorama->width = width;
+    panorama->height = height;
+    panorama->horizontalFovDeg = 360;
+    auto bordered = std::make_shared<ScanInfo>(*panorama);
+    bordered->horizontalFovDeg = 0;
+    const int shift = 7;
+    std::vector<float> rotated(xyz.size());
+    for (int j = 0; j < height; ++j)
+        for (int i = 0; i < width; ++i)
+            std::copy_n(&xyz[3 * static_cast<std::size_t>(j * width + i)], 3,
+                        &rotated[3 * static_cast<std::size_t>(j * width + (i + shift) % width)]);
+    const ImageTile wrapped(panorama, 0, height, 0, 0, xyz);
+    const ImageTile rotatedTile(panorama, 0, height, 0, 0, rotated);
+    const ImageTile plain(bordered, 0, height, 0, 0, xyz);
+    int edgeNormalsThatDiffer = 0;
+    for (int r = 0; r < height; ++r)
+        for (std::int64_t i = 0; i < width; ++i) {
+            const auto n = gridNormal(wrapped, r, i, 0.5);
+            REQUIRE(isSameBits(n, gridNormal(rotatedTile, r, (i + shift) % width, 0.5)));
+            const auto without = gridNormal(plain, r, i, 0.5);
+            if (i > 0 && i + 1 < width) CHECK(isSameBits(n, without));
+            else edgeNormalsThatDiffer += isSameBits(n, without) ? 0 : 1;
+        }
+    // Every edge pixel with a return and a vertical neighbour: one-sided without the wrap.
+    CHECK(edgeNormalsThatDiffer >= 8);
 }

@@ -10,7 +10,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -58,6 +60,7 @@ void checkSameScan(const ScanInfo& a, const ScanInfo& b) {
     CHECK(a.height == b.height);
     CHECK(a.scanner == b.scanner);
     CHECK(a.transform == b.transform);
+    CHECK(a.horizontalFovDeg == b.horizontalFovDeg);
 }
 
 std::vector<std::byte> bytesOf(const Payload& p) {
@@ -87,6 +90,64 @@ TEST_CASE("scan info decode rejects every truncated prefix and trailing bytes",
     auto longer = bytes;
     longer.push_back(std::byte{0});
     CHECK_THROWS_WITH(ScanInfo::decode(longer), Catch::Contains("1 trailing bytes"));
+}
+
+TEST_CASE("a scan's field of view survives serialize and decode, and a scan without one keeps "
+          "the bytes it had before the field existed",
+          "[operators][range_image]") {
+    const auto plain = makeScan(18000, 3200);
+    auto panorama = std::make_shared<ScanInfo>(*plain);
+    panorama->horizontalFovDeg = 360;
+    const auto plainBytes = bytesOf(*plain);
+    const auto panoramaBytes = bytesOf(*panorama);
+    // Flags word last, 0: name, sizes, scanner and transform, then no intensity, no field of view.
+    REQUIRE(plainBytes.size() >= 4);
+    CHECK(std::all_of(plainBytes.end() - 4, plainBytes.end(),
+                      [](std::byte b) { return b == std::byte{0}; }));
+    CHECK(panoramaBytes.size() == plainBytes.size() + 8);
+    CHECK(std::equal(plainBytes.begin(), plainBytes.end() - 4, panoramaBytes.begin()));
+    const auto back = ScanInfo::decode(panoramaBytes);
+    checkSameScan(*back, *panorama);
+    CHECK(back->wrapsAround());
+    CHECK_FALSE(ScanInfo::decode(plainBytes)->wrapsAround());
+    for (std::size_t length = 0; length < panoramaBytes.size(); ++length) {
+        INFO("prefix length " << length);
+        CHECK_THROWS_AS(ScanInfo::decode(std::span(panoramaBytes.data(), length)), RuntimeError);
+    }
+}
+
+TEST_CASE("scan info decode rejects unknown flags and a field of view not above 0 and up to 360",
+          "[operators][range_image][malformed]") {
+    auto scan = std::make_shared<ScanInfo>(*makeScan(4, 3));
+    scan->horizontalFovDeg = 90;
+    auto bytes = bytesOf(*scan);
+    const std::size_t flagsAt = bytes.size() - 12;  // u32 flags, then the f64 field of view
+    REQUIRE(bytes[flagsAt] == std::byte{2});
+    auto unknown = bytes;
+    unknown[flagsAt] = std::byte{6};
+    CHECK_THROWS_WITH(ScanInfo::decode(unknown), Catch::Contains("flags 6 has bits other than"));
+    for (double bad : {0.0, -1.0, 360.25, std::numeric_limits<double>::quiet_NaN()}) {
+        INFO("field of view " << bad);
+        scan->horizontalFovDeg = 90;
+        auto tampered = bytesOf(*scan);
+        std::memcpy(tampered.data() + flagsAt + 4, &bad, sizeof bad);
+        CHECK_THROWS_WITH(ScanInfo::decode(tampered), Catch::Contains("outside (0, 360]"));
+    }
+}
+
+TEST_CASE("a scan wraps around when its columns cover 360 degrees and there are 3 or more",
+          "[operators][range_image]") {
+    ScanInfo scan;
+    scan.width = 3;
+    scan.height = 1;
+    CHECK_FALSE(scan.wrapsAround());
+    scan.horizontalFovDeg = 360;
+    CHECK(scan.wrapsAround());
+    scan.width = 2;
+    CHECK_FALSE(scan.wrapsAround());
+    scan.width = 18000;
+    scan.horizontalFovDeg = 359.98;
+    CHECK_FALSE(scan.wrapsAround());
 }
 
 TEST_CASE("image tile survives serialize and decode with its halos and scan",
@@ -289,6 +350,37 @@ TEST_CASE("scan sidecar round-trips name, scanner and transform exactly in fixed
     checkSameScan(readScanSidecar(image, 4, 3), *makeScan(4, 3));
 }
 
+TEST_CASE("scan sidecar writes and reads back a horizontal field of view, last",
+          "[operators][sidecar]") {
+    TempDir dir("sidecar");
+    const auto image = dir / "scan.pfm";
+    ScanInfo scan = *makeScan(4, 3);
+    scan.horizontalFovDeg = 360;
+    writeScanSidecar(image, scan);
+    const std::string text = readFileBytes(sidecarPathFor(image));
+    CHECK(text.ends_with("                0.0, 0.0, 0.0, 1.0],\n"
+                         "  \"horizontal_fov_deg\": 360.0\n"
+                         "}\n"));
+    const ScanInfo back = readScanSidecar(image, 4, 3);
+    checkSameScan(back, scan);
+    CHECK(back.wrapsAround());
+    writeFileBytes(sidecarPathFor(image),
+                   R"({"format": "rangeflow-scan", "version": 1, "horizontal_fov_deg": 120.5})");
+    const ScanInfo partial = readScanSidecar(image, 4, 3);
+    CHECK(partial.horizontalFovDeg == 120.5);
+    CHECK_FALSE(partial.wrapsAround());
+}
+
+TEST_CASE("writing a sidecar with a field of view above 360 degrees fails naming it",
+          "[operators][sidecar]") {
+    TempDir dir("sidecar");
+    ScanInfo scan = *makeScan(1, 1);
+    scan.horizontalFovDeg = 400;
+    CHECK_THROWS_WITH(writeScanSidecar(dir / "x.pfm", scan),
+                      Catch::Contains("horizontal field of view of 400.0 degrees"));
+    CHECK(std::filesystem::is_empty(dir.path()));
+}
+
 TEST_CASE("a missing scan sidecar gives the file stem, the origin and the identity",
           "[operators][sidecar]") {
     TempDir dir("sidecar");
@@ -308,6 +400,8 @@ TEST_CASE("a sidecar without optional keys keeps their defaults", "[operators][s
     CHECK(scan.name == "s");
     CHECK(scan.scanner == std::array<double, 3>{1, 2, 3});
     CHECK(scan.transform == kIdentity4);
+    CHECK(scan.horizontalFovDeg == 0);
+    CHECK_FALSE(scan.wrapsAround());
 }
 
 TEST_CASE("a malformed scan sidecar is an InputError naming the file, the line and the problem",
@@ -329,7 +423,7 @@ TEST_CASE("a malformed scan sidecar is an InputError naming the file, the line a
         {"no version", "{\"format\": \"rangeflow-scan\"}", "1: \"version\" must be 1"},
         {"unknown key", head + "  \"scaner\": [0, 0, 0]\n}\n",
          "4: unknown key \"scaner\" (known: format, version, name, width, height, scanner, "
-         "transform)"},
+         "transform, horizontal_fov_deg)"},
         {"short scanner", head + "  \"scanner\": [0, 0]\n}\n",
          "4: \"scanner\" must be an array of 3 numbers, found [0,0]"},
         {"text in transform",
@@ -341,6 +435,15 @@ TEST_CASE("a malformed scan sidecar is an InputError naming the file, the line a
         {"name with slash", head + "  \"name\": \"../x\"\n}\n",
          "4: \"name\" must be non-empty and contain no '/'"},
         {"name not text", head + "  \"name\": 7\n}\n", "4: \"name\" must be a string"},
+        {"field of view as text", head + "  \"horizontal_fov_deg\": \"360\"\n}\n",
+         "4: \"horizontal_fov_deg\" must be a number, found \"360\""},
+        {"field of view of 0", head + "  \"horizontal_fov_deg\": 0\n}\n",
+         "4: \"horizontal_fov_deg\" must be more than 0 and at most 360 degrees (360 for a full "
+         "panorama, whose first and last columns are neighbours), found 0"},
+        {"field of view past a turn", head + "  \"horizontal_fov_deg\": 360.5\n}\n",
+         "4: \"horizontal_fov_deg\" must be more than 0 and at most 360 degrees"},
+        {"negative field of view", head + "  \"horizontal_fov_deg\": -90\n}\n",
+         "4: \"horizontal_fov_deg\" must be more than 0 and at most 360 degrees"},
     };
     const auto image = dir / "scan.pfm";
     const std::string file = sidecarPathFor(image).string();

@@ -313,3 +313,34 @@ TEST_CASE("subsample keeps the intensity of exactly the pixels it keeps, for til
         for (int i = 0; i < 10; i += step) expected.push_back(levels[static_cast<std::size_t>(10 * j + i)]);
     CHECK(joined == expected);
 }
+
+TEST_CASE("subsample keeps a panorama's wrap when step divides its width, and otherwise drops it "
+          "and counts the scan once, whatever the tiling",
+          "[operators][subsample][wrap]") {
+    const std::int64_t width = GENERATE(12, 13);
+    const int step = GENERATE(2, 3);
+    const int tileRows = GENERATE(1, 4);
+    const double fov = GENERATE(360.0, 270.0);
+    INFO(width << " columns, step " << step << ", tile rows " << tileRows << ", fov " << fov);
+    auto scan = std::make_shared<ScanInfo>(*makeScan(width, 9));
+    scan->horizontalFovDeg = fov;
+    const auto tiles = tilesOf(scan, rampImage(width, 9), tileRows);
+
+    Subsample op(stepParams(step));
+    FakeContext ctx(HoldBuffers::Forbidden);
+    const ScanInfo& out = scanInfoOf(op.open(streamOf(scan, tiles.size()), ctx));
+    CollectingEmitter emitter;
+    for (std::size_t k = 0; k < tiles.size(); ++k) op.process(Chunk{7, k, tiles[k]}, emitter);
+    const bool divides = width % step == 0;
+    if (fov != 360.0) {
+        CHECK(out.horizontalFovDeg == fov);  // not a panorama: nothing to keep or drop
+        CHECK(emitter.counters.count("panoramas_unwrapped") == 0);
+    } else if (divides) {
+        CHECK(out.wrapsAround());
+        CHECK(emitter.counters.count("panoramas_unwrapped") == 0);
+    } else {
+        CHECK_FALSE(out.wrapsAround());
+        CHECK(out.horizontalFovDeg == 0);
+        CHECK(emitter.counters["panoramas_unwrapped"] == 1);
+    }
+}

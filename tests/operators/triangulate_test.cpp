@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <numbers>
 #include <utility>
 
 using namespace rf;
@@ -166,11 +167,24 @@ TEST_CASE("every triangle faces the scanner, whichever side of the surface it st
     }
 }
 
-TEST_CASE("columns do not wrap around at the panorama seam", "[operators][triangulate]") {
-    // Columns 9 and 0 are at the same place, but they are not image neighbours.
-    const VoxelShard shard = quadShard({pt(0, 0, 0, 0, 5), pt(9, 0, 0.01f, 0, 5),
-                                        pt(0, 1, 0, 0.01f, 5), pt(9, 1, 0.01f, 0.01f, 5)});
-    REQUIRE(triangulateShard(shard, TriangulateSettings{})->faces().empty());
+TEST_CASE("columns wrap around at the seam of a full panorama only", "[operators][triangulate]") {
+    // Columns 9 and 0 are close, but image neighbours only when the scan covers 360 degrees.
+    const std::vector<ShardPoint> points = {pt(0, 0, 0, 0, 5), pt(9, 0, 0.01f, 0, 5),
+                                            pt(0, 1, 0, 0.01f, 5), pt(9, 1, 0.01f, 0.01f, 5)};
+    REQUIRE(triangulateShard(quadShard(points), TriangulateSettings{})->faces().empty());
+    for (double fov : {180.0, 359.0, 360.0}) {
+        INFO("field of view " << fov);
+        auto info = std::make_shared<VoxelInfo>(*makeInfo());
+        auto scan = std::make_shared<ScanInfo>(*info->scan);
+        scan->horizontalFovDeg = fov;
+        info->scan = scan;
+        const auto faces = triangulateShard(VoxelShard(info, 0, 2, 0, points, 0, 0),
+                                            TriangulateSettings{})->faces();
+        // The wrap's quad: p1 = (9, 0), p2 = (0, 0), p3 = (9, 1), p4 = (0, 1), ranks 1, 0, 3, 2;
+        // its diagonals tie, so the split is p1-p4: (p1, p2, p4) and (p1, p4, p3).
+        if (fov == 360.0) CHECK(joined(faces) == std::vector<Face>{{0, 1, 2}, {1, 2, 3}});
+        else CHECK(faces.empty());
+    }
 }
 
 namespace {
@@ -493,4 +507,146 @@ TEST_CASE("triangulate with confidence from the intensity refuses a scan that ca
     CHECK_NOTHROW(op.open(stream, ctx));
     params.set("confidence", std::string("brightness"));
     CHECK_THROWS_AS(Triangulate(params), ParamError);
+}
+
+namespace {
+
+/// A cylinder wall of radius 1 m around the scanner at the origin as a full panorama: `width`
+/// columns over 360 degrees (2.1 cm apart for 300), `height` rows 1.5 cm apart, every pixel a
+/// return except those `isHole` names. Sorted by (j, i).
+std::vector<ShardPoint> cylinderShardPoints(std::int32_t width, std::int32_t height,
+                                            bool (*isHole)(std::int32_t, std::int32_t)) {
+    std::vector<ShardPoint> points;
+    for (std::int32_t j = 0; j < height; ++j)
+        for (std::int32_t i = 0; i < width; ++i) {
+            if (isHole(i, j)) continue;
+            const double azimuth = (i + 0.5) / width * 2 * std::numbers::pi;
+            points.push_back(pt(i, j, static_cast<float>(std::cos(azimuth)),
+                                static_cast<float>(std::sin(azimuth)),
+                                0.015f * static_cast<float>(height - 1 - j)));
+        }
+    return points;
+}
+
+std::shared_ptr<const VoxelInfo> cylinderInfo(std::int64_t width, std::int64_t height,
+                                              double fov) {
+    auto scan = std::make_shared<ScanInfo>();
+    scan->name = "cylinder";
+    scan->width = width;
+    scan->height = height;
+    scan->horizontalFovDeg = fov;
+    auto info = std::make_shared<VoxelInfo>();
+    info->scan = scan;
+    info->extendedBox = {{-2, -2, -1}, {2, 2, 1}};
+    return info;
+}
+
+/// A face as the (i, j) of its corners, in its winding: comparable across shards.
+using GridFace = std::array<std::pair<std::int32_t, std::int32_t>, 3>;
+
+std::vector<GridFace> gridFaces(const MeshPiece& mesh, const std::vector<ShardPoint>& points) {
+    std::vector<GridFace> out;
+    for (const Face& f : mesh.faces()) {
+        GridFace g;
+        for (std::size_t c = 0; c < 3; ++c) g[c] = {points[f[c]].i, points[f[c]].j};
+        out.push_back(g);
+    }
+    return out;
+}
+
+/// Vertex pairs that only one face holds.
+std::size_t boundaryEdges(const std::vector<Face>& faces) {
+    std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
+    for (const Face& f : faces)
+        for (std::size_t c = 0; c < 3; ++c)
+            ++uses[std::minmax(f[c], f[(c + 1) % 3])];
+    return static_cast<std::size_t>(
+        std::count_if(uses.begin(), uses.end(), [](const auto& e) { return e.second == 1; }));
+}
+
+bool noHoles(std::int32_t, std::int32_t) { return false; }
+
+} // namespace
+
+TEST_CASE("triangulate of a full panorama of a cylinder wall closes the band: the faces without "
+          "the wrap plus exactly the wrap quads', and no boundary edge but the top and bottom rows",
+          "[operators][triangulate][wrap]") {
+    const std::int32_t width = 300, height = 12;
+    const std::vector<ShardPoint> points = cylinderShardPoints(width, height, noHoles);
+    const auto plain = triangulateShard(
+        VoxelShard(cylinderInfo(width, height, 0), 0, height, 0, points, 0, 0),
+        TriangulateSettings{});
+    const auto panorama = triangulateShard(
+        VoxelShard(cylinderInfo(width, height, 360), 0, height, 0, points, 0, 0),
+        TriangulateSettings{});
+    REQUIRE(plain->faces().size() == 2 * static_cast<std::size_t>((width - 1) * (height - 1)));
+    REQUIRE(panorama->faces().size() == plain->faces().size() + 2 * (height - 1));
+
+    // Faces joining column width - 1 to column 0 are the wrap's; the rest, in order, are the
+    // plain mesh's, and each row's wrap quad comes right after its row.
+    std::vector<Face> rest;
+    std::size_t wrapFaces = 0;
+    for (const Face& f : panorama->faces()) {
+        bool first = false, last = false;
+        for (std::uint32_t k : f) {
+            first = first || points[k].i == 0;
+            last = last || points[k].i == width - 1;
+        }
+        if (first && last) {
+            ++wrapFaces;
+            const auto [low, high] = std::minmax({points[f[0]].j, points[f[1]].j, points[f[2]].j});
+            CHECK(high == low + 1);
+            continue;
+        }
+        rest.push_back(f);
+    }
+    CHECK(wrapFaces == 2 * static_cast<std::size_t>(height - 1));
+    CHECK(rest == plain->faces());
+    CHECK(boundaryEdges(plain->faces()) ==
+          2 * static_cast<std::size_t>(width - 1) + 2 * static_cast<std::size_t>(height - 1));
+    CHECK(boundaryEdges(panorama->faces()) == 2 * static_cast<std::size_t>(width));
+}
+
+TEST_CASE("a voxel shard holding both sides of a panorama's wrap meshes across it, whole or in "
+          "pieces with a halo row, like the whole panorama",
+          "[operators][triangulate][wrap]") {
+    const std::int32_t width = 300, height = 10;
+    // A hole on each side of the wrap, so some wrap quads have three corners.
+    const auto holes = [](std::int32_t i, std::int32_t j) {
+        return (i == 0 && j == 3) || (i == 299 && j == 6);
+    };
+    const std::vector<ShardPoint> all = cylinderShardPoints(width, height, holes);
+    const auto info = cylinderInfo(width, height, 360);
+    const auto nearWrap = [&](std::int32_t i) { return i < 4 || i >= width - 4; };
+    std::vector<ShardPoint> voxel;
+    for (const ShardPoint& p : all)
+        if (nearWrap(p.i)) voxel.push_back(p);
+
+    const auto whole = triangulateShard(VoxelShard(info, 0, height, 0, all, 0, 0), {});
+    std::vector<GridFace> expected;
+    for (const GridFace& f : gridFaces(*whole, all))
+        if (nearWrap(f[0].first) && nearWrap(f[1].first) && nearWrap(f[2].first))
+            expected.push_back(f);
+    const auto mesh = triangulateShard(VoxelShard(info, 0, height, 0, voxel, 0, 0), {});
+    CHECK(gridFaces(*mesh, voxel) == expected);
+    // 2 per full wrap quad, 1 for each of the 4 quads with a hole's corner.
+    std::size_t across = 0;
+    for (const GridFace& f : expected) {
+        bool first = false, last = false;
+        for (const auto& [i, j] : f) {
+            first = first || i == 0;
+            last = last || i == width - 1;
+        }
+        across += first && last ? 1 : 0;
+    }
+    CHECK(across == 2 * static_cast<std::size_t>(height - 1) - 4);
+
+    const int pieceRows = GENERATE(1, 3);
+    std::vector<Face> faces;
+    for (std::int64_t first = 0; first < height; first += pieceRows) {
+        const int rows = static_cast<int>(std::min<std::int64_t>(pieceRows, height - first));
+        const auto piece = triangulateShard(pieceOf(info, voxel, first, rows, 0, 1), {});
+        faces.insert(faces.end(), piece->faces().begin(), piece->faces().end());
+    }
+    CHECK(faces == mesh->faces());
 }

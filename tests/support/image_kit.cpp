@@ -3,6 +3,9 @@
 #include "tests/support/image_kit.h"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <numbers>
 
 namespace rf::test {
 
@@ -18,6 +21,31 @@ std::vector<float> rampImage(std::int64_t width, std::int64_t height) {
             xyz.push_back(noReturn ? 0.0f : static_cast<float>(i) + 0.25f);
             xyz.push_back(noReturn ? 0.0f : static_cast<float>(j) + 0.5f);
             xyz.push_back(noReturn ? 0.0f : static_cast<float>(100 * j + i + 1));
+        }
+    return xyz;
+}
+
+std::vector<float> cylinderPanorama(std::int64_t width, std::int64_t height, double radiusM,
+                                    double rowStepM, double noiseM) {
+    std::uint32_t state = 2024;
+    auto noise = [&] {
+        state = state * 1664525u + 1013904223u;
+        return (static_cast<double>(state >> 8) / 16777216.0 - 0.5) * 2 * noiseM;
+    };
+    std::vector<float> xyz;
+    xyz.reserve(static_cast<std::size_t>(3 * width * height));
+    for (std::int64_t j = 0; j < height; ++j)
+        for (std::int64_t i = 0; i < width; ++i) {
+            const double azimuth =
+                (static_cast<double>(i) + 0.5) / static_cast<double>(width) * 2 * std::numbers::pi;
+            const bool step = i >= width / 3 && i <= width / 3 + 2;
+            const double r = step ? 1.5 * radiusM : radiusM;
+            const double x = r * std::cos(azimuth) + noise(), y = r * std::sin(azimuth) + noise();
+            const double z = rowStepM * static_cast<double>(height - 1 - j) + noise();
+            const bool noReturn = (5 * i + 3 * j) % 13 == 0;
+            xyz.push_back(noReturn ? 0.0f : static_cast<float>(x));
+            xyz.push_back(noReturn ? 0.0f : static_cast<float>(y));
+            xyz.push_back(noReturn ? 0.0f : static_cast<float>(z));
         }
     return xyz;
 }

@@ -20,6 +20,14 @@ const ImageTile& asTile(const PayloadPtr& payload);
 /// a scatter of no-return pixels (those with (7 i + 3 j) % 5 == 0), which are (0, 0, 0).
 std::vector<float> rampImage(std::int64_t width, std::int64_t height);
 
+/// A full panorama of a cylinder wall around a scanner at the origin, row 0 first: pixel (i, j)
+/// looks along azimuth (i + 0.5) / width · 360° and lies `radiusM` away (1.5 × that on columns
+/// [width / 3, width / 3 + 2], a depth step), z = `rowStepM` · (height − 1 − j), each axis moved
+/// by a fixed pseudo-random noise of up to ± `noiseM`. No-return pixels where (5 i + 3 j) % 13
+/// == 0, which puts holes on both sides of the wrap (columns 0 and width − 1).
+std::vector<float> cylinderPanorama(std::int64_t width, std::int64_t height, double radiusM,
+                                    double rowStepM, double noiseM);
+
 /// Rows [first, first + count) of a row-major xyz image `width` pixels wide.
 std::vector<float> rowsOf(const std::vector<float>& image, std::int64_t width, std::int64_t first,
                           std::int64_t count);
