@@ -120,6 +120,16 @@ void AtomicFile::writeAt(std::uint64_t offset, const void* data, std::size_t siz
         done += static_cast<std::size_t>(n);
     }
     mEnd = std::max(mEnd, offset + size);
+    noteWritten(size);
+}
+
+void AtomicFile::noteWritten(std::uint64_t bytes) noexcept {
+    mWrittenSinceWriteback += bytes;
+    if (mWrittenSinceWriteback < kWritebackStepBytes) return;
+    mWrittenSinceWriteback = 0;
+    // Only a hint (the whole file, as writes may land anywhere): a failure shows again, and is
+    // reported, at commit()'s fsync.
+    (void)::sync_file_range(mFd, 0, 0, SYNC_FILE_RANGE_WRITE);
 }
 
 void AtomicFile::appendFrom(int fd, std::uint64_t size, const std::filesystem::path& source) {
@@ -144,6 +154,7 @@ void AtomicFile::appendFrom(int fd, std::uint64_t size, const std::filesystem::p
             if (n < 0)
                 fail("cannot write " + formatBytes(left) + " at offset " + std::to_string(to),
                      errno, static_cast<std::size_t>(left));
+            noteWritten(static_cast<std::uint64_t>(n));
         } else {
             std::vector<char> buffer(static_cast<std::size_t>(std::min<std::uint64_t>(left, 1 << 20)));
             n = ::pread(fd, buffer.data(), buffer.size(), from);

@@ -25,8 +25,13 @@ void removeDeadTemporariesOnce(const std::filesystem::path& dir) noexcept;
 /// Usage: AtomicFile f(path); f.write(...) / f.writeAt(...); f.commit();
 /// If commit() is never reached (exception, crash), the final path is untouched and the
 /// destructor removes the temporary (a crash leaves only a `.rf-tmp` file, never a partial final).
+/// Each time another kWritebackStepBytes have been written, the kernel is asked to start writing
+/// the file's dirty pages to disk (sync_file_range, without waiting), so that a large file's
+/// writeback overlaps the work that produces it and commit()'s fsync finds little left to write.
 class AtomicFile {
 public:
+    static constexpr std::uint64_t kWritebackStepBytes = 4ull << 20;
+
     /// Creates `<dir>/.<name>.rf-tmp.<pid>` (mode 0644), creating `<dir>` if missing; first
     /// removes dead processes' temporaries in `<dir>` if this process has not yet
     /// (removeDeadTemporariesOnce).
@@ -60,10 +65,12 @@ public:
 
 private:
     [[noreturn]] void fail(const std::string& what, int err, std::size_t missingBytes);
+    void noteWritten(std::uint64_t bytes) noexcept;
 
     std::filesystem::path mFinal, mTemp;
     int mFd = -1;
     std::uint64_t mEnd = 0;
+    std::uint64_t mWrittenSinceWriteback = 0;
     bool mCommitted = false;
     bool mFailed = false;
 };

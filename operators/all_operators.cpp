@@ -9,11 +9,8 @@
 #include "operators/crop_box.h"
 #include "operators/decimate.h"
 #include "operators/fill_holes.h"
-#include "operators/mesh/mesh_piece.h"
-#include "operators/mesh/seam_runs_payload.h"
-#include "operators/range_image/range_image.h"
-#include "operators/voxels/voxel_shard.h"
 #include "operators/filter.h"
+#include "operators/formats/ply_format.h"
 #include "operators/measure_extent.h"
 #include "operators/merge.h"
 #include "operators/read_pfm.h"
@@ -41,6 +38,8 @@ void registerAllOperators(Registry& registry) {
     registry.codecs().add(kMeshPieceKind, [](Bytes bytes) { return MeshPiece::decode(bytes); });
     registry.codecs().add(kExtentKind, [](Bytes bytes) { return ScanExtent::decode(bytes); });
     registry.codecs().add(kSeamRunsKind, [](Bytes bytes) { return SeamRunsPayload::decode(bytes); });
+    registry.codecs().add(kPlyFaceRecordsKind,
+                          [](Bytes bytes) { return PlyFaceRecords::decode(bytes); });
 
     registry.add<ReadPfm>();
     registry.add<ReadPtx>();

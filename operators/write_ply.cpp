@@ -263,8 +263,10 @@ WritePly::WritePly(const Params& params)
 }
 
 WritePly::~WritePly() {
-    // The writer goes first, so its temporaries are gone before another stream may claim the file.
+    // The writer goes first, so its temporaries are gone before another stream may claim the file,
+    // and before the hold it keeps faces in.
     mWriter.reset();
+    mFaceHold.reset();
     if (!mClaim.empty()) releaseOutputPath(mClaim);
 }
 
@@ -305,7 +307,10 @@ StreamInfo WritePly::open(const StreamInfo& in, Context& ctx) {
                                  ? "each voxel must be merged once; give each merge its own dir"
                                  : "to write several scans with one name, give each its own dir, "
                                    "e.g. \"out/{scan}\"");
-    mWriter = std::make_unique<PlyWriter>(mPath, mEncoding, mExtras);
+    mFaceHold = ctx.makeHoldBuffer();
+    mWriter = std::make_unique<PlyWriter>(mPath, mEncoding, mExtras,
+                                          PlyFaceMemory{faceMemoryBytes(ctx.budgetBytes()),
+                                                        mFaceHold.get()});
 
     // The manifest is written once, when the run ends (WritePly::spec().atEveryRunEnd), from
     // the lines the streams logged.
@@ -358,6 +363,8 @@ void WritePly::close(Emitter& out) {
         return;
     }
     mWriter->commit();
+    out.count("face_bytes_in_memory", mWriter->faceBytesInMemory());
+    out.count("face_bytes_in_temporaries", mWriter->faceBytesInTemporary());
     out.recordOutput(mPath);
 
     Json entry;
@@ -384,9 +391,18 @@ void WritePly::close(Emitter& out) {
     appendLine(mLog, line.dump() + "\n");
 }
 
+std::size_t WritePly::faceMemoryBytes(std::uint64_t budgetBytes) {
+    return static_cast<std::size_t>(std::min<std::uint64_t>(kFaceMemoryBytes, budgetBytes / 1024));
+}
+
 std::size_t WritePly::workingBytes(const Chunk& in) const {
     (void)in;
-    return 0;
+    return kPlyBatchBytes + kPlyRecordBytesBound;
+}
+
+std::size_t WritePly::closeWorkingBytes() const {
+    // commit() reads the held faces back one PlyFaceRecords at a time.
+    return kPlyBatchBytes + kPlyRecordBytesBound;
 }
 
 } // namespace rf

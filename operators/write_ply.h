@@ -22,11 +22,17 @@ namespace rf {
 
 /// Writes one (scan, voxel) sub-stream of mesh pieces, or one merged voxel's stream (merge's
 /// output, VoxelInfo::isMerged()), to one PLY file (binary little-endian, or
-/// ASCII with `ascii: true`), published atomically at close. With `normals: true` and/or
+/// ASCII with `ascii: true`), published atomically at close. Each byte is written once where it
+/// can be (PlyWriter): vertices go straight into the file's temporary, and a file's first
+/// faceMemoryBytes() of faces wait for close() in an accounted hold buffer (the engine spills
+/// it when memory is short), the rest in a temporary beside the file, so only files with more
+/// faces than that write those twice. Counters "face_bytes_in_memory" and
+/// "face_bytes_in_temporaries" say how the faces went. With `normals: true` and/or
 /// `confidence: true` every vertex also gets float nx, ny, nz and/or confidence (ply_format.h);
 /// every piece of the stream must then carry them (triangulate's do; merge's carry none yet). Pieces must arrive in order, each
 /// one's vertices being the next shard-wide ranks, so face ranks are the file's vertex indices
-/// as they are. Serial: one writer per file.
+/// as they are. Serial per stream, so the files of different streams are written at the same
+/// time on different threads; one writer per file.
 ///
 /// Manifest: `<dir>/manifest.json` lists every file of the folder, one entry each
 /// {file, scan, voxel [x, y, z], bounds {min, max} of the written vertices, vertices, faces} (for a
@@ -76,8 +82,16 @@ public:
     /// manifest itself is written when the run ends). @throw RuntimeError if a face names a
     /// vertex that never arrived (nothing is published then) or on an I/O error (also the log's).
     void close(Emitter& out) override;
-    /// Nothing is allocated per piece beyond a fixed batch buffer: data goes straight to disk.
+    /// A PlyWriter batch: what a call allocates besides the faces it holds, which the hold
+    /// buffer accounts itself.
     std::size_t workingBytes(const Chunk& in) const override;
+    /// One held batch of faces read back at a time.
+    std::size_t closeWorkingBytes() const override;
+
+    /// Most face bytes of one file kept in memory: kFaceMemoryBytes, or 1/1024 of the budget if
+    /// less, so the files open at once (hundreds for one scan) hold a small share of it.
+    static std::size_t faceMemoryBytes(std::uint64_t budgetBytes);
+    static constexpr std::size_t kFaceMemoryBytes = std::size_t{1} << 20;
 
     /// "<scan>_voxel_<x>_<y>_<z>.ply", or "voxel_<x>_<y>_<z>.ply" for a merged voxel (also at a
     /// level, whose folder holds it).
@@ -93,6 +107,7 @@ private:
     std::filesystem::path mManifest;  ///< `<dir>/manifest.json`, absolute and normal
     std::filesystem::path mLog;       ///< its log in the work directory
     std::shared_ptr<const VoxelInfo> mInfo;
+    std::unique_ptr<HoldBuffer> mFaceHold;  ///< the writer's faces in memory, accounted
     std::unique_ptr<PlyWriter> mWriter;
     /// Bounds of the vertices written so far (+inf / -inf before the first).
     std::array<float, 3> mMin{kInf, kInf, kInf}, mMax{-kInf, -kInf, -kInf};

@@ -1,11 +1,12 @@
 /// @file
-/// @brief PLY writing through two append-only temporaries and AtomicFile, and a strict reader for
-/// what we write.
+/// @brief PLY writing straight into an AtomicFile (a header of fixed length, vertices as they
+/// come, faces from memory or a temporary at commit), and a strict reader for what we write.
 #include "operators/support/quoted_text.h"
 #include "operators/formats/ply_format.h"
 
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
+#include "engine/operator.h"
 
 #include <algorithm>
 #include <bit>
@@ -18,7 +19,7 @@
 #include <string_view>
 #include <system_error>
 
-#include <sys/stat.h>
+#include <fcntl.h>
 #include <unistd.h>
 
 namespace rf {
@@ -30,8 +31,6 @@ static_assert(sizeof(std::array<float, 3>) == 12, "vertices are written as they 
 namespace {
 
 constexpr std::uint64_t kFaceRecordBytes = 1 + 3 * sizeof(std::int32_t);
-/// Bytes gathered before one fwrite, and the commit-time copy buffer: fixed, not mesh-sized.
-constexpr std::size_t kBatchBytes = 64 * 1024;
 
 std::string_view formatName(PlyEncoding encoding) {
     return encoding == PlyEncoding::Ascii ? "ascii" : "binary_little_endian";
@@ -331,66 +330,72 @@ void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
 
 std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces,
                           PlyVertexExtras extras) {
-    return "ply\nformat " + std::string(formatName(encoding)) +
-           " 1.0\ncomment rangeflow\nelement vertex " + std::to_string(vertices) +
+    const std::string vertexCount = std::to_string(vertices);
+    const std::string faceCount = std::to_string(faces);
+    // Both counts fit kPlyMaxElements (10 digits): the padding keeps the length fixed.
+    constexpr std::size_t kCountDigits = 2 * 10;
+    const std::size_t padding =
+        kCountDigits - std::min(kCountDigits, vertexCount.size() + faceCount.size());
+    return "ply\nformat " + std::string(formatName(encoding)) + " 1.0\ncomment rangeflow" +
+           std::string(padding, ' ') + "\nelement vertex " + vertexCount +
            "\nproperty float x\nproperty float y\nproperty float z\n" +
            (extras.normals ? "property float nx\nproperty float ny\nproperty float nz\n" : "") +
            (extras.confidence ? "property float confidence\n" : "") + "element face " +
-           std::to_string(faces) + "\nproperty list uchar int vertex_indices\nend_header\n";
+           faceCount + "\nproperty list uchar int vertex_indices\nend_header\n";
 }
 
-PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertexExtras extras)
-    : mPath(std::move(path)), mEncoding(encoding), mExtras(extras) {
+void PlyFaceRecords::serialize(std::vector<std::byte>& out) const {
+    const auto* bytes = reinterpret_cast<const std::byte*>(mRecords.data());
+    out.insert(out.end(), bytes, bytes + mRecords.size());
+}
+
+PayloadPtr PlyFaceRecords::decode(std::span<const std::byte> bytes) {
+    return std::make_shared<PlyFaceRecords>(
+        std::string(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
+PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertexExtras extras,
+                     PlyFaceMemory faceMemory)
+    : mPath(std::move(path)), mEncoding(encoding), mExtras(extras), mFaceMemory(faceMemory) {
     if (!mPath.has_filename())
         throw RuntimeError(mPath.string() + ": cannot write a PLY file here: the path names no file");
-    const std::filesystem::path dir = mPath.has_parent_path() ? mPath.parent_path() : ".";
-    std::error_code ec;
-    std::filesystem::create_directories(dir, ec);
-    if (ec)
-        throw RuntimeError(mPath.string() + ": cannot create its directory " + dir.string() +
-                           ": " + ec.message());
-    // Once per folder and process: listing the folder for every file would cost O(files²).
-    removeDeadTemporariesOnce(dir);
-    const std::string stem = "." + mPath.filename().string();
-    const std::string suffix = ".rf-tmp." + std::to_string(::getpid());
-    mVertexPart.path = dir / (stem + ".vertices" + suffix);
-    mFacePart.path = dir / (stem + ".faces" + suffix);
-    for (Part* part : {&mVertexPart, &mFacePart}) {
-        part->file = std::fopen(part->path.c_str(), "w+b");
-        if (!part->file) {
-            const int err = errno;
-            closeAndRemove(mVertexPart);
-            closeAndRemove(mFacePart);
-            throw RuntimeError(mPath.string() + ": cannot create the temporary file " +
-                               part->path.string() + ": " + std::strerror(err));
-        }
+    // AtomicFile makes the folder and, once per folder and process, sweeps dead temporaries.
+    mFile = std::make_unique<AtomicFile>(mPath);
+    const std::string room = plyHeaderText(mEncoding, 0, 0, mExtras);
+    mFile->write(room.data(), room.size());
+}
+
+PlyWriter::~PlyWriter() { removeFaceTemporary(); }
+
+void PlyWriter::removeFaceTemporary() noexcept {
+    if (mFaceTemporaryFd >= 0) {
+        ::close(mFaceTemporaryFd);
+        mFaceTemporaryFd = -1;
+        ::unlink(mFaceTemporary.c_str());
     }
 }
 
-PlyWriter::~PlyWriter() {
-    closeAndRemove(mVertexPart);
-    closeAndRemove(mFacePart);
-}
-
-void PlyWriter::closeAndRemove(Part& part) noexcept {
-    if (part.file) {
-        std::fclose(part.file);
-        part.file = nullptr;
-        ::unlink(part.path.c_str());
-    }
-}
-
-void PlyWriter::append(Part& part, const void* data, std::size_t size) {
+void PlyWriter::checkOpen() const {
     if (mCommitted) throw std::logic_error(mPath.string() + ": PLY write after commit");
-    if (size > 0 && std::fwrite(data, 1, size, part.file) != size)
-        throw RuntimeError(mPath.string() + ": cannot write " + std::to_string(size) +
-                           " bytes to the temporary file " + part.path.string() + ": " +
-                           std::strerror(errno));
+    if (mFailed)
+        throw std::logic_error(mPath.string() + ": PLY write after a failed one; the file is "
+                                                "incomplete and is not published");
+}
+
+void PlyWriter::appendVertexBytes(const void* data, std::size_t size) {
+    if (size == 0) return;
+    try {
+        mFile->write(data, size);
+    } catch (...) {
+        mFailed = true;
+        throw;
+    }
 }
 
 void PlyWriter::addVertices(std::span<const std::array<float, 3>> vertices,
                             std::span<const std::array<float, 3>> normals,
                             std::span<const float> confidence) {
+    checkOpen();
     const auto checkSize = [&](std::size_t given, bool wanted, const char* what) {
         const std::size_t expected = wanted ? vertices.size() : 0;
         if (given != expected)
@@ -405,7 +410,7 @@ void PlyWriter::addVertices(std::span<const std::array<float, 3>> vertices,
         throw RuntimeError(mPath.string() + ": more than " + std::to_string(kPlyMaxElements) +
                            " vertices; a PLY face index (int) cannot name them");
     if (mEncoding == PlyEncoding::BinaryLittleEndian && !mExtras.normals && !mExtras.confidence) {
-        append(mVertexPart, vertices.data(), vertices.size_bytes());
+        appendVertexBytes(vertices.data(), vertices.size_bytes());
         mVertices += vertices.size();
         return;
     }
@@ -428,28 +433,31 @@ void PlyWriter::addVertices(std::span<const std::array<float, 3>> vertices,
                 batch.append(text, static_cast<std::size_t>(length));
             }
         }
-        if (batch.size() >= kBatchBytes) {
-            append(mVertexPart, batch.data(), batch.size());
+        if (batch.size() >= kPlyBatchBytes) {
+            appendVertexBytes(batch.data(), batch.size());
             batch.clear();
         }
     }
-    append(mVertexPart, batch.data(), batch.size());
+    appendVertexBytes(batch.data(), batch.size());
     mVertices += vertices.size();
 }
 
 void PlyWriter::addFaces(std::span<const std::array<std::uint32_t, 3>> faces) {
+    checkOpen();
     if (faces.size() > kPlyMaxElements - mFaces)
         throw RuntimeError(mPath.string() + ": more than " + std::to_string(kPlyMaxElements) +
                            " faces in one PLY file");
-    std::string batch;
-    for (const auto& face : faces) {
+    std::uint64_t indexLimit = mIndexLimit;
+    for (const auto& face : faces)
         for (const std::uint32_t index : face) {
             if (index >= kPlyMaxElements)
                 throw RuntimeError(mPath.string() + ": face index " + std::to_string(index) +
                                    " does not fit a PLY int (valid: 0.." +
                                    std::to_string(kPlyMaxElements - 1) + ")");
-            mIndexLimit = std::max<std::uint64_t>(mIndexLimit, std::uint64_t{index} + 1);
+            indexLimit = std::max<std::uint64_t>(indexLimit, std::uint64_t{index} + 1);
         }
+    std::string batch;
+    for (const auto& face : faces) {
         if (mEncoding == PlyEncoding::BinaryLittleEndian) {
             char record[kFaceRecordBytes];
             record[0] = 3;
@@ -459,37 +467,88 @@ void PlyWriter::addFaces(std::span<const std::array<std::uint32_t, 3>> faces) {
             batch += "3 " + std::to_string(face[0]) + " " + std::to_string(face[1]) + " " +
                      std::to_string(face[2]) + "\n";
         }
-        if (batch.size() >= kBatchBytes) {
-            append(mFacePart, batch.data(), batch.size());
-            batch.clear();
-        }
+        if (batch.size() >= kPlyBatchBytes) keepFaces(batch);
     }
-    append(mFacePart, batch.data(), batch.size());
+    keepFaces(batch);
+    mIndexLimit = indexLimit;
     mFaces += faces.size();
+}
+
+void PlyWriter::keepFaces(std::string& batch) {
+    if (batch.empty()) return;
+    // Part of this call's faces may be kept already: the file cannot be completed any more.
+    mFailed = true;
+    // Once faces go to the temporary, all later ones do: the file takes memory's, then its.
+    if (mFaceTemporaryFd < 0 && mFaceBytesInMemory + batch.size() <= mFaceMemory.bytes) {
+        if (mFaceMemory.hold) {
+            // An exact copy: the payload's accounted bytes are the records', not a batch's room.
+            mFaceMemory.hold->push(
+                std::make_shared<PlyFaceRecords>(std::string(batch.data(), batch.size())));
+        } else {
+            mPlainFaces += batch;
+        }
+        mFaceBytesInMemory += batch.size();
+    } else {
+        appendToFaceTemporary(batch);
+        mFaceBytesInTemporary += batch.size();
+    }
+    mFailed = false;
+    batch.clear();
+}
+
+void PlyWriter::appendToFaceTemporary(const std::string& batch) {
+    if (mFaceTemporaryFd < 0) {
+        const std::filesystem::path dir = mPath.has_parent_path() ? mPath.parent_path() : ".";
+        mFaceTemporary = dir / ("." + mPath.filename().string() + ".faces.rf-tmp." +
+                                std::to_string(::getpid()));
+        mFaceTemporaryFd =
+            ::open(mFaceTemporary.c_str(), O_CREAT | O_TRUNC | O_RDWR | O_CLOEXEC, 0644);
+        if (mFaceTemporaryFd < 0)
+            throw RuntimeError(mPath.string() + ": cannot create the temporary file " +
+                               mFaceTemporary.string() + " for faces beyond the " +
+                               std::to_string(mFaceMemory.bytes) + " bytes kept in memory: " +
+                               std::strerror(errno));
+    }
+    std::size_t done = 0;
+    while (done < batch.size()) {
+        const ssize_t n = ::write(mFaceTemporaryFd, batch.data() + done, batch.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0)
+            throw RuntimeError(mPath.string() + ": cannot write " + std::to_string(batch.size()) +
+                               " bytes to the temporary file " + mFaceTemporary.string() + ": " +
+                               std::strerror(n < 0 ? errno : ENOSPC) +
+                               " (free disk space or write the output to a larger disk)");
+        done += static_cast<std::size_t>(n);
+    }
 }
 
 void PlyWriter::commit() {
     if (mCommitted) throw std::logic_error(mPath.string() + ": PLY commit called twice");
+    if (mFailed)
+        throw std::logic_error(mPath.string() + ": PLY commit after a failed write; the file is "
+                                                "incomplete and is not published");
     if (mIndexLimit > mVertices)
         throw RuntimeError(mPath.string() + ": a face names vertex " +
                            std::to_string(mIndexLimit - 1) + " but only " +
                            std::to_string(mVertices) + " vertices were written; the file was "
                                                        "not written");
-    AtomicFile out(mPath);
     const std::string header = plyHeaderText(mEncoding, mVertices, mFaces, mExtras);
-    out.write(header.data(), header.size());
-    for (Part* part : {&mVertexPart, &mFacePart}) {
-        struct stat st {};
-        if (std::fflush(part->file) != 0 || ::fstat(::fileno(part->file), &st) != 0)
-            throw RuntimeError(mPath.string() + ": cannot flush the temporary file " +
-                               part->path.string() + ": " + std::strerror(errno));
-        // Copied by the kernel: no pass through user memory.
-        out.appendFrom(::fileno(part->file), static_cast<std::uint64_t>(st.st_size), part->path);
+    mFile->writeAt(0, header.data(), header.size());
+    if (mFaceMemory.hold) {
+        for (PayloadPtr held = mFaceMemory.hold->pop(); held; held = mFaceMemory.hold->pop()) {
+            const auto& records = dynamic_cast<const PlyFaceRecords&>(*held).records();
+            mFile->write(records.data(), records.size());
+        }
+    } else {
+        mFile->write(mPlainFaces.data(), mPlainFaces.size());
+        std::string().swap(mPlainFaces);
     }
-    out.commit();
+    if (mFaceTemporaryFd >= 0)
+        // Copied by the kernel: no pass through user memory.
+        mFile->appendFrom(mFaceTemporaryFd, mFaceBytesInTemporary, mFaceTemporary);
+    mFile->commit();
     mCommitted = true;
-    closeAndRemove(mVertexPart);
-    closeAndRemove(mFacePart);
+    removeFaceTemporary();
 }
 
 PlyMesh readPly(const std::filesystem::path& path) {

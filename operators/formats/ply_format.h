@@ -1,6 +1,6 @@
 /// @file
 /// @brief Triangle meshes as PLY files: a streaming writer (vertex and face counts are known only
-/// at the end) and a reader for the files it writes.
+/// at the end) that writes each byte of the file once, and a reader for the files it writes.
 ///
 /// What we write, byte for byte (V vertices, F faces; `<format>` is `binary_little_endian 1.0`, or
 /// `ascii 1.0` when asked, for debugging; the bracketed lines only when the writer was asked for
@@ -8,7 +8,7 @@
 ///
 ///     ply
 ///     format <format>
-///     comment rangeflow
+///     comment rangeflow<padding>
 ///     element vertex V
 ///     property float x
 ///     property float y
@@ -22,22 +22,31 @@
 ///     end_header
 ///
 /// every line ending in a single "\n" (no version or date, so equal meshes give equal bytes).
-/// Binary data follows: V vertex records of P float32 each, in the header's property order
-/// (x, y, z [, nx, ny, nz] [, confidence]; P = 3, 4, 6 or 7), then F × (uint8 3, 3 × int32), all
-/// little-endian, 4 P V + 13 F bytes (12 V + 13 F by default). ASCII data is one line per vertex,
-/// its P values separated by single spaces and printed with %.9g (so floats round-trip), e.g.
-/// "x y z nx ny nz confidence\n", then one line per face, "3 a b c\n".
+/// `<padding>` is 20 - (digits of V) - (digits of F) spaces (0..18), so that the header has the
+/// same length whatever the counts (both have 1..10 digits, kPlyMaxElements): the writer puts the
+/// vertices right after a header of that length before it knows the counts, and writes the
+/// header over it at the end. Trailing spaces in a `comment` line are comment text, which every
+/// PLY reader skips. Binary data follows: V vertex records of P float32 each, in the header's
+/// property order (x, y, z [, nx, ny, nz] [, confidence]; P = 3, 4, 6 or 7), then F × (uint8 3,
+/// 3 × int32), all little-endian, 4 P V + 13 F bytes (12 V + 13 F by default). ASCII data is one
+/// line per vertex, its P values separated by single spaces and printed with %.9g (so floats
+/// round-trip), e.g. "x y z nx ny nz confidence\n", then one line per face, "3 a b c\n".
 #pragma once
+
+#include "engine/chunk.h"
 
 #include <array>
 #include <cstdint>
-#include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
 
 namespace rf {
+
+class AtomicFile;
+class HoldBuffer;
 
 enum class PlyEncoding { BinaryLittleEndian, Ascii };
 
@@ -50,24 +59,66 @@ struct PlyVertexExtras {
     bool confidence = false;  ///< float confidence
 };
 
-/// The exact header text (see the file comment) for `vertices` vertices and `faces` faces.
+/// The exact header text (see the file comment) for `vertices` vertices and `faces` faces, both
+/// at most kPlyMaxElements. Its length depends on the encoding and the extras only.
 std::string plyHeaderText(PlyEncoding encoding, std::uint64_t vertices, std::uint64_t faces,
                           PlyVertexExtras extras = {});
 
-/// Writes one PLY file, appending vertices and faces in any interleaving. They go to two
-/// temporaries in the output's directory (`.<name>.vertices.rf-tmp.<pid>` and
-/// `.<name>.faces.rf-tmp.<pid>`); commit() writes the header and both parts through AtomicFile.
-/// The temporaries are removed by commit() and by the destructor, so a writer destroyed without
-/// commit() (an exception) leaves nothing behind and no file under the final name. Those a killed
-/// process left (another pid) are removed by the first writer of this process in that folder
-/// (removeDeadTemporariesOnce), not by every writer, which would list the folder per file.
-/// Memory: a fixed copy buffer at commit(), nothing that grows with the mesh. Not thread-safe.
+/// Most bytes a PlyWriter gathers in memory before one write, and the largest PlyFaceRecords it
+/// makes (plus one record): what one addVertices() or addFaces() call allocates, whatever the mesh.
+inline constexpr std::size_t kPlyBatchBytes = 64 * 1024;
+/// Longer than any one record, binary or ASCII ("3 a b c\n" with 10-digit indices, or 7 %.9g
+/// values): kPlyBatchBytes + this bounds a batch.
+inline constexpr std::size_t kPlyRecordBytesBound = 256;
+
+inline constexpr ChunkKind kPlyFaceRecordsKind = "ply_face_records";
+
+/// Encoded face records (binary or ASCII, as the file takes them) that a PlyWriter keeps in an
+/// engine HoldBuffer until commit(): accounted against the memory budget, spilled by the engine
+/// when memory is short. Serialized as the records' bytes, unchanged.
+class PlyFaceRecords final : public Payload {
+public:
+    explicit PlyFaceRecords(std::string records) : mRecords(std::move(records)) {}
+    ChunkKind kind() const override { return kPlyFaceRecordsKind; }
+    std::size_t bytes() const override { return mRecords.capacity(); }
+    void serialize(std::vector<std::byte>& out) const override;
+    static PayloadPtr decode(std::span<const std::byte> bytes);
+    const std::string& records() const { return mRecords; }
+
+private:
+    std::string mRecords;
+};
+
+/// Where a PlyWriter keeps a file's face records until commit(), which writes them after the last
+/// vertex (only then is it known where that is). The first `bytes` of them stay in memory: in
+/// `hold`, accounted, or without one in the writer's own plain memory; from the first record that
+/// does not fit, the rest go to a temporary beside the file, which commit() copies in. The
+/// default keeps nothing in memory: every face goes to the temporary.
+struct PlyFaceMemory {
+    std::size_t bytes = 0;
+    /// The writer's alone, and outliving it; it pushes PlyFaceRecords and pops them at commit().
+    HoldBuffer* hold = nullptr;
+};
+
+/// Writes one PLY file, appending vertices and faces in any interleaving, each byte once where
+/// it can. The file is an AtomicFile (`.<name>.rf-tmp.<pid>` until commit()): the constructor
+/// writes a header of the final length (counts 0, see the file comment) and vertices go right
+/// after it as they come; faces wait as PlyFaceMemory says, those beyond its bytes in
+/// `.<name>.faces.rf-tmp.<pid>` (made on the first such face). commit() writes the real header
+/// over the first, appends the faces and publishes the file. A writer destroyed without commit()
+/// (an exception) removes both temporaries: nothing under the final name, nothing left behind.
+/// Temporaries a killed process left (another pid) are removed by the first writer of this
+/// process in that folder (removeDeadTemporariesOnce), not by every writer, which would list the
+/// folder per file. Memory between calls: the faces PlyFaceMemory keeps, nothing else that grows
+/// with the mesh; per call, a batch of at most kPlyBatchBytes + kPlyRecordBytesBound. Not
+/// thread-safe.
 class PlyWriter {
 public:
-    /// Creates missing parent directories and both temporaries. `extras` says which optional
-    /// vertex properties every vertex of the file carries.
-    /// @throw RuntimeError naming the path if they cannot be created.
-    PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertexExtras extras = {});
+    /// Creates missing parent directories and the file's temporary, with the header's room.
+    /// `extras` says which optional vertex properties every vertex of the file carries.
+    /// @throw RuntimeError naming the path if it cannot be created or written.
+    PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertexExtras extras = {},
+              PlyFaceMemory faceMemory = {});
     ~PlyWriter();
     PlyWriter(const PlyWriter&) = delete;
     PlyWriter& operator=(const PlyWriter&) = delete;
@@ -82,35 +133,46 @@ public:
                      std::span<const float> confidence = {});
     /// Appends faces (counter-clockwise vertex indices). An index may name a vertex that is
     /// added later; commit() checks that every index names a vertex.
-    /// @throw RuntimeError on an I/O error, an index above kPlyMaxElements - 1 or beyond
-    /// kPlyMaxElements faces.
+    /// @throw RuntimeError on an I/O error (the faces temporary cannot be made or written), an
+    /// index above kPlyMaxElements - 1 or beyond kPlyMaxElements faces (nothing is added).
     void addFaces(std::span<const std::array<std::uint32_t, 3>> faces);
 
     std::uint64_t vertexCount() const { return mVertices; }
     std::uint64_t faceCount() const { return mFaces; }
     const std::filesystem::path& path() const { return mPath; }
     PlyVertexExtras extras() const { return mExtras; }
+    /// Face bytes kept in memory (at most PlyFaceMemory::bytes), and those in the temporary.
+    std::uint64_t faceBytesInMemory() const { return mFaceBytesInMemory; }
+    std::uint64_t faceBytesInTemporary() const { return mFaceBytesInTemporary; }
 
-    /// Publishes the file under its final name and removes the temporaries.
+    /// Writes the header, appends the faces, publishes the file under its final name and removes
+    /// the faces temporary.
     /// @throw RuntimeError if a face names a vertex that was never added (nothing is published)
-    /// or on an I/O error; std::logic_error if called twice.
+    /// or on an I/O error; std::logic_error if called twice or after an add that failed on I/O
+    /// (some of its data may be in the file, so it is never published).
     void commit();
 
 private:
-    struct Part {
-        std::filesystem::path path;
-        std::FILE* file = nullptr;
-    };
-    void append(Part& part, const void* data, std::size_t size);
-    void closeAndRemove(Part& part) noexcept;
+    void checkOpen() const;
+    void appendVertexBytes(const void* data, std::size_t size);
+    /// Keeps one batch of face records where PlyFaceMemory says; takes its bytes.
+    void keepFaces(std::string& batch);
+    void appendToFaceTemporary(const std::string& batch);
+    void removeFaceTemporary() noexcept;
 
     std::filesystem::path mPath;
     PlyEncoding mEncoding;
     PlyVertexExtras mExtras;
-    Part mVertexPart, mFacePart;
+    PlyFaceMemory mFaceMemory;
+    std::unique_ptr<AtomicFile> mFile;
+    std::string mPlainFaces;  ///< the faces kept in memory when there is no hold
+    std::filesystem::path mFaceTemporary;
+    int mFaceTemporaryFd = -1;
+    std::uint64_t mFaceBytesInMemory = 0, mFaceBytesInTemporary = 0;
     std::uint64_t mVertices = 0, mFaces = 0;
     std::uint64_t mIndexLimit = 0;  ///< 1 + the largest face index so far (0 = no faces)
     bool mCommitted = false;
+    bool mFailed = false;  ///< a write failed part-way: never published
 };
 
 /// A mesh read back from a PLY file.

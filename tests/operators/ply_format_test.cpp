@@ -1,11 +1,13 @@
 /// @file
 /// @brief PLY writer and reader: exact bytes (binary and ASCII, with and without normals and
-/// confidence), round trips, appends in pieces,
+/// confidence), a header of one length for any counts, round trips, appends in pieces, faces
+/// kept in memory, in a hold buffer or in a temporary giving the same bytes,
 /// nothing left behind on failure, header/size mismatches, malformed headers and a truncation
 /// sweep, all naming file and offset.
 #include "operators/formats/ply_format.h"
 
 #include "engine/errors.h"
+#include "tests/support/operator_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -14,9 +16,13 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
+#include <span>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#include <unistd.h>
 
 namespace {
 
@@ -33,7 +39,9 @@ const Faces kTriangleFaces = {{0, 1, 2}};
 
 const std::string kTriangleHeader = "ply\n"
                                     "format binary_little_endian 1.0\n"
-                                    "comment rangeflow\n"
+                                    // 20 - 1 - 1 spaces: the header's length is that of
+                                    // 10-digit counts
+                                    "comment rangeflow                  \n"
                                     "element vertex 3\n"
                                     "property float x\n"
                                     "property float y\n"
@@ -179,20 +187,20 @@ TEST_CASE("a binary ply whose size disagrees with its header names file, offset 
           "[operators][ply]") {
     TempDir dir("ply");
     const auto path = dir / "sized.ply";
-    const std::string good = expectedTriangleFile();  // 187 header + 36 + 13 bytes
-    REQUIRE(good.size() == 236);
+    const std::string good = expectedTriangleFile();  // 205 header + 36 + 13 bytes
+    REQUIRE(good.size() == 254);
 
     writeFileBytes(path, good.substr(0, good.size() - 1));
     CHECK(inputErrorOf(path) ==
           path.string() +
-              ": offset 235: header promises 3 vertices and 1 faces = 236 bytes (187 of header, "
-              "12 per vertex, 13 per face), file has 235; the file is truncated");
+              ": offset 253: header promises 3 vertices and 1 faces = 254 bytes (205 of header, "
+              "12 per vertex, 13 per face), file has 253; the file is truncated");
 
     writeFileBytes(path, good + "x");
     CHECK(inputErrorOf(path) ==
           path.string() +
-              ": offset 236: header promises 3 vertices and 1 faces = 236 bytes (187 of header, "
-              "12 per vertex, 13 per face), file has 237; trailing data after the last face");
+              ": offset 254: header promises 3 vertices and 1 faces = 254 bytes (205 of header, "
+              "12 per vertex, 13 per face), file has 255; trailing data after the last face");
 }
 
 TEST_CASE("every prefix of a small ply file is rejected with its file name and an offset",
@@ -306,7 +314,7 @@ const PlyVertexExtras kAllExtras{.normals = true, .confidence = true};
 
 const std::string kExtrasHeader = "ply\n"
                                   "format binary_little_endian 1.0\n"
-                                  "comment rangeflow\n"
+                                  "comment rangeflow                  \n"
                                   "element vertex 3\n"
                                   "property float x\n"
                                   "property float y\n"
@@ -446,4 +454,146 @@ TEST_CASE("every prefix of a ply file with normals and confidence is rejected wi
         REQUIRE_THAT(message, Catch::StartsWith(prefix));
         CHECK(std::stoull(message.substr(prefix.size())) <= length);
     }
+}
+
+namespace {
+
+/// A strip of `faces` triangles over faces + 2 vertices: enough faces to fill several batches.
+struct Strip {
+    Vertices vertices;
+    Faces faces;
+};
+
+Strip makeStrip(std::uint32_t faces) {
+    Strip strip;
+    for (std::uint32_t v = 0; v < faces + 2; ++v)
+        strip.vertices.push_back({0.25f * static_cast<float>(v / 2), static_cast<float>(v % 2),
+                                  0.001f * static_cast<float>(v)});
+    for (std::uint32_t f = 0; f < faces; ++f)
+        strip.faces.push_back(f % 2 == 0 ? std::array<std::uint32_t, 3>{f, f + 1, f + 2}
+                                         : std::array<std::uint32_t, 3>{f + 1, f, f + 2});
+    return strip;
+}
+
+/// Writes the strip in pieces of 1000 vertices and 1000 faces, each piece's faces first.
+void writeStrip(const std::filesystem::path& path, PlyEncoding encoding, const Strip& strip,
+                PlyFaceMemory memory, std::vector<std::string>* filesWhileOpen = nullptr) {
+    PlyWriter writer(path, encoding, {}, memory);
+    const auto pieceOf = [](const auto& all, std::size_t at) {
+        const std::size_t from = std::min(at, all.size());
+        return std::span(all).subspan(from, std::min<std::size_t>(1000, all.size() - from));
+    };
+    for (std::size_t at = 0; at < strip.vertices.size() || at < strip.faces.size(); at += 1000) {
+        writer.addFaces(pieceOf(strip.faces, at));
+        writer.addVertices(pieceOf(strip.vertices, at));
+    }
+    if (filesWhileOpen) *filesWhileOpen = filesIn(path.parent_path());
+    writer.commit();
+}
+
+} // namespace
+
+TEST_CASE("the ply header has one length for any counts: the comment line is padded with 20 "
+          "minus the counts' digits spaces",
+          "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    const PlyVertexExtras extras = GENERATE(PlyVertexExtras{}, PlyVertexExtras{true, true});
+    const std::size_t length = plyHeaderText(encoding, 0, 0, extras).size();
+    for (const std::uint64_t count : {std::uint64_t{0}, std::uint64_t{9}, std::uint64_t{10},
+                                      std::uint64_t{123456}, kPlyMaxElements}) {
+        CHECK(plyHeaderText(encoding, count, 0, extras).size() == length);
+        CHECK(plyHeaderText(encoding, 0, count, extras).size() == length);
+        CHECK(plyHeaderText(encoding, count, count, extras).size() == length);
+    }
+    const std::string widest = plyHeaderText(encoding, kPlyMaxElements, kPlyMaxElements, extras);
+    CHECK_THAT(widest, Catch::Contains("\ncomment rangeflow\nelement vertex 2147483647\n"));
+    CHECK_THAT(widest, Catch::Contains("\nelement face 2147483647\n"));
+    CHECK_THAT(plyHeaderText(encoding, 0, 0, extras),
+               Catch::Contains("\ncomment rangeflow" + std::string(18, ' ') + "\n"));
+    CHECK_THAT(plyHeaderText(encoding, 12345, 678901, extras),
+               Catch::Contains("\ncomment rangeflow" + std::string(9, ' ') + "\n"));
+}
+
+TEST_CASE("a ply file whose faces do not all fit its memory keeps the first in memory, the rest "
+          "in a faces temporary, and has the bytes of one written from memory alone",
+          "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    TempDir dir("ply");
+    const Strip strip = makeStrip(30000);  // 390 kB of binary records: six batches and more
+    std::filesystem::create_directories(dir / "memory");
+    std::filesystem::create_directories(dir / "split");
+    std::filesystem::create_directories(dir / "temporary");
+    writeStrip(dir / "memory" / "strip.ply", encoding, strip, {.bytes = 64 << 20, .hold = nullptr});
+    std::vector<std::string> whileOpen;
+    writeStrip(dir / "split" / "strip.ply", encoding, strip, {.bytes = 100 << 10, .hold = nullptr},
+               &whileOpen);
+    const std::string pid = std::to_string(::getpid());
+    CHECK(whileOpen == std::vector<std::string>{".strip.ply.faces.rf-tmp." + pid,
+                                                ".strip.ply.rf-tmp." + pid});
+    writeStrip(dir / "temporary" / "strip.ply", encoding, strip, {});
+
+    const std::string bytes = readFileBytes(dir / "memory" / "strip.ply");
+    CHECK(readFileBytes(dir / "split" / "strip.ply") == bytes);
+    CHECK(readFileBytes(dir / "temporary" / "strip.ply") == bytes);
+    CHECK(filesIn(dir / "split") == std::vector<std::string>{"strip.ply"});
+    CHECK(filesIn(dir / "temporary") == std::vector<std::string>{"strip.ply"});
+    const PlyMesh mesh = readPly(dir / "split" / "strip.ply");
+    CHECK(mesh.vertices == strip.vertices);
+    CHECK(mesh.faces == strip.faces);
+}
+
+TEST_CASE("a ply writer says how many face bytes it kept in memory and how many in its temporary",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    const Strip strip = makeStrip(12000);  // 156,000 bytes of binary face records
+    PlyWriter writer(dir / "count.ply", PlyEncoding::BinaryLittleEndian, {},
+                     {.bytes = 100 << 10, .hold = nullptr});
+    writer.addVertices(strip.vertices);
+    writer.addFaces(std::span(strip.faces).first(4000));  // 52,000 bytes: fits
+    CHECK(writer.faceBytesInMemory() == 52000);
+    CHECK(writer.faceBytesInTemporary() == 0);
+    CHECK(filesIn(dir.path()).size() == 1);  // the file's temporary alone
+    writer.addFaces(std::span(strip.faces).subspan(4000));  // a batch that no longer fits
+    CHECK(writer.faceBytesInMemory() + writer.faceBytesInTemporary() == 156000);
+    CHECK(writer.faceBytesInMemory() <= 100 << 10);
+    CHECK(writer.faceBytesInTemporary() > 0);
+    CHECK(filesIn(dir.path()).size() == 2);
+    writer.commit();
+    CHECK(readPly(dir / "count.ply").faces == strip.faces);
+}
+
+TEST_CASE("a ply writer keeps its in-memory faces in the hold buffer it is given, which may "
+          "spill them, and the file is the same",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    const Strip strip = makeStrip(20000);
+    writeStrip(dir / "plain.ply", PlyEncoding::BinaryLittleEndian, strip,
+               {.bytes = 1 << 20, .hold = nullptr});
+    rf::test::FakeContext ctx;
+    ctx.spillHeldPayloads(kPlyFaceRecordsKind, PlyFaceRecords::decode);
+    const std::unique_ptr<HoldBuffer> hold = ctx.makeHoldBuffer();
+    writeStrip(dir / "held.ply", PlyEncoding::BinaryLittleEndian, strip,
+               {.bytes = 1 << 20, .hold = hold.get()});
+    CHECK(ctx.holdCounts().pushes >= 4);  // 260 kB in batches of at most 64 KiB
+    CHECK(hold->size() == 0);             // commit() took them all
+    CHECK(readFileBytes(dir / "held.ply") == readFileBytes(dir / "plain.ply"));
+}
+
+TEST_CASE("an exception before commit leaves neither the file nor either temporary",
+          "[operators][ply]") {
+    TempDir dir("ply");
+    const Strip strip = makeStrip(20000);
+    struct Cut {};
+    try {
+        PlyWriter writer(dir / "cut.ply", PlyEncoding::BinaryLittleEndian, {},
+                         {.bytes = 100 << 10, .hold = nullptr});
+        writer.addVertices(strip.vertices);
+        writer.addFaces(strip.faces);
+        REQUIRE(writer.faceBytesInMemory() > 0);
+        REQUIRE(writer.faceBytesInTemporary() > 0);
+        REQUIRE(filesIn(dir.path()).size() == 2);
+        throw Cut{};
+    } catch (const Cut&) {
+    }
+    CHECK(filesIn(dir.path()).empty());
 }

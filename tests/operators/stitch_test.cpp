@@ -131,7 +131,7 @@ template <typename T> void appendRaw(std::string& bytes, const T& value) {
 std::string weldedPairBytes() {
     std::string bytes = "ply\n"
                         "format binary_little_endian 1.0\n"
-                        "comment rangeflow\n"
+                        "comment rangeflow                  \n"
                         "element vertex 6\n"
                         "property float x\n"
                         "property float y\n"

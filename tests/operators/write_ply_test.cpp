@@ -354,7 +354,9 @@ TEST_CASE("write_ply leaves no file, final or temporary, when the stream fails b
         WritePly op(plyParams(dir.path().string()));
         op.open(streamOf(info), ctx);
         op.process(pieceChunk(info, 0, 0, kGrid, kGridFaces), out);
-        CHECK(filesIn(dir.path()).size() == 2);  // the PLY writer's two temporaries
+        // The file's temporary; its faces wait in the hold buffer, so there is no other.
+        CHECK(filesIn(dir.path()) ==
+              std::vector<std::string>{".s1_voxel_0_1_2.ply.rf-tmp." + std::to_string(::getpid())});
     }
     CHECK(filesIn(dir.path()).empty());
 }
@@ -441,7 +443,7 @@ TEST_CASE("write_ply writes a merged voxel as voxel_<x>_<y>_<z>.ply, listed with
     CHECK(filesIn(dir.path()) == std::vector<std::string>{"manifest.json", "voxel_1_2_3.ply"});
     CHECK(readFileBytes(dir / "voxel_1_2_3.ply") == "ply\n"
                                                     "format ascii 1.0\n"
-                                                    "comment rangeflow\n"
+                                                    "comment rangeflow                  \n"
                                                     "element vertex 6\n"
                                                     "property float x\n"
                                                     "property float y\n"
@@ -765,6 +767,7 @@ TEST_CASE("write_ply removes the temporaries a dead process left in its folder w
     // No process has pid 999999999: Linux's pid_max is at most 2^22.
     const std::vector<std::string> stale = {".s1_voxel_5_5_5.ply.vertices.rf-tmp.999999999",
                                             ".s1_voxel_5_5_5.ply.faces.rf-tmp.999999999",
+                                            ".s1_voxel_5_5_5.ply.rf-tmp.999999999",
                                             ".manifest.json.rf-tmp.999999999"};
     for (const auto& name : stale) rf::test::writeFileBytes(dir / name, "x");
     const std::string live = ".other.ply.rf-tmp." + std::to_string(::getpid());
@@ -836,4 +839,57 @@ TEST_CASE("write_ply refuses a level that is not a plain folder name", "[operato
     CHECK_THROWS_WITH(op.open(mergedStreamOf(makeLevel({1, 2, 3}, "../up", 0)), ctx),
                       Catch::Contains("is level '../up', which is not a plain folder name"));
     CHECK(filesIn(dir.path()).empty());
+}
+
+TEST_CASE("write_ply keeps up to 1 MiB (1/1024 of a smaller budget) of a file's faces in memory",
+          "[operators][write_ply]") {
+    CHECK(WritePly::faceMemoryBytes(std::uint64_t{4} << 30) == std::size_t{1} << 20);
+    CHECK(WritePly::faceMemoryBytes(std::uint64_t{1} << 30) == std::size_t{1} << 20);
+    CHECK(WritePly::faceMemoryBytes(std::uint64_t{896} << 20) == std::size_t{896} << 10);
+    CHECK(WritePly::faceMemoryBytes(0) == 0);
+}
+
+TEST_CASE("write_ply: a file with more faces than it keeps in memory puts the rest in a "
+          "temporary, removed at close, and has the bytes of one kept in memory whole",
+          "[operators][write_ply]") {
+    Vertices vertices;
+    Faces faces;
+    for (std::uint32_t v = 0; v < 20002; ++v)
+        vertices.push_back({0.5f * static_cast<float>(v / 2), static_cast<float>(v % 2), 1.0f});
+    for (std::uint32_t f = 0; f < 20000; ++f) faces.push_back({f, f + 1, f + 2});
+    const auto info = makeVoxel("s1", {0, 1, 2});
+    const auto write = [&](const std::filesystem::path& dir, std::uint64_t budget) {
+        Run run;
+        run.ctx.setBudgetBytes(budget);
+        CollectingEmitter out;
+        WritePly op(plyParams(dir.string()));
+        op.open(streamOf(info), run.ctx);
+        // Two pieces: the faces come with the first, ahead of half their vertices.
+        op.process(pieceChunk(info, 0, 0, Vertices(vertices.begin(), vertices.begin() + 10001),
+                              faces),
+                   out);
+        op.process(pieceChunk(info, 1, 10001, Vertices(vertices.begin() + 10001, vertices.end()),
+                              {}),
+                   out);
+        op.close(out);
+        run.ctx.endRun(WritePly::spec());
+        return out.counters;
+    };
+    TempDir dir("write_ply");
+    const auto whole = write(dir / "whole", std::uint64_t{1} << 30);
+    CHECK(whole.at("face_bytes_in_memory") == 13 * 20000);
+    CHECK(whole.at("face_bytes_in_temporaries") == 0);
+    // 128 KiB in memory: one batch of faces (64 KiB and a record) fits, two do not.
+    const auto split = write(dir / "split", std::uint64_t{128} << 20);
+    CHECK(split.at("face_bytes_in_memory") > 0);
+    CHECK(split.at("face_bytes_in_memory") <= 128 << 10);
+    CHECK(split.at("face_bytes_in_temporaries") ==
+          13 * 20000 - split.at("face_bytes_in_memory"));
+    CHECK(filesIn(dir / "split") ==
+          std::vector<std::string>{"manifest.json", "s1_voxel_0_1_2.ply"});
+    CHECK(readFileBytes(dir / "split" / "s1_voxel_0_1_2.ply") ==
+          readFileBytes(dir / "whole" / "s1_voxel_0_1_2.ply"));
+    const PlyMesh mesh = readPly(dir / "split" / "s1_voxel_0_1_2.ply");
+    CHECK(mesh.vertices == vertices);
+    CHECK(mesh.faces == faces);
 }
