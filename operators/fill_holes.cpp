@@ -198,14 +198,15 @@ void FillHoles::finishVoxel() {
     record.pieces = static_cast<std::uint32_t>(chunks);
     record.vertices = mVertices;
     // The runs first: the inner patches never touch a seam vertex's loop.
+    const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
     auto runs = std::make_shared<SeamRunsPayload>(extractSeamRuns(
-        mesh, seamKeys, ordinal, mSettings.maxEdges, runBytesCap()));
+        mesh, boundary, seamKeys, ordinal, mSettings.maxEdges, runBytesCap()));
     mRunBytes += runs->bytes();
     mRunsHeld->push(std::move(runs));
     std::vector<bool> locked(seamKeys.size());
     for (std::size_t v = 0; v < seamKeys.size(); ++v) locked[v] = seamKeys[v] != 0;
     std::vector<std::uint64_t>().swap(seamKeys);
-    const HoleFillingReport report = fillHoles(mesh, locked, mSettings);
+    const HoleFillingReport report = fillHoles(mesh, boundary, locked, mSettings);
     mInner.loops += report.loops;
     mInner.filled += report.filled;
     mInner.tooLarge += report.tooLarge;

@@ -56,8 +56,8 @@ struct Loop {
 };
 
 /// Boundary half-edges grouped into loops in order of their smallest directed edge.
-std::vector<Loop> findLoops(const TriangleMesh& mesh) {
-    const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
+std::vector<Loop> findLoops(const TriangleMesh& mesh,
+                            const std::vector<BoundaryHalfEdge>& boundary) {
     const BoundaryExits exits(mesh, boundary);
     std::vector<bool> isVisited(boundary.size(), false);
     std::vector<Loop> loops;
@@ -372,35 +372,38 @@ minimumWeightTriangulation(const std::vector<std::array<double, 3>>& polygon,
 }
 
 std::vector<BoundaryHalfEdge> boundaryHalfEdges(const TriangleMesh& mesh) {
+    // By undirected edge: an edge is a border when one face alone has it, in either direction
+    // (two faces with it the same way round, or three, are a fold, not a border).
     struct HalfEdge {
-        std::uint64_t key;
+        std::uint64_t undirected;
         std::uint32_t face;
+        std::uint8_t corner;  ///< the half-edge is face[corner] → face[corner + 1]
     };
     std::vector<HalfEdge> halfEdges;
     halfEdges.reserve(mesh.faces.size() * 3);
     for (std::uint32_t f = 0; f < mesh.faces.size(); ++f) {
         const Face& face = mesh.faces[f];
-        for (int e = 0; e < 3; ++e) halfEdges.push_back({edgeKey(face[e], face[(e + 1) % 3]), f});
+        for (std::uint8_t e = 0; e < 3; ++e) {
+            const auto [lo, hi] = undirected(face[e], face[(e + 1) % 3]);
+            halfEdges.push_back({edgeKey(lo, hi), f, e});
+        }
     }
     std::sort(halfEdges.begin(), halfEdges.end(), [](const HalfEdge& a, const HalfEdge& b) {
-        return a.key < b.key || (a.key == b.key && a.face < b.face);
+        return a.undirected < b.undirected;
     });
-    const auto count = [&](std::uint64_t key) {
-        const auto range = std::equal_range(
-            halfEdges.begin(), halfEdges.end(), HalfEdge{key, 0},
-            [](const HalfEdge& a, const HalfEdge& b) { return a.key < b.key; });
-        return static_cast<std::size_t>(range.second - range.first);
-    };
     std::vector<BoundaryHalfEdge> boundary;
     for (std::size_t i = 0; i < halfEdges.size(); ++i) {
-        const std::uint64_t key = halfEdges[i].key;
-        const bool isSingle = (i == 0 || halfEdges[i - 1].key != key) &&
-                              (i + 1 == halfEdges.size() || halfEdges[i + 1].key != key);
-        const auto from = static_cast<std::uint32_t>(key >> 32);
-        const auto to = static_cast<std::uint32_t>(key);
-        if (isSingle && count(edgeKey(to, from)) == 0)
-            boundary.push_back({from, to, halfEdges[i].face});
+        const std::uint64_t key = halfEdges[i].undirected;
+        const bool isSingle = (i == 0 || halfEdges[i - 1].undirected != key) &&
+                              (i + 1 == halfEdges.size() || halfEdges[i + 1].undirected != key);
+        if (!isSingle) continue;
+        const Face& face = mesh.faces[halfEdges[i].face];
+        const std::uint8_t e = halfEdges[i].corner;
+        boundary.push_back({face[e], face[(e + 1) % 3], halfEdges[i].face});
     }
+    std::sort(boundary.begin(), boundary.end(), [](const BoundaryHalfEdge& a, const BoundaryHalfEdge& b) {
+        return a.from < b.from || (a.from == b.from && (a.to < b.to || (a.to == b.to && a.face < b.face)));
+    });
     return boundary;
 }
 
@@ -517,6 +520,11 @@ void fillHole(TriangleMesh& mesh, const HoleBoundary& hole,
 
 HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
                             const HoleFillingSettings& settings) {
+    return fillHoles(mesh, boundaryHalfEdges(mesh), locked, settings);
+}
+
+HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<BoundaryHalfEdge>& boundary,
+                            const std::vector<bool>& locked, const HoleFillingSettings& settings) {
     if (!locked.empty() && locked.size() != mesh.vertices.size())
         throw std::invalid_argument("fillHoles: " + std::to_string(locked.size()) +
                                     " lock flags for " + std::to_string(mesh.vertices.size()) +
@@ -527,7 +535,7 @@ HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
                 throw std::invalid_argument("fillHoles: a face names vertex " + std::to_string(v) +
                                             " of " + std::to_string(mesh.vertices.size()));
     HoleFillingReport report;
-    const std::vector<Loop> loops = findLoops(mesh);
+    const std::vector<Loop> loops = findLoops(mesh, boundary);
     report.loops = loops.size();
     std::vector<const Loop*> fillable;
     for (const Loop& loop : loops) {

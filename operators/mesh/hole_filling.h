@@ -131,6 +131,11 @@ void fillHole(TriangleMesh& mesh, const HoleBoundary& hole,
               const std::map<std::uint32_t, HoleRing>& rings, const HoleFillingSettings& settings,
               HoleFillingReport& report);
 
+/// fillHoles with the mesh's boundary half-edges already found (boundaryHalfEdges(mesh)), for
+/// callers that need them too.
+HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<BoundaryHalfEdge>& boundary,
+                            const std::vector<bool>& locked, const HoleFillingSettings& settings);
+
 /// The minimum-weight triangulation of a closed polygon (Liepa's weight: the largest dihedral
 /// angle between adjacent triangles first, then the total area), as triangles (a, b, c) of
 /// polygon indices with a < b < c, oriented like the polygon's order. `outsideNormals[i]`, when

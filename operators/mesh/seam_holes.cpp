@@ -63,6 +63,15 @@ std::size_t VoxelSeamRuns::bytes() const {
 VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::uint64_t>& seamKeys,
                               std::uint32_t voxelOrdinal, std::size_t maxEdges,
                               std::size_t maxBytes) {
+    return extractSeamRuns(mesh, boundaryHalfEdges(mesh), seamKeys, voxelOrdinal, maxEdges,
+                           maxBytes);
+}
+
+VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh,
+                              const std::vector<BoundaryHalfEdge>& boundary,
+                              const std::vector<std::uint64_t>& seamKeys,
+                              std::uint32_t voxelOrdinal, std::size_t maxEdges,
+                              std::size_t maxBytes) {
     if (seamKeys.size() != mesh.vertices.size())
         throw std::invalid_argument("extractSeamRuns: " + std::to_string(seamKeys.size()) +
                                     " seam keys for " + std::to_string(mesh.vertices.size()) +
@@ -75,7 +84,6 @@ VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::u
                                             std::to_string(mesh.vertices.size()));
     VoxelSeamRuns out;
     out.voxel = voxelOrdinal;
-    const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
     const auto keyOf = [&](std::uint32_t v) {
         return seamKeys[v] != 0 ? seamKeys[v] : aliasKey(voxelOrdinal, v);
     };

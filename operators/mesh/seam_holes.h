@@ -95,6 +95,12 @@ inline constexpr std::size_t kSeamRunBytesPerEdge = 512;
 VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::uint64_t>& seamKeys,
                               std::uint32_t voxelOrdinal, std::size_t maxEdges,
                               std::size_t maxBytes);
+/// The same, with the mesh's boundary half-edges already found (boundaryHalfEdges(mesh)).
+VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh,
+                              const std::vector<BoundaryHalfEdge>& boundary,
+                              const std::vector<std::uint64_t>& seamKeys,
+                              std::uint32_t voxelOrdinal, std::size_t maxEdges,
+                              std::size_t maxBytes);
 
 /// One filled hole: its faces go to voxel `owner`.
 struct SeamPatch {

@@ -336,8 +336,10 @@ TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files of every level, t
           "and the welded union of each level, whose faces are that level's voxel faces",
           "[cli][merge][graphs]") {
     TempDir dir("rfparthenon");
+    // 3600 × 640: coarser scans merge into a few dozen faces of tiny pieces, which fill_holes
+    // closes and decimate then removes whole, leaving no voxel file to check.
     for (const std::string k : {"0", "1"})
-        REQUIRE(runRangeflow({"synth", "--width", "1800", "--height", "320", "--scanner",
+        REQUIRE(runRangeflow({"synth", "--width", "3600", "--height", "640", "--scanner",
                               k == "0" ? "-20,-12,1.7" : "20,12,1.7", "--seed", k, "--out",
                               (dir / ("p" + k + ".pfm")).string()}) == 0);
     const auto out = dir / "out";
@@ -346,7 +348,7 @@ TEST_CASE("parthenon.yaml runs the whole pipeline: voxel files of every level, t
                           "out=" + out.string(), "--work", (dir / "w").string(), "--var",
                           "min_triangles=0", "-q"}) == 0);
     const auto manifest = nlohmann::json::parse(readFileBytes(out / "voxels" / "manifest.json"));
-    // Scans this coarse (0.4 degrees after subsampling) touch all 8 corners of few 1.2 cm cubes,
+    // Scans this coarse (0.2 degrees after subsampling) touch all 8 corners of few 1.2 cm cubes,
     // in pieces smaller than clean drops by default (so min_triangles=0): a smoke test of the
     // graph, not of coverage (the [seams] and [accuracy] tests are).
     // Coarser levels of pieces this small can lose every face (a level with no faces writes no
