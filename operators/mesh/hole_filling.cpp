@@ -413,6 +413,8 @@ BoundaryExits::BoundaryExits(const TriangleMesh& mesh,
     for (std::size_t i = 0; i + 1 < boundary.size(); ++i)
         if (boundary[i].from == boundary[i + 1].from) mFans[boundary[i].from] = 0;
     if (mFans.empty()) return;
+    std::vector<bool> isPinch(mesh.vertices.size(), false);
+    for (const auto& [vertex, fans] : mFans) isPinch[vertex] = true;
     // The faces around each such vertex, with the neighbours they go out to and come in from.
     struct Corner {
         std::uint32_t face, out, in;
@@ -421,7 +423,7 @@ BoundaryExits::BoundaryExits(const TriangleMesh& mesh,
     for (std::uint32_t f = 0; f < mesh.faces.size(); ++f) {
         const Face& face = mesh.faces[f];
         for (int c = 0; c < 3; ++c)
-            if (mFans.count(face[c]))
+            if (face[c] < isPinch.size() && isPinch[face[c]])
                 corners[face[c]].push_back({f, face[(c + 1) % 3], face[(c + 2) % 3]});
     }
     for (auto& [vertex, around] : corners) {
@@ -471,23 +473,34 @@ std::size_t BoundaryExits::next(std::size_t in) const {
 std::map<std::uint32_t, HoleRing> holeRings(const TriangleMesh& mesh,
                                             const std::vector<std::uint32_t>& vertices,
                                             std::size_t faces) {
-    std::map<std::uint32_t, HoleRing> rings;
-    for (std::uint32_t v : vertices) rings[v];
+    // Rings by slot, found from each face corner by one look-up in a table over the vertices
+    // (a map look-up per corner was most of fill_holes' time on large voxels).
+    constexpr std::uint32_t kNoSlot = 0xffffffffu;
+    std::vector<std::uint32_t> slotOf(mesh.vertices.size(), kNoSlot);
+    std::vector<std::uint32_t> order;
+    for (std::uint32_t v : vertices)
+        if (v < slotOf.size() && slotOf[v] == kNoSlot) {
+            slotOf[v] = static_cast<std::uint32_t>(order.size());
+            order.push_back(v);
+        }
+    std::vector<HoleRing> slots(order.size());
     const std::size_t count = std::min(faces, mesh.faces.size());
     for (std::size_t f = 0; f < count; ++f) {
         const Face& face = mesh.faces[f];
         for (int e = 0; e < 3; ++e) {
-            const auto it = rings.find(face[e]);
-            if (it == rings.end()) continue;
+            const std::uint32_t slot = slotOf[face[e]];
+            if (slot == kNoSlot) continue;
+            HoleRing& ring = slots[slot];
             for (int o = 1; o < 3; ++o) {
                 const std::uint32_t u = face[(e + o) % 3];
-                it->second.neighbours.push_back(u);
-                it->second.edgeLengthSum +=
-                    (toVec(mesh.vertices[u]) - toVec(mesh.vertices[face[e]])).norm();
-                it->second.edgeCount += 1;
+                ring.neighbours.push_back(u);
+                ring.edgeLengthSum += (toVec(mesh.vertices[u]) - toVec(mesh.vertices[face[e]])).norm();
+                ring.edgeCount += 1;
             }
         }
     }
+    std::map<std::uint32_t, HoleRing> rings;
+    for (std::size_t k = 0; k < order.size(); ++k) rings.emplace(order[k], std::move(slots[k]));
     for (auto& [v, ring] : rings) {
         std::sort(ring.neighbours.begin(), ring.neighbours.end());
         ring.neighbours.erase(std::unique(ring.neighbours.begin(), ring.neighbours.end()),
