@@ -285,6 +285,14 @@ KillReport killAndResume(const fs::path& dir, const std::string& graph, const st
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
     const auto reference = outputFiles(dir / "reference");
     REQUIRE(reference.size() > 2);
+    if (graph == "parthenon.yaml") {
+        // Voxel files of the levels, not only the welded unions: the finish operators' units
+        // (clean, fill_holes, decimate) must have something to resume.
+        std::size_t voxelFiles = 0;
+        for (const auto& [name, bytes] : reference)
+            if (name.find("voxels/full/voxel_") != std::string::npos) ++voxelFiles;
+        REQUIRE(voxelFiles > 0);
+    }
 
     std::mt19937 random(20261215);
     KillReport report;
@@ -344,8 +352,10 @@ TEST_CASE("killed at 30 seeded random instants (SIGKILL, then SIGINT) and resume
           "[cli][resume][kill][merge]") {
     const int signal = GENERATE(SIGKILL, SIGINT);
     TempDir dir("rfkillmerge");
+    // 2400 × 426: at 1800 × 320 every merged piece is so small that fill_holes closes it and
+    // decimate removes it whole, and no voxel file is left to compare.
     for (std::size_t k = 0; k < kScanners.size(); ++k)
-        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 1800, 320);
+        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 2400, 426);
     const KillReport report =
         killAndResume(dir.path(), "parthenon.yaml", (dir / "p*.pfm").string(), 3, signal, 30);
     CHECK(report.duplicateUnits == 0);
