@@ -81,6 +81,9 @@ const std::vector<std::string> kScanners = {"-20,-12,1.7", "20,12,1.7", "0,-15,1
 /// parthenon.yaml's clean keeps every piece: scans this coarse merge into pieces of fewer than
 /// the 100 triangles it drops by default.
 const std::string kKeepPieces = "min_triangles=0";
+/// Scans for parthenon.yaml here: at 1800 × 320 every merged piece is so small that fill_holes
+/// closes it and decimate removes it whole, and no voxel file is left to compare.
+constexpr int kMergeWidth = 2400, kMergeHeight = 426;
 
 } // namespace
 
@@ -154,7 +157,8 @@ TEST_CASE("reuse: a changed merge parameter merges every voxel again from the sh
           "[cli][resume][reuse][merge]") {
     TempDir dir("rfreusemergeparam");
     for (std::size_t k = 0; k < kScanners.size(); ++k)
-        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 1800, 320);
+        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k),
+              kMergeWidth, kMergeHeight);
     const auto args = [&](const fs::path& graph, const std::string& out, const std::string& work) {
         return std::vector<std::string>{"run", graph.string(), "--var", kKeepPieces, "--var",
                                         "scans=" + (dir / "p*.pfm").string(), "--var",
@@ -191,7 +195,8 @@ TEST_CASE("reuse: touching one scan of the merge graph redoes that scan and the 
           "[cli][resume][reuse][merge]") {
     TempDir dir("rfreusemerge");
     for (std::size_t k = 0; k < kScanners.size(); ++k)
-        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 1800, 320);
+        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k),
+              kMergeWidth, kMergeHeight);
     const auto args = [&](const std::string& graph, const std::string& out, const std::string& work) {
         return std::vector<std::string>{"run", graph, "--var", kKeepPieces, "--var",
                                         "scans=" + (dir / "p*.pfm").string(),
@@ -352,10 +357,9 @@ TEST_CASE("killed at 30 seeded random instants (SIGKILL, then SIGINT) and resume
           "[cli][resume][kill][merge]") {
     const int signal = GENERATE(SIGKILL, SIGINT);
     TempDir dir("rfkillmerge");
-    // 2400 × 426: at 1800 × 320 every merged piece is so small that fill_holes closes it and
-    // decimate removes it whole, and no voxel file is left to compare.
     for (std::size_t k = 0; k < kScanners.size(); ++k)
-        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k), 2400, 426);
+        synth(dir / ("p" + std::to_string(k) + ".pfm"), kScanners[k], static_cast<int>(k),
+              kMergeWidth, kMergeHeight);
     const KillReport report =
         killAndResume(dir.path(), "parthenon.yaml", (dir / "p*.pfm").string(), 3, signal, 30);
     CHECK(report.duplicateUnits == 0);
