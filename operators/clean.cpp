@@ -21,10 +21,11 @@ namespace {
 constexpr std::uint32_t kKeep = std::numeric_limits<std::uint32_t>::max();
 constexpr std::uint32_t kDrop = kKeep - 1;
 
+constexpr std::string_view kPerScanHint =
+    "takes merge output, whose components span the scans, not per-scan meshes";
+
 const VoxelInfo& mergedInfoOf(const PayloadPtr& header, const std::string& what) {
-    return requireMergedVoxel(header, what, "clean",
-                              "takes merge output, whose components span the scans, not "
-                              "per-scan meshes");
+    return requireMergedVoxel(header, what, "clean", kPerScanHint);
 }
 
 } // namespace
@@ -76,10 +77,7 @@ Clean::~Clean() = default;
 
 StreamInfo Clean::open(const StreamInfo& in, Context& ctx) {
     if (mHeld) throw std::logic_error("clean: open() called twice on one instance");
-    if (in.header || !in.memberHeaders.empty()) mergedInfoOf(in.header, "stream '" + in.name + "'");
-    for (std::size_t m = 0; m < in.memberHeaders.size(); ++m)
-        mergedInfoOf(in.memberHeaders[m],
-                     "stream '" + (m < in.memberNames.size() ? in.memberNames[m] : in.name) + "'");
+    requireMergedVoxels(in, "clean", kPerScanHint);
     mHeld = ctx.makeHoldBuffer();
     mVoxelHeld = ctx.makeHoldBuffer();
     StreamInfo info = in;

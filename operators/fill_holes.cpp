@@ -37,10 +37,11 @@ namespace {
 
 constexpr std::uint32_t kUnknownRank = 0xffffffffu;
 
+constexpr std::string_view kPerScanHint =
+    "takes merge output, whose seam vertices it keeps, not per-scan meshes";
+
 const VoxelInfo& mergedInfoOf(const PayloadPtr& header, const std::string& what) {
-    return requireMergedVoxel(header, what, "fill_holes",
-                              "takes merge output, whose seam vertices it keeps, not per-scan "
-                              "meshes");
+    return requireMergedVoxel(header, what, "fill_holes", kPerScanHint);
 }
 
 } // namespace
@@ -88,10 +89,7 @@ FillHoles::~FillHoles() = default;
 
 StreamInfo FillHoles::open(const StreamInfo& in, Context& ctx) {
     if (mHeld) throw std::logic_error("fill_holes: open() called twice on one instance");
-    if (in.header || !in.memberHeaders.empty()) mergedInfoOf(in.header, "stream '" + in.name + "'");
-    for (std::size_t m = 0; m < in.memberHeaders.size(); ++m)
-        mergedInfoOf(in.memberHeaders[m],
-                     "stream '" + (m < in.memberNames.size() ? in.memberNames[m] : in.name) + "'");
+    requireMergedVoxels(in, "fill_holes", kPerScanHint);
     mVoxelHeld = ctx.makeHoldBuffer();
     mHeld = ctx.makeHoldBuffer();
     mRunsHeld = ctx.makeHoldBuffer();
@@ -199,14 +197,15 @@ void FillHoles::finishVoxel() {
     record.vertices = mVertices;
     // The runs first: the inner patches never touch a seam vertex's loop.
     const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
+    const BoundaryExits exits(mesh, boundary);
     auto runs = std::make_shared<SeamRunsPayload>(extractSeamRuns(
-        mesh, boundary, seamKeys, ordinal, mSettings.maxEdges, runBytesCap()));
+        mesh, exits, seamKeys, ordinal, mSettings.maxEdges, runBytesCap()));
     mRunBytes += runs->bytes();
     mRunsHeld->push(std::move(runs));
     std::vector<bool> locked(seamKeys.size());
     for (std::size_t v = 0; v < seamKeys.size(); ++v) locked[v] = seamKeys[v] != 0;
     std::vector<std::uint64_t>().swap(seamKeys);
-    const HoleFillingReport report = fillHoles(mesh, boundary, locked, mSettings);
+    const HoleFillingReport report = fillHoles(mesh, exits, locked, mSettings);
     mInner.loops += report.loops;
     mInner.filled += report.filled;
     mInner.tooLarge += report.tooLarge;

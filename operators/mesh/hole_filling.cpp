@@ -56,9 +56,8 @@ struct Loop {
 };
 
 /// Boundary half-edges grouped into loops in order of their smallest directed edge.
-std::vector<Loop> findLoops(const TriangleMesh& mesh,
-                            const std::vector<BoundaryHalfEdge>& boundary) {
-    const BoundaryExits exits(mesh, boundary);
+std::vector<Loop> findLoops(const BoundaryExits& exits) {
+    const std::vector<BoundaryHalfEdge>& boundary = exits.boundary();
     std::vector<bool> isVisited(boundary.size(), false);
     std::vector<Loop> loops;
     for (std::size_t start = 0; start < boundary.size(); ++start) {
@@ -533,10 +532,11 @@ void fillHole(TriangleMesh& mesh, const HoleBoundary& hole,
 
 HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<bool>& locked,
                             const HoleFillingSettings& settings) {
-    return fillHoles(mesh, boundaryHalfEdges(mesh), locked, settings);
+    const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
+    return fillHoles(mesh, BoundaryExits(mesh, boundary), locked, settings);
 }
 
-HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<BoundaryHalfEdge>& boundary,
+HoleFillingReport fillHoles(TriangleMesh& mesh, const BoundaryExits& exits,
                             const std::vector<bool>& locked, const HoleFillingSettings& settings) {
     if (!locked.empty() && locked.size() != mesh.vertices.size())
         throw std::invalid_argument("fillHoles: " + std::to_string(locked.size()) +
@@ -548,7 +548,7 @@ HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<BoundaryHalfEd
                 throw std::invalid_argument("fillHoles: a face names vertex " + std::to_string(v) +
                                             " of " + std::to_string(mesh.vertices.size()));
     HoleFillingReport report;
-    const std::vector<Loop> loops = findLoops(mesh, boundary);
+    const std::vector<Loop> loops = findLoops(exits);
     report.loops = loops.size();
     std::vector<const Loop*> fillable;
     for (const Loop& loop : loops) {

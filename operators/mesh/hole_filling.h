@@ -89,6 +89,7 @@ public:
     /// The index in `boundary` of the half-edge after boundary[in] on its loop, or kNone when the
     /// border ends there or its way on is ambiguous.
     std::size_t next(std::size_t in) const;
+    const std::vector<BoundaryHalfEdge>& boundary() const { return mBoundary; }
 
 private:
     const std::vector<BoundaryHalfEdge>& mBoundary;
@@ -131,9 +132,9 @@ void fillHole(TriangleMesh& mesh, const HoleBoundary& hole,
               const std::map<std::uint32_t, HoleRing>& rings, const HoleFillingSettings& settings,
               HoleFillingReport& report);
 
-/// fillHoles with the mesh's boundary half-edges already found (boundaryHalfEdges(mesh)), for
-/// callers that need them too.
-HoleFillingReport fillHoles(TriangleMesh& mesh, const std::vector<BoundaryHalfEdge>& boundary,
+/// fillHoles with the mesh's border already found (BoundaryExits over boundaryHalfEdges(mesh)),
+/// for callers that need it too.
+HoleFillingReport fillHoles(TriangleMesh& mesh, const BoundaryExits& exits,
                             const std::vector<bool>& locked, const HoleFillingSettings& settings);
 
 /// The minimum-weight triangulation of a closed polygon (Liepa's weight: the largest dihedral

@@ -63,12 +63,12 @@ std::size_t VoxelSeamRuns::bytes() const {
 VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::uint64_t>& seamKeys,
                               std::uint32_t voxelOrdinal, std::size_t maxEdges,
                               std::size_t maxBytes) {
-    return extractSeamRuns(mesh, boundaryHalfEdges(mesh), seamKeys, voxelOrdinal, maxEdges,
+    const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
+    return extractSeamRuns(mesh, BoundaryExits(mesh, boundary), seamKeys, voxelOrdinal, maxEdges,
                            maxBytes);
 }
 
-VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh,
-                              const std::vector<BoundaryHalfEdge>& boundary,
+VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const BoundaryExits& exits,
                               const std::vector<std::uint64_t>& seamKeys,
                               std::uint32_t voxelOrdinal, std::size_t maxEdges,
                               std::size_t maxBytes) {
@@ -87,7 +87,7 @@ VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh,
     const auto keyOf = [&](std::uint32_t v) {
         return seamKeys[v] != 0 ? seamKeys[v] : aliasKey(voxelOrdinal, v);
     };
-    const BoundaryExits exits(mesh, boundary);
+    const std::vector<BoundaryHalfEdge>& boundary = exits.boundary();
     std::vector<bool> isVisited(boundary.size(), false);
     // Vertices (ranks) of the runs with geometry of two edges or more, for their rings.
     std::vector<std::uint32_t> ringVertices;

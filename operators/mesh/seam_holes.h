@@ -95,9 +95,8 @@ inline constexpr std::size_t kSeamRunBytesPerEdge = 512;
 VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const std::vector<std::uint64_t>& seamKeys,
                               std::uint32_t voxelOrdinal, std::size_t maxEdges,
                               std::size_t maxBytes);
-/// The same, with the mesh's boundary half-edges already found (boundaryHalfEdges(mesh)).
-VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh,
-                              const std::vector<BoundaryHalfEdge>& boundary,
+/// The same, with the mesh's border already found (BoundaryExits over boundaryHalfEdges(mesh)).
+VoxelSeamRuns extractSeamRuns(const TriangleMesh& mesh, const BoundaryExits& exits,
                               const std::vector<std::uint64_t>& seamKeys,
                               std::uint32_t voxelOrdinal, std::size_t maxEdges,
                               std::size_t maxBytes);

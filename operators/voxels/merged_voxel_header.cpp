@@ -20,4 +20,14 @@ const VoxelInfo& requireMergedVoxel(const PayloadPtr& header, const std::string&
     return *info;
 }
 
+void requireMergedVoxels(const StreamInfo& in, std::string_view op, std::string_view perScanHint) {
+    if (in.header || !in.memberHeaders.empty())
+        requireMergedVoxel(in.header, "stream '" + in.name + "'", op, perScanHint);
+    for (std::size_t m = 0; m < in.memberHeaders.size(); ++m)
+        requireMergedVoxel(in.memberHeaders[m],
+                           "stream '" + (m < in.memberNames.size() ? in.memberNames[m] : in.name) +
+                               "'",
+                           op, perScanHint);
+}
+
 } // namespace rf

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "engine/chunk.h"
+#include "engine/operator.h"
 #include "operators/voxels/voxel_shard.h"
 
 #include <string>
@@ -19,5 +20,10 @@ namespace rf {
 /// @throw RuntimeError if the header is missing, not a VoxelInfo, or one scan's.
 const VoxelInfo& requireMergedVoxel(const PayloadPtr& header, const std::string& what,
                                     std::string_view op, std::string_view perScanHint);
+
+/// requireMergedVoxel for a gathered stream (Gather::All): its own header when it has one or has
+/// members, and every member's header, each named by its member's name in messages.
+/// @throw RuntimeError as requireMergedVoxel.
+void requireMergedVoxels(const StreamInfo& in, std::string_view op, std::string_view perScanHint);
 
 } // namespace rf

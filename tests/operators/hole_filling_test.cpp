@@ -1,5 +1,7 @@
 #include "operators/mesh/hole_filling.h"
 
+#include "tests/support/split_surface.h"
+
 #include <catch2/catch.hpp>
 
 #include <Eigen/Core>
@@ -37,27 +39,6 @@ TriangleMesh gridMesh(int n, Surface point, Hole isHole) {
     return mesh;
 }
 
-/// Directed edge → uses; a closed, consistently oriented surface uses each once, with its twin.
-std::map<std::pair<std::uint32_t, std::uint32_t>, int> directedEdges(const TriangleMesh& mesh) {
-    std::map<std::pair<std::uint32_t, std::uint32_t>, int> uses;
-    for (const auto& f : mesh.faces)
-        for (int e = 0; e < 3; ++e) uses[{f[e], f[(e + 1) % 3]}] += 1;
-    return uses;
-}
-
-std::size_t boundaryEdges(const TriangleMesh& mesh) {
-    const auto uses = directedEdges(mesh);
-    std::size_t count = 0;
-    for (const auto& [edge, n] : uses)
-        if (!uses.count({edge.second, edge.first})) count += static_cast<std::size_t>(n);
-    return count;
-}
-
-bool isConsistentlyOriented(const TriangleMesh& mesh) {
-    for (const auto& [edge, n] : directedEdges(mesh))
-        if (n != 1) return false;
-    return true;
-}
 
 /// A closed UV sphere of radius r.
 TriangleMesh sphere(double r, int rings, int segments) {
@@ -119,15 +100,15 @@ TEST_CASE("a hole in a plane is filled flat, manifold, oriented like the plane",
         [](int i, int j) { return i >= 8 && i < 13 && j >= 7 && j < 11; });
     const std::size_t before = mesh.faces.size();
     const std::size_t outerBorder = 4 * 20;
-    REQUIRE(boundaryEdges(mesh) == outerBorder + 2 * (5 + 4));
+    REQUIRE(test::boundaryEdgeCount(mesh) == outerBorder + 2 * (5 + 4));
     const HoleFillingReport report = fillHoles(mesh, {}, {.maxEdges = 64, .maxDiameter = 0.3});
     CHECK(report.loops == 2);
     CHECK(report.filled == 1);
     CHECK(report.tooLarge == 1);  // the outer border
     CHECK(report.addedFaces == mesh.faces.size() - before);
     CHECK(report.addedVertices > 0);  // refined to the grid's density
-    CHECK(boundaryEdges(mesh) == outerBorder);
-    for (const auto& [edge, n] : directedEdges(mesh)) CHECK(n == 1);
+    CHECK(test::boundaryEdgeCount(mesh) == outerBorder);
+    CHECK(test::isOrientedManifold(mesh));  // every directed edge used once
     for (std::size_t v = 21 * 21; v < mesh.vertices.size(); ++v) {
         CHECK(std::abs(mesh.vertices[v][2]) < 1e-6);
         CHECK(mesh.vertices[v][0] > 0.16 - 1e-6);
@@ -181,11 +162,11 @@ TEST_CASE("a sphere with a hole is closed again, every edge used once each way",
     for (const auto& f : mesh.faces)
         if (f[0] != centre && f[1] != centre && f[2] != centre) kept.push_back(f);
     mesh.faces = kept;
-    REQUIRE(boundaryEdges(mesh) == 6);
+    REQUIRE(test::boundaryEdgeCount(mesh) == 6);
     const HoleFillingReport report = fillHoles(mesh, {}, {});
     CHECK(report.filled == 1);
-    CHECK(boundaryEdges(mesh) == 0);
-    CHECK(isConsistentlyOriented(mesh));
+    CHECK(test::boundaryEdgeCount(mesh) == 0);
+    CHECK(test::isOrientedManifold(mesh));
 }
 
 TEST_CASE("holes through a locked vertex, too long or too wide are left alone",
@@ -223,8 +204,8 @@ TEST_CASE("two holes touching at a vertex are filled apart, each along the other
     CHECK(report.loops == 3);  // the two holes and the border
     CHECK(report.filled == 2);
     CHECK(report.ambiguous == 0);
-    CHECK(boundaryEdges(mesh) == 24);  // the border only
-    CHECK(isConsistentlyOriented(mesh));
+    CHECK(test::boundaryEdgeCount(mesh) == 24);  // the border only
+    CHECK(test::isOrientedManifold(mesh));
 }
 
 TEST_CASE("three holes touching at a vertex are ambiguous and left alone",
