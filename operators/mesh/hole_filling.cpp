@@ -331,14 +331,29 @@ minimumWeightTriangulation(const std::vector<std::array<double, 3>>& polygon,
             double bestArea = std::numeric_limits<double>::infinity();
             std::size_t bestM = i + 1;
             Vec bestNormal = Vec::Zero();
+            // A candidate whose worst angle passes bestAngle + 1e-9 cannot win. The cosine of
+            // that bound rejects most dihedrals without their acos (the search's main cost);
+            // the margin keeps every candidate that might win, so the result is the same.
+            double cosineBound = -2.0;
+            const auto isSurelyWorse = [&](const Vec& nrm, const Vec& neighbour) {
+                return !nrm.isZero() && !neighbour.isZero() &&
+                       nrm.dot(neighbour) < cosineBound - 1e-12;
+            };
             for (std::size_t m = i + 1; m < j; ++m) {
+                double worst = std::max(angle[at(i, m)], angle[at(m, j)]);
+                if (worst > bestAngle + 1e-9) continue;
                 const Vec cross = (p[m] - p[i]).cross(p[j] - p[i]);
                 const double triangleArea = 0.5 * cross.norm();
                 const Vec nrm = triangleArea > 0 ? Vec(cross.normalized()) : Vec::Zero();
-                double worst = std::max(angle[at(i, m)], angle[at(m, j)]);
-                worst = std::max(worst, dihedral(nrm, m == i + 1 ? outside(i) : normal[at(i, m)]));
-                worst = std::max(worst, dihedral(nrm, j == m + 1 ? outside(m) : normal[at(m, j)]));
-                if (i == 0 && j == n - 1) worst = std::max(worst, dihedral(nrm, outside(n - 1)));
+                const Vec& before = m == i + 1 ? outside(i) : normal[at(i, m)];
+                const Vec& after = j == m + 1 ? outside(m) : normal[at(m, j)];
+                const bool isClosing = i == 0 && j == n - 1;
+                if (isSurelyWorse(nrm, before) || isSurelyWorse(nrm, after) ||
+                    (isClosing && isSurelyWorse(nrm, outside(n - 1))))
+                    continue;
+                worst = std::max(worst, dihedral(nrm, before));
+                worst = std::max(worst, dihedral(nrm, after));
+                if (isClosing) worst = std::max(worst, dihedral(nrm, outside(n - 1)));
                 const double total = area[at(i, m)] + area[at(m, j)] + triangleArea;
                 // Angles within 1e-9 rad tie, and then the smaller area wins.
                 if (worst < bestAngle - 1e-9 || (worst <= bestAngle + 1e-9 && total < bestArea)) {
@@ -346,6 +361,7 @@ minimumWeightTriangulation(const std::vector<std::array<double, 3>>& polygon,
                     bestArea = total;
                     bestM = m;
                     bestNormal = nrm;
+                    cosineBound = bestAngle + 1e-9 < std::numbers::pi ? std::cos(bestAngle + 1e-9) : -2.0;
                 }
             }
             angle[at(i, j)] = bestAngle;

@@ -30,6 +30,110 @@ constexpr std::uint64_t kMeshoptBytesPerFace = 80;
 /// Faces [starts[b], starts[b + 1]) of a level form block b.
 using BlockStarts = std::vector<std::size_t>;
 
+/// Faces and distinct vertices of each block.
+using BlockSizes = std::vector<std::pair<std::size_t, std::size_t>>;
+
+/// A vertex that two blocks share must lie on the border of each (LockBorder keeps only border
+/// vertices in place). Median cuts give that, except where two fans of faces meet at one vertex
+/// (merged surfaces that touch, two filled holes that touched): each fan may be closed, and fall
+/// in a block of its own, so the vertex is inside both. Such a vertex's faces in one block move
+/// to another block that uses it, as long as that block stays within `blockFaces` faces and
+/// vertices; their rim becomes a border of both blocks. What cannot move is left for
+/// checkLockable to report. Costs a few entries per face next to a cut, none elsewhere.
+void moveClosedFansOffCuts(const VoxelMesh& mesh, std::vector<std::uint32_t>& blockOf,
+                           BlockSizes& sizes, std::size_t blockFaces) {
+    constexpr int kPasses = 8;
+    for (int pass = 0; pass < kPasses; ++pass) {
+        std::vector<std::uint32_t> firstBlock(mesh.vertices.size(), kNone);
+        std::vector<bool> isCut(mesh.vertices.size(), false);
+        for (std::size_t f = 0; f < mesh.faces.size(); ++f)
+            for (std::uint32_t v : mesh.faces[f]) {
+                if (firstBlock[v] == kNone) firstBlock[v] = blockOf[f];
+                else if (firstBlock[v] != blockOf[f]) isCut[v] = true;
+            }
+        std::vector<std::uint32_t>().swap(firstBlock);
+        // (block, from, to) of every half-edge of a face at a cut vertex, and (vertex, face) of
+        // each such corner.
+        std::vector<std::array<std::uint32_t, 3>> halfEdges;
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> corners;
+        for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+            const auto& face = mesh.faces[f];
+            bool isNearCut = false;
+            for (std::uint32_t v : face)
+                if (isCut[v]) {
+                    isNearCut = true;
+                    corners.emplace_back(v, static_cast<std::uint32_t>(f));
+                }
+            if (!isNearCut) continue;
+            for (int e = 0; e < 3; ++e) halfEdges.push_back({blockOf[f], face[e], face[(e + 1) % 3]});
+        }
+        std::sort(halfEdges.begin(), halfEdges.end());
+        std::sort(corners.begin(), corners.end());
+        // (vertex, block) of cut vertices on a border of the block, and of all uses.
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> onBorder, uses;
+        for (const auto& [block, from, to] : halfEdges) {
+            if (isCut[from]) uses.emplace_back(from, block);
+            if (std::binary_search(halfEdges.begin(), halfEdges.end(),
+                                   std::array<std::uint32_t, 3>{block, to, from}))
+                continue;
+            if (isCut[from]) onBorder.emplace_back(from, block);
+            if (isCut[to]) onBorder.emplace_back(to, block);
+        }
+        std::vector<std::array<std::uint32_t, 3>>().swap(halfEdges);
+        for (auto* list : {&onBorder, &uses}) {
+            std::sort(list->begin(), list->end());
+            list->erase(std::unique(list->begin(), list->end()), list->end());
+        }
+        bool isMoved = false;
+        // A face moves at most once a pass, so every move is judged on the blocks as they are.
+        std::vector<bool> isMovedFace(mesh.faces.size(), false);
+        for (auto group = uses.begin(); group != uses.end();) {
+            const std::uint32_t v = group->first;
+            const auto groupEnd = std::find_if(group, uses.end(), [v](const auto& u) { return u.first != v; });
+            // One move per vertex and pass: the tables describe the blocks before it.
+            const auto inside = std::find_if(group, groupEnd, [&](const auto& u) {
+                return !std::binary_search(onBorder.begin(), onBorder.end(), u);
+            });
+            if (inside != groupEnd) {
+                const std::uint32_t block = inside->second;
+                const auto first = std::lower_bound(corners.begin(), corners.end(), std::pair{v, 0u});
+                auto last = first;
+                std::size_t fan = 0;
+                std::vector<std::uint32_t> fanVertices;
+                bool isTouched = false;
+                for (; last != corners.end() && last->first == v; ++last) {
+                    if (blockOf[last->second] != block) continue;
+                    ++fan;
+                    isTouched = isTouched || isMovedFace[last->second];
+                    const auto& face = mesh.faces[last->second];
+                    fanVertices.insert(fanVertices.end(), face.begin(), face.end());
+                }
+                std::sort(fanVertices.begin(), fanVertices.end());
+                const auto fanVertexCount = static_cast<std::size_t>(
+                    std::unique(fanVertices.begin(), fanVertices.end()) - fanVertices.begin());
+                for (auto to = group; to != groupEnd && !isTouched; ++to) {
+                    const std::uint32_t target = to->second;
+                    if (target == block || sizes[target].first + fan > blockFaces ||
+                        sizes[target].second + fanVertexCount > blockFaces)
+                        continue;
+                    for (auto c = first; c != last; ++c)
+                        if (blockOf[c->second] == block) {
+                            blockOf[c->second] = target;
+                            isMovedFace[c->second] = true;
+                        }
+                    sizes[target].first += fan;
+                    sizes[target].second += fanVertexCount;
+                    sizes[block].first -= fan;
+                    isMoved = true;
+                    break;
+                }
+            }
+            group = groupEnd;
+        }
+        if (!isMoved) return;
+    }
+}
+
 /// Reorders `mesh.faces` into blocks of at most `blockFaces` faces and vertices; within a block
 /// faces keep their input order, so a mesh of one block is left as it is.
 BlockStarts splitIntoBlocks(VoxelMesh& mesh, std::size_t blockFaces) {
@@ -97,15 +201,25 @@ BlockStarts splitIntoBlocks(VoxelMesh& mesh, std::size_t blockFaces) {
     };
     split(split, 0, faceCount);
     std::vector<std::pair<float, std::uint32_t>>().swap(keys);
-    std::vector<std::uint32_t>().swap(stamp);
 
-    std::vector<std::array<std::uint32_t, 3>> faces;
-    faces.reserve(faceCount);
-    BlockStarts starts{0};
-    for (const auto& [begin, end] : blocks) {
-        for (std::size_t k = begin; k < end; ++k) faces.push_back(mesh.faces[order[k]]);
-        starts.push_back(faces.size());
+    BlockSizes sizes(blocks.size());
+    std::vector<std::uint32_t> blockOf(faceCount);
+    for (std::size_t b = 0; b < blocks.size(); ++b) {
+        const auto [begin, end] = blocks[b];
+        sizes[b] = {end - begin, distinctVertices(begin, end)};
+        for (std::size_t k = begin; k < end; ++k) blockOf[order[k]] = static_cast<std::uint32_t>(b);
     }
+    std::vector<std::uint32_t>().swap(order);
+    std::vector<std::uint32_t>().swap(stamp);
+    moveClosedFansOffCuts(mesh, blockOf, sizes, blockFaces);
+
+    // Block by block, each block's faces in input order (as the median cuts left them).
+    BlockStarts starts(blocks.size() + 1, 0);
+    for (std::uint32_t b : blockOf) ++starts[b + 1];
+    for (std::size_t b = 0; b < blocks.size(); ++b) starts[b + 1] += starts[b];
+    std::vector<std::array<std::uint32_t, 3>> faces(faceCount);
+    std::vector<std::size_t> next(starts.begin(), starts.end() - 1);
+    for (std::size_t f = 0; f < faceCount; ++f) faces[next[blockOf[f]]++] = mesh.faces[f];
     mesh.faces = std::move(faces);
     return starts;
 }

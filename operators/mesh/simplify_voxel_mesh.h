@@ -91,7 +91,10 @@ struct SimplifyReport {
 /// mesh's faces are split in halves by the median of their centroids along the longest side of
 /// their bounds, until each half has at most blockFaces faces and vertices; each block is
 /// simplified alone (its cut is a border of its own, so also locked) and the blocks' faces are
-/// concatenated in block order, sharing the cut vertices. The blocks are made once, for the full
+/// concatenated in block order, sharing the cut vertices. Where two closed fans of faces meet at
+/// one vertex (surfaces that touch, two filled holes that touched) and the cut puts one fan in each
+/// block, the vertex would be inside both blocks: one fan moves to the other block (if it has room
+/// within blockFaces), so the vertex is in one block only. The blocks are made once, for the full
 /// level, and kept for every level.
 ///
 /// Guarded: meshoptimizer 0.18 does not check that a collapse keeps the mesh manifold, and next

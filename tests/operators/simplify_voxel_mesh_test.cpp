@@ -263,6 +263,66 @@ TEST_CASE("simplifyVoxelMesh in blocks: the blocks share their cut vertices, so 
     }
 }
 
+/// A flat grid of n × n cells of `step` m at x0 ≤ x, in the plane z = 0, appended to `mesh`.
+void appendFlatGrid(VoxelMesh& mesh, int n, double step, double x0) {
+    const auto first = static_cast<std::uint32_t>(mesh.vertices.size());
+    const auto at = [&](int i, int j) { return first + static_cast<std::uint32_t>(j * (n + 1) + i); };
+    for (int j = 0; j <= n; ++j)
+        for (int i = 0; i <= n; ++i)
+            mesh.vertices.push_back({static_cast<float>(x0 + i * step), static_cast<float>(j * step), 0});
+    for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+            mesh.faces.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+            mesh.faces.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+        }
+}
+
+/// A cone of `sides` faces around apex vertex 0 (at the origin), opening towards x = `side`:
+/// every edge at the apex has two faces, so the apex is inside the cone's fan.
+void appendCone(VoxelMesh& mesh, int sides, float side) {
+    const auto first = static_cast<std::uint32_t>(mesh.vertices.size());
+    for (int k = 0; k < sides; ++k) {
+        const double a = 2 * 3.14159265358979 * k / sides;
+        mesh.vertices.push_back({side, static_cast<float>(0.5 * std::cos(a)), static_cast<float>(0.5 * std::sin(a))});
+    }
+    for (int k = 0; k < sides; ++k) {
+        const std::uint32_t rim = first + static_cast<std::uint32_t>(k);
+        const std::uint32_t next = first + static_cast<std::uint32_t>((k + 1) % sides);
+        mesh.faces.push_back(side < 0 ? std::array{0u, rim, next} : std::array{0u, next, rim});
+    }
+}
+
+TEST_CASE("simplifyVoxelMesh in blocks keeps a vertex where two closed fans meet, when the "
+          "median cut puts one fan in each block (it moves one fan to the other block)",
+          "[operators][simplify_voxel_mesh]") {
+    // Two cones joined at their apex (a bowtie, as where two filled holes touched), each beside a
+    // flat grid: the median cut along x gives each block one cone, whose apex is inside its fan
+    // there, so neither block could lock it.
+    VoxelMesh mesh;
+    mesh.vertices.push_back({0, 0, 0});
+    appendFlatGrid(mesh, 6, 1.0 / 6, -3.0);
+    appendCone(mesh, 8, -1.0f);
+    appendFlatGrid(mesh, 6, 1.0 / 6, 2.0);
+    appendCone(mesh, 8, 1.0f);
+    REQUIRE(mesh.faces.size() == 160);
+    SimplifySettings settings;
+    settings.blockFaces = 100;
+    SimplifyReport report;
+    std::vector<MeshLevel> levels;
+    REQUIRE_NOTHROW(report = simplifyVoxelMesh(mesh, settings,
+                                               [&](const MeshLevel& level) { levels.push_back(level); }));
+    CHECK(report.blocks == 2);
+    REQUIRE(levels.size() == 4);
+    for (const auto& level : levels) {
+        INFO("level " << level.index);
+        const std::array<float, 3> apex{0, 0, 0};
+        const auto uses = std::count_if(level.mesh.faces.begin(), level.mesh.faces.end(), [&](const auto& f) {
+            return std::any_of(f.begin(), f.end(), [&](std::uint32_t v) { return level.mesh.vertices[v] == apex; });
+        });
+        CHECK(uses >= 6);  // both cones still meet at the apex, in place
+    }
+}
+
 TEST_CASE("simplifyVoxelMesh refuses a seam vertex that is not on the mesh's border, which "
           "meshoptimizer 0.18 could not keep in place",
           "[operators][simplify_voxel_mesh]") {
