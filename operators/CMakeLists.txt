@@ -1,3 +1,6 @@
+# nanoflann: the k-d tree of registration's ICP (header-only).
+find_package(nanoflann REQUIRED)
+
 add_library(rangeflow_operators STATIC
     adjust_frame.cpp
     all_operators.cpp
@@ -34,6 +37,10 @@ add_library(rangeflow_operators STATIC
     mesh/tsdf_volume.cpp
     range_image/grid_normals.cpp
     range_image/range_image.cpp
+    registration/icp.cpp
+    registration/level_alignment.cpp
+    registration/point_samples.cpp
+    registration/pose_graph.cpp
     support/output_claims.cpp
     support/quoted_text.cpp
     synth/scanner.cpp
@@ -46,4 +53,5 @@ add_library(rangeflow::operators ALIAS rangeflow_operators)
 target_compile_features(rangeflow_operators PUBLIC cxx_std_20)
 target_link_libraries(rangeflow_operators
     PUBLIC rangeflow::engine Eigen3::Eigen
-    PRIVATE OpenVDB::openvdb nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer rangeflow_warnings)
+    PRIVATE OpenVDB::openvdb nlohmann_json::nlohmann_json meshoptimizer::meshoptimizer
+        nanoflann::nanoflann rangeflow_warnings)

@@ -90,6 +90,10 @@ add_executable(rangeflow_operators_tests
     operators/write_ply_test.cpp
     operators/ply_format_test.cpp
     operators/seam_holes_test.cpp
+    registration/icp_test.cpp
+    registration/level_alignment_test.cpp
+    registration/pose_graph_test.cpp
+    registration/rendered_samples.cpp
     support/image_kit.cpp
     support/split_surface.cpp
 )

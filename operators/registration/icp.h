@@ -3,8 +3,15 @@
 /// kernel, nearest neighbours from a nanoflann k-d tree over the target.
 ///
 /// Conventions: `motion` maps the source's points into the target's frame (target ≈ motion ·
-/// source). Correspondences: each source point's nearest target point within the scale's
-/// distance; residual = (motion·s − t) · n_t.
+/// source). Correspondences: each source point s's nearest target sample t within the scale's
+/// reach (max(scale distance, neighbourReach)), kept when their normals agree (angle below
+/// maxNormalAngleDeg) and the point-to-plane residual r = (motion·s − t) · n_t is within the
+/// scale's distance. Registration samples are sparse (decimetres apart), so the fine scales gate
+/// the residual along the normal, not the distance to the nearest sample.
+///
+/// Each iteration solves the 6×6 normal equations of the linearized residuals for a
+/// left-multiplied increment (rx, ry, rz, tx, ty, tz) of the target frame (p' ≈ p + ω × p + v)
+/// with the robust kernel's weights, then re-orthonormalizes the rotation.
 #pragma once
 
 #include "operators/registration/point_samples.h"
@@ -19,21 +26,46 @@ namespace rf {
 
 enum class RobustKernel { Tukey, Huber, Trimmed };
 
+/// The plane a correspondence's residual is measured against, through the target sample:
+/// - PointToPlane: the target sample's normal;
+/// - Symmetric: the mean of both samples' normals (Rusinkiewicz 2019), which is exact for two
+///   points of one circle, so sparse samples on curved surfaces (columns) bias nothing; plain
+///   point-to-plane pulls every source point inside a convex surface towards it.
+enum class IcpObjective { PointToPlane, Symmetric };
+
 struct IcpSettings {
-    /// Correspondence distances (m), coarse to fine; each scale runs until it converges or
-    /// maxIterationsPerScale.
+    /// Residual gates (m, point-to-plane), coarse to fine; each scale runs until it converges or
+    /// maxIterationsPerScale. Positive and non-increasing.
     std::vector<double> maxDistances{0.5, 0.2, 0.08, 0.03};
+    /// Metres: how far a source point may be from its nearest target sample at any scale, for
+    /// samples that lie this far apart on the surface (> 0).
+    double neighbourReach = 0.3;
+    /// A correspondence's normals (target's, and source's moved by the motion) differ by less.
+    double maxNormalAngleDeg = 45;
     int maxIterationsPerScale = 30;
     /// A scale has converged when one step moves less than these (radians, metres).
     double convergedRotation = 1e-7;
     double convergedTranslation = 1e-5;
     RobustKernel kernel = RobustKernel::Tukey;
-    /// Trimmed: the fraction of correspondences kept (smallest residuals).
+    IcpObjective objective = IcpObjective::Symmetric;
+    /// Trimmed: the fraction of correspondences kept (smallest residuals), in (0, 1].
     double trimmedFraction = 0.8;
+    /// Tukey and Huber scale their threshold (4.685 σ and 1.345 σ) by σ = 1.4826 × the median
+    /// absolute residual, never below this (m): the samples' noise floor.
+    double minResidualScale = 0.002;
     /// Below this fraction of source points with a correspondence at the finest scale, the
-    /// result is not converged (too little overlap to trust).
-    double minInlierFraction = 0.05;
+    /// result is not converged (too little overlap to trust; wrong alignments that fit the
+    /// ground and a wall of the temple reach 0.06).
+    double minInlierFraction = 0.1;
+    /// Below this, the result is not converged: the geometry leaves a direction unconstrained
+    /// (a plane alone, parallel walls); see IcpResult::conditioning.
+    double minConditioning = 0.01;
+    /// Scales before the finest use every k-th source point, k = size / coarseSamples (>= 1).
+    std::size_t coarseSamples = 10000;
 };
+
+/// @throw std::invalid_argument naming the first setting out of its documented range.
+void checkIcpSettings(const IcpSettings& settings);
 
 struct IcpResult {
     RigidMotion motion = RigidMotion::Identity(); ///< target ≈ motion · source
@@ -42,13 +74,23 @@ struct IcpResult {
     double inlierFraction = 0;  ///< source points with a correspondence at the finest distance
     std::size_t correspondences = 0;
     int iterations = 0;         ///< over all scales
+    /// The finest scale's last step was below the thresholds (within maxIterationsPerScale), the
+    /// inlier fraction reached minInlierFraction and the conditioning minConditioning. Before
+    /// the finest scale, a result at less than half of either is given up.
     bool converged = false;
-    /// JᵀJ of the point-to-plane residuals at the result, over (rx, ry, rz, tx, ty, tz) of a
-    /// left-multiplied increment: the pair's information for the pose graph.
+    /// Smallest over largest eigenvalue of the information about the inliers' centroid, with
+    /// rotations scaled by the inliers' RMS distance from it (so metres against metres): near 0
+    /// when a direction of motion changes no residual. 0 without inliers.
+    double conditioning = 0;
+    /// JᵀWJ of the point-to-plane residuals at the result (W: the kernel's weights at the finest
+    /// distance), over (rx, ry, rz, tx, ty, tz) of a left-multiplied increment of the target
+    /// frame, unitless (residuals in metres, not divided by their variance): the pair's
+    /// information for the pose graph.
     Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
-/// A k-d tree over one scan's samples, built once and used for every pair it is the target of.
+/// A k-d tree over one scan's samples (a copy, held with the tree), built once and used for
+/// every pair it is the target of.
 class PointIndex {
 public:
     explicit PointIndex(const PointSamples& samples);
@@ -64,7 +106,8 @@ private:
     std::unique_ptr<Impl> mImpl;
 };
 
-/// Aligns `source` to `target` from `initial`. Deterministic (no randomness, no threads).
+/// Aligns `source` to `target` from `initial`. Deterministic (no randomness, no threads, fixed
+/// summation order). @throw std::invalid_argument for bad settings (checkIcpSettings).
 IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source,
                             const RigidMotion& initial, const IcpSettings& settings);
 

@@ -2,6 +2,13 @@
 /// @brief Global registration: a least-squares pose graph over every aligned pair, anchored at
 /// the identity scan, so that loops spread the error instead of accumulating it along chains
 /// (seed §3.3.3).
+///
+/// An edge's residual is e = log(T_target⁻¹ · T_source · relative⁻¹) in (rx, ry, rz, tx, ty,
+/// tz) — a rotation vector and a translation, as ICP's information is — and the solve minimizes
+/// Σ eᵀ · information · e by Levenberg–Marquardt on a left-multiplied increment per pose
+/// (T ← exp(δ) T, the linearization taking log's Jacobian as the identity, exact at the
+/// solution for consistent measurements), the 6(N−1) × 6(N−1) normal equations by sparse LDLT.
+/// An edge's normalized residual is sqrt(eᵀ · information · e).
 #pragma once
 
 #include "operators/registration/point_samples.h"
@@ -20,9 +27,11 @@ struct PoseGraphEdge {
 };
 
 struct PoseGraphSettings {
-    int maxIterations = 50;
+    int maxIterations = 50; ///< per solve (>= 1)
     /// After a solve, an edge whose normalized residual is more than this many times the median
     /// is an outlier: it is dropped and the graph solved again (as long as it stays connected).
+    /// One edge at a time, the worst first; an edge whose removal would disconnect the graph
+    /// stays. (> 1)
     double outlierFactor = 5.0;
 };
 
@@ -36,11 +45,14 @@ struct PoseGraphResult {
 
 /// The scan to hold fixed: the centre of the graph of edges (smallest greatest hop count to
 /// every other scan; ties by the larger sum of the edges' information traces, then the lower
-/// index). @pre the graph is connected.
+/// index). @throw std::invalid_argument when an edge names a scan outside [0, scans) or the
+/// same scan twice, or the graph is not connected.
 std::size_t graphCentre(std::size_t scans, const std::vector<PoseGraphEdge>& edges);
 
 /// Solves for every pose from `initialPoses` (scan frame → anchor frame; the anchor's is
-/// ignored and held at identity). Deterministic. @pre the graph is connected.
+/// ignored and held at identity; the others are first expressed relative to it). Deterministic.
+/// @throw std::invalid_argument for bad edges or a disconnected graph (as graphCentre), an
+/// anchor outside the scans, or settings out of range.
 PoseGraphResult solvePoseGraph(std::size_t anchor, const std::vector<PoseGraphEdge>& edges,
                                const std::vector<RigidMotion>& initialPoses,
                                const PoseGraphSettings& settings);

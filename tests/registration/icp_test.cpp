@@ -1,0 +1,255 @@
+#include "operators/registration/icp.h"
+
+#include "tests/registration/rendered_samples.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+using namespace rf;
+using namespace rf::test;
+
+namespace {
+
+// Two scans of the temple 5 m apart (the south-west corner), each with its own noise, at a
+// resolution where ICP reaches 0.005 degrees: 3600 × 640 subsampled by 4, about 70 k samples.
+struct RenderedPair {
+    PointSamples target;
+    PointSamples source; // world frame; tests move it
+};
+
+RenderedPair renderedPair(int width = 3600, int height = 640, int stride = 4) {
+    RenderedScan a;
+    a.name = "a";
+    a.scanner = {-20, -12, 1.7};
+    a.width = width;
+    a.height = height;
+    a.stride = stride;
+    RenderedScan b = a;
+    b.name = "b";
+    b.scanner = {-16, -15, 1.7};
+    b.seed = 2;
+    return {renderedSamples(a), renderedSamples(b)};
+}
+
+// Moves `world` by `displacement` and aligns it back from the identity: the truth is the
+// displacement's inverse.
+struct Recovery {
+    IcpResult result;
+    double errorM = 0;
+    double rotationErrorDeg = 0;
+};
+
+Recovery recover(const PointIndex& target, const PointSamples& world,
+                 const RigidMotion& displacement, const IcpSettings& settings = {}) {
+    const PointSamples source = transformed(world, displacement);
+    const RigidMotion truth = displacement.inverse();
+    Recovery r;
+    r.result = alignPointToPlane(target, source, RigidMotion::Identity(), settings);
+    r.errorM = motionDifferenceRms(source, r.result.motion, truth);
+    r.rotationErrorDeg = rotationDifferenceDeg(r.result.motion, truth);
+    return r;
+}
+
+void requireRecovered(const Recovery& r) {
+    INFO("error " << r.errorM * 1000 << " mm, " << r.rotationErrorDeg << " deg; inliers "
+                  << r.result.inlierFraction << ", conditioning " << r.result.conditioning
+                  << ", iterations " << r.result.iterations << ", rms " << r.result.rmsBefore
+                  << " -> " << r.result.rmsAfter);
+    CHECK(r.result.converged);
+    CHECK(r.errorM <= 0.002);
+    CHECK(r.rotationErrorDeg <= 0.005);
+    CHECK(r.result.rmsAfter < r.result.rmsBefore);
+}
+
+// Samples of the plane z = 0 on a 10 cm grid, normals up.
+PointSamples planeSamples(int side) {
+    PointSamples plane;
+    plane.scan = "plane";
+    plane.scanner = {0, 0, 1.7};
+    for (int i = 0; i < side; ++i)
+        for (int j = 0; j < side; ++j) {
+            plane.points.emplace_back(0.1f * static_cast<float>(i - side / 2),
+                                      0.1f * static_cast<float>(j - side / 2), 0.0f);
+            plane.normals.emplace_back(0.0f, 0.0f, 1.0f);
+        }
+    return plane;
+}
+
+} // namespace
+
+TEST_CASE("ICP recovers small motions of a rendered scan pair within 0.005 degrees and 2 mm",
+          "[registration]") {
+    const RenderedPair pair = renderedPair();
+    const PointIndex target(pair.target);
+    const std::vector<RigidMotion> displacements = {
+        rigidMotion({0.3, -0.5, 1}, 0.8, {0.2, -0.25, 0.1}),
+        rigidMotion({1, 0.2, 0}, 1.0, {-0.3, 0.1, -0.2}),
+        rigidMotion({0, 1, -0.4}, -0.6, {0.05, 0.3, 0.3}),
+    };
+    for (std::size_t k = 0; k < displacements.size(); ++k) {
+        INFO("displacement " << k);
+        requireRecovered(recover(target, pair.source, displacements[k]));
+    }
+}
+
+TEST_CASE("ICP with the Huber or the trimmed kernel recovers a small motion", "[registration]") {
+    const RenderedPair pair = renderedPair();
+    const PointIndex target(pair.target);
+    const RigidMotion displacement = rigidMotion({0.3, -0.5, 1}, 0.8, {0.2, -0.25, 0.1});
+    IcpSettings huber;
+    huber.kernel = RobustKernel::Huber;
+    IcpSettings trimmed;
+    trimmed.kernel = RobustKernel::Trimmed;
+    {
+        INFO("Huber");
+        requireRecovered(recover(target, pair.source, displacement, huber));
+    }
+    {
+        INFO("trimmed");
+        requireRecovered(recover(target, pair.source, displacement, trimmed));
+    }
+}
+
+TEST_CASE("ICP with plain point-to-plane is biased by the columns and the symmetric plane is not",
+          "[registration]") {
+    // Samples decimetres apart on 0.8 m columns: a source point lies inside the target
+    // sample's tangent plane by up to a few millimetres, always on the same side. Plain
+    // point-to-plane stays within 0.01 degrees here, the symmetric objective within 0.005.
+    const RenderedPair pair = renderedPair();
+    const PointIndex target(pair.target);
+    const RigidMotion displacement = rigidMotion({0.3, -0.5, 1}, 0.8, {0.2, -0.25, 0.1});
+    IcpSettings plain;
+    plain.objective = IcpObjective::PointToPlane;
+    const Recovery p = recover(target, pair.source, displacement, plain);
+    const Recovery symmetric = recover(target, pair.source, displacement);
+    INFO("plain " << p.errorM * 1000 << " mm, " << p.rotationErrorDeg << " deg; symmetric "
+                  << symmetric.errorM * 1000 << " mm, " << symmetric.rotationErrorDeg << " deg");
+    CHECK(p.result.converged);
+    CHECK(p.errorM <= 0.002);
+    CHECK(p.rotationErrorDeg <= 0.01);
+    CHECK(symmetric.rotationErrorDeg < p.rotationErrorDeg);
+}
+
+TEST_CASE("ICP reports the pair's information and its result does not depend on the run",
+          "[registration]") {
+    const RenderedPair pair = renderedPair(1800, 320, 3);
+    const PointIndex target(pair.target);
+    const PointSamples source =
+        transformed(pair.source, rigidMotion({0, 0, 1}, 0.5, {0.1, 0.1, 0}));
+    const IcpResult first = alignPointToPlane(target, source, RigidMotion::Identity(), {});
+    const IcpResult second = alignPointToPlane(target, source, RigidMotion::Identity(), {});
+    CHECK(first.motion == second.motion);
+    CHECK(first.information == second.information);
+    CHECK(first.iterations == second.iterations);
+    REQUIRE(first.converged);
+    // The information is symmetric and positive definite: every direction is constrained.
+    CHECK((first.information - first.information.transpose()).norm() == 0);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(first.information);
+    CHECK(eigen.eigenvalues()(0) > 0);
+    CHECK(first.correspondences == static_cast<std::size_t>(std::lround(
+                                       first.inlierFraction * static_cast<double>(source.size()))));
+    // Its translation block counts the normals' squares: at most one per correspondence.
+    CHECK(first.information.bottomRightCorner<3, 3>().trace() <=
+          static_cast<double>(first.correspondences) + 1e-6);
+}
+
+TEST_CASE("ICP from a far-off start or without overlap is not converged", "[registration]") {
+    const RenderedPair pair = renderedPair(1800, 320, 3);
+    const PointIndex target(pair.target);
+    const PointSamples& source = pair.source; // the truth is the identity
+    SECTION("a start 20 degrees and 2.8 m off") {
+        const IcpResult r =
+            alignPointToPlane(target, source, levelMotion(20, {2, 2, 0}), IcpSettings{});
+        INFO("inliers " << r.inlierFraction << ", conditioning " << r.conditioning
+                        << ", iterations " << r.iterations);
+        CHECK_FALSE(r.converged);
+        CHECK(motionDifferenceRms(source, r.motion, RigidMotion::Identity()) > 1.0);
+    }
+    SECTION("a start turned half a turn") {
+        const IcpResult r =
+            alignPointToPlane(target, source, levelMotion(180, {0, 0, 0}), IcpSettings{});
+        CHECK_FALSE(r.converged);
+    }
+    SECTION("a source 500 m away") {
+        const IcpResult r = alignPointToPlane(
+            target, transformed(source, levelMotion(0, {500, 0, 0})), RigidMotion::Identity(), {});
+        CHECK_FALSE(r.converged);
+        CHECK(r.correspondences == 0);
+        CHECK(r.inlierFraction == 0);
+    }
+}
+
+TEST_CASE("ICP on a plane alone is not converged: three directions of motion are free",
+          "[registration]") {
+    const PointSamples plane = planeSamples(60);
+    const PointIndex target(plane);
+    const PointSamples source = transformed(plane, levelMotion(2, {0.03, 0.02, 0.05}));
+    const IcpResult r = alignPointToPlane(target, source, RigidMotion::Identity(), {});
+    CHECK(r.inlierFraction > 0.9);
+    CHECK(r.conditioning < 1e-6);
+    CHECK_FALSE(r.converged);
+    // The direction it does constrain, the height, is recovered.
+    CHECK(std::abs(r.motion(2, 3) + 0.05) < 1e-4);
+}
+
+TEST_CASE("PointIndex finds the nearest sample within the distance, or none", "[registration]") {
+    PointSamples s;
+    s.points = {{0, 0, 0}, {1, 0, 0}, {0, 2, 0}};
+    s.normals = {{0, 0, 1}, {0, 0, 1}, {0, 0, 1}};
+    const PointIndex index(s);
+    CHECK(index.nearest({0.9f, 0.1f, 0}, 0.5) == 1);
+    CHECK(index.nearest({0.1f, 1.7f, 0}, 0.5) == 2);
+    CHECK(index.nearest({0.5f, 1.0f, 0}, 0.5) == -1);
+    CHECK(index.samples().size() == 3);
+    const PointIndex empty(PointSamples{});
+    CHECK(empty.nearest({0, 0, 0}, 10) == -1);
+    s.normals.pop_back();
+    CHECK_THROWS_WITH(PointIndex(s), Catch::Contains("3 points but 2 normals"));
+}
+
+TEST_CASE("ICP settings out of range are refused with the setting's name", "[registration]") {
+    const PointSamples plane = planeSamples(4);
+    const PointIndex target(plane);
+    const auto refuses = [&](IcpSettings settings, const std::string& name) {
+        CHECK_THROWS_WITH(alignPointToPlane(target, plane, RigidMotion::Identity(), settings),
+                          Catch::Contains(name));
+    };
+    IcpSettings s;
+    s.maxDistances = {};
+    refuses(s, "maxDistances is empty");
+    s.maxDistances = {0.1, 0.2};
+    refuses(s, "must not increase");
+    s.maxDistances = {0.1, -1};
+    refuses(s, "maxDistances[1]");
+    s = {};
+    s.neighbourReach = 0;
+    refuses(s, "neighbourReach");
+    s = {};
+    s.trimmedFraction = 1.5;
+    refuses(s, "trimmedFraction");
+    s = {};
+    s.maxIterationsPerScale = 0;
+    refuses(s, "maxIterationsPerScale");
+    s = {};
+    s.maxNormalAngleDeg = 0;
+    refuses(s, "maxNormalAngleDeg");
+}
+
+TEST_CASE("transformed moves points, normals and the scanner", "[registration]") {
+    PointSamples s;
+    s.scan = "s";
+    s.points = {{1, 0, 0}};
+    s.normals = {{1, 0, 0}};
+    s.scanner = {0, 0, 0};
+    const PointSamples moved = transformed(s, levelMotion(90, {0, 0, 2}));
+    CHECK(moved.scan == "s");
+    CHECK((moved.points[0] - Eigen::Vector3f(0, 1, 2)).norm() < 1e-6f);
+    CHECK((moved.normals[0] - Eigen::Vector3f(0, 1, 0)).norm() < 1e-6f);
+    CHECK(moved.scanner[2] == 2.0);
+}

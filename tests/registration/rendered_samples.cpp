@@ -1,0 +1,102 @@
+/// @file
+/// @brief Rendering the temple row by row into one tile, grid normals, a regular subgrid sampler.
+#include "tests/registration/rendered_samples.h"
+
+#include "operators/range_image/grid_normals.h"
+#include "operators/range_image/range_image.h"
+#include "operators/synth/scanner.h"
+#include "operators/synth/scene.h"
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <memory>
+#include <numbers>
+#include <vector>
+
+namespace rf::test {
+
+PointSamples renderedSamples(const RenderedScan& scan) {
+    const synth::Scene scene = synth::Scene::makeDefault();
+    synth::ScannerSetup setup;
+    setup.position = scan.scanner;
+    setup.width = scan.width;
+    setup.height = scan.height;
+    setup.seed = scan.seed;
+    const auto rowFloats = 3 * static_cast<std::size_t>(scan.width);
+    std::vector<float> xyz(rowFloats * static_cast<std::size_t>(scan.height));
+    for (int row = 0; row < scan.height; ++row)
+        synth::scanRow(scene, setup, row, xyz.data() + rowFloats * static_cast<std::size_t>(row));
+
+    const int width = scan.width / scan.stride;
+    const int height = (scan.height + scan.stride - 1) / scan.stride;
+    std::vector<float> kept;
+    kept.reserve(3 * static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+    for (int row = 0; row < scan.height; row += scan.stride)
+        for (int column = 0; column < width * scan.stride; column += scan.stride)
+            for (std::size_t c = 0; c < 3; ++c)
+                kept.push_back(xyz[rowFloats * static_cast<std::size_t>(row) +
+                                   3 * static_cast<std::size_t>(column) + c]);
+
+    auto info = std::make_shared<ScanInfo>();
+    info->name = scan.name;
+    info->width = width;
+    info->height = height;
+    info->scanner = {scan.scanner.x(), scan.scanner.y(), scan.scanner.z()};
+    info->horizontalFovDeg = 360;
+    const ImageTile tile(info, 0, height, 0, 0, std::move(kept));
+
+    PointSamples samples;
+    samples.scan = scan.name;
+    samples.scanner = info->scanner;
+    for (int row = 0; row < height; ++row) {
+        const RowNormals normals(tile, row, scan.normalReach);
+        const float* pixels = tile.row(row);
+        for (std::int64_t i = 0; i < width; ++i) {
+            const std::array<double, 3> n = normals.at(i);
+            if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
+            const float* p = pixels + 3 * i;
+            samples.points.emplace_back(p[0], p[1], p[2]);
+            samples.normals.emplace_back(static_cast<float>(n[0]), static_cast<float>(n[1]),
+                                         static_cast<float>(n[2]));
+        }
+    }
+    return samples;
+}
+
+RigidMotion levelMotion(double yawDeg, const Eigen::Vector3d& translation) {
+    return rigidMotion(Eigen::Vector3d::UnitZ(), yawDeg, translation);
+}
+
+RigidMotion rigidMotion(const Eigen::Vector3d& axis, double angleDeg,
+                        const Eigen::Vector3d& translation) {
+    RigidMotion motion = RigidMotion::Identity();
+    motion.topLeftCorner<3, 3>() =
+        Eigen::AngleAxisd(angleDeg * std::numbers::pi / 180.0, axis.normalized())
+            .toRotationMatrix();
+    motion.topRightCorner<3, 1>() = translation;
+    return motion;
+}
+
+double motionDifferenceRms(const PointSamples& samples, const RigidMotion& a,
+                           const RigidMotion& b, double radiusM) {
+    const Eigen::Vector3d scanner(samples.scanner[0], samples.scanner[1], samples.scanner[2]);
+    double sum = 0;
+    std::size_t count = 0;
+    for (const Eigen::Vector3f& point : samples.points) {
+        const Eigen::Vector3d p = point.cast<double>();
+        if ((p - scanner).norm() > radiusM) continue;
+        const Eigen::Vector4d h(p.x(), p.y(), p.z(), 1.0);
+        sum += ((a * h) - (b * h)).head<3>().squaredNorm();
+        ++count;
+    }
+    return count == 0 ? 0.0 : std::sqrt(sum / static_cast<double>(count));
+}
+
+double rotationDifferenceDeg(const RigidMotion& a, const RigidMotion& b) {
+    const Eigen::Matrix3d difference =
+        a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
+    return Eigen::AngleAxisd(difference).angle() * 180.0 / std::numbers::pi;
+}
+
+} // namespace rf::test

@@ -1,0 +1,44 @@
+/// @file
+/// @brief Registration samples of rendered scans of the synthetic temple, for registration's
+/// tests and bench: the synth scanner's image, its grid normals, the returns that have one on a
+/// regular subgrid of pixels.
+/// A stand-in for the real sampler, with the same conventions (world frame, unit normals facing
+/// the scanner).
+#pragma once
+
+#include "operators/registration/point_samples.h"
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <string>
+
+namespace rf::test {
+
+struct RenderedScan {
+    std::string name = "scan";
+    Eigen::Vector3d scanner{-20, -12, 1.7}; ///< world frame, in free space
+    int width = 1800, height = 320;
+    std::uint64_t seed = 1;                 ///< the synth scanner's noise seed
+    int stride = 3; ///< keep rows and columns that are multiples; width a multiple of it
+    double normalReach = 0.5; ///< gridNormal's reach (m) on the subsampled image
+};
+
+/// The temple seen from `scan.scanner`, world frame. Deterministic.
+PointSamples renderedSamples(const RenderedScan& scan);
+
+/// Yaw about z (degrees), then the translation.
+RigidMotion levelMotion(double yawDeg, const Eigen::Vector3d& translation);
+
+/// A rotation of `angleDeg` about `axis` (any length), then the translation.
+RigidMotion rigidMotion(const Eigen::Vector3d& axis, double angleDeg,
+                        const Eigen::Vector3d& translation);
+
+/// RMS over the samples' points within `radiusM` of their scanner of |a·p − b·p| (m).
+double motionDifferenceRms(const PointSamples& samples, const RigidMotion& a,
+                           const RigidMotion& b, double radiusM = 40);
+
+/// The angle (degrees) of the rotation a⁻¹ b.
+double rotationDifferenceDeg(const RigidMotion& a, const RigidMotion& b);
+
+} // namespace rf::test
