@@ -32,3 +32,10 @@ add_test(NAME bench.simplify_whole_and_distance
     COMMAND ${CMAKE_COMMAND} -DSIMPLIFY=$<TARGET_FILE:rangeflow-simplify>
             -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/simplify_compare_check
             -P ${CMAKE_CURRENT_SOURCE_DIR}/simplify_compare_check.cmake)
+
+# rangeflow-registration-bench: seconds per pair of ICP and the level search on rendered scans
+# of about 20 k and 50 k samples (bench/RESULTS.md, "Issue 13: registration's core").
+add_executable(rangeflow-registration-bench registration_bench_main.cpp
+    ${PROJECT_SOURCE_DIR}/tests/registration/rendered_samples.cpp)
+target_link_libraries(rangeflow-registration-bench PRIVATE rangeflow::operators rangeflow_warnings)
+target_include_directories(rangeflow-registration-bench PRIVATE ${PROJECT_SOURCE_DIR})

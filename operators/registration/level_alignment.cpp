@@ -141,7 +141,13 @@ struct YawPeak {
     double yawDeg = 0;
     double score = 0;
     Point2 translation;
+    /// Runners-up at this yaw, at least kShiftSeparationM from better ones: a colonnade's
+    /// pitch makes shifts by a column score almost as well as the truth.
+    std::vector<Point2> otherTranslations;
 };
+
+constexpr double kShiftSeparationM = 1.0;
+constexpr int kShiftsPerYaw = 3;
 
 int positiveModulo(std::int64_t value, int modulus) {
     const auto m = static_cast<std::int64_t>(modulus);
@@ -219,18 +225,38 @@ public:
             for (int k = 0; k < pairCount; ++k) {
                 YawPeak& peak = peaks[static_cast<std::size_t>(first + k)];
                 peak.yawDeg = (first + k) * stepDeg;
-                peak.score = -1;
-                for (std::int64_t sy = mRangeY[k].first; sy <= mRangeY[k].second; ++sy)
-                    for (std::int64_t sx = mRangeX[k].first; sx <= mRangeX[k].second; ++sx) {
-                        const Complex c = data[static_cast<std::size_t>(
-                            positiveModulo(sy, mHeight) * mWidth + positiveModulo(sx, mWidth))];
-                        const double score = k == 0 ? c.real() : -c.imag();
-                        if (score > peak.score) {
-                            peak.score = score;
-                            peak.translation = {mTargetOrigin.x - origins[k].x + static_cast<double>(sx) * mCell,
-                                                mTargetOrigin.y - origins[k].y + static_cast<double>(sy) * mCell};
+                std::vector<std::pair<std::int64_t, std::int64_t>> found;
+                const auto separation =
+                    static_cast<std::int64_t>(std::ceil(kShiftSeparationM / mCell));
+                for (int pass = 0; pass < kShiftsPerYaw; ++pass) {
+                    double bestScore = -1;
+                    std::pair<std::int64_t, std::int64_t> best{0, 0};
+                    for (std::int64_t sy = mRangeY[k].first; sy <= mRangeY[k].second; ++sy)
+                        for (std::int64_t sx = mRangeX[k].first; sx <= mRangeX[k].second; ++sx) {
+                            const bool taken = std::any_of(found.begin(), found.end(), [&](const auto& f) {
+                                return std::abs(f.first - sx) < separation &&
+                                       std::abs(f.second - sy) < separation;
+                            });
+                            if (taken) continue;
+                            const Complex c = data[static_cast<std::size_t>(
+                                positiveModulo(sy, mHeight) * mWidth + positiveModulo(sx, mWidth))];
+                            const double score = k == 0 ? c.real() : -c.imag();
+                            if (score > bestScore) {
+                                bestScore = score;
+                                best = {sx, sy};
+                            }
                         }
+                    if (bestScore < 0) break;
+                    found.push_back(best);
+                    const Point2 t{mTargetOrigin.x - origins[k].x + static_cast<double>(best.first) * mCell,
+                                   mTargetOrigin.y - origins[k].y + static_cast<double>(best.second) * mCell};
+                    if (pass == 0) {
+                        peak.score = bestScore;
+                        peak.translation = t;
+                    } else {
+                        peak.otherTranslations.push_back(t);
                     }
+                }
             }
         }
         return peaks;
@@ -294,7 +320,7 @@ public:
     // (sub-cell by a parabola).
     YawPeak refine(double yawDeg, const Point2& guess, double spanDeg, double stepDeg,
                    int window) const {
-        YawPeak best{yawDeg, -1, guess};
+        YawPeak best{yawDeg, -1, guess, {}};
         const int steps = static_cast<int>(std::lround(spanDeg / stepDeg));
         std::vector<std::int64_t> cells;
         const double guessRadians = yawDeg * std::numbers::pi / 180.0;
@@ -499,15 +525,28 @@ std::vector<LevelCandidate> levelAlignmentCandidates(const PointSamples& target,
     const FineSearch fine(targetWalls, sourceWalls, settings.cellSize);
     const double z = heightOffset(target, source, settings);
     std::vector<YawPeak> refined;
-    for (const YawPeak& peak : chosen)
+    for (const YawPeak& peak : chosen) {
         refined.push_back(fine.refine(peak.yawDeg, peak.translation, 2 * settings.yawStepDeg,
                                       settings.refineYawStepDeg, 3));
+        for (const Point2& other : peak.otherTranslations)
+            refined.push_back(fine.refine(peak.yawDeg, other, 2 * settings.yawStepDeg,
+                                          settings.refineYawStepDeg, 3));
+    }
     std::stable_sort(refined.begin(), refined.end(),
                      [](const YawPeak& a, const YawPeak& b) { return a.score > b.score; });
 
     std::vector<LevelCandidate> candidates;
+    std::vector<YawPeak> kept;
     for (const YawPeak& peak : refined) {
         if (candidates.size() >= static_cast<std::size_t>(settings.candidates)) break;
+        // Two coarse peaks can refine to one place: ICP would only repeat itself.
+        const bool repeated = std::any_of(kept.begin(), kept.end(), [&](const YawPeak& k) {
+            return yawDistanceDeg(k.yawDeg, peak.yawDeg) < 1.0 &&
+                   std::hypot(k.translation.x - peak.translation.x,
+                              k.translation.y - peak.translation.y) < 0.5;
+        });
+        if (repeated) continue;
+        kept.push_back(peak);
         LevelCandidate candidate;
         candidate.motion.topLeftCorner<3, 3>() =
             Eigen::AngleAxisd(peak.yawDeg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitZ())

@@ -6,6 +6,7 @@
 #include <Eigen/LU>
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <string>
@@ -81,23 +82,30 @@ void requireLevelRecovered(const std::vector<RigidMotion>& displacements) {
     }
 }
 
-TEST_CASE("The level search and ICP recover a half turn and yaws near 0 and 360 degrees with "
+TEST_CASE("The level search and ICP recover a half turn and a yaw near 0 degrees with offsets "
+          "of 5 m within 0.005 degrees and 2 mm",
+          "[registration]") {
+    requireLevelRecovered({levelMotion(180, {3.0, -4.0, 0.6}), levelMotion(0.4, {-5.0, 5.0, -0.8})});
+}
+
+TEST_CASE("The level search and ICP recover a yaw near 360 degrees and a quarter turn with "
           "offsets of up to 5 m within 0.005 degrees and 2 mm",
           "[registration]") {
-    requireLevelRecovered({levelMotion(180, {3.0, -4.0, 0.6}), levelMotion(0.4, {-5.0, 5.0, -0.8}),
-                           levelMotion(359.3, {4.5, 2.0, 1.0})});
+    requireLevelRecovered({levelMotion(359.3, {4.5, 2.0, 1.0}), levelMotion(97, {-2.0, -5.0, 0.3})});
 }
 
-TEST_CASE("The level search and ICP recover other yaws with offsets of up to 5 m within 0.005 "
-          "degrees and 2 mm",
+TEST_CASE("The level search and ICP recover a yaw of 233 degrees with offsets of 5 m within "
+          "0.005 degrees and 2 mm",
           "[registration]") {
-    requireLevelRecovered({levelMotion(97, {-2.0, -5.0, 0.3}), levelMotion(233, {5.0, 5.0, -1.0})});
+    requireLevelRecovered({levelMotion(233, {5.0, 5.0, -1.0})});
 }
 
-TEST_CASE("The level search's best candidate is within 2 degrees and half a metre of the truth",
+TEST_CASE("The level search's candidates hold one within 2 degrees and half a metre of the "
+          "truth, and shifts by the colonnade's pitch",
           "[registration]") {
-    // At 1800 × 320 / 3 (30 k samples) the footprints' peak is 1.7 degrees off here; ICP's
-    // coarse scales take it from there (the tests above, at 3600 × 640 / 4, start within 0.3).
+    // At 1800 × 320 / 3 (30 k samples) the footprints' peak near the truth is 1.7 degrees off
+    // here, and a shift by one column (2 m) scores a little higher; ICP's coarse scales take
+    // the first from there and its inlier fraction tells the two apart.
     RenderedScan a = scanAt("a", {-20, -12, 1.7}, 1);
     a.width = 1800;
     a.height = 320;
@@ -112,12 +120,16 @@ TEST_CASE("The level search's best candidate is within 2 degrees and half a metr
     const RigidMotion truth = displacement.inverse();
     const std::vector<LevelCandidate> candidates =
         levelAlignmentCandidates(target, source, LevelAlignmentSettings{});
-    REQUIRE(candidates.size() == 4);
+    REQUIRE(candidates.size() == 6);
     for (std::size_t k = 1; k < candidates.size(); ++k)
         CHECK(candidates[k - 1].score >= candidates[k].score);
-    const RigidMotion& best = candidates.front().motion;
-    CHECK(rotationDifferenceDeg(best, truth) <= 2.0);
-    CHECK((best.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>()).head<2>().norm() <= 0.5);
+    const auto near = std::find_if(candidates.begin(), candidates.end(), [&](const LevelCandidate& c) {
+        return rotationDifferenceDeg(c.motion, truth) <= 2.0 &&
+               (c.motion.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>()).head<2>().norm() <= 0.5;
+    });
+    REQUIRE(near != candidates.end());
+    CHECK(near - candidates.begin() <= 1);
+    const RigidMotion& best = near->motion;
     CHECK(std::abs(best(2, 3) - truth(2, 3)) <= 0.05);
     // Level: a rotation about z only.
     CHECK(best(2, 2) == Approx(1.0).margin(1e-12));
