@@ -27,6 +27,7 @@ add_library(rangeflow_engine STATIC
     stream_lifecycle.cpp
     rerun_activation.cpp
     unit_recorder.cpp
+    commit_queue.cpp
     job_runner.cpp
     run_services.cpp
     spill.cpp

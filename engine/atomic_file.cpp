@@ -1,9 +1,10 @@
 /// @file
-/// @brief AtomicFile: temporary + fsync + rename + directory fsync.
+/// @brief AtomicFile: temporary + fsync + rename + directory fsync, and the CRC of what was written.
 #include "engine/atomic_file.h"
 
 #include "engine/errors.h"
 #include "engine/params.h"
+#include "engine/spill.h"
 
 #include <algorithm>
 #include <signal.h>
@@ -11,6 +12,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
+#include <iterator>
 #include <mutex>
 #include <set>
 #include <stdexcept>
@@ -119,8 +121,66 @@ void AtomicFile::writeAt(std::uint64_t offset, const void* data, std::size_t siz
                  n < 0 ? errno : ENOSPC, size - done);
         done += static_cast<std::size_t>(n);
     }
+    if (mIsContentKnown) noteRegion(offset, size, crc32c(data, size));
     mEnd = std::max(mEnd, offset + size);
     noteWritten(size);
+}
+
+void AtomicFile::noteRegion(std::uint64_t offset, std::uint64_t size, std::uint32_t crc) {
+    if (size == 0) return;
+    const std::uint64_t end = offset + size;
+    // The common case: appending after the last region.
+    if (!mRegions.empty()) {
+        auto last = std::prev(mRegions.end());
+        if (last->second.end == offset) {
+            last->second.crc32c = crc32cCombine(last->second.crc32c, crc, size);
+            last->second.end = end;
+            return;
+        }
+    }
+    auto next = mRegions.lower_bound(offset);
+    if (next != mRegions.end() && next->first < end) {
+        mIsContentKnown = false;  // overwrites bytes written before: their CRC is lost
+        mRegions.clear();
+        return;
+    }
+    if (next != mRegions.begin()) {
+        auto before = std::prev(next);
+        if (before->second.end > offset) {
+            mIsContentKnown = false;
+            mRegions.clear();
+            return;
+        }
+        if (before->second.end == offset) {
+            before->second.crc32c = crc32cCombine(before->second.crc32c, crc, size);
+            before->second.end = end;
+            if (next != mRegions.end() && next->first == end) {
+                before->second.crc32c = crc32cCombine(before->second.crc32c, next->second.crc32c,
+                                                      next->second.end - next->first);
+                before->second.end = next->second.end;
+                mRegions.erase(next);
+            }
+            return;
+        }
+    }
+    Region region{end, crc};
+    if (next != mRegions.end() && next->first == end) {
+        region.crc32c = crc32cCombine(crc, next->second.crc32c, next->second.end - next->first);
+        region.end = next->second.end;
+        mRegions.erase(next);
+    }
+    mRegions.emplace(offset, region);
+}
+
+std::optional<FileContent> AtomicFile::content() const {
+    if (!mIsContentKnown) return std::nullopt;
+    if (mRegions.empty()) {
+        if (mEnd != 0) return std::nullopt;  // resized, never written: a hole
+        return FileContent{.exists = true, .size = 0, .crc32c = 0};
+    }
+    const auto& [offset, region] = *mRegions.begin();
+    if (mRegions.size() != 1 || offset != 0 || region.end != mEnd) return std::nullopt;
+    return FileContent{.exists = true, .size = mEnd, .crc32c = region.crc32c};
 }
 
 void AtomicFile::noteWritten(std::uint64_t bytes) noexcept {
@@ -132,8 +192,13 @@ void AtomicFile::noteWritten(std::uint64_t bytes) noexcept {
     (void)::sync_file_range(mFd, 0, 0, SYNC_FILE_RANGE_WRITE);
 }
 
-void AtomicFile::appendFrom(int fd, std::uint64_t size, const std::filesystem::path& source) {
+void AtomicFile::appendFrom(int fd, std::uint64_t size, const std::filesystem::path& source,
+                            std::optional<std::uint32_t> sourceCrc32c) {
     if (mFd < 0) throw std::logic_error(mFinal.string() + ": write after commit");
+    const std::uint64_t start = mEnd;
+    // The buffered copy below goes through writeAt(), which would sum the bytes itself.
+    const bool wasContentKnown = mIsContentKnown;
+    mIsContentKnown = false;
     loff_t from = 0;
     loff_t to = static_cast<loff_t>(mEnd);
     bool isKernelCopy = true;
@@ -174,6 +239,11 @@ void AtomicFile::appendFrom(int fd, std::uint64_t size, const std::filesystem::p
                                " bytes to copy");
     }
     mEnd = std::max(mEnd, static_cast<std::uint64_t>(to));
+    mIsContentKnown = wasContentKnown && sourceCrc32c.has_value();
+    if (mIsContentKnown)
+        noteRegion(start, size, *sourceCrc32c);
+    else
+        mRegions.clear();
 }
 
 void AtomicFile::resize(std::uint64_t size) {
@@ -181,10 +251,32 @@ void AtomicFile::resize(std::uint64_t size) {
     if (::ftruncate(mFd, static_cast<off_t>(size)) != 0)
         fail("cannot resize to " + std::to_string(size) + " bytes", errno,
              size > mEnd ? static_cast<std::size_t>(size - mEnd) : 0);
+    if (!mRegions.empty() && std::prev(mRegions.end())->second.end > size) {
+        mIsContentKnown = false;  // the cut region's CRC would have to be summed again
+        mRegions.clear();
+    }
     mEnd = size;
 }
 
-void AtomicFile::commit() {
+void syncDirectory(const std::filesystem::path& dir, const std::filesystem::path& forFile) {
+    const int dirFd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+    if (dirFd < 0)
+        throw RuntimeError(forFile.string() + ": renamed, but cannot open its directory " +
+                           dir.string() + " to fsync it: " + std::strerror(errno));
+    // EINVAL: the file system does not support fsync on directories, so there is nothing to do.
+    const bool isSynced = ::fsync(dirFd) == 0 || errno == EINVAL;
+    const int syncErr = errno;
+    ::close(dirFd);
+    if (!isSynced)
+        throw RuntimeError(forFile.string() + ": renamed, but cannot fsync its directory " +
+                           dir.string() + ": " + std::strerror(syncErr));
+}
+
+void AtomicFile::startWriteback() noexcept {
+    if (mFd >= 0) (void)::sync_file_range(mFd, 0, 0, SYNC_FILE_RANGE_WRITE);
+}
+
+std::optional<FileContent> AtomicFile::commitExceptDirectory() {
     if (mCommitted) throw std::logic_error(mFinal.string() + ": committed twice");
     if (mFailed)
         throw std::logic_error(mFinal.string() + ": commit after a failed write; the temporary " +
@@ -196,20 +288,14 @@ void AtomicFile::commit() {
     if (::rename(mTemp.c_str(), mFinal.c_str()) != 0)
         fail("cannot rename the temporary file " + mTemp.string() + " over it", errno, 0);
     mCommitted = true;
+    return content();
+}
 
+std::optional<FileContent> AtomicFile::commit() {
+    std::optional<FileContent> published = commitExceptDirectory();
     // Without this the rename itself may not survive a crash.
-    const std::filesystem::path dir = directoryOf(mFinal);
-    const int dirFd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-    if (dirFd < 0)
-        throw RuntimeError(mFinal.string() + ": renamed, but cannot open its directory " +
-                           dir.string() + " to fsync it: " + std::strerror(errno));
-    // EINVAL: the file system does not support fsync on directories, so there is nothing to do.
-    const bool isSynced = ::fsync(dirFd) == 0 || errno == EINVAL;
-    const int syncErr = errno;
-    ::close(dirFd);
-    if (!isSynced)
-        throw RuntimeError(mFinal.string() + ": renamed, but cannot fsync its directory " +
-                           dir.string() + ": " + std::strerror(syncErr));
+    syncDirectory(directoryOf(mFinal), mFinal);
+    return published;
 }
 
 void writeFileAtomically(const std::filesystem::path& path, const std::string& contents) {

@@ -32,8 +32,12 @@ public:
     void countMax(std::string_view counter, std::uint64_t n) override {
         mMetrics.raiseCounter(counter, n);
     }
-    void recordOutput(const std::filesystem::path& path) override {
-        mRunner.recordOutput(mNode, mStream, path);
+    void recordOutput(const std::filesystem::path& path,
+                      std::optional<FileContent> content) override {
+        mRunner.recordOutput(mNode, mStream, path, content);
+    }
+    void commitOutput(std::unique_ptr<AtomicFile> file) override {
+        mRunner.commitOutput(mNode, mStream, std::move(file));
     }
 
 private:
@@ -53,9 +57,14 @@ public:
     void countMax(std::string_view counter, std::uint64_t n) override {
         mMetrics.raiseCounter(counter, n);
     }
-    void recordOutput(const std::filesystem::path& path) override {
+    void recordOutput(const std::filesystem::path& path,
+                      std::optional<FileContent> content) override {
+        (void)content;
         throw std::logic_error("a parallel operator wrote '" + path.string() +
                                "': final outputs come from serial operators");
+    }
+    void commitOutput(std::unique_ptr<AtomicFile> file) override {
+        recordOutput(file->finalPath(), std::nullopt);
     }
     std::vector<PayloadPtr> take() { return std::move(mPayloads); }
 

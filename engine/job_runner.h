@@ -23,7 +23,9 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -59,8 +61,12 @@ public:
     void emitToSubstream(std::size_t node, std::uint32_t parent, std::size_t port,
                          const std::string& name, PayloadPtr header, PayloadPtr payload,
                          Reservation& pool);
-    void recordOutput(std::size_t node, std::uint32_t stream, const std::filesystem::path& path) {
-        mParts.recorder.recordOutput(node, stream, path);
+    void recordOutput(std::size_t node, std::uint32_t stream, const std::filesystem::path& path,
+                      std::optional<FileContent> content) {
+        mParts.recorder.recordOutput(node, stream, path, content);
+    }
+    void commitOutput(std::size_t node, std::uint32_t stream, std::unique_ptr<AtomicFile> file) {
+        mParts.recorder.commitOutput(node, stream, std::move(file));
     }
 
 private:

@@ -9,13 +9,16 @@
 ///   needs no locking in Serial operators. Sources produce streams instead of consuming them.
 #pragma once
 
+#include "engine/atomic_file.h"
 #include "engine/chunk.h"
+#include "engine/file_identity.h"
 #include "engine/params.h"
 
 #include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -138,8 +141,24 @@ public:
         throw std::logic_error("this emitter keeps no maxima");
     }
     /// Tells the engine that a final output file of this stream is complete and durable (after
-    /// its atomic rename), so a rerun can check it and skip the work that made it.
-    virtual void recordOutput(const std::filesystem::path& path) { (void)path; }
+    /// its atomic rename), so a rerun can check it and skip the work that made it. `content`, if
+    /// the operator knows it (AtomicFile::commit() returns it), spares the engine reading the
+    /// file back to sum it for the journal.
+    virtual void recordOutput(const std::filesystem::path& path,
+                              std::optional<FileContent> content = std::nullopt) {
+        (void)path, (void)content;
+    }
+    /// Hands over a file written completely but not committed: the engine makes it durable and
+    /// publishes it (AtomicFile::commit()'s steps) off the worker threads, the directory fsync
+    /// shared with other files renamed there, and records it as recordOutput() does with the
+    /// content summed as it was written. The stream's unit is journaled only once the file is
+    /// durable under its final name; a failure to commit fails the run, naming the file. Here
+    /// (emitters outside a run): commits it now and records it.
+    /// @throw RuntimeError if an earlier commit of the run failed (the file is then dropped).
+    virtual void commitOutput(std::unique_ptr<AtomicFile> file) {
+        const std::optional<FileContent> content = file->commit();
+        recordOutput(file->finalPath(), content);
+    }
 };
 
 /// A FIFO of payloads for state an operator holds between calls (a barrier holds a whole scan).

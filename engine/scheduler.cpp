@@ -202,7 +202,8 @@ RunReport Scheduler::Impl::run() {
     openJournal();
     mActivation = std::make_unique<RerunActivation>(mNodes, mLifecycle, *mPlan, mRegistry.codecs());
     mRecorder = std::make_unique<UnitRecorder>(mNodes, mLifecycle, *mActivation, *mPlan, *mJournal,
-                                               UnitLedger(mOptions.workDir, mSpillDir), mMutex);
+                                               UnitLedger(mOptions.workDir, mSpillDir), mMutex,
+                                               *mBudget);
     mJobs = std::make_unique<JobRunner>(
         JobParts{mNodes, mLifecycle, *mActivation, *mRecorder, *mDelivery, mRegistry.codecs(),
                  mFailure, mMutex, mStart},
@@ -234,6 +235,8 @@ RunReport Scheduler::Impl::run() {
         mIsDone = true;
     }
     progress.stop();
+    // Before the finishers: they may list the outputs (write_ply's manifests).
+    mRecorder->finishCommits(mFailure);
     mServices->runFinishers(mFailure);
     try {
         mJournal->sync();

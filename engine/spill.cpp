@@ -1,5 +1,6 @@
 /// @file
-/// @brief SpillFile (segment files of zstd blocks with CRC-32C) and the software CRC-32C.
+/// @brief SpillFile (segment files of zstd blocks with CRC-32C), and CRC-32C: tables, SSE 4.2 where
+/// the CPU has it, and combining the CRCs of two parts.
 ///
 /// Fault injection for tests: with the environment variable RANGEFLOW_FAULT_CORRUPT_SPILL=N (N a
 /// positive integer), the Nth block the process appends (1-based, counted over all its
@@ -190,7 +191,7 @@ void injectFaultIfDue(int fd, const std::filesystem::path& path, std::uint64_t o
 
 } // namespace
 
-std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) {
+std::uint32_t crc32cPortable(const void* data, std::size_t size, std::uint32_t crc) {
     const auto& t = kCrc32cTables;
     const auto* p = static_cast<const unsigned char*>(data);
     crc = ~crc;
@@ -202,6 +203,85 @@ std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) {
     }
     for (; size > 0; ++p, --size) crc = (crc >> 8) ^ t[0][(crc ^ *p) & 0xFF];
     return ~crc;
+}
+
+namespace {
+
+#if defined(__x86_64__)
+/// SSE 4.2's crc32 instruction computes this very CRC (Castagnoli, reflected) 8 bytes a step:
+/// about 5x the tables' speed, which matters once every output byte is summed as it is written.
+__attribute__((target("sse4.2"))) std::uint32_t crc32cSse42(const void* data, std::size_t size,
+                                                            std::uint32_t crc) {
+    const auto* p = static_cast<const unsigned char*>(data);
+    std::uint64_t c = ~crc;
+    for (; size >= 8; p += 8, size -= 8) {
+        std::uint64_t word = 0;
+        std::memcpy(&word, p, sizeof word);
+        c = __builtin_ia32_crc32di(c, word);
+    }
+    auto c32 = static_cast<std::uint32_t>(c);
+    for (; size > 0; ++p, --size) c32 = __builtin_ia32_crc32qi(c32, *p);
+    return ~c32;
+}
+#endif
+
+using Crc32cFunction = std::uint32_t (*)(const void*, std::size_t, std::uint32_t);
+
+Crc32cFunction fastestCrc32c() {
+#if defined(__x86_64__)
+    if (__builtin_cpu_supports("sse4.2")) return crc32cSse42;
+#endif
+    return crc32cPortable;
+}
+
+/// The operator that appends 2^k zero bytes to a CRC register, for k = 0..63, as 32 x 32 GF(2)
+/// matrices (column i = the image of bit i): zlib's crc32_combine method, tabulated once.
+using Gf2Matrix = std::array<std::uint32_t, 32>;
+
+std::uint32_t times(const Gf2Matrix& m, std::uint32_t v) {
+    std::uint32_t sum = 0;
+    for (std::size_t i = 0; v != 0; ++i, v >>= 1)
+        if (v & 1) sum ^= m[i];
+    return sum;
+}
+
+Gf2Matrix squared(const Gf2Matrix& m) {
+    Gf2Matrix out{};
+    for (std::size_t i = 0; i < 32; ++i) out[i] = times(m, m[i]);
+    return out;
+}
+
+const std::array<Gf2Matrix, 64>& zeroBytesOperators() {
+    static const std::array<Gf2Matrix, 64> table = [] {
+        constexpr std::uint32_t kReflectedPolynomial = 0x82F63B78;
+        Gf2Matrix oneBit{};  // one zero bit: shift right, folding the polynomial in for bit 0
+        oneBit[0] = kReflectedPolynomial;
+        for (std::size_t i = 1; i < 32; ++i) oneBit[i] = std::uint32_t{1} << (i - 1);
+        Gf2Matrix op = squared(squared(squared(oneBit)));  // 8 bits = one byte
+        std::array<Gf2Matrix, 64> t{};
+        for (auto& entry : t) {
+            entry = op;
+            op = squared(op);
+        }
+        return t;
+    }();
+    return table;
+}
+
+} // namespace
+
+std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) {
+    static const Crc32cFunction fastest = fastestCrc32c();
+    return fastest(data, size, crc);
+}
+
+std::uint32_t crc32cCombine(std::uint32_t crcA, std::uint32_t crcB, std::uint64_t sizeB) {
+    // crc(A B) = crc(A) shifted through |B| zero bytes, xor crc(B): the pre- and post-inversions
+    // cancel (both are all ones).
+    const auto& ops = zeroBytesOperators();
+    for (std::size_t k = 0; sizeB != 0; ++k, sizeB >>= 1)
+        if (sizeB & 1) crcA = times(ops[k], crcA);
+    return crcA ^ crcB;
 }
 
 struct SpillFile::Segment {

@@ -103,6 +103,13 @@ private:
 
 /// CRC-32C (Castagnoli) of a byte range, continuing from `crc` (0 to start), so
 /// crc32c(b, nb, crc32c(a, na)) is the CRC of a followed by b.
+/// Uses the CPU's crc32 instruction where there is one (SSE 4.2), else crc32cPortable.
 std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc = 0);
+/// The same CRC from tables, on any CPU (what crc32c falls back to; tests compare the two).
+std::uint32_t crc32cPortable(const void* data, std::size_t size, std::uint32_t crc = 0);
+/// The CRC-32C of A followed by B, from crc32c(A), crc32c(B) and B's size alone (zlib's
+/// crc32_combine for the Castagnoli polynomial; O(log sizeB), no byte read): so a file's CRC is
+/// known from the CRCs of parts written apart, e.g. bytes copied in from another file.
+std::uint32_t crc32cCombine(std::uint32_t crcA, std::uint32_t crcB, std::uint64_t sizeB);
 
 } // namespace rf

@@ -68,27 +68,50 @@ bool UnitLedger::isSameMakerRecord(const UnitRecord& known, const std::string& f
            known.value("substreams", nlohmann::json()) == parsed.value("substreams", nlohmann::json());
 }
 
+std::string PendingRecord::text() const {
+    nlohmann::ordered_json record;
+    record["node"] = mNode;
+    record["unit"] = mUnit;
+    record["key"] = mKey;
+    nlohmann::ordered_json list = nlohmann::ordered_json::array();
+    for (const auto& output : mOutputs) {
+        const FileContent content = output.content ? *output.content : fileContent(output.path);
+        list.push_back({{"path", output.path.string()},
+                        {"size", content.size},
+                        {"crc32c", content.crc32c},
+                        {"stamp", fileStamp(output.path)}});
+    }
+    record["outputs"] = std::move(list);
+    if (!mSubstreams.empty()) record["substreams"] = mSubstreams;
+    if (mHasCheckpoint)
+        record["checkpoint"] = {{"path", mCheckpointPath},
+                                {"size", mCheckpointSize},
+                                {"max_chunk_bytes", mMaxChunkBytes}};
+    return record.dump();
+}
+
+std::uint64_t PendingRecord::bytes() const {
+    std::uint64_t bytes = sizeof(PendingRecord) + mNode.size() + mUnit.size() + mKey.size() +
+                          mCheckpointPath.size();
+    for (const auto& output : mOutputs) bytes += sizeof(UnitOutput) + output.path.native().size();
+    for (const auto& port : mSubstreams)
+        for (const auto& name : port) bytes += sizeof(std::string) + name.size();
+    return bytes;
+}
+
 FinishedUnit UnitLedger::finish(const std::string& nodeId, Unit& unit,
-                                std::vector<std::filesystem::path> outputs,
+                                std::vector<UnitOutput> outputs,
                                 std::vector<std::vector<std::string>> substreams,
                                 const StreamInfo& own, bool isCheckpointNode, bool keepsShards,
                                 const std::vector<std::filesystem::path>& olderCheckpoints) const {
     FinishedUnit finished;
     const bool isJournaled = !unit.key.empty();
-    nlohmann::ordered_json record;
-    record["node"] = nodeId;
-    record["unit"] = unit.name;
-    record["key"] = unit.key;
-    nlohmann::ordered_json list = nlohmann::ordered_json::array();
-    for (const auto& path : outputs) {
-        const FileContent content = fileContent(path);
-        list.push_back({{"path", path.string()},
-                        {"size", content.size},
-                        {"crc32c", content.crc32c},
-                        {"stamp", fileStamp(path)}});
-    }
-    record["outputs"] = std::move(list);
-    if (!substreams.empty()) record["substreams"] = std::move(substreams);
+    PendingRecord record;
+    record.mNode = nodeId;
+    record.mUnit = unit.name;
+    record.mKey = unit.key;
+    record.mOutputs = std::move(outputs);
+    record.mSubstreams = std::move(substreams);
     if (isCheckpointNode) {
         if (!unit.checkpoint) start(nodeId, unit, own);
         const auto path = unit.checkpoint->finalPath();
@@ -104,12 +127,13 @@ FinishedUnit UnitLedger::finish(const std::string& nodeId, Unit& unit,
                 std::error_code ec;
                 if (old != finalPath) std::filesystem::remove(old, ec);
             }
-            record["checkpoint"] = {{"path", finalPath.string()},
-                                    {"size", size},
-                                    {"max_chunk_bytes", unit.maxChunkBytes}};
+            record.mHasCheckpoint = true;
+            record.mCheckpointPath = finalPath.string();
+            record.mCheckpointSize = size;
+            record.mMaxChunkBytes = unit.maxChunkBytes;
         }
     }
-    if (isJournaled) finished.record = record.dump();
+    if (isJournaled) finished.record = std::move(record);
     return finished;
 }
 

@@ -6,6 +6,7 @@
 #pragma once
 
 #include "engine/checkpoint_shards.h"
+#include "engine/file_identity.h"
 #include "engine/operator.h"
 #include "engine/rerun_plan.h"
 #include "engine/stream_checkpoint.h"
@@ -21,6 +22,13 @@
 
 namespace rf {
 
+/// A final output a unit wrote, with its size and CRC-32C if the writer summed them as it wrote
+/// (AtomicFile::content()); without them the record is made by reading the file back.
+struct UnitOutput {
+    std::filesystem::path path;
+    std::optional<FileContent> content;
+};
+
 /// One node's work for one family of streams (rerun_plan.h).
 struct Unit {
     std::string name;  ///< the family's name: its scan, or its gathered stream
@@ -28,7 +36,7 @@ struct Unit {
     UnitRole role = UnitRole::None;
     bool isGatherInput = false;  ///< a gathering node taking a scan: its units are its groups
     std::uint64_t openPairs = 0;
-    std::vector<std::filesystem::path> outputs;
+    std::vector<UnitOutput> outputs;
     std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
     std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
     std::uint64_t maxChunkBytes = 0;
@@ -42,9 +50,32 @@ struct Unit {
 /// A run's units by (node, family): the family is its source stream's or gathered stream's id.
 using UnitMap = std::map<std::pair<std::size_t, std::uint32_t>, Unit>;
 
+/// A journal record whose outputs' fields are filled in only when text() is called: their stat
+/// stamps must be taken once the files are under their final names (a rename changes a file's
+/// ctime), which may be after the unit finished (CommitQueue).
+class PendingRecord {
+public:
+    /// The record's JSON text: {node, unit, key, outputs [{path, size, crc32c, stamp}],
+    /// substreams?, checkpoint?}. An output's size and CRC come from its UnitOutput::content,
+    /// else from reading it back (fileContent); its stamp from fileStamp. Thread-safe (it only
+    /// reads its own fields and the files).
+    std::string text() const;
+    /// Heap bytes it holds while it waits (about the paths' lengths), for the memory budget.
+    std::uint64_t bytes() const;
+
+private:
+    friend class UnitLedger;
+    std::string mNode, mUnit, mKey;
+    std::vector<UnitOutput> mOutputs;
+    std::vector<std::vector<std::string>> mSubstreams;
+    bool mHasCheckpoint = false;
+    std::string mCheckpointPath;
+    std::uint64_t mCheckpointSize = 0, mMaxChunkBytes = 0;
+};
+
 /// What finishing a unit left.
 struct FinishedUnit {
-    std::string record;                 ///< its journal record; "" = not journaled (no key)
+    std::optional<PendingRecord> record;  ///< its journal record; none = not journaled (no key)
     std::optional<ShardSegment> shards;  ///< its checkpoint, when gathering nodes read shards
     CheckpointIndex index;              ///< that checkpoint's index
 };
@@ -64,13 +95,13 @@ public:
     void append(const std::string& nodeId, Unit& unit, const StreamInfo& own, std::size_t port,
                 const std::string& relative, const PayloadPtr& header, const Payload& payload) const;
 
-    /// Finishes a unit whose streams have all closed: lists its outputs (size, CRC-32C, stamp),
-    /// commits its checkpoint at checkpoint nodes (made empty if it sent nothing), removes
-    /// `olderCheckpoints` (the same unit's under other keys: never replayed again), and builds
-    /// its record. Takes the unit's outputs, sub-stream names and own stream, which the caller
-    /// moved out under its lock. @throw RuntimeError on an I/O error.
-    FinishedUnit finish(const std::string& nodeId, Unit& unit,
-                        std::vector<std::filesystem::path> outputs,
+    /// Finishes a unit whose streams have all closed: commits its checkpoint at checkpoint
+    /// nodes (made empty if it sent nothing), removes `olderCheckpoints` (the same unit's under
+    /// other keys: never replayed again), and drafts its record, listing its outputs (size,
+    /// CRC-32C and stamp once PendingRecord::text() is asked). Takes the unit's outputs,
+    /// sub-stream names and own stream, which the caller moved out under its lock.
+    /// @throw RuntimeError on an I/O error.
+    FinishedUnit finish(const std::string& nodeId, Unit& unit, std::vector<UnitOutput> outputs,
                         std::vector<std::vector<std::string>> substreams, const StreamInfo& own,
                         bool isCheckpointNode, bool keepsShards,
                         const std::vector<std::filesystem::path>& olderCheckpoints) const;

@@ -27,11 +27,31 @@ void UnitRecorder::recordEmission(std::size_t node, std::uint32_t stream, std::s
 }
 
 void UnitRecorder::recordOutput(std::size_t node, std::uint32_t stream,
-                                const std::filesystem::path& path) {
+                                const std::filesystem::path& path,
+                                std::optional<FileContent> content) {
     std::error_code ec;
     auto absolute = std::filesystem::absolute(path, ec).lexically_normal();
     std::lock_guard lock(mLock);
-    if (Unit* unit = mLifecycle.unitOf(node, stream)) unit->outputs.push_back(std::move(absolute));
+    if (Unit* unit = mLifecycle.unitOf(node, stream))
+        unit->outputs.push_back(UnitOutput{std::move(absolute), content});
+}
+
+void UnitRecorder::commitOutput(std::size_t node, std::uint32_t stream,
+                                std::unique_ptr<AtomicFile> file) {
+    const std::filesystem::path path = file->finalPath();
+    const std::optional<FileContent> content = file->content();
+    // Queued before the stream closes, so before its unit's record (finish()) is queued.
+    mCommits.submit(std::move(file), node);
+    recordOutput(node, stream, path, content);
+}
+
+void UnitRecorder::finishCommits(RunFailure& failure) {
+    try {
+        mCommits.drain();
+    } catch (const std::exception& e) {
+        std::lock_guard lock(mLock);
+        failure.note(e.what());
+    }
 }
 
 void UnitRecorder::finishQueuedUnits() {
@@ -45,7 +65,7 @@ void UnitRecorder::finishQueuedUnits() {
 
 void UnitRecorder::finish(std::size_t node, std::uint32_t family) {
     const NodeRuntime& n = mNodes[node];
-    std::vector<std::filesystem::path> outputs;
+    std::vector<UnitOutput> outputs;
     std::vector<std::vector<std::string>> substreams;
     std::vector<std::filesystem::path> older;
     Unit* unit = nullptr;
@@ -70,11 +90,19 @@ void UnitRecorder::finish(std::size_t node, std::uint32_t family) {
     FinishedUnit finished = mLedger.finish(n.spec->id, *unit, std::move(outputs),
                                            std::move(substreams), own, n.spec->checkpoint,
                                            n.feedsShards, older);
-    // Only a maker that is neither sink nor checkpoint runs again with its record unchanged.
-    const bool isMakerOnly = !n.consumers.empty() && !n.spec->checkpoint;
-    const UnitRecord* known = isMakerOnly ? mPlan.recordOf(unit->key) : nullptr;
-    if (!finished.record.empty() && !(known && UnitLedger::isSameMakerRecord(*known, finished.record)))
-        mJournal.append(finished.record);
+    if (finished.record) {
+        // Only a maker that is neither sink nor checkpoint runs again with its record unchanged.
+        const bool isMakerOnly = !n.consumers.empty() && !n.spec->checkpoint;
+        const UnitRecord* known = isMakerOnly ? mPlan.recordOf(unit->key) : nullptr;
+        const std::uint64_t bytes = finished.record->bytes();
+        // Behind the unit's files in the queue: appended once they are durable.
+        mCommits.submitAfterDurable(
+            [this, known, record = std::move(*finished.record)] {
+                const std::string text = record.text();
+                if (!(known && UnitLedger::isSameMakerRecord(*known, text))) mJournal.append(text);
+            },
+            bytes, node);
+    }
     if (finished.shards) {
         std::lock_guard lock(mLock);
         mActivation.registerShards(node, *finished.shards, finished.index, true);

@@ -362,10 +362,10 @@ void WritePly::close(Emitter& out) {
         mWriter.reset();
         return;
     }
-    mWriter->commit();
+    // The engine makes it durable and publishes it off this thread; the unit is journaled after.
+    out.commitOutput(mWriter->complete());
     out.count("face_bytes_in_memory", mWriter->faceBytesInMemory());
     out.count("face_bytes_in_temporaries", mWriter->faceBytesInTemporary());
-    out.recordOutput(mPath);
 
     Json entry;
     entry["file"] = mInfo->hasLevel() ? mInfo->level + "/" + mPath.filename().string()

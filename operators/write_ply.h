@@ -22,7 +22,8 @@ namespace rf {
 
 /// Writes one (scan, voxel) sub-stream of mesh pieces, or one merged voxel's stream (merge's
 /// output, VoxelInfo::isMerged()), to one PLY file (binary little-endian, or
-/// ASCII with `ascii: true`), published atomically at close. Each byte is written once where it
+/// ASCII with `ascii: true`), handed complete to the engine at close, which publishes it atomically
+/// off the worker threads (Emitter::commitOutput). Each byte is written once where it
 /// can be (PlyWriter): vertices go straight into the file's temporary, and a file's first
 /// faceMemoryBytes() of faces wait for close() in an accounted hold buffer (the engine spills
 /// it when memory is short), the rest in a temporary beside the file, so only files with more
@@ -78,8 +79,8 @@ public:
     /// normals or confidence are asked for but the piece carries none (nothing is published), or
     /// on an I/O error.
     void process(const Chunk& in, Emitter& out) override;
-    /// Publishes the PLY, then appends its manifest entry to the work directory's log (the
-    /// manifest itself is written when the run ends). @throw RuntimeError if a face names a
+    /// Hands the complete PLY to the engine to publish, then appends its manifest entry to the
+    /// work directory's log (the manifest itself is written when the run ends). @throw RuntimeError if a face names a
     /// vertex that never arrived (nothing is published then) or on an I/O error (also the log's).
     void close(Emitter& out) override;
     /// A PlyWriter batch: what a call allocates besides the faces it holds, which the hold

@@ -7,6 +7,7 @@
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
 #include "engine/operator.h"
+#include "engine/spill.h"
 
 #include <algorithm>
 #include <bit>
@@ -361,8 +362,9 @@ PlyWriter::PlyWriter(std::filesystem::path path, PlyEncoding encoding, PlyVertex
         throw RuntimeError(mPath.string() + ": cannot write a PLY file here: the path names no file");
     // AtomicFile makes the folder and, once per folder and process, sweeps dead temporaries.
     mFile = std::make_unique<AtomicFile>(mPath);
-    const std::string room = plyHeaderText(mEncoding, 0, 0, mExtras);
-    mFile->write(room.data(), room.size());
+    // Room for the header, written at complete(): left unwritten, so that each byte is written
+    // once and the file's CRC is summed as it goes (AtomicFile::content()).
+    mFile->resize(plyHeaderText(mEncoding, 0, 0, mExtras).size());
 }
 
 PlyWriter::~PlyWriter() { removeFaceTemporary(); }
@@ -520,9 +522,15 @@ void PlyWriter::appendToFaceTemporary(const std::string& batch) {
                                " (free disk space or write the output to a larger disk)");
         done += static_cast<std::size_t>(n);
     }
+    mFaceTemporaryCrc = crc32c(batch.data(), batch.size(), mFaceTemporaryCrc);
 }
 
 void PlyWriter::commit() {
+    if (mCommitted) throw std::logic_error(mPath.string() + ": PLY commit called twice");
+    complete()->commit();
+}
+
+std::unique_ptr<AtomicFile> PlyWriter::complete() {
     if (mCommitted) throw std::logic_error(mPath.string() + ": PLY commit called twice");
     if (mFailed)
         throw std::logic_error(mPath.string() + ": PLY commit after a failed write; the file is "
@@ -545,10 +553,11 @@ void PlyWriter::commit() {
     }
     if (mFaceTemporaryFd >= 0)
         // Copied by the kernel: no pass through user memory.
-        mFile->appendFrom(mFaceTemporaryFd, mFaceBytesInTemporary, mFaceTemporary);
-    mFile->commit();
+        mFile->appendFrom(mFaceTemporaryFd, mFaceBytesInTemporary, mFaceTemporary,
+                          mFaceTemporaryCrc);
     mCommitted = true;
     removeFaceTemporary();
+    return std::move(mFile);
 }
 
 PlyMesh readPly(const std::filesystem::path& path) {

@@ -24,8 +24,8 @@
 /// every line ending in a single "\n" (no version or date, so equal meshes give equal bytes).
 /// `<padding>` is 20 - (digits of V) - (digits of F) spaces (0..18), so that the header has the
 /// same length whatever the counts (both have 1..10 digits, kPlyMaxElements): the writer puts the
-/// vertices right after a header of that length before it knows the counts, and writes the
-/// header over it at the end. Trailing spaces in a `comment` line are comment text, which every
+/// vertices right after room of that length before it knows the counts, and writes the header
+/// there at the end. Trailing spaces in a `comment` line are comment text, which every
 /// PLY reader skips. Binary data follows: V vertex records of P float32 each, in the header's
 /// property order (x, y, z [, nx, ny, nz] [, confidence]; P = 3, 4, 6 or 7), then F × (uint8 3,
 /// 3 × int32), all little-endian, 4 P V + 13 F bytes (12 V + 13 F by default). ASCII data is one
@@ -102,10 +102,10 @@ struct PlyFaceMemory {
 
 /// Writes one PLY file, appending vertices and faces in any interleaving, each byte once where
 /// it can. The file is an AtomicFile (`.<name>.rf-tmp.<pid>` until commit()): the constructor
-/// writes a header of the final length (counts 0, see the file comment) and vertices go right
+/// leaves room for a header of the final length (see the file comment) and vertices go right
 /// after it as they come; faces wait as PlyFaceMemory says, those beyond its bytes in
-/// `.<name>.faces.rf-tmp.<pid>` (made on the first such face). commit() writes the real header
-/// over the first, appends the faces and publishes the file. A writer destroyed without commit()
+/// `.<name>.faces.rf-tmp.<pid>` (made on the first such face). commit() writes the header into
+/// its room, appends the faces and publishes the file. A writer destroyed without commit()
 /// (an exception) removes both temporaries: nothing under the final name, nothing left behind.
 /// Temporaries a killed process left (another pid) are removed by the first writer of this
 /// process in that folder (removeDeadTemporariesOnce), not by every writer, which would list the
@@ -151,6 +151,10 @@ public:
     /// or on an I/O error; std::logic_error if called twice or after an add that failed on I/O
     /// (some of its data may be in the file, so it is never published).
     void commit();
+    /// commit() but for publishing: hands over the file, complete and not committed, its
+    /// content summed as it was written (AtomicFile::content()), for the caller to commit or to
+    /// give the engine (Emitter::commitOutput). @throw as commit().
+    std::unique_ptr<AtomicFile> complete();
 
 private:
     void checkOpen() const;
@@ -168,6 +172,7 @@ private:
     std::string mPlainFaces;  ///< the faces kept in memory when there is no hold
     std::filesystem::path mFaceTemporary;
     int mFaceTemporaryFd = -1;
+    std::uint32_t mFaceTemporaryCrc = 0;  ///< CRC-32C of its bytes, so they are never read back
     std::uint64_t mFaceBytesInMemory = 0, mFaceBytesInTemporary = 0;
     std::uint64_t mVertices = 0, mFaces = 0;
     std::uint64_t mIndexLimit = 0;  ///< 1 + the largest face index so far (0 = no faces)

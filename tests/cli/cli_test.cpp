@@ -2,6 +2,7 @@
 /// @brief The command line at the user's level: commands called in-process, exit codes and the
 /// words a user reads.
 #include "engine/cli/cli.h"
+#include "engine/journal.h"
 #include "tests/cli/cli_kit.h"
 #include "operators/formats/ply_format.h"
 #include "tests/support/temp_dir.h"
@@ -285,6 +286,42 @@ TEST_CASE("a full disk while spilling or writing outputs is a clear error naming
                    "out=" + (dir / "out").string(), "--work", (dir / "w1").string(), "-q"}) == 0);
         CHECK(outputFiles(dir / "out") == reference);
     }
+}
+
+TEST_CASE("an output that cannot be published fails the run naming it, its unit is not "
+          "journaled, and a rerun once it can completes with the same bytes",
+          "[cli][resume][commit]") {
+    rf::test::TempDir dir("rfcommit");
+    std::ostringstream out, err;
+    const auto scan = dir / "scan.pfm";
+    REQUIRE(rf::cli::runCli({"synth", "--width", "1500", "--height", "500", "--out", scan.string()},
+                            out, err) == 0);
+    const std::string front = std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/front.yaml";
+    const auto run = [&](const std::filesystem::path& outDir, const std::filesystem::path& work) {
+        out.str("");
+        err.str("");
+        return rf::cli::runCli({"run", front, "--var", "scans=" + scan.string(), "--var",
+                                "out=" + outDir.string(), "--work", work.string(), "-q"},
+                               out, err);
+    };
+    REQUIRE(run(dir / "reference", dir / "w0") == 0);
+    const auto reference = outputFiles(dir / "reference");
+    REQUIRE(reference.size() > 2);
+    // A non-empty folder where one PLY goes: its rename, on the engine's commit thread, fails.
+    const std::string blocked = std::next(reference.begin())->first;
+    REQUIRE(blocked.ends_with(".ply"));
+    std::filesystem::create_directories(dir / "out" / blocked / "in_the_way");
+    CHECK(run(dir / "out", dir / "w1") == 1);
+    CHECK_THAT(err.str(), Catch::Contains((dir / "out" / blocked).string()) &&
+                              Catch::Contains("rename"));
+    // write_ply's unit (the scan's) is not journaled: its files are not all durable.
+    for (const auto& record : rf::readJournalRecords(dir / "w1" / "journal"))
+        CHECK(nlohmann::json::parse(record)["node"] != "ply");
+    for (const auto& entry : std::filesystem::directory_iterator(dir / "out"))
+        CHECK(entry.path().filename().string().find("rf-tmp") == std::string::npos);
+    std::filesystem::remove_all(dir / "out" / blocked);
+    CHECK(run(dir / "out", dir / "w1") == 0);
+    CHECK(outputFiles(dir / "out") == reference);
 }
 
 TEST_CASE("status shows per scan what a rerun reuses, and a rerun does exactly that",

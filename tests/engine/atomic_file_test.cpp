@@ -1,10 +1,11 @@
 /// @file
 /// @brief AtomicFile: nothing under the final name until commit, abandoned writes leave no trace,
-/// positioned writes, replacement, disk full.
+/// positioned writes, replacement, disk full; the size and CRC-32C summed as the bytes are written.
 #include "engine/atomic_file.h"
 
 #include "engine/errors.h"
 #include "engine/params.h"
+#include "engine/spill.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tmpfs_mount.h"
 
@@ -211,4 +212,79 @@ TEST_CASE("atomic file appends another file's bytes, copied by the kernel or, ac
     }
     ::close(fd);
     CHECK_FALSE(fs::exists(dir / "short-out.bin"));
+}
+
+TEST_CASE("atomic file knows its size and CRC-32C as written: appends, a header written into "
+          "room left by resize, and bytes appended from another file with their CRC",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    std::string body(300000, '\0');
+    std::mt19937 rng(3);
+    for (auto& c : body) c = static_cast<char>(rng() & 0xFF);
+    const fs::path source = dir / "faces.bin";
+    rf::test::writeFileBytes(source, body);
+    const int fd = ::open(source.c_str(), O_RDONLY | O_CLOEXEC);
+    REQUIRE(fd >= 0);
+    const fs::path path = dir / "mesh.ply";
+    AtomicFile file(path);
+    CHECK(file.content() == rf::FileContent{.exists = true, .size = 0, .crc32c = 0});
+    file.resize(16);  // room for a header of 16 bytes
+    CHECK_FALSE(file.content().has_value());  // a hole is not written bytes
+    write(file, "vertices...");
+    file.appendFrom(fd, body.size(), source, rf::crc32c(body.data(), body.size()));
+    write(file, "tail");
+    file.writeAt(0, "header: 16 bytes", 16);
+    ::close(fd);
+    const std::optional<rf::FileContent> written = file.content();
+    REQUIRE(written.has_value());
+    CHECK(file.commit() == written);
+    // What reading the published file back gives.
+    CHECK(rf::fileContent(path) == *written);
+    CHECK(rf::test::readFileBytes(path) == "header: 16 bytesvertices..." + body + "tail");
+}
+
+TEST_CASE("atomic file's content is unknown after an overwrite, a shrink, a hole left unwritten "
+          "or bytes appended without their CRC, and stays so",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path source = dir / "part.bin";
+    rf::test::writeFileBytes(source, "0123456789");
+    const int fd = ::open(source.c_str(), O_RDONLY | O_CLOEXEC);
+    REQUIRE(fd >= 0);
+    const auto unknownAfter = [&](const std::string& name, auto&& change) {
+        AtomicFile file(dir / name);
+        write(file, "abcdefgh");
+        REQUIRE(file.content().has_value());
+        change(file);
+        const bool isUnknown = !file.content().has_value();
+        write(file, "more");
+        return isUnknown && !file.content().has_value() && !file.commit().has_value();
+    };
+    CHECK(unknownAfter("overwrite", [](AtomicFile& f) { f.writeAt(2, "XY", 2); }));
+    CHECK(unknownAfter("overlap", [](AtomicFile& f) { f.writeAt(6, "XYZW", 4); }));
+    CHECK(unknownAfter("shrink", [](AtomicFile& f) { f.resize(4); }));
+    CHECK(unknownAfter("hole", [](AtomicFile& f) { f.writeAt(20, "far", 3); }));
+    CHECK(unknownAfter("no crc", [&](AtomicFile& f) { f.appendFrom(fd, 10, source); }));
+    ::close(fd);
+    // The files themselves are whatever was written; only the sum is left to a reader.
+    CHECK(rf::test::readFileBytes(dir / "overwrite") == "abXYefghmore");
+}
+
+TEST_CASE("atomic file: commitExceptDirectory publishes the file, and syncDirectory names the "
+          "file when its directory cannot be fsync'd",
+          "[engine][atomic]") {
+    rf::test::TempDir dir("atomic");
+    const fs::path path = dir / "a.bin";
+    AtomicFile file(path);
+    write(file, "bytes");
+    const std::optional<rf::FileContent> content = file.commitExceptDirectory();
+    CHECK(rf::test::readFileBytes(path) == "bytes");
+    CHECK(content == rf::fileContent(path));
+    CHECK_NOTHROW(rf::syncDirectory(dir.path(), path));
+    try {
+        rf::syncDirectory(dir / "gone", path);
+        FAIL("a missing directory was fsync'd");
+    } catch (const rf::RuntimeError& e) {
+        CHECK_THAT(e.what(), Catch::Contains(path.string()) && Catch::Contains("gone"));
+    }
 }

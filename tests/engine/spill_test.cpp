@@ -133,6 +133,66 @@ TEST_CASE("crc32c equals a bitwise reference at every length and alignment, and 
                 rf::crc32c(p, data.size()));
 }
 
+TEST_CASE("crc32c and crc32cPortable agree at every length and alignment", "[engine][spill]") {
+    const Bytes data = randomBytes(300, 11);
+    const auto* p = reinterpret_cast<const unsigned char*>(data.data());
+    for (std::size_t start = 0; start < 8; ++start)
+        for (std::size_t n = 0; start + n <= data.size(); ++n) {
+            INFO("start " << start << " length " << n);
+            REQUIRE(rf::crc32c(p + start, n, 0x12345678u) ==
+                    rf::crc32cPortable(p + start, n, 0x12345678u));
+        }
+}
+
+TEST_CASE("crc32cCombine gives the crc32c of a concatenation, empty parts included",
+          "[engine][spill]") {
+    const Bytes data = randomBytes(3000, 23);
+    const auto* p = reinterpret_cast<const unsigned char*>(data.data());
+    const std::uint32_t whole = rf::crc32c(p, data.size());
+    for (std::size_t split = 0; split <= data.size(); split += split < 40 ? 1 : 37) {
+        INFO("split at " << split);
+        const std::uint32_t a = rf::crc32c(p, split);
+        const std::uint32_t b = rf::crc32c(p + split, data.size() - split);
+        REQUIRE(rf::crc32cCombine(a, b, data.size() - split) == whole);
+    }
+    // An empty second part leaves the first's CRC; an empty first part (CRC 0) gives the second's.
+    CHECK(rf::crc32cCombine(whole, 0u, 0) == whole);
+    CHECK(rf::crc32cCombine(0u, whole, data.size()) == whole);
+    // Three parts, combined either way round.
+    const std::uint32_t a = rf::crc32c(p, 1000), b = rf::crc32c(p + 1000, 1), c =
+                                                     rf::crc32c(p + 1001, 1999);
+    CHECK(rf::crc32cCombine(rf::crc32cCombine(a, b, 1), c, 1999) == whole);
+    CHECK(rf::crc32cCombine(a, rf::crc32cCombine(b, c, 1999), 2000) == whole);
+}
+
+TEST_CASE("crc32cCombine holds at large lengths: 2^27 + 12,345 bytes summed directly, and the "
+          "shift by lengths past 2^32 splits like the lengths",
+          "[engine][spill]") {
+    // Every bit of the length from 0 to 27 is used by some part: the zero-byte operators of
+    // each power of two are checked against bytes actually summed.
+    const std::size_t big = (std::size_t{1} << 27) + 12345;
+    std::vector<unsigned char> data(big);
+    std::mt19937_64 rng(5);
+    for (auto& byte : data) byte = static_cast<unsigned char>(rng());
+    const std::uint32_t whole = rf::crc32c(data.data(), data.size());
+    for (const std::size_t head : {std::size_t{0}, std::size_t{1}, std::size_t{4097}, big / 2,
+                                   big - 1, big}) {
+        INFO("head " << head);
+        CHECK(rf::crc32cCombine(rf::crc32c(data.data(), head),
+                                rf::crc32c(data.data() + head, big - head), big - head) == whole);
+    }
+    // Beyond what a test can sum: the shift of a CRC through x + y bytes is its shift through x
+    // bytes, then through y, for lengths with high bits set (combining with 0 only shifts).
+    const std::uint32_t a = 0xDEADBEEFu, c = 0x01234567u;
+    for (const std::uint64_t x : {std::uint64_t{1} << 32, (std::uint64_t{1} << 40) + 77,
+                                  std::uint64_t{0xFFFFFFFFFF}})
+        for (const std::uint64_t y : {std::uint64_t{3}, (std::uint64_t{1} << 33) + 5}) {
+            INFO("x " << x << " y " << y);
+            CHECK(rf::crc32cCombine(a, c, x + y) ==
+                  rf::crc32cCombine(rf::crc32cCombine(a, 0u, x), c, y));
+        }
+}
+
 TEST_CASE("spill blocks of every size round-trip across segments, read in any order",
           "[engine][spill]") {
     const int level = GENERATE(1, -3);
