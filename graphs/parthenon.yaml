@@ -43,13 +43,15 @@
 #
 # The grid: --var voxel_size=1 --var nx=38 --var ny=21 --var nz=13 covers the same box with
 # 10,374 voxels of 1 m (bench/scale-bench.sh).
-variables: { voxels: all, voxel_size: 4.2, nx: 9, ny: 5, nz: 3, min_triangles: 100 }
+# Registration: `register` applies --var aln=FILE, a MeshAlign .aln (graphs/register.yaml writes
+# one: reg/scans.aln); the default, empty, leaves the scans where they are.
+variables: { voxels: all, voxel_size: 4.2, nx: 9, ny: 5, nz: 3, min_triangles: 100, aln: "" }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,     params: { path: "${scans}" } }
   - { id: smooth,   op: filter,       inputs: [read],     params: { threshold: 0.05, passes: 5 } }
   - { id: half,     op: subsample,    inputs: [smooth],   params: { step: 2 } }
-  - { id: register, op: transform,    inputs: [half] }
+  - { id: register, op: transform,    inputs: [half],     params: { aln: "${aln}" } }
   - { id: frame,    op: adjust_frame, inputs: [register], params: { anchor: [-18.9, -10.5, -0.5] } }
   - { id: bin,      op: bin_to_voxel, inputs: [frame], checkpoint: true,
       params: { origin: [0, 0, 0], size: "${voxel_size}", counts: ["${nx}", "${ny}", "${nz}"], overlap: 0.1 } }

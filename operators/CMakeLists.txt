@@ -15,6 +15,8 @@ add_library(rangeflow_operators STATIC
     merge.cpp
     read_pfm.cpp
     read_ptx.cpp
+    register.cpp
+    sample_points.cpp
     stitch.cpp
     subsample.cpp
     transform.cpp
@@ -39,8 +41,13 @@ add_library(rangeflow_operators STATIC
     range_image/range_image.cpp
     registration/icp.cpp
     registration/level_alignment.cpp
+    registration/normal_space_sampling.cpp
+    registration/overlap_graph.cpp
     registration/point_samples.cpp
+    registration/point_samples_payload.cpp
     registration/pose_graph.cpp
+    registration/registration_report.cpp
+    registration/scan_registration.cpp
     support/output_claims.cpp
     support/quoted_text.cpp
     synth/scanner.cpp

@@ -15,6 +15,8 @@
 #include "operators/merge.h"
 #include "operators/read_pfm.h"
 #include "operators/read_ptx.h"
+#include "operators/register.h"
+#include "operators/sample_points.h"
 #include "operators/stitch.h"
 #include "operators/subsample.h"
 #include "operators/transform.h"
@@ -25,6 +27,7 @@
 #include "operators/mesh/mesh_piece.h"
 #include "operators/mesh/seam_runs_payload.h"
 #include "operators/range_image/range_image.h"
+#include "operators/registration/point_samples_payload.h"
 #include "operators/voxels/voxel_shard.h"
 
 namespace rf {
@@ -40,6 +43,8 @@ void registerAllOperators(Registry& registry) {
     registry.codecs().add(kSeamRunsKind, [](Bytes bytes) { return SeamRunsPayload::decode(bytes); });
     registry.codecs().add(kPlyFaceRecordsKind,
                           [](Bytes bytes) { return PlyFaceRecords::decode(bytes); });
+    registry.codecs().add(kPointSamplesKind,
+                          [](Bytes bytes) { return PointSamplesPayload::decode(bytes); });
 
     registry.add<ReadPfm>();
     registry.add<ReadPtx>();
@@ -60,6 +65,8 @@ void registerAllOperators(Registry& registry) {
     registry.add<Clean>();
     registry.add<Decimate>();
     registry.add<CropBox>();
+    registry.add<SamplePoints>();
+    registry.add<Register>();
 }
 
 } // namespace rf

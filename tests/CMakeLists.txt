@@ -128,6 +128,27 @@ add_dependencies(rangeflow_cli_tests rangeflow)
 catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli."
     PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
 
+# Registration (issue 13): samples, overlap graph, the .aln writer, and register.yaml end to end
+# on synthetic scans moved by known motions.
+add_executable(rangeflow_registration_tests
+    registration/aln_writer_test.cpp
+    registration/normal_space_sampling_test.cpp
+    registration/overlap_graph_test.cpp
+    registration/point_samples_payload_test.cpp
+    registration/register_graph_test.cpp
+    registration/registration_operators_test.cpp
+    registration/scan_registration_test.cpp
+    registration/synth_motion_test.cpp
+    support/image_kit.cpp
+)
+target_link_libraries(rangeflow_registration_tests PRIVATE rangeflow_cli rangeflow::operators
+    rangeflow_test_support rangeflow_mesh_accuracy Catch2::Catch2WithMain rangeflow_warnings)
+target_compile_definitions(rangeflow_registration_tests PRIVATE
+    RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}" RANGEFLOW_BINARY="$<TARGET_FILE:rangeflow>")
+add_dependencies(rangeflow_registration_tests rangeflow)
+catch_discover_tests(rangeflow_registration_tests TEST_PREFIX "registration."
+    PROPERTIES SKIP_REGULAR_EXPRESSION "${rangeflow_not_run}")
+
 add_test(NAME cli.has_help COMMAND rangeflow --help)
 set_tests_properties(cli.has_help PROPERTIES PASS_REGULAR_EXPRESSION "Usage: rangeflow")
 add_test(NAME cli.version_matches COMMAND rangeflow --version)
@@ -139,5 +160,5 @@ add_test(NAME architecture.layering
 
 add_test(NAME tests.names_have_no_semicolons
          COMMAND ${CMAKE_COMMAND}
-                 "-DBINARIES=$<TARGET_FILE:rangeflow_engine_tests>|$<TARGET_FILE:rangeflow_operators_tests>|$<TARGET_FILE:rangeflow_cli_tests>"
+                 "-DBINARIES=$<TARGET_FILE:rangeflow_engine_tests>|$<TARGET_FILE:rangeflow_operators_tests>|$<TARGET_FILE:rangeflow_cli_tests>|$<TARGET_FILE:rangeflow_registration_tests>"
                  -P ${CMAKE_CURRENT_SOURCE_DIR}/test_names_check.cmake)

@@ -2,13 +2,16 @@
 /// @brief `rangeflow synth`: argument parsing, the row-band loop, progress and the summary line.
 #include "engine/cli/synth_command.h"
 
+#include "engine/atomic_file.h"
 #include "engine/errors.h"
+#include "operators/formats/aln_format.h"
 #include "operators/formats/pfm_format.h"
 #include "operators/range_image/range_image.h"
 #include "operators/formats/scan_sidecar.h"
 #include "operators/synth/scanner.h"
 #include "operators/synth/scene.h"
 
+#include <Eigen/Geometry>
 #include <oneapi/tbb/parallel_for.h>
 #include <oneapi/tbb/task_arena.h>
 
@@ -40,9 +43,9 @@ Writes a synthetic panoramic range scan of a built-in scene with known geometry:
 (a 36 x 18 m platform of three steps, 46 columns, two cella walls) and a block on open ground,
 in metres, z up. The scanner imitates the seed's (section 3.1): 360 x 74.5 degrees, 40 m range,
 range noise growing from 0.5 cm at 0 m to 3 cm at 40 m, 0.3% dropouts. Points are in the world
-frame, as if pre-aligned; FILE.pfm.json records the scan name, size, scanner position and
-horizontal field of view (360: a full panorama, whose last and first columns are neighbours,
-so filter, the grid normals and triangulate join them).
+frame, as if pre-aligned (unless --move moves them); FILE.pfm.json records the scan name, size,
+scanner position and horizontal field of view (360: a full panorama, whose last and first
+columns are neighbours, so filter, the grid normals and triangulate join them).
 Pixels without a return are (0, 0, 0). Row 0 (the top of the image) looks 37.25 degrees up.
 The same arguments give the same bytes, whatever --threads.
 
@@ -59,6 +62,13 @@ Options:
   --dropout F        fraction of pixels that lose their return, 0..1 (default 0.003)
   --horizontal-fov D degrees the columns cover, from +x towards +y, more than 0 and at most
                      360 (default 360, a full panorama)
+  --move YAW,TX,TY,TZ[,ROLL,PITCH]
+                     write the points and the scanner position moved by the rigid motion
+                     M = translate(TX,TY,TZ) * rotZ(YAW) * rotY(PITCH) * rotX(ROLL) (degrees,
+                     metres, about the world origin): the scan as a scanner that was not
+                     pre-aligned gives it, for testing registration (default: no motion)
+  --truth FILE.aln   write M^-1, the motion that maps the written points back into the world,
+                     as a one-scan MeshAlign .aln (mesh line NAME.ply); needs --move
   -h, --help         show this text
 
 Example:
@@ -74,7 +84,24 @@ struct SynthOptions {
     std::string name;
     int threads = 0; // 0 = TBB's default
     synth::ScannerSetup setup;
+    std::optional<Eigen::Matrix4d> move;  ///< M, applied to what is written
+    std::string truthText;
 };
+
+// translate(t) · Rz(yaw) · Ry(pitch) · Rx(roll): a level scanner's error is yaw and t alone.
+Eigen::Matrix4d rigidMotion(const std::vector<double>& v) {
+    constexpr double kRadians = 3.14159265358979323846 / 180.0;
+    const double roll = v.size() > 4 ? v[4] : 0.0, pitch = v.size() > 5 ? v[5] : 0.0;
+    const Eigen::Matrix3d r =
+        (Eigen::AngleAxisd(v[0] * kRadians, Eigen::Vector3d::UnitZ()) *
+         Eigen::AngleAxisd(pitch * kRadians, Eigen::Vector3d::UnitY()) *
+         Eigen::AngleAxisd(roll * kRadians, Eigen::Vector3d::UnitX()))
+            .toRotationMatrix();
+    Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
+    m.topLeftCorner<3, 3>() = r;
+    m.topRightCorner<3, 1>() = Eigen::Vector3d(v[1], v[2], v[3]);
+    return m;
+}
 
 struct Flag {
     std::string_view name;
@@ -92,6 +119,8 @@ constexpr std::array kFlags = {
     Flag{"--noise", "two numbers MIN,MAX with 0 <= MIN <= MAX <= 1 (metres)"},
     Flag{"--dropout", "a number 0..1"},
     Flag{"--horizontal-fov", "a number of degrees more than 0 and at most 360"},
+    Flag{"--move", "four or six numbers YAW,TX,TY,TZ[,ROLL,PITCH] (degrees, metres)"},
+    Flag{"--truth", "a path ending in .aln"},
 };
 
 [[noreturn]] void badValue(const Flag& flag, const std::string& value) {
@@ -108,7 +137,8 @@ Int parseInteger(const Flag& flag, const std::string& value, Int lo, Int hi) {
     return parsed;
 }
 
-std::vector<double> parseNumbers(const Flag& flag, const std::string& value, std::size_t count) {
+std::vector<double> parseNumbers(const Flag& flag, const std::string& value, std::size_t count,
+                                 std::size_t orCount = 0) {
     std::vector<double> numbers;
     std::string_view rest = value;
     while (true) {
@@ -124,7 +154,8 @@ std::vector<double> parseNumbers(const Flag& flag, const std::string& value, std
         if (comma == std::string_view::npos) break;
         rest.remove_prefix(comma + 1);
     }
-    if (numbers.size() != count) badValue(flag, value);
+    if (numbers.size() != count && (orCount == 0 || numbers.size() != orCount))
+        badValue(flag, value);
     return numbers;
 }
 
@@ -171,6 +202,12 @@ void applyFlag(const Flag& flag, const std::string& value, const synth::Scene& s
         const double f = parseNumbers(flag, value, 1)[0];
         if (f < 0 || f > 1) badValue(flag, value);
         setup.dropoutFraction = f;
+    } else if (name == "--move") {
+        options.move = rigidMotion(parseNumbers(flag, value, 4, 6));
+    } else if (name == "--truth") {
+        const std::filesystem::path path = value;
+        if (path.extension() != ".aln" || path.stem().empty()) badValue(flag, value);
+        options.truthText = value;
     } else if (name == "--horizontal-fov") {
         const double degrees = parseNumbers(flag, value, 1)[0];
         if (!(degrees > 0 && degrees <= 360)) badValue(flag, value);
@@ -217,6 +254,8 @@ std::optional<SynthOptions> parseSynthArgs(const std::vector<std::string>& args,
     }
     if (options.outText.empty()) throw UsageError("--out is required: the .pfm file to write");
     if (options.name.empty()) options.name = std::filesystem::path(options.outText).stem().string();
+    if (!options.truthText.empty() && !options.move)
+        throw UsageError("--truth writes the inverse of --move's motion, and --move is not given");
     return options;
 }
 
@@ -254,6 +293,29 @@ private:
     int mLastPercent = -1;
 };
 
+// In double, as transform applies matrices; a pixel without a return stays (0, 0, 0).
+void moveBand(const Eigen::Matrix4d& m, float* xyz, std::size_t floats) {
+    for (std::size_t k = 0; k < floats; k += 3) {
+        float* p = xyz + k;
+        if (!isReturn(p)) continue;
+        const Eigen::Vector3d q = m.topLeftCorner<3, 3>() * Eigen::Vector3d(p[0], p[1], p[2]) +
+                                  m.topRightCorner<3, 1>();
+        for (Eigen::Index a = 0; a < 3; ++a) p[a] = static_cast<float>(q[a]);
+    }
+}
+
+void writeTruth(const SynthOptions& options, const Eigen::Matrix4d& move) {
+    Eigen::Matrix4d inverse = Eigen::Matrix4d::Identity();
+    const Eigen::Matrix3d rt = move.topLeftCorner<3, 3>().transpose();
+    inverse.topLeftCorner<3, 3>() = rt;
+    inverse.topRightCorner<3, 1>() = -rt * move.topRightCorner<3, 1>();
+    AlignmentEntry entry;
+    entry.written = options.name + ".ply";
+    for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) entry.matrix[static_cast<std::size_t>(4 * r + c)] = inverse(r, c);
+    writeFileAtomically(options.truthText, formatAln({entry}));
+}
+
 std::int64_t writeScan(const synth::Scene& scene, const SynthOptions& options, std::ostream& err) {
     const synth::ScannerSetup& setup = options.setup;
     const std::filesystem::path outPath = options.outText;
@@ -276,6 +338,7 @@ std::int64_t writeScan(const synth::Scene& scene, const SynthOptions& options, s
                     synth::scanRow(scene, setup, first + r, band.data() + at * rowFloats);
             });
         });
+        if (options.move) moveBand(*options.move, band.data(), rowFloats * static_cast<std::size_t>(rows));
         writer.writeRows(first, rows, band.data());
         returns = std::accumulate(rowReturns.begin(), rowReturns.begin() + rows, returns);
         progress.update(first + rows);
@@ -286,10 +349,15 @@ std::int64_t writeScan(const synth::Scene& scene, const SynthOptions& options, s
     scan.name = options.name;
     scan.width = setup.width;
     scan.height = setup.height;
-    scan.scanner = {setup.position.x(), setup.position.y(), setup.position.z()};
+    const Eigen::Matrix4d move = options.move.value_or(Eigen::Matrix4d::Identity());
+    const Eigen::Vector3d scanner = move.topLeftCorner<3, 3>() * setup.position +
+                                    move.topRightCorner<3, 1>();
+    scan.scanner = {scanner.x(), scanner.y(), scanner.z()};
+    // A scanner that was not pre-aligned knows of no transform: its own frame is all it has.
     scan.transform = kIdentity4;
     scan.horizontalFovDeg = setup.horizontalFovDeg;
     writeScanSidecar(outPath, scan);
+    if (!options.truthText.empty()) writeTruth(options, move);
     return returns;
 }
 

@@ -8,11 +8,13 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <map>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 
 namespace rf {
 
@@ -253,6 +255,53 @@ std::string alnMeshName(std::string_view meshLine) {
     const std::size_t dot = base.rfind('.');
     if (dot != std::string_view::npos && dot > 0) base = base.substr(0, dot);
     return std::string(base);
+}
+
+std::string formatAln(const std::vector<AlignmentEntry>& entries) {
+    if (entries.empty()) throw std::invalid_argument("formatAln: an .aln file needs a mesh");
+    // fgets into 1024 bytes must reach the line break, or VCG's parser reads the rest as a line.
+    constexpr std::size_t kMostMeshLineBytes = 1022;
+    std::string text = std::to_string(entries.size()) + "\n";
+    for (const AlignmentEntry& entry : entries) {
+        const std::string& mesh = entry.written;
+        const auto refuse = [&mesh](const std::string& why) {
+            throw std::invalid_argument("formatAln: mesh line " + inQuotes(mesh) + " " + why);
+        };
+        if (mesh.empty()) refuse("is empty");
+        if (mesh.size() > kMostMeshLineBytes)
+            refuse("is " + std::to_string(mesh.size()) + " bytes, more than the " +
+                   std::to_string(kMostMeshLineBytes) + " MeshLab's parser reads");
+        if (mesh.find_first_of("\n\r") != std::string::npos) refuse("holds a line break");
+        if (kBlank.find(mesh.front()) != std::string_view::npos ||
+            kBlank.find(mesh.back()) != std::string_view::npos)
+            refuse("starts or ends with a blank, which readers drop");
+        text += mesh + "\n#\n";
+        for (std::size_t r = 0; r < 4; ++r) {
+            for (std::size_t c = 0; c < 4; ++c) {
+                // -0 reads back as 0, and == holds; "0" is what MeshLab writes for it too.
+                const double v = entry.matrix[4 * r + c] == 0 ? 0.0 : entry.matrix[4 * r + c];
+                if (!std::isfinite(v)) refuse("has a matrix entry that is not finite");
+                char number[32];
+                std::snprintf(number, sizeof number, "%.17g", v);
+                text += (c ? " " : "") + std::string(number);
+            }
+            text += "\n";
+        }
+    }
+    text += "0\n";
+    // The rest of the rules are the reader's: what it refuses, the writer must not write.
+    std::vector<AlignmentEntry> back;
+    try {
+        back = parseAln(text, "formatAln");
+    } catch (const InputError& e) {
+        throw std::invalid_argument(std::string("formatAln: would write an .aln that cannot be "
+                                                "read back: ") + e.what());
+    }
+    for (std::size_t k = 0; k < entries.size(); ++k)
+        if (back[k].matrix != entries[k].matrix)
+            throw std::logic_error("formatAln: mesh " + inQuotes(entries[k].written) +
+                                   ": the matrix does not read back bit for bit");
+    return text;
 }
 
 std::vector<AlignmentEntry> parseAln(std::string_view text, const std::string& file) {

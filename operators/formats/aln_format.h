@@ -78,6 +78,17 @@ std::vector<AlignmentEntry> parseAln(std::string_view text, const std::string& f
 /// alignment file is; a range image given by mistake is not read into memory).
 std::vector<AlignmentEntry> readAln(const std::filesystem::path& path);
 
+/// The text of an .aln file giving each entry's `matrix` to its `written` mesh line (`name`,
+/// `line` and `matrixLine` are not used): the count, then per entry the mesh line, a `#` line and
+/// the four rows in "%.17g" (so parseAln() gives back the same doubles), then `0`. VCG's parser
+/// (MeshLab, MeshAlign) reads a mesh line with fgets into 1024 bytes and everything else with
+/// fscanf, which skips blank space before a line; so a mesh line must fit (at most 1022 bytes),
+/// not start or end with a blank, not hold a line break, and be one parseAln() takes for a mesh
+/// line (not `0`, not starting with '#', not a row of numbers, with a file stem, stems unique).
+/// @throw std::invalid_argument naming the entry and the rule it breaks, or for no entries or a
+/// matrix entry that is not finite.
+std::string formatAln(const std::vector<AlignmentEntry>& entries);
+
 /// Parses the text of a translation file; `file` only labels errors.
 /// @return one entry per scan, in file order, each a pure translation matrix.
 /// @throw InputError::atLine(file, line, ...) for a line that is not a name and 3 finite

@@ -1,0 +1,166 @@
+#!/usr/bin/env bash
+# bench/register-bench.sh — graphs/register.yaml on N synthetic scans around the temple, each
+# moved by a known random motion (`rangeflow synth --move`, `--truth`), under a hard memory cap;
+# then every recovered pose against the truth (relative to the identity scan), after the global
+# solve and along a chain of pairwise steps from the identity scan, and the best pair's error.
+#
+#   bench/register-bench.sh [--scans N] [--layout ring|facade] [--width W] [--height H]
+#                           [--mode small|large] [--threads N] [--memory SIZE] [--cap SIZE]
+#                           [-- extra run flags]
+#
+# Layouts: ring, scanners on an ellipse 26 x 15 m around the temple; facade, 6 m apart along its
+# south side (y = -15 m, from x = -21 m). Defaults: a ring of 16 scans of 1800 x 320, small
+# motions (<= 1 degree about any axis through the scanner, which moves <= 0.3 m; `initial:
+# given`); large: any yaw about the world's z axis, <= 5 m in x and y, level (`initial:
+# level`). 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G ($MEMCAP: another
+# path to it). Scans are cached in $BENCH_DIR (default /tmp/rangeflow-bench). Errors: the
+# rotation angle between truth and result, and the RMS distance between where they put the
+# scan's returns within 40 m (every 4th row and column).
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "$here/.." && pwd)
+scans=16; layout=ring; width=1800; height=320; mode=small; threads=2; memory=1GiB; cap=1G; extra=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --scans) scans=$2; shift 2 ;;
+    --layout) layout=$2; shift 2 ;;
+    --width) width=$2; shift 2 ;;
+    --height) height=$2; shift 2 ;;
+    --mode) mode=$2; shift 2 ;;
+    --threads) threads=$2; shift 2 ;;
+    --memory) memory=$2; shift 2 ;;
+    --cap) cap=$2; shift 2 ;;
+    --) shift; extra=("$@"); break ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+    *) echo "register-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+case "$mode" in small) initial=given ;; large) initial=level ;;
+  *) echo "register-bench.sh: --mode must be small or large, got '$mode'" >&2; exit 2 ;; esac
+bin=${RANGEFLOW_BIN:-$root/build/release/engine/cli/rangeflow}
+if [ ! -x "$bin" ]; then
+  (cd "$root" && cmake --preset release >/dev/null &&
+   cmake --build --preset release --target rangeflow >/dev/null)
+fi
+case "$layout" in ring|facade) ;;
+  *) echo "register-bench.sh: --layout must be ring or facade, got '$layout'" >&2; exit 2 ;; esac
+dir=${BENCH_DIR:-/tmp/rangeflow-bench}/register_${layout}_${mode}_${scans}_${width}x${height}
+mkdir -p "$dir/scans" "$dir/truth"
+# Scanner positions on an ellipse 26 x 15 m around the temple, and the motions, from a fixed seed.
+python3 - "$scans" "$mode" "$layout" > "$dir/setup.txt" <<'PY'
+import math, random, sys
+n, mode, layout = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+rng = random.Random(1313)
+for k in range(n):
+    a = 2 * math.pi * (k + 0.5) / n
+    x, y = (26 * math.cos(a), 15 * math.sin(a)) if layout == "ring" else (-21 + 6 * k, -15)
+    if mode == "small":
+        # A pose error of the scanner: turned about its own centre s, then moved by t, so
+        # --move's translation is s + t - R s (synth turns about the world origin).
+        yaw, roll, pitch = rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1)
+        t = [rng.uniform(-.17, .17) for _ in range(3)]
+        c, s_ = [math.cos(math.radians(v)) for v in (yaw, pitch, roll)], \
+                [math.sin(math.radians(v)) for v in (yaw, pitch, roll)]
+        rz = [[c[0], -s_[0], 0], [s_[0], c[0], 0], [0, 0, 1]]
+        ry = [[c[1], 0, s_[1]], [0, 1, 0], [-s_[1], 0, c[1]]]
+        rx = [[1, 0, 0], [0, c[2], -s_[2]], [0, s_[2], c[2]]]
+        mm = lambda a, b: [[sum(a[i][k] * b[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+        r = mm(mm(rz, ry), rx)
+        sc = [x, y, 1.7]
+        tr = [sc[i] + t[i] - sum(r[i][k] * sc[k] for k in range(3)) for i in range(3)]
+        m = [yaw] + tr + [roll, pitch]
+    else:
+        m = [rng.uniform(-180, 180), rng.uniform(-5, 5), rng.uniform(-5, 5), 0, 0, 0]
+    print("s%02d %.4f,%.4f,1.7 %s" % (k, x, y, ",".join("%.12g" % v for v in m)))
+PY
+seed=1
+while read -r name scanner motion; do
+  [ -f "$dir/scans/$name.pfm" ] || "$bin" synth --width "$width" --height "$height" \
+      --scanner="$scanner" --seed $seed --move="$motion" --truth "$dir/truth/$name.aln" \
+      --out "$dir/scans/$name.pfm" >/dev/null
+  seed=$((seed + 1))
+done < "$dir/setup.txt"
+out="$dir/out"; work="$dir/work"
+rm -rf "$out" "$work"
+cmd=("$bin" run "$root/graphs/register.yaml" --var "scans=$dir/scans/s*.pfm" --var "out=$out"
+     --var "initial=$initial" --threads "$threads" --memory "$memory" --work "$work"
+     --progress never "${extra[@]}")
+echo "== ${cmd[*]}"
+echo "== load before: $(uptime | sed 's/.*load average: //')"
+/usr/bin/time -f "== time: %e s wall, %U s user, %S s sys" \
+  "${MEMCAP:-$root/../shared/tools/memcap}" --limit "$cap" -- "${cmd[@]}"
+echo "== load after: $(uptime | sed 's/.*load average: //')"
+python3 - "$dir" <<'PY'
+import array, json, math, os, sys
+d = sys.argv[1]
+def aln(path):
+    lines = [l.strip() for l in open(path) if l.strip()]
+    n, out, i = int(lines[0]), {}, 1
+    for _ in range(n):
+        name = os.path.splitext(os.path.basename(lines[i]))[0]
+        out[name] = [[float(v) for v in lines[i + 2 + r].split()] for r in range(4)]
+        i += 6
+    return out
+def mul(a, b): return [[sum(a[r][k] * b[k][c] for k in range(4)) for c in range(4)] for r in range(4)]
+def inv(m):
+    rt = [[m[c][r] for c in range(3)] for r in range(3)]
+    t = [-sum(rt[r][k] * m[k][3] for k in range(3)) for r in range(3)]
+    return [rt[0] + [t[0]], rt[1] + [t[1]], rt[2] + [t[2]], [0, 0, 0, 1]]
+def points(name, stride=4):
+    path = os.path.join(d, "scans", name + ".pfm")
+    s = json.load(open(path + ".json"))["scanner"]
+    with open(path, "rb") as f:
+        f.readline(); w, h = map(int, f.readline().split()); f.readline(); start = f.tell()
+        for row in range(0, h, stride):
+            f.seek(start + row * w * 12); a = array.array("f"); a.frombytes(f.read(w * 12))
+            for k in range(0, 3 * w, 3 * stride):
+                p = a[k:k + 3]
+                if (p[0] or p[1] or p[2]) and sum((p[i] - s[i]) ** 2 for i in range(3)) <= 1600:
+                    yield p
+def error(name, expected, got):
+    diff = mul(inv(expected), got)
+    angle = math.degrees(math.acos(max(-1, min(1, (diff[0][0] + diff[1][1] + diff[2][2] - 1) / 2))))
+    total, n = 0.0, 0
+    for p in points(name):
+        q = [sum((expected[r][c] - got[r][c]) * (p[c] if c < 3 else 1) for c in range(4)) for r in range(3)]
+        total += sum(v * v for v in q); n += 1
+    return angle, math.sqrt(total / max(n, 1))
+report = json.load(open(os.path.join(d, "out", "registration.json")))
+result = aln(os.path.join(d, "out", "scans.aln"))
+names = [s["name"] for s in report["scans"]]
+truth = {n: aln(os.path.join(d, "truth", n + ".aln"))[n] for n in names}
+ident = report["identity_scan"]
+expected = {n: mul(inv(truth[ident]), truth[n]) for n in names}
+pairs = {(p["target"], p["source"]): p for p in report["pairs"] if p["status"] == "kept"}
+# A chain of pairwise steps between neighbours (the next scan, around the ring or along the
+# facade), breadth first from the identity scan.
+def motion(p): return [p["motion"][4 * r:4 * r + 4] for r in range(4)]
+chain, todo = {ident: [[1.0 if r == c else 0.0 for c in range(4)] for r in range(4)]}, [ident]
+while todo:
+    a = todo.pop(0); i = names.index(a)
+    for j in (i - 1, i + 1):
+        b = names[j % len(names)]
+        if b in chain: continue
+        if (a, b) in pairs: chain[b] = mul(chain[a], motion(pairs[(a, b)]))
+        elif (b, a) in pairs: chain[b] = mul(chain[a], inv(motion(pairs[(b, a)])))
+        else: continue
+        todo.append(b)
+kept = sum(p["status"] == "kept" for p in report["pairs"])
+print("== %d scans, identity %s, %d pairs considered, %d kept" % (len(names), ident, len(report["pairs"]), kept))
+print("%-6s %12s %12s %14s %14s" % ("scan", "global deg", "global mm", "chain deg", "chain mm"))
+worst = [0, 0]; worstChain = [0, 0]
+for n in names:
+    g = error(n, expected[n], result[n])
+    c = error(n, expected[n], chain[n]) if n in chain else (float("nan"), float("nan"))
+    worst = [max(worst[0], g[0]), max(worst[1], g[1])]
+    if n in chain: worstChain = [max(worstChain[0], c[0]), max(worstChain[1], c[1])]
+    print("%-6s %12.5f %12.3f %14.5f %14.3f" % (n, g[0], g[1] * 1000, c[0], c[1] * 1000))
+print("== worst: global %.5f deg, %.3f mm RMS; chain %.5f deg, %.3f mm RMS"
+      % (worst[0], worst[1] * 1000, worstChain[0], worstChain[1] * 1000))
+pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
+              (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
+if pairErrors:
+    b = min(pairErrors, key=lambda e: e[1])
+    print("== best pair %s-%s: %.5f deg, %.3f mm RMS; worst global / best pair: %.2f"
+          % (b[2], b[3], b[0], b[1] * 1000, worst[1] / b[1] if b[1] > 0 else float("inf")))
+PY

@@ -1,0 +1,41 @@
+# register.yaml — registration (seed §3.3): align every scan to the others and write a MeshAlign
+# .aln that parthenon.yaml (or front.yaml) applies with its `register` node.
+#
+#   read ─► smooth (filter ×5) ─► half (subsample 2) ─► samples (sample_points) ─► register
+#
+#   rangeflow run graphs/register.yaml --var scans='scans/*.pfm' --var out=reg/
+#   rangeflow run graphs/parthenon.yaml --var scans='scans/*.pfm' --var out=merged/ \
+#       --var aln=reg/scans.aln
+#
+# Output: ${out}/scans.aln (per scan, mesh line <scan name>.ply, its motion from the frame the
+# scans are read in to the identity scan's, the centre of the graph of aligned pairs) and
+# ${out}/registration.json (pairs, overlaps, RMS before and after ICP, inlier fractions,
+# iterations, which pairs the global solve kept, the identity scan).
+#
+# The filter and subsampling are parthenon.yaml's, so the samples are points of the surfaces it
+# merges. `samples` keeps at most ${max_points} oriented points per scan (normal-space sampling
+# on the grid normals, within 40 m of the scanner), so registration's memory does not grow with
+# the scans' resolution.
+#
+# Initial estimates: --var initial=given (the default) when the scans are roughly aligned already
+# (pre-aligned on site, sidecar transforms): pairs that share ${min_overlap} of their coarse
+# cells are aligned from where they are. --var initial=level when they are not (each in its own
+# scanner's frame) but the scanner stood level: every pair is searched over yaw and offsets up to
+# 15 m first. Scans whose overlapping pairs do not join up fail the run, naming the groups.
+#
+# Reruns: `samples` is a checkpoint node, so a rerun after a change to `register` (min_overlap,
+# initial) reads no scan; a rerun with nothing changed reads nothing.
+# Normals: neighbours within normal_reach of a point are surface (farther ones a depth edge).
+# 0.3 m suits scans down to 1800 columns after subsampling, whose pixels are 14 cm apart at 40 m;
+# at the seed's 18000 columns, 0.1 m (bin_to_voxel's) keeps depth edges sharper.
+variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3 }
+settings: { memory: 1GiB }
+nodes:
+  - { id: read,     op: read_pfm,      params: { path: "${scans}" } }
+  - { id: smooth,   op: filter,        inputs: [read],    params: { threshold: 0.05, passes: 5 } }
+  - { id: half,     op: subsample,     inputs: [smooth],  params: { step: 2 } }
+  - { id: samples,  op: sample_points, inputs: [half], checkpoint: true,
+      params: { max_points: "${max_points}", max_range: 40, normal_reach: "${normal_reach}" } }
+  - { id: register, op: register,      inputs: [samples],
+      params: { aln: "${out}/scans.aln", report: "${out}/registration.json", initial: "${initial}",
+                min_overlap: "${min_overlap}" } }

@@ -1,0 +1,61 @@
+/// @file
+/// @brief The registration report as ordered JSON text.
+#include "operators/registration/registration_report.h"
+
+#include <nlohmann/json.hpp>
+
+namespace rf {
+
+std::string registrationReportJson(const ScanRegistration& registration,
+                                   const ScanRegistrationSettings& settings,
+                                   const std::vector<std::size_t>& samples) {
+    // ordered_json keeps the keys in the order written, so the text does not depend on a hash.
+    nlohmann::ordered_json report;
+    report["format"] = "rangeflow-registration";
+    report["version"] = 1;
+    report["initial"] = settings.initial == InitialPoses::Given ? "given" : "level";
+    report["min_overlap"] = settings.minOverlap;
+    if (!registration.failure.empty()) report["error"] = registration.failure;
+    report["identity_scan"] = registration.failure.empty()
+                                  ? nlohmann::ordered_json(registration.scans[registration.identityScan])
+                                  : nlohmann::ordered_json(nullptr);
+    report["pose_graph_iterations"] = registration.poseGraphIterations;
+    nlohmann::ordered_json scans = nlohmann::ordered_json::array();
+    for (std::size_t k = 0; k < registration.scans.size(); ++k) {
+        nlohmann::ordered_json scan;
+        scan["name"] = registration.scans[k];
+        scan["samples"] = k < samples.size() ? samples[k] : 0;
+        nlohmann::ordered_json matrix = nlohmann::ordered_json::array();
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) matrix.push_back(registration.poses[k](r, c));
+        scan["matrix"] = std::move(matrix);
+        scans.push_back(std::move(scan));
+    }
+    report["scans"] = std::move(scans);
+    nlohmann::ordered_json pairs = nlohmann::ordered_json::array();
+    for (const PairRegistration& p : registration.pairs) {
+        nlohmann::ordered_json pair;
+        pair["target"] = registration.scans[p.target];
+        pair["source"] = registration.scans[p.source];
+        pair["overlap"] = p.overlap;
+        pair["rms_before"] = p.icp.rmsBefore;
+        pair["rms_after"] = p.icp.rmsAfter;
+        pair["inlier_fraction"] = p.icp.inlierFraction;
+        pair["iterations"] = p.icp.iterations;
+        pair["converged"] = p.icp.converged;
+        pair["status"] = pairStatusName(p.status);
+        const bool isInGraph = p.status == PairStatus::Kept ||
+                               p.status == PairStatus::DroppedOutlier;
+        pair["residual"] = isInGraph ? nlohmann::ordered_json(p.residual) : nullptr;
+        pair["candidates"] = p.candidates;
+        nlohmann::ordered_json motion = nlohmann::ordered_json::array();
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) motion.push_back(p.icp.motion(r, c));
+        pair["motion"] = std::move(motion);
+        pairs.push_back(std::move(pair));
+    }
+    report["pairs"] = std::move(pairs);
+    return report.dump(2) + "\n";
+}
+
+} // namespace rf

@@ -1,0 +1,266 @@
+/// @file
+/// @brief registerScans: overlap graph, pairwise ICP, graph centre, pose graph.
+#include "operators/registration/scan_registration.h"
+
+#include "engine/errors.h"
+#include "operators/registration/overlap_graph.h"
+
+#include <algorithm>
+#include <cstdio>
+#include <deque>
+#include <map>
+#include <memory>
+#include <set>
+#include <utility>
+
+namespace rf {
+
+namespace {
+
+using Edges = std::vector<std::pair<std::size_t, std::size_t>>;
+
+// Higher is better: most inliers, then the lowest RMS; unconverged results lose to any converged.
+bool isBetter(const IcpResult& a, const IcpResult& b) {
+    if (a.converged != b.converged) return a.converged;
+    if (a.inlierFraction != b.inlierFraction) return a.inlierFraction > b.inlierFraction;
+    return a.rmsAfter < b.rmsAfter;
+}
+
+void requireUniqueNames(const std::vector<PointSamples>& scans) {
+    std::map<std::string, std::size_t> seen;
+    for (std::size_t k = 0; k < scans.size(); ++k)
+        if (!seen.emplace(scans[k].scan, k).second)
+            throw RuntimeError("register: two scans are named '" + scans[k].scan +
+                               "'; the .aln names each scan once, so give them distinct names "
+                               "(their sidecars' \"name\", or their file names)");
+}
+
+std::string pairName(const std::vector<std::string>& names, const PairRegistration& pair) {
+    return names[pair.target] + "–" + names[pair.source];
+}
+
+std::string numberText(double value) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", value);
+    return text;
+}
+
+enum class Stage { Overlap, Aligned };
+
+std::string disconnection(Stage stage, const std::vector<std::vector<std::size_t>>& groups,
+                                   const std::vector<std::string>& names,
+                                   const std::vector<PairRegistration>& pairs,
+                                   const ScanRegistrationSettings& settings) {
+    std::string unconverged;
+    for (const PairRegistration& pair : pairs)
+        if (pair.status == PairStatus::NotConverged)
+            unconverged += (unconverged.empty() ? "" : ", ") + pairName(names, pair);
+    const bool isGiven = settings.initial == InitialPoses::Given;
+    const std::string minOverlap = "min_overlap " + numberText(settings.minOverlap);
+    std::string message = "register: the scans fall into " + std::to_string(groups.size()) +
+                          " groups that no pair joins: " + describeGroups(groups, names) + ". ";
+    if (stage == Stage::Overlap)
+        message += "Under the given poses no pair across them shares at least " + minOverlap +
+                   " of its occupied cells";
+    else if (isGiven)
+        message += "No pair across them that overlaps converged in ICP";
+    else
+        message += "No pair across them converged in ICP with at least " + minOverlap +
+                   " once aligned";
+    if (!unconverged.empty()) message += " (not converged: " + unconverged + ")";
+    message += ". Lower min_overlap, add scans that overlap both groups, or register each group "
+               "on its own";
+    if (isGiven) message += " (or use `initial: level` if the scans are not pre-aligned)";
+    return message;
+}
+
+PairRegistration alignGiven(const PointIndex& target, const PointSamples& source,
+                            const ScanRegistrationSettings& settings) {
+    PairRegistration pair;
+    pair.icp = alignPointToPlane(target, source, RigidMotion::Identity(), settings.icp);
+    pair.status = pair.icp.converged ? PairStatus::Kept : PairStatus::NotConverged;
+    return pair;
+}
+
+PairRegistration alignLevel(const PointIndex& target, const PointSamples& source,
+                            const CellSet& targetCells, const CellSet& sourceCells,
+                            const ScanRegistrationSettings& settings) {
+    PairRegistration pair;
+    const std::vector<LevelCandidate> candidates =
+        levelAlignmentCandidates(target.samples(), source, settings.level);
+    pair.candidates = static_cast<int>(candidates.size());
+    // Every candidate through the coarse scales only (on a subset of the source, cheap); the
+    // best one then through all of them. A wrong yaw shows at the coarse scales already.
+    IcpSettings coarse = settings.icp;
+    if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
+    bool hasResult = false;
+    IcpResult best;
+    for (const LevelCandidate& candidate : candidates) {
+        IcpResult result = alignPointToPlane(target, source, candidate.motion, coarse);
+        if (!hasResult || isBetter(result, best)) best = std::move(result);
+        hasResult = true;
+    }
+    if (hasResult) {
+        const int coarseIterations = best.iterations;
+        pair.icp = settings.icp.maxDistances.size() > 1
+                       ? alignPointToPlane(target, source, best.motion, settings.icp)
+                       : best;
+        if (settings.icp.maxDistances.size() > 1) pair.icp.iterations += coarseIterations;
+    }
+    if (!pair.icp.converged) {
+        pair.status = PairStatus::NotConverged;
+        return pair;
+    }
+    pair.overlap = overlapFraction(
+        targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
+    pair.status = pair.overlap >= settings.minOverlap ? PairStatus::Kept : PairStatus::NoOverlap;
+    return pair;
+}
+
+// Level: poses by composing the edges outward from the anchor, breadth first in edge order.
+std::vector<RigidMotion> chainedPoses(std::size_t scans, std::size_t anchor,
+                                      const std::vector<PoseGraphEdge>& edges) {
+    std::vector<RigidMotion> poses(scans, RigidMotion::Identity());
+    std::vector<bool> isPlaced(scans, false);
+    isPlaced[anchor] = true;
+    std::deque<std::size_t> queue{anchor};
+    while (!queue.empty()) {
+        const std::size_t at = queue.front();
+        queue.pop_front();
+        for (const PoseGraphEdge& e : edges) {
+            // x_target = relative · x_source, so pose_source = pose_target · relative.
+            if (e.target == at && !isPlaced[e.source]) {
+                poses[e.source] = poses[at] * e.relative;
+                isPlaced[e.source] = true;
+                queue.push_back(e.source);
+            } else if (e.source == at && !isPlaced[e.target]) {
+                poses[e.target] = poses[at] * rigidInverse(e.relative);
+                isPlaced[e.target] = true;
+                queue.push_back(e.target);
+            }
+        }
+    }
+    return poses;
+}
+
+} // namespace
+
+const char* pairStatusName(PairStatus status) {
+    switch (status) {
+    case PairStatus::Kept: return "kept";
+    case PairStatus::DroppedOutlier: return "dropped_outlier";
+    case PairStatus::NotConverged: return "not_converged";
+    case PairStatus::NoOverlap: return "no_overlap";
+    }
+    return "unknown";
+}
+
+RigidMotion rigidInverse(const RigidMotion& m) {
+    RigidMotion inverse = RigidMotion::Identity();
+    const Eigen::Matrix3d rt = m.topLeftCorner<3, 3>().transpose();
+    inverse.topLeftCorner<3, 3>() = rt;
+    inverse.topRightCorner<3, 1>() = -rt * m.topRightCorner<3, 1>();
+    return inverse;
+}
+
+ScanRegistration registerScans(const std::vector<PointSamples>& scans,
+                               const std::vector<CellSet>& occupancy,
+                               const ScanRegistrationSettings& settings) {
+    if (scans.empty()) throw RuntimeError("register: no scans to register");
+    requireUniqueNames(scans);
+    ScanRegistration result;
+    for (const PointSamples& s : scans) result.scans.push_back(s.scan);
+    const std::size_t n = scans.size();
+    const bool isGiven = settings.initial == InitialPoses::Given;
+
+    std::vector<CellSet> cells;
+    cells.reserve(n);
+    for (std::size_t k = 0; k < n; ++k)
+        cells.push_back(k < occupancy.size() && !occupancy[k].empty()
+                            ? occupancy[k]
+                            : occupiedCells(scans[k], RigidMotion::Identity(),
+                                            settings.overlapCell));
+
+    std::vector<PairRegistration> pairs;
+    if (isGiven) {
+        for (const OverlapPair& p : overlappingPairs(cells, settings.minOverlap)) {
+            PairRegistration pair;
+            pair.target = p.first, pair.source = p.second, pair.overlap = p.overlap;
+            pairs.push_back(pair);
+        }
+        Edges overlapping;
+        for (const PairRegistration& p : pairs) overlapping.emplace_back(p.target, p.source);
+        const auto groups = connectedGroups(n, overlapping);
+        if (groups.size() > 1) {
+            result.poses.assign(n, RigidMotion::Identity());
+            result.failure = disconnection(Stage::Overlap, groups, result.scans, pairs, settings);
+            result.pairs = std::move(pairs);
+            return result;
+        }
+    } else {
+        for (std::size_t i = 0; i < n; ++i)
+            for (std::size_t j = i + 1; j < n; ++j) {
+                PairRegistration pair;
+                pair.target = i, pair.source = j;
+                pairs.push_back(pair);
+            }
+    }
+
+    // One k-d tree per scan that is some pair's target, built once.
+    std::vector<std::unique_ptr<PointIndex>> indices(n);
+    for (PairRegistration& pair : pairs) {
+        if (!indices[pair.target])
+            indices[pair.target] = std::make_unique<PointIndex>(scans[pair.target]);
+        const PointIndex& target = *indices[pair.target];
+        const PointSamples& source = scans[pair.source];
+        PairRegistration aligned = isGiven ? alignGiven(target, source, settings)
+                                           : alignLevel(target, source, cells[pair.target],
+                                                        cells[pair.source], settings);
+        aligned.target = pair.target, aligned.source = pair.source;
+        if (isGiven) aligned.overlap = pair.overlap;
+        pair = std::move(aligned);
+    }
+    indices.clear();
+
+    std::vector<PoseGraphEdge> edges;
+    std::vector<std::size_t> pairOfEdge;
+    Edges aligned;
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+        const PairRegistration& p = pairs[k];
+        if (p.status != PairStatus::Kept) continue;
+        edges.push_back({p.target, p.source, p.icp.motion, p.icp.information});
+        pairOfEdge.push_back(k);
+        aligned.emplace_back(p.target, p.source);
+    }
+    const auto groups = connectedGroups(n, aligned);
+    result.poses.assign(n, RigidMotion::Identity());
+    if (groups.size() > 1) {
+        result.failure = disconnection(Stage::Aligned, groups, result.scans, pairs, settings);
+        result.pairs = std::move(pairs);
+        return result;
+    }
+
+    result.identityScan = n == 1 ? 0 : graphCentre(n, edges);
+    if (!edges.empty()) {
+        const std::vector<RigidMotion> initial =
+            isGiven ? std::vector<RigidMotion>(n, RigidMotion::Identity())
+                    : chainedPoses(n, result.identityScan, edges);
+        // Given: the common frame is not the identity scan's; re-anchor the start there.
+        std::vector<RigidMotion> start = initial;
+        const RigidMotion toAnchor = rigidInverse(initial[result.identityScan]);
+        for (RigidMotion& pose : start) pose = toAnchor * pose;
+        const PoseGraphResult solved =
+            solvePoseGraph(result.identityScan, edges, start, settings.poseGraph);
+        result.poses = solved.poses;
+        result.poseGraphIterations = solved.iterations;
+        for (std::size_t e = 0; e < edges.size(); ++e) {
+            PairRegistration& pair = pairs[pairOfEdge[e]];
+            pair.residual = solved.edgeResiduals[e];
+            if (!solved.edgeKept[e]) pair.status = PairStatus::DroppedOutlier;
+        }
+    }
+    result.pairs = std::move(pairs);
+    return result;
+}
+
+} // namespace rf

@@ -1,0 +1,92 @@
+/// @file
+/// @brief Registration of a set of scans from their samples (seed §3.3): which pairs overlap,
+/// each pair's initial estimate and point-to-plane ICP, the identity scan at the graph's centre
+/// (§3.3.3) and a least-squares pose graph over every aligned pair, so loops spread the error
+/// instead of accumulating it along chains.
+///
+/// Initial estimates:
+///   - Given: the scans' current frames are the common frame (sidecar transforms, a transform
+///     node, an .aln applied before): ICP starts at the identity, and the overlap graph is the
+///     scans' coarse occupancy in that frame (pairs at or above minOverlap).
+///   - Level: the scans are in unrelated frames (no pre-alignment), from a level scanner. Their
+///     frames say nothing about which pairs overlap, so every pair is tried: the level search's
+///     candidates (yaw + translation), each refined by ICP's coarse scales, the best (converged,
+///     most inliers, then the lowest RMS) refined through all of them; the pair's overlap is then
+///     measured under that motion, and a pair below minOverlap is not used. A scene that is the
+///     same turned about z (the synthetic temple, by 180°) matches two scans from opposite sides
+///     as well as it matches neighbours; only the pose graph's outlier test stands against that. Every pair costs one level search, n(n−1)/2 for n scans: cheap
+///     next to reading the scans for the tens of scans of a site; a first pass that predicts
+///     overlaps would need poses, which is what is missing.
+/// A pair whose ICP did not converge is reported and not used; so is one the pose graph drops as
+/// an outlier. Deterministic: pairs in (target, source) index order, serial, no randomness.
+#pragma once
+
+#include "operators/registration/icp.h"
+#include "operators/registration/level_alignment.h"
+#include "operators/registration/overlap_graph.h"
+#include "operators/registration/point_samples.h"
+#include "operators/registration/pose_graph.h"
+
+#include <cstddef>
+#include <string>
+#include <vector>
+
+namespace rf {
+
+enum class InitialPoses { Given, Level };
+
+struct ScanRegistrationSettings {
+    InitialPoses initial = InitialPoses::Given;
+    double minOverlap = 0.3;  ///< shared coarse cells over the smaller scan's cells
+    double overlapCell = 1.0; ///< m: the occupancy grid's cells (those of the CellSets given)
+    IcpSettings icp;
+    LevelAlignmentSettings level;
+    PoseGraphSettings poseGraph;
+};
+
+enum class PairStatus {
+    Kept,            ///< an edge of the final pose graph
+    DroppedOutlier,  ///< its residual after the global solve was an outlier
+    NotConverged,    ///< ICP did not converge (from any candidate)
+    NoOverlap,       ///< Level: below minOverlap under the aligned motion
+};
+
+/// "kept", "dropped_outlier", "not_converged", "no_overlap".
+const char* pairStatusName(PairStatus status);
+
+struct PairRegistration {
+    std::size_t target = 0, source = 0;  ///< scan indices, target < source
+    /// Given: under the initial poses; Level: under the aligned motion.
+    double overlap = 0;
+    IcpResult icp;  ///< target ≈ icp.motion · source
+    PairStatus status = PairStatus::NotConverged;
+    double residual = 0;  ///< after the global solve; only for Kept and DroppedOutlier
+    int candidates = 0;   ///< Level: candidates tried; Given: 0
+};
+
+struct ScanRegistration {
+    std::vector<std::string> scans;   ///< PointSamples::scan, in input order
+    std::size_t identityScan = 0;     ///< the anchor: its pose is the identity
+    std::vector<RigidMotion> poses;   ///< per scan: its frame → the identity scan's frame
+    std::vector<PairRegistration> pairs;  ///< every pair considered, in (target, source) order
+    int poseGraphIterations = 0;
+    /// Empty when registered. Else why not (the scans do not join up: the groups, the pairs
+    /// that did not converge, what to do); `pairs` then holds what was tried, and the poses are
+    /// the identity.
+    std::string failure;
+};
+
+/// Registers `scans` (at least one; names unique), each with its occupancy in its own frame
+/// (`occupancy[k]`, cells of settings.overlapCell; empty: the samples' cells). When the scans do
+/// not form one connected graph of overlapping pairs (Given) or of aligned pairs (both), the
+/// result's `failure` names the groups of scans, the pairs that did not converge and what to do
+/// (lower min_overlap, add scans that overlap both).
+/// @throw RuntimeError if there are no scans or the names repeat.
+ScanRegistration registerScans(const std::vector<PointSamples>& scans,
+                               const std::vector<CellSet>& occupancy,
+                               const ScanRegistrationSettings& settings);
+
+/// Rigid inverse of `m` (rotation transposed).
+RigidMotion rigidInverse(const RigidMotion& m);
+
+} // namespace rf

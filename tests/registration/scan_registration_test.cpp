@@ -1,0 +1,94 @@
+/// @file
+/// @brief registerScans' bookkeeping on hand-made samples: a pair whose ICP does not converge is
+/// reported and left out, and when leaving it out splits the scans, the error names the groups.
+#include "operators/registration/scan_registration.h"
+
+#include "engine/errors.h"
+#include "operators/registration/overlap_graph.h"
+
+#include <catch2/catch.hpp>
+
+using namespace rf;
+
+namespace {
+
+// Three faces of a 1 m cube's corner at `origin`, every 2 cm: constrains all six degrees of
+// freedom, with normals facing +x, +y, +z (towards a scanner out there).
+void addCorner(PointSamples& s, const Eigen::Vector3f& origin) {
+    for (int a = 0; a < 50; ++a)
+        for (int b = 0; b < 50; ++b) {
+            const float u = 0.01f + 0.02f * float(a), v = 0.01f + 0.02f * float(b);
+            s.points.push_back(origin + Eigen::Vector3f(0, u, v));
+            s.normals.emplace_back(1.f, 0.f, 0.f);
+            s.points.push_back(origin + Eigen::Vector3f(u, 0, v));
+            s.normals.emplace_back(0.f, 1.f, 0.f);
+            s.points.push_back(origin + Eigen::Vector3f(u, v, 0));
+            s.normals.emplace_back(0.f, 0.f, 1.f);
+        }
+}
+
+PointSamples corners(const std::string& name, std::vector<Eigen::Vector3f> origins,
+                     const Eigen::Vector3f& shift = Eigen::Vector3f::Zero()) {
+    PointSamples s;
+    s.scan = name;
+    s.scanner = {5, 5, 5};
+    for (const auto& o : origins) addCorner(s, o + shift);
+    return s;
+}
+
+// One occupancy for every scan: the pairs overlap by their cells whatever their samples hold.
+CellSet sharedCells() {
+    CellSet cells;
+    for (int x = 0; x < 25; ++x) cells.push_back(cellKey(x + 0.5, 0.5, 0.5, 1.0));
+    return cells;
+}
+
+const Eigen::Vector3f kHere(0, 0, 0), kThere(20, 0, 0);
+
+} // namespace
+
+TEST_CASE("a pair whose ICP does not converge is reported and not used", "[registration]") {
+    // a sees the corner here, c the one there, b both: a–c share cells but no surface.
+    const std::vector<PointSamples> scans{corners("a", {kHere}),
+                                          corners("b", {kHere, kThere}, {0.01f, -0.005f, 0.f}),
+                                          corners("c", {kThere})};
+    ScanRegistrationSettings settings;
+    const ScanRegistration r = registerScans(scans, {sharedCells(), sharedCells(), sharedCells()},
+                                             settings);
+    REQUIRE(r.pairs.size() == 3);
+    CHECK((r.pairs[0].target == 0 && r.pairs[0].source == 1));
+    CHECK(r.pairs[0].status == PairStatus::Kept);
+    CHECK(r.pairs[1].status == PairStatus::NotConverged);  // a–c
+    CHECK_FALSE(r.pairs[1].icp.converged);
+    CHECK(r.pairs[2].status == PairStatus::Kept);
+    CHECK(r.scans[r.identityScan] == "b");  // the centre of a–b–c
+    // b was shifted by (1, -0.5, 0) cm: its pose takes it back into a's frame, and a's too.
+    const RigidMotion aToB = r.poses[0], cToB = r.poses[2];
+    CHECK((aToB.topRightCorner<3, 1>() - Eigen::Vector3d(0.01, -0.005, 0)).norm() < 1e-4);
+    CHECK((cToB.topRightCorner<3, 1>() - Eigen::Vector3d(0.01, -0.005, 0)).norm() < 1e-4);
+}
+
+TEST_CASE("a pair that does not converge and splits the scans fails with the groups named",
+          "[registration]") {
+    const std::vector<PointSamples> scans{corners("a", {kHere}), corners("b", {kHere}),
+                                          corners("c", {kThere}), corners("d", {kThere})};
+    ScanRegistrationSettings settings;
+    const CellSet cells = sharedCells();
+    const ScanRegistration r = registerScans(scans, {cells, cells, cells, cells}, settings);
+    CHECK_THAT(r.failure, Catch::Contains("{a, b} and {c, d}") &&
+                              Catch::Contains("No pair across them that overlaps converged") &&
+                              Catch::Contains("a–c") && Catch::Contains("b–d") &&
+                              Catch::Contains("min_overlap"));
+    CHECK(r.pairs.size() == 6);  // every pair overlaps: all were tried
+}
+
+TEST_CASE("registerScans refuses repeated names and no scans", "[registration]") {
+    ScanRegistrationSettings settings;
+    CHECK_THROWS_AS(registerScans({}, {}, settings), RuntimeError);
+    CHECK_THROWS_WITH(registerScans({corners("a", {kHere}), corners("a", {kHere})}, {}, settings),
+                      Catch::Contains("two scans are named 'a'"));
+    // One scan is its own identity scan.
+    const ScanRegistration one = registerScans({corners("a", {kHere})}, {}, settings);
+    CHECK(one.poses.at(0) == RigidMotion::Identity());
+    CHECK(one.pairs.empty());
+}
