@@ -381,6 +381,17 @@ IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source
     Vector6 unused;
     aligner.normalEquations(pose, matches, weights, Eigen::Vector3d::Zero(), result.information,
                             unused);
+    // JᵀWJ alone counts correspondences: a pair with many noisy ones would outweigh a tighter
+    // pair with fewer. Divided by the residuals' variance it is an inverse covariance, comparable
+    // across pairs; the floor keeps a near-perfect fit from claiming more than the samples' noise.
+    double weightSum = 0, weightedSquares = 0;
+    for (std::size_t k = 0; k < matches.size(); ++k) {
+        weightSum += weights[k];
+        weightedSquares += weights[k] * matches[k].residual * matches[k].residual;
+    }
+    const double floor = settings.minResidualScale * settings.minResidualScale;
+    result.residualVariance = std::max(weightSum > 0 ? weightedSquares / weightSum : 0.0, floor);
+    result.information /= result.residualVariance;
     result.conditioning = aligner.conditioningOf(pose, matches, weights);
     result.converged = finestConverged && result.inlierFraction >= settings.minInlierFraction &&
                        result.conditioning >= settings.minConditioning;

@@ -82,10 +82,13 @@ struct IcpResult {
     /// rotations scaled by the inliers' RMS distance from it (so metres against metres): near 0
     /// when a direction of motion changes no residual. 0 without inliers.
     double conditioning = 0;
-    /// JᵀWJ of the point-to-plane residuals at the result (W: the kernel's weights at the finest
-    /// distance), over (rx, ry, rz, tx, ty, tz) of a left-multiplied increment of the target
-    /// frame, unitless (residuals in metres, not divided by their variance): the pair's
-    /// information for the pose graph.
+    /// Weighted variance of the point-to-plane residuals at the result (m², the kernel's weights
+    /// at the finest distance), never below minResidualScale².
+    double residualVariance = 0;
+    /// JᵀWJ / residualVariance of the point-to-plane residuals at the result (W: the kernel's
+    /// weights at the finest distance), over (rx, ry, rz, tx, ty, tz) of a left-multiplied
+    /// increment of the target frame about its origin (rotations in 1/rad², translations in
+    /// 1/m²): the pair's inverse covariance for the pose graph.
     Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 

@@ -6,6 +6,7 @@
 #include "operators/registration/overlap_graph.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <map>
@@ -167,6 +168,9 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings) {
     if (scans.empty()) throw RuntimeError("register: no scans to register");
+    if (!(settings.inlierWeightExponent >= 0) || !std::isfinite(settings.inlierWeightExponent))
+        throw RuntimeError("register: inlierWeightExponent must be a finite number >= 0, got " +
+                           numberText(settings.inlierWeightExponent));
     requireUniqueNames(scans);
     ScanRegistration result;
     for (const PointSamples& s : scans) result.scans.push_back(s.scan);
@@ -228,7 +232,9 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
     for (std::size_t k = 0; k < pairs.size(); ++k) {
         const PairRegistration& p = pairs[k];
         if (p.status != PairStatus::Kept) continue;
-        edges.push_back({p.target, p.source, p.icp.motion, p.icp.information});
+        edges.push_back({p.target, p.source, p.icp.motion,
+                         p.icp.information *
+                             std::pow(p.icp.inlierFraction, settings.inlierWeightExponent)});
         pairOfEdge.push_back(k);
         aligned.emplace_back(p.target, p.source);
     }

@@ -39,6 +39,14 @@ struct ScanRegistrationSettings {
     InitialPoses initial = InitialPoses::Given;
     double minOverlap = 0.3;  ///< shared coarse cells over the smaller scan's cells
     double overlapCell = 1.0; ///< m: the occupancy grid's cells (those of the CellSets given)
+    /// A pair's edge in the pose graph carries ICP's information times inlierFraction^this
+    /// (>= 0). The information assumes independent residuals; pairs that explain less of the
+    /// source (far or oblique views: 12 m apart on the facade, 0.2–0.47 against 0.6–0.8 for
+    /// neighbours) are also the ones off by a bias it cannot see (4 mm against 0.2–0.8 mm), so
+    /// they count for less. Measured (bench/RESULTS.md, issue 13): 2 takes the facade's worst
+    /// pose from 5.8 to 4.6 mm; 4 to 4.0 mm, and a loop of such pairs would then count for
+    /// almost nothing.
+    double inlierWeightExponent = 2;
     IcpSettings icp;
     LevelAlignmentSettings level;
     PoseGraphSettings poseGraph;

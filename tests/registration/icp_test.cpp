@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -154,9 +155,11 @@ TEST_CASE("ICP reports the pair's information and its result does not depend on 
     CHECK(eigen.eigenvalues()(0) > 0);
     CHECK(first.correspondences == static_cast<std::size_t>(std::lround(
                                        first.inlierFraction * static_cast<double>(source.size()))));
-    // Its translation block counts the normals' squares: at most one per correspondence.
+    // Its translation block counts the normals' squares over the residuals' variance: at most
+    // one per correspondence and variance, which is at least the noise floor.
+    CHECK(first.residualVariance >= 0.002 * 0.002);
     CHECK(first.information.bottomRightCorner<3, 3>().trace() <=
-          static_cast<double>(first.correspondences) + 1e-6);
+          static_cast<double>(first.correspondences) / first.residualVariance * (1 + 1e-9));
 }
 
 TEST_CASE("ICP from a far-off start or without overlap is not converged", "[registration]") {
@@ -252,4 +255,34 @@ TEST_CASE("transformed moves points, normals and the scanner", "[registration]")
     CHECK((moved.points[0] - Eigen::Vector3f(0, 1, 2)).norm() < 1e-6f);
     CHECK((moved.normals[0] - Eigen::Vector3f(0, 1, 0)).norm() < 1e-6f);
     CHECK(moved.scanner[2] == 2.0);
+}
+
+TEST_CASE("ICP's information falls with the pair's residual variance, not only with its "
+          "correspondences",
+          "[registration]") {
+    // The same pair twice, once with extra noise along the normals: about as many
+    // correspondences, a far wider spread. The pose graph must trust the noisier pair less; JᵀWJ
+    // alone (correspondences counted, residuals ignored) gave both the same weight.
+    const RenderedPair pair = renderedPair(1800, 320, 3);
+    const PointIndex target(pair.target);
+    PointSamples noisy = pair.source;
+    std::mt19937_64 random(13);
+    std::normal_distribution<double> noise(0.0, 0.008);
+    for (std::size_t k = 0; k < noisy.size(); ++k)
+        noisy.points[k] += static_cast<float>(noise(random)) * noisy.normals[k];
+    const IcpResult clean = alignPointToPlane(target, pair.source, RigidMotion::Identity(), {});
+    const IcpResult spread = alignPointToPlane(target, noisy, RigidMotion::Identity(), {});
+    REQUIRE(clean.converged);
+    REQUIRE(spread.converged);
+    INFO("correspondences " << clean.correspondences << " and " << spread.correspondences
+                            << ", residual variance " << clean.residualVariance << " and "
+                            << spread.residualVariance << " m²");
+    CHECK(spread.residualVariance > 2 * clean.residualVariance);
+    const double cleanTranslation = clean.information.bottomRightCorner<3, 3>().trace();
+    const double spreadTranslation = spread.information.bottomRightCorner<3, 3>().trace();
+    CHECK(spreadTranslation < 0.5 * cleanTranslation);
+    // Per correspondence, the information is the inverse of the variance (within the kernel's
+    // down-weighting): what makes pairs of different quality comparable.
+    CHECK(cleanTranslation / static_cast<double>(clean.correspondences) <=
+          1 / clean.residualVariance * (1 + 1e-9));
 }

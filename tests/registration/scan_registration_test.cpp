@@ -8,6 +8,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <limits>
+
 using namespace rf;
 
 namespace {
@@ -91,4 +93,16 @@ TEST_CASE("registerScans refuses repeated names and no scans", "[registration]")
     const ScanRegistration one = registerScans({corners("a", {kHere})}, {}, settings);
     CHECK(one.poses.at(0) == RigidMotion::Identity());
     CHECK(one.pairs.empty());
+}
+
+TEST_CASE("registerScans refuses a negative or non-finite inlier weight exponent, naming it",
+          "[registration]") {
+    ScanRegistrationSettings settings;
+    for (const double bad : {-1.0, std::numeric_limits<double>::quiet_NaN(),
+                             std::numeric_limits<double>::infinity()}) {
+        settings.inlierWeightExponent = bad;
+        CHECK_THROWS_WITH(registerScans({corners("a", {kHere}), corners("b", {kHere})}, {},
+                                        settings),
+                          Catch::Contains("inlierWeightExponent must be a finite number >= 0"));
+    }
 }
