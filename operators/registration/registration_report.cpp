@@ -4,6 +4,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <string>
+
 namespace rf {
 
 std::string registrationReportJson(const ScanRegistration& registration,
@@ -43,6 +45,23 @@ std::string registrationReportJson(const ScanRegistration& registration,
         pair["inlier_fraction"] = p.icp.inlierFraction;
         pair["iterations"] = p.icp.iterations;
         pair["converged"] = p.icp.converged;
+        pair["conditioning"] = p.icp.conditioning;
+        pair["correspondences"] = p.icp.correspondences;
+        // Which of ICP's gates a pair failed, so a user can tell too little shared surface from
+        // a direction the shared surfaces leave free.
+        nlohmann::ordered_json why = nlohmann::ordered_json::array();
+        if (!p.icp.converged) {
+            if (p.icp.inlierFraction < settings.icp.minInlierFraction)
+                why.push_back("inlier fraction below " + std::to_string(settings.icp.minInlierFraction) +
+                              ": too few samples found a partner on the other scan's surfaces");
+            if (p.icp.conditioning < settings.icp.minConditioning)
+                why.push_back("conditioning below " + std::to_string(settings.icp.minConditioning) +
+                              ": the shared surfaces leave a direction of motion almost free");
+            if (why.empty())
+                why.push_back("the finest scale did not settle within " +
+                              std::to_string(settings.icp.maxIterationsPerScale) + " iterations");
+        }
+        pair["not_converged_because"] = std::move(why);
         pair["status"] = pairStatusName(p.status);
         const bool isInGraph = p.status == PairStatus::Kept ||
                                p.status == PairStatus::DroppedOutlier;

@@ -414,4 +414,6 @@ TEST_CASE("register names the groups of scans that do not overlap", "[registrati
     CHECK_THAT(report["error"].get<std::string>(), Catch::Contains("{a0, a1} and {b0, b1}"));
     CHECK(report["identity_scan"].is_null());
     CHECK(report["pairs"].size() == 2);  // a0–a1 and b0–b1 overlap
+    for (const auto& pair : report["pairs"])
+        CHECK(pair["not_converged_because"].empty() == pair["converged"].get<bool>());
 }

@@ -5,8 +5,10 @@
 
 #include "engine/errors.h"
 #include "operators/registration/overlap_graph.h"
+#include "operators/registration/registration_report.h"
 
 #include <catch2/catch.hpp>
+#include <nlohmann/json.hpp>
 
 #include <limits>
 
@@ -68,6 +70,12 @@ TEST_CASE("a pair whose ICP does not converge is reported and not used", "[regis
     const RigidMotion aToB = r.poses[0], cToB = r.poses[2];
     CHECK((aToB.topRightCorner<3, 1>() - Eigen::Vector3d(0.01, -0.005, 0)).norm() < 1e-4);
     CHECK((cToB.topRightCorner<3, 1>() - Eigen::Vector3d(0.01, -0.005, 0)).norm() < 1e-4);
+    // The report says which of ICP's gates a–c failed.
+    const auto report = nlohmann::json::parse(registrationReportJson(r, settings, {}));
+    CHECK(report["pairs"][0]["not_converged_because"].empty());
+    const auto& why = report["pairs"][1]["not_converged_because"];
+    REQUIRE(why.size() >= 1);
+    CHECK_THAT(why[0].get<std::string>(), Catch::Contains("inlier fraction below"));
 }
 
 TEST_CASE("a pair that does not converge and splits the scans fails with the groups named",
