@@ -1,8 +1,16 @@
 /// @file
-/// @brief Moving a scan's samples: points, normals and the scanner by one rigid motion.
+/// @brief Rigid motions of a scan's samples: inverting one, moving points, normals and scanner.
 #include "operators/registration/point_samples.h"
 
 namespace rf {
+
+RigidMotion rigidInverse(const RigidMotion& m) {
+    RigidMotion inverse = RigidMotion::Identity();
+    const Eigen::Matrix3d rt = m.topLeftCorner<3, 3>().transpose();
+    inverse.topLeftCorner<3, 3>() = rt;
+    inverse.topRightCorner<3, 1>() = -rt * m.topRightCorner<3, 1>();
+    return inverse;
+}
 
 PointSamples transformed(const PointSamples& samples, const RigidMotion& motion) {
     const Eigen::Matrix3d rotation = motion.topLeftCorner<3, 3>();

@@ -27,6 +27,9 @@ struct PointSamples {
 /// Rigid motion as a 4x4 matrix acting on column vectors: p' = M p.
 using RigidMotion = Eigen::Matrix4d;
 
+/// Rigid inverse of `m` (rotation transposed).
+RigidMotion rigidInverse(const RigidMotion& m);
+
 /// `motion` applied to every point and normal of `samples` (the scanner moves too).
 PointSamples transformed(const PointSamples& samples, const RigidMotion& motion);
 

@@ -3,6 +3,8 @@
 /// outlier edges dropped while the graph stays connected; the graph's centre by hop counts.
 #include "operators/registration/pose_graph.h"
 
+#include "operators/registration/overlap_graph.h"
+
 #include <Eigen/Geometry>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
@@ -25,14 +27,6 @@ Eigen::Matrix3d skew(const Eigen::Vector3d& v) {
     Eigen::Matrix3d m;
     m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
     return m;
-}
-
-RigidMotion inverseOf(const RigidMotion& m) {
-    RigidMotion inverse = RigidMotion::Identity();
-    const Eigen::Matrix3d rt = m.topLeftCorner<3, 3>().transpose();
-    inverse.topLeftCorner<3, 3>() = rt;
-    inverse.topRightCorner<3, 1>() = -rt * m.topRightCorner<3, 1>();
-    return inverse;
 }
 
 // m · exp(ξ) · m⁻¹ = exp(Ad(m) ξ) for ξ = (ω, v): moves an increment across a motion.
@@ -71,7 +65,7 @@ RigidMotion incremented(const RigidMotion& m, const Vector6& step) {
 
 // e = log(T_t⁻¹ T_s Z⁻¹): zero when the poses agree with the measurement.
 Vector6 edgeError(const PoseGraphEdge& edge, const std::vector<RigidMotion>& poses) {
-    return errorOf(inverseOf(poses[edge.target]) * poses[edge.source] * inverseOf(edge.relative));
+    return errorOf(rigidInverse(poses[edge.target]) * poses[edge.source] * rigidInverse(edge.relative));
 }
 
 double costOf(const std::vector<PoseGraphEdge>& edges, const std::vector<bool>& kept,
@@ -87,29 +81,10 @@ double costOf(const std::vector<PoseGraphEdge>& edges, const std::vector<bool>& 
 
 bool isConnected(std::size_t scans, const std::vector<PoseGraphEdge>& edges,
                  const std::vector<bool>& kept) {
-    if (scans == 0) return true;
-    std::vector<std::vector<std::size_t>> neighbours(scans);
-    for (std::size_t k = 0; k < edges.size(); ++k) {
-        if (!kept[k]) continue;
-        neighbours[edges[k].target].push_back(edges[k].source);
-        neighbours[edges[k].source].push_back(edges[k].target);
-    }
-    std::vector<bool> seen(scans, false);
-    std::queue<std::size_t> queue;
-    queue.push(0);
-    seen[0] = true;
-    std::size_t reached = 1;
-    while (!queue.empty()) {
-        const std::size_t at = queue.front();
-        queue.pop();
-        for (const std::size_t next : neighbours[at])
-            if (!seen[next]) {
-                seen[next] = true;
-                ++reached;
-                queue.push(next);
-            }
-    }
-    return reached == scans;
+    std::vector<std::pair<std::size_t, std::size_t>> pairs;
+    for (std::size_t k = 0; k < edges.size(); ++k)
+        if (kept[k]) pairs.emplace_back(edges[k].target, edges[k].source);
+    return connectedGroups(scans, pairs).size() <= 1;
 }
 
 void checkEdges(std::size_t scans, const std::vector<PoseGraphEdge>& edges) {
@@ -154,7 +129,7 @@ int solveKept(std::size_t anchor, const std::vector<PoseGraphEdge>& edges,
             const PoseGraphEdge& edge = edges[k];
             const Vector6 e = edgeError(edge, poses);
             // e(δ) ≈ e + A (δ_source − δ_target), A = Ad(T_target⁻¹).
-            const Matrix6 a = adjoint(inverseOf(poses[edge.target]));
+            const Matrix6 a = adjoint(rigidInverse(poses[edge.target]));
             const Matrix6 h = a.transpose() * edge.information * a;
             const Vector6 g = a.transpose() * (edge.information * e);
             add(edge.source, edge.source, h);
@@ -256,7 +231,7 @@ PoseGraphResult solvePoseGraph(std::size_t anchor, const std::vector<PoseGraphEd
     checkEdges(scans, edges);
     PoseGraphResult result;
     // Every pose relative to the anchor's: the anchor's frame is the answer's frame.
-    const RigidMotion toAnchor = inverseOf(initialPoses[anchor]);
+    const RigidMotion toAnchor = rigidInverse(initialPoses[anchor]);
     for (const RigidMotion& pose : initialPoses) result.poses.push_back(toAnchor * pose);
     result.poses[anchor] = RigidMotion::Identity();
     result.edgeKept.assign(edges.size(), true);

@@ -156,14 +156,6 @@ const char* pairStatusName(PairStatus status) {
     return "unknown";
 }
 
-RigidMotion rigidInverse(const RigidMotion& m) {
-    RigidMotion inverse = RigidMotion::Identity();
-    const Eigen::Matrix3d rt = m.topLeftCorner<3, 3>().transpose();
-    inverse.topLeftCorner<3, 3>() = rt;
-    inverse.topRightCorner<3, 1>() = -rt * m.topRightCorner<3, 1>();
-    return inverse;
-}
-
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings) {

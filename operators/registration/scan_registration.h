@@ -94,7 +94,4 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings);
 
-/// Rigid inverse of `m` (rotation transposed).
-RigidMotion rigidInverse(const RigidMotion& m);
-
 } // namespace rf
