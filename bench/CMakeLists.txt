@@ -39,3 +39,10 @@ add_executable(rangeflow-registration-bench registration_bench_main.cpp
     ${PROJECT_SOURCE_DIR}/tests/registration/rendered_samples.cpp)
 target_link_libraries(rangeflow-registration-bench PRIVATE rangeflow::operators rangeflow_warnings)
 target_include_directories(rangeflow-registration-bench PRIVATE ${PROJECT_SOURCE_DIR})
+
+# rangeflow-registration-pairs: ICP's accuracy on the pairs of a ring of rendered scans, for
+# registration's choices (bench/RESULTS.md, "Issue 13, session 7").
+add_executable(rangeflow-registration-pairs registration_pairs_main.cpp
+    ${PROJECT_SOURCE_DIR}/tests/registration/rendered_samples.cpp)
+target_link_libraries(rangeflow-registration-pairs PRIVATE rangeflow::operators rangeflow_warnings)
+target_include_directories(rangeflow-registration-pairs PRIVATE ${PROJECT_SOURCE_DIR})

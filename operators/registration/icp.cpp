@@ -75,7 +75,8 @@ class Aligner {
 public:
     Aligner(const PointIndex& target, const PointSamples& source, const IcpSettings& settings)
         : mTarget(target), mSource(source), mSettings(settings),
-          mCosNormal(std::cos(settings.maxNormalAngleDeg * std::numbers::pi / 180.0)) {}
+          mCosFine(std::cos(settings.maxNormalAngleDeg * std::numbers::pi / 180.0)),
+          mCosCoarse(std::cos(settings.coarseNormalAngleDeg * std::numbers::pi / 180.0)) {}
 
     // The correspondences of every `stride`-th source point under `pose` at one scale, in
     // source order.
@@ -84,6 +85,8 @@ public:
         out.clear();
         const PointSamples& target = mTarget.samples();
         const double reach = std::max(maxDistance, mSettings.neighbourReach);
+        const double cosNormal =
+            maxDistance <= mSettings.maxDistances.back() ? mCosFine : mCosCoarse;
         for (std::size_t i = 0; i < mSource.size(); i += stride) {
             const Eigen::Vector3d p = pose.rotation * mSource.points[i].cast<double>() +
                                       pose.translation;
@@ -92,7 +95,7 @@ public:
             const auto at = static_cast<std::size_t>(j);
             const Eigen::Vector3d n = target.normals[at].cast<double>();
             const Eigen::Vector3d sourceNormal = pose.rotation * mSource.normals[i].cast<double>();
-            if (n.dot(sourceNormal) < mCosNormal) continue;
+            if (n.dot(sourceNormal) < cosNormal) continue;
             const Eigen::Vector3d plane =
                 mSettings.objective == IcpObjective::Symmetric ? (n + sourceNormal).normalized() : n;
             const double r = (p - target.points[at].cast<double>()).dot(plane);
@@ -197,6 +200,33 @@ public:
         return largest > 0 ? std::max(0.0, eigen.eigenvalues()(0)) / largest : 0.0;
     }
 
+    // The mean over the matches' moved source points of JᵀJ, J = ∂point/∂increment =
+    // [−[p]× | I] about the origin.
+    Matrix6 leverageOf(const Pose& pose, const std::vector<Correspondence>& matches) const {
+        Matrix6 spread = Matrix6::Zero();
+        for (const Correspondence& c : matches) {
+            const Eigen::Vector3d p =
+                pose.rotation * mSource.points[c.source].cast<double>() + pose.translation;
+            Eigen::Matrix<double, 3, 6> j;
+            j.leftCols<3>() << 0, p.z(), -p.y(), -p.z(), 0, p.x(), p.y(), -p.x(), 0;
+            j.rightCols<3>().setIdentity();
+            spread.noalias() += j.transpose() * j;
+        }
+        return matches.empty() ? spread : Matrix6(spread / static_cast<double>(matches.size()));
+    }
+
+    // RMS over the matches of sqrt(trace(J Σ Jᵀ)), Σ = information⁻¹: the mean of
+    // trace(Σ JᵀJ) is trace(Σ · leverage).
+    static double motionSigmaOf(std::size_t matches, const Matrix6& leverage,
+                                const Matrix6& information) {
+        constexpr double kFree = std::numeric_limits<double>::infinity();
+        if (matches < 6) return kFree;
+        const Eigen::LDLT<Matrix6> ldlt(information);
+        if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) return kFree;
+        const double variance = ldlt.solve(leverage).trace();
+        return variance >= 0 && std::isfinite(variance) ? std::sqrt(variance) : kFree;
+    }
+
 private:
     double robustScale(const std::vector<double>& absolute) const {
         return std::max(1.4826 * medianOf(absolute), mSettings.minResidualScale);
@@ -205,7 +235,7 @@ private:
     const PointIndex& mTarget;
     const PointSamples& mSource;
     const IcpSettings& mSettings;
-    double mCosNormal;
+    double mCosFine, mCosCoarse;
 };
 
 [[noreturn]] void badSetting(const std::string& what) {
@@ -244,6 +274,9 @@ void checkIcpSettings(const IcpSettings& s) {
     if (!(s.neighbourReach > 0) || !std::isfinite(s.neighbourReach))
         badSetting("neighbourReach = " + std::to_string(s.neighbourReach) +
                    ": must be a positive number of metres");
+    if (!(s.coarseNormalAngleDeg > 0 && s.coarseNormalAngleDeg <= 180))
+        badSetting("coarseNormalAngleDeg = " + std::to_string(s.coarseNormalAngleDeg) +
+                   ": must be in (0, 180]");
     if (!(s.maxNormalAngleDeg > 0 && s.maxNormalAngleDeg <= 180))
         badSetting("maxNormalAngleDeg = " + std::to_string(s.maxNormalAngleDeg) +
                    ": must be in (0, 180]");
@@ -262,6 +295,9 @@ void checkIcpSettings(const IcpSettings& s) {
         badSetting("minInlierFraction = " + std::to_string(s.minInlierFraction) +
                    ": must be in [0, 1]");
     if (s.coarseSamples < 1) badSetting("coarseSamples = 0: must be at least 1");
+    if (!(s.maxMotionSigma > 0))
+        badSetting("maxMotionSigma = " + std::to_string(s.maxMotionSigma) +
+                   ": must be a positive number of metres");
     if (!(s.minConditioning >= 0 && s.minConditioning <= 1))
         badSetting("minConditioning = " + std::to_string(s.minConditioning) +
                    ": must be in [0, 1]");
@@ -393,8 +429,11 @@ IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source
     result.residualVariance = std::max(weightSum > 0 ? weightedSquares / weightSum : 0.0, floor);
     result.information /= result.residualVariance;
     result.conditioning = aligner.conditioningOf(pose, matches, weights);
+    result.leverage = aligner.leverageOf(pose, matches);
+    result.motionSigma = Aligner::motionSigmaOf(matches.size(), result.leverage, result.information);
     result.converged = finestConverged && result.inlierFraction >= settings.minInlierFraction &&
-                       result.conditioning >= settings.minConditioning;
+                       result.conditioning >= settings.minConditioning &&
+                       result.motionSigma <= settings.maxMotionSigma;
     return result;
 }
 

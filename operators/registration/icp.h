@@ -40,8 +40,16 @@ struct IcpSettings {
     /// Metres: how far a source point may be from its nearest target sample at any scale, for
     /// samples that lie this far apart on the surface (> 0).
     double neighbourReach = 0.3;
-    /// A correspondence's normals (target's, and source's moved by the motion) differ by less.
-    double maxNormalAngleDeg = 45;
+    /// At the finest scale, a correspondence's normals (target's, and source's moved by the
+    /// motion) differ by less. Where they differ by more, the two samples lie on a curved surface (a column) or across
+    /// an edge, which each scan's filtering and grid sample differently: on rendered temple
+    /// scans those correspondences' mean residual is 4–9 mm, against ±0.6 mm for the rest, and
+    /// 20° instead of 45° takes the neighbours' mean error from 1.6 to 1.2 mm (bench/RESULTS.md).
+    double maxNormalAngleDeg = 20;
+    /// The same before the finest scale, where the motion is still being found: a wide gate
+    /// keeps the columns' correspondences that pull a start 1° off into place (with 20° there,
+    /// plain point-to-plane and the trimmed kernel fail from such starts).
+    double coarseNormalAngleDeg = 45;
     int maxIterationsPerScale = 30;
     /// A scale has converged when one step moves less than these (radians, metres).
     double convergedRotation = 1e-7;
@@ -58,8 +66,16 @@ struct IcpSettings {
     /// ground and a wall of the temple reach 0.06).
     double minInlierFraction = 0.1;
     /// Below this, the result is not converged: the geometry leaves a direction unconstrained
-    /// (a plane alone, parallel walls); see IcpResult::conditioning.
-    double minConditioning = 0.01;
+    /// (a plane alone, parallel walls); see IcpResult::conditioning. A ratio, so it also falls
+    /// when the strong directions get stronger: a pair across a corner, whose ground holds many
+    /// samples, reads 0.004–0.008 while its motion is as well determined as its neighbours'
+    /// (see maxMotionSigma, the gate that measures that).
+    double minConditioning = 0.002;
+    /// Above this (m), the result is not converged: the standard deviation the inliers' own
+    /// residuals leave in where the motion puts them (IcpResult::motionSigma). On rendered
+    /// temple scans, right alignments read 0.08–0.36 mm and wrong ones that pass the other gates
+    /// (a partial fit of the ground and one wall, 40 mm off) 1.4–3 mm.
+    double maxMotionSigma = 0.001;
     /// Scales before the finest use every k-th source point, k = size / coarseSamples (>= 1).
     std::size_t coarseSamples = 10000;
 };
@@ -75,7 +91,8 @@ struct IcpResult {
     std::size_t correspondences = 0;
     int iterations = 0;         ///< over all scales
     /// The finest scale's last step was below the thresholds (within maxIterationsPerScale), the
-    /// inlier fraction reached minInlierFraction and the conditioning minConditioning. Before
+    /// inlier fraction reached minInlierFraction, the conditioning minConditioning and the
+    /// motionSigma is at most maxMotionSigma. Before
     /// the finest scale, a result at less than half of either is given up.
     bool converged = false;
     /// Smallest over largest eigenvalue of the information about the inliers' centroid, with
@@ -85,6 +102,16 @@ struct IcpResult {
     /// Weighted variance of the point-to-plane residuals at the result (m², the kernel's weights
     /// at the finest distance), never below minResidualScale².
     double residualVariance = 0;
+    /// Metres: the RMS over the inliers (source points, moved) of the standard deviation of
+    /// their position under the motion's covariance (information⁻¹): how far the inliers' own
+    /// residuals leave the result free to move them. Infinite when a direction is unconstrained
+    /// or there are no inliers. A statistical figure: it does not see biases the samples share
+    /// (on rendered scans the true error is 3–8 times it).
+    double motionSigma = 0;
+    /// The mean over the inliers (source points, moved) of JᵀJ, J = ∂point/∂increment about the
+    /// target frame's origin: eᵀ · leverage · e is the mean squared distance an increment e moves
+    /// them (m²), whatever the pair's information claims.
+    Eigen::Matrix<double, 6, 6> leverage = Eigen::Matrix<double, 6, 6>::Zero();
     /// JᵀWJ / residualVariance of the point-to-plane residuals at the result (W: the kernel's
     /// weights at the finest distance), over (rx, ry, rz, tx, ty, tz) of a left-multiplied
     /// increment of the target frame about its origin (rotations in 1/rad², translations in

@@ -225,9 +225,10 @@ PoseGraphResult solvePoseGraph(std::size_t anchor, const std::vector<PoseGraphEd
     if (anchor >= scans)
         throw std::invalid_argument("pose graph anchor " + std::to_string(anchor) +
                                     " is not one of the " + std::to_string(scans) + " scans");
-    if (settings.maxIterations < 1 || !(settings.outlierFactor > 1))
-        throw std::invalid_argument("pose graph settings: maxIterations must be at least 1 and "
-                                    "outlierFactor more than 1");
+    if (settings.maxIterations < 1 || !(settings.outlierFactor > 1) ||
+        !(settings.outlierMinDistance >= 0))
+        throw std::invalid_argument("pose graph settings: maxIterations must be at least 1, "
+                                    "outlierFactor more than 1 and outlierMinDistance >= 0");
     checkEdges(scans, edges);
     PoseGraphResult result;
     // Every pose relative to the anchor's: the anchor's frame is the answer's frame.
@@ -239,12 +240,15 @@ PoseGraphResult solvePoseGraph(std::size_t anchor, const std::vector<PoseGraphEd
 
     // Drop the worst outlier whose removal keeps the graph connected, solve again, repeat.
     for (std::size_t round = 0; round < edges.size(); ++round) {
-        std::vector<double> residuals(edges.size());
+        std::vector<double> residuals(edges.size()), tested(edges.size());
         std::vector<double> keptResiduals;
         for (std::size_t k = 0; k < edges.size(); ++k) {
             const Vector6 e = edgeError(edges[k], result.poses);
             residuals[k] = std::sqrt(std::max(0.0, e.dot(edges[k].information * e)));
-            if (result.edgeKept[k]) keptResiduals.push_back(residuals[k]);
+            tested[k] = edges[k].leverage.isZero()
+                            ? residuals[k]
+                            : std::sqrt(std::max(0.0, e.dot(edges[k].leverage * e)));
+            if (result.edgeKept[k]) keptResiduals.push_back(tested[k]);
         }
         std::nth_element(keptResiduals.begin(),
                          keptResiduals.begin() + static_cast<std::ptrdiff_t>(keptResiduals.size() / 2),
@@ -252,11 +256,11 @@ PoseGraphResult solvePoseGraph(std::size_t anchor, const std::vector<PoseGraphEd
         const double median = keptResiduals[keptResiduals.size() / 2];
         std::vector<std::size_t> outliers;
         for (std::size_t k = 0; k < edges.size(); ++k)
-            if (result.edgeKept[k] && residuals[k] > settings.outlierFactor * median &&
-                residuals[k] > 1e-9)
+            if (result.edgeKept[k] && tested[k] > settings.outlierFactor * median &&
+                tested[k] > (edges[k].leverage.isZero() ? 1e-9 : settings.outlierMinDistance))
                 outliers.push_back(k);
         std::stable_sort(outliers.begin(), outliers.end(),
-                         [&](std::size_t a, std::size_t b) { return residuals[a] > residuals[b]; });
+                         [&](std::size_t a, std::size_t b) { return tested[a] > tested[b]; });
         bool dropped = false;
         for (const std::size_t k : outliers) {
             result.edgeKept[k] = false;

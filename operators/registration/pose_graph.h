@@ -24,15 +24,27 @@ struct PoseGraphEdge {
     std::size_t target = 0, source = 0; ///< scan indices
     RigidMotion relative = RigidMotion::Identity(); ///< x_target = relative · x_source (from ICP)
     Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Identity();
+    /// eᵀ · leverage · e: the mean squared distance the error e moves the edge's data (m²;
+    /// IcpResult::leverage). When set (not zero), the outlier test measures the edge by
+    /// sqrt(eᵀ · leverage · e), metres at its data, instead of its normalized residual: pairs
+    /// whose information claims more than their biases allow then do not look like outliers
+    /// for an error of the size every pair has.
+    Eigen::Matrix<double, 6, 6> leverage = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
 struct PoseGraphSettings {
     int maxIterations = 50; ///< per solve (>= 1)
-    /// After a solve, an edge whose normalized residual is more than this many times the median
-    /// is an outlier: it is dropped and the graph solved again (as long as it stays connected).
+    /// After a solve, an edge whose normalized residual (or its distance at the data, see
+    /// PoseGraphEdge::leverage) is more than this many times the median is an outlier: it is dropped and the graph solved again (as long as it stays connected).
     /// One edge at a time, the worst first; an edge whose removal would disconnect the graph
     /// stays. (> 1)
     double outlierFactor = 5.0;
+    /// Metres: an edge with a leverage is an outlier only if it also misses the solution by
+    /// more than this at its data. Right pairs of rendered temple scans are off by 0.4–2.6 mm
+    /// (biases their statistics do not show), wrong ones that pass ICP's gates by 7–40 mm; the
+    /// ratio alone drops a ring's loop pairs one by one until a tree is left, which then
+    /// accumulates the error like a chain (bench/RESULTS.md, issue 13, session 7).
+    double outlierMinDistance = 0.005;
 };
 
 struct PoseGraphResult {

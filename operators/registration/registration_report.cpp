@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <string>
 
 namespace rf {
@@ -46,6 +47,10 @@ std::string registrationReportJson(const ScanRegistration& registration,
         pair["iterations"] = p.icp.iterations;
         pair["converged"] = p.icp.converged;
         pair["conditioning"] = p.icp.conditioning;
+        // null when a direction is free (infinite): JSON has no infinity.
+        pair["motion_sigma"] = std::isfinite(p.icp.motionSigma)
+                                   ? nlohmann::ordered_json(p.icp.motionSigma)
+                                   : nlohmann::ordered_json(nullptr);
         pair["correspondences"] = p.icp.correspondences;
         // Which of ICP's gates a pair failed, so a user can tell too little shared surface from
         // a direction the shared surfaces leave free.
@@ -57,6 +62,9 @@ std::string registrationReportJson(const ScanRegistration& registration,
             if (p.icp.conditioning < settings.icp.minConditioning)
                 why.push_back("conditioning below " + std::to_string(settings.icp.minConditioning) +
                               ": the shared surfaces leave a direction of motion almost free");
+            if (!(p.icp.motionSigma <= settings.icp.maxMotionSigma))
+                why.push_back("motion sigma above " + std::to_string(settings.icp.maxMotionSigma) +
+                              " m: the inliers' residuals leave the motion too loosely determined");
             if (why.empty())
                 why.push_back("the finest scale did not settle within " +
                               std::to_string(settings.icp.maxIterationsPerScale) + " iterations");

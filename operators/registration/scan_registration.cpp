@@ -224,9 +224,11 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
     for (std::size_t k = 0; k < pairs.size(); ++k) {
         const PairRegistration& p = pairs[k];
         if (p.status != PairStatus::Kept) continue;
-        edges.push_back({p.target, p.source, p.icp.motion,
-                         p.icp.information *
-                             std::pow(p.icp.inlierFraction, settings.inlierWeightExponent)});
+        PoseGraphEdge edge{p.target, p.source, p.icp.motion,
+                           p.icp.information *
+                               std::pow(p.icp.inlierFraction, settings.inlierWeightExponent)};
+        edge.leverage = p.icp.leverage;
+        edges.push_back(edge);
         pairOfEdge.push_back(k);
         aligned.emplace_back(p.target, p.source);
     }

@@ -17,15 +17,18 @@ using namespace rf::test;
 
 namespace {
 
-// Two scans of the temple 5 m apart (the south-west corner), each with its own noise, at a
-// resolution where ICP reaches 0.005 degrees: 3600 × 640 subsampled by 4, about 70 k samples.
+// Two scans of the temple 5 m apart (the south-west corner), each with its own noise, filtered
+// as register.yaml filters them, at a resolution where ICP reaches 0.005 degrees: 3600 × 640
+// subsampled by 4, about 70 k samples.
 struct RenderedPair {
     PointSamples target;
     PointSamples source; // world frame; tests move it
 };
 
-RenderedPair renderedPair(int width = 3600, int height = 640, int stride = 4) {
+RenderedPair renderedPair(int width = 3600, int height = 640, int stride = 4,
+                          int filterPasses = RenderedScan{}.filterPasses) {
     RenderedScan a;
+    a.filterPasses = filterPasses;
     a.name = "a";
     a.scanner = {-20, -12, 1.7};
     a.width = width;
@@ -122,13 +125,19 @@ TEST_CASE("ICP with plain point-to-plane is biased by the columns and the symmet
     // Samples decimetres apart on 0.8 m columns: a source point lies inside the target
     // sample's tangent plane by up to a few millimetres, always on the same side. Plain
     // point-to-plane stays within 0.01 degrees here, the symmetric objective within 0.005.
-    const RenderedPair pair = renderedPair();
+    // The scanner's raw returns and both objectives at the coarse scales' normal gate: on
+    // filtered samples, or at the finest scale's default 20°, plain point-to-plane walks 0.2 m
+    // off (and says it did not converge).
+    const RenderedPair pair = renderedPair(3600, 640, 4, 0);
     const PointIndex target(pair.target);
     const RigidMotion displacement = rigidMotion({0.3, -0.5, 1}, 0.8, {0.2, -0.25, 0.1});
     IcpSettings plain;
     plain.objective = IcpObjective::PointToPlane;
+    plain.maxNormalAngleDeg = plain.coarseNormalAngleDeg;
+    IcpSettings symmetricSettings;
+    symmetricSettings.maxNormalAngleDeg = symmetricSettings.coarseNormalAngleDeg;
     const Recovery p = recover(target, pair.source, displacement, plain);
-    const Recovery symmetric = recover(target, pair.source, displacement);
+    const Recovery symmetric = recover(target, pair.source, displacement, symmetricSettings);
     INFO("plain " << p.errorM * 1000 << " mm, " << p.rotationErrorDeg << " deg; symmetric "
                   << symmetric.errorM * 1000 << " mm, " << symmetric.rotationErrorDeg << " deg");
     CHECK(p.result.converged);

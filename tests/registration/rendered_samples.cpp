@@ -2,6 +2,7 @@
 /// @brief Rendering the temple row by row into one tile, grid normals, a regular subgrid sampler.
 #include "tests/registration/rendered_samples.h"
 
+#include "operators/filter.h"
 #include "operators/range_image/grid_normals.h"
 #include "operators/range_image/range_image.h"
 #include "operators/synth/scanner.h"
@@ -28,6 +29,11 @@ PointSamples renderedSamples(const RenderedScan& scan) {
     for (int row = 0; row < scan.height; ++row)
         synth::scanRow(scene, setup, row, xyz.data() + rowFloats * static_cast<std::size_t>(row));
 
+    if (scan.filterPasses > 0) {
+        FilterSettings filter;
+        filter.passes = scan.filterPasses;
+        xyz = filterImage(xyz, scan.width, scan.height, filter, true);
+    }
     const int width = scan.width / scan.stride;
     const int height = (scan.height + scan.stride - 1) / scan.stride;
     std::vector<float> kept;

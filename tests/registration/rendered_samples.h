@@ -22,6 +22,8 @@ struct RenderedScan {
     std::uint64_t seed = 1;                 ///< the synth scanner's noise seed
     int stride = 3; ///< keep rows and columns that are multiples; width a multiple of it
     double normalReach = 0.5; ///< gridNormal's reach (m) on the subsampled image
+    /// filter passes before subsampling, as register.yaml's (0: the scanner's raw returns)
+    int filterPasses = 5;
 };
 
 /// The temple seen from `scan.scanner`, world frame. Deterministic.

@@ -1,0 +1,287 @@
+/// @file
+/// @brief rangeflow-registration-pairs: the accuracy of ICP on the pairs of a ring of rendered
+/// temple scans, for the choices registration makes (filtering, which samples, the normal gate,
+/// the gates on the result), against the known truth (bench/RESULTS.md, issue 13).
+///
+///   rangeflow-registration-pairs [--scans N] [--width W] [--height H] [--gap G] [--raw]
+///       [--target nss|dense] [--source nss|dense] [--max-points M] [--normal-angle DEG]
+///       [--min-conditioning C] [--bias]
+///
+/// Scanners on an ellipse 26 × 15 m around the temple (N, default 16); each scan rendered with
+/// its own noise, filtered as register.yaml filters (5 passes; --raw: not), subsampled by 2, grid
+/// normals (reach 0.3 m), returns within 40 m. Pair k is scan k (target) and scan k + G (source),
+/// the source moved by a random motion of 1° about a random axis and up to 0.17 m per axis, then
+/// aligned back from the identity. nss: normal-space sampling to --max-points (50,000); dense:
+/// every return. Per pair: converged, inlier fraction, conditioning, motion sigma, the error
+/// (RMS over the source's returns of |result − truth|, and degrees), the rotation error's axis.
+/// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
+/// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
+/// alone would take.
+#include "operators/filter.h"
+#include "operators/range_image/grid_normals.h"
+#include "operators/range_image/range_image.h"
+#include "operators/registration/icp.h"
+#include "operators/registration/normal_space_sampling.h"
+#include "operators/synth/scanner.h"
+#include "operators/synth/scene.h"
+#include "tests/registration/rendered_samples.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <numbers>
+#include <random>
+#include <string>
+#include <vector>
+
+using namespace rf;
+
+namespace {
+
+struct Options {
+    int scans = 16, width = 1800, height = 320, gap = 1;
+    bool raw = false, bias = false;
+    std::string target = "nss", source = "nss";
+    std::size_t maxPoints = 50'000;
+    IcpSettings icp;
+};
+
+struct Oriented {
+    Eigen::Vector3f point, normal;
+    std::uint64_t rank;
+};
+
+struct Scan {
+    std::string name;
+    Eigen::Vector3d scanner;
+    std::vector<Oriented> returns;
+};
+
+Scan renderScan(const Options& o, int k) {
+    const double angle = 2 * std::numbers::pi * (k + 0.5) / o.scans;
+    Scan scan;
+    scan.name = "s" + std::to_string(k);
+    scan.scanner = {26 * std::cos(angle), 15 * std::sin(angle), 1.7};
+    const synth::Scene scene = synth::Scene::makeDefault();
+    synth::ScannerSetup setup;
+    setup.position = scan.scanner;
+    setup.width = o.width;
+    setup.height = o.height;
+    setup.seed = static_cast<std::uint64_t>(k + 1);
+    const auto rowFloats = 3 * static_cast<std::size_t>(o.width);
+    std::vector<float> xyz(rowFloats * static_cast<std::size_t>(o.height));
+    for (int r = 0; r < o.height; ++r)
+        synth::scanRow(scene, setup, r, xyz.data() + rowFloats * static_cast<std::size_t>(r));
+    if (!o.raw) xyz = filterImage(xyz, o.width, o.height, FilterSettings{}, true);
+
+    const int width = o.width / 2, height = (o.height + 1) / 2;
+    std::vector<float> half;
+    for (int r = 0; r < o.height; r += 2)
+        for (int c = 0; c < 2 * width; c += 2)
+            for (std::size_t d = 0; d < 3; ++d)
+                half.push_back(xyz[rowFloats * static_cast<std::size_t>(r) +
+                                   3 * static_cast<std::size_t>(c) + d]);
+    auto info = std::make_shared<ScanInfo>();
+    info->name = scan.name;
+    info->width = width;
+    info->height = height;
+    info->scanner = {scan.scanner.x(), scan.scanner.y(), scan.scanner.z()};
+    info->horizontalFovDeg = 360;
+    const ImageTile tile(info, 0, height, 0, 0, std::move(half));
+    const std::uint64_t hash = scanNameHash(scan.name);
+    for (int r = 0; r < height; ++r) {
+        const RowNormals normals(tile, r, 0.3);
+        for (std::int64_t i = 0; i < width; ++i) {
+            const std::array<double, 3> n = normals.at(i);
+            if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
+            const float* p = tile.row(r) + 3 * i;
+            const Eigen::Vector3f point(p[0], p[1], p[2]);
+            if ((point.cast<double>() - scan.scanner).norm() > 40) continue;
+            scan.returns.push_back(
+                {point, Eigen::Vector3d(n[0], n[1], n[2]).cast<float>(),
+                 sampleRank(hash, static_cast<std::uint64_t>(r) * static_cast<std::uint64_t>(width) +
+                                      static_cast<std::uint64_t>(i))});
+        }
+    }
+    return scan;
+}
+
+// Normal-space sampling's selection (water filling over the buckets by rank), in core.
+PointSamples samplesOf(const Options& o, const Scan& scan, const std::string& how) {
+    PointSamples s;
+    s.scan = scan.name;
+    s.scanner = {scan.scanner.x(), scan.scanner.y(), scan.scanner.z()};
+    std::vector<const Oriented*> kept;
+    if (how == "dense") {
+        for (const Oriented& r : scan.returns) kept.push_back(&r);
+    } else {
+        std::map<int, std::vector<const Oriented*>> buckets;
+        for (const Oriented& r : scan.returns)
+            buckets[normalBucket({r.normal.x(), r.normal.y(), r.normal.z()})].push_back(&r);
+        for (auto& [bucket, members] : buckets)
+            std::sort(members.begin(), members.end(),
+                      [](const Oriented* a, const Oriented* b) { return a->rank < b->rank; });
+        const auto total = [&](std::size_t q) {
+            std::size_t t = 0;
+            for (const auto& [bucket, members] : buckets) t += std::min(members.size(), q);
+            return t;
+        };
+        std::size_t low = 0, high = scan.returns.size();
+        while (low < high) {
+            const std::size_t mid = (low + high + 1) / 2;
+            if (total(mid) <= o.maxPoints) low = mid;
+            else high = mid - 1;
+        }
+        for (const auto& [bucket, members] : buckets)
+            for (std::size_t k = 0; k < std::min(members.size(), low); ++k)
+                kept.push_back(members[k]);
+    }
+    for (const Oriented* r : kept) {
+        s.points.push_back(r->point);
+        s.normals.push_back(r->normal);
+    }
+    return s;
+}
+
+// The residuals at the true motion, by kind of surface, and the step each kind's gradient
+// alone takes through the whole system: where a bias comes from.
+void printBias(const Options& o, const PointIndex& index, const PointSamples& source,
+               const RigidMotion& truth) {
+    const PointSamples& target = index.samples();
+    struct Match {
+        Eigen::Vector3d point, normal;
+        double residual;
+        int kind;
+    };
+    std::vector<Match> matches;
+    const Eigen::Matrix3d rotation = truth.topLeftCorner<3, 3>();
+    const Eigen::Vector3d translation = truth.topRightCorner<3, 1>();
+    const double finest = o.icp.maxDistances.back();
+    const double cosGate = std::cos(o.icp.maxNormalAngleDeg * std::numbers::pi / 180);
+    for (std::size_t i = 0; i < source.size(); ++i) {
+        const Eigen::Vector3d p = rotation * source.points[i].cast<double>() + translation;
+        const std::ptrdiff_t j = index.nearest(p.cast<float>(), o.icp.neighbourReach);
+        if (j < 0) continue;
+        const Eigen::Vector3d nt = target.normals[static_cast<std::size_t>(j)].cast<double>();
+        const Eigen::Vector3d ns = rotation * source.normals[i].cast<double>();
+        if (nt.dot(ns) < cosGate) continue;
+        const Eigen::Vector3d n = (nt + ns).normalized();
+        const double r = (p - target.points[static_cast<std::size_t>(j)].cast<double>()).dot(n);
+        if (std::abs(r) > finest) continue;
+        int kind = std::abs(n.z()) > 0.9 ? 0 : std::abs(n.z()) < 0.2 ? 1 : 2;
+        if (nt.dot(ns) < std::cos(std::numbers::pi / 18)) kind = 3;
+        matches.push_back({p, n, r, kind});
+    }
+    if (matches.size() < 6) return;
+    std::vector<double> absolute;
+    for (const Match& m : matches) absolute.push_back(std::abs(m.residual));
+    std::nth_element(absolute.begin(), absolute.begin() + static_cast<std::ptrdiff_t>(absolute.size() / 2),
+                     absolute.end());
+    const double scale = 4.685 * std::max(1.4826 * absolute[absolute.size() / 2], 0.002);
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    for (const Match& m : matches) centre += m.point;
+    centre /= static_cast<double>(matches.size());
+    using Matrix6 = Eigen::Matrix<double, 6, 6>;
+    using Vector6 = Eigen::Matrix<double, 6, 1>;
+    std::array<Matrix6, 5> h;
+    std::array<Vector6, 5> g;
+    std::array<double, 5> count{}, sum{};
+    for (int k = 0; k < 5; ++k) h[static_cast<std::size_t>(k)].setZero(), g[static_cast<std::size_t>(k)].setZero();
+    for (const Match& m : matches) {
+        const double u = std::abs(m.residual) / scale;
+        const double w = u < 1 ? (1 - u * u) * (1 - u * u) : 0;
+        Vector6 j;
+        j.head<3>() = (m.point - centre).cross(m.normal);
+        j.tail<3>() = m.normal;
+        for (const int k : {m.kind, 4}) {
+            const auto at = static_cast<std::size_t>(k);
+            h[at] += w * j * j.transpose();
+            g[at] += w * m.residual * j;
+            count[at] += 1;
+            sum[at] += m.residual;
+        }
+    }
+    const char* names[5] = {"ground", "vertical", "other", "curved", "all"};
+    for (std::size_t k = 0; k < 5; ++k) {
+        const Vector6 step = h[4].ldlt().solve(-g[k]);
+        std::printf("    %-8s %6.0f matches, mean residual %+.3f mm; its step %.4f deg, %.3f mm\n",
+                    names[k], count[k], count[k] > 0 ? 1000 * sum[k] / count[k] : 0.0,
+                    step.head<3>().norm() * 180 / std::numbers::pi, 1000 * step.tail<3>().norm());
+    }
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        const auto value = [&] {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "rangeflow-registration-pairs: %s needs a value\n", a.c_str());
+                std::exit(2);
+            }
+            return std::string(argv[++i]);
+        };
+        if (a == "--scans") o.scans = std::stoi(value());
+        else if (a == "--width") o.width = std::stoi(value());
+        else if (a == "--height") o.height = std::stoi(value());
+        else if (a == "--gap") o.gap = std::stoi(value());
+        else if (a == "--raw") o.raw = true;
+        else if (a == "--bias") o.bias = true;
+        else if (a == "--target") o.target = value();
+        else if (a == "--source") o.source = value();
+        else if (a == "--max-points") o.maxPoints = std::stoul(value());
+        else if (a == "--normal-angle") o.icp.maxNormalAngleDeg = std::stod(value());
+        else if (a == "--min-conditioning") o.icp.minConditioning = std::stod(value());
+        else {
+            std::fprintf(stderr, "rangeflow-registration-pairs: unknown argument '%s' (see the "
+                                 "file comment of bench/registration_pairs_main.cpp)\n", a.c_str());
+            return 2;
+        }
+    }
+    std::vector<Scan> scans;
+    for (int k = 0; k < o.scans; ++k) scans.push_back(renderScan(o, k));
+    std::mt19937_64 random(77);
+    std::uniform_real_distribution<double> unit(-1, 1), offset(-0.17, 0.17);
+    std::vector<double> errors, degrees;
+    int converged = 0;
+    for (int k = 0; k < o.scans; ++k) {
+        const int j = (k + o.gap) % o.scans;
+        const PointSamples target = samplesOf(o, scans[static_cast<std::size_t>(k)], o.target);
+        const PointSamples source = samplesOf(o, scans[static_cast<std::size_t>(j)], o.source);
+        const Eigen::Vector3d axis(unit(random), unit(random), unit(random));
+        const RigidMotion motion = test::rigidMotion(axis, 1.0, {offset(random), offset(random), offset(random)});
+        const PointSamples moved = transformed(source, motion);
+        const PointIndex index(target);
+        const RigidMotion truth = rigidInverse(motion);
+        const IcpResult r = alignPointToPlane(index, moved, RigidMotion::Identity(), o.icp);
+        const double error = 1000 * test::motionDifferenceRms(moved, r.motion, truth);
+        const double deg = test::rotationDifferenceDeg(r.motion, truth);
+        const Eigen::AngleAxisd difference(Eigen::Matrix3d(r.motion.topLeftCorner<3, 3>().transpose() *
+                                                           truth.topLeftCorner<3, 3>()));
+        const Eigen::Vector3d axisDeg = difference.axis() * difference.angle() * 180 / std::numbers::pi;
+        std::printf("%s-%s: converged %d, inliers %.3f, conditioning %.4f, sigma %.3f mm, error "
+                    "%.3f mm %.4f deg (x %+.4f y %+.4f z %+.4f)\n",
+                    target.scan.c_str(), source.scan.c_str(), r.converged ? 1 : 0,
+                    r.inlierFraction, r.conditioning, 1000 * r.motionSigma, error, deg,
+                    axisDeg.x(), axisDeg.y(), axisDeg.z());
+        if (o.bias) printBias(o, index, moved, truth);
+        errors.push_back(error);
+        degrees.push_back(deg);
+        converged += r.converged ? 1 : 0;
+    }
+    double sum = 0;
+    for (const double e : errors) sum += e;
+    std::printf("%d pairs (gap %d) of %dx%d: mean error %.3f mm, worst %.3f mm, worst %.4f deg, "
+                "converged %d\n",
+                o.scans, o.gap, o.width, o.height, sum / static_cast<double>(errors.size()),
+                *std::max_element(errors.begin(), errors.end()),
+                *std::max_element(degrees.begin(), degrees.end()), converged);
+    return 0;
+}
