@@ -171,6 +171,30 @@ TEST_CASE("ICP reports the pair's information and its result does not depend on 
           static_cast<double>(first.correspondences) / first.residualVariance * (1 + 1e-9));
 }
 
+TEST_CASE("ICP's motion sigma is the spread its information leaves at the inliers, and gates the result",
+          "[registration]") {
+    const RenderedPair pair = renderedPair(1800, 320, 3);
+    const PointIndex target(pair.target);
+    const PointSamples source =
+        transformed(pair.source, rigidMotion({0, 0, 1}, 0.5, {0.1, 0.1, 0}));
+    const IcpResult r = alignPointToPlane(target, source, RigidMotion::Identity(), {});
+    REQUIRE(r.converged);
+    INFO("motion sigma " << r.motionSigma * 1000 << " mm");
+    CHECK(r.motionSigma > 0);
+    CHECK(r.motionSigma < 0.5e-3);
+    // By definition: trace(information⁻¹ · leverage), the leverage a mean of JᵀJ (its
+    // translation block the identity).
+    CHECK((r.leverage.bottomRightCorner<3, 3>() - Eigen::Matrix3d::Identity()).norm() < 1e-12);
+    const double expected = std::sqrt((r.information.inverse() * r.leverage).trace());
+    CHECK(std::abs(r.motionSigma - expected) <= 1e-9 * expected);
+    // The same pair held to a sigma below what its residuals allow is not converged.
+    IcpSettings strict;
+    strict.maxMotionSigma = r.motionSigma / 2;
+    const IcpResult held = alignPointToPlane(target, source, RigidMotion::Identity(), strict);
+    CHECK(held.motion == r.motion);
+    CHECK_FALSE(held.converged);
+}
+
 TEST_CASE("ICP from a far-off start or without overlap is not converged", "[registration]") {
     const RenderedPair pair = renderedPair(1800, 320, 3);
     const PointIndex target(pair.target);
@@ -205,6 +229,8 @@ TEST_CASE("ICP on a plane alone is not converged: three directions of motion are
     const IcpResult r = alignPointToPlane(target, source, RigidMotion::Identity(), {});
     CHECK(r.inlierFraction > 0.9);
     CHECK(r.conditioning < 1e-6);
+    // The free directions leave the points free to slide: far beyond the gate, if finite.
+    CHECK_FALSE(r.motionSigma <= IcpSettings{}.maxMotionSigma);
     CHECK_FALSE(r.converged);
     // The direction it does constrain, the height, is recovered.
     CHECK(std::abs(r.motion(2, 3) + 0.05) < 1e-4);
@@ -251,6 +277,12 @@ TEST_CASE("ICP settings out of range are refused with the setting's name", "[reg
     s = {};
     s.maxNormalAngleDeg = 0;
     refuses(s, "maxNormalAngleDeg");
+    s = IcpSettings{};
+    s.coarseNormalAngleDeg = 181;
+    refuses(s, "coarseNormalAngleDeg");
+    s = IcpSettings{};
+    s.maxMotionSigma = 0;
+    refuses(s, "maxMotionSigma");
 }
 
 TEST_CASE("transformed moves points, normals and the scanner", "[registration]") {

@@ -150,6 +150,30 @@ TEST_CASE("The pose graph drops a wrong pair and keeps the others", "[registrati
     CHECK(result.edgeResiduals[wrong] > 5 * result.edgeResiduals[0]);
 }
 
+TEST_CASE("With the pairs' leverage, the pose graph judges outliers in metres at their data, above outlierMinDistance",
+          "[registration]") {
+    Ring ring = noisyRing(16, 7);
+    // Every pair's data about 20 m from its frame's origin: eᵀ L e ≈ |t|² + (20 m · θ)².
+    Matrix6 leverage = Matrix6::Identity();
+    leverage.topLeftCorner<3, 3>() *= 400;
+    for (PoseGraphEdge& edge : ring.edges) edge.leverage = leverage;
+    // Pair 4 ← 6 is 12 mm off at its data (1 cm and 0.02°): ten times what the others miss by.
+    const std::size_t off = 20;
+    ring.edges[off].relative = levelMotion(0.02, {0.01, 0, 0}) * ring.edges[off].relative;
+    PoseGraphSettings settings;
+    const PoseGraphResult result = solvePoseGraph(0, ring.edges, ring.chained, settings);
+    CHECK_FALSE(result.edgeKept[off]);
+    CHECK(std::count(result.edgeKept.begin(), result.edgeKept.end(), false) == 1);
+    CHECK(worstPoseError(result.poses, ring.truth, 0) <= 2 * ring.medianPairError);
+    // Held to 2 cm at the data, a pair 12 mm off is no outlier.
+    settings.outlierMinDistance = 0.02;
+    const PoseGraphResult tolerant = solvePoseGraph(0, ring.edges, ring.chained, settings);
+    CHECK(std::count(tolerant.edgeKept.begin(), tolerant.edgeKept.end(), false) == 0);
+    settings.outlierMinDistance = -1;
+    CHECK_THROWS_WITH(solvePoseGraph(0, ring.edges, ring.chained, settings),
+                      Catch::Contains("outlierMinDistance"));
+}
+
 TEST_CASE("The pose graph keeps an outlier whose removal would disconnect a scan",
           "[registration]") {
     // A chain: every edge is a bridge, and an inconsistent one cannot be judged anyway.

@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <limits>
 
 using namespace rf;
@@ -76,6 +77,11 @@ TEST_CASE("a pair whose ICP does not converge is reported and not used", "[regis
     const auto& why = report["pairs"][1]["not_converged_because"];
     REQUIRE(why.size() >= 1);
     CHECK_THAT(why[0].get<std::string>(), Catch::Contains("inlier fraction below"));
+    // A kept pair's motion sigma, in metres; a pair without inliers has none (JSON null).
+    CHECK(report["pairs"][0]["motion_sigma"].get<double>() == r.pairs[0].icp.motionSigma);
+    CHECK(report["pairs"][0]["motion_sigma"].get<double>() <= settings.icp.maxMotionSigma);
+    if (!std::isfinite(r.pairs[1].icp.motionSigma))
+        CHECK(report["pairs"][1]["motion_sigma"].is_null());
 }
 
 TEST_CASE("a pair that does not converge and splits the scans fails with the groups named",
