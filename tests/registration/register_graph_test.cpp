@@ -298,7 +298,7 @@ std::map<std::string, VertexAccuracy> mergeAgainstTruth(const MovedScans& scans,
     return accuracy;
 }
 
-TEST_CASE("register.yaml on 8 scans along a facade: an .aln parthenon.yaml reads, reused by an unchanged rerun, the same bytes for any threads and budget",
+TEST_CASE("register.yaml on 8 scans along a facade: an .aln parthenon.yaml reads and merges within 10 percent of the true poses, reused by an unchanged rerun, the same bytes for any threads and budget",
           "[registration]") {
     MovedScans scans;
     std::mt19937_64 random(1303);
@@ -343,14 +343,16 @@ TEST_CASE("register.yaml on 8 scans along a facade: an .aln parthenon.yaml reads
                         << accuracy.at("truth").rmsM * 1000 << " mm");
     CHECK(accuracy.at("truth").vertices > 200);
     CHECK(accuracy.at("registered").vertices > accuracy.at("truth").vertices * 9 / 10);
+    // The issue's target for merging: within 10 % of the true poses' accuracy.
+    CHECK(accuracy.at("registered").rmsM <= 1.1 * accuracy.at("truth").rmsM);
     WARN("merged (" << kMergedVoxels << "): registered RMS "
                     << accuracy.at("registered").rmsM * 1000 << " mm, true poses "
                     << accuracy.at("truth").rmsM * 1000 << " mm");
 }
 
-// The issue's target for merging: within 10 % of the true poses' accuracy. Hidden ([.]) with the
-// other accuracy targets until the core reaches them: rangeflow_registration_tests "[accuracy]".
-TEST_CASE("register.yaml on 8 scans along a facade merges within 10 percent of the true poses",
+// The issue's target for the poses of the facade's scans (0.005°, 2 mm). Hidden ([.]) until the
+// core reaches it: rangeflow_registration_tests "[accuracy]".
+TEST_CASE("register.yaml recovers the poses of 8 scans along a facade within 0.005 degrees and 2 mm",
           "[.][registration][accuracy]") {
     MovedScans scans;
     std::mt19937_64 random(1303);
@@ -359,9 +361,6 @@ TEST_CASE("register.yaml on 8 scans along a facade merges within 10 percent of t
                   smallMotion(random, {kLine[k][0], kLine[k][1], 1.7}));
     const Registration r = registerScans(scans, "given", (scans.dir / "out").string(),
                                          (scans.dir / "work").string());
-    const auto accuracy = mergeAgainstTruth(scans, r);
-    REQUIRE(accuracy.at("truth").vertices > 200);
-    CHECK(accuracy.at("registered").rmsM <= 1.1 * accuracy.at("truth").rmsM);
     checkPoses(scans, r);
 }
 
