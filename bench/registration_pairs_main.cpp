@@ -9,7 +9,7 @@
 ///
 /// Scanners on an ellipse 26 × 15 m around the temple (N, default 16); each scan rendered with
 /// its own noise, filtered as register.yaml filters (5 passes; --raw: not), subsampled by 2, grid
-/// normals (reach 0.3 m), returns within 40 m. Pair k is scan k (target) and scan k + G (source),
+/// normals (reach 0.3 m), returns within 40 m (test::renderedSamples). Pair k is scan k (target) and scan k + G (source),
 /// the source moved by a random motion of 1° about a random axis and up to 0.17 m per axis, then
 /// aligned back from the identity. nss: normal-space sampling to --max-points (50,000); dense:
 /// every return. Per pair: converged, inlier fraction, conditioning, motion sigma, the error
@@ -18,12 +18,8 @@
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
 /// alone would take.
 #include "operators/filter.h"
-#include "operators/range_image/grid_normals.h"
-#include "operators/range_image/range_image.h"
 #include "operators/registration/icp.h"
 #include "operators/registration/normal_space_sampling.h"
-#include "operators/synth/scanner.h"
-#include "operators/synth/scene.h"
 #include "tests/registration/rendered_samples.h"
 
 #include <Eigen/Cholesky>
@@ -33,7 +29,6 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <memory>
 #include <numbers>
 #include <random>
 #include <string>
@@ -64,50 +59,24 @@ struct Scan {
 
 Scan renderScan(const Options& o, int k) {
     const double angle = 2 * std::numbers::pi * (k + 0.5) / o.scans;
+    test::RenderedScan rendered;
+    rendered.name = "s" + std::to_string(k);
+    rendered.scanner = {26 * std::cos(angle), 15 * std::sin(angle), 1.7};
+    rendered.width = o.width;
+    rendered.height = o.height;
+    rendered.seed = static_cast<std::uint64_t>(k + 1);
+    rendered.stride = 2;
+    rendered.normalReach = 0.3;
+    rendered.filterPasses = o.raw ? 0 : FilterSettings{}.passes;
+    const PointSamples samples = test::renderedSamples(rendered);
     Scan scan;
-    scan.name = "s" + std::to_string(k);
-    scan.scanner = {26 * std::cos(angle), 15 * std::sin(angle), 1.7};
-    const synth::Scene scene = synth::Scene::makeDefault();
-    synth::ScannerSetup setup;
-    setup.position = scan.scanner;
-    setup.width = o.width;
-    setup.height = o.height;
-    setup.seed = static_cast<std::uint64_t>(k + 1);
-    const auto rowFloats = 3 * static_cast<std::size_t>(o.width);
-    std::vector<float> xyz(rowFloats * static_cast<std::size_t>(o.height));
-    for (int r = 0; r < o.height; ++r)
-        synth::scanRow(scene, setup, r, xyz.data() + rowFloats * static_cast<std::size_t>(r));
-    if (!o.raw) xyz = filterImage(xyz, o.width, o.height, FilterSettings{}, true);
-
-    const int width = o.width / 2, height = (o.height + 1) / 2;
-    std::vector<float> half;
-    for (int r = 0; r < o.height; r += 2)
-        for (int c = 0; c < 2 * width; c += 2)
-            for (std::size_t d = 0; d < 3; ++d)
-                half.push_back(xyz[rowFloats * static_cast<std::size_t>(r) +
-                                   3 * static_cast<std::size_t>(c) + d]);
-    auto info = std::make_shared<ScanInfo>();
-    info->name = scan.name;
-    info->width = width;
-    info->height = height;
-    info->scanner = {scan.scanner.x(), scan.scanner.y(), scan.scanner.z()};
-    info->horizontalFovDeg = 360;
-    const ImageTile tile(info, 0, height, 0, 0, std::move(half));
+    scan.name = rendered.name;
+    scan.scanner = rendered.scanner;
+    // Ranks by the return's place in pixel order: what sampleRank does with pixel indices.
     const std::uint64_t hash = scanNameHash(scan.name);
-    for (int r = 0; r < height; ++r) {
-        const RowNormals normals(tile, r, 0.3);
-        for (std::int64_t i = 0; i < width; ++i) {
-            const std::array<double, 3> n = normals.at(i);
-            if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
-            const float* p = tile.row(r) + 3 * i;
-            const Eigen::Vector3f point(p[0], p[1], p[2]);
-            if ((point.cast<double>() - scan.scanner).norm() > 40) continue;
-            scan.returns.push_back(
-                {point, Eigen::Vector3d(n[0], n[1], n[2]).cast<float>(),
-                 sampleRank(hash, static_cast<std::uint64_t>(r) * static_cast<std::uint64_t>(width) +
-                                      static_cast<std::uint64_t>(i))});
-        }
-    }
+    for (std::size_t i = 0; i < samples.size(); ++i)
+        if ((samples.points[i].cast<double>() - scan.scanner).norm() <= 40)
+            scan.returns.push_back({samples.points[i], samples.normals[i], sampleRank(hash, i)});
     return scan;
 }
 
