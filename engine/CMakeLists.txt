@@ -33,6 +33,9 @@ add_library(rangeflow_engine STATIC
     spill.cpp
     stream_checkpoint.cpp
     work_lock.cpp
+    node_clock.cpp
+    run_timeline.cpp
+    run_report_html.cpp
 )
 add_library(rangeflow::engine ALIAS rangeflow_engine)
 target_include_directories(rangeflow_engine PUBLIC ${PROJECT_SOURCE_DIR})

@@ -49,6 +49,7 @@ std::vector<PendingSpill> Delivery::deliver(std::size_t node, std::uint32_t stre
             pending.push_back(PendingSpill{c, cs.queue.get(), stream, seq, payload});
         }
         cs.queue->push(std::move(entry));
+        mNodes[c].metrics->queuedChunks += 1;
         mNodes[c].markReady(stream);
     }
     return pending;

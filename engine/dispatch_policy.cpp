@@ -167,7 +167,7 @@ std::optional<Job> DispatchPolicy::tryGroupJob(NodeRuntime& n, std::uint32_t s,
         Reservation memory = tryReserve(st.op->workingBytes(probe), ReservePriority::Work, n.index);
         if (!memory.isValid()) return std::nullopt;
         QueuedChunk entry = ms.queue->popFront();
-        n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
+        n.metrics->queuedChunks -= 1;
         entry.seq = st.nextGroupSeq++;
         entry.stream = s;
         Job job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
@@ -239,7 +239,7 @@ std::optional<Job> DispatchPolicy::tryNodeJob(NodeRuntime& n, std::uint32_t s) {
         if (!memory.isValid()) return std::nullopt;
         job.memory = std::move(memory);
         QueuedChunk entry = st.queue->popFront();
-        n.metrics->waitNanos += static_cast<std::uint64_t>((now() - entry.enqueuedAt) * 1e9);
+        n.metrics->queuedChunks -= 1;
         for (std::uint64_t seq : job.pinned) st.queue->find(seq)->pins += 1;
         if (st.haloRows > 0) {
             // The band stays, accounted, as context for the bands after it.

@@ -66,7 +66,10 @@ private:
     /// Reservation::tryMake for a job being dispatched; notes a failure in mFoundNoRoom.
     Reservation tryReserve(std::uint64_t bytes, ReservePriority priority, std::size_t node) {
         Reservation r = Reservation::tryMake(mBudget, bytes, priority, node);
-        if (!r.isValid()) mFoundNoRoom = true;
+        if (!r.isValid()) {
+            mFoundNoRoom = true;
+            mNodes[node].isShortOfMemory = true;
+        }
         return r;
     }
     double now() const {

@@ -7,6 +7,7 @@
 #include "engine/errors.h"
 
 #include <algorithm>
+#include <map>
 #include <stdexcept>
 #include <system_error>
 
@@ -14,21 +15,22 @@ namespace rf {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
 /// Sends each payload downstream as soon as it is emitted (serial operators, sources, close()).
 class DirectEmitter final : public Emitter {
 public:
-    DirectEmitter(JobRunner& runner, std::size_t node, std::uint32_t stream, Reservation& pool,
-                  NodeMetrics& metrics)
-        : mRunner(runner), mNode(node), mStream(stream), mPool(pool), mMetrics(metrics) {}
+    DirectEmitter(JobRunner& runner, Job& job, Reservation& pool, NodeMetrics& metrics)
+        : mRunner(runner), mNode(job.node), mStream(job.stream), mPool(pool), mMetrics(metrics),
+          mCounted(job.counted) {}
     void emit(PayloadPtr payload) override { mRunner.emit(mNode, mStream, std::move(payload), mPool); }
     void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
                            PayloadPtr payload) override {
         mRunner.emitToSubstream(mNode, mStream, port, name, std::move(header), std::move(payload),
                                 mPool);
     }
-    void count(std::string_view counter, std::uint64_t n) override { mMetrics.addCounter(counter, n); }
+    void count(std::string_view counter, std::uint64_t n) override {
+        mMetrics.addCounter(counter, n);
+        mCounted[std::string(counter)] += n;
+    }
     void countMax(std::string_view counter, std::uint64_t n) override {
         mMetrics.raiseCounter(counter, n);
     }
@@ -46,14 +48,18 @@ private:
     std::uint32_t mStream;
     Reservation& mPool;
     NodeMetrics& mMetrics;
+    std::map<std::string, std::uint64_t>& mCounted;
 };
 
 /// Keeps a parallel operator's outputs until the chunks before its input have been released.
 class CollectingEmitter final : public Emitter {
 public:
-    explicit CollectingEmitter(NodeMetrics& metrics) : mMetrics(metrics) {}
+    CollectingEmitter(NodeMetrics& metrics, Job& job) : mMetrics(metrics), mCounted(job.counted) {}
     void emit(PayloadPtr payload) override { mPayloads.push_back(std::move(payload)); }
-    void count(std::string_view counter, std::uint64_t n) override { mMetrics.addCounter(counter, n); }
+    void count(std::string_view counter, std::uint64_t n) override {
+        mMetrics.addCounter(counter, n);
+        mCounted[std::string(counter)] += n;
+    }
     void countMax(std::string_view counter, std::uint64_t n) override {
         mMetrics.raiseCounter(counter, n);
     }
@@ -70,21 +76,10 @@ public:
 
 private:
     NodeMetrics& mMetrics;
+    std::map<std::string, std::uint64_t>& mCounted;
     std::vector<PayloadPtr> mPayloads;
 };
 
-class BusyTimer {
-public:
-    explicit BusyTimer(NodeMetrics& m) : mMetrics(m), mStart(Clock::now()) {}
-    ~BusyTimer() {
-        mMetrics.busyNanos += static_cast<std::uint64_t>(
-            std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - mStart).count());
-    }
-
-private:
-    NodeMetrics& mMetrics;
-    Clock::time_point mStart;
-};
 
 } // namespace
 
@@ -139,8 +134,7 @@ void JobRunner::runProduce(Job& job) {
     StreamState& st = *job.state;
     bool more = false;
     {
-        BusyTimer timer(*n.metrics);
-        DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
+        DirectEmitter emitter(*this, job, job.memory, *n.metrics);
         if (st.isReplay) {
             try {
                 if (!st.producer)
@@ -243,15 +237,13 @@ void JobRunner::runProcess(Job& job, std::vector<PendingSpill>& pending) {
     n.metrics->pointsIn += job.entry.points;
     n.metrics->bytesIn += job.entry.bytes;
     if (n.concurrency == Concurrency::Serial) {
-        BusyTimer timer(*n.metrics);
         ensureOpened(n, st);
-        DirectEmitter emitter(*this, job.node, job.stream, job.memory, *n.metrics);
+        DirectEmitter emitter(*this, job, job.memory, *n.metrics);
         st.op->process(chunk, emitter);
         return;
     }
-    CollectingEmitter emitter(*n.metrics);
+    CollectingEmitter emitter(*n.metrics, job);
     {
-        BusyTimer timer(*n.metrics);
         ensureOpened(n, st);
         st.op->process(chunk, emitter);
     }
@@ -270,8 +262,7 @@ void JobRunner::runProcess(Job& job, std::vector<PendingSpill>& pending) {
             ++st.nextReleaseSeq;
             lock.unlock();
             {
-                BusyTimer timer(*n.metrics);
-                DirectEmitter direct(*this, job.node, job.stream, out.memory, *n.metrics);
+                        DirectEmitter direct(*this, job, out.memory, *n.metrics);
                 for (auto& payload : out.payloads) st.op->release(std::move(payload), direct);
             }
             out = ReleasedOutputs{};
@@ -295,12 +286,11 @@ void JobRunner::runClose(Job& job) {
     NodeRuntime& n = mParts.nodes[job.node];
     StreamState& st = *job.state;
     {
-        BusyTimer timer(*n.metrics);
         ensureOpened(n, st);
         // job.memory is the operator's working state (closeWorkingBytes); what it emits gets
         // reservations of its own, so the state stays accounted while close() runs.
         Reservation emitted;
-        DirectEmitter emitter(*this, job.node, job.stream, emitted, *n.metrics);
+        DirectEmitter emitter(*this, job, emitted, *n.metrics);
         st.op->close(emitter);
         st.op.reset();
     }

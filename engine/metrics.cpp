@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <sys/resource.h>
+#include <utility>
 
 namespace rf {
 
@@ -34,10 +35,10 @@ std::uint64_t currentPeakRssBytes() {
     return static_cast<std::uint64_t>(usage.ru_maxrss) * 1024;  // Linux reports KiB
 }
 
-static double seconds(std::uint64_t nanos) { return static_cast<double>(nanos) * 1e-9; }
 static double perSecond(double amount, double secs) { return secs > 0 ? amount / secs : 0.0; }
 
-std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes) {
+std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes,
+                        const RunDescription* described) {
     nlohmann::ordered_json root;
     root["run"] = {
         {"wall_seconds", run.wallSeconds},
@@ -50,10 +51,14 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
         {"reused_streams", run.reusedStreams},
         {"replayed_units", run.replayedUnits},
         {"skipped_units", run.skippedUnits},
+        {"interrupted", run.isInterrupted},
+        {"failed", run.hasFailed},
+        {"error", run.error},
+        {"journal_note", run.journalNote},
     };
     auto list = nlohmann::ordered_json::array();
     for (const NodeMetrics* n : nodes) {
-        double busy = seconds(n->busyNanos);
+        const double busy = n->busySeconds;
         nlohmann::ordered_json j = {
             {"id", n->id},
             {"op", n->op},
@@ -64,7 +69,12 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
             {"bytes_in", n->bytesIn.load()},
             {"bytes_out", n->bytesOut.load()},
             {"busy_seconds", busy},
-            {"wait_seconds", seconds(n->waitNanos)},
+            {"busy_thread_seconds", n->busyThreadSeconds},
+            {"waiting_for_thread_seconds", n->waitingForThreadSeconds},
+            {"blocked_seconds", n->blockedSeconds},
+            {"starved_seconds", n->starvedSeconds},
+            {"active_seconds", n->activeSeconds},
+            {"first_active_seconds", n->firstActiveSeconds},
             {"mpoints_per_second",
              perSecond(double(std::max(n->pointsIn.load(), n->pointsOut.load())), busy) / 1e6},
             {"mbytes_per_second",
@@ -82,26 +92,58 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
         list.push_back(j);
     }
     root["nodes"] = list;
-    return root.dump(2) + "\n";
+    if (described) {
+        const RunDescription& d = *described;
+        nlohmann::ordered_json graph = nlohmann::ordered_json::array();
+        for (const RunDescription::Node& node : d.nodes) {
+            nlohmann::ordered_json params = nlohmann::ordered_json::object();
+            for (const auto& [k, v] : node.params) params[k] = v;
+            graph.push_back({{"id", node.id},
+                             {"op", node.op},
+                             {"inputs", node.inputs},
+                             {"checkpoint", node.checkpoint},
+                             {"params", params}});
+        }
+        nlohmann::ordered_json inputs = nlohmann::ordered_json::array();
+        for (const RunDescription::Input& in : d.inputs)
+            inputs.push_back({{"node", in.node}, {"name", in.name}, {"identity", in.identity}});
+        root["described"] = {
+            {"graph_file", d.graphFile},
+            {"version", d.version},
+            {"work_dir", d.workDir},
+            {"tile_bytes", d.tileBytes},
+            {"tile_rows", d.tileRows},
+            {"source_pause_bytes", d.sourcePauseBytes},
+            {"buffer_spill_bytes", d.bufferSpillBytes},
+            {"graph", graph},
+            {"inputs", inputs},
+        };
+    }
+    // Names and messages come from files and the user (a scan's name, a path): a byte that is not
+    // UTF-8 is replaced rather than failing the run at its end.
+    return root.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n";
 }
 
 std::string metricsTable(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes) {
     std::string out;
     char line[512];
-    std::snprintf(line, sizeof line, "%-14s %-12s %8s %8s %10s %9s %9s %8s %8s %10s %10s %10s\n",
-                  "node", "op", "chunks", "out", "Mpoints", "busy s", "wait s", "Mpt/s",
-                  "MB/s", "spilled", "read back", "peak mem");
+    std::snprintf(line, sizeof line,
+                  "%-14s %-12s %8s %8s %10s %8s %8s %8s %8s %8s %8s %8s %10s %10s %10s\n", "node",
+                  "op", "chunks", "out", "Mpoints", "busy s", "thr s", "no thr s", "blocked",
+                  "starved", "Mpt/s", "MB/s", "spilled", "read back", "peak mem");
     out += line;
     for (const NodeMetrics* n : nodes) {
-        double busy = seconds(n->busyNanos);
+        const double busy = n->busySeconds;
         double points = double(std::max(n->pointsIn.load(), n->pointsOut.load()));
         double bytes = double(std::max(n->bytesIn.load(), n->bytesOut.load()));
         std::snprintf(line, sizeof line,
-                      "%-14.14s %-12.12s %8llu %8llu %10.2f %9.2f %9.2f %8.1f %8.1f %10s %10s %10s\n",
+                      "%-14.14s %-12.12s %8llu %8llu %10.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.1f "
+                      "%8.1f %10s %10s %10s\n",
                       n->id.c_str(), n->op.c_str(),
                       static_cast<unsigned long long>(n->chunksIn.load()),
                       static_cast<unsigned long long>(n->chunksOut.load()), points / 1e6, busy,
-                      seconds(n->waitNanos), perSecond(points, busy) / 1e6,
+                      n->busyThreadSeconds, n->waitingForThreadSeconds, n->blockedSeconds,
+                      n->starvedSeconds, perSecond(points, busy) / 1e6,
                       perSecond(bytes, busy) / 1e6,
                       formatBytes(n->spill.spilledBytes).c_str(),
                       formatBytes(n->spill.readBackBytes).c_str(),

@@ -20,9 +20,14 @@ struct NodeMetrics {
     std::atomic<std::uint64_t> chunksIn{0}, chunksOut{0};
     std::atomic<std::uint64_t> pointsIn{0}, pointsOut{0};
     std::atomic<std::uint64_t> bytesIn{0}, bytesOut{0};
-    std::atomic<std::uint64_t> busyNanos{0};   ///< time inside open/process/close/produce
-    std::atomic<std::uint64_t> waitNanos{0};   ///< time input chunks spent queued
     std::atomic<std::uint64_t> streamsDone{0};
+    std::atomic<std::uint32_t> runningJobs{0};  ///< jobs of the node running now
+    std::atomic<std::int64_t> queuedChunks{0};  ///< input chunks waiting in its queues now
+    /// Seconds its jobs ran, summed over threads (set under the scheduler's lock).
+    double busyThreadSeconds = 0;
+    /// Wall-clock seconds of its active span by state (node_clock.h), filled in at the end.
+    double busySeconds = 0, waitingForThreadSeconds = 0, blockedSeconds = 0, starvedSeconds = 0;
+    double activeSeconds = 0, firstActiveSeconds = 0;
     SpillCounters spill;                       ///< its input queues and hold buffers
     std::uint64_t expectedChunks = 0;          ///< sources: for progress and ETA (0 = unknown)
     std::uint64_t peakAccountedBytes = 0;      ///< filled in from the budget at the end
@@ -51,14 +56,42 @@ struct RunSummary {
     std::uint64_t replayedUnits = 0;   ///< units sent again from their checkpoints
     std::uint64_t skippedUnits = 0;    ///< units a rerun found done and did not need
     std::string journalNote;  ///< why the journal is not used, or what it discarded; "" = none
+    bool isInterrupted = false;  ///< stopped by a signal at a safe point
+    bool hasFailed = false;      ///< ended with an error (`error`)
+    std::string error;
+};
+
+/// What was run, for the report: the settings, the graph and the inputs found.
+struct RunDescription {
+    std::string graphFile, version, workDir;
+    std::uint64_t tileBytes = 0;
+    int tileRows = 0;
+    struct Node {
+        std::string id, op;
+        std::vector<std::string> inputs;
+        std::vector<std::pair<std::string, std::string>> params;  ///< name, value as text
+        bool checkpoint = false;
+    };
+    std::vector<Node> nodes;
+    struct Input {
+        std::string node, name, identity;
+    };
+    std::vector<Input> inputs;
+    /// The thresholds over the accounted budget (memory_budget.h).
+    std::uint64_t sourcePauseBytes = 0, bufferSpillBytes = 0;
 };
 
 /// Peak resident set of this process so far (bytes), from getrusage.
 std::uint64_t currentPeakRssBytes();
 
 /// metrics.json text: { "run": {...}, "nodes": [ {...}, ... ] } in graph order, deterministic
-/// key order. Figures (seconds, rates) vary between runs; counts do not.
-std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes);
+/// key order, then (when given) "described": the settings, graph and inputs. Figures (seconds,
+/// rates) vary between runs; counts do not. Per node, busy_seconds, waiting_for_thread_seconds,
+/// blocked_seconds and starved_seconds are wall-clock seconds (never summed over streams or
+/// threads) that add up to active_seconds; busy_thread_seconds sums its jobs over threads.
+/// Mpoints/s and MB/s are per busy (wall) second.
+std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes,
+                        const RunDescription* described = nullptr);
 
 /// The end-of-run table: one row per node, then the run line.
 std::string metricsTable(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes);

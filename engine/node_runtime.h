@@ -9,6 +9,7 @@
 #include "engine/graph.h"
 #include "engine/memory_budget.h"
 #include "engine/metrics.h"
+#include "engine/node_clock.h"
 #include "engine/operator.h"
 #include "engine/registry.h"
 #include "engine/spill.h"
@@ -16,6 +17,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <set>
 #include <string>
@@ -70,6 +72,12 @@ struct NodeRuntime {
     std::unique_ptr<NodeMetrics> metrics;
     std::unique_ptr<Context> context;
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
+    int running = 0;  ///< jobs of this node in flight
+    /// The last try to dispatch a job of it found no room in the budget (until one is spawned):
+    /// while it has work and runs nothing, it is blocked, not waiting for a thread.
+    bool isShortOfMemory = false;
+    NodeClock clock;
+    bool isPhaseDone = false;  ///< its "finished" phase was noted on the timeline
 
     /// An event may have made `stream` runnable here (`ready`).
     void markReady(std::uint32_t stream) {
@@ -110,6 +118,10 @@ struct Job {
     std::vector<PayloadPtr> above, below;  ///< Process with halo: neighbouring row bands
     std::vector<std::uint64_t> pinned;     ///< seqs of queued entries read as `below`
     StreamState* state = nullptr;          ///< set by spawn(), under the lock
+    double startedAt = 0;                  ///< run clock, set by spawn()
+    std::uint64_t pointsIn = 0;            ///< Process: its input's points, set by spawn()
+    int lane = 0;                          ///< the timeline lane it runs on (run_timeline.h)
+    std::map<std::string, std::uint64_t> counted{};  ///< what it counted (Emitter::count)
 };
 
 } // namespace rf

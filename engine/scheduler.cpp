@@ -21,7 +21,9 @@
 #include "engine/rerun_activation.h"
 #include "engine/rerun_plan.h"
 #include "engine/run_failure.h"
+#include "engine/run_report_html.h"
 #include "engine/run_services.h"
+#include "engine/run_timeline.h"
 #include "engine/stream_lifecycle.h"
 #include "engine/unit_ledger.h"
 #include "engine/unit_recorder.h"
@@ -32,6 +34,7 @@
 
 #include <malloc.h>
 
+#include <algorithm>
 #include <chrono>
 #include <mutex>
 #include <optional>
@@ -78,8 +81,15 @@ private:
     void setUp();
     void openJournal();
     /// Spawns jobs while there are free threads and jobs to run; when none runs and none fits,
-    /// spills for room, or fails the run with what did not fit.
+    /// spills for room, or fails the run with what did not fit. Then updates the nodes' clocks.
     void dispatchLocked();
+    void dispatchJobsLocked();
+    /// Tells each node's clock what state the node is in now (node_clock.h), and the timeline
+    /// when a node starts or finishes. O(nodes), one clock read, under the lock.
+    void updateClocksLocked();
+    NodeState stateOf(const NodeRuntime& n) const;
+    void noteStateLocked(NodeRuntime& n, double t);
+    bool isUpstreamDone(const NodeRuntime& n) const;
     void spawnWhileRoomLocked();
     /// The next job the dispatch policy returns (memory reserved, input taken from the queues),
     /// with what its search left applied: drained members retired, groups formed. nullopt when
@@ -89,6 +99,9 @@ private:
     /// The job's event: its stream may be runnable again, and a thread is free.
     void endJob(Job& job);
     RunReport makeReport(double wallSeconds);
+    RunDescription describe() const;
+    /// timeline.json and the HTML report, after metrics.json: also at a clean stop or a failure.
+    void writeTimelineAndReport();
     double now() const { return std::chrono::duration<double>(Clock::now() - mStart).count(); }
 
     const GraphSpec& mGraph;
@@ -114,6 +127,8 @@ private:
     std::unique_ptr<RerunActivation> mActivation;
     std::unique_ptr<UnitRecorder> mRecorder;
     std::unique_ptr<JobRunner> mJobs;
+    std::unique_ptr<RunTimeline> mTimeline;
+    std::vector<RunDescription::Input> mInputs;  ///< the sources' streams, as discovered
 
     int mInflight = 0;
     bool mIsDone = false;
@@ -170,6 +185,7 @@ void Scheduler::Impl::setUp() {
                 throw RuntimeError(nodeLabel(*n.spec) + ": " + e.what());
             }
             st.outInfo = std::move(info);
+            mInputs.push_back({n.spec->id, st.outInfo.name, st.outInfo.sourceIdentity});
         }
     }
 }
@@ -198,6 +214,11 @@ RunReport Scheduler::Impl::run() {
     std::filesystem::remove_all(mSpillDir);
     setUp();
     mDispatch = std::make_unique<DispatchPolicy>(mNodes, mServeOrder, *mBudget, mThreads, mStart);
+    {
+        std::vector<const NodeMetrics*> metrics;
+        for (const auto& n : mNodes) metrics.push_back(n.metrics.get());
+        mTimeline = std::make_unique<RunTimeline>(*mBudget, std::move(metrics), mThreads, mStart);
+    }
     mDelivery = std::make_unique<Delivery>(mNodes, *mBudget, mStart);
     openJournal();
     mActivation = std::make_unique<RerunActivation>(mNodes, mLifecycle, *mPlan, mRegistry.codecs());
@@ -220,9 +241,11 @@ RunReport Scheduler::Impl::run() {
     if (mOptions.progress) {
         std::vector<ProgressNode> nodes;
         for (const auto& n : mNodes) nodes.push_back({n.metrics.get(), n.isSource});
-        progress.start(*mOptions.progress, *mBudget, std::move(nodes), mStart);
+        progress.start(*mOptions.progress, *mBudget, std::move(nodes), mStart,
+                       mOptions.progressStyle, mOptions.progressLineSeconds);
     }
 
+    mTimeline->start();
     mArena.execute([this] {
         {
             std::lock_guard lock(mMutex);
@@ -233,6 +256,8 @@ RunReport Scheduler::Impl::run() {
     {
         std::lock_guard lock(mMutex);
         mIsDone = true;
+        const double end = now();
+        for (auto& n : mNodes) n.clock.finish(end);
     }
     progress.stop();
     // Before the finishers: they may list the outputs (write_ply's manifests).
@@ -244,11 +269,14 @@ RunReport Scheduler::Impl::run() {
         mFailure.note(e.what());
     }
 
+    mTimeline->stop();
     const double wall = now();
     RunReport report = makeReport(wall);
     try {
+        const RunDescription described = describe();
         writeFileAtomically(mOptions.workDir / "metrics.json",
-                            metricsJson(report.summary, report.view()));
+                            metricsJson(report.summary, report.view(), &described));
+        writeTimelineAndReport();
     } catch (const std::exception&) {
         if (!mFailure.hasError()) throw;
     }
@@ -285,15 +313,93 @@ RunReport Scheduler::Impl::makeReport(double wallSeconds) {
     report.summary.replayedUnits = mActivation->replayedUnits();
     report.summary.skippedUnits = mActivation->skippedUnits();
     report.summary.journalNote = mJournalNote;
+    report.summary.isInterrupted = mStopSignal != 0;
+    report.summary.hasFailed = mFailure.hasError() && mStopSignal == 0;
+    if (report.summary.hasFailed) report.summary.error = mFailure.error();
     for (auto& n : mNodes) {
         n.metrics->peakAccountedBytes = mBudget->peakOf(n.index);
+        n.metrics->busySeconds = n.clock.secondsIn(NodeState::Busy);
+        n.metrics->waitingForThreadSeconds = n.clock.secondsIn(NodeState::WaitingForThread);
+        n.metrics->blockedSeconds = n.clock.secondsIn(NodeState::Blocked);
+        n.metrics->starvedSeconds = n.clock.secondsIn(NodeState::Starved);
+        n.metrics->activeSeconds = n.clock.activeSeconds();
+        n.metrics->firstActiveSeconds = n.clock.firstActive();
         report.nodes.push_back(std::move(n.metrics));
         n.metrics = std::make_unique<NodeMetrics>();
     }
     return report;
 }
 
+RunDescription Scheduler::Impl::describe() const {
+    RunDescription d;
+    d.graphFile = mGraph.file;
+    d.version = mOptions.version;
+    d.workDir = mOptions.workDir.string();
+    d.tileBytes = mOptions.tileBytes;
+    d.tileRows = mOptions.tileRows;
+    const ProcessMemory memory = MemoryBudget::forProcess(mOptions.memoryBytes);
+    d.sourcePauseBytes = memory.sourcePauseBytes;
+    d.bufferSpillBytes = memory.bufferSpillBytes;
+    for (const NodeSpec& spec : mGraph.nodes) {
+        RunDescription::Node node{spec.id, spec.op, {}, {}, spec.checkpoint};
+        for (std::size_t k = 0; k < spec.inputs.size(); ++k) node.inputs.push_back(inputRefOf(spec, k));
+        for (const auto& [name, value] : spec.params.values())
+            node.params.emplace_back(name, formatParamValue(value));
+        d.nodes.push_back(std::move(node));
+    }
+    d.inputs = mInputs;
+    return d;
+}
+
+void Scheduler::Impl::writeTimelineAndReport() {
+    writeFileAtomically(mOptions.workDir / "timeline.json", mTimeline->json());
+    const std::filesystem::path report =
+        mOptions.reportPath.empty() ? mOptions.workDir / "report.html" : mOptions.reportPath;
+    writeRunReport(mOptions.workDir, report);
+}
+
 void Scheduler::Impl::dispatchLocked() {
+    dispatchJobsLocked();
+    updateClocksLocked();
+}
+
+bool Scheduler::Impl::isUpstreamDone(const NodeRuntime& n) const {
+    for (int up = n.upstream; up >= 0; up = mNodes[static_cast<std::size_t>(up)].upstream) {
+        const NodeRuntime& above = mNodes[static_cast<std::size_t>(up)];
+        if (!above.openStreams.empty() || above.running > 0) return false;
+        if (above.shards && !above.isGatherFormed) return false;
+    }
+    return true;
+}
+
+NodeState Scheduler::Impl::stateOf(const NodeRuntime& n) const {
+    if (n.running > 0) return NodeState::Busy;
+    // Gathered input waits, queued, until the groups form: until then the node waits for its
+    // upstream, whatever its queues hold.
+    const bool mayRun = n.gather == Gather::PerStream || n.isGatherFormed;
+    if (mayRun && (!n.ready.empty() || !n.waitingStart.empty()))
+        return n.isShortOfMemory ? NodeState::Blocked : NodeState::WaitingForThread;
+    if (!n.clock.hasStarted() && n.ready.empty()) return NodeState::Idle;
+    return NodeState::Starved;
+}
+
+void Scheduler::Impl::noteStateLocked(NodeRuntime& n, double t) {
+    const bool wasStarted = n.clock.hasStarted();
+    n.clock.enter(stateOf(n), t);
+    if (!wasStarted && n.clock.hasStarted()) mTimeline->notePhase(n.spec->id + " started");
+    if (wasStarted && !n.isPhaseDone && n.running == 0 && n.openStreams.empty() &&
+        isUpstreamDone(n)) {
+        n.isPhaseDone = true;
+        mTimeline->notePhase(n.spec->id + " finished");
+    }
+}
+
+void Scheduler::Impl::updateClocksLocked() {
+    const double t = now();
+    for (NodeRuntime& n : mNodes) noteStateLocked(n, t);
+}
+
+void Scheduler::Impl::dispatchJobsLocked() {
     if (mFailure.isAborting() || mIsDone || mLifecycle.isFinished()) return;
     if (mOptions.stopSignal && mOptions.stopSignal->load() != 0 && mStopSignal == 0) {
         mStopSignal = mOptions.stopSignal->load();
@@ -349,8 +455,18 @@ std::optional<Job> Scheduler::Impl::nextJobLocked() {
 
 void Scheduler::Impl::spawn(Job job) {
     ++mInflight;
-    job.state = &mNodes[job.node].streams->at(job.stream);
+    NodeRuntime& n = mNodes[job.node];
+    job.state = &n.streams->at(job.stream);
     ++job.state->inflight;
+    ++n.running;
+    n.metrics->runningJobs += 1;
+    n.isShortOfMemory = false;
+    job.startedAt = now();
+    job.pointsIn = job.kind == JobKind::Process ? job.entry.points : 0;
+    job.lane = mTimeline->takeLane();
+    // At the instant it starts: what else dispatch does before its clocks are updated (more
+    // spawns, spills for room) can take milliseconds.
+    noteStateLocked(n, job.startedAt);
     auto shared = std::make_shared<Job>(std::move(job));
     mGroup.run([this, shared] {
         mJobs->run(*shared);
@@ -364,7 +480,24 @@ void Scheduler::Impl::endJob(Job& job) {
         if (QueuedChunk* e = job.state->queue->find(seq)) e->pins -= 1;
     --mInflight;
     --job.state->inflight;
+    NodeRuntime& n = mNodes[job.node];
+    --n.running;
+    n.metrics->runningJobs -= 1;
+    const double end = now();
+    n.metrics->busyThreadSeconds += end - job.startedAt;
+    mTimeline->noteJob(job.node, job.lane, job.startedAt, end);
+    const StreamState& st = *job.state;
+    UnitJob unit;
+    unit.start = job.startedAt;
+    unit.end = end;
+    unit.chunksIn = job.kind == JobKind::Process ? 1 : 0;
+    unit.pointsIn = job.pointsIn;
+    unit.shards = static_cast<std::uint32_t>(std::max(st.members.size(), st.storedMembers.size()));
+    unit.isReplay = st.isReplay;
+    unit.counted = &job.counted;
+    mTimeline->noteUnit(job.node, st.inInfo.name.empty() ? st.outInfo.name : st.inInfo.name, unit);
     mNodes[job.node].markReady(job.stream);
+    noteStateLocked(n, end);
     mNodes[job.node].streams->eraseIfDone(job.stream);
     dispatchLocked();
 }

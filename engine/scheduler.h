@@ -31,6 +31,7 @@
 
 #include "engine/graph.h"
 #include "engine/metrics.h"
+#include "engine/progress_display.h"
 #include "engine/registry.h"
 
 #include "engine/errors.h"
@@ -50,7 +51,12 @@ struct RunOptions {
     std::filesystem::path workDir = "rangeflow-work";
     int tileRows = 0;                        ///< 0 = from tileBytes
     std::uint64_t tileBytes = 4ull << 20;
-    std::ostream* progress = nullptr;        ///< live progress display (a TTY), or null
+    std::ostream* progress = nullptr;        ///< live progress display, or null
+    /// How `progress` shows: redrawn in place on a terminal, or lines every few seconds.
+    ProgressStyle progressStyle = ProgressStyle::Redraw;
+    double progressLineSeconds = 10;         ///< ProgressStyle::Lines: seconds between reports
+    /// Where the HTML report goes; empty = `report.html` in the work directory.
+    std::filesystem::path reportPath;
     /// Set (to the signal number) from a signal handler to stop the run at the next safe point:
     /// no new job starts, the jobs in flight finish, nothing half-written is published, and run()
     /// throws Interrupted. Null = not interruptible.

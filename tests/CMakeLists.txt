@@ -40,6 +40,8 @@ add_executable(rangeflow_engine_tests
     engine/run_services_test.cpp
     engine/params_test.cpp
     engine/ports_test.cpp
+    engine/node_clock_test.cpp
+    engine/run_timeline_test.cpp
     engine/scheduler_test.cpp
     engine/spill_test.cpp
     engine/spill_fuzz_test.cpp
@@ -113,6 +115,8 @@ add_executable(rangeflow_cli_tests
     cli/fault_test.cpp
     cli/graphs_test.cpp
     cli/merge_graph_test.cpp
+    cli/report_browser_test.cpp
+    cli/report_command_test.cpp
     cli/resume_test.cpp
     cli/scale_test.cpp
     cli/site_graph_test.cpp
@@ -122,7 +126,8 @@ target_link_libraries(rangeflow_cli_tests PRIVATE rangeflow_cli rangeflow_test_s
     rangeflow_mesh_accuracy
     Catch2::Catch2WithMain rangeflow_warnings)
 target_compile_definitions(rangeflow_cli_tests PRIVATE
-    RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    RANGEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    RANGEFLOW_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 target_compile_definitions(rangeflow_cli_tests PRIVATE RANGEFLOW_BINARY="$<TARGET_FILE:rangeflow>")
 add_dependencies(rangeflow_cli_tests rangeflow)
 catch_discover_tests(rangeflow_cli_tests TEST_PREFIX "cli."

@@ -7,6 +7,7 @@
 #include "operators/all_operators.h"
 
 #include <cstdlib>
+#include <stdexcept>
 #include <ostream>
 
 namespace rf::cli {
@@ -22,6 +23,7 @@ Commands:
   validate GRAPH  check a graph without running it
   plan GRAPH      show the resolved graph, parameters and memory bounds
   status GRAPH    what a rerun on the work directory would reuse, redo or do
+  report WORKDIR  write the HTML report of the last run in a work directory again
   ops [OP]        list operators with their ports and parameters
   synth           write a synthetic panoramic range scan (PFM + sidecar)
 
@@ -41,7 +43,10 @@ const char* const kGraphFlagsHelp = R"(  --var NAME=VALUE   replace ${NAME} in t
   --fresh            run: discard the work directory's journal and redo everything
   --tile-rows N      rows per image tile (default: tiles of about 4 MiB)
   --config FILE      settings file (default $RANGEFLOW_CONFIG, else built-in defaults)
-  --progress WHEN    live progress display: auto (on a terminal), always, never
+  --progress WHEN    live progress display: auto (on a terminal), always, never, or lines
+                     (one line per stage every --progress-every seconds, for logs)
+  --progress-every S seconds between --progress lines reports (default 10)
+  --report PATH      run: write the HTML report to PATH instead of WORK/report.html
   -q, --quiet        no end-of-run table
 )";
 
@@ -103,8 +108,25 @@ GraphOptions parseGraphOptions(const std::vector<std::string>& args, std::string
             o.configPath = next();
         } else if (a == "--progress") {
             o.progress = next();
-            if (o.progress != "auto" && o.progress != "always" && o.progress != "never")
-                throw UsageError("--progress must be auto, always or never, got '" + o.progress + "'");
+            if (o.progress != "auto" && o.progress != "always" && o.progress != "never" &&
+                o.progress != "lines")
+                throw UsageError("--progress must be auto, always, never or lines, got '" +
+                                 o.progress + "'");
+        } else if (a == "--progress-every") {
+            const std::string v = next();
+            try {
+                std::size_t used = 0;
+                o.progressEverySeconds = std::stod(v, &used);
+                if (used != v.size()) throw std::invalid_argument(v);
+            } catch (const std::exception&) {
+                o.progressEverySeconds = -1;
+            }
+            if (!(o.progressEverySeconds >= 0.1 && o.progressEverySeconds <= 86400))
+                throw UsageError("--progress-every must be seconds between 0.1 and 86400, got '" +
+                                 v + "'");
+        } else if (a == "--report") {
+            o.reportPath = next();
+            if (o.reportPath->empty()) throw UsageError("--report needs a file path");
         } else if (a == "-q" || a == "--quiet") {
             o.isQuiet = true;
         } else if (a == "--fresh") {
@@ -184,6 +206,7 @@ int runCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         if (command == "validate") return validateCommand(rest, out, err);
         if (command == "plan") return planCommand(rest, out, err);
         if (command == "status") return statusCommand(rest, out, err);
+        if (command == "report") return reportCommand(rest, out, err);
         if (command == "ops") return opsCommand(rest, out, err);
         if (command == "synth") return runSynthCommand(rest, out, err);
         err << "rangeflow: unknown command '" << command << "'\n\n" << kMainHelp;

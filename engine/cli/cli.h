@@ -38,7 +38,9 @@ struct GraphOptions {
     std::optional<std::string> configPath;
     bool isQuiet = false;
     bool isFresh = false;            ///< --fresh: reuse nothing from the work directory
-    std::string progress = "auto";  ///< auto | always | never
+    std::string progress = "auto";  ///< auto | always | never | lines
+    double progressEverySeconds = 10;  ///< --progress lines: seconds between reports
+    std::optional<std::string> reportPath;  ///< --report PATH (run)
 };
 
 /// Parses GRAPH and the shared flags. @throw UsageError naming the flag and what is valid.
@@ -57,6 +59,7 @@ int validateCommand(const std::vector<std::string>& args, std::ostream& out, std
 int planCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 int opsCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 int statusCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+int reportCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
 /// Help text shared by run/validate/plan for the graph flags.
 extern const char* const kGraphFlagsHelp;

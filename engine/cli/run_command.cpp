@@ -63,7 +63,9 @@ RunReport runRecomputingCorruptSpill(const GraphSpec& graph, RunOptions run, std
 static const char* const kRunHelp = R"(Usage: rangeflow run GRAPH [--var NAME=VALUE]... [options]
 
 Runs a pipeline graph. The graph is checked completely before any work starts. Every run writes
-metrics.json in its work directory and prints a per-node table at the end. One run at a time may
+metrics.json, timeline.json and report.html (a self-contained page: timeline, memory, spill,
+per-stage table, unit map, settings; open it in a browser) in its work directory and prints a
+per-node table at the end. One run at a time may
 use a work directory (a second one is refused).
 
 Reruns: the work directory's journal lists every finished unit of work (one node's work for one
@@ -97,9 +99,12 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
     GraphOptions options = parseGraphOptions(args, "run");
     GraphSpec graph = loadGraphFile(options.graphPath, options.vars, registry());
     RunOptions run = resolveRunOptions(options, graph);
-    const bool showProgress =
-        options.progress == "always" || (options.progress == "auto" && errIsTty && !options.isQuiet);
+    const bool showProgress = options.progress == "always" || options.progress == "lines" ||
+                              (options.progress == "auto" && errIsTty && !options.isQuiet);
     if (showProgress) run.progress = &err;
+    if (options.progress == "lines") run.progressStyle = ProgressStyle::Lines;
+    run.progressLineSeconds = options.progressEverySeconds;
+    if (options.reportPath) run.reportPath = *options.reportPath;
     if (run.memoryBytes < MemoryBudget::kSmallestHonestMemory && !options.isQuiet) {
         const std::uint64_t kept = MemoryBudget::forProcess(run.memoryBytes).keptBytes;
         err << "rangeflow run: warning: --memory " << formatBytes(run.memoryBytes)
