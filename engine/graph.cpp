@@ -131,7 +131,10 @@ void checkRange(const NodeSpec& node, const ParamSpec& spec, const ParamValue& v
 }
 
 void checkParams(const NodeSpec& node, const OperatorSpec& spec) {
-    for (const auto& [name, value] : node.params.values()) {
+    for (const auto& entry : node.params.values()) {
+        // Not a structured binding: clang 14 (the fuzz build) cannot capture one in a lambda.
+        const std::string& name = entry.first;
+        const ParamValue& value = entry.second;
         auto declared = std::find_if(spec.params.begin(), spec.params.end(),
                                      [&](const ParamSpec& p) { return p.name == name; });
         if (declared == spec.params.end())

@@ -3,6 +3,8 @@
 /// parameter reading, each error at the YAML node it is about.
 #include "engine/graph_yaml.h"
 
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/parser.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -442,8 +444,56 @@ private:
     Variables mVars;
 };
 
+/// Counts how deep collections nest as yaml-cpp's parser reports them, and stops it at the
+/// first one past kMaxYamlNesting. yaml-cpp builds nodes by recursion, one level per collection,
+/// so the depth must be bounded before YAML::Load builds anything.
+class NestingGuard final : public YAML::EventHandler {
+public:
+    explicit NestingGuard(std::string file) : mFile(std::move(file)) {}
+
+    void OnDocumentStart(const YAML::Mark&) override {}
+    void OnDocumentEnd() override {}
+    void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+    void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+    void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t,
+                  const std::string&) override {}
+    void OnSequenceStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                         YAML::EmitterStyle::value) override {
+        enter(mark, "list");
+    }
+    void OnSequenceEnd() override { --mDepth; }
+    void OnMapStart(const YAML::Mark& mark, const std::string&, YAML::anchor_t,
+                    YAML::EmitterStyle::value) override {
+        enter(mark, "map");
+    }
+    void OnMapEnd() override { --mDepth; }
+
+private:
+    void enter(const YAML::Mark& mark, const char* what) {
+        if (++mDepth <= kMaxYamlNesting) return;
+        throw GraphError({mFile, mark.line + 1, mark.column + 1},
+                         std::string("this ") + what + " is nested " + std::to_string(mDepth) +
+                             " levels deep; at most " + std::to_string(kMaxYamlNesting) +
+                             " are accepted (a graph needs 5: top level, nodes, node, params, "
+                             "list). Is a bracket or an indentation wrong?");
+    }
+
+    std::string mFile;
+    int mDepth = 0;
+};
+
 YAML::Node parseYaml(const std::string& text, const std::string& file) {
+    if (text.size() > kMaxYamlBytes)
+        throw GraphError({file}, "the file is " + std::to_string(text.size()) +
+                                     " bytes; at most " + std::to_string(kMaxYamlBytes) +
+                                     " are read (a graph or settings file is a few KiB; is this "
+                                     "the right file?)");
     try {
+        // Only the first document, as YAML::Load reads.
+        std::istringstream stream(text);
+        YAML::Parser parser(stream);
+        NestingGuard guard(file);
+        parser.HandleNextDocument(guard);
         return YAML::Load(text);
     } catch (const YAML::Exception& e) {
         Location where{file, 0, 0};
@@ -456,6 +506,11 @@ std::string readTextFile(const std::string& path, const std::string& what) {
     std::error_code ec;
     if (std::filesystem::is_directory(path, ec))
         throw GraphError({path}, "cannot open " + what + ": it is a directory");
+    // Checked before reading: a large file given by mistake is refused, not read into memory.
+    if (const auto size = std::filesystem::file_size(path, ec); !ec && size > kMaxYamlBytes)
+        throw GraphError({path}, "the file is " + std::to_string(size) + " bytes; at most " +
+                                     std::to_string(kMaxYamlBytes) + " are read (a graph or "
+                                     "settings file is a few KiB; is this the right file?)");
     std::ifstream in(path, std::ios::binary);
     if (!in) {
         int error = errno;

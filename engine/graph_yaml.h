@@ -33,6 +33,7 @@
 #include "engine/graph.h"
 #include "engine/registry.h"
 
+#include <cstddef>
 #include <map>
 #include <string>
 
@@ -40,9 +41,16 @@ namespace rf {
 
 using Variables = std::map<std::string, std::string>;
 
+/// Deepest nesting of lists and maps accepted in a graph or settings file; deeper is an error
+/// at the first collection past it (yaml-cpp would otherwise recurse once per level).
+inline constexpr int kMaxYamlNesting = 32;
+/// Largest graph or settings text read; larger is an error naming the file.
+inline constexpr std::size_t kMaxYamlBytes = 16 << 20;
+
 /// Reads, parses and validates (validateGraph) a graph file; messages name `path` as given.
 /// @throw GraphError, also for a file that cannot be read ("path: cannot open graph file: ...")
-/// and for YAML syntax errors (at the place yaml-cpp reports).
+/// for YAML syntax errors (at the place yaml-cpp reports), for lists and maps nested deeper than
+/// kMaxYamlNesting (at the first one too deep) and for a text over kMaxYamlBytes.
 GraphSpec loadGraphFile(const std::string& path, const Variables& vars, const Registry& registry);
 
 /// Same from text; `file` names it in messages.

@@ -403,6 +403,64 @@ SpillBlockRef SpillFile::append(std::string_view kind, std::uint32_t stream, std
                          raw.size()};
 }
 
+SpillBlock decodeSpillBlock(const unsigned char* block, std::size_t blockBytes,
+                            std::uint64_t expectedRawBytes, const std::filesystem::path& path,
+                            std::uint64_t offset) {
+    if (blockBytes < kFixedBytes)
+        throw corrupted(path, offset,
+                        "block of " + std::to_string(blockBytes) +
+                            " bytes is shorter than the smallest block (" +
+                            std::to_string(kFixedBytes) + " bytes)");
+    const unsigned char* p = block;
+    if (const std::uint32_t magic = load32(p); magic != kMagic)
+        throw corrupted(path, offset, "bad magic " + hex32(magic) + " (expected \"RFSB\")");
+    if (const std::uint32_t version = load32(p + 4); version != kFormatVersion)
+        throw corrupted(path, offset + 4,
+                        "format version " + std::to_string(version) + ", expected " +
+                            std::to_string(kFormatVersion));
+    const std::uint32_t kindBytes = load32(p + 8);
+    if (kindBytes > kSpillMaxKindBytes || kFixedBytes + kindBytes > blockBytes)
+        throw corrupted(path, offset + 8,
+                        "kind length " + std::to_string(kindBytes) + " must be 0.." +
+                            std::to_string(std::min(kSpillMaxKindBytes, blockBytes - kFixedBytes)));
+
+    const std::size_t fieldsAt = kPrefixBytes + kindBytes;
+    const std::size_t frameAt = fieldsAt + kFieldsBytes;
+    const std::uint64_t rawBytes = load64(p + fieldsAt + 12);
+    if (rawBytes != expectedRawBytes)
+        throw corrupted(path, offset + fieldsAt + 12,
+                        "raw size " + std::to_string(rawBytes) + ", expected " +
+                            std::to_string(expectedRawBytes));
+    const std::uint64_t frameBytes = load64(p + fieldsAt + 20);
+    if (frameBytes != blockBytes - frameAt - kCrcBytes)
+        throw corrupted(path, offset + fieldsAt + 20,
+                        "compressed size " + std::to_string(frameBytes) + ", expected " +
+                            std::to_string(blockBytes - frameAt - kCrcBytes) + " for a block of " +
+                            std::to_string(blockBytes) + " bytes");
+    const std::size_t crcAt = blockBytes - kCrcBytes;
+    const std::uint32_t storedCrc = load32(p + crcAt);
+    if (const std::uint32_t crc = crc32c(p, crcAt); crc != storedCrc)
+        throw corrupted(path, offset + crcAt,
+                        "CRC-32C " + hex32(crc) + " does not match the stored " + hex32(storedCrc));
+
+    SpillBlock out;
+    out.kind.assign(reinterpret_cast<const char*>(p + kPrefixBytes), kindBytes);
+    out.stream = load32(p + fieldsAt);
+    out.seq = load64(p + fieldsAt + 4);
+    out.raw.resize(static_cast<std::size_t>(rawBytes));
+    const std::size_t decoded =
+        ZSTD_decompressDCtx(zstdContexts().decompressor, out.raw.data(), out.raw.size(),
+                            p + frameAt, static_cast<std::size_t>(frameBytes));
+    if (ZSTD_isError(decoded))
+        throw corrupted(path, offset + frameAt,
+                        std::string("zstd: ") + ZSTD_getErrorName(decoded));
+    if (decoded != rawBytes)
+        throw corrupted(path, offset + frameAt,
+                        "zstd frame holds " + std::to_string(decoded) + " bytes, expected " +
+                            std::to_string(rawBytes));
+    return out;
+}
+
 SpillBlock SpillFile::read(const SpillBlockRef& ref) const {
     std::shared_ptr<const FileDescriptor> file;
     std::filesystem::path path;
@@ -434,54 +492,7 @@ SpillBlock SpillFile::read(const SpillBlockRef& ref) const {
                         "file ends " + std::to_string(got) + " bytes into a block of " +
                             std::to_string(blockBytes) + " bytes");
 
-    const unsigned char* p = block.data();
-    if (const std::uint32_t magic = load32(p); magic != kMagic)
-        throw corrupted(path, ref.offset, "bad magic " + hex32(magic) + " (expected \"RFSB\")");
-    if (const std::uint32_t version = load32(p + 4); version != kFormatVersion)
-        throw corrupted(path, ref.offset + 4,
-                        "format version " + std::to_string(version) + ", expected " +
-                            std::to_string(kFormatVersion));
-    const std::uint32_t kindBytes = load32(p + 8);
-    if (kindBytes > kSpillMaxKindBytes || kFixedBytes + kindBytes > blockBytes)
-        throw corrupted(path, ref.offset + 8,
-                        "kind length " + std::to_string(kindBytes) + " must be 0.." +
-                            std::to_string(std::min(kSpillMaxKindBytes, blockBytes - kFixedBytes)));
-
-    const std::size_t fieldsAt = kPrefixBytes + kindBytes;
-    const std::size_t frameAt = fieldsAt + kFieldsBytes;
-    const std::uint64_t rawBytes = load64(p + fieldsAt + 12);
-    if (rawBytes != ref.rawBytes)
-        throw corrupted(path, ref.offset + fieldsAt + 12,
-                        "raw size " + std::to_string(rawBytes) + ", expected " +
-                            std::to_string(ref.rawBytes));
-    const std::uint64_t frameBytes = load64(p + fieldsAt + 20);
-    if (frameBytes != blockBytes - frameAt - kCrcBytes)
-        throw corrupted(path, ref.offset + fieldsAt + 20,
-                        "compressed size " + std::to_string(frameBytes) + ", expected " +
-                            std::to_string(blockBytes - frameAt - kCrcBytes) + " for a block of " +
-                            std::to_string(blockBytes) + " bytes");
-    const std::size_t crcAt = blockBytes - kCrcBytes;
-    const std::uint32_t storedCrc = load32(p + crcAt);
-    if (const std::uint32_t crc = crc32c(p, crcAt); crc != storedCrc)
-        throw corrupted(path, ref.offset + crcAt,
-                        "CRC-32C " + hex32(crc) + " does not match the stored " + hex32(storedCrc));
-
-    SpillBlock out;
-    out.kind.assign(reinterpret_cast<const char*>(p + kPrefixBytes), kindBytes);
-    out.stream = load32(p + fieldsAt);
-    out.seq = load64(p + fieldsAt + 4);
-    out.raw.resize(static_cast<std::size_t>(rawBytes));
-    const std::size_t decoded =
-        ZSTD_decompressDCtx(zstdContexts().decompressor, out.raw.data(), out.raw.size(),
-                            p + frameAt, static_cast<std::size_t>(frameBytes));
-    if (ZSTD_isError(decoded))
-        throw corrupted(path, ref.offset + frameAt,
-                        std::string("zstd: ") + ZSTD_getErrorName(decoded));
-    if (decoded != rawBytes)
-        throw corrupted(path, ref.offset + frameAt,
-                        "zstd frame holds " + std::to_string(decoded) + " bytes, expected " +
-                            std::to_string(rawBytes));
-    return out;
+    return decodeSpillBlock(block.data(), blockBytes, ref.rawBytes, path, ref.offset);
 }
 
 void SpillFile::release(const SpillBlockRef& ref) {

@@ -45,6 +45,15 @@ struct SpillBlock {
     std::vector<std::byte> raw;
 };
 
+/// Checks and decompresses one block's bytes, as SpillFile::read() does after reading them:
+/// `expectedRawBytes` is what its ref says, `path` and `offset` where the block lies (for
+/// messages). Memory: the block plus expectedRawBytes (a block's own size fields are checked
+/// against it and against blockBytes before anything is allocated).
+/// @throw SpillCorruption as SpillFile::read().
+SpillBlock decodeSpillBlock(const unsigned char* block, std::size_t blockBytes,
+                            std::uint64_t expectedRawBytes, const std::filesystem::path& path,
+                            std::uint64_t offset);
+
 /// One spill area (e.g. one edge's queue). Thread-safe: append, read and release may be called
 /// from several threads at once (compression and decompression run outside the lock; writes are
 /// serialized). A ref must not be read or released after it has been released.

@@ -52,6 +52,7 @@ add_library(rangeflow_operators STATIC
     support/quoted_text.cpp
     synth/scanner.cpp
     synth/scene.cpp
+    voxels/grid_file.cpp
     voxels/voxel_grid.cpp
     voxels/voxel_shard.cpp
     voxels/merged_voxel_header.cpp

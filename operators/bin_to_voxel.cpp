@@ -5,10 +5,7 @@
 
 #include "engine/errors.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
-#include <fstream>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -104,47 +101,6 @@ std::array<std::int32_t, 3> readCounts(const Params& params) {
         throw ParamError("counts", std::to_string(voxels) + " voxels in all; at most " +
                                        std::to_string(BinToVoxel::kMaxVoxels) + " are allowed");
     return counts;
-}
-
-/// write_grid's output (graphs/extent.yaml): origin, size, counts.
-void readGridFile(const std::string& path, VoxelGrid& grid) {
-    std::ifstream in(path);
-    if (!in)
-        throw ParamError("grid_file", "cannot open '" + path + "'; run the first pass " +
-                                          "(measure_extent then write_grid, e.g. "
-                                          "graphs/extent.yaml) to make it");
-    auto fail = [&](const std::string& what) {
-        throw ParamError("grid_file", "'" + path + "': " + what +
-                                          "; expected write_grid's {\"origin\": [x, y, z], "
-                                          "\"size\": s, \"counts\": [nx, ny, nz], ...}");
-    };
-    nlohmann::json doc;
-    try {
-        doc = nlohmann::json::parse(in);
-    } catch (const nlohmann::json::parse_error& e) {
-        fail(std::string("not JSON (") + e.what() + ")");
-    }
-    const auto triple = [&](const char* key) {
-        if (!doc.contains(key) || !doc[key].is_array() || doc[key].size() != 3)
-            fail(std::string("no '") + key + "' list of 3 numbers");
-        std::array<double, 3> v{};
-        for (std::size_t a = 0; a < 3; ++a) {
-            if (!doc[key][a].is_number()) fail(std::string("'") + key + "' holds a non-number");
-            v[a] = doc[key][a].get<double>();
-        }
-        return v;
-    };
-    grid.origin = triple("origin");
-    const auto counts = triple("counts");
-    for (std::size_t a = 0; a < 3; ++a) {
-        if (!(counts[a] >= 1 && counts[a] <= BinToVoxel::kMaxCount) || counts[a] != std::floor(counts[a]))
-            fail("counts must be whole numbers 1.." + std::to_string(BinToVoxel::kMaxCount));
-        grid.counts[a] = static_cast<std::int32_t>(counts[a]);
-    }
-    if (counts[0] * counts[1] * counts[2] > double(BinToVoxel::kMaxVoxels))
-        fail("more than " + std::to_string(BinToVoxel::kMaxVoxels) + " voxels");
-    if (!doc.contains("size") || !doc["size"].is_number()) fail("no 'size' number");
-    grid.sizeMeters = doc["size"].get<double>();
 }
 
 /// The voxels of one return, as VoxelGrid::voxelsContaining gives them: the first index along

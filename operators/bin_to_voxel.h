@@ -5,6 +5,7 @@
 
 #include "engine/operator.h"
 #include "operators/range_image/range_image.h"
+#include "operators/voxels/grid_file.h"
 #include "operators/voxels/voxel_grid.h"
 #include "operators/range_image/grid_normals.h"
 #include "operators/voxels/voxel_shard.h"
@@ -49,8 +50,8 @@ public:
     static constexpr std::size_t kOutsidePort = 1;  ///< index of `outside` in spec().outputs
     /// Kind of what process() emits for release(): never leaves the operator, so it has no codec.
     static constexpr ChunkKind kBinnedTileKind = "bin_to_voxel/binned_tile";
-    static constexpr std::int32_t kMaxCount = 4096;
-    static constexpr std::int64_t kMaxVoxels = std::int64_t{1} << 20;
+    static constexpr std::int32_t kMaxCount = kGridMaxCount;
+    static constexpr std::int64_t kMaxVoxels = kGridMaxVoxels;
 
     /// Notes whether the `outside` port has a consumer.
     /// @return the input stream with no chunks expected on it (its sub-streams carry the data).

@@ -62,8 +62,9 @@ OperatorSpec ReadPtx::spec() {
     applyTransform.name = "apply_transform";
     applyTransform.type = ParamType::Bool;
     applyTransform.defaultValue = true;
-    applyTransform.doc = "map points to the registered frame with each scan's header matrix; "
-                         "false keeps the scanner frame and carries the matrix in the scan header";
+    applyTransform.doc = "map points to the registered frame with each scan's header matrix "
+                         "(the scan header records it as applied); false keeps the scanner "
+                         "frame and applies nothing";
     ParamSpec intensity;
     intensity.name = "intensity";
     intensity.type = ParamType::Bool;
@@ -110,7 +111,9 @@ ScanInfo ptxScanInfo(const PtxScanIndex& scan, std::string name, bool applyTrans
     info.height = scan.rows;
     if (applyTransform) {
         info.scanner = scan.scannerPosition;
-        info.transform = kIdentity4;
+        // What has been applied: the file's matrix, so a later transform composes with it and
+        // a sidecar written downstream says where the points came from.
+        info.transform = ptxToColumnVectorMatrix(scan.fileMatrix);
     } else {
         info.scanner = {0, 0, 0};
         info.transform = kIdentity4;

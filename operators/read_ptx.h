@@ -33,7 +33,8 @@ namespace rf {
 ///
 /// Frames (param `apply_transform`):
 /// - true (default): every point is mapped by the file's matrix to the registered frame; the
-///   ScanInfo carries the scanner position of header line 3 and the identity transform.
+///   ScanInfo carries the scanner position of header line 3 and, as the transform applied so
+///   far, that matrix (in range_image.h's column-vector convention: ptxToColumnVectorMatrix).
 ///   Registered coordinates are stored as float32 (about 7 digits: 0.5 m at 5e6 m), so for
 ///   georeferenced projects read with false and move the frame later.
 /// - false: points stay in the scanner's own frame; the ScanInfo carries the scanner at the

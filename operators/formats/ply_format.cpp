@@ -294,7 +294,26 @@ T parseNumber(LineCursor& cursor, const Line& line, std::string_view token, cons
     return value;
 }
 
-void readAsciiData(LineCursor& cursor, const PlyHeader& header, PlyMesh& mesh) {
+/// The fewest bytes ASCII data for the header's counts can take: a vertex line holds at least
+/// one digit and one separator (or its "\n") per property, a face line "3 a b c\n" 8 bytes.
+std::uint64_t leastAsciiDataBytes(const PlyHeader& header) {
+    return header.vertices * 2 * header.vertexProperties + header.faces * 8;
+}
+
+void readAsciiData(LineCursor& cursor, std::string_view bytes, const PlyHeader& header,
+                   PlyMesh& mesh) {
+    // The arrays are sized from the header's counts, so the counts must first be ones the data
+    // can hold: a small file claiming 2^31 vertices must not allocate tens of GB.
+    const std::uint64_t available = bytes.size() - header.dataOffset;
+    const std::uint64_t least = leastAsciiDataBytes(header);
+    if (available < least)
+        cursor.fail(bytes.size(),
+                    "header promises " + std::to_string(header.vertices) + " vertices and " +
+                        std::to_string(header.faces) + " faces, which take at least " +
+                        std::to_string(least) + " bytes of ASCII data (" +
+                        std::to_string(2 * header.vertexProperties) + " per vertex, 8 per " +
+                        "face), but the file has " + std::to_string(available) +
+                        " after the header; the file is truncated or its counts are wrong");
     resizeVertices(header, mesh);
     std::vector<float> values(header.vertexProperties);
     for (std::uint64_t v = 0; v < header.vertices; ++v) {
@@ -566,7 +585,10 @@ PlyMesh readPly(const std::filesystem::path& path) {
     if (!in) throw InputError(file, 0, std::string("cannot open: ") + std::strerror(errno));
     const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (in.bad()) throw InputError(file, 0, "cannot read the file");
+    return parsePly(bytes, file);
+}
 
+PlyMesh parsePly(std::string_view bytes, const std::string& file) {
     LineCursor cursor(file, bytes);
     const PlyHeader header = parseHeader(cursor);
     PlyMesh mesh;
@@ -574,7 +596,7 @@ PlyMesh readPly(const std::filesystem::path& path) {
     if (header.encoding == PlyEncoding::BinaryLittleEndian)
         readBinaryData(cursor, bytes, header, mesh);
     else
-        readAsciiData(cursor, header, mesh);
+        readAsciiData(cursor, bytes, header, mesh);
     return mesh;
 }
 

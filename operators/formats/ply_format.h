@@ -41,6 +41,7 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace rf {
@@ -202,6 +203,12 @@ struct PlyMesh {
 /// other elements or property types, big-endian data, a binary file whose size is not what its
 /// header promises ("header promises V vertices and F faces = X bytes, file has Y"), a bad
 /// number, a face that is not a triangle, an index outside 0..V-1, or trailing data.
+/// Memory: the file's bytes plus the mesh; the arrays are sized only from counts the data can
+/// hold (binary: its exact size; ASCII: at least 2 bytes per vertex property and 8 per face), so
+/// a short file with huge counts is an error, not a huge allocation.
 PlyMesh readPly(const std::filesystem::path& path);
+
+/// readPly() of a file's bytes already in memory; `file` names it in messages.
+PlyMesh parsePly(std::string_view bytes, const std::string& file);
 
 } // namespace rf

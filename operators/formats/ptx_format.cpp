@@ -122,7 +122,9 @@ class LineReader {
 public:
     LineReader(std::string file, int fd, std::uint64_t fileBytes)
         : mFile(std::move(file)), mFd(fd), mFileBytes(fileBytes),
-          mBuffer(kReadBlockBytes + kPtxMaxLineBytes) {}
+          // A small file needs no full block: room for all of it and one line more.
+          mBuffer(static_cast<std::size_t>(std::min<std::uint64_t>(fileBytes, kReadBlockBytes)) +
+                  kPtxMaxLineBytes) {}
 
     /// Advances to the next line. @return false at the end of the file.
     bool next() {

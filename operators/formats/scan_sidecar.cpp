@@ -11,6 +11,7 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <string_view>
 
@@ -108,6 +109,14 @@ private:
 std::string readWholeFile(const std::filesystem::path& path) {
     if (!std::filesystem::is_regular_file(path))
         throw InputError(path.string(), 0, "scan sidecar is not a regular file");
+    // Checked before reading: a large file given by mistake is refused, not read into memory.
+    std::error_code ec;
+    if (const auto size = std::filesystem::file_size(path, ec); !ec && size > kMaxSidecarBytes)
+        throw InputError(path.string(), 0, "scan sidecar is " + std::to_string(size) +
+                                               " bytes; at most " +
+                                               std::to_string(kMaxSidecarBytes) +
+                                               " are read (a sidecar is a few hundred bytes; "
+                                               "is this the right file?)");
     std::ifstream in(path, std::ios::binary);
     std::ostringstream text;
     if (in) text << in.rdbuf();
@@ -129,6 +138,22 @@ nlohmann::json parseJson(const std::string& file, const std::string& text) {
         throw InputError::atLine(file, line,
                                  "column " + std::to_string(column) +
                                      ": invalid JSON in scan sidecar: " + reason);
+    } catch (const nlohmann::json::out_of_range& e) {
+        // A number beyond double's range ("1e999"): nlohmann names the text but not its place,
+        // so the place is where that text first occurs.
+        const std::string what = e.what();
+        const std::size_t open = what.find("parsing '");
+        const std::size_t close = what.rfind('\'');
+        const std::string number = open == std::string::npos || close <= open + 9
+                                       ? std::string()
+                                       : what.substr(open + 9, close - open - 9);
+        const std::size_t at = number.empty() ? std::string::npos : text.find(number);
+        const auto [line, column] = lineAndColumn(text, at == std::string::npos ? 0 : at);
+        throw InputError::atLine(file, line,
+                                 "column " + std::to_string(column) +
+                                     ": invalid JSON in scan sidecar: the number " +
+                                     (number.empty() ? std::string("here") : "'" + number + "'") +
+                                     " is beyond the range of a double (about 1.8e308)");
     }
 }
 
@@ -142,18 +167,49 @@ std::filesystem::path sidecarPathFor(const std::filesystem::path& imagePath) {
     return sidecar;
 }
 
+std::optional<std::string> scanNameProblem(std::string_view name) {
+    if (name.empty()) return "must not be empty";
+    if (name == "." || name == "..")
+        return "must not be '.' or '..' (they name a folder, not a file)";
+    if (name.size() > kMaxScanNameBytes)
+        return "is " + std::to_string(name.size()) + " bytes; at most " +
+               std::to_string(kMaxScanNameBytes) + " are allowed";
+    for (const char c : name) {
+        const auto byte = static_cast<unsigned char>(c);
+        if (c == '/' || c == '\\') return "must not contain '/' or '\\' (path separators)";
+        if (byte < 0x20 || byte == 0x7f)
+            return "must not contain control characters (byte " + std::to_string(byte) + ")";
+    }
+    return std::nullopt;
+}
+
 ScanInfo readScanSidecar(const std::filesystem::path& imagePath, std::int64_t width,
                          std::int64_t height) {
-    ScanInfo scan;
-    scan.name = imagePath.stem().string();
-    scan.width = width;
-    scan.height = height;
-
     const std::filesystem::path path = sidecarPathFor(imagePath);
     std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) return scan;
-    const std::string file = path.string();
-    const std::string text = readWholeFile(path);
+    if (!std::filesystem::exists(path, ec)) {
+        ScanInfo scan;
+        scan.name = imagePath.stem().string();
+        scan.width = width;
+        scan.height = height;
+        return scan;
+    }
+    return parseScanSidecar(readWholeFile(path), path.string(), imagePath.stem().string(), width,
+                            height);
+}
+
+ScanInfo parseScanSidecar(const std::string& text, const std::string& file,
+                          const std::string& defaultName, std::int64_t width,
+                          std::int64_t height) {
+    ScanInfo scan;
+    scan.name = defaultName;
+    scan.width = width;
+    scan.height = height;
+    if (text.size() > kMaxSidecarBytes)
+        throw InputError(file, 0, "scan sidecar is " + std::to_string(text.size()) +
+                                      " bytes; at most " + std::to_string(kMaxSidecarBytes) +
+                                      " are read (a sidecar is a few hundred bytes; is this "
+                                      "the right file?)");
     const nlohmann::json doc = parseJson(file, text);
     const SidecarChecker check(file, text);
 
@@ -168,10 +224,11 @@ ScanInfo readScanSidecar(const std::filesystem::path& imagePath, std::int64_t wi
                                   " (the only sidecar version this build reads)");
     if (doc.contains("name")) {
         scan.name = check.string(doc["name"], "name");
-        if (scan.name.empty() || scan.name.find('/') != std::string::npos)
-            check.fail("name", "\"name\" must be non-empty and contain no '/' (it names output "
-                               "files), found \"" +
-                                   scan.name + "\"");
+        if (const auto problem = scanNameProblem(scan.name))
+            check.fail("name", "\"name\" " + *problem + ", found " +
+                                   nlohmann::json(scan.name).dump() +
+                                   "; scan names become output file and folder names "
+                                   "(dir: out/{scan}), so rename the scan in this sidecar");
     }
     for (const auto& [key, expected] : {std::pair{"width", width}, std::pair{"height", height}}) {
         if (!doc.contains(key)) continue;

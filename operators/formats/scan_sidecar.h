@@ -20,7 +20,11 @@
 
 #include "operators/range_image/range_image.h"
 
+#include <cstddef>
 #include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
 
 namespace rf {
 
@@ -29,10 +33,28 @@ std::filesystem::path sidecarPathFor(const std::filesystem::path& imagePath);
 
 /// Reads the sidecar of `imagePath` if present, else the defaults above; width and height come
 /// from the caller (the image header) and are checked against the sidecar's when it has them.
-/// @throw InputError "FILE:LINE: ..." for malformed JSON, wrong types, a size mismatch or a
-/// field of view outside (0, 360].
+/// @throw InputError "FILE:LINE: ..." for malformed JSON, wrong types, a size mismatch, a
+/// field of view outside (0, 360] or a `name` scanNameProblem() rejects.
 ScanInfo readScanSidecar(const std::filesystem::path& imagePath, std::int64_t width,
                          std::int64_t height);
+
+/// Longest scan name accepted, in bytes: a name becomes an output file name (with a suffix),
+/// and file systems stop at 255.
+inline constexpr std::size_t kMaxScanNameBytes = 200;
+/// Largest sidecar read; a real one is a few hundred bytes.
+inline constexpr std::size_t kMaxSidecarBytes = 1 << 20;
+
+/// Why `name` cannot be a scan name, or nullopt. Scan names become output file and folder names
+/// (`dir: out/{scan}`), so they must stay one path component: not empty, not `.` or `..`, no
+/// '/' or '\', no control characters (bytes below 0x20 and 0x7f), at most kMaxScanNameBytes.
+std::optional<std::string> scanNameProblem(std::string_view name);
+
+/// readScanSidecar() of a sidecar's text already in memory; `file` names it in messages and
+/// `defaultName` is the scan's name when the sidecar gives none.
+/// @throw InputError as readScanSidecar(), and "FILE: offset 0: ..." beyond kMaxSidecarBytes.
+ScanInfo parseScanSidecar(const std::string& text, const std::string& file,
+                          const std::string& defaultName, std::int64_t width,
+                          std::int64_t height);
 
 /// Writes the sidecar of `imagePath` atomically. Deterministic text (fixed key order, numbers
 /// printed round-trip exact). @throw RuntimeError naming the path.

@@ -543,3 +543,47 @@ TEST_CASE("an input names an output port with node.port, and the node alone mean
     CHECK(outputPortIndex(edger, "edgs") == 2);
     CHECK(ids(g, g.topologicalOrder()) == Strings{"read", "edge", "mesh", "again", "write"});
 }
+
+TEST_CASE("lists and maps nested past the limit are a graph error at the first one too deep",
+          "[engine][graph_yaml]") {
+    // Issue 15: deep nesting reached yaml-cpp's own recursion guard, whose message is "bad file"
+    // at the end of the text; with a stack smaller than the guard assumes, a crash.
+    const int depth = GENERATE(kMaxYamlNesting + 1, 600, 100000);
+    // Level 1 is the top map and level 2 the list at column 8, so the first list too deep
+    // (level kMaxYamlNesting + 1) opens at column 8 + kMaxYamlNesting - 1.
+    const std::string flow = "nodes: " + std::string(std::size_t(depth), '[') +
+                             std::string(std::size_t(depth), ']') + "\n";
+    CHECK(loadError(flow) ==
+          "g.yaml:1:" + std::to_string(8 + kMaxYamlNesting - 1) + ": this list is nested " +
+              std::to_string(kMaxYamlNesting + 1) + " levels deep; at most " +
+              std::to_string(kMaxYamlNesting) +
+              " are accepted (a graph needs 5: top level, nodes, node, params, list). Is a "
+              "bracket or an indentation wrong?");
+
+    std::string block = "nodes:\n";
+    for (int level = 0; level < std::min(depth, 200); ++level)
+        block += std::string(std::size_t(2 * level), ' ') + "- k:\n";
+    CHECK_THAT(loadError(block), Catch::StartsWith("g.yaml:") &&
+                                     Catch::Contains("is nested 33 levels deep; at most 32"));
+
+    test::TempDir dir("graph_yaml");
+    const std::string path = (dir / "deep.yaml").string();
+    test::writeFileBytes(path, flow);
+    CHECK_THROWS_WITH(loadSettingsFile(path), Catch::StartsWith(path + ":1:") &&
+                                                  Catch::Contains("levels deep"));
+}
+
+TEST_CASE("a graph text over the size limit is refused naming the file", "[engine][graph_yaml]") {
+    const std::string big(kMaxYamlBytes + 1, '#');
+    CHECK(loadError(big) == "g.yaml: the file is " + std::to_string(kMaxYamlBytes + 1) +
+                                " bytes; at most " + std::to_string(kMaxYamlBytes) +
+                                " are read (a graph or settings file is a few KiB; is this the "
+                                "right file?)");
+    test::TempDir dir("graph_yaml");
+    const std::string path = (dir / "big.yaml").string();
+    test::writeFileBytes(path, big);
+    CHECK_THROWS_WITH(loadGraphFile(path, {}, testRegistry()),
+                      path + ": the file is " + std::to_string(kMaxYamlBytes + 1) + " bytes; at "
+                             "most " + std::to_string(kMaxYamlBytes) + " are read (a graph or "
+                             "settings file is a few KiB; is this the right file?)");
+}

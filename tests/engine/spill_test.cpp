@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <fstream>
 #include <random>
 #include <set>
 #include <thread>
@@ -499,4 +500,33 @@ TEST_CASE("spill refuses to read or release a block twice released or never appe
     SpillBlockRef unknown;
     unknown.segment = 7;
     CHECK_THROWS_AS(spill.read(unknown), std::logic_error);
+}
+
+TEST_CASE("decodeSpillBlock decodes a block's bytes as read() does, and names its place on error",
+          "[engine][spill]") {
+    rf::test::TempDir dir("spill");
+    SpillFile spill(dir.path(), "q");
+    const Bytes raw = rampBytes(5000);
+    const SpillBlockRef ref = spill.append("image_tile", 3, 9, raw);
+    std::string onDisk(static_cast<std::size_t>(ref.blockBytes), '\0');
+    {
+        std::ifstream in(spill.segmentPath(ref.segment), std::ios::binary);
+        in.seekg(static_cast<std::streamoff>(ref.offset));
+        in.read(onDisk.data(), static_cast<std::streamsize>(onDisk.size()));
+        REQUIRE(in.gcount() == static_cast<std::streamsize>(onDisk.size()));
+    }
+    const auto* bytes = reinterpret_cast<const unsigned char*>(onDisk.data());
+    const rf::SpillBlock block =
+        rf::decodeSpillBlock(bytes, onDisk.size(), ref.rawBytes, "mem.spill", 100);
+    CHECK(block.kind == "image_tile");
+    CHECK(block.stream == 3);
+    CHECK(block.seq == 9);
+    CHECK(block.raw == raw);
+    // A ref's raw size is trusted, the block's own is checked against it before any allocation.
+    CHECK_THROWS_WITH(rf::decodeSpillBlock(bytes, onDisk.size(), ref.rawBytes + 1, "mem.spill", 100),
+                      Catch::StartsWith("mem.spill: offset 134: ") &&
+                          Catch::Contains("raw size 5000, expected 5001"));
+    CHECK_THROWS_WITH(rf::decodeSpillBlock(bytes, 10, ref.rawBytes, "mem.spill", 100),
+                      Catch::StartsWith("mem.spill: offset 100: ") &&
+                          Catch::Contains("shorter than the smallest block"));
 }

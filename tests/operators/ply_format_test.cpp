@@ -261,7 +261,8 @@ TEST_CASE("malformed ply files are rejected with file, offset and what is valid"
          "offset 166: face 0 names vertex 1; valid: 0..0"},
         {"bad float", ascii + vertexXyz + faceList + "end_header\n0 x 0\n3 0 0 0\n",
          "offset 156: 'x' is not a valid float"},
-        {"short vertex line", ascii + vertexXyz + faceList + "end_header\n0 0\n3 0 0 0\n",
+        // Long enough for the counts (6 bytes per vertex, 8 per face), so the line is read.
+        {"short vertex line", ascii + vertexXyz + faceList + "end_header\n0 100\n3 0 0 0\n",
          "offset 154: vertex 0 has 2 values; expected 3 on one line"},
         {"trailing ascii", ascii + vertexXyz + faceList + "end_header\n0 0 0\n3 0 0 0\n\n",
          "offset 168: trailing data after the last face"},
@@ -596,4 +597,35 @@ TEST_CASE("an exception before commit leaves neither the file nor either tempora
     } catch (const Cut&) {
     }
     CHECK(filesIn(dir.path()).empty());
+}
+
+TEST_CASE("an ascii ply whose counts its data cannot hold is refused before any array is sized",
+          "[operators][ply]") {
+    // Issue 15: the reader sized its arrays from the header's counts first, so these few bytes
+    // claiming 2^31 - 1 vertices and faces asked for about 50 GB before finding the file short.
+    const std::string header = "ply\nformat ascii 1.0\nelement vertex 2147483647\n"
+                               "property float x\nproperty float y\nproperty float z\n"
+                               "element face 2147483647\n"
+                               "property list uchar int vertex_indices\nend_header\n";
+    const std::string bytes = header + "0 0 0\n3 0 0 0\n";
+    try {
+        parsePly(bytes, "huge.ply");
+        FAIL("no error");
+    } catch (const InputError& e) {
+        CHECK(std::string(e.what()) ==
+              "huge.ply: offset " + std::to_string(bytes.size()) +
+                  ": header promises 2147483647 vertices and 2147483647 faces, which take at "
+                  "least 30064771058 bytes of ASCII data (6 per vertex, 8 per face), but the file "
+                  "has 14 after the header; the file is truncated or its counts are wrong");
+    }
+}
+
+TEST_CASE("parsePly reads bytes in memory exactly as readPly reads the file", "[operators][ply]") {
+    const PlyEncoding encoding = GENERATE(PlyEncoding::BinaryLittleEndian, PlyEncoding::Ascii);
+    TempDir dir("ply");
+    writeMesh(dir / "whole.ply", encoding, kTriangleVertices, kTriangleFaces);
+    const PlyMesh fromMemory = parsePly(readFileBytes(dir / "whole.ply"), "whole.ply");
+    CHECK(fromMemory.vertices == kTriangleVertices);
+    CHECK(fromMemory.faces == kTriangleFaces);
+    CHECK(fromMemory.encoding == encoding);
 }

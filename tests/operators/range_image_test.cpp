@@ -433,8 +433,13 @@ TEST_CASE("a malformed scan sidecar is an InputError naming the file, the line a
         {"fractional height", head + "  \"height\": 3.0\n}\n",
          "4: \"height\" must be a whole number, found 3.0"},
         {"name with slash", head + "  \"name\": \"../x\"\n}\n",
-         "4: \"name\" must be non-empty and contain no '/'"},
+         "4: \"name\" must not contain '/' or '\\' (path separators)"},
         {"name not text", head + "  \"name\": 7\n}\n", "4: \"name\" must be a string"},
+        // Issue 15 fuzzing (corpus/sidecar/number_overflow.json): nlohmann's out_of_range
+        // escaped as an uncaught exception.
+        {"number beyond double", head + "  \"scanner\": [1, 2e999, 3]\n}\n",
+         "4: column 18: invalid JSON in scan sidecar: the number '2e999' is beyond the range of a "
+         "double (about 1.8e308)"},
         {"field of view as text", head + "  \"horizontal_fov_deg\": \"360\"\n}\n",
          "4: \"horizontal_fov_deg\" must be a number, found \"360\""},
         {"field of view of 0", head + "  \"horizontal_fov_deg\": 0\n}\n",
@@ -468,4 +473,53 @@ TEST_CASE("writing a sidecar with a non-finite transform fails instead of writin
     scan.transform[3] = std::numeric_limits<double>::quiet_NaN();
     CHECK_THROWS_AS(writeScanSidecar(dir / "x.pfm", scan), RuntimeError);
     CHECK(std::filesystem::is_empty(dir.path()));
+}
+
+TEST_CASE("a sidecar name that would leave its output folder is refused naming the sidecar",
+          "[operators][sidecar][malformed]") {
+    // Issue 15: "..", "." and control characters were accepted, so `dir: out/{scan}` could
+    // write outside out/ or make names a terminal misprints.
+    TempDir dir("sidecar");
+    const std::string head = "{\n  \"format\": \"rangeflow-scan\",\n  \"version\": 1,\n";
+    struct Case {
+        const char* name;      ///< as JSON text
+        const char* expected;  ///< after "<file>:4: \"name\" "
+    };
+    const Case cases[] = {
+        {R"("..")", "must not be '.' or '..' (they name a folder, not a file), found \"..\""},
+        {R"(".")", "must not be '.' or '..'"},
+        {R"("")", "must not be empty"},
+        {R"("a\\b")", "must not contain '/' or '\\' (path separators)"},
+        {R"("scan\n01")", "must not contain control characters (byte 10)"},
+        {R"("scan\u0000")", "must not contain control characters (byte 0)"},
+        {R"("scan\u007f")", "must not contain control characters (byte 127)"},
+    };
+    const auto image = dir / "scan.pfm";
+    const std::string file = sidecarPathFor(image).string();
+    for (const Case& c : cases) {
+        writeFileBytes(sidecarPathFor(image), head + "  \"name\": " + c.name + "\n}\n");
+        std::string message = "(no error)";
+        try {
+            readScanSidecar(image, 4, 3);
+        } catch (const InputError& e) {
+            message = e.what();
+        }
+        INFO(c.name << ": " << message);
+        CHECK(message.rfind(file + ":4: \"name\" " + c.expected, 0) == 0);
+        CHECK_THAT(message, Catch::Contains("rename the scan in this sidecar"));
+    }
+    writeFileBytes(sidecarPathFor(image), head + "  \"name\": \"north..03 (2)\"\n}\n");
+    CHECK(readScanSidecar(image, 4, 3).name == "north..03 (2)");
+}
+
+TEST_CASE("parseScanSidecar reads a sidecar's text as readScanSidecar reads the file",
+          "[operators][sidecar]") {
+    const ScanInfo scan = parseScanSidecar(
+        R"({"format": "rangeflow-scan", "version": 1, "name": "n", "scanner": [1, 2, 3]})",
+        "mem.json", "fallback", 2, 2);
+    CHECK(scan.name == "n");
+    CHECK(scan.scanner == std::array<double, 3>{1, 2, 3});
+    CHECK(parseScanSidecar(R"({"format": "rangeflow-scan", "version": 1})", "mem.json",
+                           "fallback", 2, 2)
+              .name == "fallback");
 }

@@ -167,12 +167,14 @@ TEST_CASE("read_ptx applies the header matrix as p' = p M, with the translation 
                    }));
     FakeContext ctx(1, 0, HoldBuffers::Forbidden);
 
-    SECTION("apply_transform true: registered points, scanner from line 3, identity transform") {
+    SECTION("apply_transform true: registered points, scanner from line 3, the matrix recorded") {
         ReadPtx source(ptxParams({(dir / "moved.ptx").string()}, true));
         const auto streams = discoverOne(source, ctx);
         const ScanInfo& scan = scanInfoOf(streams[0]);
         CHECK(scan.scanner == std::array<double, 3>{10, 20, 30});
-        CHECK(scan.transform == kIdentity4);
+        // Issue 15: the header said identity although the matrix had been applied. Recorded in
+        // the column-vector convention (p' = T p): the transpose of the file's rows.
+        CHECK(scan.transform == Matrix4{0, -1, 0, 10, 1, 0, 0, 20, 0, 0, 1, 30, 0, 0, 0, 1});
         const Produced got = produceAll(source, streams[0], ctx);
         CHECK(pixel(got.image, 2, 0, 1) == std::array<float, 3>{10, 21, 30});
         CHECK(pixel(got.image, 2, 0, 0) == std::array<float, 3>{9, 20, 30});

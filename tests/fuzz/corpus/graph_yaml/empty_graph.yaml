@@ -1,0 +1,1 @@
+# expect: 1:1: empty graph: expected a map with 'nodes:'
