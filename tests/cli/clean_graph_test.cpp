@@ -4,6 +4,7 @@
 /// joined across voxel faces), and its bytes are the same with 1 or 2 threads and under a budget
 /// that makes clean's held pieces spill.
 #include "engine/cli/cli.h"
+#include "tests/cli/cli_kit.h"
 #include "operators/formats/ply_format.h"
 #include "operators/mesh/mesh_components.h"
 #include "operators/mesh/mesh_piece.h"
@@ -21,16 +22,10 @@
 
 using namespace rf;
 using rf::test::readFileBytes;
+using rf::test::runRangeflow;
 using rf::test::TempDir;
 
 namespace {
-
-int runRangeflow(std::vector<std::string> args) {
-    std::ostringstream out, err;
-    const int code = rf::cli::runCli(args, out, err);
-    if (code != 0) FAIL_CHECK(err.str());
-    return code;
-}
 
 constexpr std::int64_t kMinTriangles = 60;
 constexpr double kMinDiameter = 0.06;

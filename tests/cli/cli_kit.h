@@ -34,6 +34,13 @@ inline CliResult runCliInProcess(const std::vector<std::string>& args) {
     return {code, err.str()};
 }
 
+/// runCliInProcess, failing the test with the command's stderr when it exits non-zero.
+inline int runRangeflow(const std::vector<std::string>& args) {
+    const CliResult result = runCliInProcess(args);
+    if (result.code != 0) FAIL_CHECK(result.err);
+    return result.code;
+}
+
 /// Starts RANGEFLOW_BINARY with `args`, its stderr (and stdout, if `outFile` is given) to files.
 inline pid_t spawnRangeflow(const std::vector<std::string>& args,
                             const std::filesystem::path& errFile,

@@ -2,6 +2,7 @@
 /// @brief The shipped graphs on synthetic scans: exact outputs against an in-core reference and
 /// byte-identical results across threads and memory budgets.
 #include "engine/cli/cli.h"
+#include "tests/cli/cli_kit.h"
 #include "operators/formats/pfm_format.h"
 #include "operators/adjust_frame.h"
 #include "operators/bin_to_voxel.h"
@@ -25,16 +26,10 @@
 
 using namespace rf;
 using rf::test::readFileBytes;
+using rf::test::runRangeflow;
 using rf::test::TempDir;
 
 namespace {
-
-int runRangeflow(std::vector<std::string> args) {
-    std::ostringstream out, err;
-    int code = rf::cli::runCli(args, out, err);
-    if (code != 0) FAIL_CHECK(err.str());
-    return code;
-}
 
 std::string graphPath(const std::string& name) {
     return std::string(RANGEFLOW_SOURCE_DIR) + "/graphs/" + name;

@@ -4,6 +4,7 @@
 /// covering them all, and it welds into a manifold without cracks), re-merging one voxel alone,
 /// determinism across threads and budgets, the shipped parthenon.yaml.
 #include "engine/cli/cli.h"
+#include "tests/cli/cli_kit.h"
 #include "operators/formats/ply_format.h"
 #include "tests/support/mesh_accuracy.h"
 #include "tests/support/temp_dir.h"
@@ -22,16 +23,10 @@
 
 using namespace rf;
 using rf::test::readFileBytes;
+using rf::test::runRangeflow;
 using rf::test::TempDir;
 
 namespace {
-
-int runRangeflow(std::vector<std::string> args) {
-    std::ostringstream out, err;
-    int code = rf::cli::runCli(args, out, err);
-    if (code != 0) FAIL_CHECK(err.str());
-    return code;
-}
 
 /// Four scanners around the platform's south-west corner, and a 3 × 3 × 3 grid of 2 m voxels
 /// from kGridOrigin. Its first inner corner (-16.9, -7.9, 1.45) lies 0.1 m inside the top step's

@@ -6,6 +6,7 @@
 /// directory for a person to look at. Without chromium the tests say "not run" (ctest: skipped);
 /// a chromium that is there but fails to load the page fails them.
 #include "engine/cli/cli.h"
+#include "tests/cli/cli_kit.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -20,16 +21,10 @@
 
 using namespace rf;
 using rf::test::readFileBytes;
+using rf::test::runRangeflow;
 using rf::test::TempDir;
 
 namespace {
-
-int runRangeflow(std::vector<std::string> args) {
-    std::ostringstream out, err;
-    const int code = rf::cli::runCli(args, out, err);
-    if (code != 0) FAIL_CHECK(err.str());
-    return code;
-}
 
 std::string chromiumPath() {
     for (const char* p : {"/usr/bin/chromium", "/usr/bin/chromium-browser"})
