@@ -5,7 +5,7 @@
 ///
 ///   rangeflow-registration-pairs [--scans N] [--width W] [--height H] [--gap G] [--raw]
 ///       [--target nss|dense] [--source nss|dense] [--max-points M] [--normal-angle DEG]
-///       [--min-conditioning C] [--bias]
+///       [--min-conditioning C] [--min-inliers F] [--bias]
 ///
 /// Scanners on an ellipse 26 × 15 m around the temple (N, default 16); each scan rendered with
 /// its own noise, filtered as register.yaml filters (5 passes; --raw: not), subsampled by 2, grid
@@ -208,6 +208,7 @@ int main(int argc, char** argv) {
         else if (a == "--max-points") o.maxPoints = std::stoul(value());
         else if (a == "--normal-angle") o.icp.maxNormalAngleDeg = std::stod(value());
         else if (a == "--min-conditioning") o.icp.minConditioning = std::stod(value());
+        else if (a == "--min-inliers") o.icp.minInlierFraction = std::stod(value());
         else {
             std::fprintf(stderr, "rangeflow-registration-pairs: unknown argument '%s' (see the "
                                  "file comment of bench/registration_pairs_main.cpp)\n", a.c_str());

@@ -28,14 +28,20 @@
 # Normals: neighbours within normal_reach of a point are surface (farther ones a depth edge).
 # 0.3 m suits scans down to 1800 columns after subsampling, whose pixels are 14 cm apart at 40 m;
 # at the seed's 18000 columns, 0.1 m (bin_to_voxel's) keeps depth edges sharper.
-variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3 }
+# Dense targets: a pair aligns the source's samples to a dense target of the other scan, one
+# return per ${target_spacing} cell (coarser when more than ${max_target_points} cells), so a
+# sample finds the surface it lies on at any resolution; register loads one target at a time.
+# --var max_target_points=0 aligns samples to samples.
+variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3,
+             target_spacing: 0.05, max_target_points: 300000 }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,      params: { path: "${scans}" } }
   - { id: smooth,   op: filter,        inputs: [read],    params: { threshold: 0.05, passes: 5 } }
   - { id: half,     op: subsample,     inputs: [smooth],  params: { step: 2 } }
   - { id: samples,  op: sample_points, inputs: [half], checkpoint: true,
-      params: { max_points: "${max_points}", max_range: 40, normal_reach: "${normal_reach}" } }
+      params: { max_points: "${max_points}", max_range: 40, normal_reach: "${normal_reach}",
+                target_spacing: "${target_spacing}", max_target_points: "${max_target_points}" } }
   - { id: register, op: register,      inputs: [samples],
       params: { aln: "${out}/scans.aln", report: "${out}/registration.json", initial: "${initial}",
                 min_overlap: "${min_overlap}" } }

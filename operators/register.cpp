@@ -123,6 +123,7 @@ StreamInfo Register::open(const StreamInfo& in, Context& ctx) {
                                "' is not a scan's samples; register takes sample_points' output");
     }
     mHeld = ctx.makeHoldBuffer();
+    mHeldTargets = ctx.makeHoldBuffer();
     return in;
 }
 
@@ -130,6 +131,11 @@ void Register::process(const Chunk& in, Emitter& out) {
     (void)out;
     if (!mHeld) throw std::logic_error("register: process() before open()");
     const auto& payload = in.as<PointSamplesPayload>();
+    if (payload.role() == SampleRole::Target) {
+        mMostTargetPoints = std::max<std::uint64_t>(mMostTargetPoints, payload.samples().size());
+        mHeldTargets->push(in.payload);
+        return;
+    }
     mHeldSamples += payload.samples().size();
     mHeldCells += payload.cells().size();
     mMostSamples = std::max<std::uint64_t>(mMostSamples, payload.samples().size());
@@ -145,6 +151,7 @@ std::size_t Register::closeWorkingBytes() const {
     // The samples come out of the hold buffer into plain memory, a tree for each, one pair's
     // ICP, and the cells with one moved copy.
     return static_cast<std::size_t>(mHeldSamples * kCloseBytesPerSample +
+                                    mMostTargetPoints * kCloseBytesPerSample +
                                     mMostSamples * kIcpBytesPerSample +
                                     2 * mHeldCells * sizeof(std::uint64_t));
 }
@@ -169,7 +176,31 @@ void Register::close(Emitter& out) {
         occupancy.push_back(payload->cells());
         sampleCounts.push_back(scans.back().size());
     }
-    const ScanRegistration registration = registerScans(scans, occupancy, settings);
+    // Targets come in the samples' order (each scan's two payloads arrive together), and
+    // registerScans asks for them in increasing scan index, each at most once.
+    std::size_t nextTarget = 0;
+    const TargetLoader loadTarget = [&](std::size_t scan) {
+        PayloadPtr held;
+        for (; nextTarget <= scan; ++nextTarget) {
+            held = mHeldTargets->pop();
+            if (!held)
+                throw RuntimeError("register: scan '" + scans[scan].scan +
+                                   "' has no dense target, though other scans do; give every "
+                                   "sample_points node the same max_target_points");
+        }
+        const auto* payload = dynamic_cast<const PointSamplesPayload*>(held.get());
+        if (!payload || payload->samples().scan != scans[scan].scan)
+            throw std::logic_error("register: dense targets out of step with the samples");
+        // Empty: the scan's samples are dense enough to be its target (sample_points.h).
+        return payload->samples().size() == 0 ? scans[scan] : payload->samples();
+    };
+    if (mHeldTargets->size() != 0 && mHeldTargets->size() != scans.size())
+        throw RuntimeError("register: " + std::to_string(mHeldTargets->size()) + " of " +
+                           std::to_string(scans.size()) +
+                           " scans have a dense target; give every sample_points node the same "
+                           "max_target_points");
+    const ScanRegistration registration = registerScans(
+        scans, occupancy, settings, mHeldTargets->size() != 0 ? loadTarget : TargetLoader{});
     scans.clear();
     occupancy.clear();
 

@@ -25,8 +25,13 @@ namespace rf {
 /// not change reads nothing. Pairs are aligned one after the other: the operator API gives a
 /// node no threads of its own, and a serial loop keeps the result the same for any --threads.
 ///
+/// Dense targets (SampleRole::Target, when sample_points keeps them) wait in a second hold
+/// buffer and are loaded one at a time, in scan order, for the pairs whose target that scan is:
+/// a pair aligns the source scan's samples to the target scan's dense target.
+///
 /// Memory: the held samples; close() reserves closeWorkingBytes(): every scan's samples and
-/// occupancy loaded, a k-d tree for each, one moved occupancy and one pair's ICP temporaries.
+/// occupancy loaded, a k-d tree for each, one moved occupancy, the largest dense target with its
+/// k-d tree, and one pair's ICP temporaries.
 ///
 /// Counters: "scans", "pairs" (considered), "pairs_kept", "pairs_not_converged",
 /// "pairs_dropped" (outliers of the global solve or, for `level`, without overlap).
@@ -60,7 +65,9 @@ private:
     std::filesystem::path mAln, mReport;
     ScanRegistrationSettings mSettings;
     std::unique_ptr<HoldBuffer> mHeld;
+    std::unique_ptr<HoldBuffer> mHeldTargets;
     std::uint64_t mHeldSamples = 0;
+    std::uint64_t mMostTargetPoints = 0;
     std::uint64_t mMostSamples = 0;
     std::uint64_t mHeldCells = 0;
 };

@@ -8,7 +8,9 @@
 #include "engine/operator.h"
 #include "operators/registration/normal_space_sampling.h"
 #include "operators/registration/overlap_graph.h"
+#include "operators/registration/uniform_surface_sampling.h"
 
+#include <cstdint>
 #include <memory>
 #include <optional>
 
@@ -24,13 +26,25 @@ namespace rf {
 /// returns within max_range fall in (at most OccupancyGrid::mostCells(), also bounded whatever
 /// the scan's size), for register's overlap graph.
 ///
+/// With max_target_points > 0 it also keeps the scan's dense ICP target (one return per cell of
+/// target_spacing, coarser when the scan has more such cells than max_target_points:
+/// uniform_surface_sampling.h) and sends it as a second payload (SampleRole::Target), after the
+/// samples, so register can load one scan's target at a time. The target is sent empty, which
+/// means "the samples are the target", when the samples keep at least 1/kDenseTargetMinRatio of
+/// the scan's candidates: at 1800 columns they keep about a third, and a target of every return
+/// changes a pair's error by under 1 % (bench/RESULTS.md, issue 13, session 8); at 18000 they
+/// keep 0.4 %, and pairs across the temple's corners only converge with the dense target.
+///
 /// Counters: "samples" (points kept), "sample_candidates" (returns within max_range with a
-/// normal, offered to the sampler), "occupied_cells".
+/// normal, offered to the sampler), "occupied_cells", "target_points".
 class SamplePoints final : public Operator {
 public:
+    /// Candidates per sample above which the dense target is kept (see above).
+    static constexpr std::uint64_t kDenseTargetMinRatio = 8;
+
     static OperatorSpec spec();
     /// @throw ParamError for max_points < 1, max_range or normal_reach not positive,
-    /// occupancy_cell below 0.5 m.
+    /// occupancy_cell below 0.5 m, target_spacing not positive, max_target_points below 0.
     explicit SamplePoints(const Params& params);
 
     /// The scanner position and the name of the scan.
@@ -53,7 +67,11 @@ private:
     NormalSpaceSamplingSettings mSettings;
     std::size_t occupancyBytesBound() const;
 
+    UniformSurfaceSamplingSettings mTargetSettings;
+    bool mKeepsTarget = true;
+    std::array<double, 3> mScanner{0, 0, 0};
     std::optional<NormalSpaceSampler> mSampler;
+    std::optional<UniformSurfaceSampler> mTarget;
     std::optional<OccupancyGrid> mOccupancy;
     double mOccupancyCell = 1.0;
     std::size_t mNameBytes = 0;

@@ -145,6 +145,7 @@ add_executable(rangeflow_registration_tests
     registration/registration_operators_test.cpp
     registration/scan_registration_test.cpp
     registration/synth_motion_test.cpp
+    registration/uniform_surface_sampling_test.cpp
     support/image_kit.cpp
 )
 target_link_libraries(rangeflow_registration_tests PRIVATE rangeflow_cli rangeflow::operators

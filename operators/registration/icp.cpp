@@ -308,18 +308,18 @@ struct PointIndex::Impl {
     SampleCloud cloud;
     KdTree tree;
 
-    explicit Impl(const PointSamples& s)
-        : samples(s), cloud{&samples.points},
+    explicit Impl(PointSamples s)
+        : samples(std::move(s)), cloud{&samples.points},
           tree(3, cloud, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {}
 };
 
-PointIndex::PointIndex(const PointSamples& samples) {
+PointIndex::PointIndex(PointSamples samples) {
     if (samples.normals.size() != samples.points.size())
         throw std::invalid_argument("samples of scan '" + samples.scan + "': " +
                                     std::to_string(samples.points.size()) + " points but " +
                                     std::to_string(samples.normals.size()) +
                                     " normals; they must be as many");
-    mImpl = std::make_unique<Impl>(samples);
+    mImpl = std::make_unique<Impl>(std::move(samples));
 }
 
 PointIndex::~PointIndex() = default;

@@ -62,9 +62,12 @@ struct IcpSettings {
     /// absolute residual, never below this (m): the samples' noise floor.
     double minResidualScale = 0.002;
     /// Below this fraction of source points with a correspondence at the finest scale, the
-    /// result is not converged (too little overlap to trust; wrong alignments that fit the
-    /// ground and a wall of the temple reach 0.06).
-    double minInlierFraction = 0.1;
+    /// result is not converged: too little overlap to trust. Low on purpose: normal-space
+    /// samples sit mostly on columns and walls, which two scans across a corner see from
+    /// different sides, so right pairs across the temple's corners at 18000 columns read
+    /// 0.040–0.048; wrong alignments (the ground and a wall, 7–99 mm off) read 0.01–0.19 and
+    /// are refused by maxMotionSigma (2.5–16 mm), not by this.
+    double minInlierFraction = 0.02;
     /// Below this, the result is not converged: the geometry leaves a direction unconstrained
     /// (a plane alone, parallel walls); see IcpResult::conditioning. A ratio, so it also falls
     /// when the strong directions get stronger: a pair across a corner, whose ground holds many
@@ -119,11 +122,11 @@ struct IcpResult {
     Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
 };
 
-/// A k-d tree over one scan's samples (a copy, held with the tree), built once and used for
-/// every pair it is the target of.
+/// A k-d tree over one scan's samples (held with the tree: a copy, or moved in), built once and
+/// used for every pair it is the target of.
 class PointIndex {
 public:
-    explicit PointIndex(const PointSamples& samples);
+    explicit PointIndex(PointSamples samples);
     ~PointIndex();
     PointIndex(const PointIndex&) = delete;
     PointIndex& operator=(const PointIndex&) = delete;

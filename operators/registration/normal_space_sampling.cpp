@@ -3,6 +3,8 @@
 /// candidate set.
 #include "operators/registration/normal_space_sampling.h"
 
+#include "operators/registration/oriented_returns.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -61,36 +63,25 @@ NormalSpaceSampler::NormalSpaceSampler(std::string scan, std::array<double, 3> s
 }
 
 void NormalSpaceSampler::addTile(const ImageTile& tile) {
-    const std::int64_t width = tile.width();
-    const double maxRangeSquared = mSettings.maxRange * mSettings.maxRange;
+    forEachOrientedReturn(tile, mScanner, mSettings.maxRange, mSettings.normalReach,
+                          [this](std::uint64_t pixel, const float* p,
+                                 const std::array<double, 3>& n) { offer(pixel, p, n); });
+}
+
+void NormalSpaceSampler::offer(std::uint64_t pixel, const float* p,
+                               const std::array<double, 3>& n) {
     const std::size_t capacity = candidateCapacity(mSettings.maxPoints);
-    for (int r = 0; r < tile.rowCount(); ++r) {
-        const float* row = tile.row(r);
-        const RowNormals normals(tile, r, mSettings.normalReach);
-        const auto rowIndex = static_cast<std::uint64_t>(tile.firstRow() + r);
-        for (std::int64_t i = 0; i < width; ++i) {
-            const float* p = row + 3 * i;
-            if (!isReturn(p)) continue;
-            const double dx = p[0] - mScanner[0], dy = p[1] - mScanner[1],
-                         dz = p[2] - mScanner[2];
-            if (dx * dx + dy * dy + dz * dz > maxRangeSquared) continue;
-            const std::array<double, 3> n = normals.at(i);
-            if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
-            const std::array<float, 3> normal{static_cast<float>(n[0]), static_cast<float>(n[1]),
-                                              static_cast<float>(n[2])};
-            const auto bucket = static_cast<std::size_t>(normalBucket(n));
-            const std::uint64_t pixel = rowIndex * static_cast<std::uint64_t>(width) +
-                                        static_cast<std::uint64_t>(i);
-            ++mSeen[bucket];
-            ++mOffered;
-            if (mCandidates.size() == capacity) cutBuckets(level());
-            if (!isAllocated()) mCandidates.reserve(capacity);
-            mCandidates.push_back({sampleRank(mScanHash, pixel),
-                                   static_cast<std::uint64_t>(bucket) << kPixelBits | pixel,
-                                   {p[0], p[1], p[2]},
-                                   normal});
-        }
-    }
+    const std::array<float, 3> normal{static_cast<float>(n[0]), static_cast<float>(n[1]),
+                                      static_cast<float>(n[2])};
+    const auto bucket = static_cast<std::size_t>(normalBucket(n));
+    ++mSeen[bucket];
+    ++mOffered;
+    if (mCandidates.size() == capacity) cutBuckets(level());
+    if (!isAllocated()) mCandidates.reserve(capacity);
+    mCandidates.push_back({sampleRank(mScanHash, pixel),
+                           static_cast<std::uint64_t>(bucket) << kPixelBits | pixel,
+                           {p[0], p[1], p[2]},
+                           normal});
 }
 
 std::uint64_t NormalSpaceSampler::level() const {

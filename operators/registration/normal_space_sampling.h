@@ -65,6 +65,9 @@ public:
     /// Offers every return of the tile's own rows within maxRange that has a grid normal
     /// (gridNormal(), from the rows above and below that the tile stores as halo).
     void addTile(const ImageTile& tile);
+    /// One such return (forEachOrientedReturn()'s visit), for a caller that feeds several
+    /// samplers in one pass.
+    void offer(std::uint64_t pixel, const float* point, const std::array<double, 3>& normal);
 
     /// The selection (see the file comment), in pixel order, in the tiles' frame. Reorders the
     /// candidates in place (no copy); call once, after the last tile.

@@ -29,6 +29,7 @@ void PointSamplesPayload::serialize(std::vector<std::byte>& out) const {
     w.f64(mCellSize);
     w.u64(mCells.size());
     for (std::uint64_t key : mCells) w.u64(key);
+    w.u32(static_cast<std::uint32_t>(mRole));
 }
 
 std::shared_ptr<const PointSamplesPayload>
@@ -63,6 +64,10 @@ PointSamplesPayload::decode(std::span<const std::byte> bytes) {
         if (!(cells[k - 1] < cells[k]))
             throw RuntimeError(what + "cell " + std::to_string(k) +
                                " is not after the one before (cells are sorted and unique)");
+    const std::uint32_t role = r.u32();
+    if (role > static_cast<std::uint32_t>(SampleRole::Target))
+        throw RuntimeError(what + "role " + std::to_string(role) +
+                           " is neither 0 (source samples) nor 1 (dense target)");
     if (r.remaining() != 0)
         throw RuntimeError(what + std::to_string(r.remaining()) + " trailing bytes");
     for (std::size_t k = 0; k < count; ++k) {
@@ -75,7 +80,7 @@ PointSamplesPayload::decode(std::span<const std::byte> bytes) {
                                std::to_string(length) + ", not 1");
     }
     return std::make_shared<const PointSamplesPayload>(std::move(samples), std::move(cells),
-                                                       cellSize);
+                                                       cellSize, static_cast<SampleRole>(role));
 }
 
 } // namespace rf

@@ -83,12 +83,12 @@ PairRegistration alignGiven(const PointIndex& target, const PointSamples& source
     return pair;
 }
 
-PairRegistration alignLevel(const PointIndex& target, const PointSamples& source,
-                            const CellSet& targetCells, const CellSet& sourceCells,
-                            const ScanRegistrationSettings& settings) {
+PairRegistration alignLevel(const PointIndex& target, const PointSamples& targetSamples,
+                            const PointSamples& source, const CellSet& targetCells,
+                            const CellSet& sourceCells, const ScanRegistrationSettings& settings) {
     PairRegistration pair;
     const std::vector<LevelCandidate> candidates =
-        levelAlignmentCandidates(target.samples(), source, settings.level);
+        levelAlignmentCandidates(targetSamples, source, settings.level);
     pair.candidates = static_cast<int>(candidates.size());
     // Every candidate through the coarse scales only (on a subset of the source, cheap); the
     // best one then through all of them. A wrong yaw shows at the coarse scales already.
@@ -158,7 +158,8 @@ const char* pairStatusName(PairStatus status) {
 
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
-                               const ScanRegistrationSettings& settings) {
+                               const ScanRegistrationSettings& settings,
+                               const TargetLoader& loadTarget) {
     if (scans.empty()) throw RuntimeError("register: no scans to register");
     if (!(settings.inlierWeightExponent >= 0) || !std::isfinite(settings.inlierWeightExponent))
         throw RuntimeError("register: inlierWeightExponent must be a finite number >= 0, got " +
@@ -202,21 +203,28 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
             }
     }
 
-    // One k-d tree per scan that is some pair's target, built once.
-    std::vector<std::unique_ptr<PointIndex>> indices(n);
-    for (PairRegistration& pair : pairs) {
-        if (!indices[pair.target])
-            indices[pair.target] = std::make_unique<PointIndex>(scans[pair.target]);
-        const PointIndex& target = *indices[pair.target];
+    // Pairs by target, so each target's k-d tree is built once and freed after its last pair:
+    // one target is held at a time (dense targets are large).
+    std::stable_sort(pairs.begin(), pairs.end(),
+                     [](const PairRegistration& a, const PairRegistration& b) {
+                         return a.target != b.target ? a.target < b.target : a.source < b.source;
+                     });
+    std::unique_ptr<PointIndex> index;
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+        PairRegistration& pair = pairs[k];
+        if (k == 0 || pairs[k - 1].target != pair.target)
+            index = std::make_unique<PointIndex>(loadTarget ? loadTarget(pair.target)
+                                                            : scans[pair.target]);
         const PointSamples& source = scans[pair.source];
-        PairRegistration aligned = isGiven ? alignGiven(target, source, settings)
-                                           : alignLevel(target, source, cells[pair.target],
-                                                        cells[pair.source], settings);
+        PairRegistration aligned =
+            isGiven ? alignGiven(*index, source, settings)
+                    : alignLevel(*index, scans[pair.target], source, cells[pair.target],
+                                 cells[pair.source], settings);
         aligned.target = pair.target, aligned.source = pair.source;
         if (isGiven) aligned.overlap = pair.overlap;
         pair = std::move(aligned);
+        if (k + 1 == pairs.size() || pairs[k + 1].target != pair.target) index.reset();
     }
-    indices.clear();
 
     std::vector<PoseGraphEdge> edges;
     std::vector<std::size_t> pairOfEdge;

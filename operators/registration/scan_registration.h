@@ -28,6 +28,7 @@
 #include "operators/registration/pose_graph.h"
 
 #include <cstddef>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -84,14 +85,22 @@ struct ScanRegistration {
     std::string failure;
 };
 
+/// A scan's dense ICP target (uniform_surface_sampling.h), in the frame of its samples.
+/// registerScans asks for targets in increasing scan index, each at most once, and holds one
+/// at a time, so they can wait on disk until then.
+using TargetLoader = std::function<PointSamples(std::size_t scan)>;
+
 /// Registers `scans` (at least one; names unique), each with its occupancy in its own frame
 /// (`occupancy[k]`, cells of settings.overlapCell; empty: the samples' cells). When the scans do
 /// not form one connected graph of overlapping pairs (Given) or of aligned pairs (both), the
 /// result's `failure` names the groups of scans, the pairs that did not converge and what to do
-/// (lower min_overlap, add scans that overlap both).
+/// (lower min_overlap, add scans that overlap both). Each pair aligns the source's samples to
+/// the target's dense target from `loadTarget`, or to the target's samples when it is empty;
+/// the level search works on the samples either way.
 /// @throw RuntimeError if there are no scans or the names repeat.
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
-                               const ScanRegistrationSettings& settings);
+                               const ScanRegistrationSettings& settings,
+                               const TargetLoader& loadTarget = {});
 
 } // namespace rf

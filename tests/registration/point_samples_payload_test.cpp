@@ -46,6 +46,7 @@ TEST_CASE("point_samples payload round-trips its bytes", "[registration]") {
     CHECK(back->samples().points == s.points);
     CHECK(back->samples().normals == s.normals);
     CHECK(back->bytes() == PointSamplesPayload(s, cells, 0.75).bytes());
+    CHECK(back->role() == SampleRole::Source);
     std::vector<std::byte> again;
     back->serialize(again);
     CHECK(again == bytes);
@@ -53,10 +54,20 @@ TEST_CASE("point_samples payload round-trips its bytes", "[registration]") {
     CHECK(empty->samples().size() == 0);
 }
 
+TEST_CASE("point_samples payload keeps its role, and refuses an unknown one", "[registration]") {
+    std::vector<std::byte> bytes;
+    PointSamplesPayload(someSamples(), CellSet{}, 1.0, SampleRole::Target).serialize(bytes);
+    CHECK(PointSamplesPayload::decode(bytes)->role() == SampleRole::Target);
+    bytes[bytes.size() - 4] = std::byte{7};  // the role, a u32 at the end
+    CHECK_THROWS_WITH(PointSamplesPayload::decode(bytes),
+                      Catch::Contains("north_03") && Catch::Contains("role 7"));
+}
+
 TEST_CASE("point_samples payload refuses truncated, trailing and impossible bytes", "[registration]") {
     const auto bytes = bytesOf(someSamples());
     SECTION("truncated") {
-        const std::vector<std::byte> cut(bytes.begin(), bytes.end() - 17);
+        // Into the samples: past the role (4), the cell count and size (16) and one more byte.
+        const std::vector<std::byte> cut(bytes.begin(), bytes.end() - 21);
         CHECK_THROWS_WITH(PointSamplesPayload::decode(cut),
                           Catch::Contains("north_03") && Catch::Contains("bytes follow"));
     }

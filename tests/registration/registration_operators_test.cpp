@@ -71,12 +71,19 @@ std::shared_ptr<const PointSamplesPayload> payloadOf(const PointSamples& s) {
 
 } // namespace
 
-TEST_CASE("sample_points sends one payload per scan: bounded samples and the occupancy",
-          "[registration]") {
+namespace {
+
+struct SampledScan {
+    RecordingEmitter out;
+    std::size_t mostWorkingBytes = 0;
+    std::size_t heldBound = 0;
+    std::size_t largestTile = 0;
+};
+
+// The cylinder panorama through sample_points in tiles of `tileRows`.
+SampledScan sampleCylinder(const std::map<std::string, ParamValue>& params, int tileRows) {
     const OperatorSpec spec = SamplePoints::spec();
-    CHECK(spec.concurrency == Concurrency::Serial);
-    SamplePoints op(paramsOf(spec, {{"max_points", std::int64_t{500}}}));
-    CHECK(op.haloRows() == 1);
+    SamplePoints op(paramsOf(spec, params));
     auto scan = std::make_shared<ScanInfo>();
     scan->name = "cyl";
     scan->width = 360, scan->height = 40;
@@ -85,10 +92,11 @@ TEST_CASE("sample_points sends one payload per scan: bounded samples and the occ
     in.name = "cyl";
     in.header = scan;
     FakeContext ctx;
-    op.open(in, ctx);
+    const StreamInfo sent = op.open(in, ctx);
     const auto image = test::cylinderPanorama(360, 40, 5.0, 0.05, 0.001);
-    const auto tiles = test::tilesOf(scan, image, 8);
-    RecordingEmitter out;
+    const auto tiles = test::tilesOf(scan, image, tileRows);
+    SampledScan result;
+    result.heldBound = op.heldBytesBound(in);
     for (std::size_t k = 0; k < tiles.size(); ++k) {
         std::vector<const Payload*> above, below;
         if (k > 0) above.push_back(tiles[k - 1].get());
@@ -96,12 +104,32 @@ TEST_CASE("sample_points sends one payload per scan: bounded samples and the occ
         Chunk chunk;
         chunk.seq = k;
         chunk.payload = tiles[k]->withHalo(above, below, 1);
-        CHECK(op.workingBytes(chunk) <= op.heldBytesBound(in) + chunk.bytes() * 3);
-        op.process(chunk, out);
+        result.mostWorkingBytes = std::max(result.mostWorkingBytes, op.workingBytes(chunk));
+        result.largestTile = std::max(result.largestTile, chunk.bytes());
+        op.process(chunk, result.out);
     }
-    op.close(out);
-    REQUIRE(out.emitted.size() == 1);
+    op.close(result.out);
+    CHECK(sent.expectedChunks == result.out.emitted.size());
+    return result;
+}
+
+} // namespace
+
+TEST_CASE("sample_points sends the samples with the occupancy, then the dense target",
+          "[registration]") {
+    const OperatorSpec spec = SamplePoints::spec();
+    CHECK(spec.concurrency == Concurrency::Serial);
+    CHECK(SamplePoints(paramsOf(spec, {})).haloRows() == 1);
+    const std::map<std::string, ParamValue> params{{"max_points", std::int64_t{500}},
+                                                   {"max_target_points", std::int64_t{2000}}};
+    SampledScan sampled = sampleCylinder(params, 8);
+    // Held: at most the bounds; per tile at most the held cells' merged copy and the tile's
+    // candidates (88 bytes per point, a tile's points being 12 bytes each).
+    CHECK(sampled.mostWorkingBytes <= 2 * sampled.heldBound + 8 * sampled.largestTile);
+    RecordingEmitter& out = sampled.out;
+    REQUIRE(out.emitted.size() == 2);
     const auto& payload = dynamic_cast<const PointSamplesPayload&>(*out.emitted[0]);
+    CHECK(payload.role() == SampleRole::Source);
     CHECK(payload.samples().scan == "cyl");
     CHECK(payload.samples().size() == 500);
     CHECK(out.counters["samples"] == 500);
@@ -110,6 +138,45 @@ TEST_CASE("sample_points sends one payload per scan: bounded samples and the occ
     CHECK(payload.cells().size() > 20);
     CHECK(payload.cells().size() < 200);
     CHECK(payload.cellSize() == 1.0);
+
+    const auto& target = dynamic_cast<const PointSamplesPayload&>(*out.emitted[1]);
+    CHECK(target.role() == SampleRole::Target);
+    CHECK(target.samples().scan == "cyl");
+    CHECK(target.cells().empty());
+    // 31 m² of wall in 5 cm cells is 12,500 cells: coarsened to 10 cm (3,100) and then 20 cm
+    // (about 800), within the 2,000 asked.
+    CHECK(target.samples().size() <= 2000);
+    CHECK(target.samples().size() >= 500);
+    CHECK(out.counters["target_points"] == target.samples().size());
+    for (std::size_t k = 0; k < target.samples().size(); ++k) {
+        const Eigen::Vector3f& p = target.samples().points[k];
+        CHECK(std::abs(std::hypot(p.x(), p.y()) - 5.0f) < 0.01f);
+        CHECK(std::abs(target.samples().normals[k].norm() - 1.0f) < 1e-5f);
+    }
+
+    SECTION("the same target whatever the tiling") {
+        SampledScan other = sampleCylinder(params, 5);
+        REQUIRE(other.out.emitted.size() == 2);
+        const auto& again = dynamic_cast<const PointSamplesPayload&>(*other.out.emitted[1]);
+        CHECK(again.samples().points == target.samples().points);
+        CHECK(again.samples().normals == target.samples().normals);
+    }
+    SECTION("samples that keep an eighth of the candidates or more are the target") {
+        SampledScan dense = sampleCylinder({{"max_points", std::int64_t{5000}},
+                                            {"max_target_points", std::int64_t{2000}}},
+                                           8);
+        REQUIRE(dense.out.emitted.size() == 2);
+        CHECK(dense.out.counters["sample_candidates"] <= 8 * 5000);
+        const auto& empty = dynamic_cast<const PointSamplesPayload&>(*dense.out.emitted[1]);
+        CHECK(empty.role() == SampleRole::Target);
+        CHECK(empty.samples().size() == 0);
+    }
+    SECTION("max_target_points 0: the samples only") {
+        SampledScan only = sampleCylinder({{"max_points", std::int64_t{500}},
+                                           {"max_target_points", std::int64_t{0}}},
+                                          8);
+        CHECK(only.out.emitted.size() == 1);
+    }
 }
 
 TEST_CASE("sample_points refuses parameters out of range", "[registration]") {
@@ -119,6 +186,10 @@ TEST_CASE("sample_points refuses parameters out of range", "[registration]") {
     CHECK_THROWS_AS(SamplePoints(paramsOf(spec, {{"normal_reach", -1.0}})), ParamError);
     CHECK_THROWS_WITH(SamplePoints(paramsOf(spec, {{"occupancy_cell", 0.2}})),
                       Catch::Contains("at least 0.5 m"));
+    CHECK_THROWS_WITH(SamplePoints(paramsOf(spec, {{"target_spacing", 0.0}})),
+                      Catch::Contains("target_spacing"));
+    CHECK_THROWS_AS(SamplePoints(paramsOf(spec, {{"max_target_points", std::int64_t{-1}}})),
+                    ParamError);
 }
 
 TEST_CASE("register refuses parameters out of range", "[registration]") {

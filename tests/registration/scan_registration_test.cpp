@@ -120,3 +120,51 @@ TEST_CASE("registerScans refuses a negative or non-finite inlier weight exponent
                           Catch::Contains("inlierWeightExponent must be a finite number >= 0"));
     }
 }
+
+namespace {
+
+// Three 4 m faces of a corner at the origin, points every `step` from `offset` on each face.
+PointSamples bigCorner(const std::string& name, float step, float offset,
+                       const Eigen::Vector3f& shift = Eigen::Vector3f::Zero()) {
+    PointSamples s;
+    s.scan = name;
+    s.scanner = {5, 5, 5};
+    for (float u = offset; u < 4.0f; u += step)
+        for (float v = offset; v < 4.0f; v += step) {
+            s.points.push_back(Eigen::Vector3f(0, u, v) + shift);
+            s.normals.emplace_back(1.f, 0.f, 0.f);
+            s.points.push_back(Eigen::Vector3f(u, 0, v) + shift);
+            s.normals.emplace_back(0.f, 1.f, 0.f);
+            s.points.push_back(Eigen::Vector3f(u, v, 0) + shift);
+            s.normals.emplace_back(0.f, 0.f, 1.f);
+        }
+    return s;
+}
+
+} // namespace
+
+TEST_CASE("pairs align the source's samples to the target's dense target, loaded in scan order",
+          "[registration]") {
+    // Samples 0.7 m apart, the two scans' on different places: at the finest scales no sample
+    // has a partner within reach on the other scan's samples, as at full resolution.
+    const Eigen::Vector3f shift(0.01f, -0.005f, 0.f);
+    const std::vector<PointSamples> scans{bigCorner("a", 0.7f, 0.05f),
+                                          bigCorner("b", 0.7f, 0.4f, shift)};
+    const std::vector<CellSet> cells{sharedCells(), sharedCells()};
+    ScanRegistrationSettings settings;
+    const ScanRegistration sparse = registerScans(scans, cells, settings);
+    REQUIRE(sparse.pairs.size() == 1);
+    CHECK(sparse.pairs[0].status == PairStatus::NotConverged);
+
+    std::vector<std::size_t> loaded;
+    const ScanRegistration dense = registerScans(scans, cells, settings, [&](std::size_t k) {
+        loaded.push_back(k);
+        return bigCorner(scans[k].scan, 0.02f, 0.01f, k == 1 ? shift : Eigen::Vector3f::Zero());
+    });
+    CHECK(loaded == std::vector<std::size_t>{0});  // the only target, once
+    REQUIRE(dense.pairs.size() == 1);
+    CHECK(dense.pairs[0].status == PairStatus::Kept);
+    CHECK(dense.failure.empty());
+    const RigidMotion bToA = rigidInverse(dense.poses[0]) * dense.poses[1];
+    CHECK((bToA.topRightCorner<3, 1>() + shift.cast<double>()).norm() < 1e-3);
+}

@@ -1,0 +1,89 @@
+/// @file
+/// @brief A scan's dense ICP target: one oriented return per cell of a 3-D grid, bounded.
+///
+/// Normal-space samples (normal_space_sampling.h) are what a pair's source should be: few, and
+/// spread over every direction the surfaces allow. As a target they fail at full resolution: at
+/// 18000 columns 50,000 samples keep 0.4 % of a scan, and on the ground and the walls, most of
+/// what two scans share, a source sample's nearest target sample lies metres away, beyond any
+/// correspondence distance (inliers 0.01–0.04 on pairs 30° apart that share 53–76 % of their
+/// coarse cells). A target must be where the scan saw surface, everywhere it saw it; it need not
+/// be sparse, since only one scan's target is held at a time (register loads them in turn).
+///
+/// Selection: in every cell of `spacing` metres (the grid starts at the scanner) the return with
+/// the lowest pixel index (row × width + column) is kept. When more than maxPoints cells are
+/// held, the spacing doubles and each coarse cell keeps the lowest pixel of its fine cells' ones,
+/// which is the lowest pixel of the coarse cell: the result is the one a sampler started at the
+/// final spacing would give, so it does not depend on the tiling or on when the spacing grew.
+/// Cell coordinates are floor((p − scanner) / spacing) per axis, each within ±2²⁰.
+#pragma once
+
+#include "operators/registration/point_samples.h"
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace rf {
+
+struct UniformSurfaceSamplingSettings {
+    double spacing = 0.05;           ///< m: the finest cell, where the scan is sparse enough
+    std::size_t maxPoints = 300'000; ///< most points kept; the spacing grows to stay within it
+};
+
+class UniformSurfaceSampler {
+public:
+    /// Bytes of one held cell (key, pixel, point, normal).
+    static constexpr std::size_t kCellBytes = 40;
+
+    /// @param scanner the scanner's position in the frame of the points offered.
+    /// @throw std::invalid_argument if maxPoints is 0 or spacing is not positive and finite.
+    UniformSurfaceSampler(std::string scan, std::array<double, 3> scanner,
+                          const UniformSurfaceSamplingSettings& settings);
+
+    /// A return with its unit normal. Pixels may come in any order; a cell keeps its lowest.
+    /// Points farther than 2²⁰ cells from the scanner along an axis are not kept.
+    void offer(std::uint64_t pixel, const float* point, const std::array<double, 3>& normal);
+    /// Merges what was offered since the last flush into the held cells (call once per tile: the
+    /// pending points are the tile's only, so the merge is linear in what is held).
+    void flush();
+
+    /// The selection in pixel order, in the frame of the points offered. Call once, last.
+    PointSamples finish();
+
+    /// The cell's size now (settings.spacing × 2^k).
+    double spacing() const { return mSpacing; }
+    std::size_t heldCells() const { return mHeld.size(); }
+    std::size_t pendingCells() const { return mPending.size(); }
+    /// Bytes held between tiles at most: maxPoints cells.
+    static std::size_t heldBytesBound(std::size_t maxPoints) { return maxPoints * kCellBytes; }
+    /// Bytes a flush of `pending` points may add to what is held: the pending points and the
+    /// merged copy of the held and pending cells.
+    static std::size_t flushBytesBound(std::size_t maxPoints, std::size_t pending) {
+        return (2 * pending + maxPoints) * kCellBytes;
+    }
+
+private:
+    struct Cell {
+        std::uint64_t key;
+        std::uint64_t pixel;
+        std::array<float, 3> point;
+        std::array<float, 3> normal;
+    };
+    static_assert(sizeof(Cell) == kCellBytes);
+
+    /// The cell key of `point` at the current spacing, or false when it is out of the grid.
+    bool keyOf(const std::array<float, 3>& point, std::uint64_t& key) const;
+    /// Doubles the spacing until at most maxPoints cells are held.
+    void coarsen();
+
+    std::string mScan;
+    std::array<double, 3> mScanner;
+    UniformSurfaceSamplingSettings mSettings;
+    double mSpacing;
+    std::vector<Cell> mHeld;     ///< sorted by key, one per key
+    std::vector<Cell> mPending;  ///< this tile's, in any order
+};
+
+} // namespace rf
