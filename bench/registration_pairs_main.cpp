@@ -5,7 +5,8 @@
 ///
 ///   rangeflow-registration-pairs [--scans N] [--width W] [--height H] [--gap G] [--raw]
 ///       [--target nss|dense] [--source nss|dense] [--max-points M] [--normal-angle DEG]
-///       [--min-conditioning C] [--min-inliers F] [--bias]
+///       [--min-conditioning C] [--min-inliers F] [--coarse-normal-angle DEG]
+///       [--distances D1,D2,...] [--bias]
 ///
 /// Scanners on an ellipse 26 × 15 m around the temple (N, default 16); each scan rendered with
 /// its own noise, filtered as register.yaml filters (5 passes; --raw: not), subsampled by 2, grid
@@ -31,6 +32,7 @@
 #include <map>
 #include <numbers>
 #include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -209,6 +211,12 @@ int main(int argc, char** argv) {
         else if (a == "--normal-angle") o.icp.maxNormalAngleDeg = std::stod(value());
         else if (a == "--min-conditioning") o.icp.minConditioning = std::stod(value());
         else if (a == "--min-inliers") o.icp.minInlierFraction = std::stod(value());
+        else if (a == "--coarse-normal-angle") o.icp.coarseNormalAngleDeg = std::stod(value());
+        else if (a == "--distances") {
+            o.icp.maxDistances.clear();
+            std::stringstream list(value());
+            for (std::string d; std::getline(list, d, ',');) o.icp.maxDistances.push_back(std::stod(d));
+        }
         else {
             std::fprintf(stderr, "rangeflow-registration-pairs: unknown argument '%s' (see the "
                                  "file comment of bench/registration_pairs_main.cpp)\n", a.c_str());

@@ -41,7 +41,14 @@ void UniformSurfaceSampler::offer(std::uint64_t pixel, const float* point,
     Cell cell{0, pixel, {point[0], point[1], point[2]},
               {static_cast<float>(normal[0]), static_cast<float>(normal[1]),
                static_cast<float>(normal[2])}};
-    if (keyOf(cell.point, cell.key)) mPending.push_back(cell);
+    if (!keyOf(cell.point, cell.key)) return;
+    // Neighbouring pixels of a row mostly share a cell: of two in a row, the one offered first
+    // is kept when its pixel is lower, which is what the merge would keep, without sorting both.
+    if (!mPending.empty() && mPending.back().key == cell.key) {
+        if (cell.pixel < mPending.back().pixel) mPending.back() = cell;
+        return;
+    }
+    mPending.push_back(cell);
 }
 
 namespace {
@@ -60,6 +67,13 @@ template <class Cells> void keepFirstPerKey(Cells& cells) {
 } // namespace
 
 void UniformSurfaceSampler::flush() {
+    // Merging costs what is held: only once the pending cells are as many, so a scan's merges
+    // cost about as much as sorting its cells once, not the held cells once per tile.
+    if (mPending.size() < std::max(mHeld.size(), kLeastMerge)) return;
+    merge();
+}
+
+void UniformSurfaceSampler::merge() {
     if (mPending.empty()) return;
     std::sort(mPending.begin(), mPending.end(), byKeyThenPixel<Cell, Cell>);
     keepFirstPerKey(mPending);
@@ -90,7 +104,7 @@ void UniformSurfaceSampler::coarsen() {
 }
 
 PointSamples UniformSurfaceSampler::finish() {
-    flush();
+    merge();
     std::sort(mHeld.begin(), mHeld.end(),
               [](const Cell& a, const Cell& b) { return a.pixel < b.pixel; });
     PointSamples samples;

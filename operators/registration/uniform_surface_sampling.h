@@ -19,6 +19,7 @@
 
 #include "operators/registration/point_samples.h"
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -45,8 +46,9 @@ public:
     /// A return with its unit normal. Pixels may come in any order; a cell keeps its lowest.
     /// Points farther than 2²⁰ cells from the scanner along an axis are not kept.
     void offer(std::uint64_t pixel, const float* point, const std::array<double, 3>& normal);
-    /// Merges what was offered since the last flush into the held cells (call once per tile: the
-    /// pending points are the tile's only, so the merge is linear in what is held).
+    /// Call after each tile: merges what was offered into the held cells once it is at least as
+    /// many as them (and kLeastMerge), so pending cells stay below max(held, kLeastMerge) plus
+    /// one tile's, and merging costs O(n log n) over the scan, not the held cells per tile.
     void flush();
 
     /// The selection in pixel order, in the frame of the points offered. Call once, last.
@@ -56,12 +58,16 @@ public:
     double spacing() const { return mSpacing; }
     std::size_t heldCells() const { return mHeld.size(); }
     std::size_t pendingCells() const { return mPending.size(); }
-    /// Bytes held between tiles at most: maxPoints cells.
-    static std::size_t heldBytesBound(std::size_t maxPoints) { return maxPoints * kCellBytes; }
-    /// Bytes a flush of `pending` points may add to what is held: the pending points and the
-    /// merged copy of the held and pending cells.
-    static std::size_t flushBytesBound(std::size_t maxPoints, std::size_t pending) {
-        return (2 * pending + maxPoints) * kCellBytes;
+    /// Pending cells below which flush() does not merge.
+    static constexpr std::size_t kLeastMerge = 65'536;
+    /// Bytes held between tiles at most: maxPoints held cells and the pending ones.
+    static std::size_t heldBytesBound(std::size_t maxPoints) {
+        return (maxPoints + std::max(maxPoints, kLeastMerge)) * kCellBytes;
+    }
+    /// Bytes a tile of `points` may add to heldBytesBound() while it is offered and flushed: its
+    /// pending cells, and the merged copy of the held and pending cells.
+    static std::size_t flushBytesBound(std::size_t maxPoints, std::size_t points) {
+        return (2 * points + maxPoints + std::max(maxPoints, kLeastMerge)) * kCellBytes;
     }
 
 private:
@@ -75,6 +81,8 @@ private:
 
     /// The cell key of `point` at the current spacing, or false when it is out of the grid.
     bool keyOf(const std::array<float, 3>& point, std::uint64_t& key) const;
+    /// Sorts the pending cells into the held ones, keeping each cell's lowest pixel.
+    void merge();
     /// Doubles the spacing until at most maxPoints cells are held.
     void coarsen();
 

@@ -40,6 +40,8 @@ PointSamples sampleInTiles(const std::vector<Offered>& points, std::size_t tile,
         if ((k + 1) % tile == 0) {
             sampler.flush();
             CHECK(sampler.heldCells() <= settings.maxPoints);
+            CHECK(sampler.pendingCells() <
+                  std::max(sampler.heldCells(), UniformSurfaceSampler::kLeastMerge));
         }
     }
     if (spacing) *spacing = sampler.spacing();
