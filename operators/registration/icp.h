@@ -50,7 +50,10 @@ struct IcpSettings {
     /// keeps the columns' correspondences that pull a start 1° off into place (with 20° there,
     /// plain point-to-plane and the trimmed kernel fail from such starts).
     double coarseNormalAngleDeg = 45;
-    int maxIterationsPerScale = 30;
+    /// Pairs across a corner at 18000 columns take up to 40 iterations to settle at the finest
+    /// scale; with 30 the full-size ring of 12 had no
+    /// loop and its worst pose was 0.017° off, with 80 it closes and the worst is 0.0037°.
+    int maxIterationsPerScale = 80;
     /// A scale has converged when one step moves less than these (radians, metres).
     double convergedRotation = 1e-7;
     double convergedTranslation = 1e-5;
