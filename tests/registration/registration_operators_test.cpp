@@ -265,3 +265,48 @@ TEST_CASE("register writes the .aln and the report and records both", "[registra
     const double tx = entries[moved].matrix[3];
     CHECK(std::abs(std::abs(tx) - 0.004) < 1e-4);
 }
+
+TEST_CASE("register aligns to the dense targets it holds, and refuses targets for some scans only",
+          "[registration]") {
+    test::TempDir dir("rfregistertargets");
+    const auto aln = dir / "out" / "s.aln";
+    const std::vector<PointSamples> scans{corner("a", {0, 0, 0}),
+                                          corner("b", {0.004f, -0.003f, 0.002f})};
+    const auto run = [&](std::size_t targets) {
+        Register op(paramsOf(Register::spec(), {{"aln", aln.string()}}));
+        StreamInfo in;
+        in.name = "all";
+        for (const std::string name : {"a", "b"}) {
+            auto scan = std::make_shared<ScanInfo>();
+            scan->name = name;
+            in.memberNames.push_back(name);
+            in.memberHeaders.push_back(scan);
+        }
+        FakeContext ctx;
+        op.open(in, ctx);
+        RecordingEmitter out;
+        std::uint64_t seq = 0;
+        for (std::size_t k = 0; k < scans.size(); ++k) {
+            Chunk chunk;
+            chunk.seq = seq++;
+            chunk.payload = payloadOf(scans[k]);
+            op.process(chunk, out);
+            if (k >= targets) continue;
+            // Its own samples as a dense target: the pair must come out as from the samples.
+            chunk.seq = seq++;
+            chunk.payload = std::make_shared<const PointSamplesPayload>(
+                scans[k], CellSet{}, 1.0, SampleRole::Target);
+            op.process(chunk, out);
+        }
+        const std::size_t working = op.closeWorkingBytes();
+        op.close(out);
+        return std::pair{working, rf::test::readFileBytes(aln)};
+    };
+    const auto [samplesOnly, fromSamples] = run(0);
+    const auto [withTargets, fromTargets] = run(2);
+    CHECK(fromTargets == fromSamples);
+    // The largest target and its tree are reserved at close.
+    CHECK(withTargets >= samplesOnly + scans[0].size() * Register::kCloseBytesPerSample);
+    CHECK_THROWS_WITH(run(1), Catch::Contains("1 of 2 scans have a dense target") &&
+                                  Catch::Contains("max_target_points"));
+}
