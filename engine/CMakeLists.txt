@@ -1,17 +1,32 @@
-add_library(rangeflow_engine STATIC
-    atomic_file.cpp
-    chunk.cpp
-    edge_buffer.cpp
+# What reads and writes the engine's files (graphs, settings, journal, checkpoints, spill) without
+# the scheduler that runs graphs: the fuzz targets (tests/fuzz) build and link only this.
+add_library(rangeflow_engine_files STATIC
     errors.cpp
-    file_identity.cpp
+    params.cpp
+    chunk.cpp
     graph.cpp
     graph_yaml.cpp
+    registry.cpp
     journal.cpp
+    rerun_plan.cpp
+    spill.cpp
+    stream_checkpoint.cpp
+    atomic_file.cpp
+    file_identity.cpp
+)
+target_include_directories(rangeflow_engine_files PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_features(rangeflow_engine_files PUBLIC cxx_std_20)
+target_link_libraries(rangeflow_engine_files
+    PUBLIC Threads::Threads
+    PRIVATE yaml-cpp zstd::libzstd_shared nlohmann_json::nlohmann_json rangeflow_warnings)
+if(RANGEFLOW_FUZZ)
+    return()
+endif()
+
+add_library(rangeflow_engine STATIC
+    edge_buffer.cpp
     memory_budget.cpp
     metrics.cpp
-    params.cpp
-    registry.cpp
-    rerun_plan.cpp
     scheduler.cpp
     node_runtime.cpp
     dispatch_policy.cpp
@@ -30,8 +45,6 @@ add_library(rangeflow_engine STATIC
     commit_queue.cpp
     job_runner.cpp
     run_services.cpp
-    spill.cpp
-    stream_checkpoint.cpp
     work_lock.cpp
     node_clock.cpp
     run_timeline.cpp
@@ -41,5 +54,5 @@ add_library(rangeflow::engine ALIAS rangeflow_engine)
 target_include_directories(rangeflow_engine PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_features(rangeflow_engine PUBLIC cxx_std_20)
 target_link_libraries(rangeflow_engine
-    PUBLIC TBB::tbb Threads::Threads
+    PUBLIC rangeflow_engine_files TBB::tbb Threads::Threads
     PRIVATE yaml-cpp zstd::libzstd_shared nlohmann_json::nlohmann_json rangeflow_warnings)

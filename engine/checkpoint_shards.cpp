@@ -56,7 +56,7 @@ PayloadPtr CheckpointShards::readChunk(const StoredShard& shard, std::size_t chu
     try {
         if (!reader || readerSegment != shard.segment) {
             reader.reset();
-            reader = std::make_unique<CheckpointReader>(seg.path, codecs);
+            reader = std::make_unique<CheckpointReader>(seg.path, codecs, mBudget->limit());
             readerSegment = shard.segment;
         }
         return reader->readChunkAt(shard.chunkRecords[chunk], shard.stream);

@@ -68,7 +68,8 @@ private:
         Reservation r = Reservation::tryMake(mBudget, bytes, priority, node);
         if (!r.isValid()) {
             mFoundNoRoom = true;
-            mNodes[node].isShortOfMemory = true;
+            (priority == ReservePriority::Source ? mNodes[node].isBackpressured
+                                                 : mNodes[node].isShortOfMemory) = true;
         }
         return r;
     }

@@ -11,6 +11,16 @@ MemoryBudget::MemoryBudget(std::uint64_t limitBytes, std::size_t tags)
     : mLimit(limitBytes), mTags(new TagCounters[std::max<std::size_t>(tags, 1)]),
       mTagCount(std::max<std::size_t>(tags, 1)) {}
 
+const char* memoryClassName(MemoryClass c) {
+    switch (c) {
+    case MemoryClass::Source: return "source";
+    case MemoryClass::Buffer: return "buffer";
+    case MemoryClass::Work: return "work";
+    case MemoryClass::Bookkeeping: return "bookkeeping";
+    }
+    return "work";
+}
+
 std::uint64_t MemoryBudget::shareOf(std::uint64_t limitBytes, ReservePriority priority) {
     switch (priority) {
     case ReservePriority::Source: return static_cast<std::uint64_t>(double(limitBytes) * kSourceFraction);
@@ -42,6 +52,7 @@ bool MemoryBudget::tryReserve(std::uint64_t bytes, ReservePriority priority, std
         if (old + bytes > cap) return false;
     } while (!mUsed.compare_exchange_weak(old, old + bytes, std::memory_order_relaxed));
     raisePeak(mPeak, old + bytes);
+    mClasses[static_cast<std::size_t>(classOf(priority))].fetch_add(bytes, std::memory_order_relaxed);
     auto& t = mTags[tag % mTagCount];
     raisePeak(t.peak, t.used.fetch_add(bytes, std::memory_order_relaxed) + bytes);
     return true;
@@ -49,13 +60,16 @@ bool MemoryBudget::tryReserve(std::uint64_t bytes, ReservePriority priority, std
 
 void MemoryBudget::reserveOverdraft(std::uint64_t bytes, std::size_t tag) {
     raisePeak(mPeak, mUsed.fetch_add(bytes, std::memory_order_relaxed) + bytes);
+    mClasses[static_cast<std::size_t>(MemoryClass::Bookkeeping)].fetch_add(
+        bytes, std::memory_order_relaxed);
     auto& t = mTags[tag % mTagCount];
     raisePeak(t.peak, t.used.fetch_add(bytes, std::memory_order_relaxed) + bytes);
 }
 
-void MemoryBudget::release(std::uint64_t bytes, std::size_t tag) {
+void MemoryBudget::release(std::uint64_t bytes, std::size_t tag, MemoryClass reservedAs) {
     assert(mUsed.load() >= bytes);
     mUsed.fetch_sub(bytes, std::memory_order_relaxed);
+    mClasses[static_cast<std::size_t>(reservedAs)].fetch_sub(bytes, std::memory_order_relaxed);
     mTags[tag % mTagCount].used.fetch_sub(bytes, std::memory_order_relaxed);
 }
 
@@ -76,12 +90,12 @@ std::uint64_t MemoryBudget::usedBy(std::size_t tag) const {
 Reservation Reservation::tryMake(MemoryBudget& budget, std::uint64_t bytes,
                                  ReservePriority priority, std::size_t tag) {
     if (!budget.tryReserve(bytes, priority, tag)) return {};
-    return Reservation(budget, bytes, tag);
+    return Reservation(budget, bytes, tag, classOf(priority));
 }
 
 Reservation Reservation::overdraft(MemoryBudget& budget, std::uint64_t bytes, std::size_t tag) {
     budget.reserveOverdraft(bytes, tag);
-    return Reservation(budget, bytes, tag);
+    return Reservation(budget, bytes, tag, MemoryClass::Bookkeeping);
 }
 
 Reservation& Reservation::operator=(Reservation&& other) noexcept {
@@ -90,6 +104,7 @@ Reservation& Reservation::operator=(Reservation&& other) noexcept {
         mBudget = other.mBudget;
         mBytes = other.mBytes;
         mTag = other.mTag;
+        mClass = other.mClass;
         other.mBudget = nullptr;
         other.mBytes = 0;
     }
@@ -98,7 +113,7 @@ Reservation& Reservation::operator=(Reservation&& other) noexcept {
 
 void Reservation::shrinkTo(std::uint64_t keep) {
     if (!mBudget || keep >= mBytes) return;
-    mBudget->release(mBytes - keep, mTag);
+    mBudget->release(mBytes - keep, mTag, mClass);
     mBytes = keep;
 }
 
@@ -106,7 +121,7 @@ Reservation Reservation::split(std::uint64_t bytes) {
     if (!mBudget) return {};
     bytes = std::min(bytes, mBytes);
     mBytes -= bytes;
-    return Reservation(*mBudget, bytes, mTag);
+    return Reservation(*mBudget, bytes, mTag, mClass);
 }
 
 void Reservation::retag(std::size_t tag) {
@@ -115,7 +130,7 @@ void Reservation::retag(std::size_t tag) {
 }
 
 void Reservation::reset() {
-    if (mBudget && mBytes) mBudget->release(mBytes, mTag);
+    if (mBudget && mBytes) mBudget->release(mBytes, mTag, mClass);
     mBudget = nullptr;
     mBytes = 0;
 }

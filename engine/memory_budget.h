@@ -1,9 +1,11 @@
 /// @file
 /// @brief The memory budget: every byte that grows with the data is reserved here first, so the
 /// accounted total can never exceed the limit. Reservations are tagged with the node that holds
-/// them, for per-node peaks in the metrics.
+/// them, for per-node peaks in the metrics, and counted by the class they were reserved as, for
+/// the timeline.
 #pragma once
 
+#include <array>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -20,6 +22,18 @@ enum class ReservePriority {
     Buffer,  ///< data waiting in a queue or held by an operator: up to kBufferFraction
     Work,    ///< a job's input and output while it runs: up to the whole limit
 };
+
+/// What accounted bytes were reserved as: a priority's share (ReservePriority, same order), or
+/// the engine's bookkeeping, reserved past the limit (MemoryBudget::reserveOverdraft). A
+/// reservation keeps its class for its life, even when its bytes change hands (a job's output
+/// queued at its consumer stays Work), so the classes say what the budget let in, by which rule.
+enum class MemoryClass : std::uint8_t { Source, Buffer, Work, Bookkeeping };
+inline constexpr std::size_t kMemoryClasses = 4;
+/// "source", "buffer", "work", "bookkeeping": the keys of timeline.json's class_bytes.
+const char* memoryClassName(MemoryClass c);
+inline constexpr MemoryClass classOf(ReservePriority priority) {
+    return static_cast<MemoryClass>(priority);
+}
 
 /// What a process given --memory M works within, as `plan` and `run` tell the user: every figure
 /// from MemoryBudget's rules, so nothing outside it computes a share.
@@ -62,7 +76,9 @@ public:
     /// Reserves `bytes` for `tag` if the total stays within the priority's share.
     /// @return false (and reserves nothing) otherwise. Thread-safe, lock-free.
     bool tryReserve(std::uint64_t bytes, ReservePriority priority, std::size_t tag);
-    void release(std::uint64_t bytes, std::size_t tag);
+    /// Gives back bytes reserved under `tag` as `reservedAs` (classOf(priority), or Bookkeeping
+    /// for an overdraft).
+    void release(std::uint64_t bytes, std::size_t tag, MemoryClass reservedAs);
     /// Reserves `bytes` for `tag` even past the limit: for the engine's own bookkeeping (stream
     /// states), which it cannot refuse. Going over stops every other reservation until enough is
     /// released or spilled, so data makes room for bookkeeping instead of the process growing
@@ -76,6 +92,12 @@ public:
     std::uint64_t peak() const { return mPeak.load(std::memory_order_relaxed); }
     std::uint64_t peakOf(std::size_t tag) const;
     std::uint64_t usedBy(std::size_t tag) const;
+    /// Bytes held now that were reserved as `c`. Each class is read on its own: while others
+    /// reserve and release, the classes read one after the other may differ from used() by what
+    /// moved in between; at rest they add up to it exactly.
+    std::uint64_t usedAs(MemoryClass c) const {
+        return mClasses[static_cast<std::size_t>(c)].load(std::memory_order_relaxed);
+    }
     /// Bytes a priority may fill up to.
     std::uint64_t ceiling(ReservePriority priority) const { return shareOf(mLimit, priority); }
     /// Bytes of gathering input one node may keep in memory (kGatherWaitFraction).
@@ -89,6 +111,7 @@ private:
     };
     std::uint64_t mLimit;
     std::atomic<std::uint64_t> mUsed{0}, mPeak{0};
+    std::array<std::atomic<std::uint64_t>, kMemoryClasses> mClasses{};
     std::unique_ptr<TagCounters[]> mTags;
     std::size_t mTagCount;
 };
@@ -97,9 +120,9 @@ private:
 class Reservation {
 public:
     Reservation() = default;
-    /// Adopts bytes already reserved in `budget` under `tag`.
-    Reservation(MemoryBudget& budget, std::uint64_t bytes, std::size_t tag)
-        : mBudget(&budget), mBytes(bytes), mTag(tag) {}
+    /// Adopts bytes already reserved in `budget` under `tag` as `reservedAs`.
+    Reservation(MemoryBudget& budget, std::uint64_t bytes, std::size_t tag, MemoryClass reservedAs)
+        : mBudget(&budget), mBytes(bytes), mTag(tag), mClass(reservedAs) {}
     /// Tries to reserve; an empty (invalid) reservation when it does not fit.
     static Reservation tryMake(MemoryBudget& budget, std::uint64_t bytes, ReservePriority priority,
                                std::size_t tag);
@@ -113,6 +136,7 @@ public:
 
     bool isValid() const { return mBudget != nullptr; }
     std::uint64_t bytes() const { return mBytes; }
+    MemoryClass reservedAs() const { return mClass; }
     /// Gives back all but `keep` bytes (keep <= bytes()).
     void shrinkTo(std::uint64_t keep);
     /// Splits off `bytes` (<= bytes()) into a new reservation with the same tag.
@@ -125,6 +149,7 @@ private:
     MemoryBudget* mBudget = nullptr;
     std::uint64_t mBytes = 0;
     std::size_t mTag = 0;
+    MemoryClass mClass = MemoryClass::Work;
 };
 
 } // namespace rf

@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <stdexcept>
+#include <string>
 #include <sys/resource.h>
 #include <utility>
 
@@ -27,6 +29,32 @@ void NodeMetrics::raiseCounter(std::string_view name, std::uint64_t n) {
 std::map<std::string, std::uint64_t> NodeMetrics::counters() const {
     std::lock_guard lock(mCounterMutex);
     return mCounters;
+}
+
+ReadBandwidth readBandwidthSetting(const char* value) {
+    ReadBandwidth out;
+    if (!value || !*value) {
+        out.from = "unknown: RANGEFLOW_READ_BANDWIDTH is not set (bench/read-bandwidth.sh "
+                   "measures the work directory's device once and prints the setting)";
+        return out;
+    }
+    std::string text(value);
+    if (text.size() > 4 && text.ends_with("MB/s")) text.resize(text.size() - 4);
+    double mbps = 0;
+    std::size_t used = 0;
+    try {
+        mbps = std::stod(text, &used);
+    } catch (const std::exception&) {
+        used = 0;
+    }
+    if (used == 0 || used != text.size() || !(mbps > 0) || mbps > 1e7) {
+        out.from = "unknown: RANGEFLOW_READ_BANDWIDTH='" + std::string(value) +
+                   "' is not a read bandwidth in MB/s (give e.g. 480 or 480MB/s)";
+        return out;
+    }
+    out.mbytesPerSecond = mbps;
+    out.from = "RANGEFLOW_READ_BANDWIDTH";
+    return out;
 }
 
 std::uint64_t currentPeakRssBytes() {
@@ -71,6 +99,7 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
             {"busy_seconds", busy},
             {"busy_thread_seconds", n->busyThreadSeconds},
             {"waiting_for_thread_seconds", n->waitingForThreadSeconds},
+            {"short_of_memory_seconds", n->shortOfMemorySeconds},
             {"blocked_seconds", n->blockedSeconds},
             {"starved_seconds", n->starvedSeconds},
             {"active_seconds", n->activeSeconds},
@@ -115,6 +144,10 @@ std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetri
             {"tile_rows", d.tileRows},
             {"source_pause_bytes", d.sourcePauseBytes},
             {"buffer_spill_bytes", d.bufferSpillBytes},
+            {"read_bandwidth_mbytes_per_second",
+             d.readBandwidthMBps > 0 ? nlohmann::ordered_json(d.readBandwidthMBps)
+                                     : nlohmann::ordered_json(nullptr)},
+            {"read_bandwidth_from", d.readBandwidthFrom},
             {"graph", graph},
             {"inputs", inputs},
         };
@@ -128,8 +161,9 @@ std::string metricsTable(const RunSummary& run, const std::vector<const NodeMetr
     std::string out;
     char line[512];
     std::snprintf(line, sizeof line,
-                  "%-14s %-12s %8s %8s %10s %8s %8s %8s %8s %8s %8s %8s %10s %10s %10s\n", "node",
-                  "op", "chunks", "out", "Mpoints", "busy s", "thr s", "no thr s", "blocked",
+                  "%-14s %-12s %8s %8s %10s %8s %8s %8s %8s %8s %8s %8s %8s %10s %10s %10s\n",
+                  "node", "op", "chunks", "out", "Mpoints", "busy s", "thr s", "no thr s",
+                  "no mem s", "blocked",
                   "starved", "Mpt/s", "MB/s", "spilled", "read back", "peak mem");
     out += line;
     for (const NodeMetrics* n : nodes) {
@@ -137,12 +171,13 @@ std::string metricsTable(const RunSummary& run, const std::vector<const NodeMetr
         double points = double(std::max(n->pointsIn.load(), n->pointsOut.load()));
         double bytes = double(std::max(n->bytesIn.load(), n->bytesOut.load()));
         std::snprintf(line, sizeof line,
-                      "%-14.14s %-12.12s %8llu %8llu %10.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.1f "
-                      "%8.1f %10s %10s %10s\n",
+                      "%-14.14s %-12.12s %8llu %8llu %10.2f %8.2f %8.2f %8.2f %8.2f %8.2f %8.2f "
+                      "%8.1f %8.1f %10s %10s %10s\n",
                       n->id.c_str(), n->op.c_str(),
                       static_cast<unsigned long long>(n->chunksIn.load()),
                       static_cast<unsigned long long>(n->chunksOut.load()), points / 1e6, busy,
-                      n->busyThreadSeconds, n->waitingForThreadSeconds, n->blockedSeconds,
+                      n->busyThreadSeconds, n->waitingForThreadSeconds,
+                      n->shortOfMemorySeconds, n->blockedSeconds,
                       n->starvedSeconds, perSecond(points, busy) / 1e6,
                       perSecond(bytes, busy) / 1e6,
                       formatBytes(n->spill.spilledBytes).c_str(),

@@ -26,7 +26,8 @@ struct NodeMetrics {
     /// Seconds its jobs ran, summed over threads (set under the scheduler's lock).
     double busyThreadSeconds = 0;
     /// Wall-clock seconds of its active span by state (node_clock.h), filled in at the end.
-    double busySeconds = 0, waitingForThreadSeconds = 0, blockedSeconds = 0, starvedSeconds = 0;
+    double busySeconds = 0, waitingForThreadSeconds = 0, shortOfMemorySeconds = 0;
+    double blockedSeconds = 0, starvedSeconds = 0;
     double activeSeconds = 0, firstActiveSeconds = 0;
     SpillCounters spill;                       ///< its input queues and hold buffers
     std::uint64_t expectedChunks = 0;          ///< sources: for progress and ETA (0 = unknown)
@@ -77,9 +78,23 @@ struct RunDescription {
         std::string node, name, identity;
     };
     std::vector<Input> inputs;
+    /// The read bandwidth of the work directory's device in MB/s (10^6 bytes), 0 = unknown, and
+    /// where the figure came from, or why it is unknown (readBandwidthSetting).
+    double readBandwidthMBps = 0;
+    std::string readBandwidthFrom;
     /// The thresholds over the accounted budget (memory_budget.h).
     std::uint64_t sourcePauseBytes = 0, bufferSpillBytes = 0;
 };
+
+/// The read bandwidth a user measured once for the work directory's device
+/// (bench/read-bandwidth.sh) and gave in RANGEFLOW_READ_BANDWIDTH, in MB/s: "480" or "480MB/s".
+/// Never probed per run: a honest figure takes seconds of reading past the page cache.
+struct ReadBandwidth {
+    double mbytesPerSecond = 0;  ///< 0 = unknown
+    std::string from;            ///< where it came from, or why it is unknown
+};
+/// @param value the variable's text, or null when it is not set.
+ReadBandwidth readBandwidthSetting(const char* value);
 
 /// Peak resident set of this process so far (bytes), from getrusage.
 std::uint64_t currentPeakRssBytes();
@@ -87,8 +102,8 @@ std::uint64_t currentPeakRssBytes();
 /// metrics.json text: { "run": {...}, "nodes": [ {...}, ... ] } in graph order, deterministic
 /// key order, then (when given) "described": the settings, graph and inputs. Figures (seconds,
 /// rates) vary between runs; counts do not. Per node, busy_seconds, waiting_for_thread_seconds,
-/// blocked_seconds and starved_seconds are wall-clock seconds (never summed over streams or
-/// threads) that add up to active_seconds; busy_thread_seconds sums its jobs over threads.
+/// short_of_memory_seconds, blocked_seconds and starved_seconds are wall-clock seconds (never
+/// summed over streams or threads) that add up to active_seconds; busy_thread_seconds sums its jobs over threads.
 /// Mpoints/s and MB/s are per busy (wall) second.
 std::string metricsJson(const RunSummary& run, const std::vector<const NodeMetrics*>& nodes,
                         const RunDescription* described = nullptr);

@@ -1,10 +1,12 @@
 /// @file
 /// @brief Where one node's wall-clock time went while it was active: running on at least one
 /// thread (busy), holding runnable work while every thread was taken (waiting for a thread),
-/// holding work that did not fit the memory budget (blocked by backpressure), or having nothing
-/// to do until its upstream sends more (starved). The scheduler tells the clock the node's state
-/// at each of its events; the clock integrates, so the four figures add up to the node's active
-/// span by construction and none of them is ever summed over streams or threads.
+/// holding work whose job's memory did not fit the budget with a thread free (short of memory),
+/// a source or replay held back because the graph already holds its share of the budget
+/// (blocked by backpressure), or having nothing to do until its upstream sends more (starved).
+/// The scheduler tells the clock the node's state at each of its events; the clock integrates,
+/// so the five figures add up to the node's active span by construction and none of them is
+/// ever summed over streams or threads.
 #pragma once
 
 #include <array>
@@ -16,11 +18,12 @@ enum class NodeState {
     Idle,              ///< never active yet: no work arrived, nothing ran
     Busy,              ///< at least one job of the node runs
     WaitingForThread,  ///< runnable work, every thread taken by other jobs
-    Blocked,           ///< work whose memory the budget could not give (backpressure)
+    ShortOfMemory,     ///< a thread free, but the job's working or read-back bytes did not fit
+    Blocked,           ///< a source or replay paused: the graph holds its share (backpressure)
     Starved,           ///< nothing to do until upstream sends more
 };
 
-inline constexpr std::size_t kTimedNodeStates = 4;  ///< Busy .. Starved
+inline constexpr std::size_t kTimedNodeStates = 5;  ///< Busy .. Starved
 
 /// Seconds per state over a node's active span. Not thread-safe: the scheduler updates it under
 /// its lock.

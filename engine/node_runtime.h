@@ -73,9 +73,13 @@ struct NodeRuntime {
     std::unique_ptr<Context> context;
     int depth = 0;  ///< distance from a source, for serving the deepest nodes first
     int running = 0;  ///< jobs of this node in flight
-    /// The last try to dispatch a job of it found no room in the budget (until one is spawned):
-    /// while it has work and runs nothing, it is blocked, not waiting for a thread.
+    /// In the current dispatch pass (cleared when a pass with a free thread begins, and when one
+    /// of its jobs is spawned), a try to dispatch a job of it found no room in the budget: a
+    /// job's working or read-back bytes (short of memory), or a source's or replay's chunk above
+    /// the source share (backpressure). A node the pass did not reach before the threads filled
+    /// keeps neither: it waits for a thread. node_clock.h names the states.
     bool isShortOfMemory = false;
+    bool isBackpressured = false;
     NodeClock clock;
     bool isPhaseDone = false;  ///< its "finished" phase was noted on the timeline
 

@@ -38,13 +38,13 @@ button { margin-right: 6px; } button.on { font-weight: 700; }
 <div class="note">One lane per node; inside it one row per thread lane, a bar where a job of the node ran (bars closer than the timeline's resolution are merged; paler = busy for part of the bar). Marks on the axis are phase changes.</div>
 <div id="timeline"></div>
 <h2>Memory</h2>
-<div class="note">Accounted memory (what the budget holds for data), sampled over time, against the budget and its thresholds; below it the process's RSS against --memory. The dotted lines are the exact peaks from metrics.json (samples can miss a short peak).</div>
+<div class="note">Accounted memory (what the budget holds for data), sampled over time, against the budget and its thresholds, stacked by the class it was reserved as: source (new data, up to the backpressure threshold), buffer (queued or held data, up to the spill threshold), work (a job's input and output while it runs, up to the budget) and bookkeeping (the engine's own, which it cannot refuse); below it the process's RSS against --memory. The dotted lines are the exact peaks from metrics.json (samples can miss a short peak).</div>
 <div id="memory"></div>
 <h2>Spill</h2>
 <div class="note">Bytes written to the work directory's spill files and read back from them, cumulative.</div>
 <div id="spill"></div>
 <h2>Stages</h2>
-<div class="note">Seconds are wall clock over the node's active span, never summed over streams: busy (at least one of its jobs ran) + waiting for a thread (it had runnable work, every thread was taken) + blocked (its work did not fit the memory budget: backpressure) + starved (nothing to do until upstream sent more) = active. Thread s sums its jobs over threads. Rates are per busy second.</div>
+<div class="note">Seconds are wall clock over the node's active span, never summed over streams: busy (at least one of its jobs ran) + waiting for a thread (it had runnable work, every thread was taken) + short of memory (a thread was free, but its job's working or read-back bytes did not fit the budget) + blocked (a source or replay held back: the graph already held the sources' share of the budget, backpressure) + starved (nothing to do until upstream sent more; a gathering node from its first member until its groups form) = active. Thread s sums its jobs over threads. Rates are per busy second.</div>
 <div id="stages"></div>
 <h2>Unit map</h2>
 <div class="note">Units whose names end in grid coordinates (<code>name_i_j_k</code>), seen from above: one panel per k, one cell per non-empty unit. Hover for its figures per node.</div>
@@ -122,7 +122,7 @@ function axis(svg, x0, x1, y, wall) {
     svgEl("text", {x: x, y: y + 15, "text-anchor": "middle"}, svg).textContent = fmtS(t) + " s";
   }
 }
-function lineChart(parent, id, wall, t, series, levels, yMax) {
+function lineChart(parent, id, wall, t, series, levels, yMax, areas) {
   const W = 1100, H = 240, L = 80, R = 250, T = 10, B = 30;
   const svg = svgEl("svg", {id: id, width: W, height: H}, null);
   parent.appendChild(svg);
@@ -139,6 +139,15 @@ function lineChart(parent, id, wall, t, series, levels, yMax) {
                              "stroke-dasharray": lv.dash || "6 3", "stroke-width": 1.2, class: lv.cls || "level"}, svg);
     tipOn(g, lv.label + ": " + fmtBytes(lv.value));
     svgEl("text", {x: W - R + 6, y: ly, fill: lv.color}, svg).textContent = lv.label + " " + fmtBytes(lv.value);
+    ly += 14;
+  }
+  for (const a of areas || []) {
+    const up = t.map((ti, i) => X(ti).toFixed(1) + "," + Y(a.upper[i]).toFixed(1));
+    const down = t.map((ti, i) => X(ti).toFixed(1) + "," + Y(a.lower[i]).toFixed(1)).reverse();
+    const p = svgEl("polygon", {points: up.concat(down).join(" "), fill: a.color, "fill-opacity": 0.45, stroke: "none",
+                                class: "class-area", "data-class": a.name}, svg);
+    tipOn(p, a.name + ": max " + fmtBytes(Math.max(0, ...a.values)));
+    svgEl("text", {x: W - R + 6, y: ly, fill: a.color}, svg).textContent = a.name + " (stacked)";
     ly += 14;
   }
   for (const s of series) {
@@ -167,7 +176,8 @@ function drawTimeline(M, T, wall) {
     const label = svgEl("text", {x: 4, y: y + rowsOf[i] * rowH / 2 + 4}, g);
     label.textContent = n.node;
     tipOn(label, n.node + " (" + (m.op || "") + ")\nbusy " + fmtS(m.busy_seconds || 0) + " s, waiting for a thread " +
-          fmtS(m.waiting_for_thread_seconds || 0) + " s, blocked " + fmtS(m.blocked_seconds || 0) + " s, starved " +
+          fmtS(m.waiting_for_thread_seconds || 0) + " s, short of memory " + fmtS(m.short_of_memory_seconds || 0) +
+          " s, blocked " + fmtS(m.blocked_seconds || 0) + " s, starved " +
           fmtS(m.starved_seconds || 0) + " s");
     svgEl("rect", {x: L, y: y - 1, width: W - L - R, height: rowsOf[i] * rowH + 2, fill: i % 2 ? "#fafafa" : "#f2f5fa"}, g);
     let row = 0;
@@ -203,11 +213,24 @@ function drawMemory(M, T, D, wall) {
     {label: "backpressure threshold", value: D.source_pause_bytes || 0, color: "#990"},
     {label: "peak accounted (exact)", value: peak, color: "#06c", dash: "2 2", cls: "peak"},
   ];
+  // The classes stacked, bottom up, under the total: what the budget let in by which rule.
+  const byClass = s.class_bytes || {};
+  const classColors = {bookkeeping: "#999", source: "#cc3", buffer: "#e93", work: "#5a5"};
+  const areas = [];
+  let below = s.t.map(() => 0);
+  for (const name of ["bookkeeping", "source", "buffer", "work"]) {
+    const values = byClass[name];
+    if (!values) continue;
+    const upper = below.map((b, i) => b + values[i]);
+    areas.push({name: name, values: values, lower: below, upper: upper, color: classColors[name]});
+    below = upper;
+  }
   const box = document.getElementById("memory");
   const svg = lineChart(box, "memory-chart", wall, s.t,
     [{name: "accounted", values: s.accounted_bytes, color: "#06c"}], levels,
-    1.05 * Math.max(run.budget_bytes, peak, 1));
+    1.05 * Math.max(run.budget_bytes, peak, ...below, 1), areas);
   svg.setAttribute("data-peak", String(peak));
+  svg.setAttribute("data-classes", String(areas.length));
   svg.setAttribute("data-sampled-peak", String(sampledPeak));
   const rssMax = Math.max(0, ...s.rss_bytes);
   const rss = lineChart(box, "rss-chart", wall, s.t,
@@ -226,14 +249,22 @@ function drawSpill(T, wall) {
     [{name: "spilled", values: s.spilled_bytes, color: "#a0a"},
      {name: "read back", values: s.read_back_bytes, color: "#0a6"}], [], yMax);
 }
-function drawStages(M) {
+function drawStages(M, D) {
+  // Each stage's MB/s against the device's read bandwidth, where the user gave it: never guessed.
+  const bw = D.read_bandwidth_mbytes_per_second;
+  htmlEl("div", {class: "note", id: "read-bandwidth", "data-mbps": bw ? String(bw) : "unknown"},
+    document.getElementById("stages"),
+    bw ? "Read bandwidth of the work directory's device: " + bw + " MB/s (" + (D.read_bandwidth_from || "") +
+         "); \"of read bw\" is each stage's MB/s as a share of it."
+       : "Read bandwidth of the work directory's device: " + (D.read_bandwidth_from || "unknown") + ".");
+  const share = n => bw ? (100 * n.mbytes_per_second / bw).toFixed(1) + " %" : "unknown";
   const rows = M.nodes.map(n => [n.id, n.op, String(n.chunks_in), String(n.chunks_out),
     (Math.max(n.points_in, n.points_out) / 1e6).toFixed(2), fmtS(n.busy_seconds), fmtS(n.busy_thread_seconds),
-    fmtS(n.waiting_for_thread_seconds), fmtS(n.blocked_seconds), fmtS(n.starved_seconds), fmtS(n.active_seconds),
-    n.mpoints_per_second.toFixed(2), n.mbytes_per_second.toFixed(1), fmtBytes(n.spilled_bytes),
+    fmtS(n.waiting_for_thread_seconds), fmtS(n.short_of_memory_seconds || 0), fmtS(n.blocked_seconds), fmtS(n.starved_seconds), fmtS(n.active_seconds),
+    n.mpoints_per_second.toFixed(2), n.mbytes_per_second.toFixed(1), share(n), fmtBytes(n.spilled_bytes),
     fmtBytes(n.read_back_bytes), fmtBytes(n.peak_accounted_bytes)]);
   table(document.getElementById("stages"), ["node", "op", "chunks in", "out", "Mpoints", "busy s", "thread s",
-    "waiting for a thread s", "blocked s", "starved s", "active s", "Mpt/s", "MB/s", "spilled", "read back",
+    "waiting for a thread s", "short of memory s", "blocked s", "starved s", "active s", "Mpt/s", "MB/s", "of read bw", "spilled", "read back",
     "peak accounted"], rows, [0, 1], "stage-table");
 }
 function collectGrid(T) {
@@ -353,7 +384,7 @@ function main() {
   drawTimeline(M, T, wall);
   drawMemory(M, T, D, wall);
   drawSpill(T, wall);
-  drawStages(M);
+  drawStages(M, D);
   drawUnitMap(T);
   drawReuse(M, T);
   drawDescription(M, D);
@@ -403,8 +434,14 @@ nlohmann::json parsed(const std::string& text, const std::string& what) {
 
 } // namespace
 
-std::string runReportHtml(const std::string& metricsJson, const std::string& timelineJson) {
-    const nlohmann::json metrics = parsed(metricsJson, "metrics.json");
+std::string runReportHtml(const std::string& metricsJson, const std::string& timelineJson,
+                          std::optional<double> readBandwidthMBps) {
+    nlohmann::json metrics = parsed(metricsJson, "metrics.json");
+    if (readBandwidthMBps) {
+        nlohmann::json& described = metrics["described"];
+        described["read_bandwidth_mbytes_per_second"] = *readBandwidthMBps;
+        described["read_bandwidth_from"] = "rangeflow report --read-bandwidth";
+    }
     const nlohmann::json timeline = parsed(timelineJson, "timeline.json");
     std::string html = kHead;
     html += "<script id=\"rf-metrics\" type=\"application/json\">" + embeddable(metrics) + "</script>\n";
@@ -413,12 +450,13 @@ std::string runReportHtml(const std::string& metricsJson, const std::string& tim
     return html;
 }
 
-void writeRunReport(const std::filesystem::path& workDir, const std::filesystem::path& path) {
+void writeRunReport(const std::filesystem::path& workDir, const std::filesystem::path& path,
+                    std::optional<double> readBandwidthMBps) {
     const std::string metrics = readWhole(workDir / "metrics.json");
     const std::string timeline = readWhole(workDir / "timeline.json");
     std::string html;
     try {
-        html = runReportHtml(metrics, timeline);
+        html = runReportHtml(metrics, timeline, readBandwidthMBps);
     } catch (const RuntimeError& e) {
         throw RuntimeError(workDir.string() + "/" + e.what());
     }

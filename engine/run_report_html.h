@@ -10,16 +10,22 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 namespace rf {
 
-/// The page for the given metrics.json and timeline.json texts.
+/// The page for the given metrics.json and timeline.json texts; @param readBandwidthMBps as
+/// writeRunReport's.
 /// @throw RuntimeError if either is not valid JSON.
-std::string runReportHtml(const std::string& metricsJson, const std::string& timelineJson);
+std::string runReportHtml(const std::string& metricsJson, const std::string& timelineJson,
+                          std::optional<double> readBandwidthMBps = std::nullopt);
 
 /// Reads `workDir`'s metrics.json and timeline.json and writes the page to `path` atomically.
+/// @param readBandwidthMBps when given, the device's read bandwidth the stage table compares
+/// against, instead of the one the run recorded (RunDescription::readBandwidthMBps).
 /// @throw RuntimeError naming the missing or unreadable file and what to do.
-void writeRunReport(const std::filesystem::path& workDir, const std::filesystem::path& path);
+void writeRunReport(const std::filesystem::path& workDir, const std::filesystem::path& path,
+                    std::optional<double> readBandwidthMBps = std::nullopt);
 
 } // namespace rf

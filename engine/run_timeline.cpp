@@ -115,6 +115,7 @@ void RunTimeline::takeSample(std::string phase) {
     Sample s;
     s.t = std::chrono::duration<double>(std::chrono::steady_clock::now() - mStart).count();
     s.accounted = mBudget.used();
+    for (std::size_t c = 0; c < kMemoryClasses; ++c) s.byClass[c] = mBudget.usedAs(MemoryClass(c));
     s.rss = currentRssBytes();
     s.phase = std::move(phase);
     s.nodeAccounted.reserve(mNodes.size());
@@ -262,6 +263,10 @@ std::string RunTimeline::json() const {
     nlohmann::ordered_json samples;
     samples["t"] = column([](const Sample& s) { return rounded(s.t); });
     samples["accounted_bytes"] = column([](const Sample& s) { return s.accounted; });
+    nlohmann::ordered_json byClass;
+    for (std::size_t c = 0; c < kMemoryClasses; ++c)
+        byClass[memoryClassName(MemoryClass(c))] = column([c](const Sample& s) { return s.byClass[c]; });
+    samples["class_bytes"] = byClass;
     samples["rss_bytes"] = column([](const Sample& s) { return s.rss; });
     samples["spilled_bytes"] = column([](const Sample& s) { return s.spilled; });
     samples["read_back_bytes"] = column([](const Sample& s) { return s.readBack; });

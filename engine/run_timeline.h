@@ -1,6 +1,6 @@
 /// @file
 /// @brief What a run did over time, for `timeline.json` and the HTML report: samples taken at a
-/// fixed interval and at every phase change (accounted memory in total and per node, RSS, bytes
+/// fixed interval and at every phase change (accounted memory in total, per class and per node, RSS, bytes
 /// spilled and read back, queued chunks and running jobs per node), the busy spans of each node
 /// on each thread lane, and per unit of work (a node's work on one named stream: a scan, a voxel)
 /// its jobs, seconds, points and counters.
@@ -15,6 +15,7 @@
 #include "engine/memory_budget.h"
 #include "engine/metrics.h"
 
+#include <array>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -79,6 +80,7 @@ private:
     struct Sample {
         double t = 0;
         std::uint64_t accounted = 0, rss = 0, spilled = 0, readBack = 0;
+        std::array<std::uint64_t, kMemoryClasses> byClass{};  ///< MemoryBudget::usedAs
         std::string phase;
         std::vector<std::uint64_t> nodeAccounted;
         std::vector<std::uint32_t> nodeRunning, nodeQueued;

@@ -36,6 +36,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <mutex>
 #include <optional>
 
@@ -320,6 +321,7 @@ RunReport Scheduler::Impl::makeReport(double wallSeconds) {
         n.metrics->peakAccountedBytes = mBudget->peakOf(n.index);
         n.metrics->busySeconds = n.clock.secondsIn(NodeState::Busy);
         n.metrics->waitingForThreadSeconds = n.clock.secondsIn(NodeState::WaitingForThread);
+        n.metrics->shortOfMemorySeconds = n.clock.secondsIn(NodeState::ShortOfMemory);
         n.metrics->blockedSeconds = n.clock.secondsIn(NodeState::Blocked);
         n.metrics->starvedSeconds = n.clock.secondsIn(NodeState::Starved);
         n.metrics->activeSeconds = n.clock.activeSeconds();
@@ -348,6 +350,9 @@ RunDescription Scheduler::Impl::describe() const {
         d.nodes.push_back(std::move(node));
     }
     d.inputs = mInputs;
+    const ReadBandwidth bandwidth = readBandwidthSetting(std::getenv("RANGEFLOW_READ_BANDWIDTH"));
+    d.readBandwidthMBps = bandwidth.mbytesPerSecond;
+    d.readBandwidthFrom = bandwidth.from;
     return d;
 }
 
@@ -374,12 +379,16 @@ bool Scheduler::Impl::isUpstreamDone(const NodeRuntime& n) const {
 
 NodeState Scheduler::Impl::stateOf(const NodeRuntime& n) const {
     if (n.running > 0) return NodeState::Busy;
-    // Gathered input waits, queued, until the groups form: until then the node waits for its
-    // upstream, whatever its queues hold.
+    // Gathered input waits, queued or as shards in checkpoints above, until the groups form:
+    // from its first member on, the node waits for its upstream, whatever its queues hold.
     const bool mayRun = n.gather == Gather::PerStream || n.isGatherFormed;
-    if (mayRun && (!n.ready.empty() || !n.waitingStart.empty()))
-        return n.isShortOfMemory ? NodeState::Blocked : NodeState::WaitingForThread;
-    if (!n.clock.hasStarted() && n.ready.empty()) return NodeState::Idle;
+    if (mayRun && (!n.ready.empty() || !n.waitingStart.empty())) {
+        if (n.isBackpressured) return NodeState::Blocked;
+        if (n.isShortOfMemory) return NodeState::ShortOfMemory;
+        return NodeState::WaitingForThread;
+    }
+    const bool hasInput = !n.ready.empty() || (n.shards && n.shards->segmentCount() > 0);
+    if (!n.clock.hasStarted() && !hasInput) return NodeState::Idle;
     return NodeState::Starved;
 }
 
@@ -406,6 +415,9 @@ void Scheduler::Impl::dispatchJobsLocked() {
         mFailure.fail("interrupted");
         return;
     }
+    // What this pass finds short is what the clocks see next (NodeRuntime::isShortOfMemory).
+    if (mInflight < mThreads)
+        for (NodeRuntime& n : mNodes) n.isShortOfMemory = n.isBackpressured = false;
     try {
         spawnWhileRoomLocked();
         bool isResynced = false;
@@ -460,7 +472,7 @@ void Scheduler::Impl::spawn(Job job) {
     ++job.state->inflight;
     ++n.running;
     n.metrics->runningJobs += 1;
-    n.isShortOfMemory = false;
+    n.isShortOfMemory = n.isBackpressured = false;
     job.startedAt = now();
     job.pointsIn = job.kind == JobKind::Process ? job.entry.points : 0;
     job.lane = mTimeline->takeLane();

@@ -349,6 +349,10 @@ SpillBlockRef SpillFile::append(std::string_view kind, std::uint32_t stream, std
         throw std::invalid_argument("spill: kind '" + std::string(kind) + "' is " +
                                     std::to_string(kind.size()) + " bytes, at most " +
                                     std::to_string(kSpillMaxKindBytes) + " allowed");
+    if (raw.size() > kMaxStoredChunkBytes)
+        throw RuntimeError("spill: a chunk of '" + std::string(kind) + "' serializes to " +
+                           formatBytes(raw.size()) + ", more than the largest chunk the engine "
+                           "stores (" + formatBytes(kMaxStoredChunkBytes) + ")");
 
     const std::size_t headerBytes = kPrefixBytes + kind.size() + kFieldsBytes;
     std::vector<unsigned char> block(headerBytes + ZSTD_compressBound(raw.size()) + kCrcBytes);
@@ -443,6 +447,16 @@ SpillBlock decodeSpillBlock(const unsigned char* block, std::size_t blockBytes,
         throw corrupted(path, offset + crcAt,
                         "CRC-32C " + hex32(crc) + " does not match the stored " + hex32(storedCrc));
 
+    // The caller's expected size comes from the ref the writer made; these bounds hold for any
+    // caller, before a byte is allocated (kMaxStoredChunkBytes).
+    if (rawBytes > kMaxStoredChunkBytes || rawBytes > frameBytes * kZstdMaxExpansion + kZstdBlockBytes)
+        throw corrupted(path, offset + fieldsAt + 12,
+                        "raw size " + std::to_string(rawBytes) + " is more than " +
+                            (rawBytes > kMaxStoredChunkBytes
+                                 ? "the largest chunk the engine writes (" +
+                                       formatBytes(kMaxStoredChunkBytes) + ")"
+                                 : "a zstd frame of " + std::to_string(frameBytes) +
+                                       " bytes can hold"));
     SpillBlock out;
     out.kind.assign(reinterpret_cast<const char*>(p + kPrefixBytes), kindBytes);
     out.stream = load32(p + fieldsAt);

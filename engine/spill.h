@@ -29,6 +29,18 @@ namespace rf {
 /// Longest kind name a block can carry, in bytes.
 inline constexpr std::size_t kSpillMaxKindBytes = 64;
 
+/// The largest serialized chunk the engine stores, in a spill block or a checkpoint's chunk
+/// record: 1 GiB, far above any chunk an operator emits (tiles and shards of a few MiB, a
+/// voxel's mesh of tens). Writers refuse a larger chunk with an error naming it; readers refuse
+/// a record that declares more before they allocate anything, so a corrupt or crafted file
+/// cannot make the engine ask for more than this, nor more than the room its caller names (the
+/// memory budget): zstd's own bound would let a 16 KiB frame ask for 512 MiB.
+inline constexpr std::uint64_t kMaxStoredChunkBytes = 1ull << 30;
+/// A zstd block holds at most 128 KiB and takes at least 4 bytes (3-byte header + 1 RLE byte),
+/// so a frame of Z bytes never decodes to more than Z × this + kZstdBlockBytes.
+inline constexpr std::uint64_t kZstdMaxExpansion = (128u << 10) / 4;
+inline constexpr std::uint64_t kZstdBlockBytes = 128u << 10;
+
 /// Where a block lives. Small and copyable; valid while its SpillFile lives and until released.
 struct SpillBlockRef {
     std::uint32_t segment = 0;

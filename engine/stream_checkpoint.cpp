@@ -46,10 +46,6 @@ constexpr std::size_t kFlushBytes = 1u << 20;
 // Scratch buffers a big payload grew are given back after use, so an idle writer or reader
 // holds little between chunks.
 constexpr std::size_t kKeepCapacityBytes = 4u << 20;
-// A zstd block holds at most 128 KiB and takes at least 4 bytes (3-byte header + 1 RLE byte),
-// so a frame of Z bytes never decodes to more than this many bytes per compressed byte.
-constexpr std::uint64_t kZstdMaxExpansion = (128u << 10) / 4;
-constexpr std::uint64_t kZstdBlockBytes = 128u << 10;
 
 std::uint32_t load32(const unsigned char* p) {
     return std::uint32_t{p[0]} | std::uint32_t{p[1]} << 8 | std::uint32_t{p[2]} << 16 |
@@ -254,6 +250,12 @@ void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload)
 
     impl.raw.clear();
     payload.serialize(impl.raw);
+    if (impl.raw.size() > kMaxStoredChunkBytes)
+        throw RuntimeError(mFinalPath.string() + ": a chunk of '" + std::string(payload.kind()) +
+                           "' serializes to " + formatBytes(impl.raw.size()) +
+                           ", more than the largest chunk a checkpoint holds (" +
+                           formatBytes(kMaxStoredChunkBytes) + "): the operator must emit it in "
+                           "smaller chunks");
     const std::uint64_t offset = impl.nextOffset();
     const std::size_t start = impl.beginRecord(kChunkRecord);
     try {
@@ -321,8 +323,9 @@ std::uint64_t CheckpointWriter::commit() {
 }
 
 struct CheckpointReader::Impl {
-    Impl(const std::filesystem::path& filePath, const PayloadCodecs& payloadCodecs)
-        : path(filePath), codecs(payloadCodecs) {}
+    Impl(const std::filesystem::path& filePath, const PayloadCodecs& payloadCodecs,
+         std::uint64_t maxChunk)
+        : path(filePath), codecs(payloadCodecs), maxChunkBytes(maxChunk) {}
     ~Impl() {
         if (fd >= 0) ::close(fd);
     }
@@ -401,6 +404,14 @@ struct CheckpointReader::Impl {
             throw in.fail("raw size " + std::to_string(rawBytes) +
                           " cannot come from a zstd frame of " + std::to_string(frameBytes) +
                           " bytes");
+        if (rawBytes > maxChunkBytes)
+            throw in.fail("raw size " + std::to_string(rawBytes) + " is more than " +
+                          (maxChunkBytes == kMaxStoredChunkBytes
+                               ? "the largest chunk the engine writes (" +
+                                     formatBytes(kMaxStoredChunkBytes) + ")"
+                               : "the memory budget can hold (" + formatBytes(maxChunkBytes) +
+                                     "): written by a run with more --memory, or corrupt") +
+                          "; nothing was allocated for it");
         const unsigned long long contentBytes = ZSTD_getFrameContentSize(frame, frameSize);
         if (contentBytes != rawBytes)
             throw in.fail("zstd frame declares " +
@@ -514,6 +525,7 @@ struct CheckpointReader::Impl {
 
     const std::filesystem::path path;
     const PayloadCodecs& codecs;
+    const std::uint64_t maxChunkBytes;  ///< the largest raw size a chunk record may declare
     int fd = -1;
     std::uint64_t fileBytes = 0;
     std::uint64_t pos = 0;
@@ -527,9 +539,10 @@ struct CheckpointReader::Impl {
     bool isAtEnd = false;
 };
 
-CheckpointReader::CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs)
+CheckpointReader::CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs,
+                                   std::uint64_t maxChunkBytes)
     : mPath(std::move(path)) {
-    mImpl = std::make_unique<Impl>(mPath, codecs);
+    mImpl = std::make_unique<Impl>(mPath, codecs, std::min(maxChunkBytes, kMaxStoredChunkBytes));
     Impl& impl = *mImpl;
     impl.fd = ::open(mPath.c_str(), O_RDONLY | O_CLOEXEC);
     if (impl.fd < 0)

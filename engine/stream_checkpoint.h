@@ -29,6 +29,7 @@
 
 #include "engine/chunk.h"
 #include "engine/operator.h"
+#include "engine/spill.h"
 
 #include <cstdint>
 #include <filesystem>
@@ -110,10 +111,13 @@ struct CheckpointItem {
 /// Reads a checkpoint front to back, verifying every record. Not thread-safe.
 class CheckpointReader {
 public:
-    /// Opens the file and checks its header.
+    /// Opens the file and checks its header. @param maxChunkBytes the largest raw size a chunk
+    /// record may declare, at most kMaxStoredChunkBytes (spill.h): the room the caller's memory
+    /// budget has for it. A record declaring more is refused before anything is allocated.
     /// @throw RuntimeError "PATH: offset N: ..." when it is missing, not a checkpoint or of
     /// another format version.
-    CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs);
+    CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs,
+                     std::uint64_t maxChunkBytes = kMaxStoredChunkBytes);
     ~CheckpointReader();
     CheckpointReader(const CheckpointReader&) = delete;
     CheckpointReader& operator=(const CheckpointReader&) = delete;
@@ -122,6 +126,7 @@ public:
     /// and that nothing follows it).
     /// @throw RuntimeError "PATH: offset N: ..." (N = the offset of the bad record) on a CRC
     /// mismatch, a truncated file, an unknown record type, a chunk of an undeclared stream, a
+    /// chunk whose raw size is above maxChunkBytes or above what its frame can hold, a
     /// zstd or payload decoding error, counts that disagree with the end record, or bytes after it.
     std::optional<CheckpointItem> next();
 

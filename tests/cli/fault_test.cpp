@@ -1,6 +1,7 @@
 /// @file
 /// @brief Faults under the real binary: a corrupt spill block costs one retry and never a wrong
 /// byte; a journal damaged at random is cut back and the work redone to the same bytes.
+#include "engine/journal.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -138,6 +139,8 @@ TEST_CASE("a journal with one random byte flipped or cut at a random offset is c
     REQUIRE(reference.size() > 10);
     const std::string journal = readFileBytes(work / "journal");
     REQUIRE(journal.size() > 16);
+    const std::size_t records = rf::readJournalRecords(work / "journal").size();
+    REQUIRE(records > 0);
 
     std::mt19937_64 rng(20261215);
     int redone = 0;
@@ -160,7 +163,10 @@ TEST_CASE("a journal with one random byte flipped or cut at a random offset is c
         // 2 scans x 8 nodes: fewer skipped means some unit ran again.
         if (metrics["run"]["skipped_units"].get<int>() < 16) ++redone;
         // The rerun journals what it redid: the next trial starts from a whole journal again.
-        CHECK(readFileBytes(work / "journal").size() >= journal.size());
+        // Counted in records, not bytes: a record holds its outputs' inode numbers, and a file
+        // written again may get one with fewer digits (ext4 reuses freed inodes), so the same
+        // journal can come back a few bytes shorter.
+        CHECK(rf::readJournalRecords(work / "journal").size() >= records);
     }
     // Every flip and every cut falls inside some record, so every trial redid at least one unit.
     CHECK(redone == 20);

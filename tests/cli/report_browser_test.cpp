@@ -103,6 +103,11 @@ std::string checkReport(const std::filesystem::path& work, const std::string& na
     const std::string sampled = attributeOf(loaded.dom, "memory-chart", "data-sampled-peak");
     REQUIRE_FALSE(sampled.empty());
     CHECK(std::stoull(sampled) <= peak);
+    // Stacked by class (timeline.json's class_bytes): one area per class.
+    CHECK(attributeOf(loaded.dom, "memory-chart", "data-classes") == "4");
+    CHECK(countOf(loaded.dom, "class=\"class-area\"") == 4);
+    // No read bandwidth given to these runs: the share is "unknown", never invented.
+    CHECK(attributeOf(loaded.dom, "read-bandwidth", "data-mbps") == "unknown");
     CHECK(loaded.dom.find("id=\"spill-chart\"") != std::string::npos);
     CHECK(countOf(loaded.dom, "<tr>") >= metrics["nodes"].size());
     return loaded.dom;
@@ -115,6 +120,7 @@ TEST_CASE("report: the barrier graph with spilling, in headless chromium", "[cli
         WARN("not run: chromium is not installed (.ci/install-deps installs Debian's chromium)");
         return;
     }
+    ::unsetenv("RANGEFLOW_READ_BANDWIDTH");  // checkReport expects the share "unknown"
     TempDir dir("rfreportbarrier");
     const auto scan = dir / "scan.pfm";
     REQUIRE(runRangeflow({"synth", "--width", "1800", "--height", "320", "--out", scan.string()}) == 0);
@@ -144,6 +150,7 @@ TEST_CASE("report: parthenon.yaml on two small scans, in headless chromium: one 
         WARN("not run: chromium is not installed (.ci/install-deps installs Debian's chromium)");
         return;
     }
+    ::unsetenv("RANGEFLOW_READ_BANDWIDTH");  // checkReport expects the share "unknown"
     TempDir dir("rfreportparthenon");
     for (const std::string k : {"0", "1"})
         REQUIRE(runRangeflow({"synth", "--width", "3600", "--height", "640", "--scanner",

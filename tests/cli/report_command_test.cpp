@@ -9,6 +9,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -127,4 +128,51 @@ TEST_CASE("report: --progress lines prints each stage on its own line, stamped, 
     const Ran bad = runResample(dir.path(), {"--progress", "lines", "--progress-every", "0"});
     CHECK(bad.code == 2);
     CHECK(bad.err.find("--progress-every") != std::string::npos);
+}
+
+TEST_CASE("report: a stage's MB/s as a share of the read bandwidth RANGEFLOW_READ_BANDWIDTH "
+          "gives, 'unknown' without it or with a value that is not MB/s, and report "
+          "--read-bandwidth to give it afterwards",
+          "[cli][report]") {
+    TempDir dir("rfreportbw");
+    const auto work = dir / "w";
+    auto described = [&] {
+        return nlohmann::json::parse(readFileBytes(work / "metrics.json"))["described"];
+    };
+    ::unsetenv("RANGEFLOW_READ_BANDWIDTH");
+    REQUIRE(runResample(dir.path()).code == 0);
+    CHECK(described()["read_bandwidth_mbytes_per_second"].is_null());
+    CHECK(described()["read_bandwidth_from"].get<std::string>().starts_with(
+        "unknown: RANGEFLOW_READ_BANDWIDTH is not set"));
+
+    ::setenv("RANGEFLOW_READ_BANDWIDTH", "480MB/s", 1);
+    const Ran given = runResample(dir.path());
+    ::unsetenv("RANGEFLOW_READ_BANDWIDTH");
+    REQUIRE(given.code == 0);
+    CHECK(described()["read_bandwidth_mbytes_per_second"].get<double>() == 480.0);
+    CHECK(described()["read_bandwidth_from"] == "RANGEFLOW_READ_BANDWIDTH");
+    CHECK(readFileBytes(work / "report.html").find("\"read_bandwidth_mbytes_per_second\":480") !=
+          std::string::npos);
+
+    ::setenv("RANGEFLOW_READ_BANDWIDTH", "fast", 1);
+    const Ran bad = runResample(dir.path());
+    ::unsetenv("RANGEFLOW_READ_BANDWIDTH");
+    REQUIRE(bad.code == 0);  // a figure for the report: never a reason to fail the run
+    CHECK(described()["read_bandwidth_mbytes_per_second"].is_null());
+    CHECK(described()["read_bandwidth_from"].get<std::string>().find(
+              "RANGEFLOW_READ_BANDWIDTH='fast' is not a read bandwidth in MB/s") !=
+          std::string::npos);
+
+    const Ran later = rangeflow({"report", work.string(), "--read-bandwidth", "250"});
+    INFO(later.err);
+    REQUIRE(later.code == 0);
+    const std::string page = readFileBytes(work / "report.html");
+    CHECK(page.find("\"read_bandwidth_mbytes_per_second\":250") != std::string::npos);
+    CHECK(page.find("rangeflow report --read-bandwidth") != std::string::npos);
+    // metrics.json is the run's record: the report's override does not rewrite it.
+    CHECK(described()["read_bandwidth_mbytes_per_second"].is_null());
+    const Ran refused = rangeflow({"report", work.string(), "--read-bandwidth", "0"});
+    CHECK(refused.code == 2);
+    CHECK(refused.err.find("--read-bandwidth '0' is not a read bandwidth in MB/s") !=
+          std::string::npos);
 }

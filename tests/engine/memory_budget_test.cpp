@@ -4,6 +4,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -21,7 +22,9 @@ TEST_CASE("reservations beyond a priority's share are refused and reserve nothin
     CHECK(budget.tryReserve(200, ReservePriority::Work, 1));
     CHECK_FALSE(budget.tryReserve(1, ReservePriority::Work, 1));
     CHECK(budget.used() == 1000);
-    budget.release(1000, 0);
+    budget.release(500, 0, MemoryClass::Source);
+    budget.release(300, 1, MemoryClass::Buffer);
+    budget.release(200, 1, MemoryClass::Work);
 }
 
 TEST_CASE("a reservation gives its bytes back when it goes out of scope, split or shrunk", "[engine][budget]") {
@@ -64,7 +67,7 @@ TEST_CASE("concurrent reservations never push the total over the limit", "[engin
             for (int i = 0; i < 20'000; ++i) {
                 std::uint64_t bytes = static_cast<std::uint64_t>(1 + (i * 7 + t) % 900);
                 if (budget.tryReserve(bytes, ReservePriority::Work, static_cast<std::size_t>(t % 2)))
-                    budget.release(bytes, static_cast<std::size_t>(t % 2));
+                    budget.release(bytes, static_cast<std::size_t>(t % 2), MemoryClass::Work);
             }
         });
     for (auto& t : threads) t.join();
@@ -84,4 +87,47 @@ TEST_CASE("a process's memory: 7/8 accounted for data, sources pausing at half o
     CHECK(shares.sourcePauseBytes == budget.ceiling(ReservePriority::Source));
     CHECK(shares.bufferSpillBytes == budget.ceiling(ReservePriority::Buffer));
     CHECK(shares.sourcePauseBytes == shares.accountedBytes / 2);
+}
+
+TEST_CASE("bytes are counted by the class they were reserved as, through splits, shrinks, "
+          "moves and retags, and the classes add up to the total",
+          "[engine][budget]") {
+    MemoryBudget budget(1000, 2);
+    auto sumOfClasses = [&] {
+        std::uint64_t sum = 0;
+        for (std::size_t c = 0; c < kMemoryClasses; ++c) sum += budget.usedAs(MemoryClass(c));
+        return sum;
+    };
+    Reservation source = Reservation::tryMake(budget, 100, ReservePriority::Source, 0);
+    Reservation buffer = Reservation::tryMake(budget, 200, ReservePriority::Buffer, 1);
+    Reservation work = Reservation::tryMake(budget, 300, ReservePriority::Work, 0);
+    Reservation kept = Reservation::overdraft(budget, 900, 1);  // past the limit
+    CHECK(budget.usedAs(MemoryClass::Source) == 100);
+    CHECK(budget.usedAs(MemoryClass::Buffer) == 200);
+    CHECK(budget.usedAs(MemoryClass::Work) == 300);
+    CHECK(budget.usedAs(MemoryClass::Bookkeeping) == 900);
+    CHECK(sumOfClasses() == budget.used());
+
+    Reservation part = work.split(120);  // a job's output handed on stays Work
+    part.retag(1);
+    CHECK(part.reservedAs() == MemoryClass::Work);
+    source.shrinkTo(40);
+    Reservation moved = std::move(buffer);
+    CHECK(budget.usedAs(MemoryClass::Source) == 40);
+    CHECK(budget.usedAs(MemoryClass::Buffer) == 200);
+    CHECK(budget.usedAs(MemoryClass::Work) == 300);
+    CHECK(sumOfClasses() == budget.used());
+
+    work.reset();
+    kept.shrinkTo(100);
+    CHECK(budget.usedAs(MemoryClass::Work) == 120);
+    CHECK(budget.usedAs(MemoryClass::Bookkeeping) == 100);
+    CHECK(sumOfClasses() == budget.used());
+    part.reset();
+    source.reset();
+    moved.reset();
+    kept.reset();
+    CHECK(sumOfClasses() == 0);
+    CHECK(budget.used() == 0);
+    CHECK(std::string(memoryClassName(MemoryClass::Bookkeeping)) == "bookkeeping");
 }

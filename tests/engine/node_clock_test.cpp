@@ -1,9 +1,10 @@
 /// @file
 /// @brief Where each node's wall-clock time goes: NodeClock on given instants, then real runs of
-/// graphs whose nodes sleep for known times, where busy + waiting for a thread + blocked + starved
-/// must add up to the node's active span and each figure must be where the sleeps put it. The
+/// graphs whose nodes sleep for known times, where busy + waiting for a thread + short of memory +
+/// blocked + starved must add up to the node's active span and each figure must be where the sleeps put it. The
 /// timing tolerances are those of a loaded 2-core machine (25 % or 0.2 s), never tighter.
 #include "engine/graph.h"
+#include "engine/memory_budget.h"
 #include "engine/node_clock.h"
 #include "engine/scheduler.h"
 #include "tests/support/collect_sink.h"
@@ -23,7 +24,8 @@ using namespace rf::test;
 
 namespace {
 
-/// `test_sleep` (Serial): sleeps `ms` per chunk, then passes it on.
+/// `test_sleep` (Serial): sleeps `ms` per chunk, then passes it on; each job asks the budget for
+/// `working_bytes`, so two such jobs can be made not to fit at once.
 class TestSleep final : public Operator {
 public:
     static OperatorSpec spec() {
@@ -31,13 +33,47 @@ public:
                 "sleeps per chunk",
                 {{"in", kTestBlockKind}},
                 {{"out", kTestBlockKind}},
-                {{"ms", ParamType::Int, ParamValue{std::int64_t{10}}, "ms", "sleep per chunk", 0, 10000, {}}},
+                {{"ms", ParamType::Int, ParamValue{std::int64_t{10}}, "ms", "sleep per chunk", 0, 10000, {}},
+                 {"working_bytes", ParamType::Int, ParamValue{std::int64_t{0}}, "bytes",
+                  "working memory per job", 0, std::int64_t{1} << 40, {}}},
                 Concurrency::Serial};
     }
-    explicit TestSleep(const Params& params) : mMs(params.getInt("ms")) {}
+    explicit TestSleep(const Params& params)
+        : mMs(params.getInt("ms")),
+          mWorkingBytes(static_cast<std::size_t>(params.getInt("working_bytes"))) {}
+    std::size_t workingBytes(const Chunk& in) const override {
+        return std::max(mWorkingBytes, in.bytes());
+    }
     void process(const Chunk& in, Emitter& out) override {
         std::this_thread::sleep_for(std::chrono::milliseconds(mMs));
         out.emit(in.payload);
+    }
+
+private:
+    std::int64_t mMs;
+    std::size_t mWorkingBytes;
+};
+
+/// `test_sleep_split` (Serial): sleeps `ms` per chunk and sends block i to sub-stream
+/// part<i % 2>, declaring sub-streams as bin_to_voxel does: checkpointed, it feeds a gathering
+/// node through shards in its checkpoints, never through queues.
+class TestSleepSplit final : public Operator {
+public:
+    static OperatorSpec spec() {
+        OperatorSpec spec{"test_sleep_split",
+                          "sleeps per chunk, block i to sub-stream part<i % 2>",
+                          {{"in", kTestBlockKind}},
+                          {{"out", kTestBlockKind}},
+                          {{"ms", ParamType::Int, ParamValue{std::int64_t{10}}, "ms", "sleep per chunk", 0, 10000, {}}},
+                          Concurrency::Serial};
+        spec.makesSubstreams = true;
+        return spec;
+    }
+    explicit TestSleepSplit(const Params& params) : mMs(params.getInt("ms")) {}
+    void process(const Chunk& in, Emitter& out) override {
+        std::this_thread::sleep_for(std::chrono::milliseconds(mMs));
+        out.emitToSubstream("part" + std::to_string(in.as<TestBlock>().index % 2), nullptr,
+                            in.payload);
     }
 
 private:
@@ -49,19 +85,22 @@ const Registry& sleepRegistry() {
         Registry r;
         registerTestOperators(r);
         r.add<TestSleep>();
+        r.add<TestSleepSplit>();
         return r;
     }();
     return registry;
 }
 
 /// testNode() fills defaults from the shared test registry, which has no test_sleep.
-NodeSpec sleepNode(const std::string& id, const std::string& input, std::int64_t ms) {
+NodeSpec sleepNode(const std::string& id, const std::string& input, std::int64_t ms,
+                   std::int64_t workingBytes = 0, const std::string& op = "test_sleep") {
     NodeSpec n;
     n.id = id;
-    n.op = "test_sleep";
+    n.op = op;
     n.inputs = {input};
     n.inputPorts = {""};
     n.params.set("ms", ParamValue{ms});
+    if (op == "test_sleep") n.params.set("working_bytes", ParamValue{workingBytes});
     return n;
 }
 
@@ -95,10 +134,11 @@ bool near(double got, double expected) {
 
 void checkAddsUp(const NodeMetrics& m, double wall) {
     INFO("node " << m.id << ": busy " << m.busySeconds << ", waiting " << m.waitingForThreadSeconds
-                 << ", blocked " << m.blockedSeconds << ", starved " << m.starvedSeconds
-                 << ", active " << m.activeSeconds << ", wall " << wall);
-    const double sum =
-        m.busySeconds + m.waitingForThreadSeconds + m.blockedSeconds + m.starvedSeconds;
+                 << ", short of memory " << m.shortOfMemorySeconds << ", blocked "
+                 << m.blockedSeconds << ", starved " << m.starvedSeconds << ", active "
+                 << m.activeSeconds << " from " << m.firstActiveSeconds << ", wall " << wall);
+    const double sum = m.busySeconds + m.waitingForThreadSeconds + m.shortOfMemorySeconds +
+                       m.blockedSeconds + m.starvedSeconds;
     CHECK(std::abs(sum - m.activeSeconds) <= 1e-6 * std::max(1.0, m.activeSeconds));
     CHECK(m.activeSeconds <= wall + 1e-6);
     CHECK(m.firstActiveSeconds + m.activeSeconds <= wall + 1e-6);
@@ -117,13 +157,15 @@ TEST_CASE("NodeClock integrates the states between the instants it is told, and 
     clock.enter(NodeState::Busy, 2.0);
     clock.enter(NodeState::WaitingForThread, 4.0);
     clock.enter(NodeState::Blocked, 4.5);
+    clock.enter(NodeState::ShortOfMemory, 5.5);
     clock.enter(NodeState::Busy, 6.0);
     clock.enter(NodeState::Busy, 6.5);  // no change
     clock.enter(NodeState::Starved, 7.0);
     clock.finish(20.0);
     CHECK(clock.secondsIn(NodeState::Busy) == Approx(3.0));
     CHECK(clock.secondsIn(NodeState::WaitingForThread) == Approx(0.5));
-    CHECK(clock.secondsIn(NodeState::Blocked) == Approx(1.5));
+    CHECK(clock.secondsIn(NodeState::Blocked) == Approx(1.0));
+    CHECK(clock.secondsIn(NodeState::ShortOfMemory) == Approx(0.5));
     CHECK(clock.secondsIn(NodeState::Starved) == Approx(1.0));
     CHECK(clock.firstActive() == Approx(1.0));
     CHECK(clock.activeSeconds() == Approx(6.0));
@@ -196,5 +238,74 @@ TEST_CASE("a source whose chunks do not fit under the budget's backpressure thre
     // Two threads, one of them free: the source is held back by memory, not by threads.
     CHECK(src.blockedSeconds > 0.5 * chunks * 0.05);
     CHECK(src.waitingForThreadSeconds < 0.2);
+    CHECK(src.shortOfMemorySeconds < 0.2);
     CHECK(src.busySeconds < 0.3);
+}
+
+TEST_CASE("a stage whose job does not fit beside the next stage's is short of memory while "
+          "that one runs, with a thread free, and its figures add up",
+          "[engine][node_clock]") {
+    const int chunks = 12;
+    const double sleep = 0.04;
+    // a's jobs ask 45 % of the budget, b's 60 %: never both at once. The source fills a's queue
+    // below the backpressure threshold while a runs; each time b takes a's output, a has input
+    // and a free thread but no room until b ends.
+    const std::uint64_t memory = std::uint64_t{1} << 20;
+    const double budget = double(MemoryBudget::accountedFor(memoryWithBookkeeping(memory)));
+    const Timed t = runTimed(
+        {testNode("src", "fake_source", {},
+                  {{"streams", std::int64_t{1}}, {"chunks", std::int64_t{chunks}},
+                   {"chunk_bytes", std::int64_t{64}}}),
+         sleepNode("a", "src", 40, static_cast<std::int64_t>(0.45 * budget)),
+         sleepNode("b", "a", 40, static_cast<std::int64_t>(0.6 * budget)),
+         testNode("sink", "collect_sink", {"b"}, {{"key", std::string("clock-no-room")}})},
+        2, memory);
+    takeCollected("clock-no-room");
+    const double wall = t.report.summary.wallSeconds;
+    for (const auto& m : t.report.nodes) checkAddsUp(*m, wall);
+    const NodeMetrics &a = t.at("a"), &b = t.at("b");
+    const double sleeps = chunks * sleep;
+    CHECK(near(a.busySeconds, sleeps));
+    CHECK(near(b.busySeconds, sleeps));
+    // The stages never overlap, so the run takes both stages' sleeps one after the other.
+    CHECK(wall > 1.8 * sleeps);
+    // a waits for b's room through most of b's sleeps (all but the last); never for a thread,
+    // and a memory wait is not backpressure.
+    CHECK(a.shortOfMemorySeconds > 0.5 * sleeps);
+    CHECK(a.waitingForThreadSeconds < 0.2);
+    CHECK(a.blockedSeconds == 0.0);
+    // b is starved while a runs: its input comes from a alone.
+    CHECK(b.starvedSeconds > 0.5 * sleeps);
+    const auto& nodes = t.metrics["nodes"];
+    const auto ja = std::find_if(nodes.begin(), nodes.end(), [](const auto& n) { return n["id"] == "a"; });
+    REQUIRE(ja != nodes.end());
+    CHECK((*ja)["short_of_memory_seconds"].get<double>() == Approx(a.shortOfMemorySeconds));
+}
+
+TEST_CASE("a gathering node fed by shards in its upstream's checkpoints is starved from its "
+          "first shard until its groups form, and its figures add up",
+          "[engine][node_clock]") {
+    // One thread: the source starts one stream at a time, so the three scans' units end about
+    // 0.3, 0.6 and 0.9 s in, each adding its shards; the groups form after the last.
+    const int chunks = 10;
+    const double unit = chunks * 0.03;
+    NodeSpec split = sleepNode("split", "src", 30, 0, "test_sleep_split");
+    split.checkpoint = true;
+    const Timed t = runTimed(
+        {testNode("src", "fake_source", {},
+                  {{"streams", std::int64_t{3}}, {"chunks", std::int64_t{chunks}},
+                   {"chunk_bytes", std::int64_t{64}}}),
+         split, testNode("gather", "test_gather", {"split"}),
+         testNode("sink", "collect_sink", {"gather"}, {{"key", std::string("clock-gather")}})},
+        1, std::uint64_t{1} << 30);
+    const Collected collected = takeCollected("clock-gather");
+    REQUIRE(collected.byStream.size() == 2);  // part0, part1
+    const double wall = t.report.summary.wallSeconds;
+    for (const auto& m : t.report.nodes) checkAddsUp(*m, wall);
+    const NodeMetrics &up = t.at("split"), &gather = t.at("gather");
+    CHECK(near(up.busySeconds, 3 * unit));
+    // Active from the first scan's shards on, not only once the groups have formed.
+    CHECK(near(gather.firstActiveSeconds, unit));
+    CHECK(near(gather.starvedSeconds, 2 * unit));
+    CHECK(gather.activeSeconds >= gather.starvedSeconds);
 }

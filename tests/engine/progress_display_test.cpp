@@ -31,7 +31,7 @@ TEST_CASE("progress text says how much the sources have read, the ETA and a line
                                        "ETA 30 s\x1b[K\n"));
     CHECK_THAT(text, Catch::Contains("  bin            bin_to_voxel       2 in       0 out"
                                      "       3.0 Mpts     0.3 Mpt/s spilled 0 B\x1b[K\n"));
-    budget.release(1u << 19, 0);
+    budget.release(1u << 19, 0, rf::MemoryClass::Work);
 
     // Nothing known about the sources: no fraction, no ETA.
     read.expectedChunks = 0;

@@ -15,6 +15,7 @@
 
 #include <csignal>
 #include <fstream>
+#include <set>
 #include <thread>
 
 using namespace rf;
@@ -149,4 +150,46 @@ TEST_CASE("timeline: a unit name that is not UTF-8 (a file name) is written with
     timeline.noteUnit(0, std::string("scan\xff") + "_1_2_3", job);
     const auto j = nlohmann::json::parse(timeline.json());
     CHECK(j["units"][0]["units"][0]["name"] == "scan\xEF\xBF\xBD_1_2_3");
+}
+
+TEST_CASE("timeline: each sample holds accounted memory per class, and the classes add up to "
+          "the total",
+          "[engine][timeline]") {
+    OneNode one;
+    RunTimeline timeline(one.budget, {&one.metrics}, 1, std::chrono::steady_clock::now(), 0.01);
+    Reservation source = Reservation::tryMake(one.budget, 1000, ReservePriority::Source, 0);
+    Reservation buffer = Reservation::tryMake(one.budget, 20000, ReservePriority::Buffer, 0);
+    Reservation work = Reservation::tryMake(one.budget, 300000, ReservePriority::Work, 0);
+    Reservation kept = Reservation::overdraft(one.budget, 4000000, 0);
+    timeline.start();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    timeline.notePhase("half released");
+    work.reset();
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    timeline.stop();
+    const auto j = nlohmann::json::parse(timeline.json());
+    const auto& samples = j["samples"];
+    const auto& byClass = samples["class_bytes"];
+    REQUIRE(byClass.size() == kMemoryClasses);
+    const std::size_t count = samples["t"].size();
+    REQUIRE(count >= 3);
+    for (const char* name : {"source", "buffer", "work", "bookkeeping"}) {
+        INFO(name);
+        REQUIRE(byClass.contains(name));
+        REQUIRE(byClass[name].size() == count);
+    }
+    std::set<std::uint64_t> workSeen;
+    for (std::size_t i = 0; i < count; ++i) {
+        INFO("sample " << i);
+        std::uint64_t sum = 0;
+        for (const auto& [name, column] : byClass.items()) sum += column[i].get<std::uint64_t>();
+        CHECK(sum == samples["accounted_bytes"][i].get<std::uint64_t>());
+        CHECK(byClass["source"][i] == 1000);
+        CHECK(byClass["buffer"][i] == 20000);
+        CHECK(byClass["bookkeeping"][i] == 4000000);
+        workSeen.insert(byClass["work"][i].get<std::uint64_t>());
+    }
+    CHECK(workSeen == std::set<std::uint64_t>{0, 300000});
+    CHECK(byClass["work"][0] == 300000);
+    CHECK(byClass["work"][count - 1] == 0);
 }

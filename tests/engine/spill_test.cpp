@@ -530,3 +530,53 @@ TEST_CASE("decodeSpillBlock decodes a block's bytes as read() does, and names it
                       Catch::StartsWith("mem.spill: offset 100: ") &&
                           Catch::Contains("shorter than the smallest block"));
 }
+
+namespace {
+
+void put(std::string& out, std::uint64_t v, int bytes) {
+    for (int i = 0; i < bytes; ++i) out += static_cast<char>((v >> (8 * i)) & 0xFF);
+}
+
+/// A spill block whose zstd frame declares `rawBytes` of zeros as 128 KiB RLE blocks (about 4
+/// bytes each), its CRC right: what a crafted or corrupt segment could hold.
+std::string rleBlock(std::uint64_t rawBytes) {
+    std::string frame;
+    put(frame, 0xFD2FB528u, 4);
+    frame += '\xE0';  // 8-byte content size, single segment
+    put(frame, rawBytes, 8);
+    const std::uint64_t blocks = rawBytes / (128u << 10);
+    for (std::uint64_t b = 0; b < blocks; ++b) {
+        put(frame, (128u << 10) << 3 | 1u << 1 | (b + 1 == blocks ? 1u : 0u), 3);
+        frame += '\0';  // the byte the block repeats
+    }
+    std::string block = "RFSB";
+    put(block, 1, 4);
+    put(block, 10, 4);
+    block += "image_tile";
+    put(block, 0, 4);
+    put(block, 0, 8);
+    put(block, rawBytes, 8);
+    put(block, frame.size(), 8);
+    block += frame;
+    put(block, rf::crc32c(block.data(), block.size()), 4);
+    return block;
+}
+
+} // namespace
+
+TEST_CASE("decodeSpillBlock refuses a block declaring more than the largest chunk the engine "
+          "stores before allocating it, even when its caller expects that size",
+          "[engine][spill]") {
+    const std::string block = rleBlock(2ull << 30);
+    REQUIRE(block.size() < 70000);
+    const auto* bytes = reinterpret_cast<const unsigned char*>(block.data());
+    CHECK_THROWS_WITH(rf::decodeSpillBlock(bytes, block.size(), 2ull << 30, "mem.spill", 0),
+                      Catch::StartsWith("mem.spill: offset 34: ") &&
+                          Catch::Contains("raw size 2147483648 is more than the largest chunk "
+                                          "the engine writes (1.00 GiB)"));
+    // Within the bound, the same kind of frame decodes (zeros): the check is the bound alone.
+    const std::string small = rleBlock(1u << 20);
+    const rf::SpillBlock decoded = rf::decodeSpillBlock(
+        reinterpret_cast<const unsigned char*>(small.data()), small.size(), 1u << 20, "mem.spill", 0);
+    CHECK(decoded.raw.size() == (1u << 20));
+}

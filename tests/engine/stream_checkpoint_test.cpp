@@ -114,8 +114,9 @@ std::string describe(const CheckpointItem& item) {
     return "C " + std::to_string(item.streamIndex) + " " + hexBytes(item.payload.get());
 }
 
-std::vector<std::string> readAll(const fs::path& path) {
-    CheckpointReader reader(path, codecs());
+std::vector<std::string> readAll(const fs::path& path,
+                                 std::uint64_t maxChunkBytes = rf::kMaxStoredChunkBytes) {
+    CheckpointReader reader(path, codecs(), maxChunkBytes);
     std::vector<std::string> items;
     while (auto item = reader.next()) items.push_back(describe(*item));
     CHECK(reader.bytesRead() == fs::file_size(path));
@@ -177,9 +178,10 @@ std::vector<std::string> fileNames(const fs::path& dir) {
 
 /// Reads the whole file, which must fail with "PATH: offset N: ..." whose message contains
 /// `expected`; @return the message.
-std::string requireRejected(const fs::path& path, const std::string& expected) {
+std::string requireRejected(const fs::path& path, const std::string& expected,
+                            std::uint64_t maxChunkBytes = rf::kMaxStoredChunkBytes) {
     try {
-        const auto items = readAll(path);
+        const auto items = readAll(path, maxChunkBytes);
         FAIL("read " << items.size() << " items instead of throwing");
     } catch (const rf::RuntimeError& e) {
         const std::string message = e.what();
@@ -211,6 +213,22 @@ std::string record(char type, const std::string& body) {
     putU32(out, static_cast<std::uint32_t>(body.size()));
     out += body;
     putU32(out, rf::crc32c(out.data(), out.size()));
+    return out;
+}
+
+/// A zstd frame that declares `mib` MiB of content and holds it as 128 KiB RLE blocks of zeros:
+/// about 4 bytes per block, so a 16 KiB file can ask for 512 MiB (zstd's bound is 32768x).
+std::string rleZstdFrame(std::uint64_t mib) {
+    std::string out;
+    putU32(out, 0xFD2FB528u);
+    out += '\xE0';  // 8-byte content size, single segment, no checksum, no dictionary
+    putU64(out, mib << 20);
+    const std::uint64_t blocks = (mib << 20) / (128u << 10);
+    for (std::uint64_t b = 0; b < blocks; ++b) {
+        const std::uint32_t header = (128u << 10) << 3 | 1u << 1 | (b + 1 == blocks ? 1u : 0u);
+        for (int i = 0; i < 3; ++i) out += static_cast<char>((header >> (8 * i)) & 0xFF);
+        out += '\0';
+    }
     return out;
 }
 
@@ -445,6 +463,35 @@ TEST_CASE("checkpoint records with a valid CRC but wrong contents are rejected a
         body += "abcd";
         rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
         requireRejected(path, "raw size 1099511627776 cannot come from a zstd frame of 4 bytes");
+    }
+    // A 16 KiB frame of 512 MiB in RLE blocks: within zstd's bound, but beyond the budget and
+    // beyond the largest chunk the engine writes; refused before anything is allocated.
+    SECTION("a raw size beyond the reader's room") {
+        std::string body;
+        putU32(body, 0);
+        putStr(body, std::string(kNoteKind));
+        const std::string frame = rleZstdFrame(512);
+        putU64(body, 512ull << 20);
+        putU64(body, frame.size());
+        body += frame;
+        REQUIRE(frame.size() < 17000);
+        rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
+        // The reader's room, as a budget names it (CheckpointShards: the budget's limit).
+        requireRejected(path,
+                        "offset " + at + ": chunk record: raw size 536870912 is more than the "
+                        "memory budget can hold (64.0 MiB)",
+                        64ull << 20);
+        // The same frame over the engine's own largest chunk, whatever the room.
+        std::string huge;
+        putU32(huge, 0);
+        putStr(huge, std::string(kNoteKind));
+        const std::string bigFrame = rleZstdFrame(2048);
+        putU64(huge, 2048ull << 20);
+        putU64(huge, bigFrame.size());
+        huge += bigFrame;
+        rf::test::writeFileBytes(path, head + record('C', huge) + endRecord(1, 1));
+        requireRejected(path, "raw size 2147483648 is more than the largest chunk the engine "
+                              "writes (1.00 GiB); nothing was allocated for it");
     }
     SECTION("a frame that is not zstd") {
         std::string body;

@@ -1,6 +1,7 @@
 # libFuzzer targets, one per input kind (README.md here). Built only with RANGEFLOW_FUZZ (the
-# `fuzz` preset), by clang: the engine is compiled instrumented, and of the operators only the
-# readers the targets call.
+# `fuzz` preset), by clang: of the engine only its file readers (rangeflow_engine_files, without
+# the scheduler) are compiled instrumented, and of the operators only the readers the targets
+# call.
 if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "RANGEFLOW_FUZZ needs clang (libFuzzer): use the fuzz preset, or "
                         "-DCMAKE_CXX_COMPILER=clang++-14")
@@ -19,7 +20,7 @@ add_library(rangeflow_fuzz_readers STATIC
     ${PROJECT_SOURCE_DIR}/operators/voxels/voxel_shard.cpp
     fuzz_registry.cpp
 )
-target_link_libraries(rangeflow_fuzz_readers PUBLIC rangeflow::engine Eigen3::Eigen
+target_link_libraries(rangeflow_fuzz_readers PUBLIC rangeflow_engine_files Eigen3::Eigen
     nlohmann_json::nlohmann_json PRIVATE rangeflow_warnings)
 target_include_directories(rangeflow_fuzz_readers PUBLIC ${PROJECT_SOURCE_DIR})
 

@@ -51,16 +51,21 @@ std::vector<std::uint8_t> withRecordCrcs(const std::uint8_t* data, std::size_t s
     return bytes;
 }
 
+/// The room the harness gives a chunk, as the engine's budget would (CheckpointShards passes
+/// its limit): under bench/fuzz.sh's -malloc_limit_mb=64, so a record that asks for more than
+/// the reader allows is a finding, not a limit hit.
+constexpr std::uint64_t kChunkRoomBytes = 16ull << 20;
+
 void readCheckpoint(const std::uint8_t* data, std::size_t size) {
     const rf::fuzz::MemoryFile file(data, size);
     try {
-        rf::CheckpointReader reader(file.path(), codecs());
+        rf::CheckpointReader reader(file.path(), codecs(), kChunkRoomBytes);
         while (reader.next()) {
         }
     } catch (const rf::RuntimeError&) {
     }
     try {
-        rf::CheckpointReader reader(file.path(), codecs());
+        rf::CheckpointReader reader(file.path(), codecs(), kChunkRoomBytes);
         const rf::CheckpointIndex index = reader.readIndex();
         for (std::size_t s = 0; s < index.size(); ++s) {
             const auto stream = static_cast<std::uint32_t>(s);
