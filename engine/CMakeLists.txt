@@ -46,6 +46,9 @@ add_library(rangeflow_engine STATIC
     job_runner.cpp
     run_services.cpp
     work_lock.cpp
+    run_part.cpp
+    journal_segments.cpp
+    part_readiness.cpp
     node_clock.cpp
     run_timeline.cpp
     run_report_html.cpp

@@ -347,6 +347,15 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
     for (std::size_t n : nodes)
         if (n != top && !isBoundary(n))
             d.keys[n] = chainKey(d.keys.at(static_cast<std::size_t>(mUpstream[n])), n);
+    const PartPhase ownPhase = mPart ? mPart->part().phase : PartPhase::Whole;
+    const auto isLaterPhase = [&](std::size_t n) {
+        return mPart && ownPhase != PartPhase::Whole && mPart->phases().phaseOf(n) > ownPhase;
+    };
+    if (mPart && (isLaterPhase(top) ||
+                  (mPart->phases().phaseOf(top) == ownPhase && !mPart->holds(top, topName)))) {
+        for (std::size_t n : nodes) d.roles[n] = UnitRole::None;
+        return d;
+    }
 
     // A gathering node at the bottom of the region takes the family unless its streams were
     // predicted: from the streams formed with this one (`below`), or, for scans, from the
@@ -365,18 +374,21 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
     for (auto it = nodes.rbegin(); it != nodes.rend(); ++it) {
         const std::size_t n = *it;
         if (isBoundary(n)) {
-            d.roles[n] = takes(n);
+            d.roles[n] = isLaterPhase(n) ? UnitRole::None : takes(n);
             continue;
         }
         bool wanted = false;
         // A consumer that replays its checkpoint needs nothing from above.
         for (std::size_t c : mConsumers[n]) wanted = wanted || d.roles.at(c) == UnitRole::Run;
         const bool done = isDone(n, d.keys.at(n));
+        // A later part reads what this part's cut node leaves: it is this part's result.
+        const bool isPartResult = mPart && mPart->phases().isCut(n) &&
+                                  mPart->phases().phaseOf(n) == ownPhase;
         UnitRole role = UnitRole::Run;
         if (isSink(n))
             role = done ? UnitRole::None : UnitRole::Run;
         else if (!wanted)
-            role = UnitRole::None;
+            role = isPartResult && !done ? UnitRole::Run : UnitRole::None;
         else if (mGraph.nodes[n].checkpoint && done)
             role = UnitRole::Replay;
         d.roles[n] = role;
@@ -384,7 +396,8 @@ UnitDecision RerunPlan::decide(std::size_t top, const std::string& topKey,
     return d;
 }
 
-void RerunPlan::predictFromJournal(const std::vector<SourceUnit>& scans) {
+std::map<std::size_t, RerunPlan::Siblings> RerunPlan::predictGathers(
+    const std::vector<SourceUnit>& scans) const {
     // Gathering node → its streams' members (name, upstream unit key), by stream name.
     std::map<std::size_t, std::map<std::string, Members>> formed;
     std::set<std::size_t> unknown;
@@ -401,13 +414,20 @@ void RerunPlan::predictFromJournal(const std::vector<SourceUnit>& scans) {
             for (const auto& member : *members) streams[groupOf(mode, member.first)].push_back(member);
         }
     }
+    std::map<std::size_t, Siblings> predicted;
     for (auto& [gather, streams] : formed) {
         if (unknown.count(gather)) continue;
-        Siblings siblings;
+        Siblings& siblings = predicted[gather];
         for (auto& [name, members] : streams) {
             std::sort(members.begin(), members.end());
             siblings.emplace_back(name, groupKey(gather, name, members));
         }
+    }
+    return predicted;
+}
+
+void RerunPlan::predictFromJournal(const std::vector<SourceUnit>& scans) {
+    for (const auto& [gather, siblings] : predictGathers(scans)) {
         const Predicted below = predictBelow(gather, siblings);
         bool isDoneAll = true;
         for (const auto& [name, key] : siblings) {

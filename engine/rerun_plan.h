@@ -26,6 +26,7 @@
 
 #include "engine/graph.h"
 #include "engine/registry.h"
+#include "engine/run_part.h"
 
 #include <nlohmann/json.hpp>
 
@@ -108,6 +109,21 @@ public:
     /// whose streams, and everything below them, are done then takes no scan, so an unchanged
     /// rerun reads no scan and replays no checkpoint. Call once, with every scan, before decide().
     void predictFromJournal(const std::vector<SourceUnit>& scans);
+    /// The streams (name, key) every gathering node at the bottom of the scans' regions will
+    /// form, from the scans' keys and the journal; a node whose members cannot be known so is
+    /// left out.
+    std::map<std::size_t, Siblings> predictGathers(const std::vector<SourceUnit>& scans) const;
+    /// After predictFromJournal: whether gathering node `node` takes no scan, every stream it
+    /// forms and everything below them being done.
+    bool isGatherDone(std::size_t node) const { return mDoneGathers.count(node) > 0; }
+
+    /// Decide for one part of a split run only (run_part.h): units of a later phase, or of this
+    /// phase and not held, do nothing; a cut node of this phase runs its held units unless they
+    /// are done, though no node below takes them here. Null (the default): the whole run.
+    void setPart(const PartScope* part) { mPart = part; }
+
+    /// Whether `node`'s unit `key` is journaled with its outputs (and checkpoint) intact.
+    bool isUnitDone(std::size_t node, const std::string& key) const { return isDone(node, key); }
 
     /// The intact record for `key` (every output and the checkpoint unchanged), or null with
     /// `why` set when there is none.
@@ -156,6 +172,7 @@ private:
     /// By key: "" = intact, else why not. A cache: checking reads every output.
     mutable std::map<std::string, std::string> mIntact;
     std::set<std::size_t> mDoneGathers;  ///< predictFromJournal: gathering nodes with nothing to do
+    const PartScope* mPart = nullptr;
 };
 
 /// 96 bits of two independent hashes, hex: a journal key (not adversarial, only unique).

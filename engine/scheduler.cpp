@@ -13,6 +13,7 @@
 #include "engine/errors.h"
 #include "engine/job_runner.h"
 #include "engine/journal.h"
+#include "engine/journal_segments.h"
 #include "engine/journal_status.h"
 #include "engine/memory_budget.h"
 #include "engine/memory_relief.h"
@@ -76,8 +77,11 @@ public:
     }
     RunReport run();
     std::vector<StreamStatus> status();
+    SplitStatus splitStatus(const std::map<PartPhase, int>& counts);
 
 private:
+    /// Every discovered source stream with its unit key, sources in topological order.
+    std::vector<RerunPlan::SourceUnit> sourceUnits(const RerunPlan& plan) const;
     /// The nodes, the budget, the contexts, and the sources' streams.
     void setUp();
     void openJournal();
@@ -110,6 +114,9 @@ private:
     RunOptions mOptions;
     int mThreads = 1;
     std::filesystem::path mSpillDir;
+    /// Where this run's own files go: the work directory, or a part's folder in it.
+    std::filesystem::path mRunDir;
+    std::unique_ptr<PartScope> mPartScope;
     // Declared before the nodes, so that hold buffers still held by operators when the run
     // throws find the lock, the budget and the services alive when they go.
     std::mutex mMutex;
@@ -192,26 +199,73 @@ void Scheduler::Impl::setUp() {
 }
 
 void Scheduler::Impl::openJournal() {
-    const auto path = mOptions.workDir / "journal";
-    if (mOptions.fresh && std::filesystem::exists(path)) {
-        const std::size_t finished = readJournalRecords(path).size();
+    const RunPart& part = mOptions.part;
+    const auto path = journalPathOf(mOptions.workDir, part);
+    const auto segments = mOptions.workDir / "journal.d";
+    if (mOptions.fresh && (std::filesystem::exists(path) || std::filesystem::exists(segments))) {
+        const std::size_t finished = readWholeJournal(mOptions.workDir).size();
         std::filesystem::remove(path);
         std::error_code ec;
         std::filesystem::remove_all(mOptions.workDir / "checkpoints", ec);
+        // Parts' segments too: their records would name checkpoints that are gone.
+        std::filesystem::remove_all(segments, ec);
         mJournalNote = "--fresh: discarded the journal of " + std::to_string(finished) +
                        " finished unit" + (finished == 1 ? "" : "s") + " and every checkpoint";
     }
+    if (part.isWhole()) {
+        mJournal = std::make_unique<Journal>(path);
+        if (mJournal->discardedBytes() > 0)
+            mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
+                           " were torn or corrupt and were discarded (that work runs again)";
+        std::vector<std::string> records = mJournal->records();
+        // What parts of a split run journaled counts as done here too.
+        std::vector<std::string> parts = readWholeJournal(mOptions.workDir, path);
+        records.insert(records.end(), std::make_move_iterator(parts.begin()),
+                       std::make_move_iterator(parts.end()));
+        mPlan = std::make_unique<RerunPlan>(mGraph, mRegistry, mOptions.version, records);
+        return;
+    }
+    // A part that may not start leaves nothing behind: its segment is made only after the checks.
+    PartPhases phases(mGraph, mRegistry);
+    phases.requireSplittable(part);
+    requireSameSplit(mOptions.workDir, part);
+    std::vector<std::string> records = readWholeJournal(mOptions.workDir, path);
+    std::vector<std::string> own = readJournalRecords(path);
+    records.insert(records.end(), std::make_move_iterator(own.begin()),
+                   std::make_move_iterator(own.end()));
+    mPlan = std::make_unique<RerunPlan>(mGraph, mRegistry, mOptions.version, records);
+    mPartScope = std::make_unique<PartScope>(part, std::move(phases));
+    for (const NodeRuntime& n : mNodes) {
+        if (!n.isSource) continue;
+        std::vector<std::string> names;
+        for (std::uint32_t s : n.discovered) names.push_back(n.streams->at(s).outInfo.name);
+        mPartScope->assignInputs(n.index, std::move(names));
+    }
+    mPlan->setPart(mPartScope.get());
+    requirePartReady(part, mPartScope->phases(), *mPlan, sourceUnits(*mPlan), mOptions.workDir);
+    std::filesystem::create_directories(path.parent_path());
     mJournal = std::make_unique<Journal>(path);
     if (mJournal->discardedBytes() > 0)
-        mJournalNote = "the journal's last " + formatBytes(mJournal->discardedBytes()) +
+        mJournalNote = "the journal segment's last " + formatBytes(mJournal->discardedBytes()) +
                        " were torn or corrupt and were discarded (that work runs again)";
-    mPlan = std::make_unique<RerunPlan>(mGraph, mRegistry, mOptions.version, mJournal->records());
+}
+
+std::vector<RerunPlan::SourceUnit> Scheduler::Impl::sourceUnits(const RerunPlan& plan) const {
+    std::vector<RerunPlan::SourceUnit> scans;
+    for (std::size_t i : mGraph.topologicalOrder())
+        for (std::uint32_t s : mNodes[i].discovered) {
+            const StreamInfo& info = mNodes[i].streams->at(s).outInfo;
+            scans.push_back({i, info.name, plan.sourceKey(i, info.name, info.sourceIdentity)});
+        }
+    return scans;
 }
 
 RunReport Scheduler::Impl::run() {
     mStart = Clock::now();
     std::filesystem::create_directories(mOptions.workDir);
-    mSpillDir = mOptions.workDir / "spill";
+    mRunDir = partRunDir(mOptions.workDir, mOptions.part);
+    std::filesystem::create_directories(mRunDir);
+    mSpillDir = mRunDir / "spill";
     std::filesystem::remove_all(mSpillDir);
     setUp();
     mDispatch = std::make_unique<DispatchPolicy>(mNodes, mServeOrder, *mBudget, mThreads, mStart);
@@ -275,7 +329,7 @@ RunReport Scheduler::Impl::run() {
     RunReport report = makeReport(wall);
     try {
         const RunDescription described = describe();
-        writeFileAtomically(mOptions.workDir / "metrics.json",
+        writeFileAtomically(mRunDir / "metrics.json",
                             metricsJson(report.summary, report.view(), &described));
         writeTimelineAndReport();
     } catch (const std::exception&) {
@@ -357,10 +411,10 @@ RunDescription Scheduler::Impl::describe() const {
 }
 
 void Scheduler::Impl::writeTimelineAndReport() {
-    writeFileAtomically(mOptions.workDir / "timeline.json", mTimeline->json());
+    writeFileAtomically(mRunDir / "timeline.json", mTimeline->json());
     const std::filesystem::path report =
-        mOptions.reportPath.empty() ? mOptions.workDir / "report.html" : mOptions.reportPath;
-    writeRunReport(mOptions.workDir, report);
+        mOptions.reportPath.empty() ? mRunDir / "report.html" : mOptions.reportPath;
+    writeRunReport(mRunDir, report);
 }
 
 void Scheduler::Impl::dispatchLocked() {
@@ -517,9 +571,33 @@ void Scheduler::Impl::endJob(Job& job) {
 std::vector<StreamStatus> Scheduler::Impl::status() {
     setUp();
     // Read-only: status changes nothing in the work directory, not even a torn tail.
-    const std::vector<std::string> records = readJournalRecords(mOptions.workDir / "journal");
+    const std::vector<std::string> records = readWholeJournal(mOptions.workDir);
     RerunPlan plan(mGraph, mRegistry, mOptions.version, records);
     return journalStatus(mGraph, mNodes, plan);
+}
+
+SplitStatus Scheduler::Impl::splitStatus(const std::map<PartPhase, int>& wanted) {
+    setUp();
+    SplitStatus split;
+    split.segments = journalSegments(mOptions.workDir);
+    RerunPlan plan(mGraph, mRegistry, mOptions.version, readWholeJournal(mOptions.workDir));
+    const PartPhases phases(mGraph, mRegistry);
+    const auto scans = sourceUnits(plan);
+    for (PartPhase phase : {PartPhase::Inputs, PartPhase::Groups}) {
+        if (!phases.has(phase)) continue;
+        const std::set<int> counts = partCountsOf(split.segments, phase);
+        int count = counts.size() == 1 ? *counts.begin() : 0;
+        if (const auto it = wanted.find(phase); it != wanted.end()) count = it->second;
+        split.phases.push_back(phaseProgress(phase, count, phases, plan, scans));
+    }
+    split.hasFinal = phases.has(PartPhase::Final);
+    plan.predictFromJournal(scans);
+    split.isFinalDone = true;
+    for (const auto& scan : scans)
+        for (std::size_t n : plan.region(scan.node))
+            if (n != scan.node && plan.isGathering(n) && !plan.isGatherDone(n))
+                split.isFinalDone = false;
+    return split;
 }
 
 Scheduler::Scheduler(const GraphSpec& graph, const Registry& registry, RunOptions options)
@@ -527,5 +605,8 @@ Scheduler::Scheduler(const GraphSpec& graph, const Registry& registry, RunOption
 Scheduler::~Scheduler() = default;
 RunReport Scheduler::run() { return mImpl->run(); }
 std::vector<StreamStatus> Scheduler::status() { return mImpl->status(); }
+SplitStatus Scheduler::splitStatus(const std::map<PartPhase, int>& counts) {
+    return mImpl->splitStatus(counts);
+}
 
 } // namespace rf

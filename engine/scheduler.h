@@ -31,8 +31,10 @@
 
 #include "engine/graph.h"
 #include "engine/metrics.h"
+#include "engine/part_readiness.h"
 #include "engine/progress_display.h"
 #include "engine/registry.h"
+#include "engine/run_part.h"
 
 #include "engine/errors.h"
 
@@ -40,6 +42,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <iosfwd>
+#include <map>
 #include <memory>
 #include <vector>
 
@@ -65,6 +68,10 @@ struct RunOptions {
     bool fresh = false;
     /// Part of every journal key: a new rangeflow version reuses nothing.
     std::string version = "unknown";
+    /// Run one part of the graph only (run_part.h): its journal segment, spill files, metrics
+    /// and report go to its own files; it reads what the parts before it journaled. Refused
+    /// with `fresh`.
+    RunPart part;
 };
 
 /// run() was stopped through RunOptions::stopSignal.
@@ -113,6 +120,11 @@ public:
     /// Discovers the sources and checks the work directory's journal, without running anything
     /// or changing the journal. Call instead of run().
     std::vector<StreamStatus> status();
+
+    /// Discovers the sources and reports what every phase of a split run has done (the whole
+    /// journal, segments included), without running or changing anything. Call instead of run().
+    /// `counts`: the N to slice a phase by; a phase not in it takes the N of its segments.
+    SplitStatus splitStatus(const std::map<PartPhase, int>& counts = {});
 
 private:
     class Impl;

@@ -37,6 +37,7 @@ add_executable(rangeflow_engine_tests
     engine/rerun_activation_test.cpp
     engine/run_end_test.cpp
     engine/run_failure_test.cpp
+    engine/run_part_test.cpp
     engine/run_services_test.cpp
     engine/params_test.cpp
     engine/ports_test.cpp
@@ -116,10 +117,12 @@ add_executable(rangeflow_cli_tests
     cli/fault_test.cpp
     cli/graphs_test.cpp
     cli/merge_graph_test.cpp
+    cli/parts_test.cpp
     cli/report_browser_test.cpp
     cli/report_command_test.cpp
     cli/resume_test.cpp
     cli/scale_test.cpp
+    cli/submit_test.cpp
     cli/site_graph_test.cpp
     cli/wrap_graph_test.cpp
 )
@@ -161,6 +164,12 @@ set_tests_properties(cli.has_help PROPERTIES PASS_REGULAR_EXPRESSION "Usage: ran
 add_test(NAME cli.version_matches COMMAND rangeflow --version)
 set_tests_properties(cli.version_matches PROPERTIES
     PASS_REGULAR_EXPRESSION "rangeflow ${PROJECT_VERSION}")
+# Issue 16: `rangeflow submit --slurm` on a single-node Slurm cluster it starts and tears down;
+# SKIPPED (exit 77, reason printed) where Slurm cannot run (not root, not installed).
+add_test(NAME cli.slurm_parts
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli/slurm_parts_test.sh $<TARGET_FILE:rangeflow>
+            ${PROJECT_SOURCE_DIR})
+set_tests_properties(cli.slurm_parts PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
 add_test(NAME architecture.layering
     COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/architecture_check.cmake)

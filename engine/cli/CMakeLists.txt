@@ -5,6 +5,8 @@ add_library(rangeflow_cli OBJECT
     plan_command.cpp
     run_command.cpp
     status_command.cpp
+    submit_command.cpp
+    slurm_scripts.cpp
     report_command.cpp
     synth_command.cpp
     validate_command.cpp

@@ -23,6 +23,7 @@ Commands:
   validate GRAPH  check a graph without running it
   plan GRAPH      show the resolved graph, parameters and memory bounds
   status GRAPH    what a rerun on the work directory would reuse, redo or do
+  submit GRAPH    run a graph as parts on a cluster scheduler (Slurm job arrays)
   report WORKDIR  write the HTML report of the last run in a work directory again
   ops [OP]        list operators with their ports and parameters
   synth           write a synthetic panoramic range scan (PFM + sidecar)
@@ -47,6 +48,9 @@ const char* const kGraphFlagsHelp = R"(  --var NAME=VALUE   replace ${NAME} in t
                      (one line per stage every --progress-every seconds, for logs)
   --progress-every S seconds between --progress lines reports (default 10)
   --report PATH      run: write the HTML report to PATH instead of WORK/report.html
+  --part PART        run: one part of a split run, scans:K/N, voxels:K/N or final (README,
+                     "Running as parts"); its own journal segment WORK/journal.d/<part>,
+                     its metrics and report in WORK/parts/<part>/
   -q, --quiet        no end-of-run table
 )";
 
@@ -127,6 +131,8 @@ GraphOptions parseGraphOptions(const std::vector<std::string>& args, std::string
         } else if (a == "--report") {
             o.reportPath = next();
             if (o.reportPath->empty()) throw UsageError("--report needs a file path");
+        } else if (a == "--part") {
+            o.part = parseRunPart(next());
         } else if (a == "-q" || a == "--quiet") {
             o.isQuiet = true;
         } else if (a == "--fresh") {
@@ -207,6 +213,7 @@ int runCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         if (command == "plan") return planCommand(rest, out, err);
         if (command == "status") return statusCommand(rest, out, err);
         if (command == "report") return reportCommand(rest, out, err);
+        if (command == "submit") return submitCommand(rest, out, err);
         if (command == "ops") return opsCommand(rest, out, err);
         if (command == "synth") return runSynthCommand(rest, out, err);
         err << "rangeflow: unknown command '" << command << "'\n\n" << kMainHelp;

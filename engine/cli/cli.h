@@ -41,6 +41,7 @@ struct GraphOptions {
     std::string progress = "auto";  ///< auto | always | never | lines
     double progressEverySeconds = 10;  ///< --progress lines: seconds between reports
     std::optional<std::string> reportPath;  ///< --report PATH (run)
+    std::optional<RunPart> part;            ///< --part scans:K/N | voxels:K/N | final (run)
 };
 
 /// Parses GRAPH and the shared flags. @throw UsageError naming the flag and what is valid.
@@ -60,6 +61,7 @@ int planCommand(const std::vector<std::string>& args, std::ostream& out, std::os
 int opsCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 int statusCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 int reportCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+int submitCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 
 /// Help text shared by run/validate/plan for the graph flags.
 extern const char* const kGraphFlagsHelp;

@@ -114,10 +114,17 @@ int runCommand(const std::vector<std::string>& args, std::ostream& out, std::ost
             << formatBytes(MemoryBudget::kProcessFootprintBytes - kept) << " (give at least "
             << formatBytes(MemoryBudget::kSmallestHonestMemory) << " under a hard cap)\n";
     }
+    if (options.part) {
+        if (options.isFresh)
+            throw UsageError("--fresh discards every part's work: it cannot go with --part (run "
+                             "--fresh once without --part, or give the parts a new --work)");
+        run.part = *options.part;
+    }
     configureAllocatorForStreaming();
     // Handlers first: once the lock file names this process, a signal is a clean stop.
     StopOnSignals stopOnSignals;
-    WorkDirLock lock(run.workDir);
+    // A part locks its own folder only: parts of one run never wait for each other.
+    WorkDirLock lock(partRunDir(run.workDir, run.part));
     run.stopSignal = &gStopSignal;
     run.fresh = options.isFresh;
     run.version = RANGEFLOW_VERSION;

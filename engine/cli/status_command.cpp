@@ -2,6 +2,8 @@
 /// @brief `rangeflow status GRAPH`: what a rerun of GRAPH on its work directory would reuse.
 #include "engine/cli/cli.h"
 
+#include "engine/journal_segments.h"
+
 #include <map>
 #include <ostream>
 
@@ -18,6 +20,9 @@ variables would do, per unit of work (one node's work for one scan) and per node
   pending   not finished yet: done by the rerun
   later     a gathering node (merge, stitch...) and what is below it: its units are formed
             from every scan, so they are decided during the run; the count journaled is shown
+When parts of a split run (run --part) have journaled anything, a last section shows per part
+the units a later phase reads, done / total (the scans at the per-scan phase's last node, the
+voxels at the per-voxel phase's), and whether the final part is done.
 Nothing is run and nothing is changed. Exit 0.
 
 Options:
@@ -40,6 +45,39 @@ struct NodeCounts {
     std::size_t done = 0, stale = 0, pending = 0, other = 0, outputs = 0;
     std::uint64_t bytes = 0;
 };
+
+/// Per part: "  scans:2/3  2/2 scans done (bin)", then "  final  done".
+void printSplitStatus(const SplitStatus& split, const GraphSpec& graph, std::ostream& out) {
+    out << "parts (journal.d):\n";
+    for (const PhaseProgress& phase : split.phases) {
+        const std::string word(phaseWord(phase.phase));
+        if (!phase.isKnown) {
+            out << "  " << word << ": not known until every scans part is done\n";
+            continue;
+        }
+        if (phase.count == 0) {
+            out << "  " << word << ": " << phase.units.size() << " units, no part split found"
+                << " (none journaled, or segments of several counts)\n";
+            continue;
+        }
+        std::map<std::string, int> cutNodes;
+        for (const PhaseUnit& u : phase.units) cutNodes[graph.nodes[u.node].id] = 1;
+        std::string nodes;
+        for (const auto& [id, one] : cutNodes) nodes += (nodes.empty() ? "" : ", ") + id;
+        for (int k = 1; k <= phase.count; ++k) {
+            std::size_t done = 0, total = 0;
+            for (const PhaseUnit& u : phase.units)
+                if (u.slice == k) {
+                    total += 1;
+                    done += u.isDone;
+                }
+            out << "  " << word << ":" << k << "/" << phase.count << "  " << done << "/" << total
+                << " " << word << " done (" << nodes << ")"
+                << (done == total ? "" : "  pending") << "\n";
+        }
+    }
+    if (split.hasFinal) out << "  final  " << (split.isFinalDone ? "done" : "pending") << "\n";
+}
 
 } // namespace
 
@@ -95,6 +133,11 @@ int statusCommand(const std::vector<std::string>& args, std::ostream& out, std::
         << total.stale << " stale, " << total.pending << " pending";
     if (total.other > 0) out << ", " << total.other << " not journaled";
     out << "\n";
+    // Parts' progress needs the sources discovered again: only when parts have run.
+    if (!journalSegments(run.workDir).empty()) {
+        Scheduler splitScheduler(graph, registry(), run);
+        printSplitStatus(splitScheduler.splitStatus(), graph, out);
+    }
     return kExitOk;
 }
 
