@@ -9,6 +9,7 @@ add_library(rangeflow_engine_files STATIC
     registry.cpp
     journal.cpp
     rerun_plan.cpp
+    run_part.cpp
     spill.cpp
     stream_checkpoint.cpp
     atomic_file.cpp
@@ -46,7 +47,6 @@ add_library(rangeflow_engine STATIC
     job_runner.cpp
     run_services.cpp
     work_lock.cpp
-    run_part.cpp
     journal_segments.cpp
     part_readiness.cpp
     node_clock.cpp
