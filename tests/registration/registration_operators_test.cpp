@@ -64,6 +64,19 @@ PointSamples corner(const std::string& name, const Eigen::Vector3f& shift) {
     return s;
 }
 
+// register's one gathered stream of scans "a" and "b".
+StreamInfo scansAandB() {
+    StreamInfo in;
+    in.name = "all";
+    for (const std::string name : {"a", "b"}) {
+        auto scan = std::make_shared<ScanInfo>();
+        scan->name = name;
+        in.memberNames.push_back(name);
+        in.memberHeaders.push_back(scan);
+    }
+    return in;
+}
+
 std::shared_ptr<const PointSamplesPayload> payloadOf(const PointSamples& s) {
     CellSet cells{cellKey(0.5, 0.5, 0.5, 1.0)};
     return std::make_shared<const PointSamplesPayload>(s, cells, 1.0);
@@ -228,16 +241,8 @@ TEST_CASE("register writes the .aln and the report and records both", "[registra
     test::TempDir dir("rfregisterop");
     const auto aln = dir / "out" / "s.aln", report = dir / "out" / "s.json";
     Register op(paramsOf(Register::spec(), {{"aln", aln.string()}, {"report", report.string()}}));
-    StreamInfo in;
-    in.name = "all";
-    for (const std::string name : {"a", "b"}) {
-        auto scan = std::make_shared<ScanInfo>();
-        scan->name = name;
-        in.memberNames.push_back(name);
-        in.memberHeaders.push_back(scan);
-    }
     FakeContext ctx;
-    op.open(in, ctx);
+    op.open(scansAandB(), ctx);
     RecordingEmitter out;
     const std::vector<PointSamples> scans{corner("a", {0, 0, 0}), corner("b", {0.004f, -0.003f, 0.002f})};
     for (std::size_t k = 0; k < scans.size(); ++k) {
@@ -274,16 +279,8 @@ TEST_CASE("register aligns to the dense targets it holds, and refuses targets fo
                                           corner("b", {0.004f, -0.003f, 0.002f})};
     const auto run = [&](std::size_t targets) {
         Register op(paramsOf(Register::spec(), {{"aln", aln.string()}}));
-        StreamInfo in;
-        in.name = "all";
-        for (const std::string name : {"a", "b"}) {
-            auto scan = std::make_shared<ScanInfo>();
-            scan->name = name;
-            in.memberNames.push_back(name);
-            in.memberHeaders.push_back(scan);
-        }
         FakeContext ctx;
-        op.open(in, ctx);
+        op.open(scansAandB(), ctx);
         RecordingEmitter out;
         std::uint64_t seq = 0;
         for (std::size_t k = 0; k < scans.size(); ++k) {
