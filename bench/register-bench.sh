@@ -4,18 +4,22 @@
 # then every recovered pose against the truth (relative to the identity scan), after the global
 # solve and along a chain of pairwise steps from the identity scan, and the best pair's error.
 #
-#   bench/register-bench.sh [--scans N] [--layout ring|facade] [--width W] [--height H]
+#   bench/register-bench.sh [--scans N] [--layout ring|around|uneven|facade] [--width W] [--height H]
 #                           [--mode small|large] [--threads N] [--memory SIZE] [--cap SIZE]
 #                           [-- extra run flags]
 #
-# Layouts: ring, scanners on an ellipse 26 x 15 m around the temple; facade, 6 m apart along its
-# south side (y = -15 m, from x = -21 m). Defaults: a ring of 16 scans of 1800 x 320, small
+# Layouts: ring, scanners on an ellipse 26 x 15 m around the temple, the first at 180/N degrees;
+# around, 8 scanners at the temple's corners (each seeing two facades) and the middle of each side
+# (those of tests/registration/register_graph_test.cpp; needs --scans 8); uneven, N scanners 40°
+# apart on an ellipse 27 x 15.5 m from 10°, so that none stands across the temple from another
+# (the temple is the same turned by 180°, so `initial: level` cannot tell such scans apart; N <= 9);
+# facade, 6 m apart along its south side (y = -15 m, from x = -21 m). Defaults: a ring of 16 scans of 1800 x 320, small
 # motions (<= 1 degree about any axis through the scanner, which moves <= 0.3 m; `initial:
 # given`); large: any yaw about the world's z axis, <= 5 m in x and y, level (`initial:
 # level`). 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G ($MEMCAP: another
 # path to it). Scans are cached in $BENCH_DIR (default /tmp/rangeflow-bench). Errors: the
 # rotation angle between truth and result, and the RMS distance between where they put the
-# scan's returns within 40 m (every 4th row and column).
+# scan's returns within 40 m (every 4th row and column, or every (width/900)th on larger scans).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -43,7 +47,9 @@ if [ ! -x "$bin" ]; then
    cmake --build --preset release --target rangeflow >/dev/null)
 fi
 case "$layout" in ring|facade) ;;
-  *) echo "register-bench.sh: --layout must be ring or facade, got '$layout'" >&2; exit 2 ;; esac
+  uneven) [ "$scans" -le 9 ] || { echo "register-bench.sh: --layout uneven has at most 9 scanners (40 degrees apart)" >&2; exit 2; } ;;
+  around) [ "$scans" = 8 ] || { echo "register-bench.sh: --layout around has 8 scanners; give --scans 8" >&2; exit 2; } ;;
+  *) echo "register-bench.sh: --layout must be ring, around, uneven or facade, got '$layout'" >&2; exit 2 ;; esac
 dir=${BENCH_DIR:-/tmp/rangeflow-bench}/register_${layout}_${mode}_${scans}_${width}x${height}
 mkdir -p "$dir/scans" "$dir/truth"
 # Scanner positions on an ellipse 26 x 15 m around the temple, and the motions, from a fixed seed.
@@ -51,9 +57,13 @@ python3 - "$scans" "$mode" "$layout" > "$dir/setup.txt" <<'PY'
 import math, random, sys
 n, mode, layout = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 rng = random.Random(1313)
+around = [(-24, -13), (0, -15), (24, -13), (27, 0), (24, 13), (0, 15), (-24, 13), (-27, 0)]
 for k in range(n):
     a = 2 * math.pi * (k + 0.5) / n
-    x, y = (26 * math.cos(a), 15 * math.sin(a)) if layout == "ring" else (-21 + 6 * k, -15)
+    u = math.radians(10 + 40 * k)
+    x, y = (26 * math.cos(a), 15 * math.sin(a)) if layout == "ring" else \
+           around[k] if layout == "around" else \
+           (27 * math.cos(u), 15.5 * math.sin(u)) if layout == "uneven" else (-21 + 6 * k, -15)
     if mode == "small":
         # A pose error of the scanner: turned about its own centre s, then moved by t, so
         # --move's translation is s + t - R s (synth turns about the world origin).
@@ -106,11 +116,13 @@ def inv(m):
     rt = [[m[c][r] for c in range(3)] for r in range(3)]
     t = [-sum(rt[r][k] * m[k][3] for k in range(3)) for r in range(3)]
     return [rt[0] + [t[0]], rt[1] + [t[1]], rt[2] + [t[2]], [0, 0, 0, 1]]
-def points(name, stride=4):
+def points(name):
     path = os.path.join(d, "scans", name + ".pfm")
     s = json.load(open(path + ".json"))["scanner"]
     with open(path, "rb") as f:
         f.readline(); w, h = map(int, f.readline().split()); f.readline(); start = f.tell()
+        # Every 4th row and column, or fewer on large scans: about 900 x 160 points.
+        stride = max(4, w // 900)
         for row in range(0, h, stride):
             f.seek(start + row * w * 12); a = array.array("f"); a.frombytes(f.read(w * 12))
             for k in range(0, 3 * w, 3 * stride):

@@ -6,12 +6,16 @@
 ///   rangeflow-registration-pairs [--scans N] [--width W] [--height H] [--gap G] [--raw]
 ///       [--target nss|dense] [--source nss|dense] [--max-points M] [--normal-angle DEG]
 ///       [--min-conditioning C] [--min-inliers F] [--coarse-normal-angle DEG]
-///       [--distances D1,D2,...] [--bias]
+///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
+///       [--start-metres M]
 ///
-/// Scanners on an ellipse 26 × 15 m around the temple (N, default 16); each scan rendered with
+/// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
+/// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
+/// middles); each scan rendered with
 /// its own noise, filtered as register.yaml filters (5 passes; --raw: not), subsampled by 2, grid
 /// normals (reach 0.3 m), returns within 40 m (test::renderedSamples). Pair k is scan k (target) and scan k + G (source),
-/// the source moved by a random motion of 1° about a random axis and up to 0.17 m per axis, then
+/// the source moved by a random motion of D° (default 1) about a random axis and up to M m per axis
+/// (default 0.17; D = M = 0 starts from the truth), then
 /// aligned back from the identity. nss: normal-space sampling to --max-points (50,000); dense:
 /// every return. Per pair: converged, inlier fraction, conditioning, motion sigma, the error
 /// (RMS over the source's returns of |result − truth|, and degrees), the rotation error's axis.
@@ -45,6 +49,8 @@ struct Options {
     bool raw = false, bias = false;
     std::string target = "nss", source = "nss";
     std::size_t maxPoints = 50'000;
+    double startDegrees = 1.0, startMetres = 0.17;
+    double ellipseX = 26, ellipseY = 15, phase = 0.5;
     IcpSettings icp;
 };
 
@@ -60,10 +66,10 @@ struct Scan {
 };
 
 Scan renderScan(const Options& o, int k) {
-    const double angle = 2 * std::numbers::pi * (k + 0.5) / o.scans;
+    const double angle = 2 * std::numbers::pi * (k + o.phase) / o.scans;
     test::RenderedScan rendered;
     rendered.name = "s" + std::to_string(k);
-    rendered.scanner = {26 * std::cos(angle), 15 * std::sin(angle), 1.7};
+    rendered.scanner = {o.ellipseX * std::cos(angle), o.ellipseY * std::sin(angle), 1.7};
     rendered.width = o.width;
     rendered.height = o.height;
     rendered.seed = static_cast<std::uint64_t>(k + 1);
@@ -208,6 +214,13 @@ int main(int argc, char** argv) {
         else if (a == "--target") o.target = value();
         else if (a == "--source") o.source = value();
         else if (a == "--max-points") o.maxPoints = std::stoul(value());
+        else if (a == "--ellipse") {
+            const std::string v = value();
+            o.ellipseX = std::stod(v.substr(0, v.find(',')));
+            o.ellipseY = std::stod(v.substr(v.find(',') + 1));
+        } else if (a == "--phase") o.phase = std::stod(value());
+        else if (a == "--start-degrees") o.startDegrees = std::stod(value());
+        else if (a == "--start-metres") o.startMetres = std::stod(value());
         else if (a == "--normal-angle") o.icp.maxNormalAngleDeg = std::stod(value());
         else if (a == "--min-conditioning") o.icp.minConditioning = std::stod(value());
         else if (a == "--min-inliers") o.icp.minInlierFraction = std::stod(value());
@@ -226,7 +239,7 @@ int main(int argc, char** argv) {
     std::vector<Scan> scans;
     for (int k = 0; k < o.scans; ++k) scans.push_back(renderScan(o, k));
     std::mt19937_64 random(77);
-    std::uniform_real_distribution<double> unit(-1, 1), offset(-0.17, 0.17);
+    std::uniform_real_distribution<double> unit(-1, 1), offset(-1, 1);
     std::vector<double> errors, degrees;
     int converged = 0;
     for (int k = 0; k < o.scans; ++k) {
@@ -234,7 +247,8 @@ int main(int argc, char** argv) {
         const PointSamples target = samplesOf(o, scans[static_cast<std::size_t>(k)], o.target);
         const PointSamples source = samplesOf(o, scans[static_cast<std::size_t>(j)], o.source);
         const Eigen::Vector3d axis(unit(random), unit(random), unit(random));
-        const RigidMotion motion = test::rigidMotion(axis, 1.0, {offset(random), offset(random), offset(random)});
+        const RigidMotion motion = test::rigidMotion(axis, o.startDegrees,
+                                                   o.startMetres * Eigen::Vector3d(offset(random), offset(random), offset(random)));
         const PointSamples moved = transformed(source, motion);
         const PointIndex index(target);
         const RigidMotion truth = rigidInverse(motion);

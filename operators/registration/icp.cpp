@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <deque>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
@@ -149,13 +150,29 @@ public:
         g.setZero();
         for (std::size_t k = 0; k < matches.size(); ++k) {
             if (weights[k] == 0) continue;
-            const Eigen::Vector3d p =
+            const Eigen::Vector3d moved =
                 pose.rotation * mSource.points[matches[k].source].cast<double>() +
-                pose.translation - centre;
+                pose.translation;
+            const Eigen::Vector3d p = moved - centre;
             const Eigen::Vector3d& n = matches[k].normal;
             Vector6 j;
             j.head<3>() = p.cross(n);
             j.tail<3>() = n;
+            // The symmetric plane turns with the source's normal, and the residual with it:
+            // d/dω of d · (n_t + R n_s)/|n_t + R n_s|. Taking the plane as fixed leaves a step
+            // that the next iteration repeats (the finest scale never settles, and pairs with a
+            // weak direction walk along it: 74° from the truth on rendered pairs 45° apart).
+            if (mSettings.objective == IcpObjective::Symmetric) {
+                const Eigen::Vector3d sourceNormal =
+                    pose.rotation * mSource.normals[matches[k].source].cast<double>();
+                const Eigen::Vector3d sum =
+                    mTarget.samples().normals[matches[k].target].cast<double>() + sourceNormal;
+                const double length = sum.norm();
+                const Eigen::Vector3d d =
+                    moved - mTarget.samples().points[matches[k].target].cast<double>();
+                j.head<3>() += (sourceNormal.cross(d) - matches[k].residual * sourceNormal.cross(n)) /
+                               length;
+            }
             h.selfadjointView<Eigen::Lower>().rankUpdate(j, weights[k]);
             g += weights[k] * matches[k].residual * j;
         }
@@ -255,6 +272,27 @@ bool isHopeless(const Aligner& aligner, const Pose& pose, const IcpSettings& set
     const double inliers = sampled > 0 ? static_cast<double>(matches.size()) / sampled : 0.0;
     return inliers < 0.5 * settings.minInlierFraction ||
            aligner.conditioningOf(pose, matches, weights) < 0.5 * settings.minConditioning;
+}
+
+// Near the optimum a sample's nearest neighbour can flip back and forth between two samples,
+// and the iterations then cycle through a few poses (a period of 3, 6.5e-7 rad and 4 µm, on a
+// full-size corner pair): no single step is below the thresholds, yet the motion goes nowhere.
+// So a scale has settled when the net motion over any of the last few steps is below them; a
+// pair that walks along a weak direction moves further with every step and never settles.
+constexpr std::size_t kSettleWindow = 8;
+
+bool hasSettled(const Pose& now, const std::deque<Pose>& recent, const Eigen::Vector3d& centre,
+                const IcpSettings& settings) {
+    for (const Pose& before : recent) {
+        const Eigen::Matrix3d turn = now.rotation * before.rotation.transpose();
+        const double angle = Eigen::AngleAxisd(turn).angle();
+        // Where `before` put the point that `now` puts at the matches' centroid.
+        const Eigen::Vector3d sourcePoint = now.rotation.transpose() * (centre - now.translation);
+        const double shift = (before.rotation * sourcePoint + before.translation - centre).norm();
+        if (angle < settings.convergedRotation && shift < settings.convergedTranslation)
+            return true;
+    }
+    return false;
 }
 
 } // namespace
@@ -371,6 +409,7 @@ IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source
             isHopeless(aligner, pose, settings, source.size(), matches, weights))
             break;
         bool scaleConverged = false;
+        std::deque<Pose> recent;  // the poses before the last few steps, newest first
         for (int iteration = 0; iteration < settings.maxIterationsPerScale; ++iteration) {
             aligner.match(pose, distance, matches, stride);
             if (matches.size() < 6) break;
@@ -395,10 +434,11 @@ IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source
                 angle > 0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix()
                           : Eigen::Matrix3d::Identity();
             // p' = centre + δR (p − centre) + v, applied on the left of the current motion.
+            recent.push_front(pose);
+            if (recent.size() > kSettleWindow) recent.pop_back();
             pose.rotation = orthonormalized(delta * pose.rotation);
             pose.translation = delta * (pose.translation - centre) + centre + step.tail<3>();
-            if (angle < settings.convergedRotation &&
-                step.tail<3>().norm() < settings.convergedTranslation) {
+            if (hasSettled(pose, recent, centre, settings)) {
                 scaleConverged = true;
                 break;
             }

@@ -30,7 +30,8 @@ enum class RobustKernel { Tukey, Huber, Trimmed };
 /// - PointToPlane: the target sample's normal;
 /// - Symmetric: the mean of both samples' normals (Rusinkiewicz 2019), which is exact for two
 ///   points of one circle, so sparse samples on curved surfaces (columns) bias nothing; plain
-///   point-to-plane pulls every source point inside a convex surface towards it.
+///   point-to-plane pulls every source point inside a convex surface towards it. The plane
+///   turns with the source's normal, and the linearization includes that turn.
 enum class IcpObjective { PointToPlane, Symmetric };
 
 struct IcpSettings {
