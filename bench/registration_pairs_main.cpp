@@ -24,7 +24,6 @@
 /// alone would take.
 #include "operators/filter.h"
 #include "operators/registration/icp.h"
-#include "operators/registration/normal_space_sampling.h"
 #include "tests/registration/rendered_samples.h"
 
 #include <Eigen/Cholesky>
@@ -33,7 +32,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <map>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -54,15 +52,8 @@ struct Options {
     IcpSettings icp;
 };
 
-struct Oriented {
-    Eigen::Vector3f point, normal;
-    std::uint64_t rank;
-};
-
 struct Scan {
-    std::string name;
-    Eigen::Vector3d scanner;
-    std::vector<Oriented> returns;
+    PointSamples returns; ///< within 40 m of the scanner
 };
 
 Scan renderScan(const Options& o, int k) {
@@ -76,53 +67,11 @@ Scan renderScan(const Options& o, int k) {
     rendered.stride = 2;
     rendered.normalReach = 0.3;
     rendered.filterPasses = o.raw ? 0 : FilterSettings{}.passes;
-    const PointSamples samples = test::renderedSamples(rendered);
-    Scan scan;
-    scan.name = rendered.name;
-    scan.scanner = rendered.scanner;
-    // Ranks by the return's place in pixel order: what sampleRank does with pixel indices.
-    const std::uint64_t hash = scanNameHash(scan.name);
-    for (std::size_t i = 0; i < samples.size(); ++i)
-        if ((samples.points[i].cast<double>() - scan.scanner).norm() <= 40)
-            scan.returns.push_back({samples.points[i], samples.normals[i], sampleRank(hash, i)});
-    return scan;
+    return {test::withinRange(test::renderedSamples(rendered))};
 }
 
-// Normal-space sampling's selection (water filling over the buckets by rank), in core.
 PointSamples samplesOf(const Options& o, const Scan& scan, const std::string& how) {
-    PointSamples s;
-    s.scan = scan.name;
-    s.scanner = {scan.scanner.x(), scan.scanner.y(), scan.scanner.z()};
-    std::vector<const Oriented*> kept;
-    if (how == "dense") {
-        for (const Oriented& r : scan.returns) kept.push_back(&r);
-    } else {
-        std::map<int, std::vector<const Oriented*>> buckets;
-        for (const Oriented& r : scan.returns)
-            buckets[normalBucket({r.normal.x(), r.normal.y(), r.normal.z()})].push_back(&r);
-        for (auto& [bucket, members] : buckets)
-            std::sort(members.begin(), members.end(),
-                      [](const Oriented* a, const Oriented* b) { return a->rank < b->rank; });
-        const auto total = [&](std::size_t q) {
-            std::size_t t = 0;
-            for (const auto& [bucket, members] : buckets) t += std::min(members.size(), q);
-            return t;
-        };
-        std::size_t low = 0, high = scan.returns.size();
-        while (low < high) {
-            const std::size_t mid = (low + high + 1) / 2;
-            if (total(mid) <= o.maxPoints) low = mid;
-            else high = mid - 1;
-        }
-        for (const auto& [bucket, members] : buckets)
-            for (std::size_t k = 0; k < std::min(members.size(), low); ++k)
-                kept.push_back(members[k]);
-    }
-    for (const Oriented* r : kept) {
-        s.points.push_back(r->point);
-        s.normals.push_back(r->normal);
-    }
-    return s;
+    return how == "dense" ? scan.returns : test::normalSpaceSubset(scan.returns, o.maxPoints);
 }
 
 // The residuals at the true motion, by kind of surface, and the step each kind's gradient

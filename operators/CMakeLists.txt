@@ -40,6 +40,7 @@ add_library(rangeflow_operators STATIC
     range_image/grid_normals.cpp
     range_image/range_image.cpp
     registration/icp.cpp
+    registration/icp_settling.cpp
     registration/level_alignment.cpp
     registration/normal_space_sampling.cpp
     registration/overlap_graph.cpp

@@ -96,6 +96,7 @@ add_executable(rangeflow_operators_tests
     operators/ply_format_test.cpp
     operators/seam_holes_test.cpp
     registration/icp_test.cpp
+    registration/icp_settling_test.cpp
     registration/level_alignment_test.cpp
     registration/pose_graph_test.cpp
     registration/rendered_samples.cpp

@@ -2,6 +2,8 @@
 /// @brief Multi-scale point-to-plane ICP with a robust kernel over a nanoflann k-d tree.
 #include "operators/registration/icp.h"
 
+#include "operators/registration/icp_settling.h"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
@@ -10,7 +12,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <deque>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
@@ -274,27 +275,6 @@ bool isHopeless(const Aligner& aligner, const Pose& pose, const IcpSettings& set
            aligner.conditioningOf(pose, matches, weights) < 0.5 * settings.minConditioning;
 }
 
-// Near the optimum a sample's nearest neighbour can flip back and forth between two samples,
-// and the iterations then cycle through a few poses (a period of 3, 6.5e-7 rad and 4 µm, on a
-// full-size corner pair): no single step is below the thresholds, yet the motion goes nowhere.
-// So a scale has settled when the net motion over any of the last few steps is below them; a
-// pair that walks along a weak direction moves further with every step and never settles.
-constexpr std::size_t kSettleWindow = 8;
-
-bool hasSettled(const Pose& now, const std::deque<Pose>& recent, const Eigen::Vector3d& centre,
-                const IcpSettings& settings) {
-    for (const Pose& before : recent) {
-        const Eigen::Matrix3d turn = now.rotation * before.rotation.transpose();
-        const double angle = Eigen::AngleAxisd(turn).angle();
-        // Where `before` put the point that `now` puts at the matches' centroid.
-        const Eigen::Vector3d sourcePoint = now.rotation.transpose() * (centre - now.translation);
-        const double shift = (before.rotation * sourcePoint + before.translation - centre).norm();
-        if (angle < settings.convergedRotation && shift < settings.convergedTranslation)
-            return true;
-    }
-    return false;
-}
-
 } // namespace
 
 void checkIcpSettings(const IcpSettings& s) {
@@ -409,7 +389,7 @@ IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source
             isHopeless(aligner, pose, settings, source.size(), matches, weights))
             break;
         bool scaleConverged = false;
-        std::deque<Pose> recent;  // the poses before the last few steps, newest first
+        SettlingWindow recent;
         for (int iteration = 0; iteration < settings.maxIterationsPerScale; ++iteration) {
             aligner.match(pose, distance, matches, stride);
             if (matches.size() < 6) break;
@@ -434,11 +414,11 @@ IcpResult alignPointToPlane(const PointIndex& target, const PointSamples& source
                 angle > 0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix()
                           : Eigen::Matrix3d::Identity();
             // p' = centre + δR (p − centre) + v, applied on the left of the current motion.
-            recent.push_front(pose);
-            if (recent.size() > kSettleWindow) recent.pop_back();
+            const RigidMotion before = motionOf(pose);
             pose.rotation = orthonormalized(delta * pose.rotation);
             pose.translation = delta * (pose.translation - centre) + centre + step.tail<3>();
-            if (hasSettled(pose, recent, centre, settings)) {
+            if (recent.step(before, motionOf(pose), centre, settings.convergedRotation,
+                            settings.convergedTranslation)) {
                 scaleConverged = true;
                 break;
             }

@@ -55,7 +55,8 @@ struct IcpSettings {
     /// scale; with 30 the full-size ring of 12 had no
     /// loop and its worst pose was 0.017° off, with 80 it closes and the worst is 0.0037°.
     int maxIterationsPerScale = 80;
-    /// A scale has converged when one step moves less than these (radians, metres).
+    /// A scale has converged when the motion over its last step, or over any of its last 8 steps
+    /// (a cycle between a few poses; icp_settling.h), is less than these (radians, metres).
     double convergedRotation = 1e-7;
     double convergedTranslation = 1e-5;
     RobustKernel kernel = RobustKernel::Tukey;
@@ -97,7 +98,7 @@ struct IcpResult {
     double inlierFraction = 0;  ///< source points with a correspondence at the finest distance
     std::size_t correspondences = 0;
     int iterations = 0;         ///< over all scales
-    /// The finest scale's last step was below the thresholds (within maxIterationsPerScale), the
+    /// The finest scale settled (icp_settling.h) within maxIterationsPerScale, the
     /// inlier fraction reached minInlierFraction, the conditioning minConditioning and the
     /// motionSigma is at most maxMotionSigma. Before
     /// the finest scale, a result at less than half of either is given up.

@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -326,4 +327,41 @@ TEST_CASE("ICP's information falls with the pair's residual variance, not only w
     // down-weighting): what makes pairs of different quality comparable.
     CHECK(cleanTranslation / static_cast<double>(clean.correspondences) <=
           1 / clean.residualVariance * (1 + 1e-9));
+}
+
+// This pair of the rendered ring (scanners 22.5° apart at the temple's north-west corner) ran
+// out of the finest scale's 80 iterations, 0.7 mm from the truth, before the symmetric plane's
+// turn was linearized and before a scale could settle over several steps (icp_settling.h);
+// either alone lets it settle.
+TEST_CASE("ICP settles on a rendered corner pair that used to run out of iterations",
+          "[registration]") {
+    const auto scannerAt = [](int k) {
+        const double angle = 2 * std::numbers::pi * (k + 0.5) / 16;
+        return Eigen::Vector3d(26 * std::cos(angle), 15 * std::sin(angle), 1.7);
+    };
+    RenderedScan a;
+    a.name = "s5";
+    a.scanner = scannerAt(5);
+    a.width = 3600;
+    a.height = 640;
+    a.stride = 2;
+    a.normalReach = 0.3;
+    a.seed = 6;
+    RenderedScan b = a;
+    b.name = "s6";
+    b.scanner = scannerAt(6);
+    b.seed = 7;
+    // As rangeflow-registration-pairs aligns them: every return within 40 m of the target, the
+    // source's 50,000 normal-space samples.
+    const PointSamples targetSamples = withinRange(renderedSamples(a));
+    const PointSamples world = normalSpaceSubset(withinRange(renderedSamples(b)), 50'000);
+    const PointIndex target(targetSamples);
+    const Recovery r = recover(target, world, rigidMotion({0.4, -1, 0.2}, 1.0, {0.1, -0.15, 0.05}));
+    INFO("iterations " << r.result.iterations << ", error " << r.errorM * 1000 << " mm, "
+                       << r.rotationErrorDeg << " deg, inliers " << r.result.inlierFraction
+                       << ", conditioning " << r.result.conditioning << ", motion sigma "
+                       << r.result.motionSigma * 1000 << " mm");
+    CHECK(r.result.converged);
+    CHECK(r.result.iterations < 4 * IcpSettings{}.maxIterationsPerScale);
+    CHECK(r.errorM <= 0.002);
 }

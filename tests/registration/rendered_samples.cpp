@@ -3,6 +3,7 @@
 #include "tests/registration/rendered_samples.h"
 
 #include "operators/filter.h"
+#include "operators/registration/normal_space_sampling.h"
 #include "operators/range_image/grid_normals.h"
 #include "operators/range_image/range_image.h"
 #include "operators/synth/scanner.h"
@@ -10,7 +11,9 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <numbers>
 #include <vector>
@@ -103,6 +106,52 @@ double rotationDifferenceDeg(const RigidMotion& a, const RigidMotion& b) {
     const Eigen::Matrix3d difference =
         a.topLeftCorner<3, 3>().transpose() * b.topLeftCorner<3, 3>();
     return Eigen::AngleAxisd(difference).angle() * 180.0 / std::numbers::pi;
+}
+
+PointSamples withinRange(const PointSamples& samples, double radiusM) {
+    PointSamples kept;
+    kept.scan = samples.scan;
+    kept.scanner = samples.scanner;
+    const Eigen::Vector3d scanner(samples.scanner[0], samples.scanner[1], samples.scanner[2]);
+    for (std::size_t i = 0; i < samples.size(); ++i)
+        if ((samples.points[i].cast<double>() - scanner).norm() <= radiusM) {
+            kept.points.push_back(samples.points[i]);
+            kept.normals.push_back(samples.normals[i]);
+        }
+    return kept;
+}
+
+PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoints) {
+    const std::uint64_t hash = scanNameHash(samples.scan);
+    std::map<int, std::vector<std::size_t>> buckets;
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+        const Eigen::Vector3f& n = samples.normals[i];
+        buckets[normalBucket({n.x(), n.y(), n.z()})].push_back(i);
+    }
+    for (auto& [bucket, members] : buckets)
+        std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
+            return sampleRank(hash, a) < sampleRank(hash, b);
+        });
+    const auto total = [&](std::size_t quota) {
+        std::size_t t = 0;
+        for (const auto& [bucket, members] : buckets) t += std::min(members.size(), quota);
+        return t;
+    };
+    std::size_t low = 0, high = samples.size();
+    while (low < high) {
+        const std::size_t mid = (low + high + 1) / 2;
+        if (total(mid) <= maxPoints) low = mid;
+        else high = mid - 1;
+    }
+    PointSamples kept;
+    kept.scan = samples.scan;
+    kept.scanner = samples.scanner;
+    for (const auto& [bucket, members] : buckets)
+        for (std::size_t k = 0; k < std::min(members.size(), low); ++k) {
+            kept.points.push_back(samples.points[members[k]]);
+            kept.normals.push_back(samples.normals[members[k]]);
+        }
+    return kept;
 }
 
 } // namespace rf::test

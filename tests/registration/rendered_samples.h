@@ -43,4 +43,12 @@ double motionDifferenceRms(const PointSamples& samples, const RigidMotion& a,
 /// The angle (degrees) of the rotation a⁻¹ b.
 double rotationDifferenceDeg(const RigidMotion& a, const RigidMotion& b);
 
+/// The samples' points within `radiusM` of their scanner, in order.
+PointSamples withinRange(const PointSamples& samples, double radiusM = 40);
+
+/// Normal-space sampling's selection in core: the normal buckets filled equally up to at most
+/// `maxPoints` in all, each bucket's members taken by sampleRank of their index (what
+/// sample_points does with pixel indices).
+PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoints);
+
 } // namespace rf::test
