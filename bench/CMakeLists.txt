@@ -46,3 +46,8 @@ add_executable(rangeflow-registration-pairs registration_pairs_main.cpp
     ${PROJECT_SOURCE_DIR}/tests/registration/rendered_samples.cpp)
 target_link_libraries(rangeflow-registration-pairs PRIVATE rangeflow::operators rangeflow_warnings)
 target_include_directories(rangeflow-registration-pairs PRIVATE ${PROJECT_SOURCE_DIR})
+
+# rangeflow-parts-index-bench: a voxels part's loading of bin's shard indexes, every entry against
+# its own buckets' only (bench/RESULTS.md, "Issue 16: parts").
+add_executable(rangeflow-parts-index-bench parts_index_main.cpp)
+target_link_libraries(rangeflow-parts-index-bench PRIVATE rangeflow_engine rangeflow_warnings)

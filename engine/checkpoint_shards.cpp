@@ -22,6 +22,18 @@ namespace {
 
 } // namespace
 
+CheckpointIndex readShardIndex(const std::filesystem::path& path, const PayloadCodecs& codecs,
+                               const WantsBucket& wants, std::uint64_t& bytesRead) {
+    try {
+        CheckpointReader reader(path, codecs);
+        CheckpointIndex index = wants ? reader.readIndex(wants) : reader.readIndex();
+        bytesRead = reader.bytesFetched();
+        return index;
+    } catch (const RuntimeError& e) {
+        dropCorrupt(path, e);
+    }
+}
+
 std::map<std::string, StoredGroup> CheckpointShards::takeGroups() {
     std::map<std::string, StoredGroup> groups;
     groups.swap(mGroups);

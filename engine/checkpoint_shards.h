@@ -31,6 +31,14 @@ struct ShardSegment {
     std::uint64_t maxChunkBytes = 0;  ///< the largest payload in it, for read reservations
 };
 
+/// The index entries of the checkpoint at `path` whose groups are in the buckets `wants` takes
+/// (shard_bucket.h; every entry when it is empty): a per-group part reads its buckets' only.
+/// @param bytesRead set to the bytes read from the file.
+/// @throw SpillCorruption, having deleted the checkpoint (so running again recomputes what it
+/// held), if it cannot be read.
+CheckpointIndex readShardIndex(const std::filesystem::path& path, const PayloadCodecs& codecs,
+                               const WantsBucket& wants, std::uint64_t& bytesRead);
+
 /// One (unit, sub-stream): where its records are.
 struct StoredShard {
     std::uint32_t segment = 0;  ///< index into CheckpointShards::segment()
@@ -64,12 +72,11 @@ public:
         const auto id = static_cast<std::uint32_t>(mSegments.size());
         std::uint64_t bytes = sizeof(ShardSegment) + segment.path.native().size() +
                               segment.unitName.size() + segment.unitKey.size();
-        for (std::uint32_t i = 0; i < index.size(); ++i) {
-            const CheckpointStreamIndex& stream = index[i];
+        for (const CheckpointStreamIndex& stream : index) {
             if (stream.port != mPort || stream.relativeName.empty()) continue;
             std::string group = groupOf(segment.unitName + "/" + stream.relativeName);
-            mGroups[std::move(group)].push_back(
-                {id, i, stream.relativeName, stream.streamRecord, stream.chunkRecords});
+            mGroups[std::move(group)].push_back({id, stream.streamIndex, stream.relativeName,
+                                                 stream.streamRecord, stream.chunkRecords});
             bytes += kShardBytes + 8 * stream.chunkRecords.size();
         }
         mSegments.push_back(std::move(segment));

@@ -6,7 +6,6 @@
 #include "engine/errors.h"
 
 #include <algorithm>
-#include <system_error>
 
 namespace rf {
 
@@ -79,16 +78,20 @@ void RerunActivation::applyDecision(std::size_t top, std::uint32_t family, const
             // Its shards are where the journal says: the gathering nodes below read them there.
             const UnitRecord& checkpoint = mPlan.intactRecord(unit.key)->at("checkpoint");
             const std::filesystem::path path = checkpoint.value("path", std::string());
-            CheckpointIndex index;
-            try {
-                CheckpointReader reader(path, mCodecs);
-                index = reader.readIndex();
-            } catch (const RuntimeError& e) {
-                std::error_code ec;
-                std::filesystem::remove(path, ec);
-                throw SpillCorruption(std::string(e.what()) + " (the checkpoint was deleted, so "
-                                      "running again recomputes what it held)");
-            }
+            // A per-group part forms its own groups only: the other parts' entries are not read.
+            const PartScope* part = mPlan.part();
+            WantsBucket wants;
+            if (part && part->part().phase == PartPhase::Groups)
+                wants = [&](std::uint32_t bucket) {
+                    for (std::size_t c : mNodes[node].consumers)
+                        if (mNodes[c].shards && part->holdsBucket(c, bucket)) return true;
+                    return false;
+                };
+            std::uint64_t indexBytes = 0;
+            const CheckpointIndex index = readShardIndex(path, mCodecs, wants, indexBytes);
+            for (std::size_t c : mNodes[node].consumers)
+                if (mNodes[c].shards)
+                    mNodes[c].metrics->addCounter("shard_index_bytes_read", indexBytes);
             registerShards(node,
                            {path, unit.name, unit.key,
                             checkpoint.value("max_chunk_bytes", std::uint64_t{0})},

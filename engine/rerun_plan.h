@@ -121,6 +121,7 @@ public:
     /// phase and not held, do nothing; a cut node of this phase runs its held units unless they
     /// are done, though no node below takes them here. Null (the default): the whole run.
     void setPart(const PartScope* part) { mPart = part; }
+    const PartScope* part() const { return mPart; }
 
     /// Whether `node`'s unit `key` is journaled with its outputs (and checkpoint) intact.
     bool isUnitDone(std::size_t node, const std::string& key) const { return isDone(node, key); }

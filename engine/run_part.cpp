@@ -3,6 +3,7 @@
 #include "engine/run_part.h"
 
 #include "engine/errors.h"
+#include "engine/shard_bucket.h"
 
 #include <algorithm>
 #include <charconv>
@@ -58,6 +59,11 @@ RunPart parseRunPart(std::string_view text) {
     if (!parseCount(text.substr(colon + 1, slash - colon - 1), part.index) ||
         !parseCount(text.substr(slash + 1), part.count) || part.index > part.count)
         throw UsageError(usage);
+    if (part.phase == PartPhase::Groups && part.count > static_cast<int>(kShardBuckets))
+        throw UsageError("--part " + std::string(text) + ": the voxels phase splits into at most " +
+                         std::to_string(kShardBuckets) + " parts (voxels are dealt to parts in " +
+                         std::to_string(kShardBuckets) + " hash buckets, so more would hold "
+                         "nothing): take N <= " + std::to_string(kShardBuckets));
     return part;
 }
 
@@ -73,10 +79,11 @@ bool rangeSliceHolds(std::size_t rank, std::size_t total, int index, int count) 
 }
 
 int hashSliceOf(const std::string& name, int count) {
-    // FNV-1a: fixed by this file, unlike std::hash, so every build and host agrees.
-    std::uint64_t h = 1469598103934665603ull;
-    for (unsigned char c : name) h = (h ^ c) * 1099511628211ull;
-    return static_cast<int>(h % static_cast<std::uint64_t>(count)) + 1;
+    return bucketSliceOf(shardBucketOf(name), count);
+}
+
+int bucketSliceOf(std::uint32_t bucket, int count) {
+    return static_cast<int>(bucket % static_cast<std::uint32_t>(count)) + 1;
 }
 
 PartPhases::PartPhases(const GraphSpec& graph, const Registry& registry) : mGraph(graph) {
@@ -150,6 +157,12 @@ bool PartScope::holds(std::size_t top, const std::string& name) const {
         return it != mHeldInputs.end() && it->second.count(name) > 0;
     }
     return hashSliceOf(name, mPart.count) == mPart.index;
+}
+
+bool PartScope::holdsBucket(std::size_t gather, std::uint32_t bucket) const {
+    if (mPart.phase != PartPhase::Groups || mPhases.phaseOf(gather) != PartPhase::Groups)
+        return true;
+    return bucketSliceOf(bucket, mPart.count) == mPart.index;
 }
 
 } // namespace rf

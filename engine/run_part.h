@@ -14,8 +14,9 @@
 ///
 /// Slices (K of N): input streams by sorted-name ranges per source (every part discovers the
 /// same inputs, so they agree, and each gets N-th of them, which is what `--scans-per-task`
-/// sizes); groups by a hash of the name mod N (groups are known only once the inputs are
-/// done, and each part decides from a name alone, with no list to agree on).
+/// sizes); groups by their name's hash bucket mod N (groups are known only once the inputs are
+/// done, and each part decides from a name alone, with no list to agree on; and it reads only
+/// its buckets' entries of the checkpoints' shard indexes).
 #pragma once
 
 #include "engine/graph.h"
@@ -62,8 +63,11 @@ std::filesystem::path partRunDir(const std::filesystem::path& workDir, const Run
 /// Whether the input ranked `rank` (0-based, in name order) of `total` is in slice `index` of
 /// `count` (1-based): slice k holds ranks [(k-1)·total/count, k·total/count).
 bool rangeSliceHolds(std::size_t rank, std::size_t total, int index, int count);
-/// The slice (1-based) of `count` that holds the group named `name`.
+/// The slice (1-based) of `count` that holds the group named `name`: that of its hash bucket
+/// (shard_bucket.h), so that a part finds its groups' shards in its buckets.
 int hashSliceOf(const std::string& name, int count);
+/// The slice (1-based) of `count` that holds the groups of hash bucket `bucket`: bucket mod count.
+int bucketSliceOf(std::uint32_t bucket, int count);
 
 class PartPhases {
 public:
@@ -98,6 +102,10 @@ public:
     /// Whether this part runs the unit named `name` whose region starts at `top` (a node of this
     /// part's phase: a source, or a gathering node).
     bool holds(std::size_t top, const std::string& name) const;
+    /// Whether gathering node `gather` may take groups of hash bucket `bucket` (shard_bucket.h)
+    /// in this part: its shards' index entries need reading. False only in a per-group part,
+    /// for another part's buckets.
+    bool holdsBucket(std::size_t gather, std::uint32_t bucket) const;
 
 private:
     RunPart mPart;

@@ -6,13 +6,16 @@
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
 #include "engine/params.h"
+#include "engine/shard_bucket.h"
 #include "engine/spill.h"
 
 #include <zstd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <new>
 #include <set>
 #include <stdexcept>
@@ -29,7 +32,9 @@ namespace {
 constexpr std::uint32_t kMagic = 0x4B434652; // the bytes "RFCK" read as a little-endian u32
 // 2: stream records carry their output port. 3: an index record before the end record, whose
 // body gives its offset, so that one stream's chunks can be read without reading the others.
-constexpr std::uint32_t kFormatVersion = 3;
+// 4: the index filed in buckets by group, so that a part that runs some groups reads their
+// entries alone.
+constexpr std::uint32_t kFormatVersion = 4;
 constexpr std::uint32_t kOldestReadableVersion = 2;
 constexpr std::size_t kFileHeaderBytes = 8;
 constexpr std::size_t kRecordPrefixBytes = 5; // type, body length
@@ -39,6 +44,7 @@ constexpr std::size_t kEndBodyBytes = 24;
 constexpr unsigned char kStreamRecord = 'S';
 constexpr unsigned char kChunkRecord = 'C';
 constexpr unsigned char kIndexRecord = 'X';
+constexpr unsigned char kBucketRecord = 'K';
 constexpr unsigned char kEndRecord = 'E';
 // Small records collect up to this much before one write; a big chunk record is written as soon
 // as it is complete, so the buffer never holds more than one compressed payload beyond this.
@@ -46,6 +52,17 @@ constexpr std::size_t kFlushBytes = 1u << 20;
 // Scratch buffers a big payload grew are given back after use, so an idle writer or reader
 // holds little between chunks.
 constexpr std::size_t kKeepCapacityBytes = 4u << 20;
+// Wanted bucket records less than this apart are read in one pread: the few records between
+// cost less to copy than another system call, and more would read most of the index again when
+// the part count is small.
+constexpr std::uint64_t kCoalesceGapBytes = 256;
+// The smallest 'K' entry (stream index, port, name length, record offset, chunk count) and
+// directory entry (bucket, offset): no count a corrupted file gives can allocate more than its
+// body.
+constexpr std::uint64_t kBucketEntryBytes = 28;
+constexpr std::uint64_t kDirectoryEntryBytes = 12;
+// The most one coalesced read of bucket records takes into memory at once.
+constexpr std::uint64_t kWindowBytes = 1u << 20;
 
 std::uint32_t load32(const unsigned char* p) {
     return std::uint32_t{p[0]} | std::uint32_t{p[1]} << 8 | std::uint32_t{p[2]} << 16 |
@@ -235,7 +252,7 @@ std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
     impl.pending.insert(impl.pending.end(), headerBytes, headerBytes + header.size());
     impl.endRecord(start);
     impl.names.insert({port, relativeName});
-    impl.index.push_back({port, relativeName, offset, {}});
+    impl.index.push_back({index, port, relativeName, offset, {}});
     impl.flushIfFull();
     return index;
 }
@@ -300,15 +317,34 @@ std::uint64_t CheckpointWriter::commit() {
         throw std::logic_error(mFinalPath.string() +
                                ": commit after a failed write; the checkpoint is incomplete and "
                                "is not published");
+    std::map<std::uint32_t, std::vector<const CheckpointStreamIndex*>> byBucket;
+    for (const CheckpointStreamIndex& stream : impl.index)
+        byBucket[shardBucketOf(groupNameOf(stream.relativeName))].push_back(&stream);
+    std::vector<std::pair<std::uint32_t, std::uint64_t>> directory;
+    for (const auto& [bucket, streams] : byBucket) {
+        directory.emplace_back(bucket, impl.nextOffset());
+        const std::size_t start = impl.beginRecord(kBucketRecord);
+        put32(impl.pending, bucket);
+        put64(impl.pending, streams.size());
+        for (const CheckpointStreamIndex* stream : streams) {
+            put32(impl.pending, stream->streamIndex);
+            put32(impl.pending, stream->port);
+            putStr(impl.pending, stream->relativeName);
+            put64(impl.pending, stream->streamRecord);
+            put64(impl.pending, stream->chunkRecords.size());
+            for (std::uint64_t at : stream->chunkRecords) put64(impl.pending, at);
+        }
+        impl.endRecord(start);
+        impl.flushIfFull();
+    }
     const std::uint64_t indexOffset = impl.nextOffset();
     const std::size_t indexStart = impl.beginRecord(kIndexRecord);
     put64(impl.pending, impl.index.size());
-    for (const CheckpointStreamIndex& stream : impl.index) {
-        put32(impl.pending, stream.port);
-        putStr(impl.pending, stream.relativeName);
-        put64(impl.pending, stream.streamRecord);
-        put64(impl.pending, stream.chunkRecords.size());
-        for (std::uint64_t at : stream.chunkRecords) put64(impl.pending, at);
+    put32(impl.pending, kShardBuckets);
+    put64(impl.pending, directory.size());
+    for (const auto& [bucket, at] : directory) {
+        put32(impl.pending, bucket);
+        put64(impl.pending, at);
     }
     impl.endRecord(indexStart);
     const std::size_t start = impl.beginRecord(kEndRecord);
@@ -333,7 +369,29 @@ struct CheckpointReader::Impl {
     Impl& operator=(const Impl&) = delete;
 
     /// @return bytes read, fewer than `size` only at the end of the file.
-    std::size_t readAt(std::uint64_t offset, unsigned char* data, std::size_t size) const {
+    std::size_t readAt(std::uint64_t offset, unsigned char* data, std::size_t size) {
+        if (!window.empty() && offset >= windowAt && offset - windowAt <= window.size() &&
+            size <= window.size() - (offset - windowAt)) {
+            std::memcpy(data, window.data() + (offset - windowAt), size);
+            return size;
+        }
+        const std::size_t done = preadAt(offset, data, size);
+        fetched += done;
+        return done;
+    }
+
+    /// Reads [from, to) at once, for the loadRecord() calls that follow (clearWindow() ends it).
+    void fillWindow(std::uint64_t from, std::uint64_t to) {
+        window.resize(static_cast<std::size_t>(to - from));
+        window.resize(readAt(from, window.data(), window.size()));
+        windowAt = from;
+    }
+    void clearWindow() {
+        window.clear();
+        releaseIfLarge(window);
+    }
+
+    std::size_t preadAt(std::uint64_t offset, unsigned char* data, std::size_t size) const {
         std::size_t done = 0;
         while (done < size) {
             const ssize_t n =
@@ -452,13 +510,16 @@ struct CheckpointReader::Impl {
         const unsigned char type = prefix[0];
         const std::uint32_t bodyBytes = load32(prefix + 1);
         const bool isKnown = type == kStreamRecord || type == kChunkRecord || type == kEndRecord ||
-                             (type == kIndexRecord && version >= 3);
+                             (type == kIndexRecord && version >= 3) ||
+                             (type == kBucketRecord && version >= 4);
         if (!isKnown)
             throw badRecord(path, at,
                             "unknown record type " + std::to_string(type) +
-                                (version >= 3 ? " (expected 'S' stream, 'C' chunk, 'X' index or "
-                                                "'E' end)"
-                                              : " (expected 'S' stream, 'C' chunk or 'E' end)"));
+                                (version >= 4   ? " (expected 'S' stream, 'C' chunk, 'K' index "
+                                                  "bucket, 'X' index or 'E' end)"
+                                 : version >= 3 ? " (expected 'S' stream, 'C' chunk, 'X' index or "
+                                                  "'E' end)"
+                                                : " (expected 'S' stream, 'C' chunk or 'E' end)"));
         const std::size_t endBytes = version >= 3 ? kEndBodyBytes : kEndBodyBytesV2;
         if (type == kEndRecord && bodyBytes != endBytes)
             throw badRecord(path, at,
@@ -484,6 +545,19 @@ struct CheckpointReader::Impl {
         return type;
     }
 
+    static void parseEntry(BodyReader& in, CheckpointStreamIndex& stream) {
+        stream.port = in.u32("port");
+        stream.relativeName = in.str("name");
+        stream.streamRecord = in.u64("stream record offset");
+        const std::uint64_t chunkCount = in.u64("chunk count");
+        if (chunkCount > in.remaining() / 8)
+            throw in.fail(std::to_string(chunkCount) + " chunk offsets cannot fit in the " +
+                          std::to_string(in.remaining()) + " bytes left");
+        stream.chunkRecords.resize(static_cast<std::size_t>(chunkCount));
+        for (std::uint64_t& offset : stream.chunkRecords) offset = in.u64("chunk offset");
+    }
+
+    /// A version-3 index record: every stream's entry.
     CheckpointIndex parseIndex(std::uint64_t at) const {
         BodyReader in(body, path, at, "index");
         const std::uint64_t count = in.u64("stream count");
@@ -493,19 +567,62 @@ struct CheckpointReader::Impl {
             throw in.fail(std::to_string(count) + " streams cannot fit in the " +
                           std::to_string(in.remaining()) + " bytes left");
         CheckpointIndex index(static_cast<std::size_t>(count));
-        for (CheckpointStreamIndex& stream : index) {
-            stream.port = in.u32("port");
-            stream.relativeName = in.str("name");
-            stream.streamRecord = in.u64("stream record offset");
-            const std::uint64_t chunkCount = in.u64("chunk count");
-            if (chunkCount > in.remaining() / 8)
-                throw in.fail(std::to_string(chunkCount) + " chunk offsets cannot fit in the " +
-                              std::to_string(in.remaining()) + " bytes left");
-            stream.chunkRecords.resize(static_cast<std::size_t>(chunkCount));
-            for (std::uint64_t& offset : stream.chunkRecords) offset = in.u64("chunk offset");
+        for (std::size_t i = 0; i < index.size(); ++i) {
+            index[i].streamIndex = static_cast<std::uint32_t>(i);
+            parseEntry(in, index[i]);
         }
         in.expectEnd();
         return index;
+    }
+
+    struct Directory {
+        std::uint64_t streams = 0;
+        std::uint32_t buckets = 0;
+        std::vector<std::pair<std::uint32_t, std::uint64_t>> records;  ///< (bucket, offset)
+    };
+
+    /// A version-4 index record: where each bucket's record is.
+    Directory parseDirectory(std::uint64_t at) const {
+        BodyReader in(body, path, at, "index");
+        Directory d;
+        d.streams = in.u64("stream count");
+        d.buckets = in.u32("bucket count");
+        const std::uint64_t count = in.u64("bucket record count");
+        if (count > in.remaining() / kDirectoryEntryBytes)
+            throw in.fail(std::to_string(count) + " bucket records cannot fit in the " +
+                          std::to_string(in.remaining()) + " bytes left");
+        d.records.resize(static_cast<std::size_t>(count));
+        for (auto& [bucket, offset] : d.records) {
+            bucket = in.u32("bucket");
+            offset = in.u64("bucket record offset");
+        }
+        in.expectEnd();
+        for (std::size_t i = 0; i < d.records.size(); ++i) {
+            const auto& [bucket, offset] = d.records[i];
+            if (bucket >= d.buckets)
+                throw in.fail("bucket " + std::to_string(bucket) + " of " +
+                              std::to_string(d.buckets));
+            if (i > 0 && (bucket <= d.records[i - 1].first || offset <= d.records[i - 1].second))
+                throw in.fail("bucket records out of order at bucket " + std::to_string(bucket));
+        }
+        return d;
+    }
+
+    /// A 'K' record: (bucket, its streams' entries).
+    std::pair<std::uint32_t, CheckpointIndex> parseBucket(std::uint64_t at) const {
+        BodyReader in(body, path, at, "index bucket");
+        const std::uint32_t bucket = in.u32("bucket");
+        const std::uint64_t count = in.u64("stream count");
+        if (count > in.remaining() / kBucketEntryBytes)
+            throw in.fail(std::to_string(count) + " streams cannot fit in the " +
+                          std::to_string(in.remaining()) + " bytes left");
+        CheckpointIndex streams(static_cast<std::size_t>(count));
+        for (CheckpointStreamIndex& stream : streams) {
+            stream.streamIndex = in.u32("stream index");
+            parseEntry(in, stream);
+        }
+        in.expectEnd();
+        return {bucket, std::move(streams)};
     }
 
     PayloadPtr decode(const BodyReader& in, const std::string& kind, const void* data,
@@ -530,12 +647,19 @@ struct CheckpointReader::Impl {
     std::uint64_t fileBytes = 0;
     std::uint64_t pos = 0;
     std::vector<unsigned char> body; ///< the current record's body and CRC
+    std::vector<unsigned char> window;  ///< fillWindow(): bytes read ahead, from windowAt
+    std::uint64_t windowAt = 0;
+    std::uint64_t fetched = 0;          ///< bytes read from the file
     std::vector<std::byte> raw;      ///< the current chunk's decompressed serialization
     /// (port, name) declared so far; their count is the next index.
     std::set<std::pair<std::uint32_t, std::string>> names;
     std::uint64_t chunks = 0;
     std::uint32_t version = 0;
     std::uint64_t indexOffset = 0;  ///< sequential reads: where the index record was, 0 = none yet
+    /// Sequential reads of version 4: the bucket records so far (bucket, offset), and the
+    /// streams and chunks they list.
+    std::vector<std::pair<std::uint32_t, std::uint64_t>> bucketsSeen;
+    std::uint64_t bucketStreams = 0, bucketChunks = 0;
     bool isAtEnd = false;
 };
 
@@ -577,6 +701,8 @@ CheckpointReader::~CheckpointReader() = default;
 
 std::uint64_t CheckpointReader::bytesRead() const { return mImpl->pos; }
 
+std::uint64_t CheckpointReader::bytesFetched() const { return mImpl->fetched; }
+
 std::optional<CheckpointItem> CheckpointReader::next() {
     Impl& impl = *mImpl;
     while (!impl.isAtEnd) {
@@ -614,15 +740,43 @@ std::optional<CheckpointItem> CheckpointReader::next() {
         if (impl.indexOffset != 0)
             throw badRecord(mPath, at, "a record after the index record (only the end record may "
                                        "follow it)");
+        if (type == kBucketRecord) {
+            const auto [bucket, streams] = impl.parseBucket(at);
+            if (!impl.bucketsSeen.empty() && bucket <= impl.bucketsSeen.back().first)
+                throw badRecord(mPath, at, "index bucket record: bucket " + std::to_string(bucket) +
+                                               " after bucket " +
+                                               std::to_string(impl.bucketsSeen.back().first));
+            impl.bucketsSeen.emplace_back(bucket, at);
+            impl.bucketStreams += streams.size();
+            for (const auto& stream : streams) impl.bucketChunks += stream.chunkRecords.size();
+            impl.pos = recordEnd;
+            releaseIfLarge(impl.body);
+            continue;
+        }
         if (type == kIndexRecord) {
-            const CheckpointIndex index = impl.parseIndex(at);
-            std::uint64_t chunks = 0;
-            for (const auto& stream : index) chunks += stream.chunkRecords.size();
-            if (index.size() != impl.names.size() || chunks != impl.chunks)
+            std::uint64_t streams = 0, chunks = 0;
+            if (impl.version >= 4) {
+                const Impl::Directory directory = impl.parseDirectory(at);
+                if (directory.records != impl.bucketsSeen || directory.streams != impl.bucketStreams)
+                    throw badRecord(mPath, at,
+                                    "index record lists " +
+                                        std::to_string(directory.records.size()) +
+                                        " bucket records and " +
+                                        std::to_string(directory.streams) +
+                                        " streams, but the file holds " +
+                                        std::to_string(impl.bucketsSeen.size()) + " listing " +
+                                        std::to_string(impl.bucketStreams));
+                streams = impl.bucketStreams;
+                chunks = impl.bucketChunks;
+            } else {
+                const CheckpointIndex index = impl.parseIndex(at);
+                streams = index.size();
+                for (const auto& stream : index) chunks += stream.chunkRecords.size();
+            }
+            if (streams != impl.names.size() || chunks != impl.chunks)
                 throw badRecord(mPath, at,
-                                "index record lists " + std::to_string(index.size()) +
-                                    " streams and " + std::to_string(chunks) +
-                                    " chunks, but the file holds " +
+                                "index record lists " + std::to_string(streams) + " streams and " +
+                                    std::to_string(chunks) + " chunks, but the file holds " +
                                     std::to_string(impl.names.size()) + " and " +
                                     std::to_string(impl.chunks));
             impl.indexOffset = at;
@@ -630,6 +784,8 @@ std::optional<CheckpointItem> CheckpointReader::next() {
             releaseIfLarge(impl.body);
             continue;
         }
+        if (!impl.bucketsSeen.empty())
+            throw badRecord(mPath, at, "a stream or chunk record after the index's bucket records");
         CheckpointItem item;
         if (type == kStreamRecord) {
             item.type = CheckpointItem::Type::Stream;
@@ -647,7 +803,9 @@ std::optional<CheckpointItem> CheckpointReader::next() {
     return std::nullopt;
 }
 
-CheckpointIndex CheckpointReader::readIndex() {
+CheckpointIndex CheckpointReader::readIndex() { return readIndex(WantsBucket()); }
+
+CheckpointIndex CheckpointReader::readIndex(const WantsBucket& wants) {
     Impl& impl = *mImpl;
     if (impl.version < 3)
         throw badRecord(mPath, 4,
@@ -676,16 +834,90 @@ CheckpointIndex CheckpointReader::readIndex() {
         throw noIndex(std::string(" (") + e.what() + ")");
     }
     if (type != kIndexRecord) throw noIndex("");
-    CheckpointIndex index = impl.parseIndex(indexAt);
+    const auto isWanted = [&](const CheckpointStreamIndex& stream) {
+        return !wants || wants(shardBucketOf(groupNameOf(stream.relativeName)));
+    };
+    CheckpointIndex index;
+    std::uint64_t recordsEnd = indexAt;  ///< where streams' and chunks' records end
+    if (impl.version == 3) {
+        index = impl.parseIndex(indexAt);
+        std::erase_if(index, [&](const CheckpointStreamIndex& s) { return !isWanted(s); });
+    } else {
+        const Impl::Directory directory = impl.parseDirectory(indexAt);
+        const auto& records = directory.records;
+        if (!records.empty() &&
+            (records.front().second < kFileHeaderBytes || records.back().second >= indexAt))
+            throw badRecord(mPath, indexAt, "index record: a bucket record outside the records");
+        if (!records.empty()) recordsEnd = records.front().second;
+        // Filed by other buckets than this build's: every record is read, each entry judged.
+        const bool isFiledAlike = directory.buckets == kShardBuckets;
+        std::vector<std::size_t> picked;
+        for (std::size_t i = 0; i < records.size(); ++i)
+            if (!wants || !isFiledAlike || wants(records[i].first)) picked.push_back(i);
+        const auto endOf = [&](std::size_t i) {
+            return i + 1 < records.size() ? records[i + 1].second : indexAt;
+        };
+        for (std::size_t run = 0; run < picked.size();) {
+            std::size_t last = run;
+            const std::uint64_t from = records[picked[run]].second;
+            while (last + 1 < picked.size() &&
+                   records[picked[last + 1]].second - endOf(picked[last]) < kCoalesceGapBytes &&
+                   endOf(picked[last + 1]) - from <= kWindowBytes)
+                ++last;
+            if (endOf(picked[last]) - from <= kWindowBytes) impl.fillWindow(from, endOf(picked[last]));
+            for (std::size_t k = run; k <= last; ++k) {
+                const auto [bucket, at] = records[picked[k]];
+                if (impl.loadRecord(at) != kBucketRecord)
+                    throw badRecord(mPath, at, "no index bucket record here, but the index record "
+                                               "points here for bucket " +
+                                                   std::to_string(bucket));
+                auto [filed, streams] = impl.parseBucket(at);
+                if (filed != bucket)
+                    throw badRecord(mPath, at, "index bucket record of bucket " +
+                                                   std::to_string(filed) + ", but the index "
+                                                   "record points here for bucket " +
+                                                   std::to_string(bucket));
+                for (CheckpointStreamIndex& stream : streams) {
+                    if (stream.streamIndex >= directory.streams)
+                        throw badRecord(mPath, at, "index bucket record: stream index " +
+                                                       std::to_string(stream.streamIndex) +
+                                                       " of " + std::to_string(directory.streams));
+                    const std::uint32_t own = shardBucketOf(groupNameOf(stream.relativeName));
+                    if (isFiledAlike && own != bucket)
+                        throw badRecord(mPath, at, "index bucket record: stream '" +
+                                                       stream.relativeName + "' of bucket " +
+                                                       std::to_string(own) + " filed under " +
+                                                       std::to_string(bucket));
+                    if (isFiledAlike || isWanted(stream)) index.push_back(std::move(stream));
+                }
+            }
+            impl.clearWindow();
+            run = last + 1;
+        }
+        std::sort(index.begin(), index.end(), [](const auto& a, const auto& b) {
+            return a.streamIndex < b.streamIndex;
+        });
+        for (std::size_t i = 1; i < index.size(); ++i)
+            if (index[i].streamIndex == index[i - 1].streamIndex)
+                throw badRecord(mPath, indexAt, "index: stream index " +
+                                                    std::to_string(index[i].streamIndex) +
+                                                    " is listed twice");
+        // Then, without duplicates and each below the count, entry i is stream i.
+        if (!wants && index.size() != directory.streams)
+            throw badRecord(mPath, indexAt, "index record counts " +
+                                                std::to_string(directory.streams) +
+                                                " streams, but its bucket records list " +
+                                                std::to_string(index.size()));
+    }
     releaseIfLarge(impl.body);
     for (const auto& stream : index) {
-        if (stream.streamRecord < kFileHeaderBytes || stream.streamRecord >= indexAt)
+        if (stream.streamRecord < kFileHeaderBytes || stream.streamRecord >= recordsEnd)
             throw badRecord(mPath, indexAt, "index record: stream '" + stream.relativeName +
                                                 "' at offset " +
                                                 std::to_string(stream.streamRecord) +
                                                 ", outside the records");
         for (std::uint64_t at : stream.chunkRecords)
-            if (at <= stream.streamRecord || at >= indexAt)
+            if (at <= stream.streamRecord || at >= recordsEnd)
                 throw badRecord(mPath, indexAt, "index record: a chunk of stream '" +
                                                     stream.relativeName + "' at offset " +
                                                     std::to_string(at) + ", outside its records");

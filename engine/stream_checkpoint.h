@@ -4,7 +4,8 @@
 /// to the nodes below instead of recomputing everything above.
 ///
 /// File layout (all integers little-endian), a sequence of records:
-///   file header   "RFCK" u32 format version (3; version 2, without the index record, is read)
+///   file header   "RFCK" u32 format version (4; versions 2, without an index, and 3, with one
+///                 index record of every stream, are read)
 ///   each record   u8 type, u32 body length L, L bytes body, u32 CRC-32C of type+length+body
 ///     type 'S' (a stream)  u32 stream index (0, 1, 2... in order of first appearance), str name
 ///                          (relative: "" = the unit's own stream, else the sub-stream's name),
@@ -12,9 +13,14 @@
 ///                          u64 header size H, H bytes header serialization
 ///     type 'C' (a chunk)   u32 stream index (declared by an earlier 'S'), str payload kind,
 ///                          u64 raw size, u64 compressed size Z, Z bytes zstd frame
-///     type 'X' (the index) u64 stream count, then per stream in index order: u32 port, str name,
-///                          u64 offset of its 'S' record, u64 chunk count C, C × u64 offsets of
-///                          its 'C' records in order. Right before 'E'.
+///     type 'K' (an index bucket) u32 bucket, u64 stream count, then per stream of that bucket in
+///                          index order: u32 stream index, u32 port, str name, u64 offset of its
+///                          'S' record, u64 chunk count C, C × u64 offsets of its 'C' records in
+///                          order. One per non-empty bucket, in bucket order, after the last 'C'.
+///     type 'X' (the index) u64 stream count, u32 bucket count B, u64 count M of 'K' records, then
+///                          M × (u32 bucket, u64 offset of its 'K' record), in bucket order. Right
+///                          before 'E'. (Version 3: u64 stream count, then per stream in index
+///                          order its entry as in 'K' without the stream index; no 'K' records.)
 ///     type 'E' (the end)   u64 stream count, u64 chunk count, u64 offset of the 'X' record: the
 ///                          file is complete
 ///   (str = u32 length + bytes.) Nothing may follow the 'E' record, which has a fixed size, so
@@ -22,7 +28,9 @@
 ///
 /// The index makes a checkpoint a shard store: a gathering node below reads one sub-stream (one
 /// (scan, voxel) shard) with a few preads, without reading the scan's other shards, and a later
-/// process that shares the work directory can do the same from the journal's record alone.
+/// process that shares the work directory can do the same from the journal's record alone. A
+/// stream's bucket is that of the group it joins when gathered by name (shard_bucket.h), so a
+/// part that runs some of the groups reads the index entries of its buckets only.
 /// The writer writes to a temporary name beside the final one, fsyncs, renames and fsyncs the
 /// directory (engine/atomic_file.h), so a checkpoint under its final name is always complete.
 #pragma once
@@ -33,6 +41,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -42,13 +51,16 @@ namespace rf {
 
 /// Where one stream's records are in a checkpoint.
 struct CheckpointStreamIndex {
+    std::uint32_t streamIndex = 0;            ///< the order it was declared in
     std::uint32_t port = 0;
     std::string relativeName;                 ///< "" = the unit's own stream
     std::uint64_t streamRecord = 0;           ///< offset of its 'S' record
     std::vector<std::uint64_t> chunkRecords;  ///< offsets of its 'C' records, in order
 };
-/// A checkpoint's streams by stream index (the order they were declared in).
+/// A checkpoint's streams (all of them, or those of some buckets) in stream index order.
 using CheckpointIndex = std::vector<CheckpointStreamIndex>;
+/// Which index buckets (shard_bucket.h) a reader wants.
+using WantsBucket = std::function<bool(std::uint32_t bucket)>;
 
 /// Writes one checkpoint. Not thread-safe: one writer per unit, used by one job at a time.
 class CheckpointWriter {
@@ -130,11 +142,17 @@ public:
     /// zstd or payload decoding error, counts that disagree with the end record, or bytes after it.
     std::optional<CheckpointItem> next();
 
-    /// Random access (version 3), independent of next(): the index record, found from the end
-    /// record, with every offset checked to lie within the file's records.
+    /// Random access (version 3 and later), independent of next(): every stream's index entry
+    /// (entry i is stream i), found from the end record, with every offset checked to lie within
+    /// the file's records.
     /// @throw RuntimeError "PATH: offset N: ..." for a version-2 file (no index), a missing or
-    /// corrupted end or index record.
+    /// corrupted end, index or bucket record, or streams the buckets miss or list twice.
     CheckpointIndex readIndex();
+    /// The index entries of the streams whose group (groupNameOf their name) is in a bucket that
+    /// `wants` takes, in stream index order. From a version-4 file only those buckets' records
+    /// are read (those less than 256 bytes apart in one read); from a version-3 file all of it.
+    /// @throw RuntimeError as readIndex(), also for an entry filed under another bucket.
+    CheckpointIndex readIndex(const WantsBucket& wants);
     /// The stream record at `offset`, which must declare stream `streamIndex`.
     /// @throw RuntimeError "PATH: offset N: ..." if it is not such a record, or as next().
     CheckpointItem readStreamAt(std::uint64_t offset, std::uint32_t streamIndex);
@@ -143,8 +161,10 @@ public:
     PayloadPtr readChunkAt(std::uint64_t offset, std::uint32_t streamIndex);
 
     const std::filesystem::path& path() const { return mPath; }
-    /// Bytes of the file consumed so far (for metrics).
+    /// Bytes of the file consumed so far by next() (for metrics).
     std::uint64_t bytesRead() const;
+    /// Bytes read from the file so far by every call (the index's share, for metrics).
+    std::uint64_t bytesFetched() const;
 
 private:
     struct Impl;

@@ -7,7 +7,9 @@
 #include "engine/atomic_file.h"
 #include "engine/errors.h"
 #include "engine/journal_segments.h"
+#include "engine/shard_bucket.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <ostream>
@@ -40,7 +42,8 @@ Options:
                        known (the scans phase is journaled); voxels are spread by a hash of
                        their name, so M is an average
   --voxel-tasks N      voxel tasks when the voxels are not known yet (default: as many as the
-                       scans phase has)
+                       scans phase has); the voxels phase has at most 4096 tasks (voxels are
+                       dealt to tasks in 4096 hash buckets)
   --rangeflow PATH     the rangeflow binary the tasks run (default: this one; every node must
                        see it at that path)
   --dry-run            write the scripts and print what would be submitted; submit nothing
@@ -186,6 +189,7 @@ int submitCommand(const std::vector<std::string>& args, std::ostream& out, std::
                                                : counts.count(PartPhase::Inputs)
                                                      ? counts.at(PartPhase::Inputs)
                                                      : 1;
+            if (!isInputs) fresh = std::min(fresh, static_cast<int>(kShardBuckets));
             counts[p.phase] = splitOf(segments, p.phase, fresh, out);
         }
     }

@@ -1,7 +1,8 @@
 /// @file
 /// @brief A graph run as parts (`run --part`, README "Running as parts") by a plain shell loop:
-/// the bytes of a local run; a lost part rerun alone; parts that may not start yet, or split
-/// differently from their phase's other parts, refused with what is missing.
+/// the bytes of a local run; a lost part rerun alone; a part killed mid-run going on from its
+/// journaled voxels; parts that may not start yet, or split differently from their phase's
+/// other parts, refused with what is missing.
 #include "tests/cli/cli_kit.h"
 
 #include "engine/journal.h"
@@ -10,10 +11,14 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <signal.h>
+
+#include <chrono>
 #include <cstdlib>
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <thread>
 
 using namespace rf::test;
 namespace fs = std::filesystem;
@@ -40,19 +45,24 @@ const SixScans& sixScans() {
     return made;
 }
 
+/// `--var` flags beyond the scans and out (e.g. a finer voxel grid).
+using MoreVars = std::vector<std::string>;
+
 /// `run GRAPH` flags for the six scans into `out`, work directory `work`.
-std::string graphFlags(const fs::path& out, const fs::path& work) {
-    return graphPath("parthenon.yaml") + " --var 'scans=" + sixScans().glob +
-           "' --var min_triangles=0 --var out=" + out.string() + " --work " + work.string() +
-           " --threads 1 -q";
+std::string graphFlags(const fs::path& out, const fs::path& work, const MoreVars& vars = {}) {
+    std::string flags = graphPath("parthenon.yaml") + " --var 'scans=" + sixScans().glob +
+                        "' --var min_triangles=0 --var out=" + out.string() + " --work " +
+                        work.string() + " --threads 1 -q";
+    for (const auto& v : vars) flags += " --var " + v;
+    return flags;
 }
 
 /// Runs `parts` (e.g. "scans:1/3 scans:2/3") one after another with /bin/sh, as a user's
 /// script or a scheduler's tasks would. @return the loop's exit status.
 int runPartsInShell(const fs::path& out, const fs::path& work, const std::string& parts,
-                    const fs::path& log) {
+                    const fs::path& log, const MoreVars& vars = {}) {
     const std::string script = "for part in " + parts + "; do \"" + std::string(RANGEFLOW_BINARY) +
-                               "\" run " + graphFlags(out, work) +
+                               "\" run " + graphFlags(out, work, vars) +
                                " --part $part || exit $?; done >" + log.string() + " 2>&1";
     const int status = std::system(script.c_str());
     if (status != 0) FAIL_CHECK(readFileBytes(log));
@@ -74,6 +84,25 @@ std::set<std::string> nodesOf(const std::vector<nlohmann::json>& records) {
 
 std::uint64_t partChunksIn(const fs::path& work, const std::string& label, const std::string& node) {
     return nodeMetrics(work / "parts" / label, node)["chunks_in"].get<std::uint64_t>();
+}
+
+/// The units of `records` (journal records) of node `node`, in journal order.
+std::vector<std::string> unitsOf(const std::vector<nlohmann::json>& records, const std::string& node) {
+    std::vector<std::string> units;
+    for (const auto& r : records)
+        if (r["node"] == node) units.push_back(r["unit"].get<std::string>());
+    return units;
+}
+
+/// The units node `node` took input for in the last run of `runDir` (its timeline.json).
+std::set<std::string> unitsRunIn(const fs::path& runDir, const std::string& node) {
+    std::set<std::string> names;
+    const auto timeline = nlohmann::json::parse(readFileBytes(runDir / "timeline.json"));
+    for (const auto& n : timeline["units"])
+        if (n["node"] == node)
+            for (const auto& u : n["units"])
+                if (u["chunks_in"].get<std::uint64_t>() > 0) names.insert(u["name"].get<std::string>());
+    return names;
 }
 
 const std::string kAllParts =
@@ -182,6 +211,77 @@ TEST_CASE("parts: parthenon.yaml as 3 scans parts, 4 voxels parts and final, run
     CHECK(nodeMetrics(work, "smooth")["chunks_in"] > 0);
     CHECK(nodeMetrics(work, "clean")["chunks_in"] > 0);
     CHECK(outputFiles(split) == expected);
+}
+
+TEST_CASE("parts: a voxels part killed after some of its voxels are journaled goes on from "
+          "them when every part runs again: the others do nothing, it merges only the voxels it "
+          "had not journaled, and the bytes are those of a local run",
+          "[cli][parts][kill]") {
+    TempDir dir("rfpartskill");
+    const fs::path local = dir / "local", split = dir / "split", work = dir / "work";
+    // Voxels of 2.1 m instead of 4.2 (18 x 10 x 6 of them): voxels:2/4 then merges 117, each
+    // journaled once its checkpoint is durable, so a kill at its first record leaves most to do.
+    const MoreVars grid{"voxel_size=2.1", "nx=18", "ny=10", "nz=6"};
+    std::vector<std::string> localArgs{"run", graphPath("parthenon.yaml"), "--var",
+                                       "scans=" + sixScans().glob, "--var", "min_triangles=0",
+                                       "--var", "out=" + local.string(), "--work",
+                                       (dir / "local_work").string(), "--threads", "2", "-q"};
+    for (const auto& v : grid) localArgs.insert(localArgs.end(), {"--var", v});
+    REQUIRE(runRangeflow(localArgs) == 0);
+    const auto expected = outputFiles(local);
+    REQUIRE(expected.count("merged.ply") == 1);
+
+    REQUIRE(runPartsInShell(split, work, "scans:1/3 scans:2/3 scans:3/3 voxels:1/4 voxels:3/4 "
+                            "voxels:4/4", dir / "first.log", grid) == 0);
+    std::map<std::string, std::string> segments;
+    for (const std::string label : {"scans-1-of-3", "scans-2-of-3", "scans-3-of-3",
+                                    "voxels-1-of-4", "voxels-3-of-4", "voxels-4-of-4"})
+        segments[label] = readFileBytes(work / "journal.d" / label);
+
+    // voxels:2/4, killed (SIGKILL) as soon as its segment holds a voxel.
+    const fs::path killed = work / "journal.d" / "voxels-2-of-4";
+    std::vector<std::string> partArgs{"run", graphPath("parthenon.yaml"), "--var",
+                                      "scans=" + sixScans().glob, "--var", "min_triangles=0",
+                                      "--var", "out=" + split.string(), "--work", work.string(),
+                                      "--threads", "1", "-q", "--part", "voxels:2/4"};
+    for (const auto& v : grid) partArgs.insert(partArgs.end(), {"--var", v});
+    const pid_t pid = spawnRangeflow(partArgs, dir / "killed.err");
+    bool isRunning = true;
+    while (isRunning && rf::readJournalRecords(killed).empty()) {
+        int status = 0;
+        isRunning = ::waitpid(pid, &status, WNOHANG) == 0;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    REQUIRE(isRunning);
+    ::kill(pid, SIGKILL);
+    REQUIRE(waitExit(pid) == 128 + SIGKILL);
+    const std::vector<std::string> before = unitsOf(segmentRecords(work, "voxels-2-of-4"), "merge");
+    REQUIRE(!before.empty());
+    CHECK(!fs::exists(split / "merged.ply"));
+
+    // Every part again, as a loop that does not know which one failed.
+    REQUIRE(runPartsInShell(split, work, kAllParts, dir / "again.log", grid) == 0);
+    CHECK(outputFiles(split) == expected);
+    for (const auto& [label, bytes] : segments) {
+        INFO(label);
+        CHECK(readFileBytes(work / "journal.d" / label) == bytes);
+        // Each found its units done and took in nothing.
+        CHECK(unitsRunIn(work / "parts" / label, label.rfind("scans", 0) == 0 ? "smooth" : "merge")
+                  .empty());
+    }
+    const std::vector<std::string> after = unitsOf(segmentRecords(work, "voxels-2-of-4"), "merge");
+    INFO(before.size() << " of the part's " << after.size() << " voxels journaled before the kill");
+    // The kill landed mid-run: some voxels were left to do.
+    REQUIRE(before.size() < after.size());
+    // The journaled ones are kept as they were, each voxel is journaled once, and the second run
+    // merged exactly the others.
+    CHECK(std::vector<std::string>(after.begin(), after.begin() + static_cast<std::ptrdiff_t>(before.size())) ==
+          before);
+    const std::set<std::string> all(after.begin(), after.end());
+    CHECK(all.size() == after.size());
+    std::set<std::string> left = all;
+    for (const auto& v : before) left.erase(v);
+    CHECK(unitsRunIn(work / "parts" / "voxels-2-of-4", "merge") == left);
 }
 
 TEST_CASE("parts: a part whose earlier phase is incomplete fails naming the missing units and "

@@ -2,12 +2,13 @@
 # `rangeflow submit --slurm` on a real single-node Slurm cluster started here (munged, slurmctld,
 # slurmd on localhost, slurm.conf and every state directory in a temporary directory, torn down
 # at the end): graphs/parthenon.yaml on 6 small scans as 3 + 4 + 1 tasks writes the bytes of a
-# local run; then, on a second work directory, one voxels task is cancelled while it runs
-# (scancel), `submit` again submits only that task and the final part, and the bytes still match.
+# local run; then, on a second work directory, one voxels task is cancelled mid-run (scancel, as
+# soon as its journal segment holds a voxel), `submit` again submits only that task and the
+# final part, the task merges only the voxels it had not journaled, and the bytes still match.
 #
-# The cancelled task is held in the prolog that this test's slurm.conf sets (only while a marker
-# file exists), so scancel finds it running whatever the machine's speed; a kill after some of
-# its voxels were journaled is what the engine's resume tests cover (tests/cli/resume_test.cpp).
+# The grid is 2.1 m voxels (18 x 10 x 6), not the graph's 4.2 m: voxels task 2 then merges 117
+# voxels, each journaled once its checkpoint is durable, so scancel at its first record leaves
+# most of them to do (21 were journaled when it landed here).
 #
 # Exit 77 (ctest: SKIPPED) with the reason when Slurm cannot run here: not root, not installed
 # (.ci/install-deps installs slurm-wlm and munge), or the daemons do not come up.
@@ -48,22 +49,6 @@ munged --force --key-file "$D/munge/munge.key" --socket "$D/munge/munge.sock" \
   || skip "munged does not start: $(tail -3 "$D/munge/munged.log" 2>/dev/null)"
 host=$(hostname)
 port=$((20000 + $$ % 20000))
-cat >"$D/prolog.sh" <<EOF
-#!/bin/sh
-# Holds voxels task 2 while $D/hold-voxels-2 exists (at most 60 s), so that it can be cancelled
-# while it runs. A prolog gets no PATH, job name or array index: scontrol says.
-PATH=/usr/sbin:/usr/bin:/sbin:/bin
-job=\$(scontrol show job "\$SLURM_JOB_ID" 2>/dev/null)
-case "\$job" in
-*JobName=rangeflow-voxels*)
-  case "\$job" in
-  *ArrayTaskId=2[!0-9]*)
-    for i in \$(seq 600); do [ -e "$D/hold-voxels-2" ] || break; touch "$D/held-voxels-2"; sleep 0.1; done ;;
-  esac ;;
-esac
-exit 0
-EOF
-chmod +x "$D/prolog.sh"
 cat >"$D/slurm.conf" <<EOF
 ClusterName=rangeflowtest
 SlurmctldHost=$host(127.0.0.1)
@@ -92,7 +77,6 @@ SlurmdLogFile=$D/slurmd.log
 JobCompType=jobcomp/none
 AccountingStorageType=accounting_storage/none
 JobAcctGatherType=jobacct_gather/none
-Prolog=$D/prolog.sh
 MinJobAge=600
 KillWait=5
 NodeName=$host NodeAddr=127.0.0.1 CPUs=2 RealMemory=4096 State=UNKNOWN
@@ -116,7 +100,8 @@ for k in 0 1 2 3 4 5; do
   "$RF" synth --width 2400 --height 426 --scanner "${scanners[$k]}" --seed $((k + 1)) --threads 2 \
     --out "$D/scans/s$k.pfm" >/dev/null || fail "synth"
 done
-graph=("$SRC/graphs/parthenon.yaml" --var "scans=$D/scans/s*.pfm" --var min_triangles=0)
+graph=("$SRC/graphs/parthenon.yaml" --var "scans=$D/scans/s*.pfm" --var min_triangles=0
+       --var voxel_size=2.1 --var nx=18 --var ny=10 --var nz=6)
 "$RF" run "${graph[@]}" --var "out=$D/local" --work "$D/local_work" --threads 2 -q >/dev/null || fail "local run"
 
 submit() {  # WORK OUT: prints sbatch's job ids as submit prints them
@@ -149,20 +134,30 @@ for seg in scans-1-of-3 scans-2-of-3 scans-3-of-3 voxels-1-of-4 voxels-2-of-4 vo
 done
 echo "3 + 4 + 1 tasks: same bytes as the local run ($(($(date +%s) - start)) s)"
 
-# --- a voxels task cancelled while it runs, then submit again ----------------------------------
-touch "$D/hold-voxels-2"
+# --- a voxels task cancelled mid-run, then submit again -----------------------------------------
+voxels2() {  # what status says of voxels:2/4: "DONE TOTAL"
+  "$RF" status "${graph[@]}" --var "out=$D/out2" --work "$D/w2" |
+    sed -n 's|^  voxels:2/4  \([0-9]*\)/\([0-9]*\) voxels done.*|\1 \2|p'
+}
 out=$(submit "$D/w2" "$D/out2") || fail "submit: $out"
 echo "$out"
 voxels_job=$(echo "$out" | sed -n 's/^voxels: job \([0-9]*\),.*/\1/p')
-for _ in $(seq 600); do [ -e "$D/held-voxels-2" ] && break; sleep 0.1; done
-[ -e "$D/held-voxels-2" ] || fail "voxels task 2 never started"
-[ "$(squeue -h -j "${voxels_job}_2" -o %T)" = RUNNING ] || fail "voxels task 2 is not running"
+segment="$D/w2/journal.d/voxels-2-of-4"
+# A record is appended whole, once its voxel's checkpoint is durable: a segment that is not empty
+# holds a journaled voxel.
+for _ in $(seq 6000); do [ -s "$segment" ] && break; sleep 0.02; done
+[ -s "$segment" ] || fail "voxels task 2 journaled nothing in 120 s"
 scancel "${voxels_job}_2" || fail "scancel"
-rm -f "$D/hold-voxels-2"
 wait_queue_empty
 [ ! -e "$D/out2/merged.ply" ] || fail "final ran although a voxels task was cancelled"
 "$RF" status "${graph[@]}" --var "out=$D/out2" --work "$D/w2" | grep -q '^  voxels:2/4 .*pending' ||
   fail "status does not show voxels:2/4 pending"
+read -r done_before total < <(voxels2)
+[ "${done_before:-0}" -ge 1 ] || fail "status shows no voxel of voxels:2/4 done after the cancel"
+[ "$done_before" -lt "$total" ] ||
+  fail "voxels task 2 finished all its $total voxels before scancel reached it: give it more voxels"
+unit_names() { grep -ao '"unit":"[^"]*"' "$1" | sort; }
+unit_names "$segment" >"$D/journaled-before"
 declare -A before
 for seg in scans-1-of-3 scans-2-of-3 scans-3-of-3 voxels-1-of-4 voxels-3-of-4 voxels-4-of-4; do
   before[$seg]=$(cat "$D/w2/parts/$seg/metrics.json" | md5sum)
@@ -177,6 +172,20 @@ same_bytes "$D/out2"
 for seg in "${!before[@]}"; do
   [ "$(cat "$D/w2/parts/$seg/metrics.json" | md5sum)" = "${before[$seg]}" ] || fail "part $seg ran again"
 done
+# Inside the cancelled task: the voxels journaled before the cancel were not merged again, the
+# others were, each once.
+read -r done_after total_after < <(voxels2)
+[ "$done_after" = "$total" ] && [ "$total_after" = "$total" ] ||
+  fail "voxels:2/4 has $done_after/$total_after voxels done after the resubmission, expected $total/$total"
+unit_names "$segment" >"$D/journaled-after"
+[ -z "$(uniq -d "$D/journaled-after")" ] || fail "a voxel of voxels:2/4 is journaled twice"
+grep -o '"name":"[^"]*","jobs":[0-9]*,"chunks_in":[1-9]' "$D/w2/parts/voxels-2-of-4/timeline.json" |
+  sed 's/^"name":\("[^"]*"\).*/"unit":\1/' | sort >"$D/merged-again"
+[ -z "$(comm -12 "$D/journaled-before" "$D/merged-again")" ] ||
+  fail "voxels merged again although journaled before the cancel: $(comm -12 "$D/journaled-before" "$D/merged-again" | head -3)"
+[ "$(sort -m "$D/journaled-before" "$D/merged-again")" = "$(cat "$D/journaled-after")" ] ||
+  fail "the resubmitted voxels:2/4 merged $(wc -l <"$D/merged-again") voxels; $((total - done_before)) were left"
+echo "voxels:2/4 cancelled with $done_before of $total voxels journaled; resubmitted, it merged the other $(wc -l <"$D/merged-again")"
 out=$(submit "$D/w2" "$D/out2") || fail "submit a third time: $out"
 echo "$out" | grep -q 'nothing to submit' || fail "a third submit found work: $out"
 echo "cancelled voxels task: only voxels:2/4 and final resubmitted, same bytes ($(($(date +%s) - start)) s)"

@@ -5,6 +5,7 @@
 #include "engine/journal.h"
 #include "engine/journal_segments.h"
 #include "engine/run_part.h"
+#include "engine/shard_bucket.h"
 #include "tests/support/fake_source.h"
 #include "tests/support/temp_dir.h"
 
@@ -36,6 +37,12 @@ TEST_CASE("parts: --part takes scans:K/N, voxels:K/N and final, and names its se
         INFO(bad);
         CHECK_THROWS_WITH(parseRunPart(bad), Catch::Contains("--part takes scans:K/N, voxels:K/N"));
     }
+    // Voxels are dealt in 4096 buckets: a 4097th part would hold none.
+    CHECK(parseRunPart("voxels:4096/4096").count == 4096);
+    CHECK(parseRunPart("scans:1/5000").count == 5000);
+    CHECK_THROWS_WITH(parseRunPart("voxels:1/4097"),
+                      Catch::Contains("the voxels phase splits into at most 4096 parts") &&
+                          Catch::Contains("take N <= 4096"));
 }
 
 TEST_CASE("parts: sorted-name ranges give every input to exactly one of N slices, in sizes that "
@@ -61,11 +68,15 @@ TEST_CASE("parts: sorted-name ranges give every input to exactly one of N slices
 
 TEST_CASE("parts: a group's slice is a fixed hash of its name, the same in every build",
           "[engine][parts]") {
-    // Parts on different hosts must agree: these values are FNV-1a of the name, mod N, plus 1.
+    // Parts on different hosts must agree: these values are FNV-1a of the name mod 4096 (its
+    // bucket), mod N, plus 1.
+    CHECK(shardBucketOf("voxel_1_2_3") == 370);
+    CHECK(shardBucketOf("voxel_0_0_0") == 2278);
     CHECK(hashSliceOf("voxel_1_2_3", 4) == 3);
-    CHECK(hashSliceOf("voxel_1_2_3", 7) == 2);
-    CHECK(hashSliceOf("voxel_0_0_0", 7) == 6);
+    CHECK(hashSliceOf("voxel_1_2_3", 7) == 7);
+    CHECK(hashSliceOf("voxel_0_0_0", 7) == 4);
     CHECK(hashSliceOf("all", 7) == 1);
+    CHECK(bucketSliceOf(370, 7) == 7);
     for (int count = 1; count <= 9; ++count)
         for (int i = 0; i < 50; ++i) {
             const int slice = hashSliceOf("voxel_" + std::to_string(i), count);
@@ -164,4 +175,39 @@ TEST_CASE("parts: the whole journal is the journal then every segment by name, o
     CHECK(journalPathOf(work.path(), RunPart{}) == work / "journal");
     CHECK(journalPathOf(work.path(), parseRunPart("final")) == work / "journal.d" / "final");
     CHECK(partRunDir(work.path(), parseRunPart("scans:1/3")) == work / "parts" / "scans-1-of-3");
+}
+
+TEST_CASE("parts: a voxels part holds exactly the groups of the hash buckets whose shard index "
+          "entries it reads, one part each, and parts of other phases read every bucket",
+          "[engine][parts]") {
+    GraphSpec graph = graphOf({testNode("src", "fake_source", {}),
+                               testNode("split", "test_split", {"src"}),
+                               testNode("by_name", "test_gather", {"split"}),
+                               testNode("sink", "collect_sink", {"by_name"})});
+    graph.nodes[1].checkpoint = true;
+    const std::size_t gather = 2;
+    for (int count : {1, 3, 4, 7}) {
+        std::vector<int> holders(kShardBuckets, 0);
+        for (int k = 1; k <= count; ++k) {
+            const PartScope scope(
+                parseRunPart("voxels:" + std::to_string(k) + "/" + std::to_string(count)),
+                PartPhases(graph, testRegistry()));
+            for (int i = 0; i < 300; ++i) {
+                const std::string name = "voxel_" + std::to_string(i % 17) + "_" +
+                                         std::to_string(i / 17) + "_0";
+                INFO(name << " in part " << k << " of " << count);
+                CHECK(scope.holds(gather, name) == scope.holdsBucket(gather, shardBucketOf(name)));
+            }
+            for (std::uint32_t b = 0; b < kShardBuckets; ++b)
+                holders[b] += scope.holdsBucket(gather, b) ? 1 : 0;
+        }
+        CHECK(std::all_of(holders.begin(), holders.end(), [](int n) { return n == 1; }));
+    }
+    for (const std::string other : {"scans:1/2", "final"}) {
+        const PartScope scope(parseRunPart(other), PartPhases(graph, testRegistry()));
+        CHECK(scope.holdsBucket(gather, 0));
+        CHECK(scope.holdsBucket(gather, kShardBuckets - 1));
+    }
+    const PartScope whole(RunPart{}, PartPhases(graph, testRegistry()));
+    CHECK(whole.holdsBucket(gather, 7));
 }

@@ -4,6 +4,7 @@
 #include "engine/stream_checkpoint.h"
 
 #include "engine/errors.h"
+#include "engine/shard_bucket.h"
 #include "engine/spill.h"
 #include "tests/support/temp_dir.h"
 #include "tests/support/tmpfs_mount.h"
@@ -409,10 +410,10 @@ TEST_CASE("checkpoint reader rejects a missing file, another file type and anoth
     rf::test::writeFileBytes(path, "PF\n1 1\n-1\n");
     CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
                       Catch::StartsWith(path.string() + ": offset 0: not a checkpoint"));
-    rf::test::writeFileBytes(path, std::string("RFCK\x04\0\0\0", 8) + endRecord(0, 0));
+    rf::test::writeFileBytes(path, std::string("RFCK\x05\0\0\0", 8) + endRecord(0, 0));
     CHECK_THROWS_WITH(CheckpointReader(path, codecs()),
                       Catch::StartsWith(path.string() + ": offset 4:") &&
-                          Catch::Contains("version 4, this build reads versions 2 to 3"));
+                          Catch::Contains("version 5, this build reads versions 2 to 4"));
 }
 
 TEST_CASE("checkpoint records with a valid CRC but wrong contents are rejected at their offset",
@@ -660,4 +661,85 @@ TEST_CASE("checkpoint index: each stream's records read by offset give what a fr
     CheckpointReader broken(path, codecs());
     CHECK_THROWS_WITH(broken.readIndex(), Catch::StartsWith(path.string() + ": offset ") &&
                                               Catch::Contains("where there is none"));
+}
+
+TEST_CASE("checkpoint index by bucket: some buckets' entries are those of the whole index in "
+          "them, read with a fraction of its bytes, and a version-3 index is filtered alike",
+          "[engine][checkpoint][index]") {
+    rf::test::TempDir dir("checkpoint");
+    const fs::path path = dir / "unit.ckpt";
+    {
+        CheckpointWriter writer(path);
+        const std::uint32_t own = writer.declareStream("", streamInfo("scan_a", 0, 0));
+        writer.append(own, *note("own", 10, 1));
+        for (int i = 0; i < 2000; ++i) {
+            const std::uint32_t s = writer.declareStream(
+                "voxel_" + std::to_string(i % 40) + "_" + std::to_string(i / 40) + "_0",
+                streamInfo("", 0, 0));
+            for (int c = 0; c < 8; ++c) writer.append(s, *note("", 1, static_cast<std::uint8_t>(c)));
+        }
+        writer.commit();
+    }
+    CheckpointReader whole(path, codecs());
+    const rf::CheckpointIndex all = whole.readIndex();
+    REQUIRE(all.size() == 2001);
+    for (std::uint32_t i = 0; i < all.size(); ++i) CHECK(all[i].streamIndex == i);
+
+    constexpr std::uint32_t kParts = 64;
+    std::size_t seen = 0;
+    for (std::uint32_t part = 0; part < kParts; ++part) {
+        CheckpointReader reader(path, codecs());
+        const rf::CheckpointIndex some =
+            reader.readIndex([&](std::uint32_t bucket) { return bucket % kParts == part; });
+        std::vector<const rf::CheckpointStreamIndex*> expected;
+        for (const auto& s : all)
+            if (rf::shardBucketOf(rf::groupNameOf(s.relativeName)) % kParts == part)
+                expected.push_back(&s);
+        REQUIRE(some.size() == expected.size());
+        for (std::size_t k = 0; k < some.size(); ++k) {
+            CHECK(some[k].streamIndex == expected[k]->streamIndex);
+            CHECK(some[k].relativeName == expected[k]->relativeName);
+            CHECK(some[k].streamRecord == expected[k]->streamRecord);
+            CHECK(some[k].chunkRecords == expected[k]->chunkRecords);
+        }
+        seen += some.size();
+        // Its buckets, the index record and the end record: far less than the whole index.
+        CHECK(reader.bytesFetched() * 8 < whole.bytesFetched());
+    }
+    CHECK(seen == all.size());
+    // The own stream and every chunk are still read front to back as before.
+    CHECK(readAll(path).size() == 2001 + 1 + 2000 * 8);
+
+    // A version-3 file (one index record of every stream): the same entries, filtered by name.
+    std::string v3 = std::string("RFCK") + std::string("\x03\0\0\0", 4);
+    std::vector<std::uint64_t> at;
+    for (const std::string name : {"", "voxel_0_0_0", "voxel_1_0_0"}) {
+        at.push_back(v3.size());
+        v3 += record('S', streamBody(static_cast<std::uint32_t>(at.size() - 1), name));
+    }
+    std::string index;
+    putU64(index, 3);
+    for (std::size_t i = 0; i < 3; ++i) {
+        putU32(index, 0);
+        putStr(index, i == 0 ? "" : "voxel_" + std::to_string(i - 1) + "_0_0");
+        putU64(index, at[i]);
+        putU64(index, 0);
+    }
+    const std::uint64_t indexAt = v3.size();
+    v3 += record('X', index);
+    std::string end;
+    putU64(end, 3);
+    putU64(end, 0);
+    putU64(end, indexAt);
+    v3 += record('E', end);
+    rf::test::writeFileBytes(dir / "v3.ckpt", v3);
+    CheckpointReader old(dir / "v3.ckpt", codecs());
+    CHECK(old.readIndex().size() == 3);
+    const std::uint32_t wanted = rf::shardBucketOf("voxel_1_0_0");
+    const rf::CheckpointIndex one =
+        old.readIndex([&](std::uint32_t bucket) { return bucket == wanted; });
+    REQUIRE(one.size() == 1);
+    CHECK(one[0].streamIndex == 2);
+    CHECK(one[0].relativeName == "voxel_1_0_0");
+    CHECK(one[0].streamRecord == at[2]);
 }
