@@ -215,3 +215,18 @@ TEST_CASE("submit: refuses to run without --slurm, and with flags that choose pa
     CHECK_THAT(badCount.err, Catch::Contains("--scans-per-task must be an integer 1..100000"));
     CHECK(!std::filesystem::exists(dir / "work" / "slurm"));
 }
+
+TEST_CASE("submit: asks for at most 4096 voxel tasks, as many as the hash buckets voxels are dealt "
+          "to",
+          "[cli][parts][submit]") {
+    TempDir dir("rfsubmitcap");
+    const fs::path work = dir / "work", out = dir / "out";
+    const Submitted dry = submit(graphArgs(out, work),
+                                 {"--slurm", "--dry-run", "--voxel-tasks", "5000", "--rangeflow",
+                                  RANGEFLOW_BINARY});
+    INFO(dry.err);
+    REQUIRE(dry.code == 0);
+    const std::string voxels = readFileBytes(work / "slurm" / "voxels.sbatch");
+    CHECK_THAT(voxels, Catch::EndsWith("--part \"voxels:${SLURM_ARRAY_TASK_ID}/4096\"\n"));
+    CHECK(voxels.find("/5000") == std::string::npos);
+}
