@@ -42,8 +42,9 @@ OperatorSpec SamplePoints::spec() {
                           "until max_target_points hold the scan)"),
                 paramSpec("max_target_points", ParamType::Int, std::int64_t{300'000}, "points",
                           "most points of the scan's dense ICP target, whatever its size; 0 = "
-                          "no dense target (pairs align sample to sample, enough below ~4000 "
-                          "columns)",
+                          "no dense target: pairs align sample to sample, as they do anyway "
+                          "when the samples keep an eighth or more of the scan's returns "
+                          "(scans of 1800 columns)",
                           0.0),
             },
         .concurrency = Concurrency::Serial,
