@@ -44,17 +44,8 @@ done
 read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? x : int(x) + 1 }
   BEGIN { printf "%d %d %d\n", up(37.8 / s - 1e-9), up(21 / s - 1e-9), up(12.6 / s - 1e-9) }')
 dir=${BENCH_DIR:-/tmp/rangeflow-bench}/parts_index_${width}x${height}
-mkdir -p "$dir/scans"
-per_ring=$((scans < 30 ? scans : 30))
-for ((k = 0; k < scans; k++)); do
-  ring=$((k / 30)); slot=$((k % 30))
-  pos=$(awk -v r="$ring" -v s="$slot" -v n="$per_ring" 'BEGIN {
-    a = 2 * 3.14159265358979 * (s + 0.5 * r) / n
-    printf "%.3f,%.3f,%.3f", (23 + 3 * r) * cos(a), (14 + 3 * r) * sin(a), 1.7 + 0.8 * r }')
-  f="$dir/scans/r${ring}_s$(printf %02d "$slot")_of${per_ring}.pfm"
-  [ -f "$f" ] || "$b" synth --width "$width" --height "$height" --scanner "$pos" \
-      --seed $((k + 1)) --out "$f" >/dev/null
-done
+. "$here/ring-scans.sh"
+ring_scans "$b" "$dir" "$scans" "$width" "$height" >/dev/null
 part="voxels:1/$voxel_parts"; label="voxels-1-of-$voxel_parts"
 flags() {  # WORK
   echo "$root/graphs/parthenon.yaml" --var "scans=$dir/scans/*.pfm" --var "out=$1/out" \

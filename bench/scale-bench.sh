@@ -57,20 +57,9 @@ read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? 
 # Rings of scanners around the temple: 30 a ring, each ring wider and higher than the one before;
 # fewer than 30 scans spread evenly over the first ring.
 dir=${BENCH_DIR:-/tmp/rangeflow-bench}/rings_${width}x${height}
-per_ring=$((scans < 30 ? scans : 30))
-mkdir -p "$dir/scans"
 list="$dir/list_$scans"
-: >"$list"
-for ((k = 0; k < scans; k++)); do
-  ring=$((k / 30)); slot=$((k % 30))
-  pos=$(awk -v r="$ring" -v s="$slot" -v n="$per_ring" 'BEGIN {
-    a = 2 * 3.14159265358979 * (s + 0.5 * r) / n
-    printf "%.3f,%.3f,%.3f", (23 + 3 * r) * cos(a), (14 + 3 * r) * sin(a), 1.7 + 0.8 * r }')
-  f="$dir/scans/r${ring}_s$(printf %02d "$slot")_of${per_ring}.pfm"
-  [ -f "$f" ] || "$bin" synth --width "$width" --height "$height" --scanner "$pos" \
-      --seed $((k + 1)) --out "$f" >/dev/null
-  echo "$f" >>"$list"
-done
+. "$here/ring-scans.sh"
+ring_scans "$bin" "$dir" "$scans" "$width" "$height" >"$list"
 # read_pfm takes a glob: link this run's scans into one folder.
 in="$dir/in_$scans"; rm -rf "$in"; mkdir -p "$in"
 while read -r f; do ln -s "$f" "$in/$(basename "$f")"; done <"$list"
