@@ -18,8 +18,8 @@ namespace {
 class CheckpointReplay final : public StreamProducer {
 public:
     CheckpointReplay(const std::filesystem::path& path, const PayloadCodecs& codecs, StreamInfo& own,
-                     std::size_t outputPorts)
-        : mReader(path, codecs), mOutputPorts(outputPorts) {
+                     std::size_t outputPorts, std::uint64_t maxChunkBytes)
+        : mReader(path, codecs, maxChunkBytes), mOutputPorts(outputPorts) {
         std::optional<CheckpointItem> first = mReader.next();
         if (!first || first->type != CheckpointItem::Type::Stream ||
             !first->relativeName.empty() || first->port != 0)
@@ -66,8 +66,9 @@ private:
 
 std::unique_ptr<StreamProducer> makeCheckpointReplay(const std::filesystem::path& path,
                                                      const PayloadCodecs& codecs, StreamInfo& own,
-                                                     std::size_t outputPorts) {
-    return std::make_unique<CheckpointReplay>(path, codecs, own, outputPorts);
+                                                     std::size_t outputPorts,
+                                                     std::uint64_t maxChunkBytes) {
+    return std::make_unique<CheckpointReplay>(path, codecs, own, outputPorts, maxChunkBytes);
 }
 
 } // namespace rf

@@ -139,7 +139,8 @@ void JobRunner::runProduce(Job& job) {
             try {
                 if (!st.producer)
                     st.producer = makeCheckpointReplay(st.replayPath, mParts.codecs, st.outInfo,
-                                                       n.entry->spec.outputs.size());
+                                                       n.entry->spec.outputs.size(),
+                                                       mParts.budget.limit());
                 more = st.producer->produce(emitter);
             } catch (const RuntimeError& e) {
                 // Never trusted again: without the file the rerun recomputes the unit.

@@ -12,6 +12,7 @@
 #pragma once
 
 #include "engine/delivery.h"
+#include "engine/memory_budget.h"
 #include "engine/node_runtime.h"
 #include "engine/registry.h"
 #include "engine/rerun_activation.h"
@@ -39,6 +40,8 @@ struct JobParts {
     UnitRecorder& recorder;
     Delivery& delivery;
     const PayloadCodecs& codecs;
+    /// The run's budget: a replayed checkpoint may not declare a chunk larger than its limit.
+    const MemoryBudget& budget;
     RunFailure& failure;
     std::mutex& lock;
     std::chrono::steady_clock::time_point start;  ///< the clock QueuedChunk::enqueuedAt counts from

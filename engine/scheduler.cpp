@@ -282,7 +282,7 @@ RunReport Scheduler::Impl::run() {
                                                *mBudget);
     mJobs = std::make_unique<JobRunner>(
         JobParts{mNodes, mLifecycle, *mActivation, *mRecorder, *mDelivery, mRegistry.codecs(),
-                 mFailure, mMutex, mStart},
+                 *mBudget, mFailure, mMutex, mStart},
         [this] {
             std::lock_guard lock(mMutex);
             dispatchLocked();

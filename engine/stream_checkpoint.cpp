@@ -63,6 +63,8 @@ constexpr std::uint64_t kBucketEntryBytes = 28;
 constexpr std::uint64_t kDirectoryEntryBytes = 12;
 // The most one coalesced read of bucket records takes into memory at once.
 constexpr std::uint64_t kWindowBytes = 1u << 20;
+// What a stream or chunk record holds besides a payload's bytes (names, kinds, counts), at most.
+constexpr std::uint64_t kRecordNamesBytes = 64u << 10;
 
 std::uint32_t load32(const unsigned char* p) {
     return std::uint32_t{p[0]} | std::uint32_t{p[1]} << 8 | std::uint32_t{p[2]} << 16 |
@@ -532,6 +534,17 @@ struct CheckpointReader::Impl {
                             "record body of " + std::to_string(bodyBytes) +
                                 " bytes runs past the end of the file (" + std::to_string(room) +
                                 " bytes remain for it; truncated or corrupted)");
+        // A stream or chunk record the writer made from a chunk within the reader's room is
+        // never longer than that chunk's compressed bound plus its names and counts: a longer
+        // one would be read whole before its raw size is refused.
+        if ((type == kStreamRecord || type == kChunkRecord) && bodyBytes > maxRecordBodyBytes())
+            throw badRecord(path, at,
+                            "record body of " + std::to_string(bodyBytes) + " bytes is more than "
+                            "a chunk of at most " + formatBytes(maxChunkBytes) + " (" +
+                            (maxChunkBytes == kMaxStoredChunkBytes
+                                 ? std::string("the largest chunk the engine writes")
+                                 : std::string("what the memory budget can hold")) +
+                            ") can take; nothing was allocated for it");
         body.resize(bodyBytes + kCrcBytes);
         if (readAt(at + kRecordPrefixBytes, body.data(), body.size()) < body.size())
             throw badRecord(path, at, "file shrank while it was read");
@@ -555,6 +568,10 @@ struct CheckpointReader::Impl {
                           std::to_string(in.remaining()) + " bytes left");
         stream.chunkRecords.resize(static_cast<std::size_t>(chunkCount));
         for (std::uint64_t& offset : stream.chunkRecords) offset = in.u64("chunk offset");
+    }
+
+    std::uint64_t maxRecordBodyBytes() const {
+        return ZSTD_COMPRESSBOUND(maxChunkBytes) + kRecordNamesBytes;
     }
 
     /// A version-3 index record: every stream's entry.

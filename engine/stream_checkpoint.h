@@ -138,7 +138,9 @@ public:
     /// and that nothing follows it).
     /// @throw RuntimeError "PATH: offset N: ..." (N = the offset of the bad record) on a CRC
     /// mismatch, a truncated file, an unknown record type, a chunk of an undeclared stream, a
-    /// chunk whose raw size is above maxChunkBytes or above what its frame can hold, a
+    /// chunk whose raw size is above maxChunkBytes or above what its frame can hold, a stream or
+    /// chunk record longer than a chunk of maxChunkBytes can be written as (checked before its
+    /// body is read), a
     /// zstd or payload decoding error, counts that disagree with the end record, or bytes after it.
     std::optional<CheckpointItem> next();
 

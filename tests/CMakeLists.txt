@@ -1,6 +1,7 @@
 add_library(rangeflow_test_support STATIC
     support/collect_sink.cpp
     support/fake_source.cpp
+    support/forged_checkpoint.cpp
     support/operator_kit.cpp
     support/temp_dir.cpp
     support/tmpfs_mount.cpp
@@ -26,6 +27,7 @@ set(rangeflow_not_run "not run: ")
 add_executable(rangeflow_engine_tests
     engine/atomic_file_test.cpp
     engine/commit_queue_test.cpp
+    engine/checkpoint_replay_test.cpp
     engine/chunk_test.cpp
     engine/edge_buffer_test.cpp
     engine/gather_test.cpp

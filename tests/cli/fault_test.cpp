@@ -1,7 +1,9 @@
 /// @file
 /// @brief Faults under the real binary: a corrupt spill block costs one retry and never a wrong
-/// byte; a journal damaged at random is cut back and the work redone to the same bytes.
+/// byte; a journal damaged at random is cut back and the work redone to the same bytes; a
+/// checkpoint forged to declare more than the budget is refused before it is allocated.
 #include "engine/journal.h"
+#include "tests/support/forged_checkpoint.h"
 #include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
@@ -119,6 +121,54 @@ TEST_CASE("a spill block corrupted on disk during a run is detected, the run is 
         CHECK(readFileBytes(out) == readFileBytes(clean));
         CHECK((!fs::exists(work / "spill") || fs::is_empty(work / "spill")));
     }
+}
+
+TEST_CASE("a checkpoint forged to declare a 900 MiB chunk is refused under --memory 256MiB naming "
+          "the file and offset, deleted, and the retry recomputes the bytes of a fresh run",
+          "[cli][fault][checkpoint]") {
+    TempDir dir("rffaultckpt");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runBinary({"synth", "--width", "600", "--height", "300", "--out", scan}, dir.path())
+                .code == 0);
+    // A parameter below bin changed: bin's unit is replayed from its checkpoint.
+    const fs::path edited = dir / "front_edited.yaml";
+    {
+        std::string graph = readFileBytes(graphPath("front.yaml"));
+        const auto at = graph.find("max_edge: 0.06");
+        REQUIRE(at != std::string::npos);
+        graph.replace(at, 14, "max_edge: 0.05");
+        writeFileBytes(edited, graph);
+    }
+    const auto args = [&](const fs::path& graph, const fs::path& out, const fs::path& work) {
+        return std::vector<std::string>{"run", graph.string(), "--var", "scans=" + scan, "--var",
+                                        "out=" + out.string(), "--work", work.string(),
+                                        "--memory", "256MiB", "--threads", "2", "-q"};
+    };
+    const fs::path work = dir / "w";
+    REQUIRE(runBinary(args(graphPath("front.yaml"), dir / "out", work), dir.path()).code == 0);
+    std::vector<fs::path> checkpoints;
+    for (const auto& e : fs::directory_iterator(work / "checkpoints" / "bin"))
+        checkpoints.push_back(e.path());
+    REQUIRE(checkpoints.size() == 1);
+    const std::uint64_t at = rf::test::declareHugeChunk(checkpoints.front(), 900);
+
+    const Exit forged = runBinary(args(edited, dir / "out", work), dir.path());
+    INFO(forged.out << forged.err);
+    CHECK(forged.code == 0);
+    CHECK_THAT(forged.out,
+               Catch::Contains(checkpoints.front().string() + ": offset " + std::to_string(at) +
+                               ": chunk record: raw size 943718400 is more than the memory "
+                               "budget can hold (224 MiB)") &&
+                   Catch::Contains("nothing was allocated for it") &&
+                   Catch::Contains("the checkpoint was deleted") &&
+                   Catch::Contains("(retry 1 of 1)"));
+    CHECK(nodeMetrics(work, "bin")["chunks_in"].get<std::uint64_t>() > 0);  // recomputed
+
+    REQUIRE(runBinary(args(edited, dir / "fresh", dir / "wf"), dir.path()).code == 0);
+    const auto outputs = outputFiles(dir / "out");
+    CHECK(outputs.size() > 1);
+    CHECK(outputs == outputFiles(dir / "fresh"));
+    for (const auto& [name, bytes] : outputs) CHECK_THAT(name, !Catch::Contains(".rf-tmp"));
 }
 
 TEST_CASE("a journal with one random byte flipped or cut at a random offset is cut back to its "

@@ -494,6 +494,25 @@ TEST_CASE("checkpoint records with a valid CRC but wrong contents are rejected a
         requireRejected(path, "raw size 2147483648 is more than the largest chunk the engine "
                               "writes (1.00 GiB); nothing was allocated for it");
     }
+    // A record as long as the file allows, but longer than any chunk within the reader's room
+    // can be written: refused from its length, before its body is read into memory.
+    SECTION("a record body longer than the reader's room can take") {
+        std::string body;
+        putU32(body, 0);
+        putStr(body, std::string(kNoteKind));
+        putU64(body, 4);
+        putU64(body, 200u << 10);
+        body += std::string(200u << 10, 'a');
+        rf::test::writeFileBytes(path, head + record('C', body) + endRecord(1, 1));
+        requireRejected(path,
+                        "offset " + at + ": record body of " + std::to_string(body.size()) +
+                            " bytes is more than a chunk of at most 64.0 KiB (what the memory "
+                            "budget can hold) can take; nothing was allocated for it",
+                        64u << 10);
+        // Within the room it is read, and refused for what its frame holds.
+        requireRejected(path, "offset " + at + ": chunk record: zstd frame declares no valid "
+                              "content size");
+    }
     SECTION("a frame that is not zstd") {
         std::string body;
         putU32(body, 0);
