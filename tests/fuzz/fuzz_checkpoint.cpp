@@ -1,7 +1,8 @@
 /// @file
 /// @brief Fuzz target: a checkpoint file through CheckpointReader, front to back (next(), as a
-/// replay reads it) and by its index (readIndex(), readStreamAt(), readChunkAt(), as merge reads
-/// a voxel's shards), with the payload codecs of the range-image and voxel kinds. Mutated bytes
+/// replay reads it), by its index (readIndex(), readStreamAt(), readChunkAt(), as merge reads
+/// a voxel's shards) and by some of its index's buckets (readIndex(wants), as a voxels part
+/// reads its own; which buckets, from the input's size), with the payload codecs of the range-image and voxel kinds. Mutated bytes
 /// seldom keep a record's CRC, so each input is read twice: as given, and with every record's
 /// CRC recomputed, which lets the fuzzer reach the record bodies and the payload decoders.
 #include "engine/errors.h"
@@ -72,6 +73,16 @@ void readCheckpoint(const std::uint8_t* data, std::size_t size) {
             reader.readStreamAt(index[s].streamRecord, stream);
             for (const std::uint64_t chunk : index[s].chunkRecords) reader.readChunkAt(chunk, stream);
         }
+    } catch (const rf::RuntimeError&) {
+    }
+    try {
+        rf::CheckpointReader reader(file.path(), codecs(), kChunkRoomBytes);
+        const std::uint32_t parts = 1 + static_cast<std::uint32_t>(size % 7);
+        const std::uint32_t part = static_cast<std::uint32_t>(size / 7 % parts);
+        const rf::CheckpointIndex some =
+            reader.readIndex([&](std::uint32_t bucket) { return bucket % parts == part; });
+        for (const rf::CheckpointStreamIndex& stream : some)
+            reader.readStreamAt(stream.streamRecord, stream.streamIndex);
     } catch (const rf::RuntimeError&) {
     }
 }
