@@ -42,8 +42,8 @@ done
 bin=${RANGEFLOW_BIN:-$root/build/release/engine/cli/rangeflow}
 memcap=${MEMCAP:-$root/../shared/tools/memcap}
 [ -x "$bin" ] || { echo "parts-bench.sh: no rangeflow at $bin (set RANGEFLOW_BIN)" >&2; exit 2; }
-read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? x : int(x) + 1 }
-  BEGIN { printf "%d %d %d\n", up(37.8 / s - 1e-9), up(21 / s - 1e-9), up(12.6 / s - 1e-9) }')
+. "$here/ring-scans.sh"
+read -r nx ny nz < <(temple_voxels "$voxel")
 dir=${BENCH_DIR:-/tmp/rangeflow-bench}/rings_${width}x${height}
 in="$dir/in_$scans"
 [ -d "$in" ] || { echo "parts-bench.sh: no $in: run bench/scale-bench.sh --scans $scans --width $width --height $height first" >&2; exit 2; }

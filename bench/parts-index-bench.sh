@@ -41,10 +41,9 @@ done
 for bin in "$a" "$b"; do
   [ -x "$bin" ] || { echo "parts-index-bench.sh: give two rangeflow binaries: --a BIN --b BIN" >&2; exit 2; }
 done
-read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? x : int(x) + 1 }
-  BEGIN { printf "%d %d %d\n", up(37.8 / s - 1e-9), up(21 / s - 1e-9), up(12.6 / s - 1e-9) }')
-dir=${BENCH_DIR:-/tmp/rangeflow-bench}/parts_index_${width}x${height}
 . "$here/ring-scans.sh"
+read -r nx ny nz < <(temple_voxels "$voxel")
+dir=${BENCH_DIR:-/tmp/rangeflow-bench}/parts_index_${width}x${height}
 ring_scans "$b" "$dir" "$scans" "$width" "$height" >/dev/null
 part="voxels:1/$voxel_parts"; label="voxels-1-of-$voxel_parts"
 flags() {  # WORK

@@ -49,16 +49,14 @@ if [ ! -x "$bin" ]; then
    cmake --build --preset release --target rangeflow >/dev/null)
 fi
 
-# The temple's box is x -18..18, y -9..9, z 0..9.5 m (synthetic frame), moved by the graph's
-# anchor to 0..37.8 x 0..21 x 0..12.6: whole voxels of `voxel` metres over it.
-read -r nx ny nz < <(awk -v s="$voxel" 'function up(x) { return (x == int(x)) ? x : int(x) + 1 }
-  BEGIN { printf "%d %d %d\n", up(37.8 / s - 1e-9), up(21 / s - 1e-9), up(12.6 / s - 1e-9) }')
+# Whole voxels of `voxel` metres over the temple's box (ring-scans.sh).
+. "$here/ring-scans.sh"
+read -r nx ny nz < <(temple_voxels "$voxel")
 
 # Rings of scanners around the temple: 30 a ring, each ring wider and higher than the one before;
 # fewer than 30 scans spread evenly over the first ring.
 dir=${BENCH_DIR:-/tmp/rangeflow-bench}/rings_${width}x${height}
 list="$dir/list_$scans"
-. "$here/ring-scans.sh"
 ring_scans "$bin" "$dir" "$scans" "$width" "$height" >"$list"
 # read_pfm takes a glob: link this run's scans into one folder.
 in="$dir/in_$scans"; rm -rf "$in"; mkdir -p "$in"
