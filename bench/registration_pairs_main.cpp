@@ -52,11 +52,8 @@ struct Options {
     IcpSettings icp;
 };
 
-struct Scan {
-    PointSamples returns; ///< within 40 m of the scanner
-};
-
-Scan renderScan(const Options& o, int k) {
+// The scan's returns within 40 m of its scanner.
+PointSamples renderScan(const Options& o, int k) {
     const double angle = 2 * std::numbers::pi * (k + o.phase) / o.scans;
     test::RenderedScan rendered;
     rendered.name = "s" + std::to_string(k);
@@ -67,11 +64,11 @@ Scan renderScan(const Options& o, int k) {
     rendered.stride = 2;
     rendered.normalReach = 0.3;
     rendered.filterPasses = o.raw ? 0 : FilterSettings{}.passes;
-    return {test::withinRange(test::renderedSamples(rendered))};
+    return test::withinRange(test::renderedSamples(rendered));
 }
 
-PointSamples samplesOf(const Options& o, const Scan& scan, const std::string& how) {
-    return how == "dense" ? scan.returns : test::normalSpaceSubset(scan.returns, o.maxPoints);
+PointSamples samplesOf(const Options& o, const PointSamples& returns, const std::string& how) {
+    return how == "dense" ? returns : test::normalSpaceSubset(returns, o.maxPoints);
 }
 
 // The residuals at the true motion, by kind of surface, and the step each kind's gradient
@@ -185,7 +182,7 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    std::vector<Scan> scans;
+    std::vector<PointSamples> scans;
     for (int k = 0; k < o.scans; ++k) scans.push_back(renderScan(o, k));
     std::mt19937_64 random(77);
     std::uniform_real_distribution<double> unit(-1, 1), offset(-1, 1);
