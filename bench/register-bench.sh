@@ -5,8 +5,8 @@
 # solve and along a chain of pairwise steps from the identity scan, and the best pair's error.
 #
 #   bench/register-bench.sh [--scans N] [--layout ring|around|uneven|facade] [--width W] [--height H]
-#                           [--mode small|large] [--threads N] [--memory SIZE] [--cap SIZE]
-#                           [-- extra run flags]
+#                           [--mode small|large] [--site temple|ruins] [--threads N]
+#                           [--memory SIZE] [--cap SIZE] [-- extra run flags]
 #
 # Layouts: ring, scanners on an ellipse 26 x 15 m around the temple, the first at 180/N degrees;
 # around, 8 scanners at the temple's corners (each seeing two facades) and the middle of each side
@@ -16,14 +16,15 @@
 # facade, 6 m apart along its south side (y = -15 m, from x = -21 m). Defaults: a ring of 16 scans of 1800 x 320, small
 # motions (<= 1 degree about any axis through the scanner, which moves <= 0.3 m; `initial:
 # given`); large: any yaw about the world's z axis, <= 5 m in x and y, level (`initial:
-# level`). 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G ($MEMCAP: another
+# level`). --site: synth's scene (default temple; ruins has no symmetry, as a real site, and is
+# the one where `initial: level` can be right at all). 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G ($MEMCAP: another
 # path to it). Scans are cached in $BENCH_DIR (default /tmp/rangeflow-bench). Errors: the
 # rotation angle between truth and result, and the RMS distance between where they put the
 # scan's returns within 40 m (every 4th row and column, or every (width/900)th on larger scans).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
-scans=16; layout=ring; width=1800; height=320; mode=small; threads=2; memory=1GiB; cap=1G; extra=()
+scans=16; layout=ring; width=1800; height=320; mode=small; site=temple; threads=2; memory=1GiB; cap=1G; extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --scans) scans=$2; shift 2 ;;
@@ -31,11 +32,12 @@ while [ $# -gt 0 ]; do
     --width) width=$2; shift 2 ;;
     --height) height=$2; shift 2 ;;
     --mode) mode=$2; shift 2 ;;
+    --site) site=$2; shift 2 ;;
     --threads) threads=$2; shift 2 ;;
     --memory) memory=$2; shift 2 ;;
     --cap) cap=$2; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
     *) echo "register-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -50,7 +52,9 @@ case "$layout" in ring|facade) ;;
   uneven) [ "$scans" -le 9 ] || { echo "register-bench.sh: --layout uneven has at most 9 scanners (40 degrees apart)" >&2; exit 2; } ;;
   around) [ "$scans" = 8 ] || { echo "register-bench.sh: --layout around has 8 scanners; give --scans 8" >&2; exit 2; } ;;
   *) echo "register-bench.sh: --layout must be ring, around, uneven or facade, got '$layout'" >&2; exit 2 ;; esac
-dir=${BENCH_DIR:-/tmp/rangeflow-bench}/register_${layout}_${mode}_${scans}_${width}x${height}
+case "$site" in temple) site_dir= ;; ruins) site_dir=_ruins ;;
+  *) echo "register-bench.sh: --site must be temple or ruins, got '$site'" >&2; exit 2 ;; esac
+dir=${BENCH_DIR:-/tmp/rangeflow-bench}/register_${layout}_${mode}_${scans}_${width}x${height}${site_dir}
 mkdir -p "$dir/scans" "$dir/truth"
 # Scanner positions on an ellipse 26 x 15 m around the temple, and the motions, from a fixed seed.
 python3 - "$scans" "$mode" "$layout" > "$dir/setup.txt" <<'PY'
@@ -85,7 +89,7 @@ for k in range(n):
 PY
 seed=1
 while read -r name scanner motion; do
-  [ -f "$dir/scans/$name.pfm" ] || "$bin" synth --width "$width" --height "$height" \
+  [ -f "$dir/scans/$name.pfm" ] || "$bin" synth --site "$site" --width "$width" --height "$height" \
       --scanner="$scanner" --seed $seed --move="$motion" --truth "$dir/truth/$name.aln" \
       --out "$dir/scans/$name.pfm" >/dev/null
   seed=$((seed + 1))

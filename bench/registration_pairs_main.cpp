@@ -7,7 +7,7 @@
 ///       [--target nss|dense] [--source nss|dense] [--max-points M] [--normal-angle DEG]
 ///       [--min-conditioning C] [--min-inliers F] [--coarse-normal-angle DEG]
 ///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
-///       [--start-metres M]
+///       [--start-metres M] [--site temple|ruins] [--level]
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -19,11 +19,19 @@
 /// aligned back from the identity. nss: normal-space sampling to --max-points (50,000); dense:
 /// every return. Per pair: converged, inlier fraction, conditioning, motion sigma, the error
 /// (RMS over the source's returns of |result − truth|, and degrees), the rotation error's axis.
+/// --site: synth's scene. --level: the source moved instead by any yaw about z and up to 5 m in x
+/// and y (a seed of 77), and aligned as `initial: level` does: every candidate of the level
+/// search through ICP's coarse scales, the most consistent with free space through all; per
+/// candidate its error, the coarse result and its free-space violations (the source in the
+/// target's, the target in the source's), so a wrong choice shows which score misled it.
 /// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
 /// alone would take.
 #include "operators/filter.h"
+#include "operators/registration/free_space.h"
 #include "operators/registration/icp.h"
+#include "operators/registration/level_alignment.h"
+#include "operators/registration/scan_registration.h"
 #include "tests/registration/rendered_samples.h"
 
 #include <Eigen/Cholesky>
@@ -44,12 +52,14 @@ namespace {
 
 struct Options {
     int scans = 16, width = 1800, height = 320, gap = 1;
-    bool raw = false, bias = false;
+    bool raw = false, bias = false, level = false;
+    std::string site = "temple";
     std::string target = "nss", source = "nss";
     std::size_t maxPoints = 50'000;
     double startDegrees = 1.0, startMetres = 0.17;
     double ellipseX = 26, ellipseY = 15, phase = 0.5;
     IcpSettings icp;
+    LevelAlignmentSettings levelSettings;
 };
 
 // The scan's returns within 40 m of its scanner.
@@ -57,6 +67,7 @@ PointSamples renderScan(const Options& o, int k) {
     const double angle = 2 * std::numbers::pi * (k + o.phase) / o.scans;
     test::RenderedScan rendered;
     rendered.name = "s" + std::to_string(k);
+    rendered.site = o.site;
     rendered.scanner = {o.ellipseX * std::cos(angle), o.ellipseY * std::sin(angle), 1.7};
     rendered.width = o.width;
     rendered.height = o.height;
@@ -138,6 +149,45 @@ void printBias(const Options& o, const PointIndex& index, const PointSamples& so
     }
 }
 
+// As scan_registration's alignLevel, printing each candidate against the truth.
+IcpResult alignLevelPrinted(const Options& o, const PointIndex& index, const PointSamples& source,
+                            const RigidMotion& truth) {
+    const std::vector<LevelCandidate> candidates =
+        levelAlignmentCandidates(index.samples(), source, o.levelSettings);
+    IcpSettings coarse = o.icp;
+    if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
+    IcpResult best;
+    bool has = false, bestPlausible = false;
+    double bestViolation = 0;
+    const FreeSpacePanorama targetSpace(index.samples());
+    const FreeSpacePanorama sourceSpace(source);
+    for (const LevelCandidate& c : candidates) {
+        const IcpResult r = alignPointToPlane(index, source, c.motion, coarse);
+        const FreeSpaceTally intoTarget = targetSpace.test(source, r.motion);
+        const FreeSpaceTally intoSource = sourceSpace.test(index.samples(), rigidInverse(r.motion));
+        std::printf("    candidate score %8.1f: start %7.2f deg %8.0f mm -> %d inliers %.3f rms "
+                    "%.1f mm sigma %.2f mm free %.3f (%zu) %.3f (%zu): %7.3f deg %8.1f mm\n",
+                    c.score, test::rotationDifferenceDeg(c.motion, truth),
+                    1000 * test::motionDifferenceRms(source, c.motion, truth), r.converged ? 1 : 0,
+                    r.inlierFraction, 1000 * r.rmsAfter, 1000 * r.motionSigma,
+                    intoTarget.fraction(), intoTarget.tested, intoSource.fraction(),
+                    intoSource.tested, test::rotationDifferenceDeg(r.motion, truth),
+                    1000 * test::motionDifferenceRms(source, r.motion, truth));
+        // scan_registration's choice: explains enough, then the least free-space violation.
+        const ScanRegistrationSettings defaults;
+        const bool plausible = r.inlierFraction >= defaults.minCandidateInliers;
+        const double violation = std::max(intoTarget.fraction(), intoSource.fraction());
+        const bool better = !has || (plausible != bestPlausible ? plausible
+                                     : plausible && violation != bestViolation
+                                         ? violation < bestViolation
+                                         : r.inlierFraction > best.inlierFraction);
+        if (better) best = r, bestPlausible = plausible, bestViolation = violation;
+        has = true;
+    }
+    if (!has) return best;
+    return alignPointToPlane(index, source, best.motion, o.icp);
+}
+
 } // namespace
 
 int main(int argc, char** argv) {
@@ -157,6 +207,10 @@ int main(int argc, char** argv) {
         else if (a == "--gap") o.gap = std::stoi(value());
         else if (a == "--raw") o.raw = true;
         else if (a == "--bias") o.bias = true;
+        else if (a == "--level") o.level = true;
+        else if (a == "--site") o.site = value();
+        else if (a == "--level-candidates") o.levelSettings.candidates = std::stoi(value());
+        else if (a == "--level-separation") o.levelSettings.minCandidateSeparationDeg = std::stod(value());
         else if (a == "--target") o.target = value();
         else if (a == "--source") o.source = value();
         else if (a == "--max-points") o.maxPoints = std::stoul(value());
@@ -193,12 +247,15 @@ int main(int argc, char** argv) {
         const PointSamples target = samplesOf(o, scans[static_cast<std::size_t>(k)], o.target);
         const PointSamples source = samplesOf(o, scans[static_cast<std::size_t>(j)], o.source);
         const Eigen::Vector3d axis(unit(random), unit(random), unit(random));
-        const RigidMotion motion = test::rigidMotion(axis, o.startDegrees,
+        const RigidMotion motion =
+            o.level ? test::levelMotion(180 * unit(random), 5 * Eigen::Vector3d(offset(random), offset(random), 0))
+                    : test::rigidMotion(axis, o.startDegrees,
                                                    o.startMetres * Eigen::Vector3d(offset(random), offset(random), offset(random)));
         const PointSamples moved = transformed(source, motion);
         const PointIndex index(target);
         const RigidMotion truth = rigidInverse(motion);
-        const IcpResult r = alignPointToPlane(index, moved, RigidMotion::Identity(), o.icp);
+        const IcpResult r = o.level ? alignLevelPrinted(o, index, moved, truth)
+                                    : alignPointToPlane(index, moved, RigidMotion::Identity(), o.icp);
         const double error = 1000 * test::motionDifferenceRms(moved, r.motion, truth);
         const double deg = test::rotationDifferenceDeg(r.motion, truth);
         const Eigen::AngleAxisd difference(Eigen::Matrix3d(r.motion.topLeftCorner<3, 3>().transpose() *

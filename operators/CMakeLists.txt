@@ -40,6 +40,7 @@ add_library(rangeflow_operators STATIC
     range_image/grid_normals.cpp
     range_image/range_image.cpp
     registration/icp.cpp
+    registration/free_space.cpp
     registration/icp_settling.cpp
     registration/level_alignment.cpp
     registration/normal_space_sampling.cpp
@@ -54,6 +55,7 @@ add_library(rangeflow_operators STATIC
     support/quoted_text.cpp
     synth/scanner.cpp
     synth/scene.cpp
+    synth/sites.cpp
     voxels/grid_file.cpp
     voxels/voxel_grid.cpp
     voxels/voxel_shard.cpp

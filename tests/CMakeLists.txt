@@ -86,6 +86,7 @@ add_executable(rangeflow_operators_tests
     operators/read_pfm_test.cpp
     operators/read_ptx_test.cpp
     operators/scene_test.cpp
+    operators/sites_test.cpp
     operators/simplify_voxel_mesh_test.cpp
     operators/stitch_test.cpp
     operators/subsample_test.cpp
@@ -99,6 +100,7 @@ add_executable(rangeflow_operators_tests
     operators/seam_holes_test.cpp
     registration/icp_test.cpp
     registration/icp_settling_test.cpp
+    registration/free_space_test.cpp
     registration/level_alignment_test.cpp
     registration/pose_graph_test.cpp
     registration/rendered_samples.cpp

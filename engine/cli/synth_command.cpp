@@ -10,6 +10,7 @@
 #include "operators/formats/scan_sidecar.h"
 #include "operators/synth/scanner.h"
 #include "operators/synth/scene.h"
+#include "operators/synth/sites.h"
 
 #include <Eigen/Geometry>
 #include <oneapi/tbb/parallel_for.h>
@@ -41,7 +42,8 @@ constexpr std::string_view kHelp = R"(Usage: rangeflow synth --out FILE.pfm [opt
 
 Writes a synthetic panoramic range scan of a built-in scene with known geometry: a small temple
 (a 36 x 18 m platform of three steps, 46 columns, two cella walls) and a block on open ground,
-in metres, z up. The scanner imitates the seed's (section 3.1): 360 x 74.5 degrees, 40 m range,
+in metres, z up; or, with --site ruins, that temple ruined, among rubble and beside a building.
+The scanner imitates the seed's (section 3.1): 360 x 74.5 degrees, 40 m range,
 range noise growing from 0.5 cm at 0 m to 3 cm at 40 m, 0.3% dropouts. Points are in the world
 frame, as if pre-aligned (unless --move moves them); FILE.pfm.json records the scan name, size,
 scanner position and horizontal field of view (360: a full panorama, whose last and first
@@ -54,6 +56,13 @@ Options:
   --width W          columns, 1..1000000 (default 18000)
   --height H         rows, 1..1000000 (default 3200)
   --scanner X,Y,Z    scanner position in metres, in free space (default -20,-12,1.7)
+  --site NAME        the scene (default temple):
+                       temple  the intact temple, the same turned by 180 degrees, with
+                               colonnades that repeat every 2 m
+                       ruins   8 columns gone and 8 broken, the cella walls in pieces, 9 blocks
+                               of rubble around the platform and a 6 x 4 x 5 m building at
+                               x -31..-25, y 17..21: no motion but the identity maps it onto
+                               itself, as on a real site (for registration without pre-alignment)
   --seed S           noise and dropout seed, 0..18446744073709551615 (default 1)
   --name NAME        scan name for the sidecar (default: the file stem)
   --threads N        worker threads, 1..1024 (default: all cores)
@@ -86,6 +95,8 @@ struct SynthOptions {
     synth::ScannerSetup setup;
     std::optional<Eigen::Matrix4d> move;  ///< M, applied to what is written
     std::string truthText;
+    std::string site = "temple";
+    std::string scannerText = "-20,-12,1.7";
 };
 
 // translate(t) · Rz(yaw) · Ry(pitch) · Rx(roll): a level scanner's error is yaw and t alone.
@@ -113,6 +124,7 @@ constexpr std::array kFlags = {
     Flag{"--width", "an integer 1..1000000"},
     Flag{"--height", "an integer 1..1000000"},
     Flag{"--scanner", "three numbers X,Y,Z (metres) in free space"},
+    Flag{"--site", "one of: temple, ruins"},
     Flag{"--seed", "an integer 0..18446744073709551615"},
     Flag{"--name", "a non-empty scan name"},
     Flag{"--threads", "an integer 1..1024"},
@@ -166,8 +178,7 @@ bool hasPfmExtension(const std::filesystem::path& path) {
     return ext == ".pfm" && !path.stem().empty();
 }
 
-void applyFlag(const Flag& flag, const std::string& value, const synth::Scene& scene,
-               SynthOptions& options) {
+void applyFlag(const Flag& flag, const std::string& value, SynthOptions& options) {
     synth::ScannerSetup& setup = options.setup;
     const std::string_view name = flag.name;
     if (name == "--out") {
@@ -180,11 +191,10 @@ void applyFlag(const Flag& flag, const std::string& value, const synth::Scene& s
     } else if (name == "--scanner") {
         const std::vector<double> xyz = parseNumbers(flag, value, 3);
         setup.position = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
-        if (scene.isInsideSolid(setup.position)) {
-            throw UsageError("--scanner must be in free space (above the ground z = 0, outside the "
-                             "platform, columns, walls and block), got '" +
-                             value + "'");
-        }
+        options.scannerText = value;
+    } else if (name == "--site") {
+        if (!synth::makeSite(value)) badValue(flag, value);
+        options.site = value;
     } else if (name == "--seed") {
         setup.seed =
             parseInteger<std::uint64_t>(flag, value, 0, std::numeric_limits<std::uint64_t>::max());
@@ -222,8 +232,7 @@ std::string knownFlags() {
 }
 
 // Returns nullopt when help was asked for.
-std::optional<SynthOptions> parseSynthArgs(const std::vector<std::string>& args,
-                                           const synth::Scene& scene) {
+std::optional<SynthOptions> parseSynthArgs(const std::vector<std::string>& args) {
     SynthOptions options;
     options.setup.width = 18000;
     options.setup.height = 3200;
@@ -250,13 +259,24 @@ std::optional<SynthOptions> parseSynthArgs(const std::vector<std::string>& args,
         } else {
             throw UsageError(flagName + " needs a value: " + std::string(flag->valid));
         }
-        applyFlag(*flag, value, scene, options);
+        applyFlag(*flag, value, options);
     }
     if (options.outText.empty()) throw UsageError("--out is required: the .pfm file to write");
     if (options.name.empty()) options.name = std::filesystem::path(options.outText).stem().string();
     if (!options.truthText.empty() && !options.move)
         throw UsageError("--truth writes the inverse of --move's motion, and --move is not given");
     return options;
+}
+
+synth::Scene sceneWithScanner(const SynthOptions& options) {
+    synth::Scene scene = *synth::makeSite(options.site);
+    if (scene.isInsideSolid(options.setup.position))
+        throw UsageError("--scanner must be in free space (above the ground z = 0, outside the " +
+                         std::string(options.site == "temple" ? "platform, columns, walls and block"
+                                                              : "platform, columns, walls, rubble "
+                                                                "and building") +
+                         " of --site " + options.site + "), got '" + options.scannerText + "'");
+    return scene;
 }
 
 std::string withThousands(std::int64_t n) {
@@ -365,10 +385,11 @@ std::int64_t writeScan(const synth::Scene& scene, const SynthOptions& options, s
 
 int runSynthCommand(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
     const auto start = std::chrono::steady_clock::now();
-    const synth::Scene scene = synth::Scene::makeDefault();
     std::optional<SynthOptions> options;
+    std::optional<synth::Scene> scene;
     try {
-        options = parseSynthArgs(args, scene);
+        options = parseSynthArgs(args);
+        if (options) scene = sceneWithScanner(*options);
     } catch (const UsageError& e) {
         err << "rangeflow synth: " << e.what() << " (see 'rangeflow synth --help')\n";
         return 2;
@@ -378,7 +399,7 @@ int runSynthCommand(const std::vector<std::string>& args, std::ostream& out, std
         return 0;
     }
     try {
-        const std::int64_t returns = writeScan(scene, *options, err);
+        const std::int64_t returns = writeScan(*scene, *options, err);
         const double seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         std::ostringstream line;

@@ -25,16 +25,73 @@ struct Point2 {
     double x = 0, y = 0;
 };
 
-std::vector<Point2> wallPoints(const PointSamples& samples, double maxNormalZ) {
-    std::vector<Point2> walls;
+// A sample on a vertical surface, weighted by how tall that surface is where it stands.
+struct WallPoint {
+    double x = 0, y = 0;
+    float weight = 1;
+};
+
+constexpr double kExtentCellM = 0.5;
+constexpr double kMaxWeightM = 8.0;
+
+// The samples on vertical surfaces at least minHeight tall where they stand (the vertical extent
+// of the wall samples in their cell of kExtentCellM, in the scan's own frame), weighted by that
+// extent up to kMaxWeightM. A footprint of plain occupancy is ruled by long low lines, the risers
+// of steps and kerbs, which match each other turned by 90° as well as in place: on the temple a
+// quarter turn that puts both scanners together scored 3 times the truth. Columns and walls, tall,
+// say where the scan is.
+std::vector<WallPoint> wallPoints(const PointSamples& samples, double maxNormalZ,
+                                  double minHeight) {
+    std::vector<std::size_t> walls;
     for (std::size_t i = 0; i < samples.size(); ++i)
-        if (std::abs(samples.normals[i].z()) < maxNormalZ)
-            walls.push_back({samples.points[i].x(), samples.points[i].y()});
-    return walls;
+        if (std::abs(samples.normals[i].z()) < maxNormalZ) walls.push_back(i);
+    struct Extent {
+        std::int64_t x, y;
+        float low, high;
+    };
+    std::vector<Extent> cells;
+    cells.reserve(walls.size());
+    const auto cellOf = [&](std::size_t i) {
+        return std::pair<std::int64_t, std::int64_t>{
+            static_cast<std::int64_t>(std::floor(samples.points[i].x() / kExtentCellM)),
+            static_cast<std::int64_t>(std::floor(samples.points[i].y() / kExtentCellM))};
+    };
+    for (const std::size_t i : walls) {
+        const auto [x, y] = cellOf(i);
+        cells.push_back({x, y, samples.points[i].z(), samples.points[i].z()});
+    }
+    const auto byCell = [](const Extent& a, const Extent& b) {
+        return a.x != b.x ? a.x < b.x : a.y < b.y;
+    };
+    std::sort(cells.begin(), cells.end(), byCell);
+    std::vector<Extent> merged;
+    for (const Extent& e : cells) {
+        if (!merged.empty() && merged.back().x == e.x && merged.back().y == e.y) {
+            merged.back().low = std::min(merged.back().low, e.low);
+            merged.back().high = std::max(merged.back().high, e.high);
+        } else {
+            merged.push_back(e);
+        }
+    }
+    std::vector<WallPoint> points;
+    points.reserve(walls.size());
+    for (const std::size_t i : walls) {
+        const auto [x, y] = cellOf(i);
+        const auto at = std::lower_bound(merged.begin(), merged.end(), Extent{x, y, 0, 0}, byCell);
+        const double extent = static_cast<double>(at->high - at->low);
+        if (extent < minHeight) continue;
+        points.push_back({samples.points[i].x(), samples.points[i].y(),
+                          static_cast<float>(std::min(extent, kMaxWeightM))});
+    }
+    return points;
 }
 
 Point2 rotated(const Point2& p, double cosYaw, double sinYaw) {
     return {cosYaw * p.x - sinYaw * p.y, sinYaw * p.x + cosYaw * p.y};
+}
+
+Point2 rotated(const WallPoint& p, double cosYaw, double sinYaw) {
+    return rotated(Point2{p.x, p.y}, cosYaw, sinYaw);
 }
 
 // The smallest n >= at least whose only prime factors are 2, 3 and 5: kissfft's fast sizes.
@@ -64,17 +121,19 @@ struct Grid {
     }
 };
 
-// Occupancy of the points' cells, blurred by [1 2 1] ⊗ [1 2 1] / 16 so that a shift by part of
-// a cell, or a yaw between two steps, still scores.
-Grid blurredOccupancy(const std::vector<Point2>& points, const Point2& origin, double cell,
+// Occupancy of the points' cells (the largest weight in each), blurred by [1 2 1] ⊗ [1 2 1] / 16
+// so that a shift by part of a cell, or a yaw between two steps, still scores.
+Grid blurredOccupancy(const std::vector<WallPoint>& points, const Point2& origin, double cell,
                       int width, int height) {
     Grid occupied{width, height, origin, cell,
                   std::vector<float>(static_cast<std::size_t>(width) * static_cast<std::size_t>(height))};
-    for (const Point2& p : points) {
+    for (const WallPoint& p : points) {
         const std::int64_t x = floorCell(p.x - origin.x, cell);
         const std::int64_t y = floorCell(p.y - origin.y, cell);
-        if (x >= 0 && y >= 0 && x < width && y < height)
-            occupied.values[static_cast<std::size_t>(y * width + x)] = 1.0f;
+        if (x >= 0 && y >= 0 && x < width && y < height) {
+            float& v = occupied.values[static_cast<std::size_t>(y * width + x)];
+            v = std::max(v, p.weight);
+        }
     }
     Grid blurred = occupied;
     std::fill(blurred.values.begin(), blurred.values.end(), 0.0f);
@@ -157,19 +216,19 @@ int positiveModulo(std::int64_t value, int modulus) {
 // The global sweep: the best x/y shift and its score for every yaw step, at `cell`.
 class CoarseSweep {
 public:
-    CoarseSweep(const std::vector<Point2>& target, const std::vector<Point2>& source, double cell,
+    CoarseSweep(const std::vector<WallPoint>& target, const std::vector<WallPoint>& source, double cell,
                 double maxOffset)
         : mSource(source), mCell(cell), mMaxOffset(maxOffset) {
         Point2 low{std::numeric_limits<double>::max(), std::numeric_limits<double>::max()};
         Point2 high{-low.x, -low.y};
-        for (const Point2& p : target) {
+        for (const WallPoint& p : target) {
             low = {std::min(low.x, p.x), std::min(low.y, p.y)};
             high = {std::max(high.x, p.x), std::max(high.y, p.y)};
         }
-        for (const Point2& p : source) mCentre = {mCentre.x + p.x, mCentre.y + p.y};
+        for (const WallPoint& p : source) mCentre = {mCentre.x + p.x, mCentre.y + p.y};
         mCentre = {mCentre.x / static_cast<double>(source.size()),
                    mCentre.y / static_cast<double>(source.size())};
-        for (const Point2& p : source)
+        for (const WallPoint& p : source)
             mRadius = std::max(mRadius, std::hypot(p.x - mCentre.x, p.y - mCentre.y));
         // Every linear shift between the two footprints has its own residue modulo the grid's
         // size, so the circular correlation has no aliases: size >= both extents + the blur.
@@ -270,20 +329,21 @@ private:
         const Point2 centre = rotated(mCentre, c, s);
         const Point2 origin{centre.x - 0.5 * mSourceExtent * mCell,
                             centre.y - 0.5 * mSourceExtent * mCell};
-        for (const Point2& p : mSource) {
+        for (const WallPoint& p : mSource) {
             const Point2 q = rotated(p, c, s);
             const std::int64_t x = floorCell(q.x - origin.x, mCell);
             const std::int64_t y = floorCell(q.y - origin.y, mCell);
             if (x < 0 || y < 0 || x >= mWidth || y >= mHeight) continue;
             Complex& v = data[static_cast<std::size_t>(y * mWidth + x)];
-            // Occupancy: a cell counts once, however many samples fall in it.
-            if (unit.real() != 0) v.real(1.0f); else v.imag(1.0f);
+            // Occupancy: a cell counts once, with its tallest sample's weight.
+            if (unit.real() != 0) v.real(std::max(v.real(), p.weight));
+            else v.imag(std::max(v.imag(), p.weight));
             rowUsed[static_cast<std::size_t>(y)] = true;
         }
         return origin;
     }
 
-    const std::vector<Point2>& mSource;
+    const std::vector<WallPoint>& mSource;
     double mCell, mMaxOffset;
     Point2 mCentre;
     double mRadius = 0;
@@ -297,14 +357,14 @@ private:
 // target grid, in a small window of shifts around a coarse peak.
 class FineSearch {
 public:
-    FineSearch(const std::vector<Point2>& target, const std::vector<Point2>& source, double cell)
+    FineSearch(const std::vector<WallPoint>& target, const std::vector<WallPoint>& source, double cell)
         : mSource(source), mCell(cell) {
-        for (const Point2& p : source) mCentre = {mCentre.x + p.x, mCentre.y + p.y};
+        for (const WallPoint& p : source) mCentre = {mCentre.x + p.x, mCentre.y + p.y};
         mCentre = {mCentre.x / static_cast<double>(source.size()),
                    mCentre.y / static_cast<double>(source.size())};
         Point2 low{std::numeric_limits<double>::max(), std::numeric_limits<double>::max()};
         Point2 high{-low.x, -low.y};
-        for (const Point2& p : target) {
+        for (const WallPoint& p : target) {
             low = {std::min(low.x, p.x), std::min(low.y, p.y)};
             high = {std::max(high.x, p.x), std::max(high.y, p.y)};
         }
@@ -322,7 +382,7 @@ public:
                    int window) const {
         YawPeak best{yawDeg, -1, guess, {}};
         const int steps = static_cast<int>(std::lround(spanDeg / stepDeg));
-        std::vector<std::int64_t> cells;
+        std::vector<WeightedCell> cells;
         const double guessRadians = yawDeg * std::numbers::pi / 180.0;
         const Point2 guessCentre =
             rotated(mCentre, std::cos(guessRadians), std::sin(guessRadians));
@@ -343,8 +403,8 @@ public:
             for (int dy = -window; dy <= window; ++dy)
                 for (int dx = -window; dx <= window; ++dx) {
                     double sum = 0;
-                    for (std::size_t c = 0; c < cells.size(); c += 2)
-                        sum += mTarget.at(cells[c] + baseX + dx, cells[c + 1] + baseY + dy);
+                    for (const WeightedCell& c : cells)
+                        sum += c.weight * mTarget.at(c.x + baseX + dx, c.y + baseY + dy);
                     scores[static_cast<std::size_t>((dy + window) * side + dx + window)] = sum;
                 }
             for (int dy = -window; dy <= window; ++dy)
@@ -378,26 +438,32 @@ public:
     }
 
 private:
-    // The turned source's occupied cells, (x, y) pairs, each once, in a fixed order.
-    void occupiedCells(double yaw, std::vector<std::int64_t>& cells) const {
+    struct WeightedCell {
+        std::int64_t x, y;
+        float weight;
+    };
+
+    // The turned source's occupied cells, each once with its largest weight, in a fixed order.
+    void occupiedCells(double yaw, std::vector<WeightedCell>& cells) const {
         const double c = std::cos(yaw), s = std::sin(yaw);
-        std::vector<std::pair<std::int64_t, std::int64_t>> unique;
-        unique.reserve(mSource.size());
-        for (const Point2& p : mSource) {
+        cells.clear();
+        cells.reserve(mSource.size());
+        for (const WallPoint& p : mSource) {
             const Point2 q = rotated(p, c, s);
             // Cell centres, so that the shift's rounding above lands on the nearest cell.
-            unique.emplace_back(std::llround(q.x / mCell - 0.5), std::llround(q.y / mCell - 0.5));
+            cells.push_back({std::llround(q.x / mCell - 0.5), std::llround(q.y / mCell - 0.5), p.weight});
         }
-        std::sort(unique.begin(), unique.end());
-        unique.erase(std::unique(unique.begin(), unique.end()), unique.end());
-        cells.clear();
-        for (const auto& [x, y] : unique) {
-            cells.push_back(x);
-            cells.push_back(y);
-        }
+        std::sort(cells.begin(), cells.end(), [](const WeightedCell& a, const WeightedCell& b) {
+            return a.x != b.x ? a.x < b.x : a.y != b.y ? a.y < b.y : a.weight > b.weight;
+        });
+        cells.erase(std::unique(cells.begin(), cells.end(),
+                                [](const WeightedCell& a, const WeightedCell& b) {
+                                    return a.x == b.x && a.y == b.y;
+                                }),
+                    cells.end());
     }
 
-    const std::vector<Point2>& mSource;
+    const std::vector<WallPoint>& mSource;
     double mCell;
     Point2 mCentre;
     Grid mTarget;
@@ -483,6 +549,8 @@ void checkLevelAlignmentSettings(const LevelAlignmentSettings& s) {
                    ": must be in [0, 180]");
     if (!(s.maxWallNormalZ > 0 && s.maxWallNormalZ < 1))
         badSetting("maxWallNormalZ = " + std::to_string(s.maxWallNormalZ) + ": must be in (0, 1)");
+    if (!(s.minWallHeight >= 0) || !std::isfinite(s.minWallHeight))
+        badSetting("minWallHeight = " + std::to_string(s.minWallHeight) + ": must be >= 0");
     if (!(s.minUpNormalZ > 0 && s.minUpNormalZ < 1))
         badSetting("minUpNormalZ = " + std::to_string(s.minUpNormalZ) + ": must be in (0, 1)");
 }
@@ -491,8 +559,10 @@ std::vector<LevelCandidate> levelAlignmentCandidates(const PointSamples& target,
                                                      const PointSamples& source,
                                                      const LevelAlignmentSettings& settings) {
     checkLevelAlignmentSettings(settings);
-    const std::vector<Point2> targetWalls = wallPoints(target, settings.maxWallNormalZ);
-    const std::vector<Point2> sourceWalls = wallPoints(source, settings.maxWallNormalZ);
+    const std::vector<WallPoint> targetWalls =
+        wallPoints(target, settings.maxWallNormalZ, settings.minWallHeight);
+    const std::vector<WallPoint> sourceWalls =
+        wallPoints(source, settings.maxWallNormalZ, settings.minWallHeight);
     if (targetWalls.empty() || sourceWalls.empty()) return {};
 
     const double coarseCell = 2 * settings.cellSize;

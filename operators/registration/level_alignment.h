@@ -3,8 +3,9 @@
 /// scans are a yaw about z and a translation (4 DoF). A global search that converges from any
 /// yaw and offsets of several metres; ICP refines its candidates.
 ///
-/// The search: the samples on vertical surfaces (walls, columns, steps' risers; |n_z| below
-/// maxWallNormalZ) make each scan's 2D footprint, an occupancy grid. For every yaw step the
+/// The search: the samples on vertical surfaces (walls, columns; |n_z| below maxWallNormalZ) at
+/// least minWallHeight tall where they stand (not steps' risers or kerbs) make each scan's 2D
+/// footprint, an occupancy grid weighted by that height. For every yaw step the
 /// source's footprint turns and an FFT cross-correlation with the target's (blurred by a cell)
 /// scores every x/y shift within maxOffset at twice cellSize; the best yaws (local maxima, at
 /// least minCandidateSeparationDeg apart), each with its 3 best x/y shifts at least 1 m apart
@@ -31,6 +32,9 @@ struct LevelAlignmentSettings {
     int candidates = 6;          ///< best distinct (yaw, x, y) kept for refinement (>= 1)
     double minCandidateSeparationDeg = 10.0; ///< candidates' yaws differ by at least this
     double maxWallNormalZ = 0.3; ///< |n_z| below: a vertical surface, in the footprint
+    /// metres (>= 0): vertical surfaces lower than this where they stand (the extent of their
+    /// samples in a 0.5 m cell) stay out of the footprint
+    double minWallHeight = 2.0;
     double minUpNormalZ = 0.9;   ///< n_z above: an up-facing surface, in the heights
 };
 

@@ -75,6 +75,7 @@ std::string registrationReportJson(const ScanRegistration& registration,
                                p.status == PairStatus::DroppedOutlier;
         pair["residual"] = isInGraph ? nlohmann::ordered_json(p.residual) : nullptr;
         pair["candidates"] = p.candidates;
+        pair["free_space_violation"] = p.freeSpaceViolation;
         nlohmann::ordered_json motion = nlohmann::ordered_json::array();
         for (int r = 0; r < 4; ++r)
             for (int c = 0; c < 4; ++c) motion.push_back(p.icp.motion(r, c));

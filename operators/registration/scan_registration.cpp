@@ -52,10 +52,13 @@ std::string disconnection(Stage stage, const std::vector<std::vector<std::size_t
                                    const std::vector<std::string>& names,
                                    const std::vector<PairRegistration>& pairs,
                                    const ScanRegistrationSettings& settings) {
-    std::string unconverged;
-    for (const PairRegistration& pair : pairs)
+    std::string unconverged, conflicting;
+    for (const PairRegistration& pair : pairs) {
         if (pair.status == PairStatus::NotConverged)
             unconverged += (unconverged.empty() ? "" : ", ") + pairName(names, pair);
+        if (pair.status == PairStatus::FreeSpaceConflict)
+            conflicting += (conflicting.empty() ? "" : ", ") + pairName(names, pair);
+    }
     const bool isGiven = settings.initial == InitialPoses::Given;
     const std::string minOverlap = "min_overlap " + numberText(settings.minOverlap);
     std::string message = "register: the scans fall into " + std::to_string(groups.size()) +
@@ -69,6 +72,11 @@ std::string disconnection(Stage stage, const std::vector<std::vector<std::size_t
         message += "No pair across them converged in ICP with at least " + minOverlap +
                    " once aligned";
     if (!unconverged.empty()) message += " (not converged: " + unconverged + ")";
+    if (!conflicting.empty())
+        message += "; the pairs " + conflicting + " converged but were refused: their pose puts " +
+                   "surfaces where the other scan saw through (more than max free-space " +
+                   "violation " + numberText(settings.maxFreeSpaceViolation) +
+                   "), the mark of a wrong turn or a shift by a repeated structure's pitch";
     message += ". Lower min_overlap, add scans that overlap both groups, or register each group "
                "on its own";
     if (isGiven) message += " (or use `initial: level` if the scans are not pre-aligned)";
@@ -83,6 +91,14 @@ PairRegistration alignGiven(const PointIndex& target, const PointSamples& source
     return pair;
 }
 
+// The larger of the two fractions: the source in the target's free space, and the other way.
+double freeSpaceViolation(const FreeSpacePanorama& targetSpace, const PointSamples& targetSamples,
+                          const FreeSpacePanorama& sourceSpace, const PointSamples& source,
+                          const RigidMotion& motion) {
+    return std::max(targetSpace.test(source, motion).fraction(),
+                    sourceSpace.test(targetSamples, rigidInverse(motion)).fraction());
+}
+
 PairRegistration alignLevel(const PointIndex& target, const PointSamples& targetSamples,
                             const PointSamples& source, const CellSet& targetCells,
                             const CellSet& sourceCells, const ScanRegistrationSettings& settings) {
@@ -91,14 +107,32 @@ PairRegistration alignLevel(const PointIndex& target, const PointSamples& target
         levelAlignmentCandidates(targetSamples, source, settings.level);
     pair.candidates = static_cast<int>(candidates.size());
     // Every candidate through the coarse scales only (on a subset of the source, cheap); the
-    // best one then through all of them. A wrong yaw shows at the coarse scales already.
+    // most consistent one then through all of them. A wrong yaw shows at the coarse scales
+    // already, but not in the inlier fraction: a quarter turn that puts both scanners' dense
+    // near ground together explains more of the source than the truth. It shows in free space:
+    // the rest of the source lands where the target saw through. So the candidate that explains
+    // at least minCandidateInliers with the least violation wins (then by isBetter).
     IcpSettings coarse = settings.icp;
     if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
-    bool hasResult = false;
+    const FreeSpacePanorama targetSpace(targetSamples, settings.freeSpace);
+    const FreeSpacePanorama sourceSpace(source, settings.freeSpace);
+    bool hasResult = false, bestPlausible = false;
+    double bestViolation = 0;
     IcpResult best;
     for (const LevelCandidate& candidate : candidates) {
         IcpResult result = alignPointToPlane(target, source, candidate.motion, coarse);
-        if (!hasResult || isBetter(result, best)) best = std::move(result);
+        const bool plausible = result.inlierFraction >= settings.minCandidateInliers;
+        const double violation =
+            freeSpaceViolation(targetSpace, targetSamples, sourceSpace, source, result.motion);
+        const bool better =
+            !hasResult || (plausible != bestPlausible ? plausible
+                           : plausible && violation != bestViolation ? violation < bestViolation
+                                                                     : isBetter(result, best));
+        if (better) {
+            best = std::move(result);
+            bestPlausible = plausible;
+            bestViolation = violation;
+        }
         hasResult = true;
     }
     if (hasResult) {
@@ -112,9 +146,14 @@ PairRegistration alignLevel(const PointIndex& target, const PointSamples& target
         pair.status = PairStatus::NotConverged;
         return pair;
     }
+    pair.freeSpaceViolation =
+        freeSpaceViolation(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion);
     pair.overlap = overlapFraction(
         targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
-    pair.status = pair.overlap >= settings.minOverlap ? PairStatus::Kept : PairStatus::NoOverlap;
+    pair.status = pair.overlap < settings.minOverlap ? PairStatus::NoOverlap
+                  : pair.freeSpaceViolation > settings.maxFreeSpaceViolation
+                      ? PairStatus::FreeSpaceConflict
+                      : PairStatus::Kept;
     return pair;
 }
 
@@ -152,6 +191,7 @@ const char* pairStatusName(PairStatus status) {
     case PairStatus::DroppedOutlier: return "dropped_outlier";
     case PairStatus::NotConverged: return "not_converged";
     case PairStatus::NoOverlap: return "no_overlap";
+    case PairStatus::FreeSpaceConflict: return "free_space_conflict";
     }
     return "unknown";
 }

@@ -22,6 +22,7 @@
 #pragma once
 
 #include "operators/registration/icp.h"
+#include "operators/registration/free_space.h"
 #include "operators/registration/level_alignment.h"
 #include "operators/registration/overlap_graph.h"
 #include "operators/registration/point_samples.h"
@@ -50,6 +51,16 @@ struct ScanRegistrationSettings {
     double inlierWeightExponent = 2;
     IcpSettings icp;
     LevelAlignmentSettings level;
+    /// Level: the candidates, and the result, against each scan's free space (free_space.h).
+    FreeSpaceSettings freeSpace;
+    /// Level: candidates whose coarse ICP explains less of the source than this are not poses
+    /// (a source moved off the target meets no free space either).
+    double minCandidateInliers = 0.05;
+    /// Level: a pair whose result puts more than this fraction of either scan's samples where
+    /// the other saw through (the larger of the two) is refused, free_space_conflict. Measured on
+    /// the ruined temple (bench/RESULTS.md, issue 13): right poses 0–0.023 (0.010 at 1800 × 320);
+    /// quarter turns and shifts by the colonnade's pitch that fit as well, 0.054–0.78.
+    double maxFreeSpaceViolation = 0.04;
     PoseGraphSettings poseGraph;
 };
 
@@ -58,9 +69,10 @@ enum class PairStatus {
     DroppedOutlier,  ///< its residual after the global solve was an outlier
     NotConverged,    ///< ICP did not converge (from any candidate)
     NoOverlap,       ///< Level: below minOverlap under the aligned motion
+    FreeSpaceConflict, ///< Level: puts surfaces where the other scan saw through
 };
 
-/// "kept", "dropped_outlier", "not_converged", "no_overlap".
+/// "kept", "dropped_outlier", "not_converged", "no_overlap", "free_space_conflict".
 const char* pairStatusName(PairStatus status);
 
 struct PairRegistration {
@@ -71,6 +83,9 @@ struct PairRegistration {
     PairStatus status = PairStatus::NotConverged;
     double residual = 0;  ///< after the global solve; only for Kept and DroppedOutlier
     int candidates = 0;   ///< Level: candidates tried; Given: 0
+    /// Level: the larger fraction of either scan's samples the result puts in the other's free
+    /// space; Given: 0 (not measured)
+    double freeSpaceViolation = 0;
 };
 
 struct ScanRegistration {

@@ -112,6 +112,31 @@ TEST_CASE("a missing input file fails the run with exit 1 and names the file", "
     CHECK_FALSE(std::filesystem::exists(dir / "out.pfm"));
 }
 
+TEST_CASE("synth scans the ruined site with --site ruins and names a bad site or a scanner in "
+          "its rubble",
+          "[cli]") {
+    TempDir dir("rfcli");
+    const std::string temple = (dir / "temple.pfm").string(), ruins = (dir / "ruins.pfm").string();
+    REQUIRE(runRangeflow({"synth", "--width", "360", "--height", "64", "--out", temple}).code == 0);
+    REQUIRE(runRangeflow({"synth", "--site", "ruins", "--width", "360", "--height", "64", "--out",
+                          ruins}).code == 0);
+    CHECK(rf::test::readFileBytes(temple) != rf::test::readFileBytes(ruins));
+    CHECK_THAT(runRangeflow({"synth", "--help"}).out, Catch::Contains("--site NAME"));
+    Result bad = runRangeflow({"synth", "--site", "castle", "--out", (dir / "c.pfm").string()});
+    CHECK(bad.code == 2);
+    CHECK_THAT(bad.err, Catch::Contains("--site must be one of: temple, ruins, got 'castle'"));
+    // (-28, 19) is inside the ruin's neighbouring building, and free space on the temple's site.
+    const std::string inside = (dir / "inside.pfm").string();
+    Result blocked = runRangeflow({"synth", "--site", "ruins", "--scanner", "-28,19,1.7", "--width",
+                                   "36", "--height", "8", "--out", inside});
+    CHECK(blocked.code == 2);
+    CHECK_THAT(blocked.err, Catch::Contains("--scanner must be in free space") &&
+                                Catch::Contains("of --site ruins") && Catch::Contains("-28,19,1.7"));
+    CHECK_FALSE(std::filesystem::exists(inside));
+    CHECK(runRangeflow({"synth", "--scanner", "-28,19,1.7", "--width", "36", "--height", "8",
+                        "--out", inside}).code == 0);
+}
+
 TEST_CASE("synth, plan and run work end to end on a small scan", "[cli]") {
     TempDir dir("rfcli");
     const std::string scan = (dir / "scan.pfm").string();

@@ -24,8 +24,9 @@ struct LevelRecovery {
     double rotationErrorDeg = 0;
 };
 
-// The caller's procedure: ICP from every candidate, the converged result with the largest
-// inlier fraction (then the smaller RMS) wins.
+// ICP from every candidate, the converged result with the largest inlier fraction (then the
+// smaller RMS) wins: enough for scanners 5 m apart. Registration itself also weighs free space
+// (free_space_test.cpp, register_graph_test.cpp).
 std::optional<IcpResult> bestRefinement(const PointIndex& target, const PointSamples& source,
                                         const std::vector<LevelCandidate>& candidates) {
     std::optional<IcpResult> best;
@@ -104,8 +105,9 @@ TEST_CASE("The level search's candidates hold one within 2 degrees and half a me
           "truth, and shifts by the colonnade's pitch",
           "[registration]") {
     // At 1800 × 320 / 3 (30 k samples) the footprints' peak near the truth is 1.7 degrees off
-    // here, and a shift by one column (2 m) scores a little higher; ICP's coarse scales take
-    // the first from there and its inlier fraction tells the two apart.
+    // here, and shifts by one column (2 m) score higher; ICP's coarse scales take the first from
+    // there, and registration judges every candidate (free space, then inliers), so the truth
+    // needs to be among them, not first.
     RenderedScan a = scanAt("a", {-20, -12, 1.7}, 1);
     a.width = 1800;
     a.height = 320;
@@ -128,7 +130,6 @@ TEST_CASE("The level search's candidates hold one within 2 degrees and half a me
                (c.motion.topRightCorner<3, 1>() - truth.topRightCorner<3, 1>()).head<2>().norm() <= 0.5;
     });
     REQUIRE(near != candidates.end());
-    CHECK(near - candidates.begin() <= 1);
     const RigidMotion& best = near->motion;
     CHECK(std::abs(best(2, 3) - truth(2, 3)) <= 0.05);
     // Level: a rotation about z only.

@@ -132,13 +132,14 @@ struct MovedScans {
     std::vector<std::string> synthArgs;  ///< per scan: its scanner, seed and motion
 
     void add(const std::string& name, std::array<double, 2> xy, std::uint64_t seed,
-             const Motion& motion) {
-        synthArgs.push_back("--scanner=" + std::to_string(xy[0]) + "," + std::to_string(xy[1]) +
-                            ",1.7 --seed " + std::to_string(seed) + " --move " + motion.text());
+             const Motion& motion, const std::string& site = "temple") {
+        synthArgs.push_back("--site " + site + " --scanner=" + std::to_string(xy[0]) + "," +
+                            std::to_string(xy[1]) + ",1.7 --seed " + std::to_string(seed) +
+                            " --move " + motion.text());
         const auto pfm = (dir / (name + ".pfm")).string();
         const auto truth = (dir / "truth" / (name + ".aln")).string();
         std::filesystem::create_directories(dir / "truth");
-        REQUIRE(runRangeflow({"synth", "--width", kWidth, "--height", kHeight,
+        REQUIRE(runRangeflow({"synth", "--site", site, "--width", kWidth, "--height", kHeight,
                               "--scanner=" + std::to_string(xy[0]) + "," +
                                   std::to_string(xy[1]) + ",1.7",
                               "--seed", std::to_string(seed), "--move", motion.text(),
@@ -379,13 +380,16 @@ TEST_CASE("register.yaml recovers small motions of 8 scans around the temple fro
     checkPoses(scans, r);
 }
 
-TEST_CASE("register.yaml recovers any yaw and offsets of 5 m of 8 level scans",
+// Hidden: the level search finds no right candidate for 3 of the neighbour pairs yet, so the scans
+// split into groups (bench/RESULTS.md, issue 13, session 10). On the ruin: the intact temple is
+// the same turned by 180°, and no method can place such scans.
+TEST_CASE("register.yaml recovers any yaw and offsets of 5 m of 8 level scans of the ruin",
           "[.][registration][accuracy]") {
     MovedScans scans;
     std::mt19937_64 random(1302);
     const auto ring = asymmetricRing();
     for (std::size_t k = 0; k < ring.size(); ++k)
-        scans.add("s" + std::to_string(k), ring[k], k + 11, largeMotion(random));
+        scans.add("s" + std::to_string(k), ring[k], k + 11, largeMotion(random), "ruins");
     const Registration r = registerScans(scans, "level", (scans.dir / "out").string(),
                                          (scans.dir / "work").string());
     CHECK(r.report["initial"] == "level");

@@ -8,6 +8,7 @@
 #include "operators/range_image/range_image.h"
 #include "operators/synth/scanner.h"
 #include "operators/synth/scene.h"
+#include "operators/synth/sites.h"
 
 #include <Eigen/Geometry>
 
@@ -16,12 +17,16 @@
 #include <map>
 #include <memory>
 #include <numbers>
+#include <optional>
+#include <stdexcept>
 #include <vector>
 
 namespace rf::test {
 
 PointSamples renderedSamples(const RenderedScan& scan) {
-    const synth::Scene scene = synth::Scene::makeDefault();
+    const std::optional<synth::Scene> site = synth::makeSite(scan.site);
+    if (!site) throw std::invalid_argument("renderedSamples: no site '" + scan.site + "'");
+    const synth::Scene& scene = *site;
     synth::ScannerSetup setup;
     setup.position = scan.scanner;
     setup.width = scan.width;

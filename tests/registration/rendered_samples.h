@@ -17,6 +17,7 @@ namespace rf::test {
 
 struct RenderedScan {
     std::string name = "scan";
+    std::string site = "temple";            ///< synth's --site: temple or ruins
     Eigen::Vector3d scanner{-20, -12, 1.7}; ///< world frame, in free space
     int width = 1800, height = 320;
     std::uint64_t seed = 1;                 ///< the synth scanner's noise seed
@@ -26,7 +27,8 @@ struct RenderedScan {
     int filterPasses = 5;
 };
 
-/// The temple seen from `scan.scanner`, world frame. Deterministic.
+/// The site seen from `scan.scanner`, world frame. Deterministic.
+/// @throw std::invalid_argument for a site synth does not know.
 PointSamples renderedSamples(const RenderedScan& scan);
 
 /// Yaw about z (degrees), then the translation.

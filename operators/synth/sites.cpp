@@ -1,0 +1,95 @@
+/// @file
+/// @brief The built-in sites: the temple and its ruin.
+#include "operators/synth/sites.h"
+
+#include <algorithm>
+#include <array>
+#include <utility>
+
+namespace rf::synth {
+
+using Eigen::Vector3d;
+
+namespace {
+
+constexpr double kStylobateZ = 1.5, kColumnTopZ = 9.5, kColumnRadiusM = 0.8;
+
+struct ColumnChange {
+    double x, y;
+    double topZ; // 0: the column is gone
+};
+
+// Chosen by hand to be irregular: a gap in the north colonnade as on the real north side, single
+// losses elsewhere, and broken shafts on every side.
+constexpr std::array<ColumnChange, 16> kColumnChanges{{
+    {-10, 7, 0},     {-8, 7, 0},     {2, 7, 0},      {4, 7, 0},      {6, 7, 0},
+    {10, -7, 0},     {16, -1, 0},    {-16, -5, 0},   {-16, -3, 6.0}, {-16, 5, 4.2},
+    {16, 3, 3.1},    {-6, -7, 7.0},  {12, 7, 5.5},   {-14, 7, 2.6},  {14, -7, 8.3},
+    {0, -7, 4.9},
+}};
+
+struct Footprint {
+    double minX, minY, maxX, maxY, height;
+};
+
+constexpr std::array<Footprint, 9> kGroundBlocks{{
+    {-13, -15, -11, -13.5, 1.2}, // the default temple's block
+    {-5.5, 10.2, -4.0, 11.0, 0.8},
+    {7.0, 10.5, 9.5, 11.3, 0.6},
+    {19.0, -4.5, 20.2, -3.3, 1.0},
+    {19.5, 5.0, 20.3, 7.5, 0.5},
+    {3.0, -11.8, 4.2, -10.6, 1.4},
+    {-20.8, 1.5, -19.6, 2.7, 0.9},
+    {11.0, -10.8, 13.5, -9.8, 0.7},
+    {-9, -11.5, -8.2, -10.7, 0.5},
+}};
+
+void addGroundBlock(std::vector<Box>& boxes, const Footprint& f) {
+    boxes.push_back({Vector3d(f.minX, f.minY, 0), Vector3d(f.maxX, f.maxY, f.height)});
+}
+
+} // namespace
+
+std::string_view siteNames() { return "temple, ruins"; }
+
+std::optional<Scene> makeSite(std::string_view name) {
+    if (name == "temple") return Scene::makeDefault();
+    if (name == "ruins") return makeRuins();
+    return std::nullopt;
+}
+
+Scene makeRuins() {
+    std::vector<Box> boxes;
+    std::vector<Cylinder> cylinders;
+    for (int step = 0; step < 3; ++step) {
+        const double halfX = 18.0 - 0.5 * step, halfY = 9.0 - 0.5 * step;
+        boxes.push_back(
+            {Vector3d(-halfX, -halfY, 0.5 * step), Vector3d(halfX, halfY, 0.5 * (step + 1))});
+    }
+    auto column = [&](double x, double y) {
+        const auto change = std::find_if(kColumnChanges.begin(), kColumnChanges.end(),
+                                         [&](const ColumnChange& c) { return c.x == x && c.y == y; });
+        const double top = change == kColumnChanges.end() ? kColumnTopZ : change->topZ;
+        if (top > 0) cylinders.push_back({x, y, kColumnRadiusM, kStylobateZ, top});
+    };
+    for (int k = 0; k < 8; ++k) {
+        column(-16.0, -7.0 + 2.0 * k);
+        column(16.0, -7.0 + 2.0 * k);
+    }
+    for (int k = 1; k < 16; ++k) {
+        column(-16.0 + 2.0 * k, -7.0);
+        column(-16.0 + 2.0 * k, 7.0);
+    }
+    // The cella's walls in pieces (gaps between them: solids touch only across horizontal faces).
+    boxes.push_back({Vector3d(-11, -4.6, kStylobateZ), Vector3d(-3, -4.0, 7.5)});
+    boxes.push_back({Vector3d(-1, -4.6, kStylobateZ), Vector3d(6, -4.0, 5.0)});
+    boxes.push_back({Vector3d(8, -4.6, kStylobateZ), Vector3d(11, -4.0, 3.0)});
+    boxes.push_back({Vector3d(-11, 4.0, kStylobateZ), Vector3d(2, 4.6, 6.0)});
+    boxes.push_back({Vector3d(5, 4.0, kStylobateZ), Vector3d(11, 4.6, 7.5)});
+    boxes.push_back({Vector3d(-11.6, -3.0, kStylobateZ), Vector3d(-11.0, 1.0, 4.0)});
+    for (const Footprint& f : kGroundBlocks) addGroundBlock(boxes, f);
+    addGroundBlock(boxes, {-31, 17, -25, 21, 5.0}); // the neighbouring building
+    return Scene(std::move(boxes), std::move(cylinders));
+}
+
+} // namespace rf::synth
