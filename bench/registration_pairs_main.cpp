@@ -7,7 +7,8 @@
 ///       [--target nss|dense] [--source nss|dense] [--max-points M] [--normal-angle DEG]
 ///       [--min-conditioning C] [--min-inliers F] [--coarse-normal-angle DEG]
 ///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
-///       [--start-metres M] [--site temple|ruins] [--level]
+///       [--start-metres M] [--site temple|ruins] [--level [--level-screened N]
+///       [--level-refined N]]
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -20,17 +21,17 @@
 /// every return. Per pair: converged, inlier fraction, conditioning, motion sigma, the error
 /// (RMS over the source's returns of |result − truth|, and degrees), the rotation error's axis.
 /// --site: synth's scene. --level: the source moved instead by any yaw about z and up to 5 m in x
-/// and y (a seed of 77), and aligned as `initial: level` does: every candidate of the level
-/// search through ICP's coarse scales, the most consistent with free space through all; per
-/// candidate its error, the coarse result and its free-space violations (the source in the
-/// target's, the target in the source's), so a wrong choice shows which score misled it.
+/// and y (a seed of 77), and aligned as `initial: level` does (alignLevelPair: the search's
+/// candidates screened by free space, the least violating through ICP's coarse scales, the most
+/// consistent through all); per refined candidate its error where it starts and after the coarse
+/// scales, its free-space violations, so a wrong choice shows which score misled it.
 /// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
 /// alone would take.
 #include "operators/filter.h"
-#include "operators/registration/free_space.h"
 #include "operators/registration/icp.h"
 #include "operators/registration/level_alignment.h"
+#include "operators/registration/overlap_graph.h"
 #include "operators/registration/scan_registration.h"
 #include "tests/registration/rendered_samples.h"
 
@@ -60,6 +61,7 @@ struct Options {
     double ellipseX = 26, ellipseY = 15, phase = 0.5;
     IcpSettings icp;
     LevelAlignmentSettings levelSettings;
+    int levelScreened = 0, levelRefined = 0; // 0: registration's defaults
 };
 
 // The scan's returns within 40 m of its scanner.
@@ -149,43 +151,34 @@ void printBias(const Options& o, const PointIndex& index, const PointSamples& so
     }
 }
 
-// As scan_registration's alignLevel, printing each candidate against the truth.
+// registration's alignLevelPair, printing each refined candidate against the truth.
 IcpResult alignLevelPrinted(const Options& o, const PointIndex& index, const PointSamples& source,
                             const RigidMotion& truth) {
-    const std::vector<LevelCandidate> candidates =
-        levelAlignmentCandidates(index.samples(), source, o.levelSettings);
-    IcpSettings coarse = o.icp;
-    if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
-    IcpResult best;
-    bool has = false, bestPlausible = false;
-    double bestViolation = 0;
-    const FreeSpacePanorama targetSpace(index.samples());
-    const FreeSpacePanorama sourceSpace(source);
-    for (const LevelCandidate& c : candidates) {
-        const IcpResult r = alignPointToPlane(index, source, c.motion, coarse);
-        const FreeSpaceTally intoTarget = targetSpace.test(source, r.motion);
-        const FreeSpaceTally intoSource = sourceSpace.test(index.samples(), rigidInverse(r.motion));
-        std::printf("    candidate score %8.1f: start %7.2f deg %8.0f mm -> %d inliers %.3f rms "
-                    "%.1f mm sigma %.2f mm free %.3f (%zu) %.3f (%zu): %7.3f deg %8.1f mm\n",
-                    c.score, test::rotationDifferenceDeg(c.motion, truth),
-                    1000 * test::motionDifferenceRms(source, c.motion, truth), r.converged ? 1 : 0,
-                    r.inlierFraction, 1000 * r.rmsAfter, 1000 * r.motionSigma,
-                    intoTarget.fraction(), intoTarget.tested, intoSource.fraction(),
-                    intoSource.tested, test::rotationDifferenceDeg(r.motion, truth),
-                    1000 * test::motionDifferenceRms(source, r.motion, truth));
-        // scan_registration's choice: explains enough, then the least free-space violation.
-        const ScanRegistrationSettings defaults;
-        const bool plausible = r.inlierFraction >= defaults.minCandidateInliers;
-        const double violation = std::max(intoTarget.fraction(), intoSource.fraction());
-        const bool better = !has || (plausible != bestPlausible ? plausible
-                                     : plausible && violation != bestViolation
-                                         ? violation < bestViolation
-                                         : r.inlierFraction > best.inlierFraction);
-        if (better) best = r, bestPlausible = plausible, bestViolation = violation;
-        has = true;
-    }
-    if (!has) return best;
-    return alignPointToPlane(index, source, best.motion, o.icp);
+    ScanRegistrationSettings settings;
+    settings.initial = InitialPoses::Level;
+    settings.icp = o.icp;
+    settings.level = o.levelSettings;
+    if (o.levelScreened > 0) settings.levelScreened = o.levelScreened;
+    if (o.levelRefined > 0) settings.levelRefined = o.levelRefined;
+    std::vector<LevelTrial> trials;
+    const PairRegistration pair = alignLevelPair(
+        index, index.samples(), source,
+        occupiedCells(index.samples(), RigidMotion::Identity(), settings.overlapCell),
+        occupiedCells(source, RigidMotion::Identity(), settings.overlapCell), settings, &trials);
+    for (const LevelTrial& t : trials)
+        std::printf("    candidate free %.3f agree %.3f: start %7.2f deg %8.0f mm -> %d inliers %.3f rms "
+                    "%.1f mm sigma %.2f mm free %.3f agree %.3f: %7.3f deg %8.1f mm\n",
+                    t.startViolation, t.startAgreement, test::rotationDifferenceDeg(t.start, truth),
+                    1000 * test::motionDifferenceRms(source, t.start, truth),
+                    t.coarse.converged ? 1 : 0, t.coarse.inlierFraction, 1000 * t.coarse.rmsAfter,
+                    1000 * t.coarse.motionSigma, t.violation, t.agreement,
+                    test::rotationDifferenceDeg(t.coarse.motion, truth),
+                    1000 * test::motionDifferenceRms(source, t.coarse.motion, truth));
+    std::printf("    %d candidates screened; %s, free-space violation %.3f; truth: yaw %.2f deg, "
+                "x %.2f m, y %.2f m\n",
+                pair.candidates, pairStatusName(pair.status), pair.freeSpaceViolation,
+                std::atan2(truth(1, 0), truth(0, 0)) * 180 / std::numbers::pi, truth(0, 3), truth(1, 3));
+    return pair.icp;
 }
 
 } // namespace
@@ -209,8 +202,8 @@ int main(int argc, char** argv) {
         else if (a == "--bias") o.bias = true;
         else if (a == "--level") o.level = true;
         else if (a == "--site") o.site = value();
-        else if (a == "--level-candidates") o.levelSettings.candidates = std::stoi(value());
-        else if (a == "--level-separation") o.levelSettings.minCandidateSeparationDeg = std::stod(value());
+        else if (a == "--level-screened") o.levelScreened = std::stoi(value());
+        else if (a == "--level-refined") o.levelRefined = std::stoi(value());
         else if (a == "--target") o.target = value();
         else if (a == "--source") o.source = value();
         else if (a == "--max-points") o.maxPoints = std::stoul(value());

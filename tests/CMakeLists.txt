@@ -101,6 +101,7 @@ add_executable(rangeflow_operators_tests
     registration/icp_test.cpp
     registration/icp_settling_test.cpp
     registration/free_space_test.cpp
+    registration/level_pair_test.cpp
     registration/level_alignment_test.cpp
     registration/pose_graph_test.cpp
     registration/rendered_samples.cpp

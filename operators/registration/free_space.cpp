@@ -67,6 +67,7 @@ FreeSpaceTally FreeSpacePanorama::test(const PointSamples& points, const RigidMo
         ++tally.tested;
         const double margin = std::max(mSettings.marginM, mSettings.marginFraction * nearest);
         if (range < nearest - margin) ++tally.violations;
+        else if (range <= nearest + margin) ++tally.agreements;
     }
     return tally;
 }

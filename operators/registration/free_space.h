@@ -35,8 +35,12 @@ struct FreeSpaceSettings {
 struct FreeSpaceTally {
     std::size_t tested = 0;     ///< points that fall in a bin with samples
     std::size_t violations = 0; ///< of those, nearer than the bin's range by more than the margin
+    std::size_t agreements = 0; ///< of those, within the margin of the bin's range: on what it saw
     double fraction() const {
         return tested == 0 ? 0.0 : static_cast<double>(violations) / static_cast<double>(tested);
+    }
+    double agreementFraction() const {
+        return tested == 0 ? 0.0 : static_cast<double>(agreements) / static_cast<double>(tested);
     }
 };
 

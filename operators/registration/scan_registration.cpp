@@ -20,6 +20,9 @@ namespace {
 
 using Edges = std::vector<std::pair<std::size_t, std::size_t>>;
 
+// Level: a coarse result with fewer inliers than this is not supported by the target.
+constexpr double kMinCoarseInliers = 0.01;
+
 // Higher is better: most inliers, then the lowest RMS; unconverged results lose to any converged.
 bool isBetter(const IcpResult& a, const IcpResult& b) {
     if (a.converged != b.converged) return a.converged;
@@ -91,70 +94,26 @@ PairRegistration alignGiven(const PointIndex& target, const PointSamples& source
     return pair;
 }
 
-// The larger of the two fractions: the source in the target's free space, and the other way.
-double freeSpaceViolation(const FreeSpacePanorama& targetSpace, const PointSamples& targetSamples,
-                          const FreeSpacePanorama& sourceSpace, const PointSamples& source,
-                          const RigidMotion& motion) {
-    return std::max(targetSpace.test(source, motion).fraction(),
-                    sourceSpace.test(targetSamples, rigidInverse(motion)).fraction());
+// Free space both ways at `motion`: the larger violation fraction, the smaller agreement one.
+struct Consistency {
+    double violation = 0, agreement = 0;
+    bool supported = false;
+};
+
+Consistency consistency(const FreeSpacePanorama& targetSpace, const PointSamples& targetSamples,
+                        const FreeSpacePanorama& sourceSpace, const PointSamples& source,
+                        const RigidMotion& motion) {
+    const FreeSpaceTally into = targetSpace.test(source, motion);
+    const FreeSpaceTally back = sourceSpace.test(targetSamples, rigidInverse(motion));
+    return {std::max(into.fraction(), back.fraction()),
+            std::min(into.agreementFraction(), back.agreementFraction())};
 }
 
-PairRegistration alignLevel(const PointIndex& target, const PointSamples& targetSamples,
-                            const PointSamples& source, const CellSet& targetCells,
-                            const CellSet& sourceCells, const ScanRegistrationSettings& settings) {
-    PairRegistration pair;
-    const std::vector<LevelCandidate> candidates =
-        levelAlignmentCandidates(targetSamples, source, settings.level);
-    pair.candidates = static_cast<int>(candidates.size());
-    // Every candidate through the coarse scales only (on a subset of the source, cheap); the
-    // most consistent one then through all of them. A wrong yaw shows at the coarse scales
-    // already, but not in the inlier fraction: a quarter turn that puts both scanners' dense
-    // near ground together explains more of the source than the truth. It shows in free space:
-    // the rest of the source lands where the target saw through. So the candidate that explains
-    // at least minCandidateInliers with the least violation wins (then by isBetter).
-    IcpSettings coarse = settings.icp;
-    if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
-    const FreeSpacePanorama targetSpace(targetSamples, settings.freeSpace);
-    const FreeSpacePanorama sourceSpace(source, settings.freeSpace);
-    bool hasResult = false, bestPlausible = false;
-    double bestViolation = 0;
-    IcpResult best;
-    for (const LevelCandidate& candidate : candidates) {
-        IcpResult result = alignPointToPlane(target, source, candidate.motion, coarse);
-        const bool plausible = result.inlierFraction >= settings.minCandidateInliers;
-        const double violation =
-            freeSpaceViolation(targetSpace, targetSamples, sourceSpace, source, result.motion);
-        const bool better =
-            !hasResult || (plausible != bestPlausible ? plausible
-                           : plausible && violation != bestViolation ? violation < bestViolation
-                                                                     : isBetter(result, best));
-        if (better) {
-            best = std::move(result);
-            bestPlausible = plausible;
-            bestViolation = violation;
-        }
-        hasResult = true;
-    }
-    if (hasResult) {
-        const int coarseIterations = best.iterations;
-        pair.icp = settings.icp.maxDistances.size() > 1
-                       ? alignPointToPlane(target, source, best.motion, settings.icp)
-                       : best;
-        if (settings.icp.maxDistances.size() > 1) pair.icp.iterations += coarseIterations;
-    }
-    if (!pair.icp.converged) {
-        pair.status = PairStatus::NotConverged;
-        return pair;
-    }
-    pair.freeSpaceViolation =
-        freeSpaceViolation(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion);
-    pair.overlap = overlapFraction(
-        targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
-    pair.status = pair.overlap < settings.minOverlap ? PairStatus::NoOverlap
-                  : pair.freeSpaceViolation > settings.maxFreeSpaceViolation
-                      ? PairStatus::FreeSpaceConflict
-                      : PairStatus::Kept;
-    return pair;
+// a before b: supported first (agreeing at least minCandidateAgreement, and after ICP some
+// inliers), then the lesser violation (ties: neither).
+bool moreConsistent(const Consistency& a, const Consistency& b) {
+    if (a.supported != b.supported) return a.supported;
+    return a.violation < b.violation;
 }
 
 // Level: poses by composing the edges outward from the anchor, breadth first in edge order.
@@ -184,6 +143,83 @@ std::vector<RigidMotion> chainedPoses(std::size_t scans, std::size_t anchor,
 }
 
 } // namespace
+
+PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& targetSamples,
+                                const PointSamples& source, const CellSet& targetCells,
+                                const CellSet& sourceCells,
+                                const ScanRegistrationSettings& settings,
+                                std::vector<LevelTrial>* trials) {
+    PairRegistration pair;
+    const FreeSpacePanorama targetSpace(targetSamples, settings.freeSpace);
+    const FreeSpacePanorama sourceSpace(source, settings.freeSpace);
+    const double minAgreement = settings.minCandidateAgreement;
+    LevelAlignmentSettings search = settings.level;
+    search.candidates = std::max(settings.levelScreened, 1);
+    const std::vector<LevelCandidate> candidates =
+        levelAlignmentCandidates(targetSamples, source, search);
+    pair.candidates = static_cast<int>(candidates.size());
+    // The footprint's order is a poor guide; free space where a candidate starts is a good one
+    // (ties keep the footprint's order).
+    std::vector<std::pair<Consistency, std::size_t>> screened;
+    for (std::size_t k = 0; k < candidates.size(); ++k) {
+        Consistency c =
+            consistency(targetSpace, targetSamples, sourceSpace, source, candidates[k].motion);
+        c.supported = c.agreement >= minAgreement;
+        screened.emplace_back(c, k);
+    }
+    std::stable_sort(screened.begin(), screened.end(), [](const auto& a, const auto& b) {
+        return moreConsistent(a.first, b.first);
+    });
+    screened.resize(std::min(screened.size(), static_cast<std::size_t>(std::max(settings.levelRefined, 1))));
+    // The refined through the coarse scales only (on a subset of the source, cheap); the most
+    // consistent one then through all of them. A wrong yaw shows at the coarse scales already,
+    // but not in the inlier fraction: a quarter turn that puts both scanners' dense near ground
+    // together explains more of the source than the truth. It shows in free space: the rest of
+    // the source lands where the target saw through. So the same rule picks the result (then
+    // isBetter).
+    IcpSettings coarse = settings.icp;
+    if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
+    bool hasResult = false;
+    Consistency bestConsistency;
+    IcpResult best;
+    for (const auto& [start, k] : screened) {
+        IcpResult result = alignPointToPlane(target, source, candidates[k].motion, coarse);
+        Consistency c = consistency(targetSpace, targetSamples, sourceSpace, source, result.motion);
+        // A source moved off the target agrees with a little near ground and violates nothing;
+        // ICP then finds no correspondence at all.
+        c.supported = c.agreement >= minAgreement && result.inlierFraction >= kMinCoarseInliers;
+        if (trials)
+            trials->push_back({candidates[k].motion, start.violation, start.agreement, result,
+                               c.violation, c.agreement});
+        const bool better = !hasResult || moreConsistent(c, bestConsistency) ||
+                            (!moreConsistent(bestConsistency, c) && isBetter(result, best));
+        if (better) {
+            best = std::move(result);
+            bestConsistency = c;
+        }
+        hasResult = true;
+    }
+    if (hasResult) {
+        const int coarseIterations = best.iterations;
+        pair.icp = settings.icp.maxDistances.size() > 1
+                       ? alignPointToPlane(target, source, best.motion, settings.icp)
+                       : best;
+        if (settings.icp.maxDistances.size() > 1) pair.icp.iterations += coarseIterations;
+    }
+    if (!pair.icp.converged) {
+        pair.status = PairStatus::NotConverged;
+        return pair;
+    }
+    pair.freeSpaceViolation =
+        consistency(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion).violation;
+    pair.overlap = overlapFraction(
+        targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
+    pair.status = pair.overlap < settings.minOverlap ? PairStatus::NoOverlap
+                  : pair.freeSpaceViolation > settings.maxFreeSpaceViolation
+                      ? PairStatus::FreeSpaceConflict
+                      : PairStatus::Kept;
+    return pair;
+}
 
 const char* pairStatusName(PairStatus status) {
     switch (status) {
@@ -258,8 +294,8 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
         const PointSamples& source = scans[pair.source];
         PairRegistration aligned =
             isGiven ? alignGiven(*index, source, settings)
-                    : alignLevel(*index, scans[pair.target], source, cells[pair.target],
-                                 cells[pair.source], settings);
+                    : alignLevelPair(*index, scans[pair.target], source, cells[pair.target],
+                                     cells[pair.source], settings);
         aligned.target = pair.target, aligned.source = pair.source;
         if (isGiven) aligned.overlap = pair.overlap;
         pair = std::move(aligned);

@@ -53,14 +53,23 @@ struct ScanRegistrationSettings {
     LevelAlignmentSettings level;
     /// Level: the candidates, and the result, against each scan's free space (free_space.h).
     FreeSpaceSettings freeSpace;
-    /// Level: candidates whose coarse ICP explains less of the source than this are not poses
-    /// (a source moved off the target meets no free space either).
-    double minCandidateInliers = 0.05;
+    /// Level: a candidate where fewer than this fraction of either scan's tested samples lie on
+    /// what the other saw (free_space.h's agreements) is no pose: a source moved off the target
+    /// meets no free space either. Screened where it starts, and again after coarse ICP.
+    double minCandidateAgreement = 0.05;
+    /// Level: the search's best candidates (this many, at most) are screened by free space where
+    /// they start, and the `levelRefined` least violating go through ICP. The footprint's order
+    /// is a poor guide (on the ruin the truth ranked 1st–35th of 40, behind quarter turns); the
+    /// violation at the start already tells them apart (truth 0.001–0.013, the wrong ones that
+    /// ICP would take 0.046 and more), and costs far less than ICP.
+    int levelScreened = 40;
+    int levelRefined = 8;
     /// Level: a pair whose result puts more than this fraction of either scan's samples where
     /// the other saw through (the larger of the two) is refused, free_space_conflict. Measured on
-    /// the ruined temple (bench/RESULTS.md, issue 13): right poses 0–0.023 (0.010 at 1800 × 320);
-    /// quarter turns and shifts by the colonnade's pitch that fit as well, 0.054–0.78.
-    double maxFreeSpaceViolation = 0.04;
+    /// the ruined temple (bench/RESULTS.md, issue 13): right poses 0–0.023 (0–0.010 at 1800 ×
+    /// 320); quarter turns and shifts by the colonnade's pitch that fit as well, 0.026–0.78. The
+    /// two ranges nearly touch: the pose graph's outlier test is the next guard.
+    double maxFreeSpaceViolation = 0.025;
     PoseGraphSettings poseGraph;
 };
 
@@ -88,6 +97,16 @@ struct PairRegistration {
     double freeSpaceViolation = 0;
 };
 
+/// Level: one refined candidate, for reports and bench/.
+struct LevelTrial {
+    RigidMotion start = RigidMotion::Identity(); ///< the search's candidate
+    double startViolation = 0;  ///< free-space violation there
+    double startAgreement = 0;  ///< the smaller of the two agreement fractions there
+    IcpResult coarse;           ///< ICP through the coarse scales from there
+    double violation = 0;       ///< free-space violation at coarse.motion
+    double agreement = 0;       ///< the smaller agreement fraction at coarse.motion
+};
+
 struct ScanRegistration {
     std::vector<std::string> scans;   ///< PointSamples::scan, in input order
     std::size_t identityScan = 0;     ///< the anchor: its pose is the identity
@@ -104,6 +123,17 @@ struct ScanRegistration {
 /// registerScans asks for targets in increasing scan index, each at most once, and holds one
 /// at a time, so they can wait on disk until then.
 using TargetLoader = std::function<PointSamples(std::size_t scan)>;
+
+/// Level: aligns `source` to `target` (its index, and the samples the search and free space
+/// use) from any yaw: the search's candidates screened by free space (agreeing with it at least
+/// minCandidateAgreement, then the least violating), levelRefined of them through ICP's coarse
+/// scales, the best of those by the same rule through all; status Kept, NotConverged, NoOverlap (against the cells) or
+/// FreeSpaceConflict. `trials`, if given, receives every refined candidate.
+PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& targetSamples,
+                                const PointSamples& source, const CellSet& targetCells,
+                                const CellSet& sourceCells,
+                                const ScanRegistrationSettings& settings,
+                                std::vector<LevelTrial>* trials = nullptr);
 
 /// Registers `scans` (at least one; names unique), each with its occupancy in its own frame
 /// (`occupancy[k]`, cells of settings.overlapCell; empty: the samples' cells). When the scans do
