@@ -86,3 +86,19 @@ TEST_CASE("a level pair of the ruin that ends wrong is not kept", "[registration
     // Here it ends wrong (the case the gate is for): if the search improves, pick another.
     CHECK(degrees > 0.5);
 }
+
+TEST_CASE("register names the level pairs it refused for free space when the scans split",
+          "[registration]") {
+    std::vector<PointSamples> scans{ruinScan(5),
+                                    transformed(ruinScan(6), rigidInverse(levelMotion(
+                                                                 165.83, {1.94, 0.69, 0})))};
+    ScanRegistrationSettings settings;
+    settings.initial = InitialPoses::Level;
+    const ScanRegistration r = registerScans(scans, {}, settings);
+    REQUIRE(r.pairs.size() == 1);
+    REQUIRE(r.pairs[0].status == PairStatus::FreeSpaceConflict);
+    CHECK_THAT(r.failure, Catch::Contains("{s5} and {s6}") &&
+                              Catch::Contains("the pairs s5–s6 converged but were refused") &&
+                              Catch::Contains("where the other scan saw through") &&
+                              Catch::Contains("0.025"));
+}
