@@ -12,7 +12,7 @@ using Eigen::Vector3d;
 
 namespace {
 
-constexpr double kStylobateZ = 1.5, kColumnTopZ = 9.5, kColumnRadiusM = 0.8;
+constexpr double kStylobateZ = 1.5;
 
 struct ColumnChange {
     double x, y;
@@ -32,8 +32,8 @@ struct Footprint {
     double minX, minY, maxX, maxY, height;
 };
 
-constexpr std::array<Footprint, 9> kGroundBlocks{{
-    {-13, -15, -11, -13.5, 1.2}, // the default temple's block
+// Rubble, besides the temple's own block.
+constexpr std::array<Footprint, 8> kGroundBlocks{{
     {-5.5, 10.2, -4.0, 11.0, 0.8},
     {7.0, 10.5, 9.5, 11.3, 0.6},
     {19.0, -4.5, 20.2, -3.3, 1.0},
@@ -59,26 +59,19 @@ std::optional<Scene> makeSite(std::string_view name) {
 }
 
 Scene makeRuins() {
+    const Scene temple = Scene::makeDefault();
+    // The temple's steps and its block (below the stylobate); the cella walls are replaced.
     std::vector<Box> boxes;
+    for (const Box& b : temple.boxes())
+        if (b.min.z() < kStylobateZ) boxes.push_back(b);
     std::vector<Cylinder> cylinders;
-    for (int step = 0; step < 3; ++step) {
-        const double halfX = 18.0 - 0.5 * step, halfY = 9.0 - 0.5 * step;
-        boxes.push_back(
-            {Vector3d(-halfX, -halfY, 0.5 * step), Vector3d(halfX, halfY, 0.5 * (step + 1))});
-    }
-    auto column = [&](double x, double y) {
+    for (Cylinder c : temple.cylinders()) {
         const auto change = std::find_if(kColumnChanges.begin(), kColumnChanges.end(),
-                                         [&](const ColumnChange& c) { return c.x == x && c.y == y; });
-        const double top = change == kColumnChanges.end() ? kColumnTopZ : change->topZ;
-        if (top > 0) cylinders.push_back({x, y, kColumnRadiusM, kStylobateZ, top});
-    };
-    for (int k = 0; k < 8; ++k) {
-        column(-16.0, -7.0 + 2.0 * k);
-        column(16.0, -7.0 + 2.0 * k);
-    }
-    for (int k = 1; k < 16; ++k) {
-        column(-16.0 + 2.0 * k, -7.0);
-        column(-16.0 + 2.0 * k, 7.0);
+                                         [&](const ColumnChange& k) {
+                                             return k.x == c.centreX && k.y == c.centreY;
+                                         });
+        if (change != kColumnChanges.end()) c.zMax = change->topZ;
+        if (c.zMax > 0) cylinders.push_back(c);
     }
     // The cella's walls in pieces (gaps between them: solids touch only across horizontal faces).
     boxes.push_back({Vector3d(-11, -4.6, kStylobateZ), Vector3d(-3, -4.0, 7.5)});
