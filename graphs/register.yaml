@@ -10,7 +10,9 @@
 # Output: ${out}/scans.aln (per scan, mesh line <scan name>.ply, its motion from the frame the
 # scans are read in to the identity scan's, the centre of the graph of aligned pairs) and
 # ${out}/registration.json (pairs, overlaps, RMS before and after ICP, inlier fractions,
-# iterations, which pairs the global solve kept, the identity scan).
+# iterations, which pairs the global solve kept, the identity scan; with initial=level, each
+# pair's free-space violation: a pair whose pose puts surfaces where the other scan saw through
+# is refused, status free_space_conflict).
 #
 # The filter and subsampling are parthenon.yaml's, so the samples are points of the surfaces it
 # merges. `samples` keeps at most ${max_points} oriented points per scan (normal-space sampling
