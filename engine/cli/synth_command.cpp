@@ -193,7 +193,7 @@ void applyFlag(const Flag& flag, const std::string& value, SynthOptions& options
         setup.position = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
         options.scannerText = value;
     } else if (name == "--site") {
-        if (!synth::makeSite(value)) badValue(flag, value);
+        if (!synth::isSite(value)) badValue(flag, value);
         options.site = value;
     } else if (name == "--seed") {
         setup.seed =

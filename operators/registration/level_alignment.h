@@ -48,10 +48,10 @@ void checkLevelAlignmentSettings(const LevelAlignmentSettings& settings);
 
 /// The best candidates, best first, at most settings.candidates, no two within 1 degree and
 /// 0.5 m; none when either scan has no sample on a vertical surface. Deterministic (no
-/// threads, fixed order). The best score is not always the truth: on the temple a shift by the
-/// colonnade's 2 m pitch scores as well, and ICP converges from it too (inlier fraction 0.71
-/// against the truth's 0.79 at 40 k samples); refine every candidate and keep the best
-/// converged one by inlier fraction.
+/// threads, fixed order). The best score is not always the truth: a shift by a colonnade's 2 m
+/// pitch or a quarter turn can score higher, and ICP converges from them too, with as many
+/// inliers. Judge the candidates by more than the score (registration: by free space,
+/// alignLevelPair in scan_registration.h).
 /// @throw std::invalid_argument for bad settings (checkLevelAlignmentSettings).
 std::vector<LevelCandidate> levelAlignmentCandidates(const PointSamples& target,
                                                      const PointSamples& source,

@@ -91,13 +91,13 @@ struct PairRegistration {
     IcpResult icp;  ///< target ≈ icp.motion · source
     PairStatus status = PairStatus::NotConverged;
     double residual = 0;  ///< after the global solve; only for Kept and DroppedOutlier
-    int candidates = 0;   ///< Level: candidates tried; Given: 0
+    int candidates = 0;   ///< Level: the search's candidates screened; Given: 0
     /// Level: the larger fraction of either scan's samples the result puts in the other's free
     /// space; Given: 0 (not measured)
     double freeSpaceViolation = 0;
 };
 
-/// Level: one refined candidate, for reports and bench/.
+/// Level: one refined candidate, for bench/ and tests (alignLevelPair's `trials`).
 struct LevelTrial {
     RigidMotion start = RigidMotion::Identity(); ///< the search's candidate
     double startViolation = 0;  ///< free-space violation there
@@ -127,8 +127,8 @@ using TargetLoader = std::function<PointSamples(std::size_t scan)>;
 /// Level: aligns `source` to `target` (its index, and the samples the search and free space
 /// use) from any yaw: the search's candidates screened by free space (agreeing with it at least
 /// minCandidateAgreement, then the least violating), levelRefined of them through ICP's coarse
-/// scales, the best of those by the same rule through all; status Kept, NotConverged, NoOverlap (against the cells) or
-/// FreeSpaceConflict. `trials`, if given, receives every refined candidate.
+/// scales, the best of those by the same rule through all; status Kept, NotConverged,
+/// NoOverlap (against the cells) or FreeSpaceConflict. `trials`, if given, receives every refined candidate.
 PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& targetSamples,
                                 const PointSamples& source, const CellSet& targetCells,
                                 const CellSet& sourceCells,

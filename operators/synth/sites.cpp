@@ -52,10 +52,11 @@ void addGroundBlock(std::vector<Box>& boxes, const Footprint& f) {
 
 std::string_view siteNames() { return "temple, ruins"; }
 
+bool isSite(std::string_view name) { return name == "temple" || name == "ruins"; }
+
 std::optional<Scene> makeSite(std::string_view name) {
-    if (name == "temple") return Scene::makeDefault();
-    if (name == "ruins") return makeRuins();
-    return std::nullopt;
+    if (!isSite(name)) return std::nullopt;
+    return name == "temple" ? Scene::makeDefault() : makeRuins();
 }
 
 Scene makeRuins() {

@@ -13,6 +13,9 @@ namespace rf::synth {
 /// The names synth's --site takes, for help and error texts: "temple, ruins".
 std::string_view siteNames();
 
+/// True for a name makeSite knows, without building its scene.
+bool isSite(std::string_view name);
+
 /// The scene of a site: "temple" is Scene::makeDefault(); "ruins" is makeRuins().
 /// nullopt for any other name.
 std::optional<Scene> makeSite(std::string_view name);

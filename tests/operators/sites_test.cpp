@@ -57,6 +57,9 @@ TEST_CASE("synth's sites are the temple and its ruin, by name", "[operators][sce
     REQUIRE(makeSite("ruins"));
     CHECK_FALSE(makeSite("Ruins"));
     CHECK_FALSE(makeSite(""));
+    CHECK(isSite("temple"));
+    CHECK(isSite("ruins"));
+    CHECK_FALSE(isSite("Ruins"));
     CHECK(siteNames() == "temple, ruins");
 }
 
