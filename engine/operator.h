@@ -204,6 +204,17 @@ public:
     /// the same one. Finishers run one at a time, in key order, outside any job; one that throws
     /// fails the run with its message.
     virtual void atRunEnd(const std::string& key, std::function<void()> finish) = 0;
+    /// How many bodies forEachIndex() may run at once: the run's worker threads. An operator that
+    /// spreads its work sizes its working memory (closeWorkingBytes()) by it.
+    virtual int workers() const { return 1; }
+    /// Runs body(k) for every k in [0, count) and returns when all have: on up to workers() of
+    /// the run's threads at once, in no particular order, so each body must only write its own
+    /// result (a slot k of a vector sized before). For the independent items of one job (the
+    /// pairs of one registration): the job holds its memory reservation throughout. The first
+    /// exception a body throws is rethrown here, after the others finished.
+    virtual void forEachIndex(std::size_t count, const std::function<void(std::size_t)>& body) {
+        for (std::size_t k = 0; k < count; ++k) body(k);
+    }
 };
 
 /// A transform or sink node (it has inputs).

@@ -4,6 +4,11 @@
 
 #include <algorithm>
 
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
+
 namespace rf {
 
 class RunServices::NodeContext final : public Context {
@@ -22,6 +27,23 @@ public:
     }
     void atRunEnd(const std::string& key, std::function<void()> finish) override {
         mServices.atRunEnd(mNode, key, std::move(finish));
+    }
+    int workers() const override {
+        return mServices.mOptions.threads > 0 ? mServices.mOptions.threads
+                                              : tbb::info::default_concurrency();
+    }
+    void forEachIndex(std::size_t count, const std::function<void(std::size_t)>& body) override {
+        // Called from a job, so inside the run's arena: its threads take part, and no more
+        // than it has. Isolated, so a thread waiting here runs only these bodies, not another
+        // job that would hold it (and this job's reservation) for longer.
+        tbb::this_task_arena::isolate([&] {
+            tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, 1),
+                              [&](const tbb::blocked_range<std::size_t>& range) {
+                                  for (std::size_t k = range.begin(); k != range.end(); ++k)
+                                      body(k);
+                              },
+                              tbb::simple_partitioner());
+        });
     }
 
 private:

@@ -38,6 +38,7 @@ add_library(rangeflow_operators STATIC
     mesh/simplify_voxel_mesh.cpp
     mesh/tsdf_volume.cpp
     range_image/grid_normals.cpp
+    range_image/smooth_row.cpp
     range_image/range_image.cpp
     registration/icp.cpp
     registration/free_space.cpp

@@ -3,6 +3,7 @@
 #include "operators/filter.h"
 
 #include "engine/errors.h"
+#include "operators/range_image/smooth_row.h"
 
 #include <algorithm>
 #include <array>
@@ -16,7 +17,6 @@ namespace {
 
 constexpr double kMinThresholdMeters = 1e-6;
 constexpr int kMaxPasses = 50;
-constexpr double kCentreWeight = 4.0;
 
 struct Neighbour {
     std::ptrdiff_t offset;  ///< in pixels of the padded image
@@ -39,26 +39,35 @@ void checkSettings(const FilterSettings& s) {
         throw std::invalid_argument("filter: fill_min_neighbours must be 1..8");
 }
 
+// One copy of the image as planes (x, y, z, and 1 or 0 for return or not), so a row's pixels
+// lie side by side for smoothRow's vector path.
+struct Planes {
+    std::vector<float> x, y, z, returns;
+};
+
 // The image with one pixel of zeros all around, so a border pixel needs no special case: its
 // outside neighbours are no-return pixels. Around a panorama the left and right border columns
 // hold copies of the last and first columns instead, so the wrap needs no special case either.
-// Two copies, read and written alternately by passes; the return masks spare each neighbour
-// three comparisons.
+// Two copies, read and written alternately by passes.
 class PassBuffers {
 public:
     PassBuffers(const float* xyz, std::size_t width, int rows, bool wrapsAround)
         : mWidth(width), mPaddedWidth(width + 2), mRows(rows), mWrapsAround(wrapsAround) {
         const std::size_t pixels = mPaddedWidth * (static_cast<std::size_t>(rows) + 2);
-        for (std::size_t b = 0; b < 2; ++b) {
-            mValues[b].assign(3 * pixels, 0.0f);
-            mReturns[b].assign(pixels, 0);
-        }
+        for (Planes& planes : mPlanes)
+            for (std::vector<float>* plane : {&planes.x, &planes.y, &planes.z, &planes.returns})
+                plane->assign(pixels, 0.0f);
+        Planes& in = mPlanes[0];
         for (int r = 0; r < rows; ++r) {
             const float* src = xyz + 3 * mWidth * static_cast<std::size_t>(r);
             const std::size_t first = firstPixelOf(r);
-            std::copy(src, src + 3 * mWidth, mValues[0].data() + 3 * first);
-            for (std::size_t i = 0; i < mWidth; ++i)
-                mReturns[0][first + i] = isReturn(src + 3 * i) ? 1 : 0;
+            for (std::size_t i = 0; i < mWidth; ++i) {
+                const float* v = src + 3 * i;
+                in.x[first + i] = v[0];
+                in.y[first + i] = v[1];
+                in.z[first + i] = v[2];
+                in.returns[first + i] = isReturn(v) ? 1.0f : 0.0f;
+            }
         }
     }
 
@@ -72,9 +81,14 @@ public:
     }
 
     void copyRows(int firstRow, int count, float* dst) const {
-        for (int r = firstRow; r < firstRow + count; ++r, dst += 3 * mWidth) {
-            const float* src = mValues[mCurrent].data() + 3 * firstPixelOf(r);
-            std::copy(src, src + 3 * mWidth, dst);
+        const Planes& in = mPlanes[mCurrent];
+        for (int r = firstRow; r < firstRow + count; ++r) {
+            const std::size_t first = firstPixelOf(r);
+            for (std::size_t i = 0; i < mWidth; ++i, dst += 3) {
+                dst[0] = in.x[first + i];
+                dst[1] = in.y[first + i];
+                dst[2] = in.z[first + i];
+            }
         }
     }
 
@@ -82,14 +96,13 @@ private:
     // Rows [firstRow, endRow) of the current copy: the left border takes the last column, the
     // right border the first, as the pass about to run reads them.
     void wrapBorderColumns(int firstRow, int endRow) {
-        float* values = mValues[mCurrent].data();
-        std::uint8_t* returns = mReturns[mCurrent].data();
+        Planes& in = mPlanes[mCurrent];
         for (int r = firstRow; r < endRow; ++r) {
             const std::size_t first = firstPixelOf(r), last = first + mWidth - 1;
-            std::copy(values + 3 * last, values + 3 * last + 3, values + 3 * (first - 1));
-            std::copy(values + 3 * first, values + 3 * first + 3, values + 3 * (last + 1));
-            returns[first - 1] = returns[last];
-            returns[last + 1] = returns[first];
+            for (std::vector<float>* plane : {&in.x, &in.y, &in.z, &in.returns}) {
+                (*plane)[first - 1] = (*plane)[last];
+                (*plane)[last + 1] = (*plane)[first];
+            }
         }
     }
 
@@ -97,69 +110,41 @@ private:
         return (static_cast<std::size_t>(row) + 1) * mPaddedWidth + 1;
     }
 
+    // Every pixel as a return first (smoothRow, vectorised), then the no-return ones redone:
+    // left alone, or filled.
     void filterRow(std::size_t first, const Neighbourhood& hood, const FilterSettings& s) {
-        const float* in = mValues[mCurrent].data();
-        const std::uint8_t* inReturns = mReturns[mCurrent].data();
-        float* out = mValues[mCurrent ^ 1].data();
-        std::uint8_t* outReturns = mReturns[mCurrent ^ 1].data();
-        const double t = s.thresholdMeters;
-        const auto row = static_cast<std::ptrdiff_t>(mPaddedWidth);
+        const Planes& in = mPlanes[mCurrent];
+        Planes& out = mPlanes[mCurrent ^ 1];
+        const SmoothRowInput row{in.x.data() + first, in.y.data() + first, in.z.data() + first,
+                                 in.returns.data() + first,
+                                 static_cast<std::ptrdiff_t>(mPaddedWidth)};
+        smoothRow(row, mWidth, s.thresholdMeters, out.x.data() + first, out.y.data() + first,
+                  out.z.data() + first, out.returns.data() + first);
         for (std::size_t p = first; p < first + mWidth; ++p) {
-            const float* c = in + 3 * p;
+            if (in.returns[p] != 0.0f) continue;
             double sx = 0, sy = 0, sz = 0, sw = 0;
-            if (inReturns[p]) {
-                const double cx = c[0], cy = c[1], cz = c[2];
-                sx = kCentreWeight * cx;
-                sy = kCentreWeight * cy;
-                sz = kCentreWeight * cz;
-                sw = kCentreWeight;
-                // Unrolled, and a neighbour that does not count adds with weight 0 rather than
-                // being skipped: fewer mispredicted branches near edges and holes.
-                auto add = [&](std::ptrdiff_t offset, double weight) {
-                    const float* v = c + 3 * offset;
-                    const double nx = v[0], ny = v[1], nz = v[2];
-                    const bool counts = inReturns[static_cast<std::ptrdiff_t>(p) + offset] != 0 &&
-                                        std::abs(nx - cx) <= t && std::abs(ny - cy) <= t &&
-                                        std::abs(nz - cz) <= t;
-                    const double w = counts ? weight : 0.0;
-                    sx += w * nx;
-                    sy += w * ny;
-                    sz += w * nz;
-                    sw += w;
-                };
-                add(-row - 1, 1.0);
-                add(-row, 2.0);
-                add(-row + 1, 1.0);
-                add(-1, 2.0);
-                add(1, 2.0);
-                add(row - 1, 1.0);
-                add(row, 2.0);
-                add(row + 1, 1.0);
-            } else if (!s.fillHoles || !fillHole(in, inReturns, p, hood, s, sx, sy, sz, sw)) {
-                out[3 * p] = out[3 * p + 1] = out[3 * p + 2] = 0.0f;
-                outReturns[p] = 0;
-                continue;
+            if (s.fillHoles && fillHole(in, p, hood, s, sx, sy, sz, sw)) {
+                out.x[p] = static_cast<float>(sx / sw);
+                out.y[p] = static_cast<float>(sy / sw);
+                out.z[p] = static_cast<float>(sz / sw);
+            } else {
+                out.x[p] = out.y[p] = out.z[p] = 0.0f;
             }
-            float* o = out + 3 * p;
-            o[0] = static_cast<float>(sx / sw);
-            o[1] = static_cast<float>(sy / sw);
-            o[2] = static_cast<float>(sz / sw);
-            outReturns[p] = isReturn(o) ? 1 : 0;
+            const bool isReturnNow = out.x[p] != 0.0f || out.y[p] != 0.0f || out.z[p] != 0.0f;
+            out.returns[p] = isReturnNow ? 1.0f : 0.0f;
         }
     }
 
     // A hole is filled only where its return neighbours agree, so it never bridges a depth edge.
-    static bool fillHole(const float* in, const std::uint8_t* inReturns, std::size_t p,
-                         const Neighbourhood& hood, const FilterSettings& s, double& sx, double& sy,
-                         double& sz, double& sw) {
+    static bool fillHole(const Planes& in, std::size_t p, const Neighbourhood& hood,
+                         const FilterSettings& s, double& sx, double& sy, double& sz, double& sw) {
         int returns = 0;
         for (const Neighbour& n : hood) {
             const auto q = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(p) + n.offset);
-            if (!inReturns[q]) continue;
-            const float* v = in + 3 * q;
-            sx += n.weight * v[0];
-            sy += n.weight * v[1];
-            sz += n.weight * v[2];
+            if (in.returns[q] == 0.0f) continue;
+            sx += n.weight * in.x[q];
+            sy += n.weight * in.y[q];
+            sz += n.weight * in.z[q];
             sw += n.weight;
             ++returns;
         }
@@ -168,9 +153,9 @@ private:
         const double t = s.thresholdMeters;
         for (const Neighbour& n : hood) {
             const auto q = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(p) + n.offset);
-            if (!inReturns[q]) continue;
-            const float* v = in + 3 * q;
-            if (std::abs(v[0] - mx) > t || std::abs(v[1] - my) > t || std::abs(v[2] - mz) > t)
+            if (in.returns[q] == 0.0f) continue;
+            if (std::abs(in.x[q] - mx) > t || std::abs(in.y[q] - my) > t ||
+                std::abs(in.z[q] - mz) > t)
                 return false;
         }
         return true;
@@ -179,8 +164,7 @@ private:
     std::size_t mWidth, mPaddedWidth;
     int mRows;
     bool mWrapsAround;
-    std::array<std::vector<float>, 2> mValues;
-    std::array<std::vector<std::uint8_t>, 2> mReturns;
+    std::array<Planes, 2> mPlanes;
     std::size_t mCurrent = 0;  ///< which copy holds the latest pass
 };
 
@@ -351,7 +335,7 @@ std::shared_ptr<const ImageTile> filterTile(const ImageTile& withHalo,
 std::size_t filterScratchBytes(std::int64_t width, std::int64_t storedRows) {
     const std::size_t paddedPixels =
         (static_cast<std::size_t>(width) + 2) * (static_cast<std::size_t>(storedRows) + 2);
-    return 2 * paddedPixels * (3 * sizeof(float) + sizeof(std::uint8_t));
+    return 2 * paddedPixels * 4 * sizeof(float);
 }
 
 } // namespace rf

@@ -93,7 +93,7 @@ std::shared_ptr<const ImageTile> filterTile(const ImageTile& withHalo,
                                             const FilterSettings& settings);
 
 /// Bytes of scratch filterTile() allocates for a tile of `storedRows` rows (halo included) of
-/// `width` pixels: two copies with a one-pixel border, and their return masks.
+/// `width` pixels: two copies with a one-pixel border, each x, y, z and return planes of floats.
 std::size_t filterScratchBytes(std::int64_t width, std::int64_t storedRows);
 
 } // namespace rf

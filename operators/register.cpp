@@ -124,6 +124,7 @@ StreamInfo Register::open(const StreamInfo& in, Context& ctx) {
     }
     mHeld = ctx.makeHoldBuffer();
     mHeldTargets = ctx.makeHoldBuffer();
+    mContext = &ctx;
     return in;
 }
 
@@ -148,11 +149,15 @@ std::size_t Register::workingBytes(const Chunk& in) const {
 }
 
 std::size_t Register::closeWorkingBytes() const {
-    // The samples come out of the hold buffer into plain memory, a tree for each, one pair's
-    // ICP, and the cells with one moved copy.
+    // The samples come out of the hold buffer into plain memory, a tree for each, per worker
+    // one pair's ICP (and free space), and the cells with one moved copy.
+    const auto workers = static_cast<std::uint64_t>(mContext ? std::max(mContext->workers(), 1) : 1);
+    const std::uint64_t freeSpace = mSettings.initial == InitialPoses::Level
+                                        ? 2 * FreeSpacePanorama::bytes(mSettings.freeSpace)
+                                        : 0;
     return static_cast<std::size_t>(mHeldSamples * kCloseBytesPerSample +
                                     mMostTargetPoints * kCloseBytesPerSample +
-                                    mMostSamples * kIcpBytesPerSample +
+                                    workers * (mMostSamples * kIcpBytesPerSample + freeSpace) +
                                     2 * mHeldCells * sizeof(std::uint64_t));
 }
 
@@ -199,8 +204,13 @@ void Register::close(Emitter& out) {
                            std::to_string(scans.size()) +
                            " scans have a dense target; give every sample_points node the same "
                            "max_target_points");
-    const ScanRegistration registration = registerScans(
-        scans, occupancy, settings, mHeldTargets->size() != 0 ? loadTarget : TargetLoader{});
+    const ForEachIndex forEach = [this](std::size_t count,
+                                        const std::function<void(std::size_t)>& body) {
+        mContext->forEachIndex(count, body);
+    };
+    const ScanRegistration registration =
+        registerScans(scans, occupancy, settings,
+                      mHeldTargets->size() != 0 ? loadTarget : TargetLoader{}, forEach);
     scans.clear();
     occupancy.clear();
 

@@ -22,8 +22,9 @@ namespace rf {
 /// Serial, Gather::All: every scan's samples arrive, scan after scan in name order, and wait in
 /// a hold buffer (accounted, spillable); close() registers them and writes both files
 /// atomically (writeFileAtomically), recorded as the run's outputs, so a rerun whose inputs did
-/// not change reads nothing. Pairs are aligned one after the other: the operator API gives a
-/// node no threads of its own, and a serial loop keeps the result the same for any --threads.
+/// not change reads nothing. The pairs of one target run on the run's workers at once
+/// (Context::forEachIndex); each is a pure function of its two scans, so the result is the
+/// same for any --threads.
 ///
 /// Dense targets (SampleRole::Target, when sample_points keeps them) wait in a second hold
 /// buffer and are loaded one at a time, in scan order, for the pairs whose target that scan is:
@@ -31,7 +32,8 @@ namespace rf {
 ///
 /// Memory: the held samples; close() reserves closeWorkingBytes(): every scan's samples and
 /// occupancy loaded, a k-d tree for each, one moved occupancy, the largest dense target with its
-/// k-d tree, and one pair's ICP temporaries.
+/// k-d tree, and per worker one pair's ICP temporaries (and, for `level`, its two free-space
+/// panoramas).
 ///
 /// Counters: "scans", "pairs" (considered), "pairs_kept", "pairs_not_converged",
 /// "pairs_dropped" (outliers of the global solve or, for `level`, without overlap).
@@ -70,6 +72,7 @@ private:
     std::uint64_t mMostTargetPoints = 0;
     std::uint64_t mMostSamples = 0;
     std::uint64_t mHeldCells = 0;
+    Context* mContext = nullptr;  ///< the node's, for its workers; outlives the operator's run
 };
 
 } // namespace rf

@@ -71,6 +71,7 @@ add_executable(rangeflow_operators_tests
     operators/decimate_test.cpp
     operators/fill_holes_test.cpp
     operators/filter_test.cpp
+    operators/smooth_row_test.cpp
     operators/grid_file_test.cpp
     operators/grid_normals_test.cpp
     operators/hole_filling_test.cpp

@@ -72,4 +72,9 @@ FreeSpaceTally FreeSpacePanorama::test(const PointSamples& points, const RigidMo
     return tally;
 }
 
+std::size_t FreeSpacePanorama::bytes(const FreeSpaceSettings& settings) {
+    return static_cast<std::size_t>(std::ceil(360.0 / settings.binDeg)) *
+           static_cast<std::size_t>(std::ceil(180.0 / settings.binDeg)) * sizeof(float);
+}
+
 } // namespace rf

@@ -53,6 +53,9 @@ public:
     /// scan would see within maxIncidenceDeg are tested.
     FreeSpaceTally test(const PointSamples& points, const RigidMotion& motion) const;
 
+    /// Bytes one panorama holds with `settings` (259,200 at 1°), whatever the scan's size.
+    static std::size_t bytes(const FreeSpaceSettings& settings);
+
 private:
     std::size_t binOf(const Eigen::Vector3d& direction) const;
 

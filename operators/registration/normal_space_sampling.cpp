@@ -76,12 +76,18 @@ void NormalSpaceSampler::offer(std::uint64_t pixel, const float* p,
     const auto bucket = static_cast<std::size_t>(normalBucket(n));
     ++mSeen[bucket];
     ++mOffered;
-    if (mCandidates.size() == capacity) cutBuckets(level());
+    const std::uint64_t rank = sampleRank(mScanHash, pixel);
+    const std::uint64_t bucketPixel = static_cast<std::uint64_t>(bucket) << kPixelBits | pixel;
+    // Behind the last one its bucket kept at the last cut: as many lower ranks are held already,
+    // and the bucket will never need more, so the point could never be chosen.
+    const RankKey& limit = mRankLimits[bucket];
+    if (rank > limit.rank || (rank == limit.rank && bucketPixel > limit.bucketPixel)) return;
+    if (mCandidates.size() == capacity) {
+        const std::uint64_t q = level();  // not kAllFit: more are held than maxPoints
+        cutBuckets(q == kAllFit ? kAllFit : q + 1);
+    }
     if (!isAllocated()) mCandidates.reserve(capacity);
-    mCandidates.push_back({sampleRank(mScanHash, pixel),
-                           static_cast<std::uint64_t>(bucket) << kPixelBits | pixel,
-                           {p[0], p[1], p[2]},
-                           normal});
+    mCandidates.push_back({rank, bucketPixel, {p[0], p[1], p[2]}, normal});
 }
 
 std::uint64_t NormalSpaceSampler::level() const {
@@ -112,7 +118,10 @@ void NormalSpaceSampler::cutBuckets(std::uint64_t keep) {
     for (const Candidate& c : mCandidates) {
         const std::uint64_t b = c.bucketPixel >> kPixelBits;
         if (b != bucket) bucket = b, kept = 0;
-        if (kept++ < keep) mCandidates[out++] = c;
+        if (kept++ < keep) {
+            mCandidates[out++] = c;
+            if (kept == keep) mRankLimits[b] = {c.rank, c.bucketPixel};
+        }
     }
     mCandidates.resize(out);
 }

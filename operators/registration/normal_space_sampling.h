@@ -17,7 +17,8 @@
 ///
 /// Bounded: while tiles come, q can only fall, so a bucket never needs more than the q + 1
 /// lowest ranks seen so far; when more than 2M + B candidates are held, each bucket is cut to
-/// that, which leaves at most M + B. The candidates live in one vector of capacity
+/// that, which leaves at most M + B; and a point ranked behind the last one its bucket kept at
+/// a cut is not held at all. The candidates live in one vector of capacity
 /// candidateCapacity(), allocated by the first point.
 #pragma once
 
@@ -101,7 +102,8 @@ private:
 
     /// The water level q for the counts seen so far (SIZE_MAX when everything fits).
     std::uint64_t level() const;
-    /// Sorts the candidates by (bucket, rank, pixel) and keeps the first `keep` of each bucket.
+    /// Sorts the candidates by (bucket, rank, pixel) and keeps the first `keep` of each bucket
+    /// (q + 1 for the level q: the q every bucket gets and the one the leftover may take).
     void cutBuckets(std::uint64_t keep);
 
     std::string mScan;
@@ -110,6 +112,13 @@ private:
     std::uint64_t mScanHash;
     std::vector<Candidate> mCandidates;
     std::array<std::uint64_t, kNormalBuckets> mSeen{};
+    /// Per bucket, the last candidate it kept at a cut that left it full: a later point ranked
+    /// behind it can never be chosen, so it is not held (most points, once the first cuts are
+    /// made: a scan offers 14 million at 18000 columns, where sorting them all cost seconds).
+    struct RankKey {
+        std::uint64_t rank = ~std::uint64_t{0}, bucketPixel = ~std::uint64_t{0};
+    };
+    std::array<RankKey, kNormalBuckets> mRankLimits{};
     std::uint64_t mOffered = 0;
 };
 

@@ -235,7 +235,7 @@ const char* pairStatusName(PairStatus status) {
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings,
-                               const TargetLoader& loadTarget) {
+                               const TargetLoader& loadTarget, const ForEachIndex& forEach) {
     if (scans.empty()) throw RuntimeError("register: no scans to register");
     if (!(settings.inlierWeightExponent >= 0) || !std::isfinite(settings.inlierWeightExponent))
         throw RuntimeError("register: inlierWeightExponent must be a finite number >= 0, got " +
@@ -285,21 +285,29 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                      [](const PairRegistration& a, const PairRegistration& b) {
                          return a.target != b.target ? a.target < b.target : a.source < b.source;
                      });
-    std::unique_ptr<PointIndex> index;
-    for (std::size_t k = 0; k < pairs.size(); ++k) {
-        PairRegistration& pair = pairs[k];
-        if (k == 0 || pairs[k - 1].target != pair.target)
-            index = std::make_unique<PointIndex>(loadTarget ? loadTarget(pair.target)
-                                                            : scans[pair.target]);
-        const PointSamples& source = scans[pair.source];
-        PairRegistration aligned =
-            isGiven ? alignGiven(*index, source, settings)
-                    : alignLevelPair(*index, scans[pair.target], source, cells[pair.target],
-                                     cells[pair.source], settings);
-        aligned.target = pair.target, aligned.source = pair.source;
-        if (isGiven) aligned.overlap = pair.overlap;
-        pair = std::move(aligned);
-        if (k + 1 == pairs.size() || pairs[k + 1].target != pair.target) index.reset();
+    // The pairs of one target share its tree (read only) and may run at once.
+    const ForEachIndex eachPair =
+        forEach ? forEach
+                : [](std::size_t count, const std::function<void(std::size_t)>& body) {
+                      for (std::size_t k = 0; k < count; ++k) body(k);
+                  };
+    for (std::size_t begin = 0; begin < pairs.size();) {
+        const std::size_t target = pairs[begin].target;
+        std::size_t end = begin;
+        while (end < pairs.size() && pairs[end].target == target) ++end;
+        const PointIndex index(loadTarget ? loadTarget(target) : scans[target]);
+        eachPair(end - begin, [&](std::size_t k) {
+            PairRegistration& pair = pairs[begin + k];
+            const PointSamples& source = scans[pair.source];
+            PairRegistration aligned =
+                isGiven ? alignGiven(index, source, settings)
+                        : alignLevelPair(index, scans[target], source, cells[target],
+                                         cells[pair.source], settings);
+            aligned.target = pair.target, aligned.source = pair.source;
+            if (isGiven) aligned.overlap = pair.overlap;
+            pair = std::move(aligned);
+        });
+        begin = end;
     }
 
     std::vector<PoseGraphEdge> edges;

@@ -18,7 +18,8 @@
 ///     next to reading the scans for the tens of scans of a site; a first pass that predicts
 ///     overlaps would need poses, which is what is missing.
 /// A pair whose ICP did not converge is reported and not used; so is one the pose graph drops as
-/// an outlier. Deterministic: pairs in (target, source) index order, serial, no randomness.
+/// an outlier. Deterministic: pairs in (target, source) index order, each a pure function of its
+/// two scans (those of one target may run at once), no randomness.
 #pragma once
 
 #include "operators/registration/icp.h"
@@ -124,6 +125,10 @@ struct ScanRegistration {
 /// at a time, so they can wait on disk until then.
 using TargetLoader = std::function<PointSamples(std::size_t scan)>;
 
+/// Runs body(k) for every k in [0, count), possibly several at once (Context::forEachIndex).
+using ForEachIndex =
+    std::function<void(std::size_t count, const std::function<void(std::size_t)>& body)>;
+
 /// Level: aligns `source` to `target` (its index, and the samples the search and free space
 /// use) from any yaw: the search's candidates screened by free space (agreeing with it at least
 /// minCandidateAgreement, then the least violating), levelRefined of them through ICP's coarse
@@ -141,11 +146,14 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
 /// result's `failure` names the groups of scans, the pairs that did not converge and what to do
 /// (lower min_overlap, add scans that overlap both). Each pair aligns the source's samples to
 /// the target's dense target from `loadTarget`, or to the target's samples when it is empty;
-/// the level search works on the samples either way.
+/// the level search works on the samples either way. The pairs of one target are aligned
+/// through `forEach` (serial when empty), each a pure function of its two scans, so the result
+/// is the same however many run at once.
 /// @throw RuntimeError if there are no scans or the names repeat.
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings,
-                               const TargetLoader& loadTarget = {});
+                               const TargetLoader& loadTarget = {},
+                               const ForEachIndex& forEach = {});
 
 } // namespace rf

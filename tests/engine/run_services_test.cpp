@@ -11,8 +11,15 @@
 
 #include <catch2/catch.hpp>
 
+#include <oneapi/tbb/task_arena.h>
+
+#include <atomic>
+#include <chrono>
 #include <mutex>
+#include <set>
 #include <stdexcept>
+#include <thread>
+#include <vector>
 
 using namespace rf;
 using namespace rf::test;
@@ -59,6 +66,45 @@ TEST_CASE("run services: a node's context gives the run budget's accounted bytes
     CHECK(route.isOutputConnected(0));
     CHECK_FALSE(route.isOutputConnected(1));
     CHECK_FALSE(route.isOutputConnected(2));
+}
+
+TEST_CASE("run services: forEachIndex runs every body once, on up to the run's threads at once, "
+          "and rethrows a body's exception",
+          "[engine][services]") {
+    ServedGraph g;
+    g.options.threads = 2;
+    Context& route = *g.nodes[1].context;
+    CHECK(route.workers() == 2);
+    // Inside an arena of two threads, as a job runs: two bodies that wait for each other can
+    // only finish when they run at once.
+    tbb::task_arena arena(2);
+    std::vector<int> ran(40, 0);
+    std::atomic<int> running{0}, mostAtOnce{0};
+    arena.execute([&] {
+        route.forEachIndex(ran.size(), [&](std::size_t k) {
+            const int now = ++running;
+            int most = mostAtOnce.load();
+            while (now > most && !mostAtOnce.compare_exchange_weak(most, now)) {}
+            const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(5);
+            while (std::chrono::steady_clock::now() < until) {}
+            ran[k] += 1;
+            --running;
+        });
+    });
+    CHECK(ran == std::vector<int>(40, 1));
+    CHECK(mostAtOnce.load() == 2);
+
+    std::atomic<int> bodies{0};
+    CHECK_THROWS_WITH(arena.execute([&] {
+                          route.forEachIndex(10, [&](std::size_t k) {
+                              ++bodies;
+                              if (k == 3) throw std::runtime_error("body 3 failed");
+                          });
+                      }),
+                      "body 3 failed");
+    CHECK(bodies.load() >= 1);
+    g.options.threads = 0;
+    CHECK(route.workers() >= 1);
 }
 
 TEST_CASE("run services: hold buffers are listed for relief while they live", "[engine][services]") {

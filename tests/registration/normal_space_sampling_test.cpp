@@ -162,14 +162,17 @@ TEST_CASE("normalBucket covers 216 buckets and keeps the six axes apart", "[regi
 TEST_CASE("normal-space sampling holds at most its bound and gives the reference selection for any tiling",
           "[registration]") {
     const Scan scan = templeScan(720, 128, {-20, -12, 1.7});
+    // Budgets that cut often, with many buckets beyond the level or few.
+    const std::size_t maxPoints = GENERATE(37, 300, 2000);
     NormalSpaceSamplingSettings settings;
-    settings.maxPoints = 2000;
+    settings.maxPoints = maxPoints;
     const auto all = allCandidates(scan, settings);
     REQUIRE(all.size() > 10 * settings.maxPoints);  // the bound matters
     const std::set<std::uint64_t> expected = referenceSelection(all, settings.maxPoints);
     REQUIRE(expected.size() == settings.maxPoints);
 
     for (int tileRows : {1, 7, 128}) {
+        INFO("max points " << maxPoints);
         std::size_t mostHeld = 0;
         std::uint64_t offered = 0;
         const PointSamples samples = sample(scan, tileRows, settings, &mostHeld, &offered);

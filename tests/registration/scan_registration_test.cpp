@@ -11,7 +11,11 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <functional>
 #include <limits>
+#include <string>
+#include <thread>
+#include <vector>
 
 using namespace rf;
 
@@ -167,4 +171,45 @@ TEST_CASE("pairs align the source's samples to the target's dense target, loaded
     CHECK(dense.failure.empty());
     const RigidMotion bToA = rigidInverse(dense.poses[0]) * dense.poses[1];
     CHECK((bToA.topRightCorner<3, 1>() + shift.cast<double>()).norm() < 1e-3);
+}
+
+TEST_CASE("registerScans gives the same result when the pairs of a target run in any order or at "
+          "once",
+          "[registration]") {
+    // Four scans of the same corner, each a little off: every pair overlaps.
+    std::vector<PointSamples> scans;
+    for (int k = 0; k < 4; ++k)
+        scans.push_back(corners("s" + std::to_string(k), {kHere},
+                                {0.004f * float(k), -0.003f * float(k % 2), 0.002f * float(k)}));
+    const std::vector<CellSet> cells(4, sharedCells());
+    ScanRegistrationSettings settings;
+    const ScanRegistration serial = registerScans(scans, cells, settings);
+    INFO(serial.failure);
+    REQUIRE(serial.failure.empty());
+
+    std::vector<std::size_t> counts;
+    const ForEachIndex backwards = [&](std::size_t count,
+                                       const std::function<void(std::size_t)>& body) {
+        counts.push_back(count);
+        for (std::size_t k = count; k > 0; --k) body(k - 1);
+    };
+    const ForEachIndex threads = [](std::size_t count,
+                                    const std::function<void(std::size_t)>& body) {
+        std::vector<std::thread> running;
+        for (std::size_t k = 0; k < count; ++k) running.emplace_back(body, k);
+        for (std::thread& t : running) t.join();
+    };
+    for (const ForEachIndex& forEach : {backwards, threads}) {
+        const ScanRegistration spread = registerScans(scans, cells, settings, {}, forEach);
+        REQUIRE(spread.pairs.size() == serial.pairs.size());
+        for (std::size_t p = 0; p < serial.pairs.size(); ++p) {
+            CHECK(spread.pairs[p].target == serial.pairs[p].target);
+            CHECK(spread.pairs[p].source == serial.pairs[p].source);
+            CHECK(spread.pairs[p].icp.motion.isApprox(serial.pairs[p].icp.motion, 0.0));
+            CHECK(spread.pairs[p].icp.iterations == serial.pairs[p].icp.iterations);
+        }
+        for (std::size_t k = 0; k < 4; ++k) CHECK(spread.poses[k].isApprox(serial.poses[k], 0.0));
+    }
+    // One call per target that has pairs: 3 sources for s0, 2 for s1, 1 for s2.
+    CHECK(counts == std::vector<std::size_t>{3, 2, 1});
 }
