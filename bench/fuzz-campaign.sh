@@ -16,6 +16,8 @@
 #   --jobs N        slices run at the same time, each of a different target (default 1)
 #   --totals        print the ledger's totals per target and exit (--markdown: as a table for
 #                   bench/RESULTS.md)
+#   $RANGEFLOW_FUZZ_BUILD  a fuzz build to use as it is (configured with -DRANGEFLOW_FUZZ=ON and
+#                   built), instead of DIR/build
 #
 # ledger.tsv, one line per finished slice: date, target, cpu_s (user + sys of the fuzzer
 # process, from /usr/bin/time), wall_s, execs, cov, ft, corpus, findings. A line is appended
@@ -60,12 +62,13 @@ done
 [ -n "$dir" ] || { echo "fuzz-campaign.sh: give the campaign's directory: --dir DIR or" \
                         "RANGEFLOW_FUZZ_CAMPAIGN=DIR (outside the repository)" >&2; exit 2; }
 [ ${#targets[@]} -gt 0 ] || targets=("${all_targets[@]}")
-mkdir -p "$dir"
-dir=$(cd "$dir" && pwd)
+# Checked before anything is created: a refused directory is not left behind in the checkout.
+dir=$(realpath -m "$dir")
 case "$dir/" in "$root"/*)
   echo "fuzz-campaign.sh: $dir is inside the repository; the campaign's corpus stays outside it" >&2
   exit 2 ;;
 esac
+mkdir -p "$dir"
 ledger=$dir/ledger.tsv
 ledger_header=$'date\ttarget\tcpu_s\twall_s\texecs\tcov\tft\tcorpus\tfindings'
 
@@ -102,13 +105,21 @@ flock -n 9 || { echo "fuzz-campaign.sh: another campaign runs in $dir" >&2; exit
 rm -rf "$dir/running"
 mkdir -p "$dir/running" "$dir/logs"
 
-build=$dir/build
-if [ ! -f "$build/CMakeCache.txt" ]; then
-  cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-14 \
-    -DRANGEFLOW_FUZZ=ON -DRANGEFLOW_BUILD_TESTS=OFF -DRANGEFLOW_WERROR=ON >"$dir/logs/configure.log"
+if [ -n "${RANGEFLOW_FUZZ_BUILD:-}" ]; then
+  build=$RANGEFLOW_FUZZ_BUILD
+else
+  build=$dir/build
+  if [ ! -f "$build/CMakeCache.txt" ]; then
+    cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER=clang++-14 \
+      -DRANGEFLOW_FUZZ=ON -DRANGEFLOW_BUILD_TESTS=OFF -DRANGEFLOW_WERROR=ON >"$dir/logs/configure.log"
+  fi
+  nice -n 19 cmake --build "$build" -j2 >"$dir/logs/build.log" ||
+    { echo "fuzz-campaign.sh: the fuzz build failed, see $dir/logs/build.log" >&2; exit 1; }
 fi
-nice -n 19 cmake --build "$build" -j2 >"$dir/logs/build.log" ||
-  { echo "fuzz-campaign.sh: the fuzz build failed, see $dir/logs/build.log" >&2; exit 1; }
+for t in "${targets[@]}"; do
+  [ -x "$build/tests/fuzz/fuzz_$t" ] ||
+    { echo "fuzz-campaign.sh: $build/tests/fuzz/fuzz_$t is missing; build the fuzz targets" >&2; exit 1; }
+done
 
 # The target with the least CPU seconds in the ledger that no other job runs now.
 pick_target() {

@@ -39,3 +39,7 @@ foreach(name IN LISTS rangeflow_fuzz_targets)
         ENVIRONMENT "RANGEFLOW_FUZZ_BUILD=${CMAKE_BINARY_DIR}" RUN_SERIAL TRUE
         TIMEOUT 300)
 endforeach()
+# The campaign script (bench/fuzz-campaign.sh) on one target, as a user runs it.
+add_test(NAME fuzz.campaign COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/campaign_test.sh)
+set_tests_properties(fuzz.campaign PROPERTIES
+    ENVIRONMENT "RANGEFLOW_FUZZ_BUILD=${CMAKE_BINARY_DIR}" RUN_SERIAL TRUE TIMEOUT 120)
