@@ -22,8 +22,11 @@
 # Initial estimates: --var initial=given (the default) when the scans are roughly aligned already
 # (pre-aligned on site, sidecar transforms): pairs that share ${min_overlap} of their coarse
 # cells are aligned from where they are. --var initial=level when they are not (each in its own
-# scanner's frame) but the scanner stood level: every pair is searched over yaw and offsets up to
-# 15 m first. Scans whose overlapping pairs do not join up fail the run, naming the groups.
+# scanner's frame) but the scanner stood level: each pair is searched over yaw and offsets up to
+# 15 m first. Which pairs: each scan with the level_partners (4) before and after it in name order
+# (around: the last and the first are neighbours), so name the scans in the order they were
+# taken; 0 pairs every scan with every other, n(n-1)/2 searches. Scans whose overlapping pairs do
+# not join up fail the run, naming the groups.
 #
 # Reruns: `samples` is a checkpoint node, so a rerun after a change to `register` (min_overlap,
 # initial) reads no scan; a rerun with nothing changed reads nothing.
@@ -35,7 +38,7 @@
 # sample finds the surface it lies on at any resolution; register loads one target at a time.
 # --var max_target_points=0 aligns samples to samples.
 variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3,
-             target_spacing: 0.05, max_target_points: 300000 }
+             target_spacing: 0.05, max_target_points: 300000, level_partners: 4 }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,      params: { path: "${scans}" } }
@@ -46,4 +49,4 @@ nodes:
                 target_spacing: "${target_spacing}", max_target_points: "${max_target_points}" } }
   - { id: register, op: register,      inputs: [samples],
       params: { aln: "${out}/scans.aln", report: "${out}/registration.json", initial: "${initial}",
-                min_overlap: "${min_overlap}" } }
+                min_overlap: "${min_overlap}", level_partners: "${level_partners}" } }

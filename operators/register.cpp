@@ -72,6 +72,13 @@ OperatorSpec Register::spec() {
                           "search covers"),
                 paramSpec("yaw_step", ParamType::Double, level.yawStepDeg, "degrees",
                           "level: the yaw search's step"),
+                paramSpec("level_partners", ParamType::Int,
+                          std::int64_t{ScanRegistrationSettings{}.levelPartners}, "scans",
+                          "level: each scan is searched against the scans this many places "
+                          "before and after it in name order (around: the last and the first "
+                          "are neighbours), so name them in the order they were taken; 0 = "
+                          "every pair, n(n-1)/2 searches",
+                          0.0, 10000.0),
             },
         // Serial: the samples are held in order and the registration runs once, at close().
         .concurrency = Concurrency::Serial,
@@ -96,6 +103,7 @@ Register::Register(const Params& params)
     };
     mSettings.level.maxOffset = positive("max_offset");
     mSettings.level.yawStepDeg = positive("yaw_step");
+    mSettings.levelPartners = static_cast<int>(params.getInt("level_partners"));
     const std::vector<double>& distances = params.getDoubleList("icp_distances");
     if (distances.empty())
         throw ParamError("icp_distances", "must list at least one distance (m)");

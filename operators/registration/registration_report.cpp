@@ -18,6 +18,7 @@ std::string registrationReportJson(const ScanRegistration& registration,
     report["version"] = 1;
     report["initial"] = settings.initial == InitialPoses::Given ? "given" : "level";
     report["min_overlap"] = settings.minOverlap;
+    if (settings.initial == InitialPoses::Level) report["level_partners"] = settings.levelPartners;
     if (!registration.failure.empty()) report["error"] = registration.failure;
     report["identity_scan"] = registration.failure.empty()
                                   ? nlohmann::ordered_json(registration.scans[registration.identityScan])

@@ -83,6 +83,12 @@ std::string disconnection(Stage stage, const std::vector<std::vector<std::size_t
     message += ". Lower min_overlap, add scans that overlap both groups, or register each group "
                "on its own";
     if (isGiven) message += " (or use `initial: level` if the scans are not pre-aligned)";
+    else if (settings.levelPartners > 0 &&
+             static_cast<std::size_t>(2 * settings.levelPartners + 1) < names.size())
+        message += "; only scans at most level_partners " +
+                   std::to_string(settings.levelPartners) + " apart in name order were paired: "
+                   "name the scans in the order they were taken, or raise level_partners (0: "
+                   "every pair)";
     return message;
 }
 
@@ -237,6 +243,9 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const ScanRegistrationSettings& settings,
                                const TargetLoader& loadTarget, const ForEachIndex& forEach) {
     if (scans.empty()) throw RuntimeError("register: no scans to register");
+    if (settings.levelPartners < 0)
+        throw RuntimeError("register: levelPartners must be >= 0 (0: every pair), got " +
+                           std::to_string(settings.levelPartners));
     if (!(settings.inlierWeightExponent >= 0) || !std::isfinite(settings.inlierWeightExponent))
         throw RuntimeError("register: inlierWeightExponent must be a finite number >= 0, got " +
                            numberText(settings.inlierWeightExponent));
@@ -271,8 +280,11 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
             return result;
         }
     } else {
+        const auto partners = static_cast<std::size_t>(std::max(settings.levelPartners, 0));
         for (std::size_t i = 0; i < n; ++i)
             for (std::size_t j = i + 1; j < n; ++j) {
+                const std::size_t apart = std::min(j - i, n - (j - i));  // around the order
+                if (partners != 0 && apart > partners) continue;
                 PairRegistration pair;
                 pair.target = i, pair.source = j;
                 pairs.push_back(pair);

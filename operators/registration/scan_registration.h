@@ -9,14 +9,14 @@
 ///     node, an .aln applied before): ICP starts at the identity, and the overlap graph is the
 ///     scans' coarse occupancy in that frame (pairs at or above minOverlap).
 ///   - Level: the scans are in unrelated frames (no pre-alignment), from a level scanner. Their
-///     frames say nothing about which pairs overlap, so every pair is tried: the level search's
+///     frames say nothing about which pairs overlap, so the pairs tried are those near in input
+///     order (levelPartners; 0: every pair): the level search's
 ///     candidates (yaw + translation), each refined by ICP's coarse scales, the best (converged,
 ///     most inliers, then the lowest RMS) refined through all of them; the pair's overlap is then
 ///     measured under that motion, and a pair below minOverlap is not used. A scene that is the
 ///     same turned about z (the synthetic temple, by 180°) matches two scans from opposite sides
-///     as well as it matches neighbours; only the pose graph's outlier test stands against that. Every pair costs one level search, n(n−1)/2 for n scans: cheap
-///     next to reading the scans for the tens of scans of a site; a first pass that predicts
-///     overlaps would need poses, which is what is missing.
+///     as well as it matches neighbours; free space and the pose graph's outlier test stand
+///     against that. Every pair tried costs one level search: n · levelPartners for n scans.
 /// A pair whose ICP did not converge is reported and not used; so is one the pose graph drops as
 /// an outlier. Deterministic: pairs in (target, source) index order, each a pure function of its
 /// two scans (those of one target may run at once), no randomness.
@@ -71,6 +71,13 @@ struct ScanRegistrationSettings {
     /// 320); quarter turns and shifts by the colonnade's pitch that fit as well, 0.026–0.78. The
     /// two ranges nearly touch: the pose graph's outlier test is the next guard.
     double maxFreeSpaceViolation = 0.025;
+    /// Level: a scan is searched against the scans at most this many places before or after it
+    /// in input order, taken around (the last and the first are neighbours); 0: every pair.
+    /// The frames say nothing about which scans overlap, so the order a survey took them in is
+    /// the best guide there is (the register node gets them in name order): each scan overlaps
+    /// the ones taken just before and after it. Every pair would be n(n−1)/2 searches, 7,140 for
+    /// the seed's 120 scans, against 480 with 4; up to 9 scans, 4 tries every pair anyway.
+    int levelPartners = 4;
     PoseGraphSettings poseGraph;
 };
 

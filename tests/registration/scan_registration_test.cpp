@@ -213,3 +213,39 @@ TEST_CASE("registerScans gives the same result when the pairs of a target run in
     // One call per target that has pairs: 3 sources for s0, 2 for s1, 1 for s2.
     CHECK(counts == std::vector<std::size_t>{3, 2, 1});
 }
+
+TEST_CASE("level registration pairs each scan with its level_partners neighbours in input order, "
+          "around, and names the setting when the scans split",
+          "[registration]") {
+    // Seven scans of nothing alike (one corner each, far apart): no pair aligns, so the pairs
+    // considered are what the setting chose.
+    std::vector<PointSamples> scans;
+    for (int k = 0; k < 7; ++k)
+        scans.push_back(corners("s" + std::to_string(k), {Eigen::Vector3f(40.0f * float(k), 0, 0)}));
+    ScanRegistrationSettings settings;
+    settings.initial = InitialPoses::Level;
+    settings.levelScreened = 2;
+    settings.levelRefined = 1;
+    const auto pairsOf = [](const ScanRegistration& r) {
+        std::vector<std::pair<std::size_t, std::size_t>> pairs;
+        for (const PairRegistration& p : r.pairs) pairs.emplace_back(p.target, p.source);
+        return pairs;
+    };
+    settings.levelPartners = 1;
+    const ScanRegistration one = registerScans(scans, {}, settings);
+    using Pairs = std::vector<std::pair<std::size_t, std::size_t>>;
+    CHECK(pairsOf(one) == Pairs{{0, 1}, {0, 6}, {1, 2}, {2, 3}, {3, 4}, {4, 5}, {5, 6}});
+    CHECK_THAT(one.failure, Catch::Contains("level_partners 1 apart in name order") &&
+                                Catch::Contains("raise level_partners (0: every pair)"));
+    settings.levelPartners = 2;
+    CHECK(registerScans(scans, {}, settings).pairs.size() == 14);
+    settings.levelPartners = 3;  // 2 · 3 + 1 >= 7: every pair, and no advice to raise it
+    const ScanRegistration all = registerScans(scans, {}, settings);
+    CHECK(all.pairs.size() == 21);
+    CHECK_THAT(all.failure, !Catch::Contains("level_partners"));
+    settings.levelPartners = 0;
+    CHECK(registerScans(scans, {}, settings).pairs.size() == 21);
+    settings.levelPartners = -1;
+    CHECK_THROWS_WITH(registerScans(scans, {}, settings),
+                      Catch::Contains("levelPartners must be >= 0"));
+}
