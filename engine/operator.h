@@ -211,7 +211,8 @@ public:
     /// the run's threads at once, in no particular order, so each body must only write its own
     /// result (a slot k of a vector sized before). For the independent items of one job (the
     /// pairs of one registration): the job holds its memory reservation throughout. The first
-    /// exception a body throws is rethrown here, after the others finished.
+    /// exception a body throws is rethrown here once the bodies running then have returned;
+    /// bodies not started by then are not run.
     virtual void forEachIndex(std::size_t count, const std::function<void(std::size_t)>& body) {
         for (std::size_t k = 0; k < count; ++k) body(k);
     }
