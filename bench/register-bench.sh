@@ -6,7 +6,7 @@
 #
 #   bench/register-bench.sh [--scans N] [--layout ring|around|uneven|facade] [--width W] [--height H]
 #                           [--mode small|large] [--site temple|ruins] [--threads N]
-#                           [--memory SIZE] [--cap SIZE] [-- extra run flags]
+#                           [--memory SIZE] [--cap SIZE] [--no-run] [-- extra run flags]
 #
 # Layouts: ring, scanners on an ellipse 26 x 15 m around the temple, the first at 180/N degrees;
 # around, 8 scanners at the temple's corners (each seeing two facades) and the middle of each side
@@ -20,11 +20,15 @@
 # the one where `initial: level` can be right at all). 2 threads, --memory 1GiB under ../shared/tools/memcap --limit 1G ($MEMCAP: another
 # path to it). Scans are cached in $BENCH_DIR (default /tmp/rangeflow-bench). Errors: the
 # rotation angle between truth and result, and the RMS distance between where they put the
-# scan's returns within 40 m (every 4th row and column, or every (width/900)th on larger scans).
+# scan's returns within 40 m (every 4th row and column, or every (width/900)th on larger scans);
+# also with the gauge removed (every pose moved by the one rigid motion that best fits them all to
+# the truth, as trajectory errors are usually given), so that the identity scan's own error does
+# not reach the others through the lever arm. --no-run: only the errors of the last run's output.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
 scans=16; layout=ring; width=1800; height=320; mode=small; site=temple; threads=2; memory=1GiB; cap=1G; extra=()
+run=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --scans) scans=$2; shift 2 ;;
@@ -36,8 +40,9 @@ while [ $# -gt 0 ]; do
     --threads) threads=$2; shift 2 ;;
     --memory) memory=$2; shift 2 ;;
     --cap) cap=$2; shift 2 ;;
+    --no-run) run=0; shift ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
     *) echo "register-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -95,6 +100,7 @@ while read -r name scanner motion; do
   seed=$((seed + 1))
 done < "$dir/setup.txt"
 out="$dir/out"; work="$dir/work"
+if [ "$run" = 1 ]; then
 rm -rf "$out" "$work"
 cmd=("$bin" run "$root/graphs/register.yaml" --var "scans=$dir/scans/s*.pfm" --var "out=$out"
      --var "initial=$initial" --threads "$threads" --memory "$memory" --work "$work"
@@ -104,6 +110,9 @@ echo "== load before: $(uptime | sed 's/.*load average: //')"
 /usr/bin/time -f "== time: %e s wall, %U s user, %S s sys" \
   "${MEMCAP:-$root/../shared/tools/memcap}" --limit "$cap" -- "${cmd[@]}"
 echo "== load after: $(uptime | sed 's/.*load average: //')"
+elif [ ! -f "$out/registration.json" ]; then
+  echo "register-bench.sh: --no-run, but $out holds no registration.json" >&2; exit 2
+fi
 python3 - "$dir" <<'PY'
 import array, json, math, os, sys
 d = sys.argv[1]
@@ -173,10 +182,51 @@ for n in names:
     print("%-6s %12.5f %12.3f %14.5f %14.3f" % (n, g[0], g[1] * 1000, c[0], c[1] * 1000))
 print("== worst: global %.5f deg, %.3f mm RMS; chain %.5f deg, %.3f mm RMS"
       % (worst[0], worst[1] * 1000, worstChain[0], worstChain[1] * 1000))
+# The gauge removed: the rigid motion G that best maps every scan's returns as the result places
+# them onto where the truth does (least squares over every 16th of the points above, three
+# Gauss-Newton steps from the identity).
+def solve(a, b):
+    n = len(b); m = [a[i][:] + [b[i]] for i in range(n)]
+    for c in range(n):
+        p = max(range(c, n), key=lambda r: abs(m[r][c])); m[c], m[p] = m[p], m[c]
+        for r in range(n):
+            if r != c:
+                f = m[r][c] / m[c][c]
+                for k in range(c, n + 1): m[r][k] -= f * m[c][k]
+    return [m[i][n] / m[i][i] for i in range(n)]
+def apply(m, p): return [sum(m[r][c] * p[c] for c in range(3)) + m[r][3] for r in range(3)]
+fitPoints = {n: list(points(n))[::16] for n in names}
+gauge = [[1.0 if r == c else 0.0 for c in range(4)] for r in range(4)]
+for _ in range(3):
+    a, b = [[0.0] * 6 for _ in range(6)], [0.0] * 6
+    for n in names:
+        m = mul(gauge, result[n])
+        for p in fitPoints[n]:
+            q, t = apply(m, p), apply(expected[n], p)
+            jac = [[0, q[2], -q[1], 1, 0, 0], [-q[2], 0, q[0], 0, 1, 0], [q[1], -q[0], 0, 0, 0, 1]]
+            for i in range(3):
+                for u in range(6):
+                    b[u] += jac[i][u] * (t[i] - q[i])
+                    for v in range(6): a[u][v] += jac[i][u] * jac[i][v]
+    x = solve(a, b); w = x[:3]; th = math.sqrt(sum(v * v for v in w))
+    k = [v / th for v in w] if th > 0 else [0.0, 0.0, 1.0]; c, s = math.cos(th), math.sin(th); C = 1 - c
+    rot = [[c + k[0] * k[0] * C, k[0] * k[1] * C - k[2] * s, k[0] * k[2] * C + k[1] * s],
+           [k[1] * k[0] * C + k[2] * s, c + k[1] * k[1] * C, k[1] * k[2] * C - k[0] * s],
+           [k[2] * k[0] * C - k[1] * s, k[2] * k[1] * C + k[0] * s, c + k[2] * k[2] * C]]
+    gauge = mul([rot[0] + [x[3]], rot[1] + [x[4]], rot[2] + [x[5]], [0, 0, 0, 1]], gauge)
+worstFitted = [0, 0]
+for n in names:
+    g = error(n, expected[n], mul(gauge, result[n]))
+    worstFitted = [max(worstFitted[0], g[0]), max(worstFitted[1], g[1])]
+print("== worst with the gauge removed: %.5f deg, %.3f mm RMS (the fit moved the result by %.5f deg, %.3f mm)"
+      % (worstFitted[0], worstFitted[1] * 1000,
+         math.degrees(math.acos(max(-1, min(1, (gauge[0][0] + gauge[1][1] + gauge[2][2] - 1) / 2)))),
+         math.sqrt(sum(gauge[i][3] ** 2 for i in range(3))) * 1000))
 pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
 if pairErrors:
     b = min(pairErrors, key=lambda e: e[1])
-    print("== best pair %s-%s: %.5f deg, %.3f mm RMS; worst global / best pair: %.2f"
-          % (b[2], b[3], b[0], b[1] * 1000, worst[1] / b[1] if b[1] > 0 else float("inf")))
+    print("== best pair %s-%s: %.5f deg, %.3f mm RMS; worst global / best pair: %.2f, with the gauge removed: %.2f"
+          % (b[2], b[3], b[0], b[1] * 1000, worst[1] / b[1] if b[1] > 0 else float("inf"),
+             worstFitted[1] / b[1] if b[1] > 0 else float("inf")))
 PY
