@@ -96,6 +96,7 @@ private:
     void noteStateLocked(NodeRuntime& n, double t);
     bool isUpstreamDone(const NodeRuntime& n) const;
     void spawnWhileRoomLocked();
+    std::uint64_t reliefBoundLocked() const;
     /// The next job the dispatch policy returns (memory reserved, input taken from the queues),
     /// with what its search left applied: drained members retired, groups formed. nullopt when
     /// nothing can run now.
@@ -139,6 +140,9 @@ private:
     std::vector<RunDescription::Input> mInputs;  ///< the sources' streams, as discovered
 
     int mInflight = 0;
+    /// Relief spills since a job other than a read-back ended: a budget too small for a node's
+    /// next job can make relief spill a chunk, read it back and spill the next one for ever.
+    std::uint64_t mReliefSinceProgress = 0;
     bool mIsDone = false;
     int mStopSignal = 0;  ///< the signal that stopped the run, 0 = none
     Clock::time_point mStart;
@@ -491,10 +495,27 @@ void Scheduler::Impl::dispatchJobsLocked() {
                 mFailure.fail(deadlockMessage(mNodes, mServeOrder, *mBudget));
                 break;
             }
+            if (++mReliefSinceProgress > reliefBoundLocked()) {
+                mFailure.fail(deadlockMessage(mNodes, mServeOrder, *mBudget) + " (" +
+                              std::to_string(mReliefSinceProgress) +
+                              " chunks were spilled to make room and read back, and no job "
+                              "could run with them)");
+                break;
+            }
         }
     } catch (const std::exception& e) {
         mFailure.fail(e.what());
     }
+}
+
+std::uint64_t Scheduler::Impl::reliefBoundLocked() const {
+    // Room for a job is made by spilling each waiting chunk at most once or twice; many more
+    // spills than that without a job completing is the churn of a job that never fits.
+    std::uint64_t queued = 0;
+    for (const NodeRuntime& n : mNodes)
+        queued += static_cast<std::uint64_t>(std::max<std::int64_t>(0, n.metrics->queuedChunks.load()));
+    for (const SpillingHoldBuffer* h : mServices->holds()) queued += h->size();
+    return 4 * queued + 1024;
 }
 
 void Scheduler::Impl::spawnWhileRoomLocked() {
@@ -546,6 +567,7 @@ void Scheduler::Impl::endJob(Job& job) {
         if (QueuedChunk* e = job.state->queue->find(seq)) e->pins -= 1;
     --mInflight;
     --job.state->inflight;
+    if (job.kind != JobKind::Load) mReliefSinceProgress = 0;
     NodeRuntime& n = mNodes[job.node];
     --n.running;
     n.metrics->runningJobs -= 1;

@@ -123,6 +123,29 @@ TEST_CASE("a spill block corrupted on disk during a run is detected, the run is 
     }
 }
 
+TEST_CASE("a budget too small for a node's next job fails naming a node, instead of spilling and "
+          "reading back the same chunks for ever",
+          "[cli][fault][spill][budget]") {
+    // At 2 MiB and 4-row tiles the filter's next job never fits: relief spilled one queued chunk,
+    // the read-back of another took its room, and so on (244,879 spills in 30 s before the bound).
+    TempDir dir("rffaultchurn");
+    const std::string scan = (dir / "scan.pfm").string();
+    REQUIRE(runBinary({"synth", "--width", "1800", "--height", "320", "--out", scan}, dir.path())
+                .code == 0);
+    const Exit run = runBinary({"run", graphPath("parthenon.yaml"), "--var", "scans=" + scan,
+                                "--var", "out=" + (dir / "out").string(), "--var", "voxel_size=0.25",
+                                "--var", "nx=152", "--var", "ny=84", "--var", "nz=52",
+                                "--var", "min_triangles=0", "--threads", "1", "--memory", "2MiB",
+                                "--tile-rows", "4", "--work", (dir / "w").string(),
+                                "--progress", "never", "-q"},
+                               dir.path());
+    INFO(run.err);
+    CHECK(run.code == 1);
+    CHECK_THAT(run.err, Catch::Contains("memory budget too small") &&
+                            Catch::Contains("raise --memory") &&
+                            Catch::Contains("were spilled to make room and read back"));
+}
+
 TEST_CASE("a checkpoint forged to declare a 900 MiB chunk is refused under --memory 256MiB naming "
           "the file and offset, deleted, and the retry recomputes the bytes of a fresh run",
           "[cli][fault][checkpoint]") {
