@@ -27,6 +27,7 @@ endif()
 add_library(rangeflow_engine STATIC
     edge_buffer.cpp
     memory_budget.cpp
+    held_bytes.cpp
     metrics.cpp
     scheduler.cpp
     node_runtime.cpp

@@ -18,8 +18,9 @@ namespace {
 class CheckpointReplay final : public StreamProducer {
 public:
     CheckpointReplay(const std::filesystem::path& path, const PayloadCodecs& codecs, StreamInfo& own,
-                     std::size_t outputPorts, std::uint64_t maxChunkBytes)
-        : mReader(path, codecs, maxChunkBytes), mOutputPorts(outputPorts) {
+                     std::size_t outputPorts, std::uint64_t maxChunkBytes,
+                     BufferBytesSink heldBytes)
+        : mReader(path, codecs, maxChunkBytes, std::move(heldBytes)), mOutputPorts(outputPorts) {
         std::optional<CheckpointItem> first = mReader.next();
         if (!first || first->type != CheckpointItem::Type::Stream ||
             !first->relativeName.empty() || first->port != 0)
@@ -67,8 +68,10 @@ private:
 std::unique_ptr<StreamProducer> makeCheckpointReplay(const std::filesystem::path& path,
                                                      const PayloadCodecs& codecs, StreamInfo& own,
                                                      std::size_t outputPorts,
-                                                     std::uint64_t maxChunkBytes) {
-    return std::make_unique<CheckpointReplay>(path, codecs, own, outputPorts, maxChunkBytes);
+                                                     std::uint64_t maxChunkBytes,
+                                                     BufferBytesSink heldBytes) {
+    return std::make_unique<CheckpointReplay>(path, codecs, own, outputPorts, maxChunkBytes,
+                                              std::move(heldBytes));
 }
 
 } // namespace rf

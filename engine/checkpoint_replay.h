@@ -5,6 +5,7 @@
 
 #include "engine/chunk.h"
 #include "engine/operator.h"
+#include "engine/stream_checkpoint.h"
 
 #include <cstddef>
 #include <cstdint>
@@ -16,7 +17,8 @@ namespace rf {
 /// A producer that sends one chunk per produce(). Fills `own` (header, expected counts) from the
 /// checkpoint's first record, the unit's own stream. @param maxChunkBytes the room the run's
 /// memory budget has for one chunk (its limit): a record declaring more is refused before
-/// anything is allocated for it (CheckpointReader).
+/// anything is allocated for it (CheckpointReader). @param heldBytes told what the reader's own
+/// buffers hold (CheckpointReader).
 /// @throw RuntimeError "PATH: offset N: ..." for a checkpoint that is unreadable, corrupted, or
 /// whose first stream is not the unit's own; produce() throws the same for a later record (also
 /// one whose chunk is larger than maxChunkBytes), and for a stream on an output port the node
@@ -24,6 +26,7 @@ namespace rf {
 std::unique_ptr<StreamProducer> makeCheckpointReplay(const std::filesystem::path& path,
                                                      const PayloadCodecs& codecs, StreamInfo& own,
                                                      std::size_t outputPorts,
-                                                     std::uint64_t maxChunkBytes);
+                                                     std::uint64_t maxChunkBytes,
+                                                     BufferBytesSink heldBytes = {});
 
 } // namespace rf

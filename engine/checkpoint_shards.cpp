@@ -4,6 +4,7 @@
 #include "engine/checkpoint_shards.h"
 
 #include "engine/errors.h"
+#include "engine/held_bytes.h"
 
 #include <algorithm>
 #include <system_error>
@@ -51,7 +52,8 @@ std::vector<PayloadPtr> CheckpointShards::readHeaders(const StoredGroup& members
     for (const StoredShard& shard : members) {
         const ShardSegment& seg = segment(shard.segment);
         try {
-            CheckpointReader reader(seg.path, codecs);
+            CheckpointReader reader(seg.path, codecs, kMaxStoredChunkBytes,
+                                    HeldBytes::sinkIn(*mBudget, mTag));
             headers.push_back(reader.readStreamAt(shard.streamRecord, shard.stream).info.header);
         } catch (const RuntimeError& e) {
             dropCorrupt(seg.path, e);
@@ -62,18 +64,23 @@ std::vector<PayloadPtr> CheckpointShards::readHeaders(const StoredGroup& members
 
 PayloadPtr CheckpointShards::readChunk(const StoredShard& shard, std::size_t chunk,
                                        std::unique_ptr<CheckpointReader>& reader,
-                                       std::uint32_t& readerSegment,
-                                       const PayloadCodecs& codecs) const {
+                                       std::shared_ptr<HeldBytes>& readerHeld,
+                                       std::uint32_t& readerSegment, const PayloadCodecs& codecs,
+                                       Reservation& room) const {
     const ShardSegment& seg = segment(shard.segment);
     try {
         if (!reader || readerSegment != shard.segment) {
             reader.reset();
-            reader = std::make_unique<CheckpointReader>(seg.path, codecs, mBudget->limit());
+            readerHeld = std::make_shared<HeldBytes>(*mBudget, mTag);
+            reader = std::make_unique<CheckpointReader>(seg.path, codecs, mBudget->limit(),
+                                                        HeldBytes::sinkOf(readerHeld));
             readerSegment = shard.segment;
         }
+        const HeldBytesLoan loan(*readerHeld, room);
         return reader->readChunkAt(shard.chunkRecords[chunk], shard.stream);
     } catch (const RuntimeError& e) {
         reader.reset();
+        readerHeld.reset();
         dropCorrupt(seg.path, e);
     }
 }

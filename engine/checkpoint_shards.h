@@ -11,6 +11,7 @@
 /// checkpoints' index records, without the process that wrote them.
 #pragma once
 
+#include "engine/held_bytes.h"
 #include "engine/memory_budget.h"
 #include "engine/stream_checkpoint.h"
 
@@ -99,11 +100,14 @@ public:
     std::vector<PayloadPtr> readHeaders(const StoredGroup& members,
                                         const PayloadCodecs& codecs) const;
     /// Chunk `chunk` of `shard`, read through `reader`: kept open from one chunk of a member to
-    /// the next, opened again when `readerSegment` (the segment it reads) is another.
+    /// the next, opened again when `readerSegment` (the segment it reads) is another; what its
+    /// buffers hold is accounted in `readerHeld` (made with it), which `room` (reserved for
+    /// CheckpointReader::readScratchBytes() before the job ran) covers first, lent and given back.
     /// @throw SpillCorruption as readHeaders(); `reader` is closed then.
     PayloadPtr readChunk(const StoredShard& shard, std::size_t chunk,
-                         std::unique_ptr<CheckpointReader>& reader, std::uint32_t& readerSegment,
-                         const PayloadCodecs& codecs) const;
+                         std::unique_ptr<CheckpointReader>& reader,
+                         std::shared_ptr<HeldBytes>& readerHeld, std::uint32_t& readerSegment,
+                         const PayloadCodecs& codecs, Reservation& room) const;
 
 private:
     MemoryBudget* mBudget;

@@ -2,6 +2,8 @@
 /// @brief Delivery::deliver.
 #include "engine/delivery.h"
 
+#include <algorithm>
+
 namespace rf {
 
 std::vector<PendingSpill> Delivery::deliver(std::size_t node, std::uint32_t stream,
@@ -14,6 +16,7 @@ std::vector<PendingSpill> Delivery::deliver(std::size_t node, std::uint32_t stre
     n.metrics->chunksOut += 1;
     n.metrics->pointsOut += points;
     n.metrics->bytesOut += bytes;
+    n.largestEmittedBytes = std::max(n.largestEmittedBytes, bytes);
     std::vector<PendingSpill> pending;
     for (std::size_t c : n.consumers) {
         StreamState* consumer = mNodes[c].streams->find(stream);

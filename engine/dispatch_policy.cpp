@@ -4,13 +4,35 @@
 /// it was.
 #include "engine/dispatch_policy.h"
 
+#include "engine/edge_buffer.h"
 #include "engine/errors.h"
+#include "engine/stream_checkpoint.h"
 
 #include <algorithm>
 #include <iterator>
 #include <string>
 
 namespace rf {
+
+namespace {
+
+/// What a Process job at `n` takes besides its working memory to append what it emits to its
+/// checkpoint, one payload at a time: sized by its input or the largest payload the node has
+/// sent, with room to grow (the exact figure exists only at emit; the writer asks the budget for
+/// any more then).
+std::uint64_t appendScratchBytes(const NodeRuntime& n, std::uint64_t inputBytes) {
+    if (!n.spec->checkpoint) return 0;
+    const std::uint64_t largest = n.largestEmittedBytes + n.largestEmittedBytes / 8;
+    return CheckpointWriter::appendScratchBytes(std::max(inputBytes, largest));
+}
+
+/// A job whose `memory` reservation also holds its `scratchBytes`, moved to `scratch`.
+Job withScratch(Job job, std::uint64_t scratchBytes) {
+    if (scratchBytes > 0) job.scratch = job.memory.split(scratchBytes);
+    return job;
+}
+
+} // namespace
 
 std::optional<Job> DispatchPolicy::next(DispatchEffects& effects) {
     std::optional<Job> job = search(effects);
@@ -125,20 +147,25 @@ std::optional<Job> DispatchPolicy::tryStoredGroupJob(NodeRuntime& n, std::uint32
             const StoredShard& shard = st.storedMembers[st.memberCursor];
             const std::uint64_t bound =
                 std::max<std::uint64_t>(1, n.shards->segment(shard.segment).maxChunkBytes);
-            Reservation memory = tryReserve(bound, ReservePriority::Work, n.index);
+            const std::uint64_t scratch = CheckpointReader::readScratchBytes(bound);
+            Reservation memory = tryReserve(bound + scratch, ReservePriority::Work, n.index);
             if (!memory.isValid()) return std::nullopt;
-            return Job{JobKind::LoadShard, n.index, s, {}, std::move(memory), {}, {}, {}};
+            return withScratch(
+                Job{JobKind::LoadShard, n.index, s, {}, std::move(memory), {}, {}, {}}, scratch);
         }
     } else {
         Chunk probe{s, st.nextGroupSeq, st.storedHead.payload};
+        const std::uint64_t scratch = appendScratchBytes(n, st.storedHead.bytes);
         Reservation memory =
-            tryReserve(st.op->workingBytes(probe), ReservePriority::Work, n.index);
+            tryReserve(st.op->workingBytes(probe) + scratch, ReservePriority::Work, n.index);
         if (!memory.isValid()) return std::nullopt;
         QueuedChunk entry = std::move(st.storedHead);
         st.storedHead = QueuedChunk{};
         entry.seq = st.nextGroupSeq++;
         entry.stream = s;
-        return Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
+        return withScratch(
+            Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}},
+            scratch);
     }
     return tryGroupClose(n, s, st);
 }
@@ -164,14 +191,17 @@ std::optional<Job> DispatchPolicy::tryGroupJob(NodeRuntime& n, std::uint32_t s,
         if (!head.isReady()) return std::nullopt;
         if (head.isSpilled()) return tryLoad(n, member, head);
         Chunk probe{s, st.nextGroupSeq, head.payload};
-        Reservation memory = tryReserve(st.op->workingBytes(probe), ReservePriority::Work, n.index);
+        const std::uint64_t scratch = appendScratchBytes(n, head.bytes);
+        Reservation memory =
+            tryReserve(st.op->workingBytes(probe) + scratch, ReservePriority::Work, n.index);
         if (!memory.isValid()) return std::nullopt;
         QueuedChunk entry = ms.queue->popFront();
         n.metrics->queuedChunks -= 1;
         entry.seq = st.nextGroupSeq++;
         entry.stream = s;
-        Job job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}};
-        return job;
+        return withScratch(
+            Job{JobKind::Process, n.index, s, std::move(entry), std::move(memory), {}, {}, {}},
+            scratch);
     }
     return tryGroupClose(n, s, st);
 }
@@ -187,11 +217,20 @@ std::optional<Job> DispatchPolicy::trySourceJob(NodeRuntime& n, std::uint32_t s)
     }
     Reservation memory = tryReserve(st.chunkBound, ReservePriority::Source, n.index);
     if (!memory.isValid()) return std::nullopt;
+    // A replay's reader holds a record's body and serialization while it reads a chunk.
+    Reservation scratch;
+    if (st.isReplay) {
+        scratch = tryReserve(CheckpointReader::readScratchBytes(st.chunkBound),
+                             ReservePriority::Work, n.index);
+        if (!scratch.isValid()) return std::nullopt;
+    }
     if (!st.isStarted) {
         st.isStarted = true;
         ++n.started;
     }
-    return Job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}};
+    Job job{JobKind::Produce, n.index, s, {}, std::move(memory), {}, {}, {}};
+    job.scratch = std::move(scratch);
+    return job;
 }
 
 std::optional<Job> DispatchPolicy::tryNodeJob(NodeRuntime& n, std::uint32_t s) {
@@ -234,9 +273,11 @@ std::optional<Job> DispatchPolicy::tryNodeJob(NodeRuntime& n, std::uint32_t s) {
                                          static_cast<std::uint64_t>(st.haloRows);
         }
         Chunk probe{head.stream, head.seq, head.payload};
-        Reservation memory =
-            tryReserve(st.op->workingBytes(probe) + haloBytes, ReservePriority::Work, n.index);
+        const std::uint64_t scratch = appendScratchBytes(n, head.bytes);
+        Reservation memory = tryReserve(st.op->workingBytes(probe) + haloBytes + scratch,
+                                        ReservePriority::Work, n.index);
         if (!memory.isValid()) return std::nullopt;
+        if (scratch > 0) job.scratch = memory.split(scratch);
         job.memory = std::move(memory);
         QueuedChunk entry = st.queue->popFront();
         n.metrics->queuedChunks -= 1;
@@ -274,12 +315,14 @@ std::optional<Job> DispatchPolicy::tryNodeJob(NodeRuntime& n, std::uint32_t s) {
 std::optional<Job> DispatchPolicy::tryLoad(NodeRuntime& n, std::uint32_t s, QueuedChunk& entry) {
     StreamState& st = n.streams->at(s);
     if (st.isLoading) return std::nullopt;
-    Reservation memory = tryReserve(entry.bytes, ReservePriority::Work, n.index);
+    const std::uint64_t scratch = entry.block ? EdgeBuffer::readScratchBytes(*entry.block) : 0;
+    Reservation memory = tryReserve(entry.bytes + scratch, ReservePriority::Work, n.index);
     if (!memory.isValid()) return std::nullopt;
     st.isLoading = true;
     QueuedChunk which;
     which.seq = entry.seq;
-    return Job{JobKind::Load, n.index, s, std::move(which), std::move(memory), {}, {}, {}};
+    return withScratch(
+        Job{JobKind::Load, n.index, s, std::move(which), std::move(memory), {}, {}, {}}, scratch);
 }
 
 } // namespace rf

@@ -3,14 +3,21 @@
 #include "engine/edge_buffer.h"
 
 #include "engine/errors.h"
+#include "engine/held_bytes.h"
+
+#include <optional>
 
 namespace rf {
 
-EdgeBuffer::EdgeBuffer(std::shared_ptr<SpillFile> spill, SpillCounters& counters)
-    : mCounters(counters), mSpill(std::move(spill)) {}
+EdgeBuffer::EdgeBuffer(std::shared_ptr<SpillFile> spill, SpillCounters& counters,
+                       MemoryBudget* scratchBudget, std::size_t tag)
+    : mCounters(counters), mSpill(std::move(spill)), mScratchBudget(scratchBudget),
+      mScratchTag(tag) {}
 
-EdgeBuffer::EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters)
-    : EdgeBuffer(std::make_shared<SpillFile>(std::move(spillDir), std::move(stem)), counters) {}
+EdgeBuffer::EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters,
+                       MemoryBudget* scratchBudget, std::size_t tag)
+    : EdgeBuffer(std::make_shared<SpillFile>(std::move(spillDir), std::move(stem)), counters,
+                 scratchBudget, tag) {}
 
 EdgeBuffer::~EdgeBuffer() {
     for (const QueuedChunk& entry : mEntries) {
@@ -60,9 +67,16 @@ std::uint64_t EdgeBuffer::spillNewest(std::size_t keepFront) {
 
 SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t stream,
                                      std::uint64_t seq) {
+    // The serialization and the compressed block exist at once, beside the payload.
+    std::optional<HeldBytes> scratch;
+    if (mScratchBudget) {
+        scratch.emplace(*mScratchBudget, mScratchTag);
+        scratch->set(payload.bytes() + 256 + SpillFile::blockBound(payload.kind(), payload.bytes() + 256));
+    }
     std::vector<std::byte> raw;
     raw.reserve(payload.bytes() + 256);
     payload.serialize(raw);
+    if (scratch) scratch->set(raw.capacity() + SpillFile::blockBound(payload.kind(), raw.size()));
     SpillBlockRef ref = mSpill->append(payload.kind(), stream, seq, raw);
     mCounters.spilledBytes += ref.blockBytes;
     mCounters.spilledRawBytes += ref.rawBytes;
@@ -70,7 +84,23 @@ SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t strea
     return ref;
 }
 
-PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs) {
+PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs,
+                                 Reservation* room) {
+    // The block read and its serialization exist at once, until the payload is decoded.
+    std::optional<HeldBytes> scratch;
+    std::optional<HeldBytesLoan> loan;
+    if (mScratchBudget) {
+        scratch.emplace(*mScratchBudget, mScratchTag);
+        if (room) loan.emplace(*scratch, *room);
+        scratch->set(readScratchBytes(ref));
+    }
+    // Gives the figure up before the loan ends, which would otherwise reserve it again.
+    struct Drop {
+        std::optional<HeldBytes>& held;
+        ~Drop() {
+            if (held) held->set(0);
+        }
+    } const drop{scratch};
     SpillBlock block = mSpill->read(ref);
     mCounters.readBackBytes += ref.blockBytes;
     mSpill->release(ref);
@@ -81,7 +111,7 @@ SpillingHoldBuffer::SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag,
                                        const PayloadCodecs& codecs, std::shared_ptr<SpillFile> spill,
                                        SpillCounters& counters,
                                        std::function<void(SpillingHoldBuffer*)> onDestroy)
-    : mBudget(budget), mTag(tag), mCodecs(codecs), mBuffer(std::move(spill), counters),
+    : mBudget(budget), mTag(tag), mCodecs(codecs), mBuffer(std::move(spill), counters, &budget, tag),
       mOnDestroy(std::move(onDestroy)) {}
 
 SpillingHoldBuffer::SpillingHoldBuffer(MemoryBudget& budget, std::size_t tag,

@@ -55,9 +55,14 @@ struct QueuedChunk {
 /// nothing until its first block, so queues that never spill never touch the disk.
 class EdgeBuffer {
 public:
-    EdgeBuffer(std::shared_ptr<SpillFile> spill, SpillCounters& counters);
+    /// @param scratchBudget where writing or reading a block accounts its serialization and its
+    /// compressed block while they exist, under `tag` (HeldBytes: the payload itself is the
+    /// caller's); none: unaccounted.
+    EdgeBuffer(std::shared_ptr<SpillFile> spill, SpillCounters& counters,
+               MemoryBudget* scratchBudget = nullptr, std::size_t tag = 0);
     /// With a spill file of its own, `spillDir/stem.NNNNNN.spill`.
-    EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters);
+    EdgeBuffer(std::filesystem::path spillDir, std::string stem, SpillCounters& counters,
+               MemoryBudget* scratchBudget = nullptr, std::size_t tag = 0);
     /// Gives back the blocks of entries still on disk, so a shared file can drop their segments.
     ~EdgeBuffer();
     EdgeBuffer(const EdgeBuffer&) = delete;
@@ -83,12 +88,21 @@ public:
 
     /// Writes a payload as a spill block of this buffer (thread-safe; call outside the lock).
     SpillBlockRef writeBlock(const Payload& payload, std::uint32_t stream, std::uint64_t seq);
-    /// Reads an entry's block back (thread-safe). @throw SpillCorruption on a bad block.
-    PayloadPtr readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs);
+    /// Reads an entry's block back (thread-safe). Its scratch (readScratchBytes()) is covered by
+    /// `room` first when given (lent, and given back). @throw SpillCorruption on a bad block.
+    PayloadPtr readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs,
+                         Reservation* room = nullptr);
+    /// What reading `ref` back holds at once besides the payload: the block and its
+    /// serialization.
+    static std::uint64_t readScratchBytes(const SpillBlockRef& ref) {
+        return ref.blockBytes + ref.rawBytes;
+    }
 
 private:
     SpillCounters& mCounters;
     std::shared_ptr<SpillFile> mSpill;
+    MemoryBudget* mScratchBudget;
+    std::size_t mScratchTag;
     std::deque<QueuedChunk> mEntries;
 };
 

@@ -5,6 +5,7 @@
 
 #include "engine/checkpoint_replay.h"
 #include "engine/errors.h"
+#include "engine/held_bytes.h"
 
 #include <algorithm>
 #include <map>
@@ -20,12 +21,14 @@ class DirectEmitter final : public Emitter {
 public:
     DirectEmitter(JobRunner& runner, Job& job, Reservation& pool, NodeMetrics& metrics)
         : mRunner(runner), mNode(job.node), mStream(job.stream), mPool(pool), mMetrics(metrics),
-          mCounted(job.counted) {}
-    void emit(PayloadPtr payload) override { mRunner.emit(mNode, mStream, std::move(payload), mPool); }
+          mCounted(job.counted), mScratch(job.scratch) {}
+    void emit(PayloadPtr payload) override {
+        mRunner.emit(mNode, mStream, std::move(payload), mPool, mScratch);
+    }
     void emitToSubstreamOn(std::size_t port, const std::string& name, PayloadPtr header,
                            PayloadPtr payload) override {
         mRunner.emitToSubstream(mNode, mStream, port, name, std::move(header), std::move(payload),
-                                mPool);
+                                mPool, mScratch);
     }
     void count(std::string_view counter, std::uint64_t n) override {
         mMetrics.addCounter(counter, n);
@@ -49,6 +52,7 @@ private:
     Reservation& mPool;
     NodeMetrics& mMetrics;
     std::map<std::string, std::uint64_t>& mCounted;
+    Reservation& mScratch;
 };
 
 /// Keeps a parallel operator's outputs until the chunks before its input have been released.
@@ -102,6 +106,7 @@ void JobRunner::run(Job& job) {
         mParts.failure.fail(nodeLabel(*mParts.nodes[job.node].spec) + ": " + e.what());
     }
     job.memory.reset();
+    job.scratch.reset();
     job.entry = QueuedChunk{};
     job.above.clear();
     job.below.clear();
@@ -137,10 +142,14 @@ void JobRunner::runProduce(Job& job) {
         DirectEmitter emitter(*this, job, job.memory, *n.metrics);
         if (st.isReplay) {
             try {
-                if (!st.producer)
+                if (!st.producer) {
+                    st.replayHeld = std::make_shared<HeldBytes>(mParts.budget, job.node);
                     st.producer = makeCheckpointReplay(st.replayPath, mParts.codecs, st.outInfo,
                                                        n.entry->spec.outputs.size(),
-                                                       mParts.budget.limit());
+                                                       mParts.budget.limit(),
+                                                       HeldBytes::sinkOf(st.replayHeld));
+                }
+                const HeldBytesLoan loan(*st.replayHeld, job.scratch);
                 more = st.producer->produce(emitter);
             } catch (const RuntimeError& e) {
                 // Never trusted again: without the file the rerun recomputes the unit.
@@ -153,7 +162,10 @@ void JobRunner::runProduce(Job& job) {
             if (!st.producer) st.producer = n.source->openStream(st.outInfo, *n.context);
             more = st.producer->produce(emitter);
         }
-        if (!more) st.producer.reset();
+        if (!more) {
+            st.producer.reset();
+            st.replayHeld.reset();
+        }
         if (!more && n.isSource) {
             const std::string nowIdentity = n.source->currentIdentity(st.outInfo);
             if (nowIdentity != st.outInfo.sourceIdentity)
@@ -184,7 +196,7 @@ void JobRunner::runLoad(Job& job) {
     }
     PayloadPtr payload;
     try {
-        payload = st.queue->readBlock(ref, mParts.codecs);
+        payload = st.queue->readBlock(ref, mParts.codecs, &job.scratch);
     } catch (...) {
         std::lock_guard lock(mParts.lock);
         st.isLoading = false;
@@ -205,10 +217,14 @@ void JobRunner::runLoadShard(Job& job) {
     // Only this group's jobs touch its reader and cursors, one at a time.
     readMemberHeaders(n, st);
     const StoredShard& shard = st.storedMembers[st.memberCursor];
-    PayloadPtr payload = n.shards->readChunk(shard, st.chunkCursor, st.shardReader,
-                                             st.shardReaderSegment, mParts.codecs);
+    PayloadPtr payload =
+        n.shards->readChunk(shard, st.chunkCursor, st.shardReader, st.shardReaderHeld,
+                            st.shardReaderSegment, mParts.codecs, job.scratch);
     const bool isLastOfMember = st.chunkCursor + 1 == shard.chunkRecords.size();
-    if (isLastOfMember) st.shardReader.reset();  // no descriptor stays open per waiting group
+    if (isLastOfMember) {
+        st.shardReader.reset();  // no descriptor stays open per waiting group
+        st.shardReaderHeld.reset();
+    }
     n.metrics->addCounter("shard_chunks_read", 1);
     std::lock_guard lock(mParts.lock);
     QueuedChunk head;
@@ -311,21 +327,22 @@ void JobRunner::writePendingSpills(std::vector<PendingSpill>& pending) {
     pending.clear();
 }
 
-void JobRunner::emit(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool) {
+void JobRunner::emit(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool,
+                     Reservation& scratch) {
     const NodeRuntime& n = mParts.nodes[node];
     if (n.spec->checkpoint) {
         if (stream != mParts.lifecycle.familyOf(stream))
             throw std::logic_error("checkpoint node '" + n.spec->id + "' got a sub-stream, which "
                                    "its checkpoint cannot keep (validateGraph refuses checkpoints "
                                    "below nodes that declare makesSubstreams)");
-        mParts.recorder.recordEmission(node, stream, 0, "", nullptr, *payload);
+        mParts.recorder.recordEmission(node, stream, 0, "", nullptr, *payload, scratch);
     }
     deliverNow(node, stream, std::move(payload), pool);
 }
 
 void JobRunner::emitToSubstream(std::size_t node, std::uint32_t parent, std::size_t port,
                                 const std::string& name, PayloadPtr header, PayloadPtr payload,
-                                Reservation& pool) {
+                                Reservation& pool, Reservation& scratch) {
     const NodeRuntime& n = mParts.nodes[node];
     if (port >= n.entry->spec.outputs.size())
         throw std::logic_error("op '" + n.spec->op + "' emitted on output port " +
@@ -339,7 +356,8 @@ void JobRunner::emitToSubstream(std::size_t node, std::uint32_t parent, std::siz
         if (made.isNew) mParts.activation.activateBelow(node, made.id);
         id = made.id;
     }
-    if (n.spec->checkpoint) mParts.recorder.recordEmission(node, parent, port, name, header, *payload);
+    if (n.spec->checkpoint)
+        mParts.recorder.recordEmission(node, parent, port, name, header, *payload, scratch);
     deliverNow(node, id, std::move(payload), pool);
 }
 

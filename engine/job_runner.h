@@ -40,8 +40,9 @@ struct JobParts {
     UnitRecorder& recorder;
     Delivery& delivery;
     const PayloadCodecs& codecs;
-    /// The run's budget: a replayed checkpoint may not declare a chunk larger than its limit.
-    const MemoryBudget& budget;
+    /// The run's budget: a replayed checkpoint may not declare a chunk larger than its limit, and
+    /// its reader's buffers are accounted there.
+    MemoryBudget& budget;
     RunFailure& failure;
     std::mutex& lock;
     std::chrono::steady_clock::time_point start;  ///< the clock QueuedChunk::enqueuedAt counts from
@@ -59,11 +60,13 @@ public:
     /// finished (UnitRecorder). The loop ends the job afterwards.
     void run(Job& job);
 
-    /// Called by the emitters a job hands its operator.
-    void emit(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool);
+    /// Called by the emitters a job hands its operator. `pool` pays for what is delivered;
+    /// `scratch` is lent to a checkpoint node's writer while it appends.
+    void emit(std::size_t node, std::uint32_t stream, PayloadPtr payload, Reservation& pool,
+              Reservation& scratch);
     void emitToSubstream(std::size_t node, std::uint32_t parent, std::size_t port,
                          const std::string& name, PayloadPtr header, PayloadPtr payload,
-                         Reservation& pool);
+                         Reservation& pool, Reservation& scratch);
     void recordOutput(std::size_t node, std::uint32_t stream, const std::filesystem::path& path,
                       std::optional<FileContent> content) {
         mParts.recorder.recordOutput(node, stream, path, content);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cassert>
+#include <stdexcept>
 
 namespace rf {
 
@@ -25,7 +26,7 @@ std::uint64_t MemoryBudget::shareOf(std::uint64_t limitBytes, ReservePriority pr
     switch (priority) {
     case ReservePriority::Source: return static_cast<std::uint64_t>(double(limitBytes) * kSourceFraction);
     case ReservePriority::Buffer: return static_cast<std::uint64_t>(double(limitBytes) * kBufferFraction);
-    case ReservePriority::Work: return limitBytes;
+    case ReservePriority::Work: return limitBytes - bookkeepingRoom(limitBytes);
     }
     return limitBytes;
 }
@@ -122,6 +123,15 @@ Reservation Reservation::split(std::uint64_t bytes) {
     bytes = std::min(bytes, mBytes);
     mBytes -= bytes;
     return Reservation(*mBudget, bytes, mTag, mClass);
+}
+
+void Reservation::absorb(Reservation&& other) {
+    if (!other.mBudget) return;
+    if (other.mBudget != mBudget || other.mTag != mTag || other.mClass != mClass)
+        throw std::logic_error("Reservation::absorb: another budget, tag or class");
+    mBytes += other.mBytes;
+    other.mBudget = nullptr;
+    other.mBytes = 0;
 }
 
 void Reservation::retag(std::size_t tag) {

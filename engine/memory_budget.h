@@ -20,7 +20,7 @@ namespace rf {
 enum class ReservePriority {
     Source,  ///< new data entering the graph: up to kSourceFraction of the limit
     Buffer,  ///< data waiting in a queue or held by an operator: up to kBufferFraction
-    Work,    ///< a job's input and output while it runs: up to the whole limit
+    Work,    ///< a job's input and output while it runs: up to the limit less the bookkeeping room
 };
 
 /// What accounted bytes were reserved as: a priority's share (ReservePriority, same order), or
@@ -52,6 +52,13 @@ public:
     /// finished) stays in memory up to this share of the limit per node, and goes to disk beyond
     /// it, so that waiting data does not stall the sources.
     static constexpr double kGatherWaitFraction = 0.25;
+    /// Jobs stop short of the limit by this share of it, which is left for what the engine
+    /// cannot refuse once it is needed (MemoryBudget::reserveOverdraft: stream states, a
+    /// writer's buffers a job had no room reserved for), so that those fit under the limit
+    /// instead of going past it.
+    static constexpr std::uint64_t bookkeepingRoom(std::uint64_t limitBytes) {
+        return limitBytes / 32;
+    }
 
     /// Bytes of --memory the engine accounts for data: 7/8 of it. The rest covers what is not
     /// data (code, thread stacks, compression contexts, allocator slack), so that a process
@@ -141,6 +148,9 @@ public:
     void shrinkTo(std::uint64_t keep);
     /// Splits off `bytes` (<= bytes()) into a new reservation with the same tag.
     Reservation split(std::uint64_t bytes);
+    /// Takes over `other`'s bytes, which must be of the same budget, tag and class.
+    /// @throw std::logic_error otherwise.
+    void absorb(Reservation&& other);
     void reset();
     /// Attributes these bytes to another tag from now on (e.g. a chunk handed to its consumer).
     void retag(std::size_t tag);

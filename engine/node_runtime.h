@@ -82,6 +82,9 @@ struct NodeRuntime {
     bool isBackpressured = false;
     NodeClock clock;
     bool isPhaseDone = false;  ///< its "finished" phase was noted on the timeline
+    /// The largest payload it has sent so far (under the lock): what a checkpoint node's next
+    /// job reserves for appending, since an output may be larger than the input it came from.
+    std::uint64_t largestEmittedBytes = 0;
 
     /// An event may have made `stream` runnable here (`ready`).
     void markReady(std::uint32_t stream) {
@@ -126,6 +129,10 @@ struct Job {
     std::uint64_t pointsIn = 0;            ///< Process: its input's points, set by spawn()
     int lane = 0;                          ///< the timeline lane it runs on (run_timeline.h)
     std::map<std::string, std::uint64_t> counted{};  ///< what it counted (Emitter::count)
+    /// Reserved beside `memory` for what reading or writing a file takes while the job runs: a
+    /// checkpoint node's appends (CheckpointWriter::appendScratchBytes), a replayed or loaded
+    /// chunk's record (CheckpointReader::readScratchBytes), a spilled block read back.
+    Reservation scratch{};
 };
 
 } // namespace rf

@@ -145,7 +145,8 @@ void RerunActivation::activateBelow(std::size_t node, std::uint32_t stream) {
         if (role == UnitRole::Replay) {
             replayFromCheckpoint(cn, stream);
         } else {
-            cs.queue = std::make_unique<EdgeBuffer>(cn.spill, cn.metrics->spill);
+            cs.queue = std::make_unique<EdgeBuffer>(cn.spill, cn.metrics->spill,
+                                                    &cn.streams->budget(), cn.streams->tag());
         }
         // Ascending without sorting: families are planned in id order, and a stream made later
         // has a larger id than every stream planned before it.

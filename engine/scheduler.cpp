@@ -282,7 +282,7 @@ RunReport Scheduler::Impl::run() {
     openJournal();
     mActivation = std::make_unique<RerunActivation>(mNodes, mLifecycle, *mPlan, mRegistry.codecs());
     mRecorder = std::make_unique<UnitRecorder>(mNodes, mLifecycle, *mActivation, *mPlan, *mJournal,
-                                               UnitLedger(mOptions.workDir, mSpillDir), mMutex,
+                                               UnitLedger(mOptions.workDir, mSpillDir, *mBudget), mMutex,
                                                *mBudget);
     mJobs = std::make_unique<JobRunner>(
         JobParts{mNodes, mLifecycle, *mActivation, *mRecorder, *mDelivery, mRegistry.codecs(),

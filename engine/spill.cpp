@@ -343,6 +343,11 @@ void SpillFile::deleteSegment(Segment& segment) {
     std::filesystem::remove(segment.path, ec);
 }
 
+std::uint64_t SpillFile::blockBound(std::string_view kind, std::uint64_t rawBytes) {
+    return kPrefixBytes + kind.size() + kFieldsBytes +
+           ZSTD_compressBound(static_cast<std::size_t>(rawBytes)) + kCrcBytes;
+}
+
 SpillBlockRef SpillFile::append(std::string_view kind, std::uint32_t stream, std::uint64_t seq,
                                 const std::vector<std::byte>& raw) {
     if (kind.size() > kSpillMaxKindBytes)

@@ -89,6 +89,8 @@ public:
     /// @throw std::invalid_argument if `kind` is longer than kSpillMaxKindBytes.
     SpillBlockRef append(std::string_view kind, std::uint32_t stream, std::uint64_t seq,
                          const std::vector<std::byte>& raw);
+    /// The most memory append() takes for its block (header, zstd bound, CRC) besides `raw`.
+    static std::uint64_t blockBound(std::string_view kind, std::uint64_t rawBytes);
 
     /// Reads and verifies one block. @throw SpillCorruption "FILE: offset N: ..." on a checksum
     /// mismatch, a bad header, a short read or a zstd error (FILE is the segment path, N the

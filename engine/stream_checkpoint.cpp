@@ -9,6 +9,8 @@
 #include "engine/shard_bucket.h"
 #include "engine/spill.h"
 
+// For the context size estimates (exported by Debian's libzstd 1.5).
+#define ZSTD_STATIC_LINKING_ONLY
 #include <zstd.h>
 
 #include <algorithm>
@@ -16,6 +18,7 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <memory>
 #include <new>
 #include <set>
 #include <stdexcept>
@@ -47,11 +50,13 @@ constexpr unsigned char kIndexRecord = 'X';
 constexpr unsigned char kBucketRecord = 'K';
 constexpr unsigned char kEndRecord = 'E';
 // Small records collect up to this much before one write; a big chunk record is written as soon
-// as it is complete, so the buffer never holds more than one compressed payload beyond this.
-constexpr std::size_t kFlushBytes = 1u << 20;
-// Scratch buffers a big payload grew are given back after use, so an idle writer or reader
-// holds little between chunks.
-constexpr std::size_t kKeepCapacityBytes = 4u << 20;
+// as it is complete, so the buffer never holds more than one compressed payload beyond this. Small,
+// because a run keeps one writer per open unit, and what it holds is accounted.
+constexpr std::size_t kFlushBytes = 16u << 10;
+// Scratch buffers a chunk grew are given back after use, so that an idle writer or reader holds
+// little between chunks: a run may hold a writer per open unit, and one reader per gathering
+// group in progress.
+constexpr std::size_t kKeepCapacityBytes = 32u << 10;
 // Wanted bucket records less than this apart are read in one pread: the few records between
 // cost less to copy than another system call, and more would read most of the index again when
 // the part count is small.
@@ -103,6 +108,16 @@ void releaseIfLarge(std::vector<T>& buffer) {
     if (buffer.capacity() > kKeepCapacityBytes) std::vector<T>().swap(buffer);
 }
 
+/// Room reserved for a payload's serialization before it is made: Payload::bytes() counts the
+/// data, the serialization adds headers and lengths; reserving enough at once keeps a growing
+/// vector from holding its old and its new storage together.
+std::uint64_t serializationBound(std::uint64_t payloadBytes) {
+    return payloadBytes + payloadBytes / 16 + 4096;
+}
+
+/// A scratch buffer may keep kKeepCapacityBytes, and growing it holds that beside the new storage.
+constexpr std::uint64_t kRegrowBytes = 2 * kKeepCapacityBytes;
+
 RuntimeError badRecord(const std::filesystem::path& path, std::uint64_t offset,
                        const std::string& what) {
     return RuntimeError(path.string() + ": offset " + std::to_string(offset) + ": " + what);
@@ -151,18 +166,31 @@ private:
 } // namespace
 
 struct CheckpointWriter::Impl {
-    Impl(const std::filesystem::path& finalPath, int zstdLevel)
-        : file(finalPath), compressor(ZSTD_createCCtx()) {
-        if (!compressor) throw std::bad_alloc();
-        ZSTD_CCtx_setParameter(compressor, ZSTD_c_compressionLevel, zstdLevel);
-        ZSTD_CCtx_setParameter(compressor, ZSTD_c_contentSizeFlag, 1);
-    }
-    ~Impl() { ZSTD_freeCCtx(compressor); }
+    Impl(const std::filesystem::path& finalPath, int zstdLevel, BufferBytesSink heldBytes)
+        : file(finalPath), level(zstdLevel), held(std::move(heldBytes)) {}
     Impl(const Impl&) = delete;
     Impl& operator=(const Impl&) = delete;
 
     /// The file offset the next record starts at.
     std::uint64_t nextOffset() const { return written + pending.size(); }
+
+    /// Tells the sink what the buffers hold now (capacities: what the allocator gave).
+    void noteHeld() {
+        if (!held) return;
+        const std::uint64_t bytes =
+            pending.capacity() + raw.capacity() * sizeof(std::byte) + compressorBytes;
+        if (bytes != heldReported) held(bytes);
+        heldReported = bytes;
+    }
+    /// Grows `pending` to `size`, accounted before the bytes are touched.
+    void growPending(std::size_t size) {
+        if (size > pending.capacity()) {
+            if (held) held(heldReported + (size - pending.capacity()));
+            pending.reserve(size);
+        }
+        pending.resize(size);
+        noteHeld();
+    }
 
     /// Starts a record in `pending`; @return where it starts.
     std::size_t beginRecord(unsigned char type) {
@@ -196,16 +224,37 @@ struct CheckpointWriter::Impl {
         written += pending.size();
         pending.clear();
         releaseIfLarge(pending);
+        noteHeld();
     }
 
     void flushIfFull() {
         if (pending.size() >= kFlushBytes) flush();
     }
 
+    /// Compresses `raw` into `out` (of `room` bytes) with a context made for this chunk only: an
+    /// open writer per unit keeps none between chunks. @return ZSTD_compress2's result.
+    std::size_t compressRaw(unsigned char* out, std::size_t room) {
+        const ZSTD_compressionParameters params = ZSTD_getCParams(level, raw.size(), 0);
+        compressorBytes = ZSTD_estimateCCtxSize_usingCParams(params);
+        noteHeld();
+        const std::unique_ptr<ZSTD_CCtx, std::size_t (*)(ZSTD_CCtx*)> context(ZSTD_createCCtx(),
+                                                                             ZSTD_freeCCtx);
+        if (!context) throw std::bad_alloc();
+        ZSTD_CCtx_setParameter(context.get(), ZSTD_c_compressionLevel, level);
+        ZSTD_CCtx_setParameter(context.get(), ZSTD_c_contentSizeFlag, 1);
+        const std::size_t result =
+            ZSTD_compress2(context.get(), out, room, raw.data(), raw.size());
+        compressorBytes = 0;
+        return result;
+    }
+
     AtomicFile file;
-    ZSTD_CCtx* compressor;
+    int level;
+    std::uint64_t compressorBytes = 0;  ///< while compressRaw() runs
     std::vector<unsigned char> pending; ///< records not yet written
     std::vector<std::byte> raw;         ///< one payload's serialization
+    BufferBytesSink held;
+    std::uint64_t heldReported = 0;
     /// (port, name) declared so far; their count is the next index.
     std::set<std::pair<std::uint32_t, std::string>> names;
     CheckpointIndex index;  ///< by stream index: where its records went
@@ -214,19 +263,31 @@ struct CheckpointWriter::Impl {
     bool isCommitted = false;
 };
 
-CheckpointWriter::CheckpointWriter(std::filesystem::path finalPath, int zstdLevel)
+CheckpointWriter::CheckpointWriter(std::filesystem::path finalPath, int zstdLevel,
+                                   BufferBytesSink heldBytes)
     : mFinalPath(std::move(finalPath)) {
     if (zstdLevel < ZSTD_minCLevel() || zstdLevel > ZSTD_maxCLevel())
         throw std::invalid_argument("checkpoint " + mFinalPath.string() + ": zstd level " +
                                     std::to_string(zstdLevel) + " must be " +
                                     std::to_string(ZSTD_minCLevel()) + ".." +
                                     std::to_string(ZSTD_maxCLevel()));
-    mImpl = std::make_unique<Impl>(mFinalPath, zstdLevel);
+    mImpl = std::make_unique<Impl>(mFinalPath, zstdLevel, std::move(heldBytes));
     put32(mImpl->pending, kMagic);
     put32(mImpl->pending, kFormatVersion);
+    mImpl->noteHeld();
 }
 
 CheckpointWriter::~CheckpointWriter() = default;
+
+std::uint64_t CheckpointWriter::appendScratchBytes(std::uint64_t payloadBytes, int zstdLevel) {
+    const std::uint64_t raw = serializationBound(payloadBytes);
+    const ZSTD_compressionParameters params =
+        ZSTD_getCParams(zstdLevel, static_cast<unsigned long long>(raw), 0);
+    // The record's fields before its frame: type, length, stream, raw size and the kind's name.
+    constexpr std::uint64_t kRecordFieldsBytes = 256;
+    return raw + ZSTD_compressBound(static_cast<std::size_t>(raw)) + kRecordFieldsBytes +
+           ZSTD_estimateCCtxSize_usingCParams(params) + kFlushBytes + kRegrowBytes;
+}
 
 std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
                                               const StreamInfo& info, std::uint32_t port) {
@@ -255,6 +316,7 @@ std::uint32_t CheckpointWriter::declareStream(const std::string& relativeName,
     impl.endRecord(start);
     impl.names.insert({port, relativeName});
     impl.index.push_back({index, port, relativeName, offset, {}});
+    impl.noteHeld();
     impl.flushIfFull();
     return index;
 }
@@ -268,13 +330,25 @@ void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload)
                                std::to_string(impl.names.size()) + " streams are declared");
 
     impl.raw.clear();
+    // The serialization's size is only known once it is made: about what the payload holds.
+    const std::uint64_t wanted = serializationBound(payload.bytes());
+    if (wanted > impl.raw.capacity()) {
+        if (impl.held) impl.held(impl.heldReported + wanted);
+        std::vector<std::byte>().swap(impl.raw);
+        impl.raw.reserve(static_cast<std::size_t>(wanted));
+    }
     payload.serialize(impl.raw);
-    if (impl.raw.size() > kMaxStoredChunkBytes)
+    impl.noteHeld();
+    if (impl.raw.size() > kMaxStoredChunkBytes) {
+        const std::uint64_t rawBytes = impl.raw.size();
+        std::vector<std::byte>().swap(impl.raw);
+        impl.noteHeld();
         throw RuntimeError(mFinalPath.string() + ": a chunk of '" + std::string(payload.kind()) +
-                           "' serializes to " + formatBytes(impl.raw.size()) +
+                           "' serializes to " + formatBytes(rawBytes) +
                            ", more than the largest chunk a checkpoint holds (" +
                            formatBytes(kMaxStoredChunkBytes) + "): the operator must emit it in "
                            "smaller chunks");
+    }
     const std::uint64_t offset = impl.nextOffset();
     const std::size_t start = impl.beginRecord(kChunkRecord);
     try {
@@ -285,10 +359,9 @@ void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload)
         put64(impl.pending, 0);
         // Compressing straight into the record buffer keeps a single compressed copy.
         const std::size_t frameAt = impl.pending.size();
-        impl.pending.resize(frameAt + ZSTD_compressBound(impl.raw.size()));
+        impl.growPending(frameAt + ZSTD_compressBound(impl.raw.size()));
         const std::size_t frameBytes =
-            ZSTD_compress2(impl.compressor, impl.pending.data() + frameAt,
-                           impl.pending.size() - frameAt, impl.raw.data(), impl.raw.size());
+            impl.compressRaw(impl.pending.data() + frameAt, impl.pending.size() - frameAt);
         if (ZSTD_isError(frameBytes))
             throw RuntimeError(mFinalPath.string() + ": zstd cannot compress " +
                                formatBytes(impl.raw.size()) + " of '" +
@@ -302,9 +375,14 @@ void CheckpointWriter::append(std::uint32_t streamIndex, const Payload& payload)
     } catch (...) {
         // Nothing of a record that could not be built may reach the file.
         impl.pending.resize(start);
+        impl.raw.clear();
+        releaseIfLarge(impl.raw);
+        impl.noteHeld();
         throw;
     }
+    impl.raw.clear();
     releaseIfLarge(impl.raw);
+    impl.noteHeld();
     ++mChunks;
     impl.index[streamIndex].chunkRecords.push_back(offset);
     impl.flushIfFull();
@@ -362,8 +440,11 @@ std::uint64_t CheckpointWriter::commit() {
 
 struct CheckpointReader::Impl {
     Impl(const std::filesystem::path& filePath, const PayloadCodecs& payloadCodecs,
-         std::uint64_t maxChunk)
-        : path(filePath), codecs(payloadCodecs), maxChunkBytes(maxChunk) {}
+         std::uint64_t maxChunk, BufferBytesSink heldBytes)
+        : path(filePath), codecs(payloadCodecs), maxChunkBytes(maxChunk),
+          held(std::move(heldBytes)) {
+        noteHeld();
+    }
     ~Impl() {
         if (fd >= 0) ::close(fd);
     }
@@ -382,15 +463,47 @@ struct CheckpointReader::Impl {
         return done;
     }
 
+    /// Tells the sink what the buffers hold now (capacities: what the allocator gave).
+    void noteHeld() {
+        if (!held) return;
+        const std::uint64_t bytes = body.capacity() + window.capacity() +
+                                    raw.capacity() * sizeof(std::byte) + decompressorBytes;
+        if (bytes != heldReported) held(bytes);
+        heldReported = bytes;
+    }
+    /// Resizes `buffer` to `size`, accounted before the bytes are touched.
+    template <class T>
+    void grow(std::vector<T>& buffer, std::size_t size) {
+        if (size > buffer.capacity()) {
+            if (held) held(heldReported + (size - buffer.capacity()) * sizeof(T));
+            std::vector<T>().swap(buffer);  // no second copy while growing
+            buffer.reserve(size);
+        }
+        buffer.resize(size);
+        noteHeld();
+    }
+    /// After a call: what one record grew goes back (kKeepCapacityBytes).
+    void releaseScratch() {
+        releaseIfLarge(body);
+        releaseIfLarge(raw);
+        noteHeld();
+    }
+    /// Calls releaseScratch() when a public call ends, also by an exception.
+    struct ReleaseOnExit {
+        Impl& impl;
+        ~ReleaseOnExit() { impl.releaseScratch(); }
+    };
+
     /// Reads [from, to) at once, for the loadRecord() calls that follow (clearWindow() ends it).
     void fillWindow(std::uint64_t from, std::uint64_t to) {
-        window.resize(static_cast<std::size_t>(to - from));
+        grow(window, static_cast<std::size_t>(to - from));
         window.resize(readAt(from, window.data(), window.size()));
         windowAt = from;
     }
     void clearWindow() {
         window.clear();
         releaseIfLarge(window);
+        noteHeld();
     }
 
     std::size_t preadAt(std::uint64_t offset, unsigned char* data, std::size_t size) const {
@@ -481,16 +594,17 @@ struct CheckpointReader::Impl {
                                      ? std::string("an unknown content size")
                                      : std::to_string(contentBytes) + " bytes") +
                           ", expected the raw size " + std::to_string(rawBytes));
-        raw.resize(static_cast<std::size_t>(rawBytes));
-        const std::size_t decoded =
-            ZSTD_decompress(raw.data(), raw.size(), frame, frameSize);
+        decompressorBytes = ZSTD_estimateDCtxSize();
+        grow(raw, static_cast<std::size_t>(rawBytes));
+        const std::size_t decoded = ZSTD_decompress(raw.data(), raw.size(), frame, frameSize);
+        decompressorBytes = 0;
         if (ZSTD_isError(decoded))
             throw in.fail(std::string("zstd: ") + ZSTD_getErrorName(decoded));
         if (decoded != rawBytes)
             throw in.fail("zstd frame holds " + std::to_string(decoded) + " bytes, expected " +
                           std::to_string(rawBytes));
         PayloadPtr payload = decode(in, kind, raw.data(), raw.size(), "payload");
-        releaseIfLarge(raw);
+        releaseScratch();
         return payload;
     }
 
@@ -545,7 +659,7 @@ struct CheckpointReader::Impl {
                                  ? std::string("the largest chunk the engine writes")
                                  : std::string("what the memory budget can hold")) +
                             ") can take; nothing was allocated for it");
-        body.resize(bodyBytes + kCrcBytes);
+        grow(body, bodyBytes + kCrcBytes);
         if (readAt(at + kRecordPrefixBytes, body.data(), body.size()) < body.size())
             throw badRecord(path, at, "file shrank while it was read");
         const std::uint32_t storedCrc = load32(body.data() + bodyBytes);
@@ -668,6 +782,9 @@ struct CheckpointReader::Impl {
     std::uint64_t windowAt = 0;
     std::uint64_t fetched = 0;          ///< bytes read from the file
     std::vector<std::byte> raw;      ///< the current chunk's decompressed serialization
+    BufferBytesSink held;
+    std::uint64_t heldReported = 0;
+    std::uint64_t decompressorBytes = 0;  ///< while a chunk is decompressed
     /// (port, name) declared so far; their count is the next index.
     std::set<std::pair<std::uint32_t, std::string>> names;
     std::uint64_t chunks = 0;
@@ -681,9 +798,10 @@ struct CheckpointReader::Impl {
 };
 
 CheckpointReader::CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs,
-                                   std::uint64_t maxChunkBytes)
+                                   std::uint64_t maxChunkBytes, BufferBytesSink heldBytes)
     : mPath(std::move(path)) {
-    mImpl = std::make_unique<Impl>(mPath, codecs, std::min(maxChunkBytes, kMaxStoredChunkBytes));
+    mImpl = std::make_unique<Impl>(mPath, codecs, std::min(maxChunkBytes, kMaxStoredChunkBytes),
+                                   std::move(heldBytes));
     Impl& impl = *mImpl;
     impl.fd = ::open(mPath.c_str(), O_RDONLY | O_CLOEXEC);
     if (impl.fd < 0)
@@ -716,12 +834,20 @@ CheckpointReader::CheckpointReader(std::filesystem::path path, const PayloadCode
 
 CheckpointReader::~CheckpointReader() = default;
 
+std::uint64_t CheckpointReader::readScratchBytes(std::uint64_t chunkBytes) {
+    const std::uint64_t raw = serializationBound(chunkBytes);
+    constexpr std::uint64_t kRecordFieldsBytes = 256;
+    return raw + ZSTD_compressBound(static_cast<std::size_t>(raw)) + kRecordFieldsBytes +
+           ZSTD_estimateDCtxSize() + kRegrowBytes;
+}
+
 std::uint64_t CheckpointReader::bytesRead() const { return mImpl->pos; }
 
 std::uint64_t CheckpointReader::bytesFetched() const { return mImpl->fetched; }
 
 std::optional<CheckpointItem> CheckpointReader::next() {
     Impl& impl = *mImpl;
+    const Impl::ReleaseOnExit release{impl};
     while (!impl.isAtEnd) {
         const std::uint64_t at = impl.pos;
         const unsigned char type = impl.loadRecord(at);
@@ -824,6 +950,7 @@ CheckpointIndex CheckpointReader::readIndex() { return readIndex(WantsBucket());
 
 CheckpointIndex CheckpointReader::readIndex(const WantsBucket& wants) {
     Impl& impl = *mImpl;
+    const Impl::ReleaseOnExit release{impl};
     if (impl.version < 3)
         throw badRecord(mPath, 4,
                         "checkpoint format version " + std::to_string(impl.version) +
@@ -944,6 +1071,7 @@ CheckpointIndex CheckpointReader::readIndex(const WantsBucket& wants) {
 
 CheckpointItem CheckpointReader::readStreamAt(std::uint64_t offset, std::uint32_t streamIndex) {
     Impl& impl = *mImpl;
+    const Impl::ReleaseOnExit release{impl};
     if (impl.loadRecord(offset) != kStreamRecord)
         throw badRecord(mPath, offset, "no stream record here, but the index record points here "
                                        "for stream " + std::to_string(streamIndex));
@@ -956,6 +1084,7 @@ CheckpointItem CheckpointReader::readStreamAt(std::uint64_t offset, std::uint32_
 
 PayloadPtr CheckpointReader::readChunkAt(std::uint64_t offset, std::uint32_t streamIndex) {
     Impl& impl = *mImpl;
+    const Impl::ReleaseOnExit release{impl};
     if (impl.loadRecord(offset) != kChunkRecord)
         throw badRecord(mPath, offset, "no chunk record here, but the index record points here "
                                        "for stream " + std::to_string(streamIndex));

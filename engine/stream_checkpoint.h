@@ -61,6 +61,11 @@ struct CheckpointStreamIndex {
 using CheckpointIndex = std::vector<CheckpointStreamIndex>;
 /// Which index buckets (shard_bucket.h) a reader wants.
 using WantsBucket = std::function<bool(std::uint32_t bucket)>;
+/// Told the bytes a reader's or writer's own buffers hold (a record's body, its compressed and
+/// serialized forms, the read window, the zstd context) each time that total changes, and before
+/// the bytes are used, so that a caller can account them (engine/held_bytes.h). Whatever is held
+/// is given back when the reader or writer is destroyed, which destroys the sink.
+using BufferBytesSink = std::function<void(std::uint64_t bytes)>;
 
 /// Writes one checkpoint. Not thread-safe: one writer per unit, used by one job at a time.
 class CheckpointWriter {
@@ -68,8 +73,11 @@ public:
     /// Creates the temporary file beside `finalPath` (its directory is created if missing).
     /// @param zstdLevel ZSTD_minCLevel()..ZSTD_maxCLevel() (1 = fast).
     /// @throw RuntimeError naming the path on an I/O error. @throw std::invalid_argument if
-    /// zstdLevel is out of range.
-    explicit CheckpointWriter(std::filesystem::path finalPath, int zstdLevel = 1);
+    /// zstdLevel is out of range. @param heldBytes told what the writer's buffers hold: up to
+    /// 48 KiB of records not yet written between chunks, and while a chunk is appended also its
+    /// serialization, its compressed bound and a zstd context (appendScratchBytes()).
+    explicit CheckpointWriter(std::filesystem::path finalPath, int zstdLevel = 1,
+                              BufferBytesSink heldBytes = {});
     /// Removes the temporary file unless commit() succeeded.
     ~CheckpointWriter();
     CheckpointWriter(const CheckpointWriter&) = delete;
@@ -85,9 +93,14 @@ public:
     /// Appends one chunk of a declared stream. @throw RuntimeError naming the path, the offset
     /// and the bytes wanted on a write error (e.g. disk full); also for a payload whose
     /// compressed record would exceed the format's u32 record length. @throw std::logic_error for
-    /// an undeclared index, a null payload or a call after commit(). Writes are buffered (about
-    /// 1 MiB), so an error may surface on a later call or in commit().
+    /// an undeclared index, a null payload or a call after commit(). Writes are buffered (16 KiB,
+    /// and a chunk's record), so an error may surface on a later call or in commit().
     void append(std::uint32_t streamIndex, const Payload& payload);
+    /// The most append() holds at once for a payload of `payloadBytes` (Payload::bytes()) besides
+    /// the payload: its serialization, its compressed bound, a zstd context and the records not
+    /// yet written. What a caller reserves before appending, so that nothing is taken while it
+    /// runs.
+    static std::uint64_t appendScratchBytes(std::uint64_t payloadBytes, int zstdLevel = 1);
     /// Writes the end record, fsyncs, renames to the final path and fsyncs the directory.
     /// @return the final file's size. @throw RuntimeError on an I/O error (nothing is then left
     /// under the final name). @throw std::logic_error if called twice or after a failed write.
@@ -127,11 +140,17 @@ public:
     /// record may declare, at most kMaxStoredChunkBytes (spill.h): the room the caller's memory
     /// budget has for it. A record declaring more is refused before anything is allocated.
     /// @throw RuntimeError "PATH: offset N: ..." when it is missing, not a checkpoint or of
-    /// another format version.
+    /// another format version. @param heldBytes told what the reader's buffers hold: while a chunk
+    /// is read its record body and its serialization (the decoded payload is the caller's), and
+    /// a few KiB between records.
     CheckpointReader(std::filesystem::path path, const PayloadCodecs& codecs,
-                     std::uint64_t maxChunkBytes = kMaxStoredChunkBytes);
+                     std::uint64_t maxChunkBytes = kMaxStoredChunkBytes,
+                     BufferBytesSink heldBytes = {});
     ~CheckpointReader();
     CheckpointReader(const CheckpointReader&) = delete;
+    /// The most reading one chunk of `chunkBytes` (its raw size, at most) holds at once besides
+    /// the decoded payload: the record body, the serialization and a zstd context.
+    static std::uint64_t readScratchBytes(std::uint64_t chunkBytes);
     CheckpointReader& operator=(const CheckpointReader&) = delete;
 
     /// The next stream or chunk record; nullopt after the end record (having checked its counts

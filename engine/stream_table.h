@@ -43,6 +43,7 @@ struct StreamState {
     bool isOpened = false;
     std::unique_ptr<Operator> op;
     std::unique_ptr<StreamProducer> producer;
+    std::shared_ptr<HeldBytes> replayHeld;  ///< replays: what the checkpoint reader's buffers hold
     std::uint64_t chunkBound = 0;  ///< sources: bytes one produce() may emit
     bool isExhausted = false;      ///< sources
     bool isStarted = false;        ///< sources and replays: counted in NodeRuntime::started
@@ -84,6 +85,7 @@ struct StreamState {
     bool isReadingShard = false;  ///< a job reads the next chunk
     bool areMemberHeadersRead = false;
     std::unique_ptr<CheckpointReader> shardReader;  ///< of storedMembers[memberCursor]'s file
+    std::shared_ptr<HeldBytes> shardReaderHeld;  ///< what shardReader's buffers hold
     std::uint32_t shardReaderSegment = 0;
     Reservation bookkeeping;         ///< kStreamStateBytes for as long as the state lives
 };
@@ -117,6 +119,9 @@ public:
     /// Erases the state if it has ended at this node and no job uses it.
     void eraseIfDone(std::uint32_t stream);
     void clear() { mStates.clear(); }
+    /// The budget its bookkeeping is reserved in, and the node's tag there.
+    MemoryBudget& budget() const { return *mBudget; }
+    std::size_t tag() const { return mTag; }
 
     std::size_t size() const { return mStates.size(); }
     /// Every live state, in no particular order (for diagnostics and relief, never for output).

@@ -3,6 +3,7 @@
 #include "engine/unit_ledger.h"
 
 #include "engine/file_identity.h"
+#include "engine/held_bytes.h"
 #include "engine/spill.h"
 
 #include <nlohmann/json.hpp>
@@ -28,19 +29,24 @@ std::string checkpointStem(const std::string& unitName) {
 
 } // namespace
 
-void UnitLedger::start(const std::string& nodeId, Unit& unit, const StreamInfo& own) const {
+void UnitLedger::start(std::size_t node, const std::string& nodeId, Unit& unit,
+                       const StreamInfo& own) const {
     const auto path = unit.key.empty()
                           ? mSpillDir / "shards" / nodeId / (checkpointStem(unit.name) + ".rfck")
                           : mWorkDir / "checkpoints" / nodeId /
                                 (checkpointStem(unit.name) + "." + unit.key + ".rfck");
-    unit.checkpoint = std::make_unique<CheckpointWriter>(path);
+    unit.checkpointHeld = std::make_shared<HeldBytes>(*mBudget, node);
+    unit.checkpoint =
+        std::make_unique<CheckpointWriter>(path, 1, HeldBytes::sinkOf(unit.checkpointHeld));
     unit.checkpointStreams[{0, ""}] = unit.checkpoint->declareStream("", own);
 }
 
-void UnitLedger::append(const std::string& nodeId, Unit& unit, const StreamInfo& own,
-                        std::size_t port, const std::string& relative, const PayloadPtr& header,
-                        const Payload& payload) const {
-    if (!unit.checkpoint) start(nodeId, unit, own);
+void UnitLedger::append(std::size_t node, const std::string& nodeId, Unit& unit,
+                        const StreamInfo& own, std::size_t port, const std::string& relative,
+                        const PayloadPtr& header, const Payload& payload,
+                        Reservation& room) const {
+    if (!unit.checkpoint) start(node, nodeId, unit, own);
+    const HeldBytesLoan loan(*unit.checkpointHeld, room);
     auto it = unit.checkpointStreams.find({port, relative});
     if (it == unit.checkpointStreams.end()) {
         StreamInfo info;
@@ -99,7 +105,7 @@ std::uint64_t PendingRecord::bytes() const {
     return bytes;
 }
 
-FinishedUnit UnitLedger::finish(const std::string& nodeId, Unit& unit,
+FinishedUnit UnitLedger::finish(std::size_t node, const std::string& nodeId, Unit& unit,
                                 std::vector<UnitOutput> outputs,
                                 std::vector<std::vector<std::string>> substreams,
                                 const StreamInfo& own, bool isCheckpointNode, bool keepsShards,
@@ -113,7 +119,7 @@ FinishedUnit UnitLedger::finish(const std::string& nodeId, Unit& unit,
     record.mOutputs = std::move(outputs);
     record.mSubstreams = std::move(substreams);
     if (isCheckpointNode) {
-        if (!unit.checkpoint) start(nodeId, unit, own);
+        if (!unit.checkpoint) start(node, nodeId, unit, own);
         const auto path = unit.checkpoint->finalPath();
         const std::uint64_t size = unit.checkpoint->commit();
         const auto finalPath = std::filesystem::absolute(path).lexically_normal();

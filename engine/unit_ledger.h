@@ -7,6 +7,8 @@
 
 #include "engine/checkpoint_shards.h"
 #include "engine/file_identity.h"
+#include "engine/held_bytes.h"
+#include "engine/memory_budget.h"
 #include "engine/operator.h"
 #include "engine/rerun_plan.h"
 #include "engine/stream_checkpoint.h"
@@ -38,6 +40,7 @@ struct Unit {
     std::uint64_t openPairs = 0;
     std::vector<UnitOutput> outputs;
     std::unique_ptr<CheckpointWriter> checkpoint;       ///< checkpoint nodes that run it
+    std::shared_ptr<HeldBytes> checkpointHeld;  ///< what its writer's buffers hold, accounted
     std::map<std::pair<std::size_t, std::string>, std::uint32_t> checkpointStreams;  ///< by port, name
     std::uint64_t maxChunkBytes = 0;
     StreamInfo own;  ///< the family's stream as this node sends it, kept when the unit finishes
@@ -85,15 +88,19 @@ class UnitLedger {
 public:
     /// Journaled units' checkpoints go to `<workDir>/checkpoints/<node>/`; those of units that
     /// are never journaled (they only hold shards for this run) go to `<spillDir>/shards/<node>/`
-    /// and are removed with the spill.
-    UnitLedger(std::filesystem::path workDir, std::filesystem::path spillDir)
-        : mWorkDir(std::move(workDir)), mSpillDir(std::move(spillDir)) {}
+    /// and are removed with the spill. What a checkpoint writer's buffers hold is accounted in
+    /// `budget` (as an overdraft under the node's tag).
+    UnitLedger(std::filesystem::path workDir, std::filesystem::path spillDir, MemoryBudget& budget)
+        : mWorkDir(std::move(workDir)), mSpillDir(std::move(spillDir)), mBudget(&budget) {}
 
     /// Appends one payload the unit sent on (port, relative) to its checkpoint, which is made on
     /// the first, declaring the family's own stream `own` first. Not thread-safe per unit (a
-    /// unit's emissions come one at a time). @throw RuntimeError on an I/O error.
-    void append(const std::string& nodeId, Unit& unit, const StreamInfo& own, std::size_t port,
-                const std::string& relative, const PayloadPtr& header, const Payload& payload) const;
+    /// unit's emissions come one at a time). The writer's scratch is covered by `room` first
+    /// (CheckpointWriter::appendScratchBytes(), reserved before the job ran), which is lent to
+    /// it and given back. @throw RuntimeError on an I/O error.
+    void append(std::size_t node, const std::string& nodeId, Unit& unit, const StreamInfo& own,
+                std::size_t port, const std::string& relative, const PayloadPtr& header,
+                const Payload& payload, Reservation& room) const;
 
     /// Finishes a unit whose streams have all closed: commits its checkpoint at checkpoint
     /// nodes (made empty if it sent nothing), removes `olderCheckpoints` (the same unit's under
@@ -101,7 +108,8 @@ public:
     /// CRC-32C and stamp once PendingRecord::text() is asked). Takes the unit's outputs,
     /// sub-stream names and own stream, which the caller moved out under its lock.
     /// @throw RuntimeError on an I/O error.
-    FinishedUnit finish(const std::string& nodeId, Unit& unit, std::vector<UnitOutput> outputs,
+    FinishedUnit finish(std::size_t node, const std::string& nodeId, Unit& unit,
+                        std::vector<UnitOutput> outputs,
                         std::vector<std::vector<std::string>> substreams, const StreamInfo& own,
                         bool isCheckpointNode, bool keepsShards,
                         const std::vector<std::filesystem::path>& olderCheckpoints) const;
@@ -119,9 +127,11 @@ public:
     static bool isSameMakerRecord(const UnitRecord& known, const std::string& fresh);
 
 private:
-    void start(const std::string& nodeId, Unit& unit, const StreamInfo& own) const;
+    void start(std::size_t node, const std::string& nodeId, Unit& unit,
+               const StreamInfo& own) const;
 
     std::filesystem::path mWorkDir, mSpillDir;
+    MemoryBudget* mBudget;
 };
 
 } // namespace rf

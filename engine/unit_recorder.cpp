@@ -10,7 +10,7 @@ namespace rf {
 
 void UnitRecorder::recordEmission(std::size_t node, std::uint32_t stream, std::size_t port,
                                   const std::string& relative, const PayloadPtr& header,
-                                  const Payload& payload) {
+                                  const Payload& payload, Reservation& room) {
     Unit* unit = nullptr;
     StreamInfo own;
     {
@@ -23,7 +23,8 @@ void UnitRecorder::recordEmission(std::size_t node, std::uint32_t stream, std::s
         own = mNodes[node].streams->at(mLifecycle.familyOf(stream)).outInfo;
     }
     // Serial operators emit one call at a time per family, so the writer needs no lock.
-    mLedger.append(mNodes[node].spec->id, *unit, own, port, relative, header, payload);
+    mLedger.append(node, mNodes[node].spec->id, *unit, own, port, relative, header, payload,
+                   room);
 }
 
 void UnitRecorder::recordOutput(std::size_t node, std::uint32_t stream,
@@ -87,7 +88,7 @@ void UnitRecorder::finish(std::size_t node, std::uint32_t family) {
         if (!unit->key.empty() && n.spec->checkpoint)
             older = mPlan.checkpointsUnderOtherKeys(node, unit->name, unit->key);
     }
-    FinishedUnit finished = mLedger.finish(n.spec->id, *unit, std::move(outputs),
+    FinishedUnit finished = mLedger.finish(node, n.spec->id, *unit, std::move(outputs),
                                            std::move(substreams), own, n.spec->checkpoint,
                                            n.feedsShards, older);
     if (finished.record) {

@@ -43,10 +43,11 @@ public:
     /// A checkpoint node sent `payload` on `stream` (port `port`, sub-stream `relative` of its
     /// family, "" for the family's own): it goes into the unit's checkpoint if the unit runs and
     /// is journaled, or keeps shards for a gathering node below. A family's emissions come one at
-    /// a time (serial operators). @throw RuntimeError on an I/O error.
+    /// a time (serial operators). `room` is lent to the checkpoint writer while it appends
+    /// (UnitLedger::append). @throw RuntimeError on an I/O error.
     void recordEmission(std::size_t node, std::uint32_t stream, std::size_t port,
                         const std::string& relative, const PayloadPtr& header,
-                        const Payload& payload);
+                        const Payload& payload, Reservation& room);
     /// A final output of `stream` at `node` is complete and durable (Emitter::recordOutput).
     void recordOutput(std::size_t node, std::uint32_t stream, const std::filesystem::path& path,
                       std::optional<FileContent> content);

@@ -27,6 +27,7 @@ set(rangeflow_not_run "not run: ")
 add_executable(rangeflow_engine_tests
     engine/atomic_file_test.cpp
     engine/commit_queue_test.cpp
+    engine/held_bytes_test.cpp
     engine/checkpoint_replay_test.cpp
     engine/chunk_test.cpp
     engine/edge_buffer_test.cpp

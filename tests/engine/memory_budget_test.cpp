@@ -14,17 +14,19 @@ TEST_CASE("reservations beyond a priority's share are refused and reserve nothin
     MemoryBudget budget(1000, 2);
     CHECK(budget.ceiling(ReservePriority::Source) == 500);
     CHECK(budget.ceiling(ReservePriority::Buffer) == 800);
-    CHECK(budget.ceiling(ReservePriority::Work) == 1000);
+    CHECK(budget.ceiling(ReservePriority::Work) == 969);  // the bookkeeping room is left
     CHECK(budget.tryReserve(500, ReservePriority::Source, 0));
     CHECK_FALSE(budget.tryReserve(1, ReservePriority::Source, 0));
     CHECK(budget.tryReserve(300, ReservePriority::Buffer, 1));
     CHECK_FALSE(budget.tryReserve(1, ReservePriority::Buffer, 1));
-    CHECK(budget.tryReserve(200, ReservePriority::Work, 1));
+    CHECK(budget.tryReserve(169, ReservePriority::Work, 1));
     CHECK_FALSE(budget.tryReserve(1, ReservePriority::Work, 1));
+    budget.reserveOverdraft(31, 1);
     CHECK(budget.used() == 1000);
     budget.release(500, 0, MemoryClass::Source);
     budget.release(300, 1, MemoryClass::Buffer);
-    budget.release(200, 1, MemoryClass::Work);
+    budget.release(169, 1, MemoryClass::Work);
+    budget.release(31, 1, MemoryClass::Bookkeeping);
 }
 
 TEST_CASE("a reservation gives its bytes back when it goes out of scope, split or shrunk", "[engine][budget]") {

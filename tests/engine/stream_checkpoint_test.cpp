@@ -762,3 +762,75 @@ TEST_CASE("checkpoint index by bucket: some buckets' entries are those of the wh
     CHECK(one[0].relativeName == "voxel_1_0_0");
     CHECK(one[0].streamRecord == at[2]);
 }
+
+namespace {
+
+/// What a sink was told: the last figure and the largest.
+struct HeldLog {
+    std::uint64_t last = 0, most = 0;
+    rf::BufferBytesSink sink() {
+        return [this](std::uint64_t bytes) {
+            last = bytes;
+            most = std::max(most, bytes);
+        };
+    }
+};
+
+} // namespace
+
+TEST_CASE("checkpoint buffers: the writer tells what a chunk's serialization and compressed bound "
+          "hold while it is appended, and gives them back after",
+          "[engine][checkpoint]") {
+    rf::test::TempDir dir("ckpt-held");
+    const fs::path path = dir / "unit.rfck";
+    constexpr std::size_t kChunk = 6u << 20;
+    HeldLog log;
+    {
+        CheckpointWriter writer(path, 1, log.sink());
+        const std::uint64_t idle = log.last;
+        CHECK(idle > 0);          // the zstd context and the record buffer
+        CHECK(idle < (2u << 20));
+        const std::uint32_t own = writer.declareStream("", streamInfo("hdr", 1, kChunk));
+        writer.append(own, *note("big", kChunk, 7));
+        // The serialization (the payload's bytes) and the frame's bound were held at once.
+        CHECK(log.most >= 2 * kChunk);
+        CHECK(log.last < (2u << 20));
+        writer.commit();
+    }
+    HeldLog readLog;
+    {
+        CheckpointReader reader(path, codecs(), rf::kMaxStoredChunkBytes, readLog.sink());
+        std::uint64_t chunks = 0;
+        while (std::optional<CheckpointItem> item = reader.next())
+            if (item->type == CheckpointItem::Type::Chunk) {
+                ++chunks;
+                CHECK(item->payload->bytes() >= kChunk);
+                // The record's compressed body and its serialization, read back at once.
+                CHECK(readLog.most >= kChunk + kChunk / 2);
+                CHECK(readLog.last < (512u << 10));
+            }
+        CHECK(chunks == 1);
+    }
+}
+
+TEST_CASE("checkpoint buffers: a chunk too large for the format is refused without keeping its "
+          "serialization",
+          "[engine][checkpoint]") {
+    // Its serialization is refused only once it is made; the writer must not hold it after.
+    struct Liar final : rf::Payload {
+        rf::ChunkKind kind() const override { return kNoteKind; }
+        std::size_t bytes() const override { return 16; }
+        std::uint64_t points() const override { return 0; }
+        void serialize(std::vector<std::byte>& out) const override {
+            out.resize(static_cast<std::size_t>(rf::kMaxStoredChunkBytes) + 1);
+        }
+    };
+    rf::test::TempDir dir("ckpt-held-big");
+    HeldLog log;
+    CheckpointWriter writer(dir / "unit.rfck", 1, log.sink());
+    const std::uint32_t own = writer.declareStream("", streamInfo("", 0, 0));
+    CHECK_THROWS_WITH(writer.append(own, Liar{}),
+                      Catch::Contains("more than the largest chunk a checkpoint holds"));
+    CHECK(log.most > rf::kMaxStoredChunkBytes);
+    CHECK(log.last < (2u << 20));
+}

@@ -62,13 +62,14 @@ TEST_CASE("unit ledger: a record from the contents summed while writing is byte 
         REQUIRE(summed.back().content.has_value());
     }
     const std::vector<UnitOutput> readBack{{a, std::nullopt}, {b, std::nullopt}};
-    const UnitLedger ledger(dir / "work", dir / "spill");
+    rf::MemoryBudget budget(64u << 20, 1);
+    const UnitLedger ledger(dir / "work", dir / "spill", budget);
     const auto recordOf = [&](std::vector<UnitOutput> outputs) {
         Unit unit;
         unit.name = "scan_a";
         unit.key = "k1";
         const FinishedUnit finished =
-            ledger.finish("write", unit, std::move(outputs), {}, StreamInfo{}, false, false, {});
+            ledger.finish(0, "write", unit, std::move(outputs), {}, StreamInfo{}, false, false, {});
         REQUIRE(finished.record.has_value());
         return finished.record->text();
     };
@@ -82,9 +83,10 @@ TEST_CASE("unit ledger: a record from the contents summed while writing is byte 
 
 TEST_CASE("unit ledger: a unit without a key drafts no record", "[engine][ledger]") {
     rf::test::TempDir dir("ledger");
-    const UnitLedger ledger(dir / "work", dir / "spill");
+    rf::MemoryBudget budget(64u << 20, 1);
+    const UnitLedger ledger(dir / "work", dir / "spill", budget);
     Unit unit;
     unit.name = "scan_a";
-    const FinishedUnit finished = ledger.finish("write", unit, {}, {}, StreamInfo{}, false, false, {});
+    const FinishedUnit finished = ledger.finish(0, "write", unit, {}, {}, StreamInfo{}, false, false, {});
     CHECK_FALSE(finished.record.has_value());
 }
