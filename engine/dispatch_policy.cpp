@@ -277,8 +277,8 @@ std::optional<Job> DispatchPolicy::tryNodeJob(NodeRuntime& n, std::uint32_t s) {
         Reservation memory = tryReserve(st.op->workingBytes(probe) + haloBytes + scratch,
                                         ReservePriority::Work, n.index);
         if (!memory.isValid()) return std::nullopt;
-        if (scratch > 0) job.scratch = memory.split(scratch);
         job.memory = std::move(memory);
+        job = withScratch(std::move(job), scratch);
         QueuedChunk entry = st.queue->popFront();
         n.metrics->queuedChunks -= 1;
         for (std::uint64_t seq : job.pinned) st.queue->find(seq)->pins += 1;

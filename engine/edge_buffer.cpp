@@ -68,13 +68,15 @@ std::uint64_t EdgeBuffer::spillNewest(std::size_t keepFront) {
 SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t stream,
                                      std::uint64_t seq) {
     // The serialization and the compressed block exist at once, beside the payload.
+    // Room for the serialization's own header beside the payload's bytes.
+    const std::uint64_t rawBound = payload.bytes() + 256;
     std::optional<HeldBytes> scratch;
     if (mScratchBudget) {
         scratch.emplace(*mScratchBudget, mScratchTag);
-        scratch->set(payload.bytes() + 256 + SpillFile::blockBound(payload.kind(), payload.bytes() + 256));
+        scratch->set(rawBound + SpillFile::blockBound(payload.kind(), rawBound));
     }
     std::vector<std::byte> raw;
-    raw.reserve(payload.bytes() + 256);
+    raw.reserve(rawBound);
     payload.serialize(raw);
     if (scratch) scratch->set(raw.capacity() + SpillFile::blockBound(payload.kind(), raw.size()));
     SpillBlockRef ref = mSpill->append(payload.kind(), stream, seq, raw);
@@ -91,16 +93,10 @@ PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& 
     std::optional<HeldBytesLoan> loan;
     if (mScratchBudget) {
         scratch.emplace(*mScratchBudget, mScratchTag);
-        if (room) loan.emplace(*scratch, *room);
+        // The block and its serialization are gone when this returns.
+        if (room) loan.emplace(*scratch, *room, LoanEnd::ReleaseFigure);
         scratch->set(readScratchBytes(ref));
     }
-    // Gives the figure up before the loan ends, which would otherwise reserve it again.
-    struct Drop {
-        std::optional<HeldBytes>& held;
-        ~Drop() {
-            if (held) held->set(0);
-        }
-    } const drop{scratch};
     SpillBlock block = mSpill->read(ref);
     mCounters.readBackBytes += ref.blockBytes;
     mSpill->release(ref);

@@ -49,20 +49,30 @@ private:
     Reservation mLent, mWork, mOverdraft;
 };
 
+/// What happens to the figure when a loan ends: KeepFigure leaves it held (by what takeBack()
+/// keeps), for buffers that outlive the scope; ReleaseFigure sets it to 0 first, for buffers the
+/// scope freed, so the whole loan comes back and nothing is reserved again on the way out.
+enum class LoanEnd { KeepFigure, ReleaseFigure };
+
 /// Lends `room` to `held` for a scope and puts what comes back into `room` when it ends (also by
 /// an exception).
 class HeldBytesLoan {
 public:
-    HeldBytesLoan(HeldBytes& held, Reservation& room) : mHeld(held), mRoom(room) {
+    HeldBytesLoan(HeldBytes& held, Reservation& room, LoanEnd end = LoanEnd::KeepFigure)
+        : mHeld(held), mRoom(room), mEnd(end) {
         mHeld.lend(std::move(mRoom));
     }
-    ~HeldBytesLoan() { mRoom = mHeld.takeBack(); }
+    ~HeldBytesLoan() {
+        if (mEnd == LoanEnd::ReleaseFigure) mHeld.set(0);
+        mRoom = mHeld.takeBack();
+    }
     HeldBytesLoan(const HeldBytesLoan&) = delete;
     HeldBytesLoan& operator=(const HeldBytesLoan&) = delete;
 
 private:
     HeldBytes& mHeld;
     Reservation& mRoom;
+    LoanEnd mEnd;
 };
 
 } // namespace rf

@@ -104,6 +104,29 @@ TEST_CASE("held bytes: a loan covers what is held first, and what is still held 
     budget.release(369, 0, rf::MemoryClass::Work);
 }
 
+TEST_CASE("held bytes: a loan that ends releasing the figure comes back whole and reserves "
+          "nothing again on the way out",
+          "[engine][memory]") {
+    MemoryBudget budget(1000, 2);
+    HeldBytes held(budget, 1);
+    rf::Reservation room = rf::Reservation::tryMake(budget, 600, ReservePriority::Work, 0);
+    REQUIRE(room.isValid());
+    REQUIRE(budget.tryReserve(369, ReservePriority::Work, 0));
+    {
+        const rf::HeldBytesLoan loan(held, room, rf::LoanEnd::ReleaseFigure);
+        held.set(550);
+        CHECK(budget.used() == 969);
+    }
+    CHECK(held.bytes() == 0);
+    CHECK(room.bytes() == 600);
+    CHECK(budget.used() == 969);
+    // Keeping the figure instead would have taken 550 of the loan and left 50 in room.
+    CHECK(budget.peak() == 969);
+    room.reset();
+    CHECK(budget.used() == 369);
+    budget.release(369, 0, rf::MemoryClass::Work);
+}
+
 TEST_CASE("held bytes: a checkpoint written and read back through a budget holds a chunk's "
           "scratch while it works on it, and nothing once closed",
           "[engine][memory][checkpoint]") {
