@@ -8,7 +8,7 @@
 ///       [--min-conditioning C] [--min-inliers F] [--coarse-normal-angle DEG]
 ///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
 ///       [--start-metres M] [--site temple|ruins] [--level [--level-screened N]
-///       [--level-refined N]]
+///       [--level-refined N]] [--pair K]
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -25,10 +25,12 @@
 /// candidates screened by free space, the least violating through ICP's coarse scales, the most
 /// consistent through all); per refined candidate its error where it starts and after the coarse
 /// scales, its free-space violations, so a wrong choice shows which score misled it.
+/// --pair K: only pair K (the same motion as among all pairs; two scans rendered).
 /// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
 /// alone would take.
 #include "operators/filter.h"
+#include "operators/registration/free_space.h"
 #include "operators/registration/icp.h"
 #include "operators/registration/level_alignment.h"
 #include "operators/registration/overlap_graph.h"
@@ -41,7 +43,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -62,6 +66,7 @@ struct Options {
     IcpSettings icp;
     LevelAlignmentSettings levelSettings;
     int levelScreened = 0, levelRefined = 0; // 0: registration's defaults
+    int onlyPair = -1;                       // --pair K: align pair K alone (-1: every pair)
 };
 
 // The scan's returns within 40 m of its scanner.
@@ -174,6 +179,38 @@ IcpResult alignLevelPrinted(const Options& o, const PointIndex& index, const Poi
                     1000 * t.coarse.motionSigma, t.violation, t.agreement,
                     test::rotationDifferenceDeg(t.coarse.motion, truth),
                     1000 * test::motionDifferenceRms(source, t.coarse.motion, truth));
+    // Against the truth: the search's candidate nearest to it (by the error where it starts),
+    // and ICP from the truth itself with free space at its result; a pair whose truth reads
+    // above the gate is refused whatever the search finds.
+    {
+        LevelAlignmentSettings search = settings.level;
+        search.candidates = settings.levelScreened;
+        const std::vector<LevelCandidate> all =
+            levelAlignmentCandidates(index.samples(), source, search);
+        std::size_t nearest = 0;
+        double nearestError = std::numeric_limits<double>::infinity();
+        for (std::size_t k = 0; k < all.size(); ++k) {
+            const double e = test::motionDifferenceRms(source, all[k].motion, truth);
+            if (e < nearestError) nearestError = e, nearest = k;
+        }
+        if (!all.empty())
+            std::printf("    nearest candidate to the truth: rank %zu of %zu (score %.3g, best %.3g): "
+                        "%.2f deg, %.0f mm\n",
+                        nearest + 1, all.size(), all[nearest].score, all[0].score,
+                        test::rotationDifferenceDeg(all[nearest].motion, truth), 1000 * nearestError);
+        const FreeSpacePanorama targetSpace(index.samples(), settings.freeSpace);
+        const FreeSpacePanorama sourceSpace(source, settings.freeSpace);
+        const IcpResult fromTruth = alignPointToPlane(index, source, truth, settings.icp);
+        const FreeSpaceTally into = targetSpace.test(source, fromTruth.motion);
+        const FreeSpaceTally back = sourceSpace.test(index.samples(), rigidInverse(fromTruth.motion));
+        std::printf("    ICP from the truth: converged %d, inliers %.3f, conditioning %.4f, sigma %.3f mm, "
+                    "%d iterations, %.3f mm; free space %.3f (into %.3f of %zu, back %.3f of %zu)\n",
+                    fromTruth.converged ? 1 : 0, fromTruth.inlierFraction, fromTruth.conditioning,
+                    1000 * fromTruth.motionSigma, fromTruth.iterations,
+                    1000 * test::motionDifferenceRms(source, fromTruth.motion, truth),
+                    std::max(into.fraction(), back.fraction()), into.fraction(), into.tested,
+                    back.fraction(), back.tested);
+    }
     std::printf("    %d candidates screened; %s, free-space violation %.3f; truth: yaw %.2f deg, "
                 "x %.2f m, y %.2f m\n",
                 pair.candidates, pairStatusName(pair.status), pair.freeSpaceViolation,
@@ -199,6 +236,7 @@ int main(int argc, char** argv) {
         else if (a == "--height") o.height = std::stoi(value());
         else if (a == "--gap") o.gap = std::stoi(value());
         else if (a == "--raw") o.raw = true;
+        else if (a == "--pair") o.onlyPair = std::stoi(value());
         else if (a == "--bias") o.bias = true;
         else if (a == "--level") o.level = true;
         else if (a == "--site") o.site = value();
@@ -229,21 +267,28 @@ int main(int argc, char** argv) {
             return 2;
         }
     }
-    std::vector<PointSamples> scans;
-    for (int k = 0; k < o.scans; ++k) scans.push_back(renderScan(o, k));
+    // Rendered when a pair first needs them, so --pair renders two scans.
+    std::vector<std::optional<PointSamples>> rendered(static_cast<std::size_t>(o.scans));
+    const auto scan = [&](int k) -> const PointSamples& {
+        auto& slot = rendered[static_cast<std::size_t>(k)];
+        if (!slot) slot = renderScan(o, k);
+        return *slot;
+    };
     std::mt19937_64 random(77);
     std::uniform_real_distribution<double> unit(-1, 1), offset(-1, 1);
     std::vector<double> errors, degrees;
     int converged = 0;
     for (int k = 0; k < o.scans; ++k) {
         const int j = (k + o.gap) % o.scans;
-        const PointSamples target = samplesOf(o, scans[static_cast<std::size_t>(k)], o.target);
-        const PointSamples source = samplesOf(o, scans[static_cast<std::size_t>(j)], o.source);
+        // Every pair's motion is drawn, so pair K moves the same way alone or among the others.
         const Eigen::Vector3d axis(unit(random), unit(random), unit(random));
         const RigidMotion motion =
             o.level ? test::levelMotion(180 * unit(random), 5 * Eigen::Vector3d(offset(random), offset(random), 0))
                     : test::rigidMotion(axis, o.startDegrees,
                                                    o.startMetres * Eigen::Vector3d(offset(random), offset(random), offset(random)));
+        if (o.onlyPair >= 0 && k != o.onlyPair) continue;
+        const PointSamples target = samplesOf(o, scan(k), o.target);
+        const PointSamples source = samplesOf(o, scan(j), o.source);
         const PointSamples moved = transformed(source, motion);
         const PointIndex index(target);
         const RigidMotion truth = rigidInverse(motion);
