@@ -75,8 +75,8 @@ TEST_CASE("held bytes: takes room from the budget before it overdraws, and gives
     budget.release(700, 0, rf::MemoryClass::Work);
 }
 
-TEST_CASE("held bytes: a loan covers what is held first, and what is still held when it ends is "
-          "kept from it",
+TEST_CASE("held bytes: a loan covers what is held first; what is still held when it ends is "
+          "kept from it, or, ending with the figure released, the whole loan comes back",
           "[engine][memory]") {
     MemoryBudget budget(1000, 2);
     HeldBytes held(budget, 1);
@@ -85,44 +85,35 @@ TEST_CASE("held bytes: a loan covers what is held first, and what is still held 
     // The rest of the jobs' room is taken: whatever the loan does not cover would go over it.
     REQUIRE(budget.tryReserve(369, ReservePriority::Work, 0));
     REQUIRE_FALSE(budget.tryReserve(1, ReservePriority::Work, 0));
-    {
-        const rf::HeldBytesLoan loan(held, room);
-        CHECK_FALSE(room.isValid());
-        held.set(550);
-        CHECK(budget.used() == 969);
+    SECTION("the figure kept") {
+        {
+            const rf::HeldBytesLoan loan(held, room);
+            CHECK_FALSE(room.isValid());
+            held.set(550);
+            CHECK(budget.used() == 969);
+            CHECK(held.overdraftBytes() == 0);
+            held.set(40);  // what the buffers keep between uses
+        }
+        CHECK(room.bytes() == 560);
         CHECK(held.overdraftBytes() == 0);
-        held.set(40);  // what the buffers keep between uses
-    }
-    CHECK(room.bytes() == 560);
-    CHECK(held.overdraftBytes() == 0);
-    CHECK(budget.used() == 969);
-    CHECK(budget.peak() == 969);
-    room.reset();
-    CHECK(budget.used() == 409);
-    held.set(0);
-    CHECK(budget.used() == 369);
-    budget.release(369, 0, rf::MemoryClass::Work);
-}
-
-TEST_CASE("held bytes: a loan that ends releasing the figure comes back whole and reserves "
-          "nothing again on the way out",
-          "[engine][memory]") {
-    MemoryBudget budget(1000, 2);
-    HeldBytes held(budget, 1);
-    rf::Reservation room = rf::Reservation::tryMake(budget, 600, ReservePriority::Work, 0);
-    REQUIRE(room.isValid());
-    REQUIRE(budget.tryReserve(369, ReservePriority::Work, 0));
-    {
-        const rf::HeldBytesLoan loan(held, room, rf::LoanEnd::ReleaseFigure);
-        held.set(550);
         CHECK(budget.used() == 969);
+        CHECK(budget.peak() == 969);
+        room.reset();
+        CHECK(budget.used() == 409);
+        held.set(0);
     }
-    CHECK(held.bytes() == 0);
-    CHECK(room.bytes() == 600);
-    CHECK(budget.used() == 969);
-    // Keeping the figure instead would have taken 550 of the loan and left 50 in room.
-    CHECK(budget.peak() == 969);
-    room.reset();
+    SECTION("the figure released (a spill read-back's block and serialization)") {
+        {
+            const rf::HeldBytesLoan loan(held, room, rf::LoanEnd::ReleaseFigure);
+            held.set(550);
+            CHECK(budget.used() == 969);
+        }
+        CHECK(held.bytes() == 0);
+        CHECK(room.bytes() == 600);
+        CHECK(budget.used() == 969);
+        CHECK(budget.peak() == 969);
+        room.reset();
+    }
     CHECK(budget.used() == 369);
     budget.release(369, 0, rf::MemoryClass::Work);
 }
