@@ -75,7 +75,7 @@ TEST_CASE("held bytes: takes room from the budget before it overdraws, and gives
     budget.release(700, 0, rf::MemoryClass::Work);
 }
 
-TEST_CASE("held bytes: a loan covers what is held first; what is still held when it ends is "
+TEST_CASE("held bytes: a loan covers what is held first, what is still held when it ends is "
           "kept from it, or, ending with the figure released, the whole loan comes back",
           "[engine][memory]") {
     MemoryBudget budget(1000, 2);
