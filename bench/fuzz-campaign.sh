@@ -193,16 +193,26 @@ worker() {
 }
 
 # Stops the workers first (so none records or starts a slice), then the fuzzers they ran: the
-# children of the /usr/bin/time processes named in DIR/running.
+# children of the /usr/bin/time processes named in DIR/running. libFuzzer's TERM handler
+# allocates; landing while the fuzzer holds ASan's allocator lock, it waits for that lock forever
+# (seen: both threads in the allocator's futex, TERM blocked, the process alive minutes later).
+# A fuzzer still there after 5 s is killed.
 stop() {
   trap - INT TERM
-  local w f pid
+  local w f pid tries left
+  local slices=()
   for w in "${workers[@]}"; do kill "$w" 2>/dev/null || true; done
   for f in "$dir"/running/*; do
-    [ -s "$f" ] || continue
-    pid=$(cat "$f")
-    pkill -TERM -P "$pid" 2>/dev/null || true
+    [ -s "$f" ] && slices+=("$(cat "$f")")
   done
+  for pid in "${slices[@]}"; do pkill -TERM -P "$pid" 2>/dev/null || true; done
+  for ((tries = 0; tries < 50; tries++)); do
+    left=0
+    for pid in "${slices[@]}"; do pgrep -P "$pid" >/dev/null && left=1; done
+    [ $left -eq 1 ] || break
+    sleep 0.1
+  done
+  for pid in "${slices[@]}"; do pkill -KILL -P "$pid" 2>/dev/null || true; done
   wait 2>/dev/null || true
   rm -rf "$dir/running"
   echo "fuzz-campaign.sh: stopped; the slices that ended are in $ledger" >&2

@@ -56,6 +56,22 @@ sleep 1
 [ "$(lines)" -eq 2 ] || fail "the stopped slice was counted: $(lines) lines"
 [ ! -e "$work/c/running" ] || fail "the stopped campaign left $work/c/running"
 
+# A fuzzer that does not end on TERM (libFuzzer's handler can deadlock in ASan's allocator) is
+# killed when the campaign stops, so none is left: a stand-in build whose aln target ignores TERM.
+mkdir -p "$work/stuck/tests/fuzz"
+printf '#!/bin/bash\ntrap "" TERM\nwhile :; do sleep 0.2; done\n' >"$work/stuck/tests/fuzz/fuzz_aln"
+chmod +x "$work/stuck/tests/fuzz/fuzz_aln"
+RANGEFLOW_FUZZ_BUILD=$work/stuck bash "$campaign" --dir "$work/s" --slice 60 aln >"$work/run3.out" 2>&1 &
+pid=$!
+sleep 3
+pgrep -f "$work/s/corpus/aln" >/dev/null || fail "the stand-in fuzzer did not start"
+kill -TERM $pid
+wait $pid; rc=$?
+[ $rc -eq 130 ] || fail "a campaign stopped with a stuck fuzzer exited $rc"
+sleep 0.5
+! pgrep -f "$work/s/corpus/aln" >/dev/null || fail "a fuzzer that ignores TERM outlived its campaign"
+pkill -KILL -f "$work/s/corpus/aln" 2>/dev/null || true
+
 # The totals, as the table for bench/RESULTS.md.
 table=$(bash "$campaign" --dir "$work/c" --totals --markdown)
 grep -q '^| target | slices | CPU s |' <<<"$table" || fail "no table header: $table"
