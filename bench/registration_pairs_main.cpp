@@ -8,7 +8,7 @@
 ///       [--min-conditioning C] [--min-inliers F] [--coarse-normal-angle DEG]
 ///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
 ///       [--start-metres M] [--site temple|ruins] [--level [--level-screened N]
-///       [--level-refined N]] [--pair K]
+///       [--level-refined N] [--violations]] [--pair K] [--positions X,Y;X,Y;...]
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -26,6 +26,8 @@
 /// consistent through all); per refined candidate its error where it starts and after the coarse
 /// scales, its free-space violations, so a wrong choice shows which score misled it.
 /// --pair K: only pair K (the same motion as among all pairs; two scans rendered).
+/// --positions: the scanners at these x,y (m) instead of on the ellipse, as many scans.
+/// --violations (with --level): at the truth, which samples violate the other scan's free space.
 /// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
 /// alone would take.
@@ -41,6 +43,7 @@
 #include <Eigen/Geometry>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -57,7 +60,7 @@ namespace {
 
 struct Options {
     int scans = 16, width = 1800, height = 320, gap = 1;
-    bool raw = false, bias = false, level = false;
+    bool raw = false, bias = false, level = false, violations = false;
     std::string site = "temple";
     std::string target = "nss", source = "nss";
     std::size_t maxPoints = 50'000;
@@ -67,6 +70,7 @@ struct Options {
     LevelAlignmentSettings levelSettings;
     int levelScreened = 0, levelRefined = 0; // 0: registration's defaults
     int onlyPair = -1;                       // --pair K: align pair K alone (-1: every pair)
+    std::vector<Eigen::Vector2d> positions;  // --positions: the scanners' x,y instead of the ellipse
 };
 
 // The scan's returns within 40 m of its scanner.
@@ -76,6 +80,7 @@ PointSamples renderScan(const Options& o, int k) {
     rendered.name = "s" + std::to_string(k);
     rendered.site = o.site;
     rendered.scanner = {o.ellipseX * std::cos(angle), o.ellipseY * std::sin(angle), 1.7};
+    if (!o.positions.empty()) rendered.scanner = {o.positions[static_cast<std::size_t>(k)].x(), o.positions[static_cast<std::size_t>(k)].y(), 1.7};
     rendered.width = o.width;
     rendered.height = o.height;
     rendered.seed = static_cast<std::uint64_t>(k + 1);
@@ -156,6 +161,70 @@ void printBias(const Options& o, const PointIndex& index, const PointSamples& so
     }
 }
 
+
+// --violations: which points violate a scan's free space at the truth, by kind, by how far
+// before the bin's range, by elevation and by their range from their own scanner. Each bin is
+// read alone and every sample counts (neighbourBins 0, minOwnRangeM 0): what the panorama's
+// rules are there to exclude.
+void printViolations(const PointSamples& space, const PointSamples& points, const RigidMotion& motion,
+                     const char* label) {
+    const FreeSpaceSettings fs;
+    const Eigen::Vector3d scanner(space.scanner[0], space.scanner[1], space.scanner[2]);
+    const int az = 360, el = 180;
+    std::vector<float> nearest(static_cast<std::size_t>(az * el), std::numeric_limits<float>::infinity());
+    std::vector<std::size_t> who(nearest.size(), 0);
+    const double minCos = std::cos(fs.maxIncidenceDeg * std::numbers::pi / 180);
+    const auto bin = [&](const Eigen::Vector3d& d) {
+        const double a = std::atan2(d.y(), d.x()) * 180 / std::numbers::pi + 180;
+        const double e = std::atan2(d.z(), std::hypot(d.x(), d.y())) * 180 / std::numbers::pi + 90;
+        return static_cast<std::size_t>(std::clamp(static_cast<int>(e), 0, el - 1) * az +
+                                        std::clamp(static_cast<int>(a), 0, az - 1));
+    };
+    for (std::size_t i = 0; i < space.size(); ++i) {
+        const Eigen::Vector3d d = space.points[i].cast<double>() - scanner;
+        const double r = d.norm();
+        if (std::abs(space.normals[i].cast<double>().dot(d)) < minCos * r) continue;
+        const std::size_t b = bin(d);
+        if (r < nearest[b]) nearest[b] = static_cast<float>(r), who[b] = i;
+    }
+    const Eigen::Matrix3d R = motion.topLeftCorner<3, 3>();
+    const Eigen::Vector3d t = motion.topRightCorner<3, 1>();
+    std::size_t tested = 0, bad = 0;
+    std::array<std::size_t, 4> byKind{}, byClaim{}, byDeficit{}, byElevation{}, byOwn{};
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        const Eigen::Vector3d d = R * points.points[i].cast<double>() + t - scanner;
+        const double r = d.norm();
+        const Eigen::Vector3d n = R * points.normals[i].cast<double>();
+        if (std::abs(n.dot(d)) < minCos * r) continue;
+        const std::size_t b = bin(d);
+        if (!std::isfinite(nearest[b])) continue;
+        ++tested;
+        const double margin = std::max(fs.marginM, fs.marginFraction * nearest[b]);
+        if (r >= nearest[b] - margin) continue;
+        ++bad;
+        const auto kind = [](double nz) { nz = std::abs(nz); return nz > 0.9 ? 0 : nz < 0.3 ? 1 : 2; };
+        ++byKind[static_cast<std::size_t>(kind(n.z()))];
+        ++byClaim[static_cast<std::size_t>(kind(space.normals[who[b]].z()))];
+        const double deficit = nearest[b] - r;
+        ++byDeficit[deficit < 1 ? 0 : deficit < 3 ? 1 : deficit < 10 ? 2 : 3];
+        const double e = std::atan2(d.z(), std::hypot(d.x(), d.y())) * 180 / std::numbers::pi;
+        ++byElevation[e < -10 ? 0 : e < 0 ? 1 : e < 10 ? 2 : 3];
+        const double own = (points.points[i].cast<double>() - Eigen::Vector3d(points.scanner[0], points.scanner[1], points.scanner[2])).norm();
+        ++byOwn[own < 3 ? 0 : own < 5 ? 1 : own < 10 ? 2 : 3];
+        if (bad % 40 == 1)
+            std::printf("      %s viol: range %.2f nearest %.2f nz %.2f claim nz %.2f elev %.1f at (%.2f %.2f %.2f) claim (%.2f %.2f %.2f)\n",
+                        label, r, nearest[b], n.z(), space.normals[who[b]].z(), e,
+                        d.x() + scanner.x(), d.y() + scanner.y(), d.z() + scanner.z(),
+                        space.points[who[b]].x(), space.points[who[b]].y(), space.points[who[b]].z());
+    }
+    std::printf("    %s: %zu of %zu violate; point kind ground/vertical/other %zu/%zu/%zu; bin claimed by "
+                "%zu/%zu/%zu; deficit <1/1-3/3-10/>10 m %zu/%zu/%zu/%zu; elevation <-10/-10-0/0-10/>10 %zu/%zu/%zu/%zu\n",
+                label, bad, tested, byKind[0], byKind[1], byKind[2], byClaim[0], byClaim[1], byClaim[2],
+                byDeficit[0], byDeficit[1], byDeficit[2], byDeficit[3], byElevation[0], byElevation[1],
+                byElevation[2], byElevation[3]);
+    std::printf("      own range <3/3-5/5-10/>10 m %zu/%zu/%zu/%zu\n", byOwn[0], byOwn[1], byOwn[2], byOwn[3]);
+}
+
 // registration's alignLevelPair, printing each refined candidate against the truth.
 IcpResult alignLevelPrinted(const Options& o, const PointIndex& index, const PointSamples& source,
                             const RigidMotion& truth) {
@@ -210,9 +279,13 @@ IcpResult alignLevelPrinted(const Options& o, const PointIndex& index, const Poi
                     1000 * test::motionDifferenceRms(source, fromTruth.motion, truth),
                     std::max(into.fraction(), back.fraction()), into.fraction(), into.tested,
                     back.fraction(), back.tested);
+        if (o.violations) {
+            printViolations(index.samples(), source, truth, "into");
+            printViolations(source, index.samples(), rigidInverse(truth), "back");
+        }
     }
-    std::printf("    %d candidates screened; %s, free-space violation %.3f; truth: yaw %.2f deg, "
-                "x %.2f m, y %.2f m\n",
+    std::printf("    %d candidates screened; %s, free-space violation %.3f; truth: yaw %.4f deg, "
+                "x %.4f m, y %.4f m\n",
                 pair.candidates, pairStatusName(pair.status), pair.freeSpaceViolation,
                 std::atan2(truth(1, 0), truth(0, 0)) * 180 / std::numbers::pi, truth(0, 3), truth(1, 3));
     return pair.icp;
@@ -238,6 +311,7 @@ int main(int argc, char** argv) {
         else if (a == "--raw") o.raw = true;
         else if (a == "--pair") o.onlyPair = std::stoi(value());
         else if (a == "--bias") o.bias = true;
+        else if (a == "--violations") o.violations = true;
         else if (a == "--level") o.level = true;
         else if (a == "--site") o.site = value();
         else if (a == "--level-screened") o.levelScreened = std::stoi(value());
@@ -249,6 +323,11 @@ int main(int argc, char** argv) {
             const std::string v = value();
             o.ellipseX = std::stod(v.substr(0, v.find(',')));
             o.ellipseY = std::stod(v.substr(v.find(',') + 1));
+        } else if (a == "--positions") {
+            std::stringstream list(value());
+            for (std::string xy; std::getline(list, xy, ';');)
+                o.positions.emplace_back(std::stod(xy.substr(0, xy.find(','))), std::stod(xy.substr(xy.find(',') + 1)));
+            o.scans = static_cast<int>(o.positions.size());
         } else if (a == "--phase") o.phase = std::stod(value());
         else if (a == "--start-degrees") o.startDegrees = std::stod(value());
         else if (a == "--start-metres") o.startMetres = std::stod(value());

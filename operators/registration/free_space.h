@@ -12,7 +12,9 @@
 /// The panorama is built from the registration samples, not the range image, so that it stays
 /// bounded: bins of binDeg × binDeg in azimuth and elevation, each holding the nearest range of
 /// the samples in it that face the scanner (the nearest, so a bin that straddles an edge claims
-/// only what lies before its nearest surface). A bin without such samples claims nothing.
+/// only what lies before its nearest surface). A bin without such samples claims nothing. A
+/// point violates free space when it lies before the nearest range of its bin and the bins
+/// around it (neighbourBins), and agrees with it when it lies at its own bin's range.
 #pragma once
 
 #include "operators/registration/point_samples.h"
@@ -29,12 +31,25 @@ struct FreeSpaceSettings {
     /// nothing: within a bin the range of a grazing surface (far ground) varies by metres, and
     /// its nearest sample need not be its nearest point.
     double maxIncidenceDeg = 60;
+    /// A bin with samples claims the nearest range of the bins with samples within this many
+    /// of it in azimuth and elevation, [0, 8]. Samples are sparse (50,000 over some 36,000 bins
+    /// at 1°): a bin's nearest sample may lie on the wall behind a column that fills most of
+    /// it, and another scan's samples on that column would read as violations. At the truth,
+    /// 0 let right poses violate 0.04 at the seed's size; 1 leaves them at 0.000–0.004 while
+    /// wrong poses keep 0.034 and more (bench/RESULTS.md, issue 13, session 15).
+    int neighbourBins = 1;
+    /// Samples nearer than this to their own scanner (m, >= 0) claim nothing and are not
+    /// tested. There the grid's neighbours are millimetres apart, so their normals are the
+    /// range noise's: a right pose of the seed's size put 5.6 % of a scan's samples in the other's
+    /// free space, 94 % of them on the ground within 5 m of their own scanner, with normals
+    /// tilted 35–45° (bench/RESULTS.md, issue 13, session 15).
+    double minOwnRangeM = 5.0;
 };
 
 /// The counts of one scan's points tested against another's free space.
 struct FreeSpaceTally {
     std::size_t tested = 0;     ///< points that fall in a bin with samples
-    std::size_t violations = 0; ///< of those, nearer than the bin's range by more than the margin
+    std::size_t violations = 0; ///< of those, nearer than the range around their bin (neighbourBins) by more than the margin
     std::size_t agreements = 0; ///< of those, within the margin of the bin's range: on what it saw
     double fraction() const {
         return tested == 0 ? 0.0 : static_cast<double>(violations) / static_cast<double>(tested);
@@ -52,18 +67,24 @@ public:
     /// `points` moved by `motion` into this scan's frame, against what it saw; only those this
     /// scan would see within maxIncidenceDeg are tested.
     FreeSpaceTally test(const PointSamples& points, const RigidMotion& motion) const;
+    /// The same with other margins (>= 0): a looser test for poses known only roughly.
+    FreeSpaceTally test(const PointSamples& points, const RigidMotion& motion, double marginM,
+                        double marginFraction) const;
 
-    /// Bytes one panorama holds with `settings` (259,200 at 1°), whatever the scan's size.
+    /// Bytes one panorama holds with `settings` (518,400 at 1°), whatever the scan's size.
     static std::size_t bytes(const FreeSpaceSettings& settings);
 
 private:
     std::size_t binOf(const Eigen::Vector3d& direction) const;
+    /// mAround from mNearest: the nearest range of the bins with samples within `reach`.
+    void claimAround(int reach);
 
     FreeSpaceSettings mSettings;
     Eigen::Vector3d mScanner;
     double mMinCosine = 0.5;
     int mAzimuthBins = 0, mElevationBins = 0;
-    std::vector<float> mNearest; ///< per bin; +inf: no sample
+    std::vector<float> mNearest; ///< per bin, its own nearest sample; +inf: none
+    std::vector<float> mAround;  ///< per bin with samples, the nearest within neighbourBins
 };
 
 } // namespace rf

@@ -11,6 +11,7 @@
 #include <deque>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <utility>
 
@@ -106,11 +107,17 @@ struct Consistency {
     bool supported = false;
 };
 
+// With the panoramas' own margins, or with looser ones for a pose known only roughly.
 Consistency consistency(const FreeSpacePanorama& targetSpace, const PointSamples& targetSamples,
                         const FreeSpacePanorama& sourceSpace, const PointSamples& source,
-                        const RigidMotion& motion) {
-    const FreeSpaceTally into = targetSpace.test(source, motion);
-    const FreeSpaceTally back = sourceSpace.test(targetSamples, rigidInverse(motion));
+                        const RigidMotion& motion, std::optional<std::pair<double, double>> margins = {}) {
+    const auto test = [&](const FreeSpacePanorama& space, const PointSamples& points,
+                          const RigidMotion& m) {
+        return margins ? space.test(points, m, margins->first, margins->second)
+                       : space.test(points, m);
+    };
+    const FreeSpaceTally into = test(targetSpace, source, motion);
+    const FreeSpaceTally back = test(sourceSpace, targetSamples, rigidInverse(motion));
     return {std::max(into.fraction(), back.fraction()),
             std::min(into.agreementFraction(), back.agreementFraction())};
 }
@@ -120,6 +127,19 @@ Consistency consistency(const FreeSpacePanorama& targetSpace, const PointSamples
 bool moreConsistent(const Consistency& a, const Consistency& b) {
     if (a.supported != b.supported) return a.supported;
     return a.violation < b.violation;
+}
+
+// Level: a before b among refined candidates. Those free space accepts (supported, violating no
+// more than the pair's gate) come first, and among them the better fit: a shift below free
+// space's margin (0.3 m) violates as little as the truth, but fits less of the source. Among
+// the others, the least violating, so that a refused pair reports its best reading.
+bool betterRefined(const Consistency& ca, const IcpResult& a, const Consistency& cb,
+                   const IcpResult& b, double maxViolation) {
+    const bool acceptedA = ca.supported && ca.violation <= maxViolation;
+    const bool acceptedB = cb.supported && cb.violation <= maxViolation;
+    if (acceptedA != acceptedB) return acceptedA;
+    if (acceptedA) return isBetter(a, b);
+    return moreConsistent(ca, cb) || (!moreConsistent(cb, ca) && isBetter(a, b));
 }
 
 // Level: poses by composing the edges outward from the anchor, breadth first in edge order.
@@ -168,8 +188,10 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
     // (ties keep the footprint's order).
     std::vector<std::pair<Consistency, std::size_t>> screened;
     for (std::size_t k = 0; k < candidates.size(); ++k) {
-        Consistency c =
-            consistency(targetSpace, targetSamples, sourceSpace, source, candidates[k].motion);
+        Consistency c = consistency(targetSpace, targetSamples, sourceSpace, source,
+                                    candidates[k].motion,
+                                    std::pair(settings.levelScreenMarginM,
+                                              settings.levelScreenMarginFraction));
         c.supported = c.agreement >= minAgreement;
         screened.emplace_back(c, k);
     }
@@ -177,12 +199,12 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
         return moreConsistent(a.first, b.first);
     });
     screened.resize(std::min(screened.size(), static_cast<std::size_t>(std::max(settings.levelRefined, 1))));
-    // The refined through the coarse scales only (on a subset of the source, cheap); the most
-    // consistent one then through all of them. A wrong yaw shows at the coarse scales already,
-    // but not in the inlier fraction: a quarter turn that puts both scanners' dense near ground
-    // together explains more of the source than the truth. It shows in free space: the rest of
-    // the source lands where the target saw through. So the same rule picks the result (then
-    // isBetter).
+    // The refined through the coarse scales only (on a subset of the source, cheap); the best
+    // one then through all of them. A wrong yaw shows at the coarse scales already, but not in
+    // the inlier fraction: a quarter turn that puts both scanners' dense near ground together
+    // explains more of the source than the truth. It shows in free space: the rest of the
+    // source lands where the target saw through. So free space accepts or refuses first, and
+    // only then does the fit decide (betterRefined).
     IcpSettings coarse = settings.icp;
     if (coarse.maxDistances.size() > 1) coarse.maxDistances.pop_back();
     bool hasResult = false;
@@ -197,8 +219,8 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
         if (trials)
             trials->push_back({candidates[k].motion, start.violation, start.agreement, result,
                                c.violation, c.agreement});
-        const bool better = !hasResult || moreConsistent(c, bestConsistency) ||
-                            (!moreConsistent(bestConsistency, c) && isBetter(result, best));
+        const bool better =
+            !hasResult || betterRefined(c, result, bestConsistency, best, settings.maxFreeSpaceViolation);
         if (better) {
             best = std::move(result);
             bestConsistency = c;

@@ -65,12 +65,22 @@ struct ScanRegistrationSettings {
     /// ICP would take 0.046 and more), and costs far less than ICP.
     int levelScreened = 40;
     int levelRefined = 8;
+    /// Level: the margins (m, fraction of the range) of the screening where candidates start.
+    /// A right candidate is the search's cells and yaw steps away from the truth (up to 3.6°
+    /// and 0.8 m measured), so its far walls stand a metre off where they belong; with the
+    /// result's margins (FreeSpaceSettings, 0.3 m / 3 %) that reads as violations, and on the
+    /// ruin such candidates ranked 24th–26th of 40, behind quarter turns, and were never
+    /// refined. With 1 m / 5 % they rank among the first 8 (8 of 9 rendered ruin pairs right,
+    /// against 6).
+    double levelScreenMarginM = 1.0;
+    double levelScreenMarginFraction = 0.05;
     /// Level: a pair whose result puts more than this fraction of either scan's samples where
     /// the other saw through (the larger of the two) is refused, free_space_conflict. Measured on
-    /// the ruined temple (bench/RESULTS.md, issue 13): right poses 0–0.023 (0–0.010 at 1800 ×
-    /// 320); quarter turns and shifts by the colonnade's pitch that fit as well, 0.026–0.78. The
-    /// two ranges nearly touch: the pose graph's outlier test is the next guard.
-    double maxFreeSpaceViolation = 0.025;
+    /// the ruined temple (bench/RESULTS.md, issue 13, session 15), with free space claimed
+    /// around each bin (FreeSpaceSettings::neighbourBins): right poses 0.000–0.004 at 3600 × 640
+    /// and at the seed's size; quarter turns and half turns that converge, 0.024 and more. The
+    /// pose graph's outlier test is the next guard for a wrong pose below it.
+    double maxFreeSpaceViolation = 0.01;
     /// Level: a scan is searched against the scans at most this many places before or after it
     /// in input order, taken around (the last and the first are neighbours); 0: every pair.
     /// The frames say nothing about which scans overlap, so the order a survey took them in is
@@ -137,9 +147,11 @@ using ForEachIndex =
     std::function<void(std::size_t count, const std::function<void(std::size_t)>& body)>;
 
 /// Level: aligns `source` to `target` (its index, and the samples the search and free space
-/// use) from any yaw: the search's candidates screened by free space (agreeing with it at least
-/// minCandidateAgreement, then the least violating), levelRefined of them through ICP's coarse
-/// scales, the best of those by the same rule through all; status Kept, NotConverged,
+/// use) from any yaw: the search's candidates screened by free space with the screening's
+/// margins (agreeing with it at least minCandidateAgreement, then the least violating),
+/// levelRefined of them through ICP's coarse scales, and the best of those through all: among
+/// those free space accepts (within maxFreeSpaceViolation), the better fit, else the least
+/// violating; status Kept, NotConverged,
 /// NoOverlap (against the cells) or FreeSpaceConflict. `trials`, if given, receives every refined candidate.
 PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& targetSamples,
                                 const PointSamples& source, const CellSet& targetCells,

@@ -60,6 +60,60 @@ TEST_CASE("free space: a point before a seen wall violates it, one behind it or 
     CHECK(moved.fraction() == Approx(1.0));
 }
 
+TEST_CASE("free space: a column sampled more sparsely than the bins is claimed around its "
+          "samples, and a point agrees only with its own bin",
+          "[registration]") {
+    // A column 6 m out before the wall, with samples at elevations 0° and 2.9° only: the bin at
+    // 1.2° between them holds the wall's sample at 10 m alone. Another scan's sample on the
+    // column there lies where this scan saw through only if its bin is read alone.
+    PointSamples seen = wall(10);
+    for (Eigen::Vector3f& p : seen.points) p.y() += 0.05f; // off the bins' edge at azimuth 0
+    for (const float z : {0.0f, 0.3f}) {
+        seen.points.emplace_back(6.0f, 0.05f, z);
+        seen.normals.emplace_back(-1.0f, 0.0f, 0.0f);
+    }
+    const PointSamples onColumn = pointsAt({{6.0f, 0.05f, 0.13f}}, {-1, 0, 0});
+    FreeSpaceSettings alone;
+    alone.neighbourBins = 0;
+    const FreeSpaceTally readAlone = FreeSpacePanorama(seen, alone).test(onColumn, RigidMotion::Identity());
+    CHECK(readAlone.tested == 1);
+    CHECK(readAlone.violations == 1);
+    const FreeSpaceTally readAround = FreeSpacePanorama(seen).test(onColumn, RigidMotion::Identity());
+    CHECK(readAround.tested == 1);
+    CHECK(readAround.violations == 0);
+    // Its own bin saw the wall: the column point does not agree with what that bin saw.
+    CHECK(readAround.agreements == 0);
+    // On the wall in that bin: an agreement; and a wall moved 4 m out still violates.
+    CHECK(FreeSpacePanorama(seen).test(pointsAt({{10.0f, 0.05f, 0.2f}}, {-1, 0, 0}),
+                                       RigidMotion::Identity()).agreements == 1);
+    RigidMotion towards = RigidMotion::Identity();
+    towards(0, 3) = -4;
+    CHECK(FreeSpacePanorama(seen).test(wall(10), towards).fraction() >= 0.9);
+}
+
+TEST_CASE("free space: samples near their own scanner neither claim nor are tested",
+          "[registration]") {
+    // Within minOwnRangeM (5 m) of its scanner a sample's normal is range noise: it claims
+    // nothing in its scan's panorama and is not tested against another's.
+    PointSamples seen = wall(10);
+    seen.points.emplace_back(3.0f, 0.0f, 0.0f);
+    seen.normals.emplace_back(-1.0f, 0.0f, 0.0f);
+    const PointSamples between = pointsAt({{6.0f, 0.0f, 0.0f}}, {-1, 0, 0});
+    const FreeSpaceTally claimedByWall = FreeSpacePanorama(seen).test(between, RigidMotion::Identity());
+    CHECK(claimedByWall.tested == 1);
+    CHECK(claimedByWall.violations == 1); // the wall's 10 m claims the bin, not the 3 m sample
+    FreeSpaceSettings everyRange;
+    everyRange.minOwnRangeM = 0;
+    const FreeSpaceTally claimedNear =
+        FreeSpacePanorama(seen, everyRange).test(between, RigidMotion::Identity());
+    CHECK(claimedNear.tested == 1);
+    CHECK(claimedNear.violations == 0);
+    // A point 4 m from its own scanner (pointsAt's, at the origin) is not tested.
+    const PointSamples near = pointsAt({{4.0f, 0.0f, 0.0f}}, {-1, 0, 0});
+    CHECK(FreeSpacePanorama(wall(10)).test(near, RigidMotion::Identity()).tested == 0);
+    CHECK(FreeSpacePanorama(wall(10), everyRange).test(near, RigidMotion::Identity()).violations == 1);
+}
+
 TEST_CASE("free space: settings out of range are refused", "[registration]") {
     FreeSpaceSettings bad;
     bad.binDeg = 0;
@@ -69,6 +123,12 @@ TEST_CASE("free space: settings out of range are refused", "[registration]") {
     CHECK_THROWS_AS(FreeSpacePanorama(wall(10), bad), std::invalid_argument);
     bad = FreeSpaceSettings{};
     bad.marginM = -1;
+    CHECK_THROWS_AS(FreeSpacePanorama(wall(10), bad), std::invalid_argument);
+    bad = FreeSpaceSettings{};
+    bad.neighbourBins = -1;
+    CHECK_THROWS_AS(FreeSpacePanorama(wall(10), bad), std::invalid_argument);
+    bad = FreeSpaceSettings{};
+    bad.minOwnRangeM = -1;
     CHECK_THROWS_AS(FreeSpacePanorama(wall(10), bad), std::invalid_argument);
 }
 
@@ -101,7 +161,9 @@ TEST_CASE("free space tells the ruin's true pose from a shift by the colonnade's
         levelMotion(0, at) * turn * levelMotion(0, -from);
     const double turnedViolation = violation(turned);
     INFO("truth " << truth << ", shifted by 4 m " << shifted << ", turned " << turnedViolation);
-    CHECK(truth <= 0.02);
-    CHECK(shifted >= 0.05);
+    // Against the pair's gate (ScanRegistrationSettings::maxFreeSpaceViolation, 0.01): the
+    // truth well below it, the wrong poses 3 times above it and more.
+    CHECK(truth <= 0.002);
+    CHECK(shifted >= 0.03);
     CHECK(turnedViolation >= 0.05);
 }

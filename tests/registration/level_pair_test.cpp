@@ -16,13 +16,15 @@ namespace {
 
 // Scanners 40° apart on the 27 × 15.5 m ellipse around the ruin, as bench/register-bench.sh's
 // `uneven` layout: k-th at 10° + 40° k.
-PointSamples ruinScan(int k) {
+PointSamples ruinScan(int k, int width = 1800, int height = 320) {
     const double a = (10.0 + 40.0 * k) * std::numbers::pi / 180;
     RenderedScan scan;
     scan.site = "ruins";
     scan.name = "s" + std::to_string(k);
     scan.scanner = {27 * std::cos(a), 15.5 * std::sin(a), 1.7};
     scan.seed = static_cast<std::uint64_t>(k + 1);
+    scan.width = width;
+    scan.height = height;
     scan.stride = 2;
     scan.normalReach = 0.3;
     return normalSpaceSubset(withinRange(renderedSamples(scan)), 50'000);
@@ -34,9 +36,10 @@ struct LevelPair {
     RigidMotion truth;
 };
 
-LevelPair alignMoved(int targetScan, int sourceScan, const RigidMotion& displacement) {
-    const PointSamples target = ruinScan(targetScan);
-    const PointSamples source = transformed(ruinScan(sourceScan), displacement);
+LevelPair alignMoved(int targetScan, int sourceScan, const RigidMotion& displacement,
+                     int width = 1800, int height = 320) {
+    const PointSamples target = ruinScan(targetScan, width, height);
+    const PointSamples source = transformed(ruinScan(sourceScan, width, height), displacement);
     ScanRegistrationSettings settings;
     settings.initial = InitialPoses::Level;
     const PointIndex index(target);
@@ -65,6 +68,25 @@ TEST_CASE("a level pair of the ruin 40 degrees apart is found from a yaw of 113 
     for (std::size_t k = 1; k < r.trials.size(); ++k)
         if (r.trials[k - 1].startAgreement >= 0.05 && r.trials[k].startAgreement >= 0.05)
             CHECK(r.trials[k - 1].startViolation <= r.trials[k].startViolation);
+}
+
+TEST_CASE("a level pair of the ruin whose right candidate starts 3.6 degrees and 0.8 m off is "
+          "screened in, refined and kept",
+          "[registration]") {
+    // bench/registration_pairs_main.cpp --level --site ruins ... --width 3600 --height 640, its
+    // pair s7-s8, with its motion. With the result's free-space margins at the screening, the right candidate
+    // ranked behind quarter turns and was never refined; a quarter turn converged, was refused,
+    // and the pair was lost (bench/RESULTS.md, issue 13, session 15).
+    const RigidMotion displacement = rigidInverse(levelMotion(17.6008, {0.9230, -2.9495, 0}));
+    const LevelPair r = alignMoved(7, 8, displacement, 3600, 640);
+    const double degrees = rotationDifferenceDeg(r.pair.icp.motion, r.truth);
+    INFO(pairStatusName(r.pair.status) << ", " << degrees << " deg off; free-space violation "
+                                       << r.pair.freeSpaceViolation);
+    REQUIRE(r.pair.status == PairStatus::Kept);
+    CHECK(degrees <= 0.05);
+    const PointSamples moved = transformed(ruinScan(8, 3600, 640), displacement);
+    CHECK(motionDifferenceRms(moved, r.pair.icp.motion, r.truth) <= 0.01);
+    CHECK(r.pair.freeSpaceViolation <= 0.005);
 }
 
 TEST_CASE("a level pair of the ruin that ends wrong is not kept", "[registration]") {
@@ -100,5 +122,5 @@ TEST_CASE("register names the level pairs it refused for free space when the sca
     CHECK_THAT(r.failure, Catch::Contains("{s5} and {s6}") &&
                               Catch::Contains("the pairs s5–s6 converged but were refused") &&
                               Catch::Contains("where the other scan saw through") &&
-                              Catch::Contains("0.025"));
+                              Catch::Contains("0.01"));
 }
