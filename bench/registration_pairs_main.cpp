@@ -9,6 +9,7 @@
 ///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
 ///       [--start-metres M] [--site temple|ruins] [--level [--level-screened N]
 ///       [--level-refined N] [--violations]] [--pair K] [--positions X,Y;X,Y;...]
+///       [--min-range R]
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -27,6 +28,7 @@
 /// scales, its free-space violations, so a wrong choice shows which score misled it.
 /// --pair K: only pair K (the same motion as among all pairs; two scans rendered).
 /// --positions: the scanners at these x,y (m) instead of on the ellipse, as many scans.
+/// --min-range R: returns nearer than R m to their scanner are left out before sampling.
 /// --violations (with --level): at the truth, which samples violate the other scan's free space.
 /// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
@@ -70,7 +72,8 @@ struct Options {
     LevelAlignmentSettings levelSettings;
     int levelScreened = 0, levelRefined = 0; // 0: registration's defaults
     int onlyPair = -1;                       // --pair K: align pair K alone (-1: every pair)
-    std::vector<Eigen::Vector2d> positions;  // --positions: the scanners' x,y instead of the ellipse
+    std::vector<Eigen::Vector2d> positions;
+    double minRange = 0; // --min-range: returns nearer their scanner than this are left out  // --positions: the scanners' x,y instead of the ellipse
 };
 
 // The scan's returns within 40 m of its scanner.
@@ -87,7 +90,18 @@ PointSamples renderScan(const Options& o, int k) {
     rendered.stride = 2;
     rendered.normalReach = 0.3;
     rendered.filterPasses = o.raw ? 0 : FilterSettings{}.passes;
-    return test::withinRange(test::renderedSamples(rendered));
+    PointSamples returns = test::withinRange(test::renderedSamples(rendered));
+    if (o.minRange <= 0) return returns;
+    PointSamples far;
+    far.scan = returns.scan;
+    far.scanner = returns.scanner;
+    const Eigen::Vector3d scanner(returns.scanner[0], returns.scanner[1], returns.scanner[2]);
+    for (std::size_t i = 0; i < returns.size(); ++i)
+        if ((returns.points[i].cast<double>() - scanner).norm() >= o.minRange) {
+            far.points.push_back(returns.points[i]);
+            far.normals.push_back(returns.normals[i]);
+        }
+    return far;
 }
 
 PointSamples samplesOf(const Options& o, const PointSamples& returns, const std::string& how) {
@@ -312,6 +326,7 @@ int main(int argc, char** argv) {
         else if (a == "--pair") o.onlyPair = std::stoi(value());
         else if (a == "--bias") o.bias = true;
         else if (a == "--violations") o.violations = true;
+        else if (a == "--min-range") o.minRange = std::stod(value());
         else if (a == "--level") o.level = true;
         else if (a == "--site") o.site = value();
         else if (a == "--level-screened") o.levelScreened = std::stoi(value());
