@@ -35,8 +35,8 @@ struct FreeSpaceSettings {
     /// of it in azimuth and elevation, [0, 8]. Samples are sparse (50,000 over some 36,000 bins
     /// at 1°): a bin's nearest sample may lie on the wall behind a column that fills most of
     /// it, and another scan's samples on that column would read as violations. At the truth,
-    /// 0 let right poses violate 0.04 at the seed's size; 1 leaves them at 0.000–0.004 while
-    /// wrong poses keep 0.034 and more (bench/RESULTS.md, issue 13, session 15).
+    /// 0 let a right pose of the seed's size violate 0.039; 1 leaves it at 0.001
+    /// (bench/RESULTS.md, issue 13, session 15).
     int neighbourBins = 1;
     /// Samples nearer than this to their own scanner (m, >= 0) claim nothing and are not
     /// tested. There the grid's neighbours are millimetres apart, so their normals are the
@@ -49,7 +49,8 @@ struct FreeSpaceSettings {
 /// The counts of one scan's points tested against another's free space.
 struct FreeSpaceTally {
     std::size_t tested = 0;     ///< points that fall in a bin with samples
-    std::size_t violations = 0; ///< of those, nearer than the range around their bin (neighbourBins) by more than the margin
+    /// of those, nearer than the range around their bin (neighbourBins) by more than the margin
+    std::size_t violations = 0;
     std::size_t agreements = 0; ///< of those, within the margin of the bin's range: on what it saw
     double fraction() const {
         return tested == 0 ? 0.0 : static_cast<double>(violations) / static_cast<double>(tested);

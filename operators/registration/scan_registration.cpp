@@ -11,7 +11,6 @@
 #include <deque>
 #include <map>
 #include <memory>
-#include <optional>
 #include <set>
 #include <utility>
 
@@ -107,17 +106,13 @@ struct Consistency {
     bool supported = false;
 };
 
-// With the panoramas' own margins, or with looser ones for a pose known only roughly.
+// With these margins (m, fraction of the range): the result's, or the looser screening's.
 Consistency consistency(const FreeSpacePanorama& targetSpace, const PointSamples& targetSamples,
                         const FreeSpacePanorama& sourceSpace, const PointSamples& source,
-                        const RigidMotion& motion, std::optional<std::pair<double, double>> margins = {}) {
-    const auto test = [&](const FreeSpacePanorama& space, const PointSamples& points,
-                          const RigidMotion& m) {
-        return margins ? space.test(points, m, margins->first, margins->second)
-                       : space.test(points, m);
-    };
-    const FreeSpaceTally into = test(targetSpace, source, motion);
-    const FreeSpaceTally back = test(sourceSpace, targetSamples, rigidInverse(motion));
+                        const RigidMotion& motion, double marginM, double marginFraction) {
+    const FreeSpaceTally into = targetSpace.test(source, motion, marginM, marginFraction);
+    const FreeSpaceTally back =
+        sourceSpace.test(targetSamples, rigidInverse(motion), marginM, marginFraction);
     return {std::max(into.fraction(), back.fraction()),
             std::min(into.agreementFraction(), back.agreementFraction())};
 }
@@ -179,6 +174,8 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
     const FreeSpacePanorama targetSpace(targetSamples, settings.freeSpace);
     const FreeSpacePanorama sourceSpace(source, settings.freeSpace);
     const double minAgreement = settings.minCandidateAgreement;
+    const double resultMarginM = settings.freeSpace.marginM;
+    const double resultMarginFraction = settings.freeSpace.marginFraction;
     LevelAlignmentSettings search = settings.level;
     search.candidates = std::max(settings.levelScreened, 1);
     const std::vector<LevelCandidate> candidates =
@@ -189,9 +186,8 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
     std::vector<std::pair<Consistency, std::size_t>> screened;
     for (std::size_t k = 0; k < candidates.size(); ++k) {
         Consistency c = consistency(targetSpace, targetSamples, sourceSpace, source,
-                                    candidates[k].motion,
-                                    std::pair(settings.levelScreenMarginM,
-                                              settings.levelScreenMarginFraction));
+                                    candidates[k].motion, settings.levelScreenMarginM,
+                                    settings.levelScreenMarginFraction);
         c.supported = c.agreement >= minAgreement;
         screened.emplace_back(c, k);
     }
@@ -212,7 +208,8 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
     IcpResult best;
     for (const auto& [start, k] : screened) {
         IcpResult result = alignPointToPlane(target, source, candidates[k].motion, coarse);
-        Consistency c = consistency(targetSpace, targetSamples, sourceSpace, source, result.motion);
+        Consistency c = consistency(targetSpace, targetSamples, sourceSpace, source, result.motion,
+                                    resultMarginM, resultMarginFraction);
         // A source moved off the target agrees with a little near ground and violates nothing;
         // ICP then finds no correspondence at all.
         c.supported = c.agreement >= minAgreement && result.inlierFraction >= kMinCoarseInliers;
@@ -239,7 +236,8 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
         return pair;
     }
     pair.freeSpaceViolation =
-        consistency(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion).violation;
+        consistency(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion,
+                    resultMarginM, resultMarginFraction).violation;
     pair.overlap = overlapFraction(
         targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
     pair.status = pair.overlap < settings.minOverlap ? PairStatus::NoOverlap

@@ -77,9 +77,10 @@ struct ScanRegistrationSettings {
     /// Level: a pair whose result puts more than this fraction of either scan's samples where
     /// the other saw through (the larger of the two) is refused, free_space_conflict. Measured on
     /// the ruined temple (bench/RESULTS.md, issue 13, session 15), with free space claimed
-    /// around each bin (FreeSpaceSettings::neighbourBins): right poses 0.000–0.004 at 3600 × 640
-    /// and at the seed's size; quarter turns and half turns that converge, 0.024 and more. The
-    /// pose graph's outlier test is the next guard for a wrong pose below it.
+    /// around each bin (FreeSpaceSettings::neighbourBins): right poses 0.000–0.008 at 3600 × 640
+    /// and at the seed's size; wrong ones that converge 0.011 and more, mostly 0.03–0.12, but
+    /// one half turn at 3600 × 640 reads 0.007. The pose graph's outlier test is the next guard
+    /// for a wrong pose below the gate.
     double maxFreeSpaceViolation = 0.01;
     /// Level: a scan is searched against the scans at most this many places before or after it
     /// in input order, taken around (the last and the first are neighbours); 0: every pair.
