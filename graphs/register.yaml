@@ -26,7 +26,10 @@
 # 15 m first. Which pairs: each scan with the level_partners (4) before and after it in name order
 # (around: the last and the first are neighbours), so name the scans in the order they were
 # taken; 0 pairs every scan with every other, n(n-1)/2 searches. Scans whose overlapping pairs do
-# not join up fail the run, naming the groups.
+# not join up fail the run, naming the groups. Loop closures (level, close_loops): once the
+# searched pairs join every scan, the pairs that overlap under the solved poses but were not
+# kept, or were not tried, are aligned again by ICP from those poses and the graph is solved
+# again with them (start "poses" in registration.json); --var close_loops=false leaves them out.
 #
 # Reruns: `samples` is a checkpoint node, so a rerun after a change to `register` (min_overlap,
 # initial) reads no scan; a rerun with nothing changed reads nothing.
@@ -38,7 +41,8 @@
 # sample finds the surface it lies on at any resolution; register loads one target at a time.
 # --var max_target_points=0 aligns samples to samples.
 variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3,
-             target_spacing: 0.05, max_target_points: 300000, level_partners: 4 }
+             target_spacing: 0.05, max_target_points: 300000, level_partners: 4,
+             close_loops: true }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,      params: { path: "${scans}" } }
@@ -49,4 +53,5 @@ nodes:
                 target_spacing: "${target_spacing}", max_target_points: "${max_target_points}" } }
   - { id: register, op: register,      inputs: [samples],
       params: { aln: "${out}/scans.aln", report: "${out}/registration.json", initial: "${initial}",
-                min_overlap: "${min_overlap}", level_partners: "${level_partners}" } }
+                min_overlap: "${min_overlap}", level_partners: "${level_partners}",
+                close_loops: "${close_loops}" } }

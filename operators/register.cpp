@@ -10,6 +10,7 @@
 #include "operators/registration/registration_report.h"
 
 #include <algorithm>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -79,6 +80,11 @@ OperatorSpec Register::spec() {
                           "are neighbours), so name them in the order they were taken; 0 = "
                           "every pair, n(n-1)/2 searches",
                           0.0, 10000.0),
+                paramSpec("close_loops", ParamType::Bool, ScanRegistrationSettings{}.closeLoops,
+                          "", "level: once the searched pairs join every scan, align again by "
+                          "ICP, from the solved poses, the pairs that overlap under them but "
+                          "were not kept or not tried (loops the search missed), and solve "
+                          "again with them"),
             },
         // Serial: the samples are held in order and the registration runs once, at close().
         .concurrency = Concurrency::Serial,
@@ -104,6 +110,7 @@ Register::Register(const Params& params)
     mSettings.level.maxOffset = positive("max_offset");
     mSettings.level.yawStepDeg = positive("yaw_step");
     mSettings.levelPartners = static_cast<int>(params.getInt("level_partners"));
+    mSettings.closeLoops = params.getBool("close_loops");
     const std::vector<double>& distances = params.getDoubleList("icp_distances");
     if (distances.empty())
         throw ParamError("icp_distances", "must list at least one distance (m)");
@@ -132,6 +139,7 @@ StreamInfo Register::open(const StreamInfo& in, Context& ctx) {
     }
     mHeld = ctx.makeHoldBuffer();
     mHeldTargets = ctx.makeHoldBuffer();
+    mReplayedTargets = ctx.makeHoldBuffer();
     mContext = &ctx;
     return in;
 }
@@ -158,7 +166,8 @@ std::size_t Register::workingBytes(const Chunk& in) const {
 
 std::size_t Register::closeWorkingBytes() const {
     // The samples come out of the hold buffer into plain memory, a tree for each, per worker
-    // one pair's ICP (and free space), and the cells with one moved copy.
+    // one pair's ICP (and free space), and the cells with one moved copy, and (level, the loop
+    // closures) all of them moved by the solved poses.
     const auto workers = static_cast<std::uint64_t>(mContext ? std::max(mContext->workers(), 1) : 1);
     const std::uint64_t freeSpace = mSettings.initial == InitialPoses::Level
                                         ? 2 * FreeSpacePanorama::bytes(mSettings.freeSpace)
@@ -166,7 +175,7 @@ std::size_t Register::closeWorkingBytes() const {
     return static_cast<std::size_t>(mHeldSamples * kCloseBytesPerSample +
                                     mMostTargetPoints * kCloseBytesPerSample +
                                     workers * (mMostSamples * kIcpBytesPerSample + freeSpace) +
-                                    2 * mHeldCells * sizeof(std::uint64_t));
+                                    3 * mHeldCells * sizeof(std::uint64_t));
 }
 
 void Register::close(Emitter& out) {
@@ -190,12 +199,23 @@ void Register::close(Emitter& out) {
         sampleCounts.push_back(scans.back().size());
     }
     // Targets come in the samples' order (each scan's two payloads arrive together), and
-    // registerScans asks for them in increasing scan index, each at most once.
+    // registerScans asks for them in increasing scan index, each at most once per pass. The
+    // loop closures' pass (level) asks again from a lower index: the targets popped wait for it
+    // in a second hold buffer, in order, and the rest join them there when it starts.
+    const bool isReplayed = settings.initial == InitialPoses::Level && settings.closeLoops;
     std::size_t nextTarget = 0;
+    std::optional<std::size_t> lastAsked;
     const TargetLoader loadTarget = [&](std::size_t scan) {
+        if (isReplayed && lastAsked && scan <= *lastAsked) {
+            while (PayloadPtr rest = mHeldTargets->pop()) mReplayedTargets->push(std::move(rest));
+            std::swap(mHeldTargets, mReplayedTargets);
+            nextTarget = 0;
+        }
+        lastAsked = scan;
         PayloadPtr held;
         for (; nextTarget <= scan; ++nextTarget) {
             held = mHeldTargets->pop();
+            if (held && isReplayed) mReplayedTargets->push(held);
             if (!held)
                 throw RuntimeError("register: scan '" + scans[scan].scan +
                                    "' has no dense target, though other scans do; give every "
@@ -222,9 +242,10 @@ void Register::close(Emitter& out) {
     scans.clear();
     occupancy.clear();
 
-    std::uint64_t kept = 0, unconverged = 0, dropped = 0;
+    std::uint64_t kept = 0, unconverged = 0, dropped = 0, fromPoses = 0;
     for (const PairRegistration& p : registration.pairs) {
         kept += p.status == PairStatus::Kept;
+        fromPoses += p.status == PairStatus::Kept && p.fromPoses;
         unconverged += p.status == PairStatus::NotConverged;
         dropped += p.status == PairStatus::DroppedOutlier || p.status == PairStatus::NoOverlap;
     }
@@ -233,6 +254,7 @@ void Register::close(Emitter& out) {
     out.count("pairs_kept", kept);
     out.count("pairs_not_converged", unconverged);
     out.count("pairs_dropped", dropped);
+    out.count("pairs_kept_from_poses", fromPoses);
 
     // The report also when the scans do not join up: which pairs overlapped, which converged,
     // is what the user needs to decide what to change. There is no .aln to write then.

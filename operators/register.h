@@ -28,15 +28,19 @@ namespace rf {
 ///
 /// Dense targets (SampleRole::Target, when sample_points keeps them) wait in a second hold
 /// buffer and are loaded one at a time, in scan order, for the pairs whose target that scan is:
-/// a pair aligns the source scan's samples to the target scan's dense target.
+/// a pair aligns the source scan's samples to the target scan's dense target. For `level`, the
+/// loop closures' second pass (close_loops) loads them again, in order, from a second hold
+/// buffer that the first pass fills as it goes.
 ///
 /// Memory: the held samples; close() reserves closeWorkingBytes(): every scan's samples and
-/// occupancy loaded, a k-d tree for each, one moved occupancy, the largest dense target with its
+/// occupancy loaded, a k-d tree for each, one moved occupancy and (level) every scan's moved by
+/// the solved poses, the largest dense target with its
 /// k-d tree, and per worker one pair's ICP temporaries (and, for `level`, its two free-space
 /// panoramas).
 ///
 /// Counters: "scans", "pairs" (considered), "pairs_kept", "pairs_not_converged",
-/// "pairs_dropped" (outliers of the global solve or, for `level`, without overlap).
+/// "pairs_dropped" (outliers of the global solve or, for `level`, without overlap),
+/// "pairs_kept_from_poses" (level: kept pairs the loop closures aligned).
 class Register final : public Operator {
 public:
     /// Bytes per held sample close() may take: the sample loaded (24) and its scan's k-d tree,
@@ -68,6 +72,8 @@ private:
     ScanRegistrationSettings mSettings;
     std::unique_ptr<HoldBuffer> mHeld;
     std::unique_ptr<HoldBuffer> mHeldTargets;
+    /// Level, the loop closures' pass: the dense targets again, as the first pass loads them.
+    std::unique_ptr<HoldBuffer> mReplayedTargets;
     std::uint64_t mHeldSamples = 0;
     std::uint64_t mMostTargetPoints = 0;
     std::uint64_t mMostSamples = 0;

@@ -143,10 +143,45 @@ double overlapFraction(const CellSet& a, const CellSet& b) {
     return static_cast<double>(shared) / static_cast<double>(smaller.size());
 }
 
+namespace {
+
+// The smallest box of cell coordinates holding a set's cells.
+struct CellBounds {
+    std::uint64_t low[3] = {~std::uint64_t{0}, ~std::uint64_t{0}, ~std::uint64_t{0}};
+    std::uint64_t high[3] = {0, 0, 0};
+};
+
+CellBounds cellBounds(const CellSet& cells) {
+    const std::uint64_t mask = (std::uint64_t{1} << kCellBits) - 1;
+    CellBounds bounds;
+    for (const std::uint64_t key : cells)
+        for (int axis = 0; axis < 3; ++axis) {
+            const std::uint64_t c = (key >> ((2 - axis) * kCellBits)) & mask;
+            bounds.low[axis] = std::min(bounds.low[axis], c);
+            bounds.high[axis] = std::max(bounds.high[axis], c);
+        }
+    return bounds;
+}
+
+// Sets whose boxes are more than a cell apart share no cell nor neighbour: overlap 0.
+bool mayShare(const CellBounds& a, const CellBounds& b) {
+    for (int axis = 0; axis < 3; ++axis)
+        if (a.low[axis] > b.high[axis] + 1 || b.low[axis] > a.high[axis] + 1) return false;
+    return true;
+}
+
+} // namespace
+
 std::vector<OverlapPair> overlappingPairs(const std::vector<CellSet>& cells, double minOverlap) {
+    // The bounds spare the cell-by-cell count for pairs far apart: among the seed's 120 scans
+    // most of the 7,140 pairs.
+    std::vector<CellBounds> bounds;
+    bounds.reserve(cells.size());
+    for (const CellSet& set : cells) bounds.push_back(cellBounds(set));
     std::vector<OverlapPair> pairs;
     for (std::size_t i = 0; i < cells.size(); ++i)
         for (std::size_t j = i + 1; j < cells.size(); ++j) {
+            if (cells[i].empty() || cells[j].empty() || !mayShare(bounds[i], bounds[j])) continue;
             const double overlap = overlapFraction(cells[i], cells[j]);
             if (overlap >= minOverlap && overlap > 0) pairs.push_back({i, j, overlap});
         }

@@ -18,7 +18,10 @@ std::string registrationReportJson(const ScanRegistration& registration,
     report["version"] = 1;
     report["initial"] = settings.initial == InitialPoses::Given ? "given" : "level";
     report["min_overlap"] = settings.minOverlap;
-    if (settings.initial == InitialPoses::Level) report["level_partners"] = settings.levelPartners;
+    if (settings.initial == InitialPoses::Level) {
+        report["level_partners"] = settings.levelPartners;
+        report["close_loops"] = settings.closeLoops;
+    }
     if (!registration.failure.empty()) report["error"] = registration.failure;
     report["identity_scan"] = registration.failure.empty()
                                   ? nlohmann::ordered_json(registration.scans[registration.identityScan])
@@ -75,6 +78,11 @@ std::string registrationReportJson(const ScanRegistration& registration,
         const bool isInGraph = p.status == PairStatus::Kept ||
                                p.status == PairStatus::DroppedOutlier;
         pair["residual"] = isInGraph ? nlohmann::ordered_json(p.residual) : nullptr;
+        // Where ICP started: the given poses, the level search, or the poses the searched
+        // pairs gave (a loop closure).
+        pair["start"] = settings.initial == InitialPoses::Given ? "given"
+                        : p.fromPoses                         ? "poses"
+                                                              : "search";
         pair["candidates"] = p.candidates;
         pair["free_space_violation"] = p.freeSpaceViolation;
         nlohmann::ordered_json motion = nlohmann::ordered_json::array();

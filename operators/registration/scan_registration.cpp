@@ -137,6 +137,28 @@ bool betterRefined(const Consistency& ca, const IcpResult& a, const Consistency&
     return moreConsistent(ca, cb) || (!moreConsistent(cb, ca) && isBetter(a, b));
 }
 
+// Level: the status of pair.icp: not converged, without overlap (against the cells), refused by
+// free space (with the result's margins), or kept.
+void judgeLevelResult(PairRegistration& pair, const FreeSpacePanorama& targetSpace,
+                      const PointSamples& targetSamples, const FreeSpacePanorama& sourceSpace,
+                      const PointSamples& source, const CellSet& targetCells,
+                      const CellSet& sourceCells, const ScanRegistrationSettings& settings) {
+    if (!pair.icp.converged) {
+        pair.status = PairStatus::NotConverged;
+        return;
+    }
+    pair.freeSpaceViolation =
+        consistency(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion,
+                    settings.freeSpace.marginM, settings.freeSpace.marginFraction)
+            .violation;
+    pair.overlap = overlapFraction(
+        targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
+    pair.status = pair.overlap < settings.minOverlap ? PairStatus::NoOverlap
+                  : pair.freeSpaceViolation > settings.maxFreeSpaceViolation
+                      ? PairStatus::FreeSpaceConflict
+                      : PairStatus::Kept;
+}
+
 // Level: poses by composing the edges outward from the anchor, breadth first in edge order.
 std::vector<RigidMotion> chainedPoses(std::size_t scans, std::size_t anchor,
                                       const std::vector<PoseGraphEdge>& edges) {
@@ -161,6 +183,126 @@ std::vector<RigidMotion> chainedPoses(std::size_t scans, std::size_t anchor,
         }
     }
     return poses;
+}
+
+using AlignPair = std::function<PairRegistration(const PointIndex&, const PairRegistration&)>;
+
+// Aligns every pair by `align`, by target, so each target's k-d tree is built once and freed
+// after its last pair: one target is held at a time (dense targets are large). The pairs of one
+// target share its tree (read only) and may run at once.
+void alignByTarget(std::vector<PairRegistration>& pairs, const std::vector<PointSamples>& scans,
+                   const TargetLoader& loadTarget, const ForEachIndex& eachPair,
+                   const AlignPair& align) {
+    std::stable_sort(pairs.begin(), pairs.end(),
+                     [](const PairRegistration& a, const PairRegistration& b) {
+                         return a.target != b.target ? a.target < b.target : a.source < b.source;
+                     });
+    for (std::size_t begin = 0; begin < pairs.size();) {
+        const std::size_t target = pairs[begin].target;
+        std::size_t end = begin;
+        while (end < pairs.size() && pairs[end].target == target) ++end;
+        const PointIndex index(loadTarget ? loadTarget(target) : scans[target]);
+        eachPair(end - begin, [&](std::size_t k) {
+            PairRegistration& pair = pairs[begin + k];
+            PairRegistration aligned = align(index, pair);
+            aligned.target = pair.target, aligned.source = pair.source;
+            pair = std::move(aligned);
+        });
+        begin = end;
+    }
+}
+
+struct GraphSolution {
+    std::vector<std::vector<std::size_t>> groups; ///< when the kept pairs do not join up
+    std::size_t identityScan = 0;
+    std::vector<RigidMotion> poses;
+    int iterations = 0;
+};
+
+// The pose graph over the kept pairs, anchored at its centre, from `start` (per scan, into any
+// one frame) or, when empty, from the edges composed outward from the anchor. Marks the pairs
+// it drops as outliers, and sets every graph pair's residual.
+GraphSolution solveKept(std::size_t n, std::vector<PairRegistration>& pairs,
+                        const ScanRegistrationSettings& settings,
+                        const std::vector<RigidMotion>& start) {
+    std::vector<PoseGraphEdge> edges;
+    std::vector<std::size_t> pairOfEdge;
+    Edges aligned;
+    for (std::size_t k = 0; k < pairs.size(); ++k) {
+        const PairRegistration& p = pairs[k];
+        if (p.status != PairStatus::Kept) continue;
+        PoseGraphEdge edge{p.target, p.source, p.icp.motion,
+                           p.icp.information *
+                               std::pow(p.icp.inlierFraction, settings.inlierWeightExponent)};
+        edge.leverage = p.icp.leverage;
+        edges.push_back(edge);
+        pairOfEdge.push_back(k);
+        aligned.emplace_back(p.target, p.source);
+    }
+    GraphSolution solution;
+    solution.poses.assign(n, RigidMotion::Identity());
+    auto groups = connectedGroups(n, aligned);
+    if (groups.size() > 1) {
+        solution.groups = std::move(groups);
+        return solution;
+    }
+    solution.identityScan = n == 1 ? 0 : graphCentre(n, edges);
+    if (edges.empty()) return solution;
+    const bool isGiven = settings.initial == InitialPoses::Given;
+    std::vector<RigidMotion> initial =
+        !start.empty() ? start
+        : isGiven      ? std::vector<RigidMotion>(n, RigidMotion::Identity())
+                       : chainedPoses(n, solution.identityScan, edges);
+    // The start's frame need not be the anchor's (Given: the common frame); re-anchor it there.
+    const RigidMotion toAnchor = rigidInverse(initial[solution.identityScan]);
+    for (RigidMotion& pose : initial) pose = toAnchor * pose;
+    const PoseGraphResult solved =
+        solvePoseGraph(solution.identityScan, edges, initial, settings.poseGraph);
+    solution.poses = solved.poses;
+    solution.iterations = solved.iterations;
+    for (std::size_t e = 0; e < edges.size(); ++e) {
+        PairRegistration& pair = pairs[pairOfEdge[e]];
+        pair.residual = solved.edgeResiduals[e];
+        pair.status = solved.edgeKept[e] ? PairStatus::Kept : PairStatus::DroppedOutlier;
+    }
+    return solution;
+}
+
+// Level, closeLoops: the pairs that overlap under the solved poses (their occupancies moved
+// into the anchor's frame) and were not kept by the first pass, or not tried, in (target,
+// source) order.
+std::vector<PairRegistration> pairsToClose(const std::vector<PairRegistration>& pairs,
+                                           const std::vector<CellSet>& cells,
+                                           const std::vector<RigidMotion>& poses,
+                                           const ScanRegistrationSettings& settings) {
+    std::set<std::pair<std::size_t, std::size_t>> kept;
+    for (const PairRegistration& p : pairs)
+        if (p.status == PairStatus::Kept) kept.emplace(p.target, p.source);
+    std::vector<CellSet> placed;
+    placed.reserve(cells.size());
+    for (std::size_t k = 0; k < cells.size(); ++k)
+        placed.push_back(movedCells(cells[k], settings.overlapCell, poses[k]));
+    std::vector<PairRegistration> closing;
+    for (const OverlapPair& o : overlappingPairs(placed, settings.minOverlap)) {
+        if (kept.count({o.first, o.second})) continue;
+        PairRegistration pair;
+        pair.target = o.first, pair.source = o.second;
+        closing.push_back(pair);
+    }
+    return closing;
+}
+
+// The first pass's pairs with those of the second in place of any it tried again, in (target,
+// source) order.
+std::vector<PairRegistration> mergedPairs(std::vector<PairRegistration> first,
+                                          std::vector<PairRegistration> second) {
+    std::map<std::pair<std::size_t, std::size_t>, PairRegistration> byPair;
+    for (PairRegistration& p : first) byPair[{p.target, p.source}] = std::move(p);
+    for (PairRegistration& p : second) byPair[{p.target, p.source}] = std::move(p);
+    std::vector<PairRegistration> merged;
+    merged.reserve(byPair.size());
+    for (auto& [key, p] : byPair) merged.push_back(std::move(p));
+    return merged;
 }
 
 } // namespace
@@ -231,19 +373,22 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
                        : best;
         if (settings.icp.maxDistances.size() > 1) pair.icp.iterations += coarseIterations;
     }
-    if (!pair.icp.converged) {
-        pair.status = PairStatus::NotConverged;
-        return pair;
-    }
-    pair.freeSpaceViolation =
-        consistency(targetSpace, targetSamples, sourceSpace, source, pair.icp.motion,
-                    resultMarginM, resultMarginFraction).violation;
-    pair.overlap = overlapFraction(
-        targetCells, movedCells(sourceCells, settings.overlapCell, pair.icp.motion));
-    pair.status = pair.overlap < settings.minOverlap ? PairStatus::NoOverlap
-                  : pair.freeSpaceViolation > settings.maxFreeSpaceViolation
-                      ? PairStatus::FreeSpaceConflict
-                      : PairStatus::Kept;
+    judgeLevelResult(pair, targetSpace, targetSamples, sourceSpace, source, targetCells,
+                     sourceCells, settings);
+    return pair;
+}
+
+PairRegistration alignPairFromPoses(const PointIndex& target, const PointSamples& targetSamples,
+                                    const PointSamples& source, const CellSet& targetCells,
+                                    const CellSet& sourceCells, const RigidMotion& start,
+                                    const ScanRegistrationSettings& settings) {
+    PairRegistration pair;
+    pair.fromPoses = true;
+    pair.icp = alignPointToPlane(target, source, start, settings.icp);
+    const FreeSpacePanorama targetSpace(targetSamples, settings.freeSpace);
+    const FreeSpacePanorama sourceSpace(source, settings.freeSpace);
+    judgeLevelResult(pair, targetSpace, targetSamples, sourceSpace, source, targetCells,
+                     sourceCells, settings);
     return pair;
 }
 
@@ -311,78 +456,50 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
             }
     }
 
-    // Pairs by target, so each target's k-d tree is built once and freed after its last pair:
-    // one target is held at a time (dense targets are large).
-    std::stable_sort(pairs.begin(), pairs.end(),
-                     [](const PairRegistration& a, const PairRegistration& b) {
-                         return a.target != b.target ? a.target < b.target : a.source < b.source;
-                     });
-    // The pairs of one target share its tree (read only) and may run at once.
     const ForEachIndex eachPair =
         forEach ? forEach
                 : [](std::size_t count, const std::function<void(std::size_t)>& body) {
                       for (std::size_t k = 0; k < count; ++k) body(k);
                   };
-    for (std::size_t begin = 0; begin < pairs.size();) {
-        const std::size_t target = pairs[begin].target;
-        std::size_t end = begin;
-        while (end < pairs.size() && pairs[end].target == target) ++end;
-        const PointIndex index(loadTarget ? loadTarget(target) : scans[target]);
-        eachPair(end - begin, [&](std::size_t k) {
-            PairRegistration& pair = pairs[begin + k];
-            const PointSamples& source = scans[pair.source];
-            PairRegistration aligned =
-                isGiven ? alignGiven(index, source, settings)
-                        : alignLevelPair(index, scans[target], source, cells[target],
-                                         cells[pair.source], settings);
-            aligned.target = pair.target, aligned.source = pair.source;
-            if (isGiven) aligned.overlap = pair.overlap;
-            pair = std::move(aligned);
-        });
-        begin = end;
-    }
-
-    std::vector<PoseGraphEdge> edges;
-    std::vector<std::size_t> pairOfEdge;
-    Edges aligned;
-    for (std::size_t k = 0; k < pairs.size(); ++k) {
-        const PairRegistration& p = pairs[k];
-        if (p.status != PairStatus::Kept) continue;
-        PoseGraphEdge edge{p.target, p.source, p.icp.motion,
-                           p.icp.information *
-                               std::pow(p.icp.inlierFraction, settings.inlierWeightExponent)};
-        edge.leverage = p.icp.leverage;
-        edges.push_back(edge);
-        pairOfEdge.push_back(k);
-        aligned.emplace_back(p.target, p.source);
-    }
-    const auto groups = connectedGroups(n, aligned);
-    result.poses.assign(n, RigidMotion::Identity());
-    if (groups.size() > 1) {
-        result.failure = disconnection(Stage::Aligned, groups, result.scans, pairs, settings);
+    alignByTarget(pairs, scans, loadTarget, eachPair,
+                  [&](const PointIndex& index, const PairRegistration& pair) {
+                      if (!isGiven)
+                          return alignLevelPair(index, scans[pair.target], scans[pair.source],
+                                                cells[pair.target], cells[pair.source], settings);
+                      // The overlap stays the one under the given poses, which chose the pair.
+                      PairRegistration aligned = alignGiven(index, scans[pair.source], settings);
+                      aligned.overlap = pair.overlap;
+                      return aligned;
+                  });
+    GraphSolution solution = solveKept(n, pairs, settings, {});
+    if (!solution.groups.empty()) {
+        result.poses.assign(n, RigidMotion::Identity());
+        result.failure = disconnection(Stage::Aligned, solution.groups, result.scans, pairs, settings);
         result.pairs = std::move(pairs);
         return result;
     }
-
-    result.identityScan = n == 1 ? 0 : graphCentre(n, edges);
-    if (!edges.empty()) {
-        const std::vector<RigidMotion> initial =
-            isGiven ? std::vector<RigidMotion>(n, RigidMotion::Identity())
-                    : chainedPoses(n, result.identityScan, edges);
-        // Given: the common frame is not the identity scan's; re-anchor the start there.
-        std::vector<RigidMotion> start = initial;
-        const RigidMotion toAnchor = rigidInverse(initial[result.identityScan]);
-        for (RigidMotion& pose : start) pose = toAnchor * pose;
-        const PoseGraphResult solved =
-            solvePoseGraph(result.identityScan, edges, start, settings.poseGraph);
-        result.poses = solved.poses;
-        result.poseGraphIterations = solved.iterations;
-        for (std::size_t e = 0; e < edges.size(); ++e) {
-            PairRegistration& pair = pairs[pairOfEdge[e]];
-            pair.residual = solved.edgeResiduals[e];
-            if (!solved.edgeKept[e]) pair.status = PairStatus::DroppedOutlier;
+    if (!isGiven && settings.closeLoops) {
+        std::vector<PairRegistration> closing =
+            pairsToClose(pairs, cells, solution.poses, settings);
+        if (!closing.empty()) {
+            alignByTarget(closing, scans, loadTarget, eachPair,
+                          [&](const PointIndex& index, const PairRegistration& pair) {
+                              const RigidMotion start = rigidInverse(solution.poses[pair.target]) *
+                                                        solution.poses[pair.source];
+                              return alignPairFromPoses(index, scans[pair.target],
+                                                        scans[pair.source], cells[pair.target],
+                                                        cells[pair.source], start, settings);
+                          });
+            const bool anyKept = std::any_of(closing.begin(), closing.end(), [](const auto& p) {
+                return p.status == PairStatus::Kept;
+            });
+            pairs = mergedPairs(std::move(pairs), std::move(closing));
+            if (anyKept) solution = solveKept(n, pairs, settings, solution.poses);
         }
     }
+    result.identityScan = solution.identityScan;
+    result.poses = std::move(solution.poses);
+    result.poseGraphIterations = solution.iterations;
     result.pairs = std::move(pairs);
     return result;
 }

@@ -17,6 +17,9 @@
 ///     same turned about z (the synthetic temple, by 180°) matches two scans from opposite sides
 ///     as well as it matches neighbours; free space and the pose graph's outlier test stand
 ///     against that. Every pair tried costs one level search: n · levelPartners for n scans.
+///     Once those pairs join every scan, the pairs that overlap under the solved poses and were
+///     not kept (or not tried) are aligned again by ICP from the poses, the loops closed, and
+///     the pose graph solved again (closeLoops): one ICP per such pair, no search.
 /// A pair whose ICP did not converge is reported and not used; so is one the pose graph drops as
 /// an outlier. Deterministic: pairs in (target, source) index order, each a pure function of its
 /// two scans (those of one target may run at once), no randomness.
@@ -89,6 +92,12 @@ struct ScanRegistrationSettings {
     /// the ones taken just before and after it. Every pair would be n(n−1)/2 searches, 7,140 for
     /// the seed's 120 scans, against 480 with 4; up to 9 scans, 4 tries every pair anyway.
     int levelPartners = 4;
+    /// Level: once the searched pairs join every scan, the pairs that overlap (minOverlap) under
+    /// the solved poses but were not kept, or not tried, are aligned again by ICP from those
+    /// poses, judged as the searched ones, and the pose graph is solved again with them. They
+    /// close the loops the search missed: a shift by a colonnade's pitch can fit a pair as well
+    /// as the truth, but the chain of pairs around it says where the truth is.
+    bool closeLoops = true;
     PoseGraphSettings poseGraph;
 };
 
@@ -114,6 +123,9 @@ struct PairRegistration {
     /// Level: the larger fraction of either scan's samples the result puts in the other's free
     /// space; Given: 0 (not measured)
     double freeSpaceViolation = 0;
+    /// Level: ICP started from the poses the searched pairs gave (closeLoops), not from the
+    /// search; `candidates` is then 0.
+    bool fromPoses = false;
 };
 
 /// Level: one refined candidate, for bench/ and tests (alignLevelPair's `trials`).
@@ -139,8 +151,9 @@ struct ScanRegistration {
 };
 
 /// A scan's dense ICP target (uniform_surface_sampling.h), in the frame of its samples.
-/// registerScans asks for targets in increasing scan index, each at most once, and holds one
-/// at a time, so they can wait on disk until then.
+/// registerScans asks for targets in increasing scan index, each at most once per pass, and
+/// holds one at a time, so they can wait on disk until then. Level with closeLoops makes a
+/// second pass: its first request is for an index no greater than the last one before.
 using TargetLoader = std::function<PointSamples(std::size_t scan)>;
 
 /// Runs body(k) for every k in [0, count), possibly several at once (Context::forEachIndex).
@@ -160,13 +173,22 @@ PairRegistration alignLevelPair(const PointIndex& target, const PointSamples& ta
                                 const ScanRegistrationSettings& settings,
                                 std::vector<LevelTrial>* trials = nullptr);
 
+/// Level: aligns `source` to `target` by ICP from `start` (the solved poses' relative motion),
+/// judged as alignLevelPair judges its result; fromPoses is set.
+PairRegistration alignPairFromPoses(const PointIndex& target, const PointSamples& targetSamples,
+                                    const PointSamples& source, const CellSet& targetCells,
+                                    const CellSet& sourceCells, const RigidMotion& start,
+                                    const ScanRegistrationSettings& settings);
+
 /// Registers `scans` (at least one; names unique), each with its occupancy in its own frame
 /// (`occupancy[k]`, cells of settings.overlapCell; empty: the samples' cells). When the scans do
 /// not form one connected graph of overlapping pairs (Given) or of aligned pairs (both), the
 /// result's `failure` names the groups of scans, the pairs that did not converge and what to do
 /// (lower min_overlap, add scans that overlap both). Each pair aligns the source's samples to
 /// the target's dense target from `loadTarget`, or to the target's samples when it is empty;
-/// the level search works on the samples either way. The pairs of one target are aligned
+/// the level search works on the samples either way. Level with closeLoops: once they join up,
+/// a second pass of pairs from the solved poses (ScanRegistrationSettings::closeLoops), then the
+/// pose graph again over every kept pair, anchored at that graph's centre. The pairs of one target are aligned
 /// through `forEach` (serial when empty), each a pure function of its two scans, so the result
 /// is the same however many run at once.
 /// @throw RuntimeError if there are no scans or the names repeat.

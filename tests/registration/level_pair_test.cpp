@@ -1,7 +1,13 @@
 #include "operators/registration/scan_registration.h"
 
+#include "operators/range_image/range_image.h"
+#include "operators/register.h"
 #include "operators/registration/overlap_graph.h"
+#include "operators/registration/point_samples_payload.h"
 #include "tests/registration/rendered_samples.h"
+#include "tests/support/image_kit.h"
+#include "tests/support/operator_kit.h"
+#include "tests/support/temp_dir.h"
 
 #include <catch2/catch.hpp>
 
@@ -123,4 +129,120 @@ TEST_CASE("register names the level pairs it refused for free space when the sca
                               Catch::Contains("the pairs s5–s6 converged but were refused") &&
                               Catch::Contains("where the other scan saw through") &&
                               Catch::Contains("0.01"));
+}
+
+namespace {
+
+// Scanners 6 m apart along the ruin's south side, each moved by its own level motion.
+struct SouthSide {
+    std::vector<PointSamples> scans;
+    std::vector<RigidMotion> truth;  ///< per scan: its moved frame → the world
+};
+
+SouthSide southSide() {
+    const RigidMotion moves[4] = {levelMotion(0, {0, 0, 0}), levelMotion(131, {2.5, -3.1, 0}),
+                                  levelMotion(-77, {-4.2, 1.3, 0}), levelMotion(205, {3.7, 4.4, 0})};
+    SouthSide side;
+    for (int k = 0; k < 4; ++k) {
+        RenderedScan scan;
+        scan.site = "ruins";
+        scan.name = "s" + std::to_string(k);
+        scan.scanner = {-21 + 6.0 * k, -15, 1.7};
+        scan.seed = static_cast<std::uint64_t>(k + 31);
+        scan.stride = 2;
+        scan.normalReach = 0.3;
+        side.scans.push_back(
+            transformed(normalSpaceSubset(withinRange(renderedSamples(scan)), 50'000), moves[k]));
+        side.truth.push_back(rigidInverse(moves[k]));
+    }
+    return side;
+}
+
+} // namespace
+
+TEST_CASE("level registration aligns, from the solved poses, the overlapping pairs the search did "
+          "not try, and solves again with them",
+          "[registration]") {
+    const SouthSide side = southSide();
+    ScanRegistrationSettings settings;
+    settings.initial = InitialPoses::Level;
+    settings.levelPartners = 1;  // searched: s0–s1, s1–s2, s2–s3 and, around, s0–s3
+    settings.closeLoops = false;
+    const ScanRegistration open = registerScans(side.scans, {}, settings);
+    INFO(open.failure);
+    REQUIRE(open.failure.empty());
+    CHECK(open.pairs.size() == 4);
+    settings.closeLoops = true;
+    const ScanRegistration closed = registerScans(side.scans, {}, settings);
+    INFO(closed.failure);
+    REQUIRE(closed.failure.empty());
+    std::size_t fromPoses = 0;
+    for (const PairRegistration& p : closed.pairs) {
+        INFO("s" << p.target << "–s" << p.source << " " << pairStatusName(p.status));
+        const bool searched = p.source - p.target == 1 || (p.target == 0 && p.source == 3);
+        if (!searched) {
+            CHECK(p.fromPoses);
+            CHECK(p.candidates == 0);
+            CHECK(p.status == PairStatus::Kept);
+        }
+        fromPoses += p.fromPoses;
+        if (p.status == PairStatus::Kept) {
+            const RigidMotion truth = rigidInverse(side.truth[p.target]) * side.truth[p.source];
+            CHECK(rotationDifferenceDeg(p.icp.motion, truth) <= 0.05);
+            CHECK(motionDifferenceRms(side.scans[p.source], p.icp.motion, truth) <= 0.01);
+        }
+    }
+    // s0–s2 and s1–s3, 12 m apart, overlap; s0–s3, 18 m apart, is tried again from the poses
+    // only if the search's result was not kept (here it does not converge either way).
+    CHECK(fromPoses >= 2);
+    CHECK(closed.pairs.size() == 6);
+    for (std::size_t k = 0; k < 4; ++k) {
+        const RigidMotion truth =
+            rigidInverse(side.truth[closed.identityScan]) * side.truth[k];
+        CHECK(motionDifferenceRms(side.scans[k], closed.poses[k], truth) <= 0.01);
+    }
+}
+
+TEST_CASE("register loads the dense targets again, in order, for the pairs it aligns from the "
+          "solved poses",
+          "[registration]") {
+    const SouthSide side = southSide();
+    test::TempDir dir("rfregisterloops");
+    const auto aln = dir / "s.aln";
+    const auto run = [&](bool withTargets) {
+        Register op(test::paramsWithDefaults(
+            Register::spec(), {{"aln", aln.string()},
+                               {"initial", std::string("level")},
+                               {"level_partners", std::int64_t{1}}}));
+        StreamInfo in;
+        in.name = "all";
+        for (const PointSamples& scan : side.scans) {
+            auto info = std::make_shared<ScanInfo>();
+            info->name = scan.scan;
+            in.memberNames.push_back(scan.scan);
+            in.memberHeaders.push_back(info);
+        }
+        test::FakeContext ctx;
+        op.open(in, ctx);
+        test::CollectingEmitter out;
+        std::uint64_t seq = 0;
+        for (const PointSamples& scan : side.scans) {
+            const CellSet cells = occupiedCells(scan, RigidMotion::Identity(), 1.0);
+            Chunk chunk;
+            chunk.seq = seq++;
+            chunk.payload = std::make_shared<const PointSamplesPayload>(scan, cells, 1.0);
+            op.process(chunk, out);
+            if (!withTargets) continue;
+            // Its own samples as its dense target: the result must be the same as without.
+            chunk.seq = seq++;
+            chunk.payload = std::make_shared<const PointSamplesPayload>(scan, CellSet{}, 1.0,
+                                                                        SampleRole::Target);
+            op.process(chunk, out);
+        }
+        op.close(out);
+        CHECK(out.counters["pairs"] == 6);
+        CHECK(out.counters["pairs_kept_from_poses"] >= 2);
+        return test::readFileBytes(aln);
+    };
+    CHECK(run(true) == run(false));
 }

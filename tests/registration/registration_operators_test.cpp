@@ -24,11 +24,7 @@ using rf::test::FakeContext;
 namespace {
 
 Params paramsOf(const OperatorSpec& spec, const std::map<std::string, ParamValue>& given) {
-    Params params;
-    for (const ParamSpec& p : spec.params)
-        if (p.defaultValue) params.set(std::string(p.name), *p.defaultValue);
-    for (const auto& [name, value] : given) params.set(name, value);
-    return params;
+    return test::paramsWithDefaults(spec, given);
 }
 
 class RecordingEmitter final : public Emitter {

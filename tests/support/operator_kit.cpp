@@ -11,6 +11,14 @@
 
 namespace rf::test {
 
+Params paramsWithDefaults(const OperatorSpec& spec, const std::map<std::string, ParamValue>& given) {
+    Params params;
+    for (const ParamSpec& p : spec.params)
+        if (p.defaultValue) params.set(std::string(p.name), *p.defaultValue);
+    for (const auto& [name, value] : given) params.set(name, value);
+    return params;
+}
+
 namespace {
 
 /// Keeps the pointers it is given.

@@ -19,6 +19,10 @@
 
 namespace rf::test {
 
+/// The spec's defaults, with `given` set over them: an operator's params as a graph would give.
+Params paramsWithDefaults(const OperatorSpec& spec,
+                          const std::map<std::string, ParamValue>& given = {});
+
 /// What a FakeContext's hold buffers saw, over all of them.
 struct HoldCounts {
     int buffers = 0;  ///< makeHoldBuffer() calls that returned a buffer
