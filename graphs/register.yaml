@@ -39,9 +39,12 @@
 # Dense targets: a pair aligns the source's samples to a dense target of the other scan, one
 # return per ${target_spacing} cell (coarser when more than ${max_target_points} cells), so a
 # sample finds the surface it lies on at any resolution; register loads one target at a time.
+# The target's spacing sets most of a pair's error at the seed's size: 1,200,000 keeps the 5 cm
+# cells of a full-size scan of a ruined site (825,000 of them), where 300,000 left 20 cm cells
+# and pairs 2-3 times as far off.
 # --var max_target_points=0 aligns samples to samples.
 variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3,
-             target_spacing: 0.05, max_target_points: 300000, level_partners: 4,
+             target_spacing: 0.05, max_target_points: 1200000, level_partners: 4,
              close_loops: true }
 settings: { memory: 1GiB }
 nodes:

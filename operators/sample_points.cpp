@@ -40,7 +40,8 @@ OperatorSpec SamplePoints::spec() {
                 paramSpec("target_spacing", ParamType::Double, 0.05, "m",
                           "the dense ICP target keeps one return per cell of this size (doubled "
                           "until max_target_points hold the scan)"),
-                paramSpec("max_target_points", ParamType::Int, std::int64_t{300'000}, "points",
+                paramSpec("max_target_points", ParamType::Int,
+                          std::int64_t{UniformSurfaceSamplingSettings{}.maxPoints}, "points",
                           "most points of the scan's dense ICP target, whatever its size; 0 = "
                           "no dense target: pairs align sample to sample, as they do anyway "
                           "when the samples keep an eighth or more of the scan's returns "

@@ -30,7 +30,13 @@ namespace rf {
 
 struct UniformSurfaceSamplingSettings {
     double spacing = 0.05;           ///< m: the finest cell, where the scan is sparse enough
-    std::size_t maxPoints = 300'000; ///< most points kept; the spacing grows to stay within it
+    /// Most points kept; the spacing grows to stay within it. A full-size scan of the ruin
+    /// (18000 × 3200, subsampled by 2, within 40 m) holds 825,000 cells of 5 cm, 303,000 of
+    /// 10 cm, 57,000 of 20 cm. The target's spacing is most of a pair's error there: 5 cm
+    /// instead of 20 cm takes the ring of 16 from 2.7 to 1.1 mm worst and the ruin from 2.8 to
+    /// 1.6 mm (bench/RESULTS.md, issue 13, session 16); its points cost 64 bytes each, loaded
+    /// with their tree, one target at a time.
+    std::size_t maxPoints = 1'200'000;
 };
 
 class UniformSurfaceSampler {
