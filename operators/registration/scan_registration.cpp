@@ -292,13 +292,17 @@ std::vector<PairRegistration> pairsToClose(const std::vector<PairRegistration>& 
     return closing;
 }
 
-// The first pass's pairs with those of the second in place of any it tried again, in (target,
-// source) order.
+// The first pass's pairs and the second's, in (target, source) order. A pair both tried keeps
+// the first's record unless the second kept it: why the search failed says more than a closure
+// that failed too.
 std::vector<PairRegistration> mergedPairs(std::vector<PairRegistration> first,
                                           std::vector<PairRegistration> second) {
     std::map<std::pair<std::size_t, std::size_t>, PairRegistration> byPair;
     for (PairRegistration& p : first) byPair[{p.target, p.source}] = std::move(p);
-    for (PairRegistration& p : second) byPair[{p.target, p.source}] = std::move(p);
+    for (PairRegistration& p : second) {
+        const auto [at, isNew] = byPair.try_emplace({p.target, p.source}, p);
+        if (!isNew && p.status == PairStatus::Kept) at->second = std::move(p);
+    }
     std::vector<PairRegistration> merged;
     merged.reserve(byPair.size());
     for (auto& [key, p] : byPair) merged.push_back(std::move(p));

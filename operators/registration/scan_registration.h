@@ -124,7 +124,8 @@ struct PairRegistration {
     /// space; Given: 0 (not measured)
     double freeSpaceViolation = 0;
     /// Level: ICP started from the poses the searched pairs gave (closeLoops), not from the
-    /// search; `candidates` is then 0.
+    /// search; `candidates` is then 0. A searched pair keeps the search's record unless the
+    /// closure kept it.
     bool fromPoses = false;
 };
 
