@@ -2,7 +2,8 @@
 # bench/register-bench.sh — graphs/register.yaml on N synthetic scans around the temple, each
 # moved by a known random motion (`rangeflow synth --move`, `--truth`), under a hard memory cap;
 # then every recovered pose against the truth (relative to the identity scan), after the global
-# solve and along a chain of pairwise steps from the identity scan, and the best pair's error.
+# solve and along a chain of pairwise steps from the identity scan, and every kept pair's error
+# (worst first) with the best one's; when the run failed, every converged pair's error.
 #
 #   bench/register-bench.sh [--scans N] [--layout ring|around|uneven|facade] [--width W] [--height H]
 #                           [--mode small|large] [--site temple|ruins] [--threads N]
@@ -151,15 +152,24 @@ def error(name, expected, got):
         total += sum(v * v for v in q); n += 1
     return angle, math.sqrt(total / max(n, 1))
 report = json.load(open(os.path.join(d, "out", "registration.json")))
-result = aln(os.path.join(d, "out", "scans.aln"))
 names = [s["name"] for s in report["scans"]]
 truth = {n: aln(os.path.join(d, "truth", n + ".aln"))[n] for n in names}
+def motion(p): return [p["motion"][4 * r:4 * r + 4] for r in range(4)]
+if not os.path.exists(os.path.join(d, "out", "scans.aln")):
+    # The run failed (the scans did not join up): what each converged pair got, worst first.
+    print("== no scans.aln: %s" % report.get("error", "")[:160])
+    errors = [(error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)), p)
+              for p in report["pairs"] if p["converged"]]
+    for e, p in sorted(errors, key=lambda x: -x[0][1]):
+        print("pair %s-%s %12.5f deg %10.3f mm %s" % (p["target"], p["source"], e[0], e[1] * 1000,
+                                                   p["status"]))
+    sys.exit(0)
+result = aln(os.path.join(d, "out", "scans.aln"))
 ident = report["identity_scan"]
 expected = {n: mul(inv(truth[ident]), truth[n]) for n in names}
 pairs = {(p["target"], p["source"]): p for p in report["pairs"] if p["status"] == "kept"}
 # A chain of pairwise steps between neighbours (the next scan, around the ring or along the
 # facade), breadth first from the identity scan.
-def motion(p): return [p["motion"][4 * r:4 * r + 4] for r in range(4)]
 chain, todo = {ident: [[1.0 if r == c else 0.0 for c in range(4)] for r in range(4)]}, [ident]
 while todo:
     a = todo.pop(0); i = names.index(a)
@@ -224,6 +234,8 @@ print("== worst with the gauge removed: %.5f deg, %.3f mm RMS (the fit moved the
          math.sqrt(sum(gauge[i][3] ** 2 for i in range(3))) * 1000))
 pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
+for e in sorted(pairErrors, key=lambda e: -e[1]):
+    print("pair %s-%s %12.5f deg %10.3f mm kept" % (e[2], e[3], e[0], e[1] * 1000))
 if pairErrors:
     b = min(pairErrors, key=lambda e: e[1])
     print("== best pair %s-%s: %.5f deg, %.3f mm RMS; worst global / best pair: %.2f, with the gauge removed: %.2f"
