@@ -3,6 +3,7 @@
 #include "operators/registration/overlap_graph.h"
 
 #include <algorithm>
+#include <array>
 #include <iterator>
 #include <cmath>
 #include <numeric>
@@ -21,6 +22,12 @@ std::uint64_t cellCoordinate(double value, double cellSize) {
         throw std::invalid_argument("occupiedCells: a point at " + std::to_string(value) +
                                     " m is beyond the grid's range");
     return static_cast<std::uint64_t>(cell);
+}
+
+// A key's cell coordinates (x, y, z), each in [0, 2^kCellBits).
+std::array<std::uint64_t, 3> cellCoordinates(std::uint64_t key) {
+    const std::uint64_t mask = (std::uint64_t{1} << kCellBits) - 1;
+    return {(key >> (2 * kCellBits)) & mask, (key >> kCellBits) & mask, key & mask};
 }
 
 std::size_t findRoot(std::vector<std::size_t>& parent, std::size_t k) {
@@ -46,11 +53,11 @@ std::uint64_t cellKey(double x, double y, double z, double cellSize) {
 }
 
 Eigen::Vector3d cellCentre(std::uint64_t key, double cellSize) {
-    const std::uint64_t mask = (std::uint64_t{1} << kCellBits) - 1;
-    const auto axis = [&](int shift) {
-        return (static_cast<double>((key >> shift) & mask) - kCellOffset + 0.5) * cellSize;
+    const auto cell = cellCoordinates(key);
+    const auto axis = [&](int a) {
+        return (static_cast<double>(cell[static_cast<std::size_t>(a)]) - kCellOffset + 0.5) * cellSize;
     };
-    return {axis(2 * kCellBits), axis(kCellBits), axis(0)};
+    return {axis(0), axis(1), axis(2)};
 }
 
 CellSet occupiedCells(const PointSamples& samples, const RigidMotion& pose, double cellSize) {
@@ -152,14 +159,14 @@ struct CellBounds {
 };
 
 CellBounds cellBounds(const CellSet& cells) {
-    const std::uint64_t mask = (std::uint64_t{1} << kCellBits) - 1;
     CellBounds bounds;
-    for (const std::uint64_t key : cells)
-        for (int axis = 0; axis < 3; ++axis) {
-            const std::uint64_t c = (key >> ((2 - axis) * kCellBits)) & mask;
-            bounds.low[axis] = std::min(bounds.low[axis], c);
-            bounds.high[axis] = std::max(bounds.high[axis], c);
+    for (const std::uint64_t key : cells) {
+        const auto cell = cellCoordinates(key);
+        for (std::size_t axis = 0; axis < 3; ++axis) {
+            bounds.low[axis] = std::min(bounds.low[axis], cell[axis]);
+            bounds.high[axis] = std::max(bounds.high[axis], cell[axis]);
         }
+    }
     return bounds;
 }
 

@@ -222,7 +222,7 @@ struct GraphSolution {
 // The pose graph over the kept pairs, anchored at its centre, from `start` (per scan, into any
 // one frame) or, when empty, from the edges composed outward from the anchor. Marks the pairs
 // it drops as outliers, and sets every graph pair's residual.
-GraphSolution solveKept(std::size_t n, std::vector<PairRegistration>& pairs,
+GraphSolution solveKeptPairs(std::size_t n, std::vector<PairRegistration>& pairs,
                         const ScanRegistrationSettings& settings,
                         const std::vector<RigidMotion>& start) {
     std::vector<PoseGraphEdge> edges;
@@ -475,7 +475,7 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                       aligned.overlap = pair.overlap;
                       return aligned;
                   });
-    GraphSolution solution = solveKept(n, pairs, settings, {});
+    GraphSolution solution = solveKeptPairs(n, pairs, settings, {});
     if (!solution.groups.empty()) {
         result.poses.assign(n, RigidMotion::Identity());
         result.failure = disconnection(Stage::Aligned, solution.groups, result.scans, pairs, settings);
@@ -498,7 +498,7 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                 return p.status == PairStatus::Kept;
             });
             pairs = mergedPairs(std::move(pairs), std::move(closing));
-            if (anyKept) solution = solveKept(n, pairs, settings, solution.poses);
+            if (anyKept) solution = solveKeptPairs(n, pairs, settings, solution.poses);
         }
     }
     result.identityScan = solution.identityScan;
