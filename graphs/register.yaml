@@ -21,14 +21,17 @@
 #
 # Initial estimates: --var initial=given (the default) when the scans are roughly aligned already
 # (pre-aligned on site, sidecar transforms): pairs that share ${min_overlap} of their coarse
-# cells are aligned from where they are. --var initial=level when they are not (each in its own
+# cells are aligned from where they are, each scan's ${max_partners} (6) largest overlaps and a
+# tree of the largest that joins every scan (0: every overlapping pair, n(n-1)/2 ICPs for scans
+# that all see one building). --var initial=level when they are not (each in its own
 # scanner's frame) but the scanner stood level: each pair is searched over yaw and offsets up to
 # 15 m first. Which pairs: each scan with the level_partners (4) before and after it in name order
 # (around: the last and the first are neighbours), so name the scans in the order they were
 # taken; 0 pairs every scan with every other, n(n-1)/2 searches. Scans whose overlapping pairs do
 # not join up fail the run, naming the groups. Loop closures (level, close_loops): once the
 # searched pairs join every scan, the pairs that overlap under the solved poses but were not
-# kept, or were not tried, are aligned again by ICP from those poses and the graph is solved
+# kept, or were not tried, are aligned again by ICP from those poses (the max_partners largest
+# overlaps of each scan) and the graph is solved
 # again with them (start "poses" in registration.json); --var close_loops=false leaves them out.
 #
 # Reruns: `samples` is a checkpoint node, so a rerun after a change to `register` (min_overlap,
@@ -45,7 +48,7 @@
 # --var max_target_points=0 aligns samples to samples.
 variables: { initial: given, min_overlap: 0.3, max_points: 50000, normal_reach: 0.3,
              target_spacing: 0.05, max_target_points: 1200000, level_partners: 4,
-             close_loops: true }
+             close_loops: true, max_partners: 6 }
 settings: { memory: 1GiB }
 nodes:
   - { id: read,     op: read_pfm,      params: { path: "${scans}" } }
@@ -57,4 +60,4 @@ nodes:
   - { id: register, op: register,      inputs: [samples],
       params: { aln: "${out}/scans.aln", report: "${out}/registration.json", initial: "${initial}",
                 min_overlap: "${min_overlap}", level_partners: "${level_partners}",
-                close_loops: "${close_loops}" } }
+                close_loops: "${close_loops}", max_partners: "${max_partners}" } }

@@ -46,6 +46,7 @@ add_library(rangeflow_operators STATIC
     registration/level_alignment.cpp
     registration/normal_space_sampling.cpp
     registration/overlap_graph.cpp
+    registration/pair_selection.cpp
     registration/point_samples.cpp
     registration/point_samples_payload.cpp
     registration/pose_graph.cpp

@@ -80,6 +80,13 @@ OperatorSpec Register::spec() {
                           "are neighbours), so name them in the order they were taken; 0 = "
                           "every pair, n(n-1)/2 searches",
                           0.0, 10000.0),
+                paramSpec("max_partners", ParamType::Int,
+                          std::int64_t{ScanRegistrationSettings{}.maxPartners}, "pairs",
+                          "given, and level's loop closures: of the overlapping pairs, align "
+                          "only each scan's this many largest overlaps (and a tree of the "
+                          "largest that joins every scan), so scans that all overlap cost "
+                          "O(n) ICPs, not O(n^2); 0 = every overlapping pair",
+                          0.0, 10000.0),
                 paramSpec("close_loops", ParamType::Bool, ScanRegistrationSettings{}.closeLoops,
                           "", "level: once the searched pairs join every scan, align again by "
                           "ICP, from the solved poses, the pairs that overlap under them but "
@@ -111,6 +118,7 @@ Register::Register(const Params& params)
     mSettings.level.yawStepDeg = positive("yaw_step");
     mSettings.levelPartners = static_cast<int>(params.getInt("level_partners"));
     mSettings.closeLoops = params.getBool("close_loops");
+    mSettings.maxPartners = static_cast<int>(params.getInt("max_partners"));
     const std::vector<double>& distances = params.getDoubleList("icp_distances");
     if (distances.empty())
         throw ParamError("icp_distances", "must list at least one distance (m)");

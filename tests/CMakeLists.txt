@@ -151,6 +151,7 @@ add_executable(rangeflow_registration_tests
     registration/aln_writer_test.cpp
     registration/normal_space_sampling_test.cpp
     registration/overlap_graph_test.cpp
+    registration/pair_selection_test.cpp
     registration/point_samples_payload_test.cpp
     registration/register_graph_test.cpp
     registration/registration_operators_test.cpp

@@ -18,6 +18,7 @@ std::string registrationReportJson(const ScanRegistration& registration,
     report["version"] = 1;
     report["initial"] = settings.initial == InitialPoses::Given ? "given" : "level";
     report["min_overlap"] = settings.minOverlap;
+    report["max_partners"] = settings.maxPartners;
     if (settings.initial == InitialPoses::Level) {
         report["level_partners"] = settings.levelPartners;
         report["close_loops"] = settings.closeLoops;

@@ -4,6 +4,7 @@
 
 #include "engine/errors.h"
 #include "operators/registration/overlap_graph.h"
+#include "operators/registration/pair_selection.h"
 
 #include <algorithm>
 #include <cmath>
@@ -82,6 +83,12 @@ std::string disconnection(Stage stage, const std::vector<std::vector<std::size_t
                    "), the mark of a wrong turn or a shift by a repeated structure's pitch";
     message += ". Lower min_overlap, add scans that overlap both groups, or register each group "
                "on its own";
+    // Level's searched pairs are chosen by levelPartners; max_partners caps only Given's.
+    if (isGiven && stage == Stage::Aligned && settings.maxPartners > 0 &&
+        static_cast<std::size_t>(settings.maxPartners + 1) < names.size())
+        message += "; only each scan's max_partners " + std::to_string(settings.maxPartners) +
+                   " largest overlaps were aligned: raise max_partners (0: every overlapping "
+                   "pair)";
     if (isGiven) message += " (or use `initial: level` if the scans are not pre-aligned)";
     else if (settings.levelPartners > 0 &&
              static_cast<std::size_t>(2 * settings.levelPartners + 1) < names.size())
@@ -283,7 +290,9 @@ std::vector<PairRegistration> pairsToClose(const std::vector<PairRegistration>& 
     for (std::size_t k = 0; k < cells.size(); ++k)
         placed.push_back(movedCells(cells[k], settings.overlapCell, poses[k]));
     std::vector<PairRegistration> closing;
-    for (const OverlapPair& o : overlappingPairs(placed, settings.minOverlap)) {
+    for (const OverlapPair& o :
+         strongestPairs(cells.size(), overlappingPairs(placed, settings.minOverlap),
+                        static_cast<std::size_t>(settings.maxPartners))) {
         if (kept.count({o.first, o.second})) continue;
         PairRegistration pair;
         pair.target = o.first, pair.source = o.second;
@@ -412,6 +421,9 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const ScanRegistrationSettings& settings,
                                const TargetLoader& loadTarget, const ForEachIndex& forEach) {
     if (scans.empty()) throw RuntimeError("register: no scans to register");
+    if (settings.maxPartners < 0)
+        throw RuntimeError("register: maxPartners must be >= 0 (0: every overlapping pair), got " +
+                           std::to_string(settings.maxPartners));
     if (settings.levelPartners < 0)
         throw RuntimeError("register: levelPartners must be >= 0 (0: every pair), got " +
                            std::to_string(settings.levelPartners));
@@ -434,14 +446,16 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
 
     std::vector<PairRegistration> pairs;
     if (isGiven) {
-        for (const OverlapPair& p : overlappingPairs(cells, settings.minOverlap)) {
+        const std::vector<OverlapPair> overlapping = overlappingPairs(cells, settings.minOverlap);
+        for (const OverlapPair& p :
+             strongestPairs(n, overlapping, static_cast<std::size_t>(settings.maxPartners))) {
             PairRegistration pair;
             pair.target = p.first, pair.source = p.second, pair.overlap = p.overlap;
             pairs.push_back(pair);
         }
-        Edges overlapping;
-        for (const PairRegistration& p : pairs) overlapping.emplace_back(p.target, p.source);
-        const auto groups = connectedGroups(n, overlapping);
+        Edges overlappingEdges;
+        for (const OverlapPair& p : overlapping) overlappingEdges.emplace_back(p.first, p.second);
+        const auto groups = connectedGroups(n, overlappingEdges);
         if (groups.size() > 1) {
             result.poses.assign(n, RigidMotion::Identity());
             result.failure = disconnection(Stage::Overlap, groups, result.scans, pairs, settings);

@@ -7,7 +7,8 @@
 /// Initial estimates:
 ///   - Given: the scans' current frames are the common frame (sidecar transforms, a transform
 ///     node, an .aln applied before): ICP starts at the identity, and the overlap graph is the
-///     scans' coarse occupancy in that frame (pairs at or above minOverlap).
+///     scans' coarse occupancy in that frame (pairs at or above minOverlap; of those, each
+///     scan's maxPartners largest and a tree that joins them, pair_selection.h).
 ///   - Level: the scans are in unrelated frames (no pre-alignment), from a level scanner. Their
 ///     frames say nothing about which pairs overlap, so the pairs tried are those near in input
 ///     order (levelPartners; 0: every pair): the level search's
@@ -98,6 +99,12 @@ struct ScanRegistrationSettings {
     /// close the loops the search missed: a shift by a colonnade's pitch can fit a pair as well
     /// as the truth, but the chain of pairs around it says where the truth is.
     bool closeLoops = true;
+    /// Given, and Level's loop closures: of the pairs that overlap, only each scan's this many
+    /// largest overlaps are aligned (and a tree of the largest that joins every scan;
+    /// pair_selection.h); 0: every overlapping pair. Scans around one object all overlap: a ring
+    /// of 120 around the synthetic temple has 3,705 overlapping pairs, an ICP each, against at
+    /// most 120 × this.
+    int maxPartners = 6;
     PoseGraphSettings poseGraph;
 };
 

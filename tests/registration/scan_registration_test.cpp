@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -248,4 +249,43 @@ TEST_CASE("level registration pairs each scan with its level_partners neighbours
     settings.levelPartners = -1;
     CHECK_THROWS_WITH(registerScans(scans, {}, settings),
                       Catch::Contains("levelPartners must be >= 0"));
+}
+
+TEST_CASE("given registration aligns only each scan's max_partners largest overlaps, and still "
+          "every scan",
+          "[registration]") {
+    // Ten scans of the same corner, each a little off, whose occupancies slide along a row of
+    // cells: every pair overlaps, the nearer in order the more.
+    const std::size_t n = 10;
+    std::vector<PointSamples> scans;
+    std::vector<CellSet> cells;
+    for (std::size_t k = 0; k < n; ++k) {
+        scans.push_back(corners("s" + std::to_string(k), {kHere},
+                                {0.003f * float(k % 3), -0.002f * float(k % 2), 0.001f * float(k)}));
+        CellSet row;
+        for (std::size_t x = 0; x < 30; ++x) row.push_back(cellKey(double(x + 2 * k) + 0.5, 0.5, 0.5, 1.0));
+        std::sort(row.begin(), row.end());
+        cells.push_back(row);
+    }
+    ScanRegistrationSettings settings;
+    settings.maxPartners = 0;
+    const ScanRegistration every = registerScans(scans, cells, settings);
+    REQUIRE(every.failure.empty());
+    CHECK(every.pairs.size() == 45);
+    settings.maxPartners = 2;
+    const ScanRegistration strongest = registerScans(scans, cells, settings);
+    INFO(strongest.failure);
+    REQUIRE(strongest.failure.empty());
+    CHECK(strongest.pairs.size() <= n * 2);
+    CHECK(strongest.pairs.size() < 45);
+    for (const PairRegistration& p : strongest.pairs) CHECK(p.source - p.target <= 2);
+    // The poses agree with those from every pair to well within the corners' offsets.
+    for (std::size_t k = 0; k < n; ++k) {
+        const RigidMotion a = rigidInverse(every.poses[0]) * every.poses[k];
+        const RigidMotion b = rigidInverse(strongest.poses[0]) * strongest.poses[k];
+        CHECK((a.topRightCorner<3, 1>() - b.topRightCorner<3, 1>()).norm() < 1e-4);
+    }
+    settings.maxPartners = -1;
+    CHECK_THROWS_WITH(registerScans(scans, cells, settings),
+                      Catch::Contains("maxPartners must be >= 0"));
 }
