@@ -31,6 +31,10 @@ struct NodeMetrics {
     double activeSeconds = 0, firstActiveSeconds = 0;
     SpillCounters spill;                       ///< its input queues and hold buffers
     std::uint64_t expectedChunks = 0;          ///< sources: for progress and ETA (0 = unknown)
+    /// One long job's own steps (Context::reportSteps), for the progress display: how many are
+    /// done of how many planned, and what a step is (a string literal; null: none reported).
+    std::atomic<std::uint64_t> stepsDone{0}, stepsPlanned{0};
+    std::atomic<const char*> stepsName{nullptr};
     std::uint64_t peakAccountedBytes = 0;      ///< filled in from the budget at the end
 
     void addCounter(std::string_view name, std::uint64_t n);

@@ -216,6 +216,14 @@ public:
     virtual void forEachIndex(std::size_t count, const std::function<void(std::size_t)>& body) {
         for (std::size_t k = 0; k < count; ++k) body(k);
     }
+    /// For one long job whose chunks say nothing of how far it is (a registration at close(),
+    /// minutes of pairs): `done` of `planned` steps, each a `name` (a string literal, e.g.
+    /// "pairs"), shown beside the node's line while the run works. Any thread may call it.
+    virtual void reportSteps(std::uint64_t done, std::uint64_t planned, const char* name) {
+        (void)done;
+        (void)planned;
+        (void)name;
+    }
 };
 
 /// A transform or sink node (it has inputs).

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <string_view>
 
 namespace rf {
 
@@ -31,6 +32,14 @@ ReadFraction readFraction(double seconds, const std::vector<ProgressNode>& nodes
         r.eta = buf;
     }
     return r;
+}
+
+// "<separator>pairs 12/480" while a node's job reports its steps, else nothing.
+std::string stepsText(const NodeMetrics& m, const char* separator) {
+    const char* name = m.stepsName.load();
+    if (name == nullptr) return {};
+    return separator + std::string(name) + " " + std::to_string(m.stepsDone.load()) + "/" +
+           std::to_string(m.stepsPlanned.load());
 }
 
 } // namespace
@@ -59,6 +68,7 @@ std::string progressLines(double seconds, const MemoryBudget& budget,
                       static_cast<long long>(std::max<std::int64_t>(0, m.queuedChunks.load())),
                       formatBytes(m.spill.spilledBytes).c_str());
         text += line;
+        text.insert(text.size() - 1, stepsText(m, ", "));
     }
     return text;
 }
@@ -96,6 +106,7 @@ std::string progressText(double seconds, const MemoryBudget& budget,
                       seconds > 0 ? points / seconds / 1e6 : 0.0,
                       formatBytes(m.spill.spilledBytes).c_str());
         text += line;
+        text.insert(text.size() - std::string_view("\x1b[K\n").size(), stepsText(m, "  "));
     }
     return text;
 }

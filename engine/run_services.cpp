@@ -46,6 +46,16 @@ public:
         });
     }
 
+    void reportSteps(std::uint64_t done, std::uint64_t planned, const char* name) override {
+        NodeMetrics& metrics = *mServices.mNodes[mNode].metrics;
+        metrics.stepsName = name;
+        metrics.stepsPlanned = planned;
+        // Bodies on other threads may report out of order: the display keeps the largest.
+        std::uint64_t shown = metrics.stepsDone.load();
+        while (done > shown && !metrics.stepsDone.compare_exchange_weak(shown, done)) {
+        }
+    }
+
 private:
     RunServices& mServices;
     std::size_t mNode;

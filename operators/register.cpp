@@ -244,9 +244,12 @@ void Register::close(Emitter& out) {
                                         const std::function<void(std::size_t)>& body) {
         mContext->forEachIndex(count, body);
     };
+    const PairProgress progress = [this](std::size_t aligned, std::size_t planned) {
+        mContext->reportSteps(aligned, planned, "pairs");
+    };
     const ScanRegistration registration =
         registerScans(scans, occupancy, settings,
-                      mHeldTargets->size() != 0 ? loadTarget : TargetLoader{}, forEach);
+                      mHeldTargets->size() != 0 ? loadTarget : TargetLoader{}, forEach, progress);
     scans.clear();
     occupancy.clear();
 

@@ -7,6 +7,7 @@
 #include "operators/registration/pair_selection.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -419,7 +420,8 @@ const char* pairStatusName(PairStatus status) {
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings,
-                               const TargetLoader& loadTarget, const ForEachIndex& forEach) {
+                               const TargetLoader& loadTarget, const ForEachIndex& forEach,
+                               const PairProgress& progress) {
     if (scans.empty()) throw RuntimeError("register: no scans to register");
     if (settings.maxPartners < 0)
         throw RuntimeError("register: maxPartners must be >= 0 (0: every overlapping pair), got " +
@@ -474,11 +476,22 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
             }
     }
 
-    const ForEachIndex eachPair =
+    const ForEachIndex spread =
         forEach ? forEach
                 : [](std::size_t count, const std::function<void(std::size_t)>& body) {
                       for (std::size_t k = 0; k < count; ++k) body(k);
                   };
+    // Pairs are the unit of a registration's minutes; `planned` grows once, by the closures.
+    std::atomic<std::size_t> pairsAligned{0}, pairsPlanned{pairs.size()};
+    const ForEachIndex eachPair = [&](std::size_t count,
+                                      const std::function<void(std::size_t)>& body) {
+        spread(count, [&](std::size_t k) {
+            body(k);
+            const std::size_t done = ++pairsAligned;
+            if (progress) progress(done, pairsPlanned.load());
+        });
+    };
+    if (progress) progress(0, pairs.size());
     alignByTarget(pairs, scans, loadTarget, eachPair,
                   [&](const PointIndex& index, const PairRegistration& pair) {
                       if (!isGiven)
@@ -500,6 +513,8 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
         std::vector<PairRegistration> closing =
             pairsToClose(pairs, cells, solution.poses, settings);
         if (!closing.empty()) {
+            pairsPlanned += closing.size();
+            if (progress) progress(pairsAligned.load(), pairsPlanned.load());
             alignByTarget(closing, scans, loadTarget, eachPair,
                           [&](const PointIndex& index, const PairRegistration& pair) {
                               const RigidMotion start = rigidInverse(solution.poses[pair.target]) *

@@ -168,6 +168,10 @@ using TargetLoader = std::function<PointSamples(std::size_t scan)>;
 using ForEachIndex =
     std::function<void(std::size_t count, const std::function<void(std::size_t)>& body)>;
 
+/// Called after each pair is aligned (from any thread that aligned it): how many are, of how many
+/// planned so far (the loop closures add theirs once the first pass is done).
+using PairProgress = std::function<void(std::size_t aligned, std::size_t planned)>;
+
 /// Level: aligns `source` to `target` (its index, and the samples the search and free space
 /// use) from any yaw: the search's candidates screened by free space with the screening's
 /// margins (agreeing with it at least minCandidateAgreement, then the least violating),
@@ -198,12 +202,13 @@ PairRegistration alignPairFromPoses(const PointIndex& target, const PointSamples
 /// a second pass of pairs from the solved poses (ScanRegistrationSettings::closeLoops), then the
 /// pose graph again over every kept pair, anchored at that graph's centre. The pairs of one target are aligned
 /// through `forEach` (serial when empty), each a pure function of its two scans, so the result
-/// is the same however many run at once.
+/// is the same however many run at once; `progress`, if given, hears of each.
 /// @throw RuntimeError if there are no scans or the names repeat.
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,
                                const std::vector<CellSet>& occupancy,
                                const ScanRegistrationSettings& settings,
                                const TargetLoader& loadTarget = {},
-                               const ForEachIndex& forEach = {});
+                               const ForEachIndex& forEach = {},
+                               const PairProgress& progress = {});
 
 } // namespace rf

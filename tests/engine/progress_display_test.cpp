@@ -54,3 +54,26 @@ TEST_CASE("the progress display draws once more when stopped, and stops at once"
     CHECK_THAT(text, Catch::StartsWith("rangeflow: "));
     CHECK_THAT(text, Catch::Contains("  read           read_pfm"));
 }
+
+TEST_CASE("progress lines show the steps a long job reports, beside its node", "[engine][progress]") {
+    rf::MemoryBudget budget(1u << 20, 1);
+    rf::NodeMetrics samples, reg;
+    samples.id = "samples";
+    samples.op = "sample_points";
+    reg.id = "register";
+    reg.op = "register";
+    reg.stepsName = "pairs";
+    reg.stepsPlanned = 480;
+    reg.stepsDone = 12;
+    const std::string redraw = rf::progressText(5.0, budget, {{&samples, false}, {&reg, false}});
+    INFO(redraw);
+    CHECK_THAT(redraw, Catch::Contains("spilled 0 B  pairs 12/480\x1b[K\n"));
+    const std::string samplesLine = redraw.substr(redraw.find("  samples"));
+    CHECK_THAT(samplesLine.substr(0, samplesLine.find('\n')), Catch::EndsWith("spilled 0 B\x1b[K"));
+    const std::string lines = rf::progressLines(5.0, budget, {{&samples, false}, {&reg, false}});
+    INFO(lines);
+    CHECK_THAT(lines, Catch::Contains("register (register): 0 in, 0 out, 0.0 Mpts, 0.0 Mpt/s, "
+                                      "0 running, 0 queued, spilled 0 B, pairs 12/480\n"));
+    CHECK_THAT(lines, Catch::Contains("samples (sample_points): 0 in, 0 out, 0.0 Mpts, 0.0 Mpt/s, "
+                                      "0 running, 0 queued, spilled 0 B\n"));
+}

@@ -273,12 +273,21 @@ TEST_CASE("given registration aligns only each scan's max_partners largest overl
     REQUIRE(every.failure.empty());
     CHECK(every.pairs.size() == 45);
     settings.maxPartners = 2;
-    const ScanRegistration strongest = registerScans(scans, cells, settings);
+    std::vector<std::pair<std::size_t, std::size_t>> reported;
+    const ScanRegistration strongest =
+        registerScans(scans, cells, settings, {}, {},
+                      [&](std::size_t aligned, std::size_t planned) {
+                          reported.emplace_back(aligned, planned);
+                      });
     INFO(strongest.failure);
     REQUIRE(strongest.failure.empty());
     CHECK(strongest.pairs.size() <= n * 2);
     CHECK(strongest.pairs.size() < 45);
     for (const PairRegistration& p : strongest.pairs) CHECK(p.source - p.target <= 2);
+    // Progress: none aligned of all planned first, then one more after each pair.
+    REQUIRE(reported.size() == strongest.pairs.size() + 1);
+    for (std::size_t k = 0; k < reported.size(); ++k)
+        CHECK(reported[k] == std::make_pair(k, strongest.pairs.size()));
     // The poses agree with those from every pair to well within the corners' offsets.
     for (std::size_t k = 0; k < n; ++k) {
         const RigidMotion a = rigidInverse(every.poses[0]) * every.poses[k];
