@@ -26,8 +26,8 @@
 # that all see one building). --var initial=level when they are not (each in its own
 # scanner's frame) but the scanner stood level: each pair is searched over yaw and offsets up to
 # 15 m first. Which pairs: each scan with the level_partners (4) before and after it in name order
-# (around: the last and the first are neighbours), so name the scans in the order they were
-# taken; 0 pairs every scan with every other, n(n-1)/2 searches. Scans whose overlapping pairs do
+# (numbers by value: s2 before s10, s100 after s99; around: the last and the first are
+# neighbours), so name the scans in the order they were taken; 0 pairs every scan with every other, n(n-1)/2 searches. Scans whose overlapping pairs do
 # not join up fail the run, naming the groups. Loop closures (level, close_loops): once the
 # searched pairs join every scan, the pairs that overlap under the solved poses but were not
 # kept, or were not tried, are aligned again by ICP from those poses (the max_partners largest

@@ -52,6 +52,7 @@ add_library(rangeflow_operators STATIC
     registration/pose_graph.cpp
     registration/registration_report.cpp
     registration/scan_registration.cpp
+    registration/survey_order.cpp
     registration/uniform_surface_sampling.cpp
     support/output_claims.cpp
     support/quoted_text.cpp

@@ -76,9 +76,9 @@ OperatorSpec Register::spec() {
                 paramSpec("level_partners", ParamType::Int,
                           std::int64_t{ScanRegistrationSettings{}.levelPartners}, "scans",
                           "level: each scan is searched against the scans this many places "
-                          "before and after it in name order (around: the last and the first "
-                          "are neighbours), so name them in the order they were taken; 0 = "
-                          "every pair, n(n-1)/2 searches",
+                          "before and after it in name order (numbers by value; around: the "
+                          "last and the first are neighbours), so name them in the order they "
+                          "were taken; 0 = every pair, n(n-1)/2 searches",
                           0.0, 10000.0),
                 paramSpec("max_partners", ParamType::Int,
                           std::int64_t{ScanRegistrationSettings{}.maxPartners}, "pairs",

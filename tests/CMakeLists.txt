@@ -156,6 +156,7 @@ add_executable(rangeflow_registration_tests
     registration/register_graph_test.cpp
     registration/registration_operators_test.cpp
     registration/scan_registration_test.cpp
+    registration/survey_order_test.cpp
     registration/synth_motion_test.cpp
     registration/uniform_surface_sampling_test.cpp
     support/image_kit.cpp

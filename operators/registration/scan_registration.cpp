@@ -5,6 +5,7 @@
 #include "engine/errors.h"
 #include "operators/registration/overlap_graph.h"
 #include "operators/registration/pair_selection.h"
+#include "operators/registration/survey_order.h"
 
 #include <algorithm>
 #include <atomic>
@@ -465,10 +466,16 @@ ScanRegistration registerScans(const std::vector<PointSamples>& scans,
             return result;
         }
     } else {
+        // Neighbours in the order the survey took the scans, as their names number them (s2
+        // before s10), whatever order they arrive in.
         const auto partners = static_cast<std::size_t>(std::max(settings.levelPartners, 0));
+        const std::vector<std::size_t> order = surveyOrder(result.scans);
+        std::vector<std::size_t> place(n);
+        for (std::size_t k = 0; k < n; ++k) place[order[k]] = k;
         for (std::size_t i = 0; i < n; ++i)
             for (std::size_t j = i + 1; j < n; ++j) {
-                const std::size_t apart = std::min(j - i, n - (j - i));  // around the order
+                const std::size_t a = std::min(place[i], place[j]), b = std::max(place[i], place[j]);
+                const std::size_t apart = std::min(b - a, n - (b - a));  // around the order
                 if (partners != 0 && apart > partners) continue;
                 PairRegistration pair;
                 pair.target = i, pair.source = j;

@@ -10,7 +10,7 @@
 ///     scans' coarse occupancy in that frame (pairs at or above minOverlap; of those, each
 ///     scan's maxPartners largest and a tree that joins them, pair_selection.h).
 ///   - Level: the scans are in unrelated frames (no pre-alignment), from a level scanner. Their
-///     frames say nothing about which pairs overlap, so the pairs tried are those near in input
+///     frames say nothing about which pairs overlap, so the pairs tried are those near in survey
 ///     order (levelPartners; 0: every pair): the level search's
 ///     candidates (yaw + translation), each refined by ICP's coarse scales, the best (converged,
 ///     most inliers, then the lowest RMS) refined through all of them; the pair's overlap is then
@@ -87,9 +87,10 @@ struct ScanRegistrationSettings {
     /// for a wrong pose below the gate.
     double maxFreeSpaceViolation = 0.01;
     /// Level: a scan is searched against the scans at most this many places before or after it
-    /// in input order, taken around (the last and the first are neighbours); 0: every pair.
+    /// in survey order (survey_order.h: by name, numbers by value, so s2 before s10 and s100
+    /// after s99), taken around (the last and the first are neighbours); 0: every pair.
     /// The frames say nothing about which scans overlap, so the order a survey took them in is
-    /// the best guide there is (the register node gets them in name order): each scan overlaps
+    /// the best guide there is: each scan overlaps
     /// the ones taken just before and after it. Every pair would be n(n−1)/2 searches, 7,140 for
     /// the seed's 120 scans, against 480 with 4; up to 9 scans, 4 tries every pair anyway.
     int levelPartners = 4;

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <functional>
 #include <limits>
 #include <string>
@@ -297,4 +298,27 @@ TEST_CASE("given registration aligns only each scan's max_partners largest overl
     settings.maxPartners = -1;
     CHECK_THROWS_WITH(registerScans(scans, cells, settings),
                       Catch::Contains("maxPartners must be >= 0"));
+}
+
+TEST_CASE("level registration pairs neighbours in the order the names number the scans, s2 "
+          "before s10",
+          "[registration]") {
+    // s1 … s12 as a directory lists them: s1, s10, s11, s12, s2, … s9. Far apart, so no pair
+    // aligns and the pairs considered are those the order chose.
+    const std::vector<int> listed{1, 10, 11, 12, 2, 3, 4, 5, 6, 7, 8, 9};
+    std::vector<PointSamples> scans;
+    for (const int k : listed)
+        scans.push_back(corners("s" + std::to_string(k), {Eigen::Vector3f(40.0f * float(k), 0, 0)}));
+    ScanRegistrationSettings settings;
+    settings.initial = InitialPoses::Level;
+    settings.levelScreened = 2;
+    settings.levelRefined = 1;
+    settings.levelPartners = 1;
+    const ScanRegistration r = registerScans(scans, {}, settings);
+    REQUIRE(r.pairs.size() == 12);
+    for (const PairRegistration& p : r.pairs) {
+        const int a = listed[p.target], b = listed[p.source];
+        INFO("s" << a << "-s" << b);
+        CHECK((std::abs(a - b) == 1 || std::abs(a - b) == 11));  // neighbours, s12 and s1 around
+    }
 }
