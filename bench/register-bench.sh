@@ -115,7 +115,7 @@ elif [ ! -f "$out/registration.json" ]; then
   echo "register-bench.sh: --no-run, but $out holds no registration.json" >&2; exit 2
 fi
 python3 - "$dir" <<'PY'
-import array, json, math, os, sys
+import array, json, math, os, re, sys
 d = sys.argv[1]
 def aln(path):
     lines = [l.strip() for l in open(path) if l.strip()]
@@ -169,12 +169,14 @@ ident = report["identity_scan"]
 expected = {n: mul(inv(truth[ident]), truth[n]) for n in names}
 pairs = {(p["target"], p["source"]): p for p in report["pairs"] if p["status"] == "kept"}
 # A chain of pairwise steps between neighbours (the next scan, around the ring or along the
-# facade), breadth first from the identity scan.
+# facade), breadth first from the identity scan. Next as the names number the scans (s99, s100),
+# as register orders them.
+survey = sorted(names, key=lambda s: [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", s)])
 chain, todo = {ident: [[1.0 if r == c else 0.0 for c in range(4)] for r in range(4)]}, [ident]
 while todo:
-    a = todo.pop(0); i = names.index(a)
+    a = todo.pop(0); i = survey.index(a)
     for j in (i - 1, i + 1):
-        b = names[j % len(names)]
+        b = survey[j % len(survey)]
         if b in chain: continue
         if (a, b) in pairs: chain[b] = mul(chain[a], motion(pairs[(a, b)]))
         elif (b, a) in pairs: chain[b] = mul(chain[a], inv(motion(pairs[(b, a)])))
