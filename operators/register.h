@@ -24,7 +24,8 @@ namespace rf {
 /// atomically (writeFileAtomically), recorded as the run's outputs, so a rerun whose inputs did
 /// not change reads nothing. The pairs of one target run on the run's workers at once
 /// (Context::forEachIndex); each is a pure function of its two scans, so the result is the
-/// same for any --threads.
+/// same for any --threads. While close() works it reports the pairs aligned of those planned
+/// (Context::reportSteps, "pairs"), for the progress display.
 ///
 /// Dense targets (SampleRole::Target, when sample_points keeps them) wait in a second hold
 /// buffer and are loaded one at a time, in scan order, for the pairs whose target that scan is:
