@@ -30,11 +30,6 @@ std::array<std::uint64_t, 3> cellCoordinates(std::uint64_t key) {
     return {(key >> (2 * kCellBits)) & mask, (key >> kCellBits) & mask, key & mask};
 }
 
-std::size_t findRoot(std::vector<std::size_t>& parent, std::size_t k) {
-    while (parent[k] != k) k = parent[k] = parent[parent[k]];
-    return k;
-}
-
 } // namespace
 
 namespace {
@@ -195,19 +190,32 @@ std::vector<OverlapPair> overlappingPairs(const std::vector<CellSet>& cells, dou
     return pairs;
 }
 
+JoinedScans::JoinedScans(std::size_t scans) : mParent(scans) {
+    std::iota(mParent.begin(), mParent.end(), std::size_t{0});
+}
+
+std::size_t JoinedScans::root(std::size_t k) {
+    while (mParent[k] != k) k = mParent[k] = mParent[mParent[k]];
+    return k;
+}
+
+bool JoinedScans::join(std::size_t a, std::size_t b) {
+    const std::size_t ra = root(a), rb = root(b);
+    if (ra == rb) return false;
+    // The lower root stays, so every root is its group's lowest index.
+    mParent[std::max(ra, rb)] = std::min(ra, rb);
+    return true;
+}
+
 std::vector<std::vector<std::size_t>>
 connectedGroups(std::size_t scans, const std::vector<std::pair<std::size_t, std::size_t>>& edges) {
-    std::vector<std::size_t> parent(scans);
-    std::iota(parent.begin(), parent.end(), std::size_t{0});
-    for (const auto& [a, b] : edges) {
-        const std::size_t ra = findRoot(parent, a), rb = findRoot(parent, b);
-        if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
-    }
+    JoinedScans joined(scans);
+    for (const auto& [a, b] : edges) joined.join(a, b);
     // Roots are each group's lowest index, so visiting scans in order orders the groups.
     std::vector<std::vector<std::size_t>> groups;
     std::vector<std::size_t> groupOfRoot(scans, scans);
     for (std::size_t k = 0; k < scans; ++k) {
-        const std::size_t root = findRoot(parent, k);
+        const std::size_t root = joined.root(k);
         if (groupOfRoot[root] == scans) {
             groupOfRoot[root] = groups.size();
             groups.emplace_back();

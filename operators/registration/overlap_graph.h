@@ -74,6 +74,20 @@ struct OverlapPair {
 /// (i, j).
 std::vector<OverlapPair> overlappingPairs(const std::vector<CellSet>& cells, double minOverlap);
 
+/// Which of `scans` scans the pairs joined so far connect (union–find): each group is named by
+/// its lowest index.
+class JoinedScans {
+public:
+    explicit JoinedScans(std::size_t scans);
+    /// Joins the groups of a and b; false when they were one group already.
+    bool join(std::size_t a, std::size_t b);
+    /// The lowest index of k's group.
+    std::size_t root(std::size_t k);
+
+private:
+    std::vector<std::size_t> mParent;
+};
+
 /// The connected components of `scans` nodes joined by `edges`: each group's indices ascending,
 /// groups ordered by their lowest index.
 std::vector<std::vector<std::size_t>>

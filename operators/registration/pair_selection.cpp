@@ -9,15 +9,6 @@
 
 namespace rf {
 
-namespace {
-
-std::size_t findRoot(std::vector<std::size_t>& parent, std::size_t k) {
-    while (parent[k] != k) k = parent[k] = parent[parent[k]];
-    return k;
-}
-
-} // namespace
-
 std::vector<OverlapPair> strongestPairs(std::size_t scans, const std::vector<OverlapPair>& overlapping,
                                         std::size_t maxPartners) {
     if (maxPartners == 0) return overlapping;
@@ -36,8 +27,7 @@ std::vector<OverlapPair> strongestPairs(std::size_t scans, const std::vector<Ove
     });
     std::vector<bool> chosen(overlapping.size(), false);
     std::vector<std::size_t> partners(scans, 0);
-    std::vector<std::size_t> parent(scans);
-    std::iota(parent.begin(), parent.end(), std::size_t{0});
+    JoinedScans tree(scans);
     for (const std::size_t k : order) {
         const OverlapPair& p = overlapping[k];
         // Ranked within each scan before either count moves: a pair is among the strongest of
@@ -45,9 +35,7 @@ std::vector<OverlapPair> strongestPairs(std::size_t scans, const std::vector<Ove
         const bool strongForEither = partners[p.first] < maxPartners || partners[p.second] < maxPartners;
         ++partners[p.first];
         ++partners[p.second];
-        const std::size_t ra = findRoot(parent, p.first), rb = findRoot(parent, p.second);
-        const bool joinsTrees = ra != rb;
-        if (joinsTrees) parent[std::max(ra, rb)] = std::min(ra, rb);
+        const bool joinsTrees = tree.join(p.first, p.second);
         chosen[k] = strongForEither || joinsTrees;
     }
     std::vector<OverlapPair> kept;
