@@ -87,7 +87,7 @@ SpillBlockRef EdgeBuffer::writeBlock(const Payload& payload, std::uint32_t strea
 }
 
 PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs,
-                                 Reservation* room) {
+                                 Reservation* room, AfterRead after) {
     // The block read and its serialization exist at once, until the payload is decoded.
     std::optional<HeldBytes> scratch;
     std::optional<HeldBytesLoan> loan;
@@ -99,7 +99,7 @@ PayloadPtr EdgeBuffer::readBlock(const SpillBlockRef& ref, const PayloadCodecs& 
     }
     SpillBlock block = mSpill->read(ref);
     mCounters.readBackBytes += ref.blockBytes;
-    mSpill->release(ref);
+    if (after == AfterRead::Release) mSpill->release(ref);
     return codecs.decode(block.kind, block.raw);
 }
 
@@ -157,6 +157,20 @@ PayloadPtr SpillingHoldBuffer::pop() {
     QueuedChunk entry = mBuffer.popFront();
     if (entry.isInMemory()) return std::move(entry.payload);
     return mBuffer.readBlock(*entry.block, mCodecs);
+}
+
+PayloadPtr SpillingHoldBuffer::read(std::size_t index) {
+    std::unique_lock lock(mMutex);
+    if (index >= mBuffer.size()) return nullptr;
+    const QueuedChunk& entry = mBuffer.at(index);
+    if (entry.isInMemory()) return entry.payload;
+    if (!entry.isSpilled()) throw std::logic_error("hold buffer: an entry neither held nor spilled");
+    // The block stays the entry's, and readBlock is thread-safe: the disk read need not hold
+    // the lock (relief may spill other entries meanwhile). Only the owner pops, so the entry
+    // and its block outlive the read.
+    const SpillBlockRef block = *entry.block;
+    lock.unlock();
+    return mBuffer.readBlock(block, mCodecs, nullptr, EdgeBuffer::AfterRead::Keep);
 }
 
 } // namespace rf

@@ -88,10 +88,13 @@ public:
 
     /// Writes a payload as a spill block of this buffer (thread-safe; call outside the lock).
     SpillBlockRef writeBlock(const Payload& payload, std::uint32_t stream, std::uint64_t seq);
+    /// Whether a block read back is then given back to the spill file (the entry leaves the
+    /// queue), or stays the entry's to be read again.
+    enum class AfterRead { Release, Keep };
     /// Reads an entry's block back (thread-safe). Its scratch (readScratchBytes()) is covered by
     /// `room` first when given (lent, and given back). @throw SpillCorruption on a bad block.
     PayloadPtr readBlock(const SpillBlockRef& ref, const PayloadCodecs& codecs,
-                         Reservation* room = nullptr);
+                         Reservation* room = nullptr, AfterRead after = AfterRead::Release);
     /// What reading `ref` back holds at once besides the payload: the block and its
     /// serialization.
     static std::uint64_t readScratchBytes(const SpillBlockRef& ref) {
@@ -123,6 +126,7 @@ public:
 
     void push(PayloadPtr payload) override;
     PayloadPtr pop() override;
+    PayloadPtr read(std::size_t index) override;
     std::size_t size() const override;
 
     std::uint64_t inMemoryBytes() const;

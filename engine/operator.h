@@ -171,6 +171,13 @@ public:
     /// The oldest payload (read back from disk if it was spilled), or null when empty.
     /// @throw RuntimeError if a spilled block fails its checksum.
     virtual PayloadPtr pop() = 0;
+    /// The payload `index` places after the oldest (0: what pop() would return), or null when
+    /// fewer are held; it stays held. A spilled payload is read back from disk on every call and
+    /// stays on disk, so an operator that needs its state twice reads it twice instead of
+    /// pushing it again (which would write it a second time). What it returns is the caller's
+    /// to account, as for pop(); pop() must not take the entry while a read() of it runs.
+    /// @throw RuntimeError if a spilled block fails its checksum.
+    virtual PayloadPtr read(std::size_t index) = 0;
     virtual std::size_t size() const = 0;
 };
 

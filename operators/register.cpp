@@ -10,7 +10,6 @@
 #include "operators/registration/registration_report.h"
 
 #include <algorithm>
-#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -147,7 +146,6 @@ StreamInfo Register::open(const StreamInfo& in, Context& ctx) {
     }
     mHeld = ctx.makeHoldBuffer();
     mHeldTargets = ctx.makeHoldBuffer();
-    mReplayedTargets = ctx.makeHoldBuffer();
     mContext = &ctx;
     return in;
 }
@@ -207,28 +205,22 @@ void Register::close(Emitter& out) {
         sampleCounts.push_back(scans.back().size());
     }
     // Targets come in the samples' order (each scan's two payloads arrive together), and
-    // registerScans asks for them in increasing scan index, each at most once per pass. The
-    // loop closures' pass (level) asks again from a lower index: the targets popped wait for it
-    // in a second hold buffer, in order, and the rest join them there when it starts.
-    const bool isReplayed = settings.initial == InitialPoses::Level && settings.closeLoops;
+    // registerScans asks for them in increasing scan index. One pass pops them, so each one's
+    // memory goes once it is used; the loop closures' pass (level) asks again from a lower
+    // index, so then they are read in place, and a spilled one is read from disk again
+    // instead of being written there a second time.
+    const bool isReadTwice = settings.initial == InitialPoses::Level && settings.closeLoops;
     std::size_t nextTarget = 0;
-    std::optional<std::size_t> lastAsked;
     const TargetLoader loadTarget = [&](std::size_t scan) {
-        if (isReplayed && lastAsked && scan <= *lastAsked) {
-            while (PayloadPtr rest = mHeldTargets->pop()) mReplayedTargets->push(std::move(rest));
-            std::swap(mHeldTargets, mReplayedTargets);
-            nextTarget = 0;
-        }
-        lastAsked = scan;
         PayloadPtr held;
-        for (; nextTarget <= scan; ++nextTarget) {
-            held = mHeldTargets->pop();
-            if (held && isReplayed) mReplayedTargets->push(held);
-            if (!held)
-                throw RuntimeError("register: scan '" + scans[scan].scan +
-                                   "' has no dense target, though other scans do; give every "
-                                   "sample_points node the same max_target_points");
-        }
+        if (isReadTwice)
+            held = mHeldTargets->read(scan);
+        else
+            for (; nextTarget <= scan; ++nextTarget) held = mHeldTargets->pop();
+        if (!held)
+            throw RuntimeError("register: scan '" + scans[scan].scan +
+                               "' has no dense target, though other scans do; give every "
+                               "sample_points node the same max_target_points");
         const auto* payload = dynamic_cast<const PointSamplesPayload*>(held.get());
         if (!payload || payload->samples().scan != scans[scan].scan)
             throw std::logic_error("register: dense targets out of step with the samples");

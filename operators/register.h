@@ -73,8 +73,6 @@ private:
     ScanRegistrationSettings mSettings;
     std::unique_ptr<HoldBuffer> mHeld;
     std::unique_ptr<HoldBuffer> mHeldTargets;
-    /// Level, the loop closures' pass: the dense targets again, as the first pass loads them.
-    std::unique_ptr<HoldBuffer> mReplayedTargets;
     std::uint64_t mHeldSamples = 0;
     std::uint64_t mMostTargetPoints = 0;
     std::uint64_t mMostSamples = 0;

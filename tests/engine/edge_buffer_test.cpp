@@ -80,3 +80,45 @@ TEST_CASE("relief spilling takes the newest in-memory entry and frees its reserv
     PayloadPtr back = queue.readBlock(*last.block, codecs);
     CHECK(static_cast<const TestBlock&>(*back).index == 2);
 }
+
+TEST_CASE("a hold buffer reads any held payload again without writing it twice",
+          "[engine][spill]") {
+    TempDir dir("rfedge");
+    const PayloadCodecs codecs = testCodecs();
+    const std::uint64_t limit = GENERATE(std::uint64_t{1} << 30, std::uint64_t{5000});
+    MemoryBudget budget(limit, 1);
+    SpillCounters counters;
+    {
+        SpillingHoldBuffer hold(budget, 0, codecs, dir.path(), "hold", counters);
+        for (std::uint64_t i = 0; i < 20; ++i) hold.push(block(i, 1000 + i));
+        const std::uint64_t written = counters.spilledBytes;
+        const std::uint64_t used = budget.used();
+        // Two passes, the second from the start again, as a job that needs its state twice.
+        for (int pass = 0; pass < 2; ++pass)
+            for (std::uint64_t i = 0; i < 20; ++i) {
+                PayloadPtr p = hold.read(i);
+                REQUIRE(p);
+                const auto& b = static_cast<const TestBlock&>(*p);
+                CHECK(b.index == i);
+                CHECK(b.data == static_cast<const TestBlock&>(*block(i, 1000 + i)).data);
+            }
+        CHECK(hold.read(20) == nullptr);
+        CHECK(hold.size() == 20);
+        CHECK(counters.spilledBytes == written);
+        CHECK(budget.used() == used);
+        // Relief while it is read: a payload spilled after a read is read back from disk.
+        if (limit > 10000) {
+            CHECK(hold.spillNewest() > 0);
+            CHECK(static_cast<const TestBlock&>(*hold.read(19)).index == 19);
+            CHECK(counters.readBackBytes == counters.spilledBytes);
+        } else {
+            CHECK(counters.spilledChunks > 0);
+            CHECK(counters.readBackBytes == 2 * counters.spilledBytes);
+        }
+        for (std::uint64_t i = 0; i < 20; ++i)
+            CHECK(static_cast<const TestBlock&>(*hold.pop()).index == i);
+        CHECK(hold.read(0) == nullptr);
+        CHECK(budget.used() == 0);
+    }
+    CHECK(std::filesystem::is_empty(dir.path()));
+}

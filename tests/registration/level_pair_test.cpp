@@ -203,8 +203,8 @@ TEST_CASE("level registration aligns, from the solved poses, the overlapping pai
     }
 }
 
-TEST_CASE("register loads the dense targets again, in order, for the pairs it aligns from the "
-          "solved poses",
+TEST_CASE("register reads the dense targets again for the pairs it aligns from the solved "
+          "poses, without holding them twice",
           "[registration]") {
     const SouthSide side = southSide();
     test::TempDir dir("rfregisterloops");
@@ -223,6 +223,8 @@ TEST_CASE("register loads the dense targets again, in order, for the pairs it al
             in.memberHeaders.push_back(info);
         }
         test::FakeContext ctx;
+        // Held as bytes only, as under memory pressure: a target read again is decoded again.
+        ctx.spillHeldPayloads(kPointSamplesKind, &PointSamplesPayload::decode);
         op.open(in, ctx);
         test::CollectingEmitter out;
         std::uint64_t seq = 0;
@@ -242,6 +244,12 @@ TEST_CASE("register loads the dense targets again, in order, for the pairs it al
         op.close(out);
         CHECK(out.counters["pairs"] == 6);
         CHECK(out.counters["pairs_kept_from_poses"] >= 2);
+        // Each payload pushed once; the targets read in place by both passes, the closures'
+        // from a lower index than the search's last.
+        const std::size_t scans = side.scans.size();
+        CHECK(ctx.holdCounts().buffers == 2);
+        CHECK(ctx.holdCounts().pushes == static_cast<int>((withTargets ? 2 : 1) * scans));
+        if (withTargets) CHECK(ctx.holdCounts().reads > static_cast<int>(scans));
         return test::readFileBytes(aln);
     };
     CHECK(run(true) == run(false));

@@ -36,6 +36,10 @@ public:
         mHeld.pop_front();
         return front;
     }
+    PayloadPtr read(std::size_t index) override {
+        ++mCounts->reads;
+        return index < mHeld.size() ? mHeld[index] : nullptr;
+    }
     std::size_t size() const override { return mHeld.size(); }
 
 private:
@@ -62,6 +66,11 @@ public:
         PayloadPtr front = mDecoders.at(mHeld.front().first)(mHeld.front().second);
         mHeld.pop_front();
         return front;
+    }
+    PayloadPtr read(std::size_t index) override {
+        ++mCounts->reads;
+        if (index >= mHeld.size()) return nullptr;
+        return mDecoders.at(mHeld[index].first)(mHeld[index].second);
     }
     std::size_t size() const override { return mHeld.size(); }
 

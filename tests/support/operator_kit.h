@@ -28,6 +28,7 @@ struct HoldCounts {
     int buffers = 0;  ///< makeHoldBuffer() calls that returned a buffer
     int pushes = 0;
     int pops = 0;     ///< pop() calls, including those on an empty buffer
+    int reads = 0;    ///< read() calls, including those past the end
 };
 
 /// Whether FakeContext::makeHoldBuffer() may be called.
