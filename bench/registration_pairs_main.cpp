@@ -9,7 +9,7 @@
 ///       [--distances D1,D2,...] [--bias] [--ellipse A,B] [--phase F] [--start-degrees D]
 ///       [--start-metres M] [--site temple|ruins] [--level [--level-screened N]
 ///       [--level-refined N] [--violations]] [--pair K] [--positions X,Y;X,Y;...]
-///       [--min-range R]
+///       [--min-range R] [--noise S] [--raw-points] [--reverse]
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -29,6 +29,10 @@
 /// --pair K: only pair K (the same motion as among all pairs; two scans rendered).
 /// --positions: the scanners at these x,y (m) instead of on the ellipse, as many scans.
 /// --min-range R: returns nearer than R m to their scanner are left out before sampling.
+/// --noise S: the scanner's range noise times S (0: exact ranges; with --raw, exact returns).
+/// --raw-points: the unfiltered returns, with the normals of the filtered image.
+/// --reverse: each pair also the other way round (the target's samples to the source's, from
+/// the same start), that result's error, and the error of the mean of both motions.
 /// --violations (with --level): at the truth, which samples violate the other scan's free space.
 /// --bias: at the true motion, the mean residual of the correspondences by kind (ground,
 /// vertical, other; "curved": normals more than 10° apart), and the step each kind's gradient
@@ -62,7 +66,7 @@ namespace {
 
 struct Options {
     int scans = 16, width = 1800, height = 320, gap = 1;
-    bool raw = false, bias = false, level = false, violations = false;
+    bool raw = false, bias = false, level = false, violations = false, reverse = false;
     std::string site = "temple";
     std::string target = "nss", source = "nss";
     std::size_t maxPoints = 50'000;
@@ -73,6 +77,8 @@ struct Options {
     int levelScreened = 0, levelRefined = 0; // 0: registration's defaults
     int onlyPair = -1;                       // --pair K: align pair K alone (-1: every pair)
     std::vector<Eigen::Vector2d> positions;
+    bool rawPoints = false; // --raw-points: unfiltered points, filtered normals
+    double noiseScale = 1; // --noise S: times the scanner's range noise
     double minRange = 0; // --min-range: returns nearer their scanner than this are left out  // --positions: the scanners' x,y instead of the ellipse
 };
 
@@ -88,6 +94,8 @@ PointSamples renderScan(const Options& o, int k) {
     rendered.height = o.height;
     rendered.seed = static_cast<std::uint64_t>(k + 1);
     rendered.stride = 2;
+    rendered.noiseScale = o.noiseScale;
+    rendered.rawPoints = o.rawPoints;
     rendered.normalReach = 0.3;
     rendered.filterPasses = o.raw ? 0 : FilterSettings{}.passes;
     PointSamples returns = test::withinRange(test::renderedSamples(rendered));
@@ -343,7 +351,10 @@ int main(int argc, char** argv) {
             for (std::string xy; std::getline(list, xy, ';');)
                 o.positions.emplace_back(std::stod(xy.substr(0, xy.find(','))), std::stod(xy.substr(xy.find(',') + 1)));
             o.scans = static_cast<int>(o.positions.size());
-        } else if (a == "--phase") o.phase = std::stod(value());
+        } else if (a == "--reverse") o.reverse = true;
+        else if (a == "--raw-points") o.rawPoints = true;
+        else if (a == "--noise") o.noiseScale = std::stod(value());
+        else if (a == "--phase") o.phase = std::stod(value());
         else if (a == "--start-degrees") o.startDegrees = std::stod(value());
         else if (a == "--start-metres") o.startMetres = std::stod(value());
         else if (a == "--normal-angle") o.icp.maxNormalAngleDeg = std::stod(value());
@@ -399,6 +410,25 @@ int main(int argc, char** argv) {
                     r.inlierFraction, r.conditioning, 1000 * r.motionSigma, error, deg,
                     axisDeg.x(), axisDeg.y(), axisDeg.z());
         if (o.bias) printBias(o, index, moved, truth);
+        if (o.reverse) {
+            // The other way round, in the scans' true frames from the same start: the target's
+            // samples to the source's, read back as a motion of the moved source.
+            const PointSamples backTarget = samplesOf(o, scan(j), o.target);
+            const PointSamples backSource = samplesOf(o, scan(k), o.source);
+            const PointIndex backIndex(backTarget);
+            const IcpResult b = alignPointToPlane(backIndex, backSource, motion, o.icp);
+            const RigidMotion fromBack = rigidInverse(b.motion) * truth;
+            const RigidMotion step = fromBack * rigidInverse(r.motion);
+            const Eigen::AngleAxisd turn(Eigen::Matrix3d(step.topLeftCorner<3, 3>()));
+            RigidMotion half = RigidMotion::Identity();
+            half.topLeftCorner<3, 3>() = Eigen::AngleAxisd(turn.angle() / 2, turn.axis()).toRotationMatrix();
+            half.topRightCorner<3, 1>() = step.topRightCorner<3, 1>() / 2;
+            const RigidMotion mean = half * r.motion;
+            std::printf("  reverse: converged %d, inliers %.3f, sigma %.3f mm, error %.3f mm; mean of both %.3f mm\n",
+                        b.converged ? 1 : 0, b.inlierFraction, 1000 * b.motionSigma,
+                        1000 * test::motionDifferenceRms(moved, fromBack, truth),
+                        1000 * test::motionDifferenceRms(moved, mean, truth));
+        }
         errors.push_back(error);
         degrees.push_back(deg);
         converged += r.converged ? 1 : 0;

@@ -32,14 +32,18 @@ PointSamples renderedSamples(const RenderedScan& scan) {
     setup.width = scan.width;
     setup.height = scan.height;
     setup.seed = scan.seed;
+    setup.minNoiseM *= scan.noiseScale;
+    setup.maxNoiseM *= scan.noiseScale;
     const auto rowFloats = 3 * static_cast<std::size_t>(scan.width);
     std::vector<float> xyz(rowFloats * static_cast<std::size_t>(scan.height));
     for (int row = 0; row < scan.height; ++row)
         synth::scanRow(scene, setup, row, xyz.data() + rowFloats * static_cast<std::size_t>(row));
 
+    std::vector<float> raw;
     if (scan.filterPasses > 0) {
         FilterSettings filter;
         filter.passes = scan.filterPasses;
+        raw = xyz;
         xyz = filterImage(xyz, scan.width, scan.height, filter, true);
     }
     const int width = scan.width / scan.stride;
@@ -70,6 +74,15 @@ PointSamples renderedSamples(const RenderedScan& scan) {
             const std::array<double, 3> n = normals.at(i);
             if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
             const float* p = pixels + 3 * i;
+            if (scan.rawPoints && !raw.empty()) {
+                const float* q = raw.data() + rowFloats * static_cast<std::size_t>(row * scan.stride) +
+                                 3 * static_cast<std::size_t>(i * scan.stride);
+                if (q[0] == 0 && q[1] == 0 && q[2] == 0) continue;
+                samples.points.emplace_back(q[0], q[1], q[2]);
+                samples.normals.emplace_back(static_cast<float>(n[0]), static_cast<float>(n[1]),
+                                             static_cast<float>(n[2]));
+                continue;
+            }
             samples.points.emplace_back(p[0], p[1], p[2]);
             samples.normals.emplace_back(static_cast<float>(n[0]), static_cast<float>(n[1]),
                                          static_cast<float>(n[2]));

@@ -21,10 +21,13 @@ struct RenderedScan {
     Eigen::Vector3d scanner{-20, -12, 1.7}; ///< world frame, in free space
     int width = 1800, height = 320;
     std::uint64_t seed = 1;                 ///< the synth scanner's noise seed
+    double noiseScale = 1; ///< times the synth scanner's range noise (0: exact ranges)
     int stride = 3; ///< keep rows and columns that are multiples; width a multiple of it
     double normalReach = 0.5; ///< gridNormal's reach (m) on the subsampled image
     /// filter passes before subsampling, as register.yaml's (0: the scanner's raw returns)
     int filterPasses = 5;
+    /// the points from the unfiltered image, their normals from the filtered one
+    bool rawPoints = false;
 };
 
 /// The site seen from `scan.scanner`, world frame. Deterministic.
