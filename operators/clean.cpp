@@ -79,7 +79,6 @@ StreamInfo Clean::open(const StreamInfo& in, Context& ctx) {
     if (mHeld) throw std::logic_error("clean: open() called twice on one instance");
     requireMergedVoxels(in, "clean", kPerScanHint);
     mHeld = ctx.makeHoldBuffer();
-    mVoxelHeld = ctx.makeHoldBuffer();
     StreamInfo info = in;
     info.memberNames.clear();
     info.memberHeaders.clear();
@@ -165,14 +164,14 @@ void Clean::decideJoinedComponents() {
 void Clean::cleanVoxel(const VoxelRecord& record, Emitter& out) {
     // Labeling the voxel again numbers its components as process() did, so mFates applies.
     std::shared_ptr<const VoxelInfo> info;
+    // Read in place, popped below: a spilled piece is read twice but written once.
     for (std::uint32_t k = 0; k < record.pieces; ++k) {
-        PayloadPtr payload = mHeld->pop();
+        const PayloadPtr payload = mHeld->read(k);
         if (!payload)
             throw std::logic_error("clean: the hold buffer ran out in " + record.voxel.name());
         const auto& piece = dynamic_cast<const MeshPiece&>(*payload);
         if (k == 0) info = piece.infoPtr();
         mLabeler.addPiece(piece);
-        mVoxelHeld->push(std::move(payload));
     }
     VoxelComponents voxel = mLabeler.finish();
     if (voxel.components.size() != record.components)
@@ -193,7 +192,7 @@ void Clean::cleanVoxel(const VoxelRecord& record, Emitter& out) {
     const std::string name = record.voxel.name();
     std::uint32_t sent = 0;  // kept vertices in the pieces before this one
     for (std::uint32_t k = 0; k < record.pieces; ++k) {
-        const PayloadPtr payload = mVoxelHeld->pop();
+        const PayloadPtr payload = mHeld->pop();
         const auto& piece = dynamic_cast<const MeshPiece&>(*payload);
         const std::uint64_t first = piece.firstVertex();
         const auto& vertices = piece.vertices();
@@ -247,7 +246,6 @@ void Clean::close(Emitter& out) {
     out.count("vertices_dropped", mVerticesDropped);
     out.count("voxels_emptied", mVoxelsEmptied);
     mHeld.reset();
-    mVoxelHeld.reset();
 }
 
 std::size_t Clean::heldBytesBound(const StreamInfo& in) const {
@@ -288,7 +286,7 @@ std::size_t Clean::closeWorkingBytes() const {
     // The joined components' decisions, one per node, made while the joiner still exists.
     const std::size_t decisions = (mJoiner.nodeCount() + lastComponents) * sizeof(std::uint32_t);
     // Per voxel replayed: its labels at their largest, which the new ranks then reuse; a piece
-    // between the two hold buffers and the cleaned piece being built.
+    // read back from the hold buffer and the cleaned piece being built.
     const auto replay =
         static_cast<std::size_t>(2 * mostVertices * VoxelComponentLabeler::kBytesPerVertex +
                                  2 * mostSeams * VoxelComponentLabeler::kBytesPerSeam +

@@ -48,11 +48,11 @@ bool isComponentDropped(const ComponentSummary& component, const CleanSettings& 
 /// Two passes, because a component's fate is known only once every voxel it may reach has been
 /// read. process(): labels each voxel's components, keeps per component only its fate or its
 /// node in the joiner, and holds every piece in an accounted, spillable hold buffer. close():
-/// decides every joined component, then replays the held pieces voxel by voxel (labeling each
-/// voxel again, which gives the same numbering, while its pieces wait in a second hold buffer)
-/// and sends what is kept.
+/// decides every joined component, then replays the held pieces voxel by voxel: it labels each
+/// voxel again from its pieces read in place (the same numbering), then pops them and sends what
+/// is kept.
 ///
-/// Memory. The pieces are in hold buffers (accounted; they spill to disk in order when memory is
+/// Memory. The pieces are in a hold buffer (accounted; they spill to disk in order when memory is
 /// short). Between calls, in plain memory and growing with the model:
 ///   - SeamComponentJoiner::kSeamEntryBytes per distinct seam key and kNodeBytes per component
 ///     that touches a seam (the seam keys are dropped when close() starts deciding);
@@ -60,7 +60,7 @@ bool isComponentDropped(const ComponentSummary& component, const CleanSettings& 
 ///   - kVoxelEntryBytes per voxel;
 ///   - VoxelComponentLabeler::kBytesPerVertex per vertex of the voxel being labeled.
 /// workingBytes() counts what a call may add to these, closeWorkingBytes() everything close()
-/// holds and allocates beyond the hold buffers (the tables, the largest voxel's labels, two
+/// holds and allocates beyond the hold buffer (the tables, the largest voxel's labels, two
 /// pieces), and heldBytesBound() estimates the total from the input's expected points.
 ///
 /// Deterministic: the same bytes for any threads and budget. The input order is the gather's
@@ -88,7 +88,7 @@ public:
     Clean(const Clean&) = delete;
     Clean& operator=(const Clean&) = delete;
 
-    /// Makes the two hold buffers.
+    /// Makes the hold buffer.
     /// @throw RuntimeError if the stream header or a member header is not a merged voxel's
     /// VoxelInfo (per-scan meshes from triangulate are refused).
     StreamInfo open(const StreamInfo& in, Context& ctx) override;
@@ -126,7 +126,6 @@ private:
 
     CleanSettings mSettings;
     std::unique_ptr<HoldBuffer> mHeld;       ///< every piece, in input order
-    std::unique_ptr<HoldBuffer> mVoxelHeld;  ///< close(): the pieces of the voxel being cleaned
     VoxelComponentLabeler mLabeler;
     SeamComponentJoiner mJoiner;
     /// Per component of every voxel, in order: kKeep, kDrop, or its node in mJoiner (until

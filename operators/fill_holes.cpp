@@ -90,7 +90,6 @@ FillHoles::~FillHoles() = default;
 StreamInfo FillHoles::open(const StreamInfo& in, Context& ctx) {
     if (mHeld) throw std::logic_error("fill_holes: open() called twice on one instance");
     requireMergedVoxels(in, "fill_holes", kPerScanHint);
-    mVoxelHeld = ctx.makeHoldBuffer();
     mHeld = ctx.makeHoldBuffer();
     mRunsHeld = ctx.makeHoldBuffer();
     StreamInfo info = in;
@@ -116,7 +115,7 @@ std::size_t FillHoles::finishBytes() const {
 }
 
 std::size_t FillHoles::workingBytes(const Chunk& in) const {
-    // The piece moves into a hold buffer, which accounts for it; ending the voxel before it
+    // The piece goes into the hold buffer, which accounts for it; ending the voxel before it
     // builds that voxel's mesh.
     return kVoxelEntryBytes + (mIsInVoxel && startsVoxel(in) ? finishBytes() : 0);
 }
@@ -164,7 +163,8 @@ void FillHoles::process(const Chunk& in, Emitter& out) {
     mVertices += piece.vertices().size();
     mFaces += piece.faces().size();
     mMostPieceBytes = std::max<std::uint64_t>(mMostPieceBytes, piece.bytes());
-    mVoxelHeld->push(in.payload);
+    ++mVoxels.back().pieces;
+    mHeld->push(in.payload);
 }
 
 void FillHoles::finishVoxel() {
@@ -175,10 +175,12 @@ void FillHoles::finishVoxel() {
     mesh.vertices.reserve(mVertices);
     mesh.faces.reserve(mFaces);
     std::vector<std::uint64_t> seamKeys(mVertices, 0);
-    // Through a second hold buffer, so the pieces wait in order with the voxels before them.
-    const std::size_t chunks = mVoxelHeld->size();
-    for (std::size_t k = 0; k < chunks; ++k) {
-        PayloadPtr payload = mVoxelHeld->pop();
+    // The voxel's pieces are the newest held (nothing is popped before close()); read in place,
+    // a spilled one is read back without being written again.
+    const std::size_t first = mHeld->size() - record.pieces;
+    for (std::size_t k = 0; k < record.pieces; ++k) {
+        const PayloadPtr payload = mHeld->read(first + k);
+        if (!payload) throw std::logic_error("fill_holes: the hold buffer ran out in " + name);
         const auto& piece = static_cast<const MeshPiece&>(*payload);
         mesh.vertices.insert(mesh.vertices.end(), piece.vertices().begin(), piece.vertices().end());
         for (const auto& f : piece.faces()) {
@@ -191,9 +193,7 @@ void FillHoles::finishVoxel() {
         }
         for (const SeamVertex& seam : piece.seams())
             seamKeys[piece.firstVertex() + seam.vertex] = seam.key;
-        mHeld->push(std::move(payload));
     }
-    record.pieces = static_cast<std::uint32_t>(chunks);
     record.vertices = mVertices;
     // The runs first: the inner patches never touch a seam vertex's loop.
     const std::vector<BoundaryHalfEdge> boundary = boundaryHalfEdges(mesh);
@@ -347,7 +347,6 @@ void FillHoles::close(Emitter& out) {
     out.count("added_faces", mInner.addedFaces + seam.addedFaces);
     out.count("added_vertices", mInner.addedVertices + seam.addedVertices);
     mHeld.reset();
-    mVoxelHeld.reset();
 }
 
 } // namespace rf

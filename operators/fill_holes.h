@@ -105,7 +105,6 @@ private:
     std::size_t runBytesCap() const;
 
     HoleFillingSettings mSettings;
-    std::unique_ptr<HoldBuffer> mVoxelHeld;  ///< the pieces of the voxel being read
     std::unique_ptr<HoldBuffer> mHeld;       ///< every voxel's pieces and inner patch, in order
     std::unique_ptr<HoldBuffer> mRunsHeld;   ///< every voxel's seam runs, in order
     std::vector<VoxelRecord> mVoxels;

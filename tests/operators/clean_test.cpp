@@ -235,7 +235,9 @@ SubstreamRecorder runClean(const std::vector<HandVoxel>& voxels, std::int64_t mi
         for (PayloadPtr piece : voxel.pieces()) op.process(Chunk{0, seq++, std::move(piece)}, out);
     op.close(out);
     CHECK(out.mainStream.empty());
-    CHECK(ctx.holdCounts().buffers == 2);
+    // Every piece held once: read in place to label its voxel again, then popped.
+    CHECK(ctx.holdCounts().buffers == 1);
+    CHECK(ctx.holdCounts().pushes == ctx.holdCounts().pops);
     return out;
 }
 

@@ -101,6 +101,11 @@ void runOver(const Params& params, const std::vector<Chunk>& chunks, bool spill,
     }
     CHECK(op.closeWorkingBytes() >= filled.inputFaces * FillHoles::kMeshBytesPerFace);
     op.close(filled.out);
+    // The pieces and the seam runs, each held once: a voxel's pieces are read in place to
+    // build its mesh, then popped when it is sent.
+    CHECK(ctx.holdCounts().buffers == 2);
+    CHECK(ctx.holdCounts().pushes == ctx.holdCounts().pops);
+    CHECK(ctx.holdCounts().reads >= static_cast<int>(chunks.size()));
 }
 
 Filled runFill(const Params& params, bool spill) {
