@@ -348,18 +348,16 @@ void Merge::close(Emitter& out) {
             return volume.memoryBytes() + volume.touchedSamples() * kExtractBytesPerSample;
         };
         bool fits = true;
-        // A full cycle through the FIFO leaves it in its original order for the next slab.
+        // Every slab reads the held shards in place: a spilled shard is read again, never
+        // written again, and a slab that turns out too large stops reading.
         const std::size_t chunks = st.hold->size();
-        for (std::size_t k = 0; k < chunks; ++k) {
-            PayloadPtr payload = st.hold->pop();
-            if (fits) {
-                integrateShard(volume, static_cast<const VoxelShard&>(*payload), mSettings);
-                if (bytesNeeded() > st.allowance && z1 > z0) {
-                    fits = false;
-                    volume = TsdfVolume(tsdf, LatticeBox{});
-                }
+        for (std::size_t k = 0; k < chunks && fits; ++k) {
+            const PayloadPtr payload = st.hold->read(k);
+            integrateShard(volume, static_cast<const VoxelShard&>(*payload), mSettings);
+            if (bytesNeeded() > st.allowance && z1 > z0) {
+                fits = false;
+                volume = TsdfVolume(tsdf, LatticeBox{});
             }
-            st.hold->push(std::move(payload));
         }
         if (!fits) {
             const std::int32_t mid = z0 + (z1 - z0) / 2;

@@ -33,8 +33,9 @@
 ///
 /// Memory: process() only holds the input (an accounted, spillable hold buffer); close() merges
 /// with closeWorkingBytes() = block memory reserved. When the voxel's TSDF would outgrow it, the
-/// voxel is merged in z-slabs of cubes, each replaying the held input; sample values do not
-/// depend on the slab, and extraction runs in z order, so the bytes are the same for any split.
+/// voxel is merged in z-slabs of cubes, each reading the held input in place (a spilled shard is
+/// read again per slab, never written again); sample values do not depend on the slab, and
+/// extraction runs in z order, so the bytes are the same for any split.
 #pragma once
 
 #include "engine/operator.h"

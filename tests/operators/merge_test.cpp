@@ -97,6 +97,11 @@ Merged runMerge(const Params& params, const std::vector<std::shared_ptr<VoxelInf
     for (const auto& s : scans)
         for (auto& piece : planeShards(s)) op.process(Chunk{0, seq++, piece}, emitter);
     op.close(emitter);
+    // Each shard of a merged voxel held once, however many slabs read it; a voxel not
+    // selected holds none.
+    const std::uint64_t slabs = emitter.counters.count("slabs") ? emitter.counters.at("slabs") : 0;
+    CHECK(ctx.holdCounts().pushes == static_cast<int>(slabs > 0 ? seq : 0));
+    CHECK(ctx.holdCounts().reads >= static_cast<int>(seq * slabs));
     for (const auto& p : emitter.emitted) {
         auto piece = std::dynamic_pointer_cast<const MeshPiece>(p);
         REQUIRE(piece);
