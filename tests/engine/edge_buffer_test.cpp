@@ -23,6 +23,14 @@ PayloadPtr block(std::uint64_t index, std::size_t size) {
     for (std::size_t k = 0; k < size; ++k) b->data[k] = patternByte(0, index, k);
     return b;
 }
+// Block i of a hold buffer's test sequence: 1000 + i bytes.
+PayloadPtr heldBlock(std::uint64_t index) { return block(index, 1000 + index); }
+// Whether `p` is heldBlock(index), bytes included.
+bool isHeldBlock(const PayloadPtr& p, std::uint64_t index) {
+    if (!p) return false;
+    const auto& b = static_cast<const TestBlock&>(*p);
+    return b.index == index && b.data == static_cast<const TestBlock&>(*heldBlock(index)).data;
+}
 } // namespace
 
 TEST_CASE("a hold buffer returns payloads in push order, spilling what the budget cannot hold",
@@ -34,16 +42,10 @@ TEST_CASE("a hold buffer returns payloads in push order, spilling what the budge
     SpillCounters counters;
     {
         SpillingHoldBuffer hold(budget, 0, codecs, dir.path(), "hold", counters);
-        for (std::uint64_t i = 0; i < 50; ++i) hold.push(block(i, 1000 + i));
+        for (std::uint64_t i = 0; i < 50; ++i) hold.push(heldBlock(i));
         CHECK(hold.size() == 50);
         CHECK(budget.used() <= budget.ceiling(ReservePriority::Buffer));
-        for (std::uint64_t i = 0; i < 50; ++i) {
-            PayloadPtr p = hold.pop();
-            REQUIRE(p);
-            const auto& b = static_cast<const TestBlock&>(*p);
-            CHECK(b.index == i);
-            CHECK(b.data == static_cast<const TestBlock&>(*block(i, 1000 + i)).data);
-        }
+        for (std::uint64_t i = 0; i < 50; ++i) CHECK(isHeldBlock(hold.pop(), i));
         CHECK(hold.pop() == nullptr);
         CHECK(budget.used() == 0);
     }
@@ -90,18 +92,12 @@ TEST_CASE("a hold buffer reads any held payload again without writing it twice",
     SpillCounters counters;
     {
         SpillingHoldBuffer hold(budget, 0, codecs, dir.path(), "hold", counters);
-        for (std::uint64_t i = 0; i < 20; ++i) hold.push(block(i, 1000 + i));
+        for (std::uint64_t i = 0; i < 20; ++i) hold.push(heldBlock(i));
         const std::uint64_t written = counters.spilledBytes;
         const std::uint64_t used = budget.used();
         // Two passes, the second from the start again, as a job that needs its state twice.
         for (int pass = 0; pass < 2; ++pass)
-            for (std::uint64_t i = 0; i < 20; ++i) {
-                PayloadPtr p = hold.read(i);
-                REQUIRE(p);
-                const auto& b = static_cast<const TestBlock&>(*p);
-                CHECK(b.index == i);
-                CHECK(b.data == static_cast<const TestBlock&>(*block(i, 1000 + i)).data);
-            }
+            for (std::uint64_t i = 0; i < 20; ++i) CHECK(isHeldBlock(hold.read(i), i));
         CHECK(hold.read(20) == nullptr);
         CHECK(hold.size() == 20);
         CHECK(counters.spilledBytes == written);
@@ -109,14 +105,13 @@ TEST_CASE("a hold buffer reads any held payload again without writing it twice",
         // Relief while it is read: a payload spilled after a read is read back from disk.
         if (limit > 10000) {
             CHECK(hold.spillNewest() > 0);
-            CHECK(static_cast<const TestBlock&>(*hold.read(19)).index == 19);
+            CHECK(isHeldBlock(hold.read(19), 19));
             CHECK(counters.readBackBytes == counters.spilledBytes);
         } else {
             CHECK(counters.spilledChunks > 0);
             CHECK(counters.readBackBytes == 2 * counters.spilledBytes);
         }
-        for (std::uint64_t i = 0; i < 20; ++i)
-            CHECK(static_cast<const TestBlock&>(*hold.pop()).index == i);
+        for (std::uint64_t i = 0; i < 20; ++i) CHECK(isHeldBlock(hold.pop(), i));
         CHECK(hold.read(0) == nullptr);
         CHECK(budget.used() == 0);
     }
