@@ -27,11 +27,11 @@ namespace rf {
 /// same for any --threads. While close() works it reports the pairs aligned of those planned
 /// (Context::reportSteps, "pairs"), for the progress display.
 ///
-/// Dense targets (SampleRole::Target, when sample_points keeps them) wait in a second hold
-/// buffer and are loaded one at a time, in scan order, for the pairs whose target that scan is:
-/// a pair aligns the source scan's samples to the target scan's dense target. For `level`, the
-/// loop closures' second pass (close_loops) loads them again, in order, from a second hold
-/// buffer that the first pass fills as it goes.
+/// Dense targets (SampleRole::Target, when sample_points keeps them) wait in a hold buffer of
+/// their own and are loaded one at a time, in scan order, for the pairs whose target that scan
+/// is: a pair aligns the source scan's samples to the target scan's dense target. For `level`,
+/// the loop closures' second pass (close_loops) loads them again: both passes read them in
+/// place (HoldBuffer::read), so a spilled target is written to disk once.
 ///
 /// Memory: the held samples; close() reserves closeWorkingBytes(): every scan's samples and
 /// occupancy loaded, a k-d tree for each, one moved occupancy and (level) every scan's moved by

@@ -31,31 +31,37 @@ bool isHeldBlock(const PayloadPtr& p, std::uint64_t index) {
     const auto& b = static_cast<const TestBlock&>(*p);
     return b.index == index && b.data == static_cast<const TestBlock&>(*heldBlock(index)).data;
 }
+// A hold buffer's surroundings: its spill directory, codecs, budget and counters.
+struct HoldSetup {
+    TempDir dir{"rfedge"};
+    PayloadCodecs codecs = testCodecs();
+    MemoryBudget budget;
+    SpillCounters counters;
+    explicit HoldSetup(std::uint64_t limit) : budget(limit, 1) {}
+};
 } // namespace
 
 TEST_CASE("a hold buffer returns payloads in push order, spilling what the budget cannot hold",
           "[engine][spill]") {
-    TempDir dir("rfedge");
-    const PayloadCodecs codecs = testCodecs();
     const std::uint64_t limit = GENERATE(std::uint64_t{1} << 30, std::uint64_t{5000});
-    MemoryBudget budget(limit, 1);
-    SpillCounters counters;
+    HoldSetup setup(limit);
     {
-        SpillingHoldBuffer hold(budget, 0, codecs, dir.path(), "hold", counters);
+        SpillingHoldBuffer hold(setup.budget, 0, setup.codecs, setup.dir.path(), "hold",
+                                setup.counters);
         for (std::uint64_t i = 0; i < 50; ++i) hold.push(heldBlock(i));
         CHECK(hold.size() == 50);
-        CHECK(budget.used() <= budget.ceiling(ReservePriority::Buffer));
+        CHECK(setup.budget.used() <= setup.budget.ceiling(ReservePriority::Buffer));
         for (std::uint64_t i = 0; i < 50; ++i) CHECK(isHeldBlock(hold.pop(), i));
         CHECK(hold.pop() == nullptr);
-        CHECK(budget.used() == 0);
+        CHECK(setup.budget.used() == 0);
     }
     if (limit < 10000) {
-        CHECK(counters.spilledChunks > 0);
-        CHECK(counters.readBackBytes == counters.spilledBytes);
+        CHECK(setup.counters.spilledChunks > 0);
+        CHECK(setup.counters.readBackBytes == setup.counters.spilledBytes);
     } else {
-        CHECK(counters.spilledChunks == 0);
+        CHECK(setup.counters.spilledChunks == 0);
     }
-    CHECK(std::filesystem::is_empty(dir.path()));
+    CHECK(std::filesystem::is_empty(setup.dir.path()));
 }
 
 TEST_CASE("relief spilling takes the newest in-memory entry and frees its reservation",
@@ -85,35 +91,33 @@ TEST_CASE("relief spilling takes the newest in-memory entry and frees its reserv
 
 TEST_CASE("a hold buffer reads any held payload again without writing it twice",
           "[engine][spill]") {
-    TempDir dir("rfedge");
-    const PayloadCodecs codecs = testCodecs();
     const std::uint64_t limit = GENERATE(std::uint64_t{1} << 30, std::uint64_t{5000});
-    MemoryBudget budget(limit, 1);
-    SpillCounters counters;
+    HoldSetup setup(limit);
     {
-        SpillingHoldBuffer hold(budget, 0, codecs, dir.path(), "hold", counters);
+        SpillingHoldBuffer hold(setup.budget, 0, setup.codecs, setup.dir.path(), "hold",
+                                setup.counters);
         for (std::uint64_t i = 0; i < 20; ++i) hold.push(heldBlock(i));
-        const std::uint64_t written = counters.spilledBytes;
-        const std::uint64_t used = budget.used();
+        const std::uint64_t written = setup.counters.spilledBytes;
+        const std::uint64_t used = setup.budget.used();
         // Two passes, the second from the start again, as a job that needs its state twice.
         for (int pass = 0; pass < 2; ++pass)
             for (std::uint64_t i = 0; i < 20; ++i) CHECK(isHeldBlock(hold.read(i), i));
         CHECK(hold.read(20) == nullptr);
         CHECK(hold.size() == 20);
-        CHECK(counters.spilledBytes == written);
-        CHECK(budget.used() == used);
+        CHECK(setup.counters.spilledBytes == written);
+        CHECK(setup.budget.used() == used);
         // Relief while it is read: a payload spilled after a read is read back from disk.
         if (limit > 10000) {
             CHECK(hold.spillNewest() > 0);
             CHECK(isHeldBlock(hold.read(19), 19));
-            CHECK(counters.readBackBytes == counters.spilledBytes);
+            CHECK(setup.counters.readBackBytes == setup.counters.spilledBytes);
         } else {
-            CHECK(counters.spilledChunks > 0);
-            CHECK(counters.readBackBytes == 2 * counters.spilledBytes);
+            CHECK(setup.counters.spilledChunks > 0);
+            CHECK(setup.counters.readBackBytes == 2 * setup.counters.spilledBytes);
         }
         for (std::uint64_t i = 0; i < 20; ++i) CHECK(isHeldBlock(hold.pop(), i));
         CHECK(hold.read(0) == nullptr);
-        CHECK(budget.used() == 0);
+        CHECK(setup.budget.used() == 0);
     }
-    CHECK(std::filesystem::is_empty(dir.path()));
+    CHECK(std::filesystem::is_empty(setup.dir.path()));
 }

@@ -75,13 +75,9 @@ PointSamples renderedSamples(const RenderedScan& scan) {
             if (n[0] == 0 && n[1] == 0 && n[2] == 0) continue;
             const float* p = pixels + 3 * i;
             if (scan.rawPoints && !raw.empty()) {
-                const float* q = raw.data() + rowFloats * static_cast<std::size_t>(row * scan.stride) +
-                                 3 * static_cast<std::size_t>(i * scan.stride);
-                if (q[0] == 0 && q[1] == 0 && q[2] == 0) continue;
-                samples.points.emplace_back(q[0], q[1], q[2]);
-                samples.normals.emplace_back(static_cast<float>(n[0]), static_cast<float>(n[1]),
-                                             static_cast<float>(n[2]));
-                continue;
+                p = raw.data() + rowFloats * static_cast<std::size_t>(row * scan.stride) +
+                    3 * static_cast<std::size_t>(i * scan.stride);
+                if (p[0] == 0 && p[1] == 0 && p[2] == 0) continue;
             }
             samples.points.emplace_back(p[0], p[1], p[2]);
             samples.normals.emplace_back(static_cast<float>(n[0]), static_cast<float>(n[1]),
