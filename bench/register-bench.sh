@@ -24,7 +24,9 @@
 # scan's returns within 40 m (every 4th row and column, or every (width/900)th on larger scans);
 # also with the gauge removed (every pose moved by the one rigid motion that best fits them all to
 # the truth, as trajectory errors are usually given), so that the identity scan's own error does
-# not reach the others through the lever arm. --no-run: only the errors of the last run's output.
+# not reach the others through the lever arm; and what is left then that no loop closure can see:
+# the layout's scale (ppm) and a yaw the scans share about their own centres. --no-run: only the
+# errors of the last run's output.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -234,6 +236,27 @@ print("== worst with the gauge removed: %.5f deg, %.3f mm RMS (the fit moved the
       % (worstFitted[0], worstFitted[1] * 1000,
          math.degrees(math.acos(max(-1, min(1, (gauge[0][0] + gauge[1][1] + gauge[2][2] - 1) / 2)))),
          math.sqrt(sum(gauge[i][3] ** 2 for i in range(3))) * 1000))
+# What is left after the gauge that no loop closure sees: the layout's scale (the scans' centres
+# spread wider, +, or narrower, −, than the truth's, as when every pair lengthens or shortens its
+# baseline) and a yaw the scans share about their own centres (as when every pair turns it).
+def centre(m, n):
+    q = [apply(m, p) for p in fitPoints[n]]
+    return [sum(v[i] for v in q) / len(q) for i in range(3)]
+got = {n: centre(mul(gauge, result[n]), n) for n in names}
+want = {n: centre(expected[n], n) for n in names}
+def spread(c):
+    mean = [sum(c[n][i] for n in names) / len(names) for i in range(3)]
+    return sum((c[n][i] - mean[i]) ** 2 for n in names for i in range(3))
+def yawOf(n):
+    m, e = mul(gauge, result[n]), expected[n]
+    r = [[sum(e[k][i] * m[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+    return (r[1][0] - r[0][1]) / 2
+if len(names) > 2 and spread(got) > 0:
+    print("== after the gauge: the layout's scale %+.1f ppm; the scans' shared yaw %+.2f mdeg (each scan's %+.2f to %+.2f)"
+          % ((math.sqrt(spread(got) / spread(want)) - 1) * 1e6,
+             math.degrees(sum(yawOf(n) for n in names) / len(names)) * 1000,
+             math.degrees(min(yawOf(n) for n in names)) * 1000,
+             math.degrees(max(yawOf(n) for n in names)) * 1000))
 pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
 for e in sorted(pairErrors, key=lambda e: -e[1]):

@@ -10,6 +10,7 @@
 ///       [--start-metres M] [--site temple|ruins] [--level [--level-screened N]
 ///       [--level-refined N] [--violations]] [--pair K] [--positions X,Y;X,Y;...]
 ///       [--min-range R] [--noise S] [--raw-points] [--reverse]
+///       (--target and --source also take uniform:S and power:A, below)
 ///
 /// Scanners on an ellipse A × B m around the temple (default 26 × 15; N of them, default 16, the
 /// k-th at 360° (k + F) / N, F default 0.5; F 0 puts 8 of them at the ends, corners and sides'
@@ -19,8 +20,14 @@
 /// the source moved by a random motion of D° (default 1) about a random axis and up to M m per axis
 /// (default 0.17; D = M = 0 starts from the truth), then
 /// aligned back from the identity. nss: normal-space sampling to --max-points (50,000); dense:
-/// every return. Per pair: converged, inlier fraction, conditioning, motion sigma, the error
-/// (RMS over the source's returns of |result − truth|, and degrees), the rotation error's axis.
+/// every return; uniform:S: one return per cell of S m, the lowest pixel (as sample_points
+/// chooses the dense target; uniform:0.05 is register.yaml's); power:A: --max-points returns,
+/// each normal-space bucket's share growing as its count to the power A (0 is nss). Per pair:
+/// converged, inlier fraction, conditioning, motion sigma, the error (RMS over the source's
+/// returns of |result − truth|, and degrees), the rotation error's axis; and the error of where
+/// the source's scanner lands, along the scanners' baseline and across it (horizontal), in mm
+/// and per million of the baseline, with the yaw error: a bias shared along a ring (the baseline
+/// shortened, or turned) is one no loop closure sees.
 /// --site: synth's scene. --level: the source moved instead by any yaw about z and up to 5 m in x
 /// and y (a seed of 77), and aligned as `initial: level` does (alignLevelPair: the search's
 /// candidates screened by free space, the least violating through ICP's coarse scales, the most
@@ -43,6 +50,8 @@
 #include "operators/registration/level_alignment.h"
 #include "operators/registration/overlap_graph.h"
 #include "operators/registration/scan_registration.h"
+#include "operators/registration/normal_space_sampling.h"
+#include "operators/registration/uniform_surface_sampling.h"
 #include "tests/registration/rendered_samples.h"
 
 #include <Eigen/Cholesky>
@@ -53,6 +62,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
 #include <numbers>
 #include <optional>
 #include <random>
@@ -112,7 +122,61 @@ PointSamples renderScan(const Options& o, int k) {
     return far;
 }
 
+// Normal-space buckets whose shares grow as their counts to the power alpha (0: normal-space
+// sampling's equal shares; towards 1 every return alike), at most maxPoints, each bucket its
+// lowest-ranked returns.
+PointSamples powerSubset(const PointSamples& samples, std::size_t maxPoints, double alpha) {
+    const std::uint64_t hash = scanNameHash(samples.scan);
+    std::map<int, std::vector<std::size_t>> buckets;
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+        const Eigen::Vector3f& n = samples.normals[i];
+        buckets[normalBucket({n.x(), n.y(), n.z()})].push_back(i);
+    }
+    for (auto& [bucket, members] : buckets)
+        std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
+            return sampleRank(hash, a) < sampleRank(hash, b);
+        });
+    const auto quota = [&](double lambda, std::size_t c) {
+        return std::min<std::size_t>(c, static_cast<std::size_t>(lambda * std::pow(double(c), alpha)));
+    };
+    const auto total = [&](double lambda) {
+        std::size_t t = 0;
+        for (const auto& [bucket, members] : buckets) t += quota(lambda, members.size());
+        return t;
+    };
+    double low = 0, high = 1e9;
+    for (int it = 0; it < 200; ++it) {
+        const double mid = 0.5 * (low + high);
+        if (total(mid) <= maxPoints) low = mid; else high = mid;
+    }
+    PointSamples kept;
+    kept.scan = samples.scan;
+    kept.scanner = samples.scanner;
+    for (const auto& [bucket, members] : buckets)
+        for (std::size_t k = 0; k < quota(low, members.size()); ++k) {
+            kept.points.push_back(samples.points[members[k]]);
+            kept.normals.push_back(samples.normals[members[k]]);
+        }
+    return kept;
+}
+
+// nss, dense, uniform:S (one return per S m cell, the lowest pixel, as register's dense target
+// is chosen) or power:A.
 PointSamples samplesOf(const Options& o, const PointSamples& returns, const std::string& how) {
+    if (how.rfind("power:", 0) == 0) return powerSubset(returns, o.maxPoints, std::stod(how.substr(6)));
+    if (how.rfind("uniform:", 0) == 0) {
+        UniformSurfaceSamplingSettings settings;
+        settings.spacing = std::stod(how.substr(8));
+        settings.maxPoints = 100'000'000;
+        UniformSurfaceSampler sampler(returns.scan, returns.scanner, settings);
+        for (std::size_t i = 0; i < returns.size(); ++i) {
+            const Eigen::Vector3f& n = returns.normals[i];
+            sampler.offer(i, returns.points[i].data(), {n.x(), n.y(), n.z()});
+            if (i % 1'000'000 == 999'999) sampler.flush();
+        }
+        sampler.flush();
+        return sampler.finish();
+    }
     return how == "dense" ? returns : test::normalSpaceSubset(returns, o.maxPoints);
 }
 
@@ -409,6 +473,24 @@ int main(int argc, char** argv) {
                     target.scan.c_str(), source.scan.c_str(), r.converged ? 1 : 0,
                     r.inlierFraction, r.conditioning, 1000 * r.motionSigma, error, deg,
                     axisDeg.x(), axisDeg.y(), axisDeg.z());
+        {
+            // Along the scanners' baseline: a pair that shortens or lengthens it shrinks or
+            // grows a ring of scans, which no loop closure sees.
+            const Eigen::Vector4d sourceScanner(moved.scanner[0], moved.scanner[1], moved.scanner[2], 1);
+            const Eigen::Vector3d estimated = (r.motion * sourceScanner).head<3>();
+            const Eigen::Vector3d trueScanner = (truth * sourceScanner).head<3>();
+            const Eigen::Vector3d baseline =
+                trueScanner - Eigen::Vector3d(target.scanner[0], target.scanner[1], target.scanner[2]);
+            const double along = (estimated - trueScanner).dot(baseline.normalized());
+            const Eigen::Vector3d side = Eigen::Vector3d::UnitZ().cross(baseline).normalized();
+            const double across = (estimated - trueScanner).dot(side);
+            const Eigen::AngleAxisd turn(Eigen::Matrix3d(truth.topLeftCorner<3, 3>().transpose() *
+                                                         r.motion.topLeftCorner<3, 3>()));
+            const double yaw = turn.angle() * turn.axis().z();
+            std::printf("  baseline %.2f m: along it %+.3f mm (%+.1f ppm), across %+.3f mm (%+.1f ppm), yaw %+.2f mdeg\n",
+                        baseline.norm(), 1000 * along, 1e6 * along / baseline.norm(), 1000 * across,
+                        1e6 * across / baseline.norm(), yaw * 180e3 / std::numbers::pi);
+        }
         if (o.bias) printBias(o, index, moved, truth);
         if (o.reverse) {
             // The other way round, in the scans' true frames from the same start: the target's
