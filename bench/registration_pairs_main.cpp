@@ -50,7 +50,6 @@
 #include "operators/registration/level_alignment.h"
 #include "operators/registration/overlap_graph.h"
 #include "operators/registration/scan_registration.h"
-#include "operators/registration/normal_space_sampling.h"
 #include "operators/registration/uniform_surface_sampling.h"
 #include "tests/registration/rendered_samples.h"
 
@@ -62,7 +61,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <map>
 #include <numbers>
 #include <optional>
 #include <random>
@@ -126,38 +124,26 @@ PointSamples renderScan(const Options& o, int k) {
 // sampling's equal shares; towards 1 every return alike), at most maxPoints, each bucket its
 // lowest-ranked returns.
 PointSamples powerSubset(const PointSamples& samples, std::size_t maxPoints, double alpha) {
-    const std::uint64_t hash = scanNameHash(samples.scan);
-    std::map<int, std::vector<std::size_t>> buckets;
-    for (std::size_t i = 0; i < samples.size(); ++i) {
-        const Eigen::Vector3f& n = samples.normals[i];
-        buckets[normalBucket({n.x(), n.y(), n.z()})].push_back(i);
-    }
-    for (auto& [bucket, members] : buckets)
-        std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
-            return sampleRank(hash, a) < sampleRank(hash, b);
-        });
-    const auto quota = [&](double lambda, std::size_t c) {
-        return std::min<std::size_t>(c, static_cast<std::size_t>(lambda * std::pow(double(c), alpha)));
+    const test::RankedBuckets buckets = test::rankedNormalBuckets(samples);
+    const auto quota = [alpha](double lambda, std::size_t count) {
+        return std::min<std::size_t>(
+            count, static_cast<std::size_t>(lambda * std::pow(static_cast<double>(count), alpha)));
     };
     const auto total = [&](double lambda) {
         std::size_t t = 0;
         for (const auto& [bucket, members] : buckets) t += quota(lambda, members.size());
         return t;
     };
-    double low = 0, high = 1e9;
-    for (int it = 0; it < 200; ++it) {
-        const double mid = 0.5 * (low + high);
-        if (total(mid) <= maxPoints) low = mid; else high = mid;
-    }
-    PointSamples kept;
-    kept.scan = samples.scan;
-    kept.scanner = samples.scanner;
+    // The largest λ whose shares fit, by bisection: above max count^(1 − α) every bucket is whole.
+    double low = 0, high = 1;
     for (const auto& [bucket, members] : buckets)
-        for (std::size_t k = 0; k < quota(low, members.size()); ++k) {
-            kept.points.push_back(samples.points[members[k]]);
-            kept.normals.push_back(samples.normals[members[k]]);
-        }
-    return kept;
+        high = std::max(high, std::pow(static_cast<double>(members.size()), 1 - alpha));
+    for (int step = 0; step < 100; ++step) {
+        const double mid = 0.5 * (low + high);
+        (total(mid) <= maxPoints ? low : high) = mid;
+    }
+    return test::takeFromBuckets(samples, buckets,
+                                 [&](std::size_t count) { return quota(low, count); });
 }
 
 // nss, dense, uniform:S (one return per S m cell, the lowest pixel, as register's dense target

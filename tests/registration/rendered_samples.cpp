@@ -135,9 +135,9 @@ PointSamples withinRange(const PointSamples& samples, double radiusM) {
     return kept;
 }
 
-PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoints) {
+RankedBuckets rankedNormalBuckets(const PointSamples& samples) {
     const std::uint64_t hash = scanNameHash(samples.scan);
-    std::map<int, std::vector<std::size_t>> buckets;
+    RankedBuckets buckets;
     for (std::size_t i = 0; i < samples.size(); ++i) {
         const Eigen::Vector3f& n = samples.normals[i];
         buckets[normalBucket({n.x(), n.y(), n.z()})].push_back(i);
@@ -146,6 +146,24 @@ PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoint
         std::sort(members.begin(), members.end(), [&](std::size_t a, std::size_t b) {
             return sampleRank(hash, a) < sampleRank(hash, b);
         });
+    return buckets;
+}
+
+PointSamples takeFromBuckets(const PointSamples& samples, const RankedBuckets& buckets,
+                             const std::function<std::size_t(std::size_t)>& quota) {
+    PointSamples kept;
+    kept.scan = samples.scan;
+    kept.scanner = samples.scanner;
+    for (const auto& [bucket, members] : buckets)
+        for (std::size_t k = 0; k < std::min(members.size(), quota(members.size())); ++k) {
+            kept.points.push_back(samples.points[members[k]]);
+            kept.normals.push_back(samples.normals[members[k]]);
+        }
+    return kept;
+}
+
+PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoints) {
+    const RankedBuckets buckets = rankedNormalBuckets(samples);
     const auto total = [&](std::size_t quota) {
         std::size_t t = 0;
         for (const auto& [bucket, members] : buckets) t += std::min(members.size(), quota);
@@ -157,15 +175,7 @@ PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoint
         if (total(mid) <= maxPoints) low = mid;
         else high = mid - 1;
     }
-    PointSamples kept;
-    kept.scan = samples.scan;
-    kept.scanner = samples.scanner;
-    for (const auto& [bucket, members] : buckets)
-        for (std::size_t k = 0; k < std::min(members.size(), low); ++k) {
-            kept.points.push_back(samples.points[members[k]]);
-            kept.normals.push_back(samples.normals[members[k]]);
-        }
-    return kept;
+    return takeFromBuckets(samples, buckets, [low](std::size_t) { return low; });
 }
 
 } // namespace rf::test

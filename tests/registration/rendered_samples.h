@@ -10,8 +10,12 @@
 
 #include <Eigen/Core>
 
+#include <cstddef>
 #include <cstdint>
+#include <functional>
+#include <map>
 #include <string>
+#include <vector>
 
 namespace rf::test {
 
@@ -55,5 +59,14 @@ PointSamples withinRange(const PointSamples& samples, double radiusM = 40);
 /// `maxPoints` in all, each bucket's members taken by sampleRank of their index (what
 /// sample_points does with pixel indices).
 PointSamples normalSpaceSubset(const PointSamples& samples, std::size_t maxPoints);
+
+/// The samples' indices by normal bucket (normalBucket()), each bucket's in the sampleRank order
+/// of its indices: the order normal-space sampling takes a bucket's members in.
+using RankedBuckets = std::map<int, std::vector<std::size_t>>;
+RankedBuckets rankedNormalBuckets(const PointSamples& samples);
+
+/// Each bucket's first quota(its size) members, bucket by bucket.
+PointSamples takeFromBuckets(const PointSamples& samples, const RankedBuckets& buckets,
+                             const std::function<std::size_t(std::size_t)>& quota);
 
 } // namespace rf::test
