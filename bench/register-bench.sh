@@ -117,7 +117,7 @@ elif [ ! -f "$out/registration.json" ]; then
   echo "register-bench.sh: --no-run, but $out holds no registration.json" >&2; exit 2
 fi
 python3 - "$dir" <<'PY'
-import array, json, math, os, re, sys
+import array, json, math, os, random, re, sys
 d = sys.argv[1]
 def aln(path):
     lines = [l.strip() for l in open(path) if l.strip()]
@@ -257,6 +257,82 @@ if len(names) > 2 and spread(got) > 0:
              math.degrees(sum(yawOf(n) for n in names) / len(names)) * 1000,
              math.degrees(min(yawOf(n) for n in names)) * 1000,
              math.degrees(max(yawOf(n) for n in names)) * 1000))
+# An ideal solve on this graph: every kept pair off by a draw from the covariance its own weight
+# claims (graph_information⁻¹), the graph solved with those weights (the best linear unbiased
+# solve), the worst pose with the gauge removed over the best pair, both as above (RMS over the
+# scans' returns). How far the issue's ratio can fall when the pairs are unbiased and weighted
+# exactly right. Linearized about the truth; 400 draws, seed 1.
+def transpose(a): return [list(r) for r in zip(*a)]
+def matmul(a, b): return [[sum(a[i][k] * b[k][j] for k in range(len(b))) for j in range(len(b[0]))] for i in range(len(a))]
+def skew(q): return [[0, -q[2], q[1]], [q[2], 0, -q[0]], [-q[1], q[0], 0]]
+def adjoint(m):
+    # Of a rigid motion on (rx, ry, rz, tx, ty, tz): [[R, 0], [t^ R, R]].
+    r = [row[:3] for row in m[:3]]; tr = matmul(skew([m[0][3], m[1][3], m[2][3]]), r)
+    return [r[i] + [0, 0, 0] for i in range(3)] + [tr[i] + r[i] for i in range(3)]
+def cholesky(a):
+    n = len(a); l = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            v = a[i][j] - sum(l[i][k] * l[j][k] for k in range(j))
+            l[i][j] = math.sqrt(v) if i == j else v / l[j][j]
+    return l
+def solveLower(l, b):
+    x = []
+    for i in range(len(b)): x.append((b[i] - sum(l[i][k] * x[k] for k in range(i))) / l[i][i])
+    return x
+def solveUpper(l, b):  # lᵀ x = b
+    n = len(b); x = [0.0] * n
+    for i in reversed(range(n)): x[i] = (b[i] - sum(l[k][i] * x[k] for k in range(i + 1, n))) / l[i][i]
+    return x
+def leverage(m, pts):
+    lev = [[0.0] * 6 for _ in range(6)]
+    for p in pts:
+        q = apply(m, p); j = [[-v for v in row] + [1.0 if c == r else 0.0 for c in range(3)] for r, row in enumerate(skew(q))]
+        for u in range(6):
+            for v in range(6): lev[u][v] += sum(j[i][u] * j[i][v] for i in range(3))
+    return [[v / max(len(pts), 1) for v in row] for row in lev]
+def quad(a, x): return sum(x[u] * a[u][v] * x[v] for u in range(6) for v in range(6))
+graph = [p for p in report["pairs"] if p["status"] == "kept" and p.get("graph_information")]
+unknown = [n for n in names if n != ident]
+if graph and unknown and len(names) > 32:
+    print("== an ideal solve on this graph: not drawn for more than 32 scans (pure Python)")
+elif graph and unknown:
+    at = {n: 6 * k for k, n in enumerate(unknown)}
+    size = 6 * len(unknown); h = [[0.0] * size for _ in range(size)]
+    edges = []
+    for p in graph:
+        w = [p["graph_information"][6 * r:6 * r + 6] for r in range(6)]
+        a = adjoint(inv(expected[p["target"]])); atw = matmul(transpose(a), w); atwa = matmul(atw, a)
+        for x, sx in ((p["source"], 1), (p["target"], -1)):
+            for y, sy in ((p["source"], 1), (p["target"], -1)):
+                if x == ident or y == ident: continue
+                for u in range(6):
+                    for v in range(6): h[at[x] + u][at[y] + v] += sx * sy * atwa[u][v]
+        relative = mul(inv(truth[p["target"]]), truth[p["source"]])
+        edges.append((p, cholesky(w), atw, leverage(relative, fitPoints[p["source"]])))
+    factor = cholesky(h)
+    levs = {n: leverage(expected[n], fitPoints[n]) for n in names}
+    total = [[sum(levs[n][u][v] for n in names) for v in range(6)] for u in range(6)]
+    totalFactor = cholesky(total)
+    draw = random.Random(1); ratios = []
+    for _ in range(400):
+        b = [0.0] * size; best = float("inf")
+        for p, c, atw, lev in edges:
+            eps = solveUpper(c, [draw.gauss(0, 1) for _ in range(6)])  # covariance (C Cᵀ)⁻¹
+            best = min(best, math.sqrt(quad(lev, eps)))
+            g = [sum(atw[u][k] * eps[k] for k in range(6)) for u in range(6)]
+            for x, sx in ((p["source"], 1), (p["target"], -1)):
+                if x != ident:
+                    for u in range(6): b[at[x] + u] += sx * g[u]
+        x = solveUpper(factor, solveLower(factor, b))
+        delta = {n: (x[at[n]:at[n] + 6] if n != ident else [0.0] * 6) for n in names}
+        pull = [sum(levs[n][u][v] * delta[n][v] for n in names for v in range(6)) for u in range(6)]
+        gauge6 = solveUpper(totalFactor, solveLower(totalFactor, pull))
+        worstIdeal = max(math.sqrt(quad(levs[n], [delta[n][u] - gauge6[u] for u in range(6)])) for n in names)
+        ratios.append(worstIdeal / best)
+    ratios.sort()
+    print("== an ideal solve on this graph (each pair off by a draw from its own weight's covariance): worst with the gauge removed / best pair, median %.2f (10-90 %%: %.2f-%.2f), within 2 in %.1f %% of 400 draws"
+          % (ratios[200], ratios[40], ratios[360], 100.0 * sum(r <= 2 for r in ratios) / len(ratios)))
 pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
 for e in sorted(pairErrors, key=lambda e: -e[1]):

@@ -10,7 +10,8 @@
 # Output: ${out}/scans.aln (per scan, mesh line <scan name>.ply, its motion from the frame the
 # scans are read in to the identity scan's, the centre of the graph of aligned pairs) and
 # ${out}/registration.json (pairs, overlaps, RMS before and after ICP, inlier fractions,
-# iterations, which pairs the global solve kept, the identity scan; with initial=level, each
+# iterations, which pairs the global solve kept and the weight it gave each, the identity scan;
+# with initial=level, each
 # pair's free-space violation: a pair whose pose puts surfaces where the other scan saw through
 # is refused, status free_space_conflict).
 #

@@ -311,6 +311,27 @@ TEST_CASE("register.yaml on 8 scans along a facade: an .aln parthenon.yaml reads
     CHECK(r.report["initial"] == "given");
     REQUIRE(r.aln.size() == scans.names.size());
     reportPoseErrors(scans, r);
+    // Each converged pair gives the weight the pose graph gave it: a symmetric 6 × 6 with a
+    // positive diagonal, its information times its inlier fraction squared.
+    std::size_t weighed = 0;
+    for (const auto& pair : r.report["pairs"]) {
+        if (!pair["converged"].get<bool>()) {
+            CHECK(pair["graph_information"].is_null());
+            continue;
+        }
+        const auto& w = pair["graph_information"];
+        REQUIRE(w.size() == 36);
+        for (int i = 0; i < 6; ++i) {
+            CHECK(w[static_cast<std::size_t>(7 * i)].get<double>() > 0);
+            for (int j = 0; j < i; ++j) {
+                const double a = w[static_cast<std::size_t>(6 * i + j)].get<double>();
+                const double b = w[static_cast<std::size_t>(6 * j + i)].get<double>();
+                CHECK(std::abs(a - b) <= 1e-9 * std::max(std::abs(a), std::abs(b)));
+            }
+        }
+        ++weighed;
+    }
+    CHECK(weighed >= scans.names.size() - 1);
 
     // An unchanged rerun reuses the registration and reads nothing.
     const std::string alnBefore = readFileBytes(out + "/scans.aln");
