@@ -25,8 +25,9 @@
 # also with the gauge removed (every pose moved by the one rigid motion that best fits them all to
 # the truth, as trajectory errors are usually given), so that the identity scan's own error does
 # not reach the others through the lever arm; and what is left then that no loop closure can see:
-# the layout's scale (ppm) and a yaw the scans share about their own centres. --no-run: only the
-# errors of the last run's output.
+# the layout's scale (ppm) and a yaw the scans share about their own centres; and, up to 32 scans,
+# the ratio an ideal solve on the run's own graph gives (its pairs off by what their weights in
+# registration.json claim). --no-run: only the errors of the last run's output.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
