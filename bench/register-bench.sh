@@ -128,7 +128,7 @@ def aln(path):
         out[name] = [[float(v) for v in lines[i + 2 + r].split()] for r in range(4)]
         i += 6
     return out
-def mul(a, b): return [[sum(a[r][k] * b[k][c] for k in range(4)) for c in range(4)] for r in range(4)]
+def mul(a, b): return [[sum(a[r][k] * b[k][c] for k in range(len(b))) for c in range(len(b[0]))] for r in range(len(a))]
 def inv(m):
     rt = [[m[c][r] for c in range(3)] for r in range(3)]
     t = [-sum(rt[r][k] * m[k][3] for k in range(3)) for r in range(3)]
@@ -264,11 +264,10 @@ if len(names) > 2 and spread(got) > 0:
 # scans' returns). How far the issue's ratio can fall when the pairs are unbiased and weighted
 # exactly right. Linearized about the truth; 400 draws, seed 1.
 def transpose(a): return [list(r) for r in zip(*a)]
-def matmul(a, b): return [[sum(a[i][k] * b[k][j] for k in range(len(b))) for j in range(len(b[0]))] for i in range(len(a))]
 def skew(q): return [[0, -q[2], q[1]], [q[2], 0, -q[0]], [-q[1], q[0], 0]]
 def adjoint(m):
     # Of a rigid motion on (rx, ry, rz, tx, ty, tz): [[R, 0], [t^ R, R]].
-    r = [row[:3] for row in m[:3]]; tr = matmul(skew([m[0][3], m[1][3], m[2][3]]), r)
+    r = [row[:3] for row in m[:3]]; tr = mul(skew([m[0][3], m[1][3], m[2][3]]), r)
     return [r[i] + [0, 0, 0] for i in range(3)] + [tr[i] + r[i] for i in range(3)]
 def cholesky(a):
     n = len(a); l = [[0.0] * n for _ in range(n)]
@@ -303,7 +302,7 @@ elif graph and unknown:
     edges = []
     for p in graph:
         w = [p["graph_information"][6 * r:6 * r + 6] for r in range(6)]
-        a = adjoint(inv(expected[p["target"]])); atw = matmul(transpose(a), w); atwa = matmul(atw, a)
+        a = adjoint(inv(expected[p["target"]])); atw = mul(transpose(a), w); atwa = mul(atw, a)
         for x, sx in ((p["source"], 1), (p["target"], -1)):
             for y, sy in ((p["source"], 1), (p["target"], -1)):
                 if x == ident or y == ident: continue

@@ -460,8 +460,9 @@ int main(int argc, char** argv) {
                     r.inlierFraction, r.conditioning, 1000 * r.motionSigma, error, deg,
                     axisDeg.x(), axisDeg.y(), axisDeg.z());
         {
-            // Along the scanners' baseline: a pair that shortens or lengthens it shrinks or
-            // grows a ring of scans, which no loop closure sees.
+            // Where the source's scanner lands, along the scanners' baseline and across it: a
+            // pair that shortens, lengthens or turns the baseline shrinks, grows or turns a ring
+            // of scans, which no loop closure sees.
             const Eigen::Vector4d sourceScanner(moved.scanner[0], moved.scanner[1], moved.scanner[2], 1);
             const Eigen::Vector3d estimated = (r.motion * sourceScanner).head<3>();
             const Eigen::Vector3d trueScanner = (truth * sourceScanner).head<3>();

@@ -90,15 +90,14 @@ std::string registrationReportJson(const ScanRegistration& registration,
         for (int r = 0; r < 4; ++r)
             for (int c = 0; c < 4; ++c) motion.push_back(p.icp.motion(r, c));
         pair["motion"] = std::move(motion);
-        // The weight the pose graph gives the pair: ICP's information times the inlier fraction
-        // to inlierWeightExponent, row-major over (rx, ry, rz, tx, ty, tz) of a left-multiplied
-        // increment of the target frame (1/rad², 1/m²), so a user can solve the graph again or
-        // see what each pair claims.
+        // The pair's weight in the global solve, row-major over (rx, ry, rz, tx, ty, tz) of a
+        // left-multiplied increment of the target frame (1/rad², 1/m²), so a user can solve the
+        // graph again or see what each pair claims.
         if (p.icp.converged) {
-            const double scale = std::pow(p.icp.inlierFraction, settings.inlierWeightExponent);
+            const Eigen::Matrix<double, 6, 6> weight = graphInformation(p.icp, settings);
             nlohmann::ordered_json information = nlohmann::ordered_json::array();
             for (int r = 0; r < 6; ++r)
-                for (int c = 0; c < 6; ++c) information.push_back(p.icp.information(r, c) * scale);
+                for (int c = 0; c < 6; ++c) information.push_back(weight(r, c));
             pair["graph_information"] = std::move(information);
         } else {
             pair["graph_information"] = nullptr;

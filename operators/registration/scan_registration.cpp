@@ -240,9 +240,7 @@ GraphSolution solveKeptPairs(std::size_t n, std::vector<PairRegistration>& pairs
     for (std::size_t k = 0; k < pairs.size(); ++k) {
         const PairRegistration& p = pairs[k];
         if (p.status != PairStatus::Kept) continue;
-        PoseGraphEdge edge{p.target, p.source, p.icp.motion,
-                           p.icp.information *
-                               std::pow(p.icp.inlierFraction, settings.inlierWeightExponent)};
+        PoseGraphEdge edge{p.target, p.source, p.icp.motion, graphInformation(p.icp, settings)};
         edge.leverage = p.icp.leverage;
         edges.push_back(edge);
         pairOfEdge.push_back(k);
@@ -416,6 +414,11 @@ const char* pairStatusName(PairStatus status) {
     case PairStatus::FreeSpaceConflict: return "free_space_conflict";
     }
     return "unknown";
+}
+
+Eigen::Matrix<double, 6, 6> graphInformation(const IcpResult& icp,
+                                             const ScanRegistrationSettings& settings) {
+    return icp.information * std::pow(icp.inlierFraction, settings.inlierWeightExponent);
 }
 
 ScanRegistration registerScans(const std::vector<PointSamples>& scans,

@@ -137,6 +137,11 @@ struct PairRegistration {
     bool fromPoses = false;
 };
 
+/// The pair's weight in the global solve: ICP's information times its inlier fraction to
+/// settings.inlierWeightExponent (registration.json gives it as graph_information).
+Eigen::Matrix<double, 6, 6> graphInformation(const IcpResult& icp,
+                                             const ScanRegistrationSettings& settings);
+
 /// Level: one refined candidate, for bench/ and tests (alignLevelPair's `trials`).
 struct LevelTrial {
     RigidMotion start = RigidMotion::Identity(); ///< the search's candidate
