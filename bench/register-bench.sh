@@ -27,7 +27,9 @@
 # not reach the others through the lever arm; and what is left then that no loop closure can see:
 # the layout's scale (ppm) and a yaw the scans share about their own centres; and, up to 32 scans,
 # the ratio an ideal solve on the run's own graph gives (its pairs off by what their weights in
-# registration.json claim). --no-run: only the errors of the last run's output.
+# registration.json claim), to the best pair and to the median one; last the worst pose with the
+# gauge removed over the best kept pair (the issue's ratio) and over the median kept pair, which
+# does not fall as pairs are added. --no-run: only the errors of the last run's output.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
@@ -118,7 +120,7 @@ elif [ ! -f "$out/registration.json" ]; then
   echo "register-bench.sh: --no-run, but $out holds no registration.json" >&2; exit 2
 fi
 python3 - "$dir" <<'PY'
-import array, json, math, os, random, re, sys
+import array, json, math, os, random, re, statistics, sys
 d = sys.argv[1]
 def aln(path):
     lines = [l.strip() for l in open(path) if l.strip()]
@@ -314,12 +316,12 @@ elif graph and unknown:
     levs = {n: leverage(expected[n], fitPoints[n]) for n in names}
     total = [[sum(levs[n][u][v] for n in names) for v in range(6)] for u in range(6)]
     totalFactor = cholesky(total)
-    draw = random.Random(1); ratios = []
+    draw = random.Random(1); ratios = []; toMedian = []
     for _ in range(400):
-        b = [0.0] * size; best = float("inf")
+        b = [0.0] * size; drawn = []
         for p, c, atw, lev in edges:
             eps = solveUpper(c, [draw.gauss(0, 1) for _ in range(6)])  # covariance (C Cᵀ)⁻¹
-            best = min(best, math.sqrt(quad(lev, eps)))
+            drawn.append(math.sqrt(quad(lev, eps)))
             g = [sum(atw[u][k] * eps[k] for k in range(6)) for u in range(6)]
             for x, sx in ((p["source"], 1), (p["target"], -1)):
                 if x != ident:
@@ -329,10 +331,12 @@ elif graph and unknown:
         pull = [sum(levs[n][u][v] * delta[n][v] for n in names for v in range(6)) for u in range(6)]
         gauge6 = solveUpper(totalFactor, solveLower(totalFactor, pull))
         worstIdeal = max(math.sqrt(quad(levs[n], [delta[n][u] - gauge6[u] for u in range(6)])) for n in names)
-        ratios.append(worstIdeal / best)
-    ratios.sort()
-    print("== an ideal solve on this graph (each pair off by a draw from its own weight's covariance): worst with the gauge removed / best pair, median %.2f (10-90 %%: %.2f-%.2f), within 2 in %.1f %% of 400 draws"
-          % (ratios[200], ratios[40], ratios[360], 100.0 * sum(r <= 2 for r in ratios) / len(ratios)))
+        ratios.append(worstIdeal / min(drawn))
+        toMedian.append(worstIdeal / statistics.median(drawn))
+    ratios.sort(); toMedian.sort()
+    print("== an ideal solve on this graph (each pair off by a draw from its own weight's covariance): worst with the gauge removed / best pair, median %.2f (10-90 %%: %.2f-%.2f), within 2 in %.1f %% of 400 draws; / the median pair, median %.2f (10-90 %%: %.2f-%.2f)"
+          % (ratios[200], ratios[40], ratios[360], 100.0 * sum(r <= 2 for r in ratios) / len(ratios),
+             toMedian[200], toMedian[40], toMedian[360]))
 pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
 for e in sorted(pairErrors, key=lambda e: -e[1]):
@@ -342,4 +346,7 @@ if pairErrors:
     print("== best pair %s-%s: %.5f deg, %.3f mm RMS; worst global / best pair: %.2f, with the gauge removed: %.2f"
           % (b[2], b[3], b[0], b[1] * 1000, worst[1] / b[1] if b[1] > 0 else float("inf"),
              worstFitted[1] / b[1] if b[1] > 0 else float("inf")))
+    m = statistics.median(e[1] for e in pairErrors)
+    print("== median pair (of %d kept): %.3f mm RMS; worst with the gauge removed / median pair: %.2f"
+          % (len(pairErrors), m * 1000, worstFitted[1] / m if m > 0 else float("inf")))
 PY
