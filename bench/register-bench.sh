@@ -25,15 +25,17 @@
 # also with the gauge removed (every pose moved by the one rigid motion that best fits them all to
 # the truth, as trajectory errors are usually given), so that the identity scan's own error does
 # not reach the others through the lever arm; and what is left then that no loop closure can see:
-# the layout's scale (ppm) and a yaw the scans share about their own centres; and, up to 32 scans,
-# the ratio an ideal solve on the run's own graph gives (its pairs off by what their weights in
-# registration.json claim), to the best pair and to the median one; last the worst pose with the
-# gauge removed over the best kept pair (the issue's ratio) and over the median kept pair, which
-# does not fall as pairs are added. --no-run: only the errors of the last run's output.
+# the layout's scale (ppm) and a yaw the scans share about their own centres; and, up to 32 scans
+# (--ideal-scans N: up to N; 120 took 25 minutes), the ratio an ideal solve on the run's
+# own graph gives (its pairs off by what their weights in registration.json claim), to the best
+# pair and to the median one; last the worst pose with the gauge removed over the best kept pair
+# (the issue's ratio) and over the median kept pair, which does not fall as pairs are added.
+# --no-run: only the errors of the last run's output.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/.." && pwd)
 scans=16; layout=ring; width=1800; height=320; mode=small; site=temple; threads=2; memory=1GiB; cap=1G; extra=()
+ideal_scans=32
 run=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -47,8 +49,9 @@ while [ $# -gt 0 ]; do
     --memory) memory=$2; shift 2 ;;
     --cap) cap=$2; shift 2 ;;
     --no-run) run=0; shift ;;
+    --ideal-scans) ideal_scans=$2; shift 2 ;;
     --) shift; extra=("$@"); break ;;
-    -h|--help) sed -n '2,28p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,/^set -euo pipefail/{/^set/!p}' "$0"; exit 0 ;;
     *) echo "register-bench.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -119,9 +122,9 @@ echo "== load after: $(uptime | sed 's/.*load average: //')"
 elif [ ! -f "$out/registration.json" ]; then
   echo "register-bench.sh: --no-run, but $out holds no registration.json" >&2; exit 2
 fi
-python3 - "$dir" <<'PY'
+python3 - "$dir" "$ideal_scans" <<'PY'
 import array, json, math, os, random, re, statistics, sys
-d = sys.argv[1]
+d = sys.argv[1]; idealScans = int(sys.argv[2])
 def aln(path):
     lines = [l.strip() for l in open(path) if l.strip()]
     n, out, i = int(lines[0]), {}, 1
@@ -296,8 +299,8 @@ def leverage(m, pts):
 def quad(a, x): return sum(x[u] * a[u][v] * x[v] for u in range(6) for v in range(6))
 graph = [p for p in report["pairs"] if p["status"] == "kept" and p.get("graph_information")]
 unknown = [n for n in names if n != ident]
-if graph and unknown and len(names) > 32:
-    print("== an ideal solve on this graph: not drawn for more than 32 scans (pure Python)")
+if graph and unknown and len(names) > idealScans:
+    print("== an ideal solve on this graph: not drawn for more than %d scans (pure Python, cubic in the scans; --ideal-scans)" % idealScans)
 elif graph and unknown:
     at = {n: 6 * k for k, n in enumerate(unknown)}
     size = 6 * len(unknown); h = [[0.0] * size for _ in range(size)]
