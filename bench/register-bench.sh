@@ -28,8 +28,9 @@
 # the layout's scale (ppm) and a yaw the scans share about their own centres; and, up to 32 scans
 # (--ideal-scans N: up to N; 120 took 25 minutes), the ratio an ideal solve on the run's
 # own graph gives (its pairs off by what their weights in registration.json claim), to the best
-# pair and to the median one; last the worst pose with the gauge removed over the best kept pair
-# (the issue's ratio) and over the median kept pair, which does not fall as pairs are added.
+# pair and to the median one; how far the pairs are off against their weights (e'We, 5.35 for
+# pairs off by what they claim); last the worst pose with the gauge removed over the best kept
+# pair (the issue's ratio) and over the median kept pair, which does not fall as pairs are added.
 # --no-run: only the errors of the last run's output.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
@@ -340,6 +341,18 @@ elif graph and unknown:
     print("== an ideal solve on this graph (each pair off by a draw from its own weight's covariance): worst with the gauge removed / best pair, median %.2f (10-90 %%: %.2f-%.2f), within 2 in %.1f %% of 400 draws; / the median pair, median %.2f (10-90 %%: %.2f-%.2f)"
           % (ratios[200], ratios[40], ratios[360], 100.0 * sum(r <= 2 for r in ratios) / len(ratios),
              toMedian[200], toMedian[40], toMedian[360]))
+# Each kept pair's error against its weight: eᵀ W e, e its motion's error as a left perturbation
+# in the target's frame (rx, ry, rz, tx, ty, tz), W its graph_information. Pairs off by what
+# their weights claim give a median of 5.35 (χ² with 6 degrees of freedom); more: the weights
+# claim too much; a few far above the rest: those pairs are biased beyond their weights.
+def weighed(p):
+    e = mul(motion(p), inv(mul(inv(truth[p["target"]]), truth[p["source"]])))
+    eps = [(e[2][1] - e[1][2]) / 2, (e[0][2] - e[2][0]) / 2, (e[1][0] - e[0][1]) / 2] + [e[r][3] for r in range(3)]
+    return quad([p["graph_information"][6 * r:6 * r + 6] for r in range(6)], eps)
+if graph:
+    w = sorted(weighed(p) for p in graph)
+    print("== the pairs' errors against their weights: e'We median %.2f (10-90 %%: %.2f-%.2f), where pairs off by what their weights claim give 5.35"
+          % (statistics.median(w), w[len(w) // 10], w[(9 * len(w)) // 10]))
 pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
 for e in sorted(pairErrors, key=lambda e: -e[1]):
