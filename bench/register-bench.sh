@@ -164,10 +164,12 @@ report = json.load(open(os.path.join(d, "out", "registration.json")))
 names = [s["name"] for s in report["scans"]]
 truth = {n: aln(os.path.join(d, "truth", n + ".aln"))[n] for n in names}
 def motion(p): return [p["motion"][4 * r:4 * r + 4] for r in range(4)]
+def trueMotion(p): return mul(inv(truth[p["target"]]), truth[p["source"]])
+def weightOf(p): return [p["graph_information"][6 * r:6 * r + 6] for r in range(6)]
 if not os.path.exists(os.path.join(d, "out", "scans.aln")):
     # The run failed (the scans did not join up): what each converged pair got, worst first.
     print("== no scans.aln: %s" % report.get("error", "")[:160])
-    errors = [(error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)), p)
+    errors = [(error(p["source"], trueMotion(p), motion(p)), p)
               for p in report["pairs"] if p["converged"]]
     for e, p in sorted(errors, key=lambda x: -x[0][1]):
         print("pair %s-%s %12.5f deg %10.3f mm %s" % (p["target"], p["source"], e[0], e[1] * 1000,
@@ -307,14 +309,14 @@ elif graph and unknown:
     size = 6 * len(unknown); h = [[0.0] * size for _ in range(size)]
     edges = []
     for p in graph:
-        w = [p["graph_information"][6 * r:6 * r + 6] for r in range(6)]
+        w = weightOf(p)
         a = adjoint(inv(expected[p["target"]])); atw = mul(transpose(a), w); atwa = mul(atw, a)
         for x, sx in ((p["source"], 1), (p["target"], -1)):
             for y, sy in ((p["source"], 1), (p["target"], -1)):
                 if x == ident or y == ident: continue
                 for u in range(6):
                     for v in range(6): h[at[x] + u][at[y] + v] += sx * sy * atwa[u][v]
-        relative = mul(inv(truth[p["target"]]), truth[p["source"]])
+        relative = trueMotion(p)
         edges.append((p, cholesky(w), atw, leverage(relative, fitPoints[p["source"]])))
     factor = cholesky(h)
     levs = {n: leverage(expected[n], fitPoints[n]) for n in names}
@@ -346,14 +348,14 @@ elif graph and unknown:
 # their weights claim give a median of 5.35 (χ² with 6 degrees of freedom); more: the weights
 # claim too much; a few far above the rest: those pairs are biased beyond their weights.
 def weighed(p):
-    e = mul(motion(p), inv(mul(inv(truth[p["target"]]), truth[p["source"]])))
+    e = mul(motion(p), inv(trueMotion(p)))
     eps = [(e[2][1] - e[1][2]) / 2, (e[0][2] - e[2][0]) / 2, (e[1][0] - e[0][1]) / 2] + [e[r][3] for r in range(3)]
-    return quad([p["graph_information"][6 * r:6 * r + 6] for r in range(6)], eps)
+    return quad(weightOf(p), eps)
 if graph:
     w = sorted(weighed(p) for p in graph)
     print("== the pairs' errors against their weights: e'We median %.2f (10-90 %%: %.2f-%.2f), where pairs off by what their weights claim give 5.35"
           % (statistics.median(w), w[len(w) // 10], w[(9 * len(w)) // 10]))
-pairErrors = [error(p["source"], mul(inv(truth[p["target"]]), truth[p["source"]]), motion(p)) +
+pairErrors = [error(p["source"], trueMotion(p), motion(p)) +
               (p["target"], p["source"]) for p in report["pairs"] if p["status"] == "kept"]
 for e in sorted(pairErrors, key=lambda e: -e[1]):
     print("pair %s-%s %12.5f deg %10.3f mm kept" % (e[2], e[3], e[0], e[1] * 1000))
